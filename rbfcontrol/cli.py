@@ -1,0 +1,83 @@
+"""The ``rbfcontrol`` command line (DESIGN.md, "Command line").
+
+Every error a user can cause prints one line on stderr, ``rbfcontrol: error: ...``, and exits with
+status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import RbfControlError
+
+EXIT_USAGE = 2
+
+
+def _cmd_urdf(args: argparse.Namespace) -> int:
+    from .dh import DHTable
+    from .urdf import dh_to_urdf, write_preset_urdfs
+
+    if args.all_presets is not None:
+        changed = write_preset_urdfs(args.all_presets, check=args.check)
+        if args.check:
+            if changed:
+                print(f"out of date in {args.all_presets}: {', '.join(changed)} "
+                      f"(regenerate: rbfcontrol urdf --all-presets {args.all_presets})", file=sys.stderr)
+                return 1
+            print(f"all preset URDFs in {args.all_presets} are up to date")
+            return 0
+        print(f"wrote {len(changed)} changed URDF(s) to {args.all_presets}" +
+              (f": {', '.join(changed)}" if changed else ""))
+        return 0
+    if (args.table is None) == (args.preset is None):
+        raise RbfControlError("give a DH table file or --preset NAME (one of them)")
+    table = DHTable.from_preset(args.preset) if args.preset else DHTable.from_toml(args.table)
+    text = dh_to_urdf(table)
+    if args.output:
+        Path(args.output).write_text(text)
+        print(f"wrote {args.output} ({table.n} joints, {table.convention} DH)")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rbfcontrol",
+        description="Adaptive RBF neural-network impedance control of robot arms (Pinocchio dynamics).")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    urdf = sub.add_parser("urdf", help="DH table (TOML) to URDF")
+    urdf.add_argument("table", nargs="?", help="DH table file (TOML, format in DESIGN.md)")
+    urdf.add_argument("--preset", help="a built-in arm instead of a file (e.g. paper-3r, ur5, panda)")
+    urdf.add_argument("-o", "--output", help="write the URDF here (default: standard output)")
+    urdf.add_argument("--all-presets", metavar="DIR", help="write DIR/<preset>.urdf for every preset")
+    urdf.add_argument("--check", action="store_true",
+                      help="with --all-presets: write nothing, exit 1 if a file is out of date")
+    urdf.set_defaults(func=_cmd_urdf)
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.formatwarning = lambda msg, cat, *_a, **_k: f"rbfcontrol: warning: {msg}\n"  # type: ignore[assignment]
+            return int(args.func(args))
+    except RbfControlError as err:
+        print(f"rbfcontrol: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("rbfcontrol: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

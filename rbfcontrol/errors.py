@@ -1,0 +1,97 @@
+"""The exceptions of rbfcontrol.
+
+Every error a user can cause is an :class:`RbfControlError`. Errors of the libraries underneath
+(tomllib, yourdfpy, Pinocchio) are re-raised as one of these, ``from`` the original, so that a caller
+catches one family and the command line prints one line (exit status 2) instead of a traceback.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class RbfControlError(Exception):
+    """Base class of every error rbfcontrol raises on purpose."""
+
+
+class InputError(RbfControlError, ValueError):
+    """A value given by the user (file, flag or argument) is not acceptable.
+
+    ``source`` names the file or argument, ``key`` the offending entry inside it; both appear in the
+    message, so the message alone tells the user what to fix.
+    """
+
+    def __init__(self, message: str, *, source: str | None = None, key: str | None = None) -> None:
+        self.source = source
+        self.key = key
+        where = ": ".join(part for part in (source, key) if part)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class DHTableError(InputError):
+    """A Denavit-Hartenberg table (TOML file, preset or Python object) is malformed."""
+
+
+class URDFError(InputError):
+    """A URDF is malformed, or has a structure Pinocchio would crash on or silently misread."""
+
+
+class ScenarioError(InputError):
+    """A scenario file or its values are malformed."""
+
+
+class UnknownNameError(InputError, KeyError):
+    """A name (preset, scenario, frame, controller...) that does not exist; the message lists the ones
+    that do, nearest first."""
+
+    def __init__(self, kind: str, name: str, known: Iterable[str], *, source: str | None = None) -> None:
+        known = sorted(known)
+        near = difflib.get_close_matches(name, known, n=3)
+        hint = f" (did you mean {', '.join(repr(n) for n in near)}?)" if near else ""
+        self.name = name
+        self.known = known
+        super().__init__(
+            f"unknown {kind} {name!r}{hint}; known: {', '.join(known)}", source=source, key=None
+        )
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class SingularityError(RbfControlError):
+    """The Jacobian is (nearly) singular: the workspace matrices would be meaningless."""
+
+    def __init__(self, message: str, *, condition_number: float) -> None:
+        self.condition_number = condition_number
+        super().__init__(message)
+
+
+class NotSquareError(RbfControlError):
+    """A workspace quantity needs a square (3×3) position Jacobian, i.e. a 3-joint arm."""
+
+
+class UnreachableTrajectoryError(RbfControlError):
+    """A reference trajectory leaves the reachable workspace or comes near a singularity."""
+
+    def __init__(self, message: str, *, time_s: float) -> None:
+        self.time_s = time_s
+        super().__init__(message)
+
+
+class SimulationError(RbfControlError):
+    """A closed-loop run stopped early (divergence, non-finite state, interruption).
+
+    ``result`` holds the log up to the last good step, so nothing simulated is lost.
+    """
+
+    def __init__(self, message: str, *, time_s: float, result: object | None = None) -> None:
+        self.time_s = time_s
+        self.result = result
+        super().__init__(message)
+
+
+def suggest_key(key: str, known: Iterable[str]) -> str:
+    """Return ``" (did you mean 'x'?)"`` for the nearest known key, or ``""``."""
+    near = difflib.get_close_matches(key, list(known), n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""

@@ -1,0 +1,132 @@
+"""One validation layer for the values read from TOML files, flags and Python arguments.
+
+Each function takes the value, where it came from (``source``, e.g. the file) and its key (e.g.
+``link[2].mass``), and returns a clean Python/NumPy value or raises the given :class:`InputError`
+subclass with a message naming the key. ``tomllib`` accepts ``nan`` and ``inf``: they stop here.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import InputError, suggest_key
+
+
+def load_toml(path: str | Path, error: type[InputError]) -> dict[str, Any]:
+    """Read a TOML file; a missing file or a syntax error becomes ``error`` naming the file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as err:
+        raise error("file not found", source=str(path)) from err
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"not valid TOML ({err})", source=str(path)) from err
+    except OSError as err:
+        raise error(f"cannot read ({err.strerror})", source=str(path)) from err
+
+
+def check_keys(
+    table: Mapping[str, Any],
+    allowed: Iterable[str],
+    *,
+    source: str,
+    prefix: str,
+    error: type[InputError],
+    required: Iterable[str] = (),
+) -> None:
+    """Refuse unknown keys (suggesting the nearest valid one) and missing required keys."""
+    allowed = list(allowed)
+    for key in table:
+        if key not in allowed:
+            raise error(
+                f"unknown key{suggest_key(key, allowed)}; allowed: {', '.join(allowed)}",
+                source=source,
+                key=f"{prefix}{key}",
+            )
+    for key in required:
+        if key not in table:
+            raise error("required key is missing", source=source, key=f"{prefix}{key}")
+
+
+def real(
+    value: Any,
+    *,
+    source: str,
+    key: str,
+    error: type[InputError],
+    minimum: float | None = None,
+    strict_minimum: bool = False,
+    maximum: float | None = None,
+    unit: str = "",
+) -> float:
+    """A finite real number, optionally bounded below (``> minimum`` if ``strict_minimum``)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise error(f"must be a number, got {value!r}", source=source, key=key)
+    number = float(value)
+    unit_text = f" {unit}" if unit else ""
+    if not math.isfinite(number):
+        raise error(f"must be a finite number, got {number}", source=source, key=key)
+    if minimum is not None:
+        if strict_minimum and number <= minimum:
+            raise error(f"must be > {minimum:g}{unit_text}, got {number:g}", source=source, key=key)
+        if not strict_minimum and number < minimum:
+            raise error(f"must be >= {minimum:g}{unit_text}, got {number:g}", source=source, key=key)
+    if maximum is not None and number > maximum:
+        raise error(f"must be <= {maximum:g}{unit_text}, got {number:g}", source=source, key=key)
+    return number
+
+
+def vector(
+    value: Any,
+    length: int | None,
+    *,
+    source: str,
+    key: str,
+    error: type[InputError],
+    minimum: float | None = None,
+) -> npt.NDArray[np.float64]:
+    """A finite float vector of the given length (any length if ``None``)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise error(f"must be a list of numbers, got {value!r}", source=source, key=key) from err
+    if arr.ndim != 1 or (length is not None and arr.shape[0] != length):
+        want = f"{length} numbers" if length is not None else "a flat list of numbers"
+        raise error(f"must be {want}, got shape {arr.shape}", source=source, key=key)
+    if not np.all(np.isfinite(arr)):
+        raise error(f"must hold finite numbers, got {arr.tolist()}", source=source, key=key)
+    if minimum is not None and np.any(arr < minimum):
+        raise error(f"entries must be >= {minimum:g}, got {arr.tolist()}", source=source, key=key)
+    return arr
+
+
+def choice(value: Any, options: Iterable[str], *, source: str, key: str, error: type[InputError]) -> str:
+    """One of a fixed set of strings."""
+    options = list(options)
+    if not isinstance(value, str) or value not in options:
+        hint = suggest_key(value, options) if isinstance(value, str) else ""
+        raise error(
+            f"must be one of {', '.join(repr(o) for o in options)}, got {value!r}{hint}",
+            source=source,
+            key=key,
+        )
+    return value
+
+
+def finite_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> npt.NDArray[np.float64]:
+    """A Python-API argument as a finite float64 array of the expected shape (NaN never reaches
+    Pinocchio, which would pass it through silently)."""
+    arr = np.asarray(value, dtype=np.float64)
+    if shape is not None and arr.shape != shape:
+        raise InputError(f"expected shape {shape}, got {arr.shape}", key=name)
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"must be finite, got {arr.tolist()}", key=name)
+    return arr
