@@ -1,0 +1,109 @@
+"""The environment (a stiff wall, eqs. 17/25) and the impedance model (eq. 16).
+
+Sign convention (NOTES.md): F_e is the force the robot exerts on the environment; the robot feels
+``-F_e``, i.e. ``τ_ext = -Jᵀ F_e``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .trajectories import Spiral
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A half-space ``n · x >= p`` of stiffness K_e (eq. 25), pushing back along its normal only.
+
+    The robot is free where ``n · x < p``; past the surface, by ``δ = n · x - p > 0``, it presses with
+    ``F_e = K_e δ n`` (eq. 25: ``F_e = K_e (x - x_e)`` along n, zero tangentially, frictionless).
+
+    Attributes:
+        position_m: p, the wall surface along the normal [m] (paper: x = 1 m).
+        normal: unit normal n pointing into the wall (paper: +x).
+        stiffness_n_m: K_e [N/m] (paper: 800 N/m).
+    """
+
+    position_m: float = 1.0
+    normal: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    stiffness_n_m: float = 800.0
+
+    @property
+    def normal_array(self) -> FloatArray:
+        return np.asarray(self.normal, dtype=float)
+
+    def penetration_m(self, x_m: FloatArray) -> float:
+        """δ = n · x - p [m]; positive inside the wall."""
+        n = self.normal
+        return float(n[0] * x_m[0] + n[1] * x_m[1] + n[2] * x_m[2]) - self.position_m
+
+    def force(self, x_m: FloatArray) -> FloatArray:
+        """F_e [N] (3,), the force the robot at ``x_m`` exerts on the wall."""
+        depth = self.penetration_m(x_m)
+        if depth <= 0.0:
+            return np.zeros(3)
+        return (self.stiffness_n_m * depth) * self.normal_array
+
+
+@dataclass(frozen=True)
+class ImpedanceModel:
+    """Eq. (16) with diagonal M_m, B_m, K_m (isotropic, as in Sect. 4), solved for the impedance
+    trajectory x_d:
+
+    ``M_m (ẍ_c - ẍ_d) + B_m (ẋ_c - ẋ_d) + K_m (x_c - x_d) = F_e``
+
+    Attributes:
+        mass_kg: M_m [kg] (paper: 1).
+        damping_n_s_m: B_m [N s/m] (paper: 40).
+        stiffness_n_m: K_m [N/m] (paper: 900).
+    """
+
+    mass_kg: float = 1.0
+    damping_n_s_m: float = 40.0
+    stiffness_n_m: float = 900.0
+
+    def acceleration(self, x_d: FloatArray, dx_d: FloatArray, x_c: FloatArray, dx_c: FloatArray,
+                     ddx_c: FloatArray, f_e_n: FloatArray) -> FloatArray:
+        """ẍ_d [m/s²] from eq. (16)."""
+        return ddx_c + (self.damping_n_s_m * (dx_c - dx_d) + self.stiffness_n_m * (x_c - x_d) - f_e_n) \
+            / self.mass_kg
+
+    def step(self, x_d: FloatArray, dx_d: FloatArray, t_s: float, dt_s: float, reference: Spiral,
+             f_e_n: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Advance (x_d, ẋ_d) by ``dt_s`` with RK4, the measured force F_e held over the step (the
+        controller samples the force sensor once a period), x_c(t) evaluated exactly."""
+        def deriv(t: float, x: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+            xc, vc, ac = reference.evaluate(t)
+            return v, self.acceleration(x, v, xc, vc, ac, f_e_n)
+
+        h = dt_s
+        k1x, k1v = deriv(t_s, x_d, dx_d)
+        k2x, k2v = deriv(t_s + h / 2, x_d + h / 2 * k1x, dx_d + h / 2 * k1v)
+        k3x, k3v = deriv(t_s + h / 2, x_d + h / 2 * k2x, dx_d + h / 2 * k2v)
+        k4x, k4v = deriv(t_s + h, x_d + h * k3x, dx_d + h * k3v)
+        return (x_d + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x),
+                dx_d + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+
+def contact_equilibrium(x_c: FloatArray, dx_c: FloatArray, model: ImpedanceModel, wall: Wall
+                        ) -> tuple[FloatArray, FloatArray]:
+    """Quasi-static solution of eq. (16) against the wall: where x_c is beyond the wall, along the
+    normal ``K_m (x_c - x_d) = K_e (x_d - x_e)``, i.e. ``x_d = (K_m x_c + K_e x_e)/(K_m + K_e)``, and
+    the velocity scales by ``K_m/(K_m + K_e)`` along n; elsewhere x_d = x_c. Returns (x_d, ẋ_d).
+
+    Sect. 4's numbers: x_c = 1.3 m gives x_d = (900·1.3 + 800·1)/1700 = 1.1588 m and
+    F_e = 800·0.1588 = 127.06 N.
+    """
+    depth = wall.penetration_m(x_c)
+    if depth <= 0.0:
+        return x_c.copy(), dx_c.copy()
+    n = wall.normal_array
+    ratio = model.stiffness_n_m / (model.stiffness_n_m + wall.stiffness_n_m)
+    x_d = x_c - (1.0 - ratio) * depth * n
+    dx_d = dx_c - (1.0 - ratio) * float(n @ dx_c) * n
+    return x_d, dx_d
