@@ -16,11 +16,12 @@ beyond the paper, against chattering).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from .kernels import rbf_control_step
 from .rbf import GaussianLayer, GLApproximator
 
 FloatArray = npt.NDArray[np.float64]
@@ -136,9 +137,10 @@ class AdaptationGains:
     scalars), plus robust modifications beyond the paper.
 
     Attributes:
-        gamma: Γ of the D̂_x weights [m² / (N s³)... dimension depends on φ] (paper: 0.4).
-        m: M of the Ĉ_x weights (paper: 0.8).
-        n: N of the Ĝ_x weights (paper: 0.6).
+        gamma: Γ of the D̂_x weights (paper: 0.4) [kg s²/m²]: D̂_x weights are [kg], activations
+            dimensionless, so Γ ẍ_r r must be [kg/s].
+        m: M of the Ĉ_x weights (paper: 0.8) [kg/m²] (weights [kg/s], M ẋ_r r in [kg/s²]).
+        n: N of the Ĝ_x weights (paper: 0.6) [N/m] (weights [N], N r in [N/s]).
         sigma_1_s: σ-modification leakage [1/s]: ``Ŵ̇ = law - σ Ŵ``; 0 is the paper's law.
     """
 
@@ -148,21 +150,32 @@ class AdaptationGains:
     sigma_1_s: float = 0.0
 
 
-@dataclass
 class RBFNetworks:
-    """The three GL approximators: D̂_x and Ĝ_x on q (layer ``layer_q``), Ĉ_x on z = [q; q̇] (``layer_z``)."""
+    """The three GL approximators: D̂_x and Ĝ_x on q (layer ``layer_q``), Ĉ_x on z = [q; q̇] (``layer_z``).
 
-    d: GLApproximator
-    c: GLApproximator
-    g: GLApproximator
+    All weights live in one flat buffer (``flat``) that the approximators view, so that the adaptive law
+    advances them in one operation and their norm is one dot product.
+    """
 
-    @classmethod
-    def zeros(cls, layer_q: GaussianLayer, layer_z: GaussianLayer) -> RBFNetworks:
-        return cls(d=GLApproximator(layer_q, (3, 3)), c=GLApproximator(layer_z, (3, 3)),
-                   g=GLApproximator(layer_q, (3,)))
+    def __init__(self, layer_q: GaussianLayer, layer_z: GaussianLayer, flat: FloatArray | None = None) -> None:
+        lq, lz = layer_q.size, layer_z.size
+        self.sizes = (9 * lq, 9 * lz, 3 * lq)
+        self.flat = np.zeros(sum(self.sizes)) if flat is None else np.array(flat, dtype=float)
+        if self.flat.shape != (sum(self.sizes),):
+            raise ValueError(f"flat weights must have {sum(self.sizes)} entries, got {self.flat.shape}")
+        wd, wc, wg = self.split(self.flat)
+        self.d = GLApproximator(layer_q, (3, 3))
+        self.c = GLApproximator(layer_z, (3, 3))
+        self.g = GLApproximator(layer_q, (3,))
+        self.d.weights, self.c.weights, self.g.weights = wd, wc, wg
+
+    def split(self, flat: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Views (3, 3, l_q), (3, 3, l_z), (3, l_q) of a flat buffer laid out like ``self.flat``."""
+        a, b, _ = self.sizes
+        lq, lz = a // 9, b // 9
+        return flat[:a].reshape(3, 3, lq), flat[a:a + b].reshape(3, 3, lz), flat[a + b:].reshape(3, lq)
 
 
-@dataclass
 class RBFAdaptiveController(Controller):
     """The paper's controller: eq. (21) with RBF networks adapted by eq. (23):
 
@@ -170,44 +183,51 @@ class RBFAdaptiveController(Controller):
 
     (NOTES.md: the C_x law uses ẋ_r, a velocity). The rates are sampled with the control law and held
     over the period, so the weights advance by ``dt × rate`` (the discrete-time law a real controller
-    at 1 kHz would run).
+    at 1 kHz would run). With σ > 0 (σ-modification, beyond the paper) ``- σ Ŵ`` is added to each rate.
+    The arithmetic runs in :func:`rbfcontrol.kernels.rbf_control_step`.
     """
 
-    gains: Gains
-    adaptation: AdaptationGains
-    networks: RBFNetworks
-    name: str = "rbf"
-    learns: bool = True
-    _rates: tuple[FloatArray, FloatArray, FloatArray] | None = field(default=None, repr=False)
-    _learned: Matrices | None = field(default=None, repr=False)
+    name = "rbf"
+    learns = True
 
-    def model_terms(self, meas: Measurement, err: _Errors) -> FloatArray:
-        net = self.networks
-        phi_q = net.d.layer(meas.q_rad)
-        phi_z = net.c.layer(np.concatenate((meas.q_rad, meas.dq_rad_s)))
-        phi_g = phi_q if net.g.layer is net.d.layer else net.g.layer(meas.q_rad)
-        d_hat, c_hat, g_hat = net.d.value(phi_q), net.c.value(phi_z), net.g.value(phi_g)
-        self._learned = (d_hat, c_hat, g_hat)
-        a = self.adaptation
-        r_ddx = np.outer(err.r, err.ddx_r)
-        r_dx = np.outer(err.r, err.dx_r)
-        self._rates = (a.gamma * r_ddx[:, :, None] * phi_q, a.m * r_dx[:, :, None] * phi_z,
-                       a.n * err.r[:, None] * phi_g)
-        return d_hat @ err.ddx_r + c_hat @ err.dx_r + g_hat
+    def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks) -> None:
+        super().__init__(gains)
+        self.adaptation = adaptation
+        self.networks = networks
+        lq, lz = networks.d.layer.size, networks.c.layer.size
+        self._rates = np.zeros_like(networks.flat)
+        self._rate_views = networks.split(self._rates)
+        self._phi_q, self._phi_z, self._z = np.empty(lq), np.empty(lz), np.empty(networks.c.layer.dim)
+        self._f_x = np.empty(3)
+        self._learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
+        self._fresh = False
+
+    def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
+        g, a, net = self.gains, self.adaptation, self.networks
+        rd, rc, rg = self._rate_views
+        rbf_control_step(meas.q_rad, meas.dq_rad_s, meas.x_m, meas.dx_m_s, x_d, dx_d, ddx_d, meas.f_e_n,
+                         g.lambda_1_s, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s,
+                         net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
+                         net.c.layer.neg_half_inv_b2, net.d.weights, net.c.weights, net.g.weights,
+                         a.gamma, a.m, a.n, self._phi_q, self._phi_z, self._z, self._f_x,
+                         self._learned[0], self._learned[1], self._learned[2], rd, rc, rg)
+        self._fresh = True
+        return self._f_x.copy()
 
     def advance(self, dt_s: float) -> None:
-        if self._rates is None:
+        if not self._fresh:
             return
+        flat = self.networks.flat
         sigma = self.adaptation.sigma_1_s
-        for net, rate in zip((self.networks.d, self.networks.c, self.networks.g), self._rates, strict=True):
-            if sigma > 0:
-                net.weights *= 1.0 - sigma * dt_s
-            net.weights += dt_s * rate
+        if sigma > 0:
+            flat *= 1.0 - sigma * dt_s
+        flat += dt_s * self._rates
+        self._fresh = False
 
     def learned_matrices(self) -> Matrices | None:
         return self._learned
 
     def weight_norm(self) -> float:
         """Frobenius norm of all weights together (for drift monitoring)."""
-        return float(np.sqrt(sum(np.sum(n.weights**2) for n in (self.networks.d, self.networks.c,
-                                                                    self.networks.g))))
+        flat = self.networks.flat
+        return float(np.sqrt(flat @ flat))

@@ -11,8 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .trajectories import Spiral
-
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -73,21 +71,24 @@ class ImpedanceModel:
         return ddx_c + (self.damping_n_s_m * (dx_c - dx_d) + self.stiffness_n_m * (x_c - x_d) - f_e_n) \
             / self.mass_kg
 
-    def step(self, x_d: FloatArray, dx_d: FloatArray, t_s: float, dt_s: float, reference: Spiral,
-             f_e_n: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Advance (x_d, ẋ_d) by ``dt_s`` with RK4, the measured force F_e held over the step (the
-        controller samples the force sensor once a period), x_c(t) evaluated exactly."""
-        def deriv(t: float, x: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
-            xc, vc, ac = reference.evaluate(t)
-            return v, self.acceleration(x, v, xc, vc, ac, f_e_n)
+    def discretize(self, dt_s: float) -> tuple[FloatArray, FloatArray]:
+        """Exact zero-order-hold discretization of eq. (16) over ``dt_s`` [s].
 
-        h = dt_s
-        k1x, k1v = deriv(t_s, x_d, dx_d)
-        k2x, k2v = deriv(t_s + h / 2, x_d + h / 2 * k1x, dx_d + h / 2 * k1v)
-        k3x, k3v = deriv(t_s + h / 2, x_d + h / 2 * k2x, dx_d + h / 2 * k2v)
-        k4x, k4v = deriv(t_s + h, x_d + h * k3x, dx_d + h * k3v)
-        return (x_d + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x),
-                dx_d + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+        With the offset ``ε = x_c - x_d`` per axis, eq. (16) reads ``M_m ε̈ + B_m ε̇ + K_m ε = F_e``: linear,
+        time-invariant, driven by the measured force held over the period. So
+        ``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e,k`` with ``Φ = exp(A dt)``, ``Γ = ∫ exp(A s) ds b`` (from
+        the exponential of the augmented matrix), exact for any x_c(t): no integration error at all.
+        Returns Φ (2×2) and Γ (2,).
+        """
+        from scipy.linalg import expm  # the standard matrix exponential (Padé, scaling and squaring)
+
+        aug = np.zeros((3, 3))
+        aug[0, 1] = 1.0
+        aug[1, 0] = -self.stiffness_n_m / self.mass_kg
+        aug[1, 1] = -self.damping_n_s_m / self.mass_kg
+        aug[1, 2] = 1.0 / self.mass_kg
+        exp = expm(aug * dt_s)
+        return exp[:2, :2], exp[:2, 2]
 
 
 def contact_equilibrium(x_c: FloatArray, dx_c: FloatArray, model: ImpedanceModel, wall: Wall

@@ -49,7 +49,7 @@ class GaussianLayer:
             raise InputError("RBF centres and widths must be finite", key="controller.rbf")
         if np.any(self.widths <= 0):
             raise InputError(f"RBF widths must be > 0, got min {self.widths.min():g}", key="controller.rbf")
-        self._neg_half_inv_b2 = -0.5 / self.widths**2
+        self.neg_half_inv_b2 = -0.5 / self.widths**2
 
     @property
     def size(self) -> int:
@@ -64,7 +64,7 @@ class GaussianLayer:
     def __call__(self, u: FloatArray) -> FloatArray:
         """Activations φ(u) (l,), each in (0, 1], 1 exactly at its centre."""
         diff = self.centres - u
-        return np.exp(np.einsum("ij,ij->i", diff, diff) * self._neg_half_inv_b2)
+        return np.exp(np.einsum("ij,ij->i", diff, diff) * self.neg_half_inv_b2)
 
 
 def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: FloatArray | None = None,

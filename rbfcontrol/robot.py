@@ -25,6 +25,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from .dh import DHTable
+from .kernels import workspace_matrices_3x3
 from .errors import NotSquareError, SingularityError, UnknownNameError, URDFError
 from .urdf import dh_to_urdf
 from .urdf_check import check_urdf
@@ -171,20 +172,29 @@ class Robot:
         return workspace_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
 
 
-def workspace_matrices(mass: FloatArray, coriolis: FloatArray, gravity: FloatArray, jac: FloatArray,
-                       jac_dot: FloatArray, max_condition: float = MAX_CONDITION
-                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Eqs. (6)-(8) (eq. 7 corrected) from joint-space D, C, G and J, J̇ (3×3 each)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        singular = np.linalg.svd(jac, compute_uv=False)
+def check_conditioning(jac: FloatArray, cond_frobenius: float, max_condition: float) -> None:
+    """Raise :class:`SingularityError` when the 2-norm condition number of ``jac`` exceeds the bound.
+
+    ``cond_frobenius`` = ‖J‖_F ‖J⁻¹‖_F bounds the 2-norm one from above (κ₂ ≤ κ_F ≤ 3 κ₂), so the SVD
+    is computed only when the cheap bound does not already prove κ₂ ≤ bound."""
+    if cond_frobenius <= max_condition:
+        return
+    singular = np.linalg.svd(jac, compute_uv=False)
     cond = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
     if not cond <= max_condition:
         raise SingularityError(
             f"Jacobian near-singular: condition number {cond:.3g} > {max_condition:g}", condition_number=cond)
-    jinv = np.linalg.inv(jac)
-    jinv_t = jinv.T
-    dx = jinv_t @ mass @ jinv
-    cx = jinv_t @ (coriolis - mass @ jinv @ jac_dot) @ jinv
-    gx = jinv_t @ gravity
+
+
+def workspace_matrices(mass: FloatArray, coriolis: FloatArray, gravity: FloatArray, jac: FloatArray,
+                       jac_dot: FloatArray, max_condition: float = MAX_CONDITION
+                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Eqs. (6)-(8) (eq. 7 corrected) from joint-space D, C, G and J, J̇ (3×3 each).
+
+    Computed by a compiled kernel (:func:`rbfcontrol.kernels.workspace_matrices_3x3`, cofactor inverse);
+    raises :class:`SingularityError` when cond(J) > ``max_condition``.
+    """
+    dx, cx, gx = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    cond_f = workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx, cx, gx)
+    check_conditioning(jac, cond_f, max_condition)
     return dx, cx, gx

@@ -34,6 +34,7 @@ from .controllers import (Controller, ExactController, Measurement, PDController
 from .errors import NotSquareError, SimulationError, SingularityError
 from .feasibility import check_path, impedance_path, initial_configuration
 from .impedance import contact_equilibrium
+from .kernels import rk4_combine, rk4_stage
 from .rbf import GaussianLayer, centres, widths
 from .robot import Robot, workspace_matrices
 from .scenario import Scenario
@@ -54,7 +55,9 @@ LOG_ERROR_KEYS = ("err_Dx", "err_Cx", "err_Gx")
 class Result:
     """One closed-loop run: the log (DESIGN.md ``log.npz`` arrays), its metrics and provenance.
 
-    ``log`` also holds ``rel_err_Gx`` (N,) and ``weight_norm`` (N,) beyond the contract.
+    ``log`` also holds ``rel_err_Gx`` (N,) and ``weight_norm`` (N,) beyond the contract; ``matrices``
+    holds the true ``Dx``, ``Cx`` (N, 3, 3), ``Gx`` (N, 3) and the learned ``Dx_hat``, ``Cx_hat``, ``Gx_hat``
+    (NaN where nothing is learned).
     ``stopped`` is None for a complete run, else why and when it stopped.
     """
 
@@ -64,6 +67,7 @@ class Result:
     metrics: dict[str, Any]
     meta: dict[str, Any]
     robot: Robot = field(repr=False)
+    matrices: dict[str, FloatArray] = field(default_factory=dict, repr=False)
     stopped: str | None = None
 
 
@@ -93,7 +97,7 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, q_path: FloatAr
                                 key="controller.rbf")
         layers.append(GaussianLayer(c, widths(opt.width_rule, c, width=opt.width, factor=opt.width_factor)))
     return RBFAdaptiveController(gains=scenario.gains, adaptation=scenario.adaptation,
-                                 networks=RBFNetworks.zeros(layers[0], layers[1]))
+                                 networks=RBFNetworks(layers[0], layers[1]))
 
 
 def plan(scenario: Scenario, robot: Robot) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
@@ -121,6 +125,12 @@ def plan(scenario: Scenario, robot: Robot) -> tuple[FloatArray, FloatArray, Floa
     return q0, dq0, x_d0, dx_d0, q_path, dq_path
 
 
+def reference_arrays(scenario: Scenario, times_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """x_c [m], ẋ_c [m/s], ẍ_c [m/s²] at ``times_s``, (N, 3) each."""
+    samples = [scenario.trajectory.evaluate(float(t)) for t in times_s]
+    return tuple(np.array([s[i] for s in samples]) for i in range(3))  # type: ignore[return-value]
+
+
 def _free_path(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArray]:
     times = np.arange(0.0, scenario.duration_s + 1e-12, 0.01)
     samples = [scenario.trajectory.evaluate(float(t)) for t in times]
@@ -140,29 +150,30 @@ class _Plant:
         self.rk4 = scenario.integrator == "rk4"
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
+        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall."""
         model, data = self.model, self.data
         if self.has_wall:
             pin.forwardKinematics(model, data, q)
-            x = pin.updateFramePlacement(model, data, self.fid).translation
-            depth = float(self.normal @ x) - self.wall_pos
-            if depth > 0.0:
+            depth = self.normal.dot(pin.updateFramePlacement(model, data, self.fid).translation) - self.wall_pos
+            if depth > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
                 jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)[:3]
-                tau = tau - jac.T @ ((self.wall_k * depth) * self.normal)
+                tau = tau - (self.wall_k * depth) * self.normal.dot(jac)
         return pin.aba(model, data, q, dq, tau)
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
-        if not self.rk4:  # semi-implicit Euler
+        """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler."""
+        if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
             return q + h * dq_new, dq_new
-        a1 = self.accel(q, dq, tau)
-        q2, v2 = q + 0.5 * h * dq, dq + 0.5 * h * a1
-        a2 = self.accel(q2, v2, tau)
-        q3, v3 = q + 0.5 * h * v2, dq + 0.5 * h * a2
-        a3 = self.accel(q3, v3, tau)
-        q4, v4 = q + h * v3, dq + h * a3
-        a4 = self.accel(q4, v4, tau)
-        return (q + h / 6.0 * (dq + 2.0 * v2 + 2.0 * v3 + v4),
-                dq + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
+        accel = self.accel
+        a1 = accel(q, dq, tau)
+        q2, v2 = rk4_stage(q, dq, dq, a1, 0.5 * h)
+        a2 = accel(q2, v2, tau)
+        q3, v3 = rk4_stage(q, dq, v2, a2, 0.5 * h)
+        a3 = accel(q3, v3, tau)
+        q4, v4 = rk4_stage(q, dq, v3, a3, h)
+        a4 = accel(q4, v4, tau)
+        return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)  # type: ignore[no-any-return]
 
 
 def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
@@ -192,7 +203,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
 
     model, data, fid = robot.model, robot.data, robot.ee_id
     plant = _Plant(robot, scenario)
-    wall, imp, ref = scenario.wall, scenario.impedance, scenario.trajectory
+    wall, imp = scenario.wall, scenario.impedance
     dt = scenario.dt_s
     steps = int(round(scenario.duration_s / dt))
     h = dt / scenario.substeps
@@ -201,7 +212,18 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
     log.update({k: np.full(steps, np.nan) for k in (*LOG_ERROR_KEYS, "rel_err_Gx", "weight_norm")})
     log["t"] = np.arange(steps) * dt
+    # learned and true matrices per step; their differences' norms are taken once, after the run
+    mats = {k: np.full((steps, 3, 3), np.nan) for k in ("Dx", "Cx", "Dx_hat", "Cx_hat")}
+    mats.update({k: np.full((steps, 3), np.nan) for k in ("Gx", "Gx_hat")})
+    # the reference at every sampling instant, and at the end of the last period
+    ref_x, ref_v, ref_a = reference_arrays(scenario, np.arange(steps + 1) * dt)
+    log["x_c"][:] = ref_x[:steps]
+    # impedance model: exact discretization in the offset ε = x_c - x_d (see ImpedanceModel.discretize)
+    phi, gam = imp.discretize(dt)
+    eps = np.vstack((ref_x[0] - x_d, ref_v[0] - dx_d))  # (2, 3): ε and ε̇ per axis
+    inv_m, b_m, k_m = 1.0 / imp.mass_kg, imp.damping_n_s_m, imp.stiffness_n_m
     zeros3 = np.zeros(3)
+    is_rbf = isinstance(ctrl, RBFAdaptiveController)
     stopped: str | None = None
     k = 0
     try:
@@ -212,8 +234,10 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
             dx = jac @ dq
             f_e = wall.force(x) if wall is not None else zeros3
-            x_c, dx_c, ddx_c = ref.evaluate(t)
-            ddx_d = imp.acceleration(x_d, dx_d, x_c, dx_c, ddx_c, f_e)
+            x_d = ref_x[k] - eps[0]
+            dx_d = ref_v[k] - eps[1]
+            # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
+            ddx_d = ref_a[k] - inv_m * (f_e - b_m * eps[1] - k_m * eps[0])
             true = None
             if need_true:
                 mass = pin.crba(model, data, q)
@@ -225,22 +249,18 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             meas = Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e, true_matrices=true)
             f_x = ctrl.force(meas, x_d, dx_d, ddx_d)
             tau = jac.T @ f_x
-            row = (x_c, x_d, x, f_e, f_x)
-            for key, value in zip(LOG_VECTOR_KEYS, row, strict=True):
-                log[key][k] = value
+            log["x_d"][k], log["x"][k], log["F_e"][k], log["F_x"][k] = x_d, x, f_e, f_x
             log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
-            learned = ctrl.learned_matrices()
-            if learned is not None and true is not None:
-                log["err_Dx"][k] = np.linalg.norm(learned[0] - true[0])
-                log["err_Cx"][k] = np.linalg.norm(learned[1] - true[1])
-                log["err_Gx"][k] = np.linalg.norm(learned[2] - true[2])
-                log["rel_err_Gx"][k] = log["err_Gx"][k] / max(np.linalg.norm(true[2]), 1e-12)
-            if isinstance(ctrl, RBFAdaptiveController):
-                log["weight_norm"][k] = ctrl.weight_norm()
-            _guard(t, q, dq, x, x_d, f_x)
+            if true is not None:
+                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
+                if (learned := ctrl.learned_matrices()) is not None:
+                    mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
+            if is_rbf:
+                log["weight_norm"][k] = ctrl.weight_norm()  # type: ignore[attr-defined]
+            _guard(q, dq, x, x_d, f_x)
             for _ in range(scenario.substeps):
                 q, dq = plant.step(q, dq, tau, h)
-            x_d, dx_d = imp.step(x_d, dx_d, t, dt, ref, f_e)
+            eps = phi @ eps + np.outer(gam, f_e)
             ctrl.advance(dt)
             if progress is not None and k % PROGRESS_EVERY == 0:
                 progress(k, steps)
@@ -255,7 +275,12 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
         progress(k, steps)
     done = k if stopped else steps
     log = {key: val[:done] for key, val in log.items()}
-    result = Result(scenario=scenario, controller=kind, log=log, robot=robot, stopped=stopped,
+    mats = {key: val[:done] for key, val in mats.items()}
+    for name in ("Dx", "Cx", "Gx"):  # NaN where the controller learns none
+        axes = (1, 2) if name != "Gx" else (1,)
+        log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))
+    log["rel_err_Gx"] = log["err_Gx"] / np.maximum(np.linalg.norm(mats["Gx"], axis=1), 1e-12)
+    result = Result(scenario=scenario, controller=kind, log=log, matrices=mats, robot=robot, stopped=stopped,
                     metrics=compute_metrics(log, dt, time.perf_counter() - wall_start),
                     meta=_meta(scenario, kind, robot))
     if stopped:
@@ -267,17 +292,20 @@ class _Diverged(Exception):
     pass
 
 
-def _guard(t: float, q: FloatArray, dq: FloatArray, x: FloatArray, x_d: FloatArray, f_x: FloatArray) -> None:
-    """Stop on a non-finite or runaway state or command (the quantity is named)."""
+def _guard(q: FloatArray, dq: FloatArray, x: FloatArray, x_d: FloatArray, f_x: FloatArray) -> None:
+    """Stop on a non-finite or runaway state or command, naming the quantity. One cheap test per
+    step (NaN fails every comparison); the diagnosis only when it fails."""
+    err = x_d - x
+    if (dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2 and err.dot(err) < MAX_ERROR_M**2
+            and math.isfinite(q.dot(q) + f_x.dot(f_x))):
+        return
     for name, value in (("joint angles q", q), ("joint rates dq", dq), ("command F_x", f_x),
                         ("impedance trajectory x_d", x_d)):
         if not np.all(np.isfinite(value)):
             raise _Diverged(f"{name} became non-finite")
-    if float(np.max(np.abs(dq))) > MAX_JOINT_RATE_RAD_S:
+    if float(np.abs(dq).max()) > MAX_JOINT_RATE_RAD_S:
         raise _Diverged(f"a joint rate exceeded {MAX_JOINT_RATE_RAD_S:g} rad/s (dq = {np.round(dq, 2).tolist()})")
-    error = float(np.linalg.norm(x_d - x))
-    if error > MAX_ERROR_M:
-        raise _Diverged(f"the tracking error |x_d - x| = {error:.3g} m exceeded {MAX_ERROR_M:g} m")
+    raise _Diverged(f"the tracking error |x_d - x| = {np.linalg.norm(err):.3g} m exceeded {MAX_ERROR_M:g} m")
 
 
 def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float) -> dict[str, Any]:

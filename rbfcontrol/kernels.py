@@ -1,0 +1,154 @@
+"""Compiled kernels (numba) for the 1 kHz path.
+
+The profile of the pure-NumPy loop showed NumPy's per-call overhead (0.5-2 µs on 3-vectors) as the
+cost, not arithmetic: the RBF controller alone took about 35 µs a step in some 30 small array calls.
+These kernels do the same arithmetic in compiled loops, a few hundred nanoseconds each. They take
+preallocated outputs, so the loop allocates nothing for them. The maths is the paper's, with the
+equation numbers; ``tests/test_controllers.py`` checks them against a NumPy transcription of eqs.
+(18)-(23).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def gaussian_activations(centres, neg_half_inv_b2, u, out):  # type: ignore[no-untyped-def]
+    """``out[i] = exp(-‖u - c_i‖² / (2 b_i²))`` (rbf.py)."""
+    for i in range(centres.shape[0]):
+        acc = 0.0
+        for j in range(centres.shape[1]):
+            diff = u[j] - centres[i, j]
+            acc += diff * diff
+        out[i] = math.exp(acc * neg_half_inv_b2[i])
+
+
+@njit(cache=True)
+def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,  # type: ignore[no-untyped-def]
+                     lam, k_gain, k_s, boundary,
+                     cq, nbq, cz, nbz, wd, wc, wg, gamma, m_gain, n_gain,
+                     phi_q, phi_z, z, f_x, d_hat, c_hat, g_hat, rate_d, rate_c, rate_g):
+    """Eqs. (18)-(21) and the rates of eq. (23) for the RBF controller, into the given outputs.
+
+    Inputs are the measured state, the impedance trajectory, the gains (Λ, K, k_s, boundary layer φ;
+    φ = 0 for sgn), the layers (centres, -1/(2b²)) and weights (``wd``, ``wc`` (3, 3, l), ``wg`` (3, l)),
+    and the adaptation gains Γ, M, N. Outputs: activations, F_x, the learned D̂_x, Ĉ_x, Ĝ_x and the
+    weight rates (same shapes as the weights).
+    """
+    n = q.shape[0]
+    gaussian_activations(cq, nbq, q, phi_q)
+    for i in range(n):
+        z[i] = q[i]
+        z[n + i] = dq[i]
+    gaussian_activations(cz, nbz, z, phi_z)
+    e = np.empty(3)
+    r = np.empty(3)
+    dx_r = np.empty(3)
+    ddx_r = np.empty(3)
+    for i in range(3):
+        e[i] = x_d[i] - x[i]  # (18)
+        de = dx_d[i] - dx[i]
+        dx_r[i] = dx_d[i] + lam * e[i]  # (19)
+        r[i] = de + lam * e[i]  # (20)
+        ddx_r[i] = ddx_d[i] + lam * de
+    lq = phi_q.shape[0]
+    lz = phi_z.shape[0]
+    for a in range(3):
+        g_acc = 0.0
+        for node in range(lq):
+            g_acc += wg[a, node] * phi_q[node]
+            rate_g[a, node] = n_gain * phi_q[node] * r[a]  # (23), B̂
+        g_hat[a] = g_acc
+        for b in range(3):
+            d_acc = 0.0
+            for node in range(lq):
+                d_acc += wd[a, b, node] * phi_q[node]
+                rate_d[a, b, node] = gamma * phi_q[node] * ddx_r[b] * r[a]  # (23), Q̂
+            c_acc = 0.0
+            for node in range(lz):
+                c_acc += wc[a, b, node] * phi_z[node]
+                rate_c[a, b, node] = m_gain * phi_z[node] * dx_r[b] * r[a]  # (23), Â with ẋ_r
+            d_hat[a, b] = d_acc
+            c_hat[a, b] = c_acc
+    for a in range(3):  # (21)
+        model = g_hat[a]
+        for b in range(3):
+            model += d_hat[a, b] * ddx_r[b] + c_hat[a, b] * dx_r[b]
+        if boundary > 0.0:
+            robust = k_s * min(1.0, max(-1.0, r[a] / boundary))
+        else:
+            robust = k_s * (1.0 if r[a] > 0.0 else (-1.0 if r[a] < 0.0 else 0.0))
+        f_x[a] = model + f_e[a] + k_gain * r[a] + robust
+
+
+@njit(cache=True)
+def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out, gx_out):  # type: ignore[no-untyped-def]
+    """Eqs. (6)-(8), eq. (7) corrected, for a 3×3 J; returns the Frobenius condition number
+    ‖J‖_F ‖J⁻¹‖_F (inf for a singular J, outputs then untouched)."""
+    a00, a01, a02 = jac[0, 0], jac[0, 1], jac[0, 2]
+    a10, a11, a12 = jac[1, 0], jac[1, 1], jac[1, 2]
+    a20, a21, a22 = jac[2, 0], jac[2, 1], jac[2, 2]
+    c00 = a11 * a22 - a12 * a21
+    c01 = a12 * a20 - a10 * a22
+    c02 = a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if det == 0.0:
+        return np.inf
+    inv = np.empty((3, 3))
+    inv[0, 0], inv[0, 1], inv[0, 2] = c00, a02 * a21 - a01 * a22, a01 * a12 - a02 * a11
+    inv[1, 0], inv[1, 1], inv[1, 2] = c01, a00 * a22 - a02 * a20, a02 * a10 - a00 * a12
+    inv[2, 0], inv[2, 1], inv[2, 2] = c02, a01 * a20 - a00 * a21, a00 * a11 - a01 * a10
+    norm_j = 0.0
+    norm_inv = 0.0
+    for i in range(3):
+        for j in range(3):
+            inv[i, j] /= det
+            norm_j += jac[i, j] * jac[i, j]
+            norm_inv += inv[i, j] * inv[i, j]
+    # D J⁻¹ and (C - D J⁻¹ J̇), then J⁻ᵀ (·) J⁻¹ -- explicit loops: no BLAS call for 3×3
+    d_jinv = np.zeros((3, 3))
+    inner = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for m in range(3):
+                acc += mass[i, m] * inv[m, j]
+            d_jinv[i, j] = acc
+    for i in range(3):
+        for j in range(3):
+            acc = coriolis[i, j]
+            for m in range(3):
+                acc -= d_jinv[i, m] * jac_dot[m, j]
+            inner[i, j] = acc
+    for i in range(3):
+        g_acc = 0.0
+        for m in range(3):
+            g_acc += inv[m, i] * gravity[m]
+        gx_out[i] = g_acc  # (8)
+        for j in range(3):
+            d_acc = 0.0
+            c_acc = 0.0
+            for m in range(3):
+                d_acc += inv[m, i] * d_jinv[m, j]  # (6): J⁻ᵀ D J⁻¹
+                for p in range(3):
+                    c_acc += inv[m, i] * inner[m, p] * inv[p, j]  # (7), corrected
+            dx_out[i, j] = d_acc
+            cx_out[i, j] = c_acc
+    return math.sqrt(norm_j * norm_inv)
+
+
+@njit(cache=True)
+def rk4_stage(q, dq, kq, kv, c):  # type: ignore[no-untyped-def]
+    """``(q + c kq, dq + c kv)``: the state at an RK4 stage."""
+    return q + c * kq, dq + c * kv
+
+
+@njit(cache=True)
+def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):  # type: ignore[no-untyped-def]
+    """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a)."""
+    s = h / 6.0
+    return q + s * (dq + 2.0 * v2 + 2.0 * v3 + v4), dq + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
