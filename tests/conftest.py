@@ -1,0 +1,29 @@
+"""Shared fixtures: seeded randomness and temporary TOML files."""
+
+from __future__ import annotations
+
+import textwrap
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tables import SEED
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A fresh generator with the fixed seed: every test sees the same configurations."""
+    return np.random.default_rng(SEED)
+
+
+@pytest.fixture
+def write_toml(tmp_path: Path) -> Callable[[str, str], Path]:
+    """``write_toml(text, name="table.toml")`` writes a file in the test's temporary folder."""
+
+    def _write(text: str, name: str = "table.toml") -> Path:
+        path = tmp_path / name
+        path.write_text(textwrap.dedent(text))
+        return path
+
+    return _write
