@@ -45,6 +45,20 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .run import run_and_write
+
+    return run_and_write(scenario=args.scenario, controller=args.controller, duration_s=args.duration,
+                         out=args.out, figures=not args.no_figures, viewer=not args.no_viewer,
+                         quiet=args.quiet, live=args.live)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import view_command
+
+    return view_command(args.dir, port=args.port, once=args.once)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rbfcontrol",
@@ -60,16 +74,41 @@ def build_parser() -> argparse.ArgumentParser:
                       help="with --all-presets: write nothing, exit 1 if a file is out of date")
     urdf.set_defaults(func=_cmd_urdf)
 
+    sim = sub.add_parser("simulate", help="run one closed loop and write its results")
+    sim.add_argument("--scenario", default="paper",
+                     help="built-in scenario name (paper, paper-tuned, ...) or a scenario TOML file "
+                          "(default: paper)")
+    sim.add_argument("--controller", help="override the scenario's controller: rbf, pd or exact")
+    sim.add_argument("--duration", type=float, metavar="S", help="override the run length [s]")
+    sim.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario>/)")
+    sim.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    sim.add_argument("--no-viewer", action="store_true", help="do not write viewer.html")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar, no metrics table")
+    sim.add_argument("--live", action="store_true",
+                     help="show the run as it goes in meshcat's live viewer (127.0.0.1 only)")
+    sim.set_defaults(func=_cmd_simulate)
+
+    view = sub.add_parser("view", help="replay a recorded run in meshcat's live viewer (127.0.0.1 only)")
+    view.add_argument("dir", nargs="?", default=str(Path("results") / "paper"),
+                      help="a results folder written by `simulate` (default: results/paper)")
+    view.add_argument("--port", type=int, default=0, help="port of the web server (default: a free one)")
+    view.add_argument("--once", action="store_true", help="play the run once, then stop the server and exit")
+    view.set_defaults(func=_cmd_view)
+
     return parser
+
+
+def _show_warning(message: Warning | str, *_args: object, **_kwargs: object) -> None:
+    print(f"rbfcontrol: warning: {message}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings():  # restores the filters and showwarning on exit
             warnings.simplefilter("default")
-            warnings.formatwarning = lambda msg, cat, *_a, **_k: f"rbfcontrol: warning: {msg}\n"  # type: ignore[assignment]
+            warnings.showwarning = _show_warning
             return int(args.func(args))
     except RbfControlError as err:
         print(f"rbfcontrol: error: {err}", file=sys.stderr)

@@ -108,3 +108,12 @@ def contact_equilibrium(x_c: FloatArray, dx_c: FloatArray, model: ImpedanceModel
     x_d = x_c - (1.0 - ratio) * depth * n
     dx_d = dx_c - (1.0 - ratio) * float(n @ dx_c) * n
     return x_d, dx_d
+
+
+def quasi_static_force(x_c: FloatArray, model: ImpedanceModel, wall: Wall) -> FloatArray:
+    """Magnitude [N] of the quasi-static contact force for reference positions ``x_c`` (N, 3):
+    ``K_m K_e / (K_m + K_e) · max(n · x_c - p, 0)`` (Sect. 4: 127.06 N at 0.3 m penetration)."""
+    depth = np.maximum(np.asarray(x_c) @ wall.normal_array - wall.position_m, 0.0)
+    k_series = model.stiffness_n_m * wall.stiffness_n_m / (model.stiffness_n_m + wall.stiffness_n_m) \
+        if model.stiffness_n_m + wall.stiffness_n_m > 0 else 0.0
+    return k_series * depth

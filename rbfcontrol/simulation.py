@@ -177,7 +177,9 @@ class _Plant:
 
 
 def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
-             progress: Callable[[int, int], None] | None = None, log_true_matrices: bool = True) -> Result:
+             progress: Callable[[int, int], None] | None = None, log_true_matrices: bool = True,
+             observer: Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None] | None = None,
+             observer_period_s: float = 0.04) -> Result:
     """Run the closed loop of ``scenario`` (module docstring) and return its :class:`Result`.
 
     Args:
@@ -187,6 +189,8 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
         progress: called as ``progress(steps_done, steps_total)`` now and then.
         log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for ``err_*`` (the ``exact``
             controller needs them anyway).
+        observer: called as ``observer(t_s, q_rad, x_m, x_d_m, f_e_n)`` every ``observer_period_s`` [s]
+            of simulated time (e.g. a live viewer).
 
     Raises:
         SimulationError: the run stopped early; ``err.result`` holds the log so far.
@@ -224,6 +228,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     inv_m, b_m, k_m = 1.0 / imp.mass_kg, imp.damping_n_s_m, imp.stiffness_n_m
     zeros3 = np.zeros(3)
     is_rbf = isinstance(ctrl, RBFAdaptiveController)
+    observer_every = max(1, int(round(observer_period_s / dt)))
     stopped: str | None = None
     k = 0
     try:
@@ -264,6 +269,8 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             ctrl.advance(dt)
             if progress is not None and k % PROGRESS_EVERY == 0:
                 progress(k, steps)
+            if observer is not None and k % observer_every == 0:
+                observer(t, q, x, x_d, f_e)
         k = steps
     except SingularityError as err:
         stopped = f"stopped at t = {k * dt:.3f} s: {err}"

@@ -124,7 +124,10 @@ def choice(value: Any, options: Iterable[str], *, source: str, key: str, error: 
 def finite_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> npt.NDArray[np.float64]:
     """A Python-API argument as a finite float64 array of the expected shape (NaN never reaches
     Pinocchio, which would pass it through silently)."""
-    arr = np.asarray(value, dtype=np.float64)
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"must be numbers, got {value!r}", key=name) from err
     if shape is not None and arr.shape != shape:
         raise InputError(f"expected shape {shape}, got {arr.shape}", key=name)
     if not np.all(np.isfinite(arr)):

@@ -262,8 +262,6 @@ def test_puma560_on_the_command_line_warns_in_one_line_per_link_and_succeeds() -
     assert "link[1].inertia" in lines[0] and "link[3].inertia" in lines[1]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: cli.main() replaces warnings.formatwarning for good: "
-                   "catch_warnings() restores filters and showwarning, not formatwarning")
 def test_cli_main_leaves_the_warning_format_of_its_caller_alone(capsys: pytest.CaptureFixture[str]) -> None:
     before = warnings.formatwarning
     try:
@@ -596,8 +594,6 @@ def test_robot_refuses_q_of_the_wrong_shape(paper_3r: Robot, bad_q: object) -> N
         paper_3r.position(bad_q)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: validate.finite_array lets NumPy's ValueError ('could not "
-                   "convert string to float') escape instead of raising InputError naming the argument")
 def test_robot_refuses_non_numeric_q(paper_3r: Robot) -> None:
     with pytest.raises(InputError, match=r"q: "):
         paper_3r.position(["a", "b", "c"])
