@@ -66,6 +66,7 @@ def format_metrics(result: Result) -> str:
         ("RMS reference error |x_c - x|", m["rms_reference_error_m"], 1e3, "mm"),
         ("peak contact force", m["peak_force_N"], 1.0, "N"),
         ("final relative error of Ĝ_x", m["final_rel_err_Gx"], 100.0, "%"),
+        ("mean relative error of Ĝ_x, last 2 s", m["mean_rel_err_Gx_last_2s"], 100.0, "%"),
         ("chattering (total variation of F_x)", m["chattering_N_per_s"], 1.0, "N/s"),
         ("simulated", m["sim_seconds"], 1.0, "s"),
         ("wall time", m["wall_seconds"], 1.0, "s"),

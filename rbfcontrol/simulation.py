@@ -335,6 +335,8 @@ def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float
         "rms_impedance_error_last_2s_m": rms(imp_err[last]),
         "peak_force_N": float(force.max()) if steps else math.nan,
         "final_rel_err_Gx": float(log["rel_err_Gx"][-1]) if steps else math.nan,
+        # the final value is one instant; the mean over the last 2 s says how well Ĝ_x holds
+        "mean_rel_err_Gx_last_2s": float(np.mean(log["rel_err_Gx"][last])) if steps else math.nan,
         "final_err_Dx": float(log["err_Dx"][-1]) if steps else math.nan,
         "final_err_Cx": float(log["err_Cx"][-1]) if steps else math.nan,
         "chattering_N_per_s": chatter,
