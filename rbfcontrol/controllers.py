@@ -142,12 +142,17 @@ class AdaptationGains:
         m: M of the Ĉ_x weights (paper: 0.8) [kg/m²] (weights [kg/s], M ẋ_r r in [kg/s²]).
         n: N of the Ĝ_x weights (paper: 0.6) [N/m] (weights [N], N r in [N/s]).
         sigma_1_s: σ-modification leakage [1/s]: ``Ŵ̇ = law - σ Ŵ``; 0 is the paper's law.
+        projection: bound on the Frobenius norm of each network's weights (D̂, Ĉ, Ĝ separately); after
+            each update a network outside the ball is scaled back onto it. 0 = off.
+        dead_zone_m_s: [m/s] no adaptation while ‖r‖ is below it (noise does not drive the weights). 0 = off.
     """
 
     gamma: float = 0.4
     m: float = 0.8
     n: float = 0.6
     sigma_1_s: float = 0.0
+    projection: float = 0.0
+    dead_zone_m_s: float = 0.0
 
 
 class RBFNetworks:
@@ -183,8 +188,9 @@ class RBFAdaptiveController(Controller):
 
     (NOTES.md: the C_x law uses ẋ_r, a velocity). The rates are sampled with the control law and held
     over the period, so the weights advance by ``dt × rate`` (the discrete-time law a real controller
-    at 1 kHz would run). With σ > 0 (σ-modification, beyond the paper) ``- σ Ŵ`` is added to each rate.
-    The arithmetic runs in :func:`rbfcontrol.kernels.rbf_control_step`.
+    at 1 kHz would run). Beyond the paper, as options (:class:`AdaptationGains`): σ-modification adds
+    ``- σ Ŵ`` to each rate; a dead zone stops adaptation while ‖r‖ < r₀; projection keeps each network's
+    weights in a ball. The arithmetic runs in :func:`rbfcontrol.kernels.rbf_control_step`.
     """
 
     name = "rbf"
@@ -199,6 +205,7 @@ class RBFAdaptiveController(Controller):
         self._rate_views = networks.split(self._rates)
         self._phi_q, self._phi_z, self._z = np.empty(lq), np.empty(lz), np.empty(networks.c.layer.dim)
         self._f_x = np.empty(3)
+        self._r = np.empty(3)
         self._learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
         self._fresh = False
 
@@ -209,7 +216,7 @@ class RBFAdaptiveController(Controller):
                          g.lambda_1_s, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s,
                          net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
                          net.c.layer.neg_half_inv_b2, net.d.weights, net.c.weights, net.g.weights,
-                         a.gamma, a.m, a.n, self._phi_q, self._phi_z, self._z, self._f_x,
+                         a.gamma, a.m, a.n, self._phi_q, self._phi_z, self._z, self._f_x, self._r,
                          self._learned[0], self._learned[1], self._learned[2], rd, rc, rg)
         self._fresh = True
         return self._f_x.copy()
@@ -217,12 +224,19 @@ class RBFAdaptiveController(Controller):
     def advance(self, dt_s: float) -> None:
         if not self._fresh:
             return
-        flat = self.networks.flat
-        sigma = self.adaptation.sigma_1_s
-        if sigma > 0:
-            flat *= 1.0 - sigma * dt_s
-        flat += dt_s * self._rates
         self._fresh = False
+        a = self.adaptation
+        if a.dead_zone_m_s > 0 and float(self._r @ self._r) < a.dead_zone_m_s**2:
+            return
+        flat = self.networks.flat
+        if a.sigma_1_s > 0:
+            flat *= 1.0 - a.sigma_1_s * dt_s
+        flat += dt_s * self._rates
+        if a.projection > 0:
+            for weights in self.networks.split(flat):
+                norm = float(np.sqrt(np.vdot(weights, weights)))
+                if norm > a.projection:
+                    weights *= a.projection / norm
 
     def learned_matrices(self) -> Matrices | None:
         return self._learned

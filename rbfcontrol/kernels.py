@@ -31,13 +31,13 @@ def gaussian_activations(centres, neg_half_inv_b2, u, out):  # type: ignore[no-u
 def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,  # type: ignore[no-untyped-def]
                      lam, k_gain, k_s, boundary,
                      cq, nbq, cz, nbz, wd, wc, wg, gamma, m_gain, n_gain,
-                     phi_q, phi_z, z, f_x, d_hat, c_hat, g_hat, rate_d, rate_c, rate_g):
+                     phi_q, phi_z, z, f_x, r_out, d_hat, c_hat, g_hat, rate_d, rate_c, rate_g):
     """Eqs. (18)-(21) and the rates of eq. (23) for the RBF controller, into the given outputs.
 
     Inputs are the measured state, the impedance trajectory, the gains (Λ, K, k_s, boundary layer φ;
     φ = 0 for sgn), the layers (centres, -1/(2b²)) and weights (``wd``, ``wc`` (3, 3, l), ``wg`` (3, l)),
-    and the adaptation gains Γ, M, N. Outputs: activations, F_x, the learned D̂_x, Ĉ_x, Ĝ_x and the
-    weight rates (same shapes as the weights).
+    and the adaptation gains Γ, M, N. Outputs: activations, F_x, r (eq. 20), the learned D̂_x, Ĉ_x, Ĝ_x
+    and the weight rates (same shapes as the weights).
     """
     n = q.shape[0]
     gaussian_activations(cq, nbq, q, phi_q)
@@ -83,6 +83,7 @@ def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,  # type: ignore[no-unt
         else:
             robust = k_s * (1.0 if r[a] > 0.0 else (-1.0 if r[a] < 0.0 else 0.0))
         f_x[a] = model + f_e[a] + k_gain * r[a] + robust
+        r_out[a] = r[a]
 
 
 @njit(cache=True)

@@ -12,8 +12,8 @@ array ``W`` of shape (rows, cols, l) and ``M̂ = W · φ(u)``.
 
 Centre rules (:func:`centres`): ``line`` puts the l centres on the diagonal of a box, each input
 taking the same l equally spaced values (the textbook code's ``c = [-1.5 ... 1.5]`` for every input);
-``grid`` is the full tensor grid of ``nodes`` values per input (l = nodes^m); ``path`` takes l samples
-of the reference path's inverse kinematics; ``given`` takes them from the scenario. Width rules:
+``grid`` is the full tensor grid of ``nodes`` values per input (l = nodes^m); ``path`` takes l of the
+samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``given`` takes them from the scenario. Width rules:
 ``fixed`` b, or ``spacing``: b = factor × the median distance from a centre to its nearest neighbour.
 """
 
@@ -82,11 +82,24 @@ def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: Float
         axes = [np.linspace(lo, hi, nodes) for lo, hi in zip(low, high, strict=True)]
         return np.array(list(itertools.product(*axes)))
     if rule == "path":
-        index = np.linspace(0, len(samples) - 1, nodes).round().astype(int)
-        return np.asarray(samples, dtype=float)[index]
+        return farthest_points(np.asarray(samples, dtype=float), nodes)
     if rule == "given":
         return np.asarray(given, dtype=float)
     raise InputError(f"unknown centre rule {rule!r}", key="controller.rbf.centres")
+
+
+def farthest_points(samples: FloatArray, count: int) -> FloatArray:
+    """``count`` rows of ``samples`` spread as far apart as possible: greedy farthest-point sampling
+    from the first row (deterministic). Unlike equal time steps it does not stack centres on a path that
+    repeats itself (a circle run 30 times), and it covers a path by extent, not by duration."""
+    count = min(count, len(samples))
+    chosen = [0]
+    dist = np.linalg.norm(samples - samples[0], axis=1)
+    for _ in range(count - 1):
+        nxt = int(np.argmax(dist))
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(samples - samples[nxt], axis=1))
+    return samples[np.array(chosen)]
 
 
 def widths(rule: str, centre_array: FloatArray, *, width: float = 10.0, factor: float = 1.0) -> FloatArray:

@@ -41,6 +41,8 @@ SCHEMA: dict[str, dict[str, str]] = {
     "controller": {"kind": "rbf | pd | exact", "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
                    "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "Γ of D̂_x",
                    "m": "M of Ĉ_x", "n": "N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",
+                   "projection": "[-] bound on each network's weight norm; 0 = off",
+                   "dead_zone": "[m/s] no adaptation while |r| is below it; 0 = off",
                    "rbf": "table of network options"},
     "controller.rbf": {"centres": "line | grid | path | given", "nodes": "[-] nodes (per input for grid)",
                        "q_box": "[rad] [low, high] of every joint (line, grid)",
@@ -48,11 +50,20 @@ SCHEMA: dict[str, dict[str, str]] = {
                        "width_rule": "fixed | spacing", "width": "[rad or rad/s] b for 'fixed'",
                        "width_factor": "[-] b = factor × centre spacing for 'spacing'",
                        "centres_q": "[rad] (l, n) given centres on q",
-                       "centres_z": "[rad, rad/s] (l, 2n) given centres on z"},
+                       "centres_z": "[rad, rad/s] (l, 2n) given centres on z",
+                       "initial": "zero | fit: initial weights, or a least-squares fit to Pinocchio's matrices "
+                                  "in a tube around the path (rbfcontrol.fitting)",
+                       "fit_samples": "[-] states sampled for initial = 'fit' (default 2000)"},
     "simulation": {"duration": "[s]", "dt": "[s] control period", "integrator": "rk4 | euler",
-                   "substeps": "[-] plant steps per control period", "start": "equilibrium | reference",
-                   "seed": "[-] random seed (noise)"},
+                   "substeps": "[-] plant steps per control period, or 'auto' (default: enough for the wall)",
+                   "start": "equilibrium | reference", "seed": "[-] random seed (noise)"},
+    "sensor": {"noise_std": "[N] standard deviation of white noise on each axis of the measured F_e",
+               "dropout": "[s] [start, end] window in which the force sensor fails",
+               "dropout_mode": "zero | hold: what the failed sensor reads (0 N, or its last value)"},
+    "payload": {"mass": "[kg] point mass added at the tip, unknown to the controller",
+                "time": "[s] when it is added", "offset": "[m] its position in the ee frame"},
 }
+TOP_KEYS = ("extends", *(k for k in SCHEMA if k != "controller.rbf"))
 
 
 @dataclass(frozen=True)
@@ -66,6 +77,32 @@ class RBFOptions:
     width_factor: float = 1.0
     centres_q: np.ndarray | None = None
     centres_z: np.ndarray | None = None
+    initial: str = "zero"
+    fit_samples: int = 2000
+
+
+@dataclass(frozen=True)
+class SensorFaults:
+    """The force sensor as the controller and impedance model read it (the plant feels the true F_e).
+
+    Attributes:
+        noise_std_n: σ [N] of zero-mean white Gaussian noise per axis, per sample (0 = none).
+        dropout_s: (start, end) [s] window of sensor failure, or None.
+        dropout_mode: ``zero`` (reads 0 N) or ``hold`` (repeats its last good value).
+    """
+
+    noise_std_n: float = 0.0
+    dropout_s: tuple[float, float] | None = None
+    dropout_mode: str = "zero"
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A point mass [kg] attached at the tip at ``time_s`` [s], ``offset_m`` (3,) [m] in the ee frame."""
+
+    mass_kg: float = 0.0
+    time_s: float = 0.0
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -86,9 +123,11 @@ class Scenario:
     duration_s: float
     dt_s: float
     integrator: str = "rk4"
-    substeps: int = 1
+    substeps: int | None = None  # None: as many as the wall's stiffness needs (simulation.plant_substeps)
     start: str = "equilibrium"
     seed: int = 0
+    sensor: SensorFaults = SensorFaults()
+    payload: Payload | None = None
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     # loading
@@ -102,17 +141,17 @@ class Scenario:
             path = Path(text)
         else:
             raise UnknownNameError("scenario", text, scenario_names())
-        data = v.load_toml(path, ScenarioError)
+        data = _resolve_extends(v.load_toml(path, ScenarioError), path, seen=(path.resolve(),))
         return cls.from_dict(data, name=path.stem, source=str(path), base_dir=path.parent)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, name: str = "custom", source: str = "<scenario>",
                   base_dir: Path | None = None) -> Scenario:
         s = source
-        v.check_keys(data, SCHEMA.keys() - {"controller.rbf"}, source=s, prefix="", error=_E,
+        v.check_keys(data, TOP_KEYS, source=s, prefix="", error=_E,
                      required=("robot", "trajectory", "impedance", "controller", "simulation"))
         tables = {key: _table(data, key, s) for key in ("robot", "trajectory", "environment", "impedance",
-                                                         "controller", "simulation")}
+                                                         "controller", "simulation", "sensor", "payload")}
         for key, table in tables.items():
             v.check_keys(table, SCHEMA[key], source=s, prefix=f"{key}.", error=_E)
         robot = dict(tables["robot"])
@@ -166,8 +205,12 @@ class Scenario:
         adaptation = AdaptationGains(gamma=_num(ctl, "gamma", 0.4, s, "controller", minimum=0.0),
                                      m=_num(ctl, "m", 0.8, s, "controller", minimum=0.0),
                                      n=_num(ctl, "n", 0.6, s, "controller", minimum=0.0),
-                                     sigma_1_s=_num(ctl, "sigma", 0.0, s, "controller", minimum=0.0))
+                                     sigma_1_s=_num(ctl, "sigma", 0.0, s, "controller", minimum=0.0),
+                                     projection=_num(ctl, "projection", 0.0, s, "controller", minimum=0.0),
+                                     dead_zone_m_s=_num(ctl, "dead_zone", 0.0, s, "controller", minimum=0.0))
         rbf = _rbf_options(ctl.get("rbf", {}), s)
+        sensor = _sensor(tables["sensor"], s)
+        payload = _payload(tables["payload"], s)
 
         sim = tables["simulation"]
         duration = _num(sim, "duration", 10.0, s, "simulation", minimum=0.0, strict=True)
@@ -175,9 +218,12 @@ class Scenario:
         if dt > duration:
             raise _E(f"must not exceed simulation.duration ({duration:g} s), got {dt:g} s", source=s,
                      key="simulation.dt")
-        substeps = sim.get("substeps", 1)
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise _E(f"must be a whole number >= 1, got {substeps!r}", source=s, key="simulation.substeps")
+        substeps = sim.get("substeps", "auto")
+        if substeps == "auto":
+            substeps = None
+        elif isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise _E(f"must be a whole number >= 1 or 'auto', got {substeps!r}", source=s,
+                     key="simulation.substeps")
         seed = sim.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise _E(f"must be a whole number >= 0, got {seed!r}", source=s, key="simulation.seed")
@@ -189,7 +235,7 @@ class Scenario:
             substeps=substeps,
             start=v.choice(sim.get("start", "equilibrium"), ("equilibrium", "reference"), source=s,
                            key="simulation.start", error=_E),
-            seed=seed, raw=data)
+            seed=seed, sensor=sensor, payload=payload, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""
@@ -214,6 +260,55 @@ class Scenario:
         if "dh" in spec:
             return Robot.from_dh(DHTable.from_toml(str(spec["dh"])), **kwargs)
         return Robot.from_urdf(str(spec["urdf"]), ee_frame=str(spec.get("ee_frame", "ee")), **kwargs)
+
+
+def _resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...]) -> dict[str, Any]:
+    """``extends = "NAME"`` (a built-in) or ``"file.toml"`` (relative to this file): the base's tables,
+    updated key by key with this file's."""
+    base_name = data.pop("extends", None)
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise _E(f"must be a scenario name or file, got {base_name!r}", source=str(path), key="extends")
+    if base_name in scenario_names():
+        base_path = _SCENARIO_DIR / f"{base_name}.toml"
+    elif base_name.endswith(".toml"):
+        base_path = path.parent / base_name
+    else:
+        raise UnknownNameError("scenario", base_name, scenario_names(), source=f"{path}: extends")
+    if base_path.resolve() in seen:
+        raise _E(f"extends itself through {base_name!r}", source=str(path), key="extends")
+    base = _resolve_extends(v.load_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
+    return _merge(base, data)
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, Mapping) and isinstance(out.get(key), dict) \
+            else value
+    return out
+
+
+def _sensor(table: Mapping[str, Any], source: str) -> SensorFaults:
+    dropout = None
+    if "dropout" in table:
+        window = v.vector(table["dropout"], 2, source=source, key="sensor.dropout", error=_E, minimum=0.0)
+        if not window[0] < window[1]:
+            raise _E(f"start must be before end, got {window.tolist()} s", source=source, key="sensor.dropout")
+        dropout = (float(window[0]), float(window[1]))
+    return SensorFaults(noise_std_n=_num(table, "noise_std", 0.0, source, "sensor", minimum=0.0), dropout_s=dropout,
+                        dropout_mode=v.choice(table.get("dropout_mode", "zero"), ("zero", "hold"), source=source,
+                                              key="sensor.dropout_mode", error=_E))
+
+
+def _payload(table: Mapping[str, Any], source: str) -> Payload | None:
+    if not table:
+        return None
+    offset = v.vector(table.get("offset", [0.0, 0.0, 0.0]), 3, source=source, key="payload.offset", error=_E)
+    return Payload(mass_kg=_num(table, "mass", 0.0, source, "payload", minimum=0.0),
+                   time_s=_num(table, "time", 0.0, source, "payload", minimum=0.0),
+                   offset_m=(float(offset[0]), float(offset[1]), float(offset[2])))
 
 
 def scenario_names() -> list[str]:
@@ -243,9 +338,7 @@ def _rbf_options(table: Any, source: str) -> RBFOptions:
     v.check_keys(table, SCHEMA[prefix], source=s, prefix=f"{prefix}.", error=_E)
     rule = v.choice(table.get("centres", "line"), ("line", "grid", "path", "given"), source=s,
                     key=f"{prefix}.centres", error=_E)
-    nodes = table.get("nodes", 7)
-    if isinstance(nodes, bool) or not isinstance(nodes, int) or not 1 <= nodes <= 2000:
-        raise _E(f"must be a whole number from 1 to 2000, got {nodes!r}", source=s, key=f"{prefix}.nodes")
+    nodes = _whole(table.get("nodes", 7), 1, 2000, s, f"{prefix}.nodes")
     boxes = []
     for key, default in (("q_box", (-1.5, 1.5)), ("dq_box", (-1.5, 1.5))):
         box = v.vector(table.get(key, default), 2, source=s, key=f"{prefix}.{key}", error=_E)
@@ -269,7 +362,16 @@ def _rbf_options(table: Any, source: str) -> RBFOptions:
                      strict_minimum=True),
         width_factor=v.real(table.get("width_factor", 1.0), source=s, key=f"{prefix}.width_factor", error=_E,
                             minimum=0.0, strict_minimum=True),
-        centres_q=given["centres_q"], centres_z=given["centres_z"])
+        centres_q=given["centres_q"], centres_z=given["centres_z"],
+        initial=v.choice(table.get("initial", "zero"), ("zero", "fit"), source=s, key=f"{prefix}.initial",
+                         error=_E),
+        fit_samples=_whole(table.get("fit_samples", 2000), 10, 100_000, s, f"{prefix}.fit_samples"))
+
+
+def _whole(value: Any, low: int, high: int, source: str, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise _E(f"must be a whole number from {low} to {high}, got {value!r}", source=source, key=key)
+    return value
 
 
 def _is_matrix(value: Any) -> bool:

@@ -41,9 +41,15 @@ from .scenario import Scenario
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: A run stops when a joint rate exceeds this [rad/s] or the tracking error exceeds MAX_ERROR_M [m].
+#: A run stops when the joint rates' norm exceeds this [rad/s], the tracking error exceeds MAX_ERROR_M [m] or
+#: the adaptive weights' norm exceeds MAX_WEIGHT_NORM [-] (a drifting or diverging adaptive law).
 MAX_JOINT_RATE_RAD_S = 100.0
 MAX_ERROR_M = 1.0
+MAX_WEIGHT_NORM = 1.0e6
+#: Bound on ω h for the plant step h against the wall, ω = √(K_e / m_n) with m_n the smallest mass the
+#: tip shows along the wall normal on the path. RK4 is stable to ω h ≈ 2.8; at 0.5 its error per step on
+#: the contact oscillation is ~1e-4, which keeps the contact force smooth.
+MAX_OMEGA_STEP = 0.5
 PROGRESS_EVERY = 200  # steps between progress callbacks
 
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_x")
@@ -55,7 +61,8 @@ LOG_ERROR_KEYS = ("err_Dx", "err_Cx", "err_Gx")
 class Result:
     """One closed-loop run: the log (DESIGN.md ``log.npz`` arrays), its metrics and provenance.
 
-    ``log`` also holds ``rel_err_Gx`` (N,) and ``weight_norm`` (N,) beyond the contract; ``matrices``
+    ``log["F_e"]`` is the true contact force; ``F_e_measured`` (N, 3) is what the sensor gave the
+    controller (noise, dropout). ``log`` also holds ``rel_err_Gx`` (N,) and ``weight_norm`` (N,); ``matrices``
     holds the true ``Dx``, ``Cx`` (N, 3, 3), ``Gx`` (N, 3) and the learned ``Dx_hat``, ``Cx_hat``, ``Gx_hat``
     (NaN where nothing is learned).
     ``stopped`` is None for a complete run, else why and when it stopped.
@@ -96,8 +103,12 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, q_path: FloatAr
             raise ScenarioError(f"centres must have {dim} columns, got {c.shape[1]}", source=scenario.source,
                                 key="controller.rbf")
         layers.append(GaussianLayer(c, widths(opt.width_rule, c, width=opt.width, factor=opt.width_factor)))
-    return RBFAdaptiveController(gains=scenario.gains, adaptation=scenario.adaptation,
-                                 networks=RBFNetworks(layers[0], layers[1]))
+    networks = RBFNetworks(layers[0], layers[1])
+    if opt.initial == "fit":  # warm start: least squares to Pinocchio's matrices around the path
+        from .fitting import fit, tube_samples
+
+        fit(networks, tube_samples(scenario, robot, opt.fit_samples, seed=scenario.seed))
+    return RBFAdaptiveController(gains=scenario.gains, adaptation=scenario.adaptation, networks=networks)
 
 
 def plan(scenario: Scenario, robot: Robot) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
@@ -176,6 +187,65 @@ class _Plant:
         return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)  # type: ignore[no-any-return]
 
 
+def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:
+    """Plant steps per control period: ``scenario.substeps``, or (``None``, 'auto') the fewest with
+    ω h <= MAX_OMEGA_STEP against the wall. An explicit count that is too coarse is refused, with the
+    step it would need."""
+    wall = scenario.wall
+    if wall is None or wall.stiffness_n_m <= 0:
+        return scenario.substeps or 1
+    n = wall.normal_array
+    masses = []
+    for q in q_path[:: max(1, len(q_path) // 200)]:
+        jac = robot.jacobian_unchecked(q)
+        mass = pin.crba(robot.model, robot.data, q)
+        masses.append(1.0 / float(n @ jac @ np.linalg.solve(mass, jac.T @ n)))
+    m_n = min(masses)
+    omega = math.sqrt(wall.stiffness_n_m / m_n)
+    h_max = MAX_OMEGA_STEP / omega
+    needed = max(1, math.ceil(scenario.dt_s / h_max - 1e-9))
+    if scenario.substeps is None:
+        return needed
+    if scenario.substeps < needed:
+        from .errors import ScenarioError
+
+        raise ScenarioError(
+            f"{scenario.substeps} plant step(s) per period give h = {scenario.dt_s / scenario.substeps:.3g} s, "
+            f"but the wall (K_e = {wall.stiffness_n_m:g} N/m against a tip mass of {m_n:.3g} kg, "
+            f"ω = {omega:.3g} rad/s) needs h <= {h_max:.3g} s: use substeps >= {needed} or 'auto'",
+            source=scenario.source, key="simulation.substeps")
+    return scenario.substeps
+
+
+class _ForceSensor:
+    """The measured F_e: the true force with the scenario's noise and dropout (SensorFaults)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.faults = scenario.sensor
+        self.rng = np.random.default_rng(scenario.seed)
+        self.last = np.zeros(3)
+        self.active = self.faults.noise_std_n > 0 or self.faults.dropout_s is not None
+
+    def read(self, t_s: float, f_true: FloatArray) -> FloatArray:
+        if not self.active:
+            return f_true
+        f = self.faults
+        if f.dropout_s is not None and f.dropout_s[0] <= t_s < f.dropout_s[1]:
+            return self.last.copy() if f.dropout_mode == "hold" else np.zeros(3)
+        value = f_true + self.rng.normal(0.0, f.noise_std_n, 3) if f.noise_std_n > 0 else f_true
+        self.last = value
+        return value
+
+
+def add_payload(robot: Robot, mass_kg: float, offset_m: FloatArray) -> None:
+    """Attach a point mass [kg] at ``offset_m`` [m] in the end-effector frame to the body that carries it
+    (the plant's model is changed in place: from now on D, C, G and ABA include it)."""
+    frame = robot.model.frames[robot.ee_id]
+    lever = frame.placement.act(np.asarray(offset_m, dtype=float))
+    joint = frame.parentJoint
+    robot.model.inertias[joint] = robot.model.inertias[joint] + pin.Inertia(mass_kg, lever, np.zeros((3, 3)))
+
+
 def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
              progress: Callable[[int, int], None] | None = None, log_true_matrices: bool = True,
              observer: Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None] | None = None,
@@ -206,13 +276,17 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     need_true = log_true_matrices or isinstance(ctrl, ExactController)
 
     model, data, fid = robot.model, robot.data, robot.ee_id
+    substeps = plant_substeps(scenario, robot, q_path)
     plant = _Plant(robot, scenario)
+    sensor = _ForceSensor(scenario)
+    payload = scenario.payload
+    payload_step = int(round(payload.time_s / scenario.dt_s)) if payload is not None else -1
     wall, imp = scenario.wall, scenario.impedance
     dt = scenario.dt_s
     steps = int(round(scenario.duration_s / dt))
-    h = dt / scenario.substeps
+    h = dt / substeps
     n = robot.n
-    log = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
+    log = {k: np.full((steps, 3), np.nan) for k in (*LOG_VECTOR_KEYS, "F_e_measured")}
     log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
     log.update({k: np.full(steps, np.nan) for k in (*LOG_ERROR_KEYS, "rel_err_Gx", "weight_norm")})
     log["t"] = np.arange(steps) * dt
@@ -234,11 +308,14 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     try:
         for k in range(steps):
             t = k * dt
+            if k == payload_step and payload is not None:
+                add_payload(robot, payload.mass_kg, np.asarray(payload.offset_m))
             pin.computeJointJacobians(model, data, q)
             x = pin.updateFramePlacement(model, data, fid).translation.copy()
             jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
             dx = jac @ dq
-            f_e = wall.force(x) if wall is not None else zeros3
+            f_true = wall.force(x) if wall is not None else zeros3
+            f_e = sensor.read(t, f_true)  # what the controller and the impedance model see
             x_d = ref_x[k] - eps[0]
             dx_d = ref_v[k] - eps[1]
             # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
@@ -254,16 +331,19 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             meas = Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e, true_matrices=true)
             f_x = ctrl.force(meas, x_d, dx_d, ddx_d)
             tau = jac.T @ f_x
-            log["x_d"][k], log["x"][k], log["F_e"][k], log["F_x"][k] = x_d, x, f_e, f_x
+            log["x_d"][k], log["x"][k], log["F_e"][k], log["F_x"][k] = x_d, x, f_true, f_x
+            log["F_e_measured"][k] = f_e
             log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
             if true is not None:
                 mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
                 if (learned := ctrl.learned_matrices()) is not None:
                     mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
             if is_rbf:
-                log["weight_norm"][k] = ctrl.weight_norm()  # type: ignore[attr-defined]
+                log["weight_norm"][k] = wnorm = ctrl.weight_norm()  # type: ignore[attr-defined]
+                if not wnorm < MAX_WEIGHT_NORM:
+                    raise _Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
             _guard(q, dq, x, x_d, f_x)
-            for _ in range(scenario.substeps):
+            for _ in range(substeps):
                 q, dq = plant.step(q, dq, tau, h)
             eps = phi @ eps + np.outer(gam, f_e)
             ctrl.advance(dt)
@@ -289,7 +369,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     log["rel_err_Gx"] = log["err_Gx"] / np.maximum(np.linalg.norm(mats["Gx"], axis=1), 1e-12)
     result = Result(scenario=scenario, controller=kind, log=log, matrices=mats, robot=robot, stopped=stopped,
                     metrics=compute_metrics(log, dt, time.perf_counter() - wall_start),
-                    meta=_meta(scenario, kind, robot))
+                    meta=_meta(scenario, kind, robot, substeps))
     if stopped:
         raise SimulationError(stopped, time_s=done * dt, result=result)
     return result
@@ -310,8 +390,9 @@ def _guard(q: FloatArray, dq: FloatArray, x: FloatArray, x_d: FloatArray, f_x: F
                         ("impedance trajectory x_d", x_d)):
         if not np.all(np.isfinite(value)):
             raise _Diverged(f"{name} became non-finite")
-    if float(np.abs(dq).max()) > MAX_JOINT_RATE_RAD_S:
-        raise _Diverged(f"a joint rate exceeded {MAX_JOINT_RATE_RAD_S:g} rad/s (dq = {np.round(dq, 2).tolist()})")
+    if not dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2:
+        raise _Diverged(f"the joint rates' norm |dq| exceeded {MAX_JOINT_RATE_RAD_S:g} rad/s "
+                        f"(dq = {np.round(dq, 2).tolist()} rad/s)")
     raise _Diverged(f"the tracking error |x_d - x| = {np.linalg.norm(err):.3g} m exceeded {MAX_ERROR_M:g} m")
 
 
@@ -347,10 +428,10 @@ def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float
     return {k: (None if isinstance(val, float) and not math.isfinite(val) else val) for k, val in metrics.items()}
 
 
-def _meta(scenario: Scenario, controller: str, robot: Robot) -> dict[str, Any]:
+def _meta(scenario: Scenario, controller: str, robot: Robot, substeps: int) -> dict[str, Any]:
     return {"scenario": scenario.name, "scenario_source": scenario.source, "controller": controller,
             "robot": robot.name, "dt_s": scenario.dt_s, "start": scenario.start, "seed": scenario.seed,
-            "integrator": scenario.integrator, "substeps": scenario.substeps,
+            "integrator": scenario.integrator, "substeps": substeps,
             "versions": {"rbfcontrol": __version__, "pinocchio": pin.__version__, "numpy": np.__version__}}
 
 
