@@ -13,9 +13,10 @@ import itertools
 import numpy as np
 import numpy.typing as npt
 
-from .errors import SingularityError, UnreachableTrajectoryError
+from .errors import NotSquareError, SingularityError, UnreachableTrajectoryError
 from .impedance import ImpedanceModel, Wall, contact_equilibrium
 from .robot import Robot
+from .scenario import Scenario
 from .trajectories import Spiral
 
 FloatArray = npt.NDArray[np.float64]
@@ -56,8 +57,8 @@ def initial_configuration(robot: Robot, x_m: FloatArray, seed_rad: FloatArray | 
         if cond < best_cond:
             best, best_cond = q, cond
     if best is None:
-        raise UnreachableTrajectoryError(f"no joint configuration reaches {np.round(x_m, 4).tolist()} m "
-                                         "within the joint limits", time_s=0.0)
+        raise UnreachableTrajectoryError(f"at t = 0.00 s no joint configuration reaches the start point "
+                                         f"{np.round(x_m, 4).tolist()} m within the joint limits", time_s=0.0)
     return best
 
 
@@ -104,3 +105,45 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
                 f"{robot.max_condition:g})", time_s=float(t)) from SingularityError("", condition_number=cond)
         out[i] = q
     return out
+
+
+def plan(scenario: Scenario, robot: Robot) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+                                                     FloatArray]:
+    """Feasibility before the run: the start state and the joint path along the impedance path.
+
+    Returns ``(q0, dq0, x_d0, dx_d0, q_path, dq_path)``; raises UnreachableTrajectoryError."""
+    if robot.n != 3:
+        raise NotSquareError(f"the workspace controllers need a 3-joint arm; {robot.name!r} has {robot.n}")
+    ref = scenario.trajectory
+    xc0, vc0, _ = ref.evaluate(0.0)
+    if scenario.start == "equilibrium" and scenario.wall is not None:
+        x_d0, dx_d0 = contact_equilibrium(xc0, vc0, scenario.impedance, scenario.wall)
+    else:  # the paper's verbatim x(0) = x_c(0)
+        x_d0, dx_d0 = xc0.copy(), vc0.copy()
+    seed = None
+    if "ik_seed_deg" in scenario.robot:
+        seed = np.radians(np.asarray(scenario.robot["ik_seed_deg"], dtype=float))
+    q0 = initial_configuration(robot, x_d0, seed)
+    times, path, vel = scenario_path(scenario)
+    q_path = check_path(robot, times, path, q0)
+    dq_path = np.array([np.linalg.solve(robot.jacobian_unchecked(q), v) for q, v in zip(q_path, vel, strict=True)])
+    dq0 = np.linalg.solve(robot.jacobian_unchecked(q0), dx_d0)
+    return q0, dq0, x_d0, dx_d0, q_path, dq_path
+
+
+def reference_arrays(scenario: Scenario, times_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """x_c [m], ẋ_c [m/s], ẍ_c [m/s²] at ``times_s``, (N, 3) each."""
+    samples = [scenario.trajectory.evaluate(float(t)) for t in times_s]
+    return tuple(np.array([s[i] for s in samples]) for i in range(3))  # type: ignore[return-value]
+
+
+def scenario_path(scenario: Scenario, sample_period_s: float = SAMPLE_PERIOD_S
+                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Times [s], positions [m] and velocities [m/s] (N, 3) of the path the robot is to follow: the
+    quasi-static impedance path against the wall, or the reference itself without one."""
+    if scenario.wall is not None:
+        return impedance_path(scenario.trajectory, scenario.impedance, scenario.wall, scenario.duration_s,
+                              sample_period_s)
+    times = np.arange(0.0, scenario.duration_s + 1e-12, sample_period_s)
+    pos, vel, _ = reference_arrays(scenario, times)
+    return times, pos, vel

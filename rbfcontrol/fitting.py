@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .controllers import RBFNetworks
-from .feasibility import impedance_path, inverse_kinematics
+from .feasibility import inverse_kinematics, plan, scenario_path
 from .robot import Robot
 from .scenario import Scenario
 
@@ -43,10 +43,7 @@ def tube_samples(scenario: Scenario, robot: Robot, count: int, *, radius_m: floa
     moved uniformly within a ball of ``radius_m`` [m], the path velocity plus a uniform random velocity
     within ``speed_m_s`` [m/s]; joint states by IK (continued from the path) and J⁻¹."""
     rng = np.random.default_rng(seed)
-    times, path, vel = impedance_path(scenario.trajectory, scenario.impedance, scenario.wall,
-                                      scenario.duration_s) if scenario.wall is not None else _free(scenario)
-    from .simulation import plan
-
+    times, path, vel = scenario_path(scenario)
     q_path = plan(scenario, robot)[4]
     qs, dqs, dxs, cxs, gxs = [], [], [], [], []
     while len(qs) < count:
@@ -69,12 +66,6 @@ def tube_samples(scenario: Scenario, robot: Robot, count: int, *, radius_m: floa
 def _in_ball(rng: np.random.Generator) -> FloatArray:
     direction = rng.normal(size=3)
     return direction / np.linalg.norm(direction) * rng.uniform() ** (1 / 3)
-
-
-def _free(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArray]:
-    times = np.arange(0.0, scenario.duration_s + 1e-12, 0.01)
-    samples = [scenario.trajectory.evaluate(float(t)) for t in times]
-    return times, np.array([s[0] for s in samples]), np.array([s[1] for s in samples])
 
 
 def activations(networks: RBFNetworks, samples: Samples) -> tuple[FloatArray, FloatArray]:

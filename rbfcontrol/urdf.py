@@ -160,3 +160,15 @@ def write_preset_urdfs(folder: str | Path, *, check: bool = False) -> list[str]:
                 folder.mkdir(parents=True, exist_ok=True)
                 path.write_text(text)
     return changed
+
+
+def dh_frame_inertial(table: DHTable, i: int) -> tuple[float, FloatArray, FloatArray]:
+    """Mass [kg], COM [m] and inertia about the COM [kg m²] of link ``i`` (0-based) in DH link frame i,
+    the convention of DH tables (and of Robotics Toolbox), for given data or the rod model alike."""
+    link = table.links[i]
+    if link.com_m is not None and link.inertia_kg_m2 is not None:
+        return link.mass_kg, link.com_m.copy(), link.inertia_kg_m2.copy()
+    com, inertia = rod_inertial(link_segments(table, i), link.mass_kg, ROD_RADIUS_M)  # URDF link frame
+    rest = link_rest(table, i)  # DH frame i in the URDF link frame
+    rot = rest[:3, :3]
+    return link.mass_kg, rot.T @ (com - rest[:3, 3]), rot.T @ inertia @ rot

@@ -155,11 +155,11 @@ BAD: dict[str, Bad] = {
         _given_centres("[[0.0, 0.0, 0.0]]", None), _E, "controller.rbf.centres",
         "needs both centres_q and centres_z"),
     "given centres of the wrong width": Bad(
-        _given_centres("[[0.0, 0.0], [1.0, 1.0]]", Z6), _E, "controller.rbf",
+        _given_centres("[[0.0, 0.0], [1.0, 1.0]]", Z6), _E, "controller.rbf.centres_q",
         "centres must have 3 columns, got 2", "plan"),
     # references out of the reachable workspace: refused by the feasibility check before step 0
     "radius of 3 m": Bad(
-        _one("radius = ", "radius = 3.0"), _U, None, r"reaches \[2\.588\d*, 1\.0, 0\.0\] m", "plan"),
+        _one("radius = ", "radius = 3.0"), _U, None, r"at t = 0\.00 s .*reaches the start point \[2\.588\d*, 1\.0, 0\.0\] m", "plan"),
     "rising out of reach": Bad(
         _one("z_rate = ", "z_rate = 0.3"), _U, None, r"at t = \d+\.\d\d s .*out of reach", "plan"),
     "sinking out of reach": Bad(
@@ -267,8 +267,6 @@ def test_bad_override_in_python_is_refused(override: dict[str, object]) -> None:
         Scenario.load("paper").with_overrides(**override)  # type: ignore[arg-type]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: simulation.make_controller runs the RBF controller for any "
-                   "unknown controller name (simulate(scenario, 'rfb') runs 'rbf' labelled 'rfb')")
 def test_unknown_controller_name_in_python_is_refused() -> None:
     scenario = Scenario.load("paper").with_overrides(duration_s=0.01)
     with pytest.raises(RbfControlError, match="rfb"):
@@ -309,15 +307,11 @@ def test_reference_out_of_reach_from_the_start_is_refused_at_time_zero(tmp_path:
     assert isinstance(err, UnreachableTrajectoryError) and err.time_s == 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: feasibility.initial_configuration's UnreachableTrajectoryError "
-                   "carries time_s = 0 but its message does not state the time (no 't = 0')")
 def test_reference_out_of_reach_from_the_start_says_so_with_the_time(tmp_path: Path) -> None:
     err = _refuse(_write(tmp_path, "radius of 3 m"), BAD["radius of 3 m"])
     assert "t = 0" in str(err)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: simulation.make_controller reports given centres with the wrong "
-                   "number of columns under key 'controller.rbf' instead of 'controller.rbf.centres_q'")
 def test_given_centres_of_the_wrong_width_name_their_key(tmp_path: Path) -> None:
     case = "given centres of the wrong width"
     err = _refuse(_write(tmp_path, case), BAD[case])

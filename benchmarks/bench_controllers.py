@@ -1,0 +1,146 @@
+"""How the controllers compare on the paper's task (Sect. 4: spiral, wall at x = 1 m, 10 s at 1 kHz).
+
+Variants: `pd` (eq. 21 without model terms), `rbf` with the paper's gains (scenario `paper`), `rbf` tuned
+(scenario `paper-tuned`), `rbf` tuned and warm-started from the offline least-squares fit
+(`[controller.rbf] initial = "fit"`), and `exact` (eq. 21 with Pinocchio's true matrices). The `paper`
+and `paper-tuned` scenarios share Λ, K and k_s, so `pd` and `exact` are the same for both.
+
+Metrics: RMS and max of |x_d - x| (over the run and its last 2 s), RMS of |F_e - F_ideal| with
+F_ideal = K_e max(n · x_d - p, 0) n (the force of a tip exactly on the impedance trajectory), peak |F_e|,
+chattering (total variation of F_x per second), and the learned matrices' relative errors against
+Pinocchio's at the end and averaged over the last 2 s.
+
+Usage: python benchmarks/bench_controllers.py [--duration S] [--out DIR]
+Writes controllers.md, controllers.json and controllers.png into DIR (default benchmarks/results).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import RESULTS, header, save_json, table  # noqa: E402
+
+from rbfcontrol.scenario import Scenario  # noqa: E402
+from rbfcontrol.simulation import Result, simulate  # noqa: E402
+
+
+def variants(duration_s: float | None) -> list[tuple[str, Scenario, str]]:
+    paper = Scenario.load("paper").with_overrides(duration_s=duration_s)
+    tuned = Scenario.load("paper-tuned").with_overrides(duration_s=duration_s)
+    warm = dataclasses.replace(tuned, rbf=dataclasses.replace(tuned.rbf, initial="fit"))
+    return [("pd", paper, "pd"), ("rbf, paper's gains (paper)", paper, "rbf"),
+            ("rbf, tuned (paper-tuned)", tuned, "rbf"), ("rbf, tuned, warm start (LS fit)", warm, "rbf"),
+            ("exact model", paper, "exact")]
+
+
+def rel_mean_last(result: Result, name: str) -> float | None:
+    mats = result.matrices
+    if name + "_hat" not in mats or not np.any(np.isfinite(mats[name + "_hat"])):
+        return None
+    axes = (1, 2) if name != "Gx" else (1,)
+    rel = np.sqrt(np.sum((mats[name + "_hat"] - mats[name]) ** 2, axis=axes)) / np.sqrt(
+        np.sum(mats[name] ** 2, axis=axes))
+    last = result.log["t"] >= result.log["t"][-1] - 2.0
+    return float(np.mean(rel[last]))
+
+
+def rel_final(result: Result, name: str) -> float | None:
+    mats = result.matrices
+    if name + "_hat" not in mats or not np.all(np.isfinite(mats[name + "_hat"][-1])):
+        return None
+    return float(np.linalg.norm(mats[name + "_hat"][-1] - mats[name][-1]) / np.linalg.norm(mats[name][-1]))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration", type=float, default=None, help="run length [s] (default: the scenario's)")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    start = time.perf_counter()
+    runs: list[tuple[str, Result]] = []
+    for label, scenario, kind in variants(args.duration):
+        result = simulate(scenario, kind)
+        runs.append((label, result))
+        m = result.metrics
+        print(f"{label:<34s} RMS {m['rms_impedance_error_m'] * 1e3:.4f} mm, peak {m['peak_force_N']:.2f} N",
+              flush=True)
+    rows, payload = [], {}
+    for label, r in runs:
+        m = r.metrics
+        entry = {
+            "rms_impedance_error_mm": m["rms_impedance_error_m"] * 1e3,
+            "max_impedance_error_mm": m["max_impedance_error_m"] * 1e3,
+            "rms_impedance_error_last_2s_mm": m["rms_impedance_error_last_2s_m"] * 1e3,
+            "rms_force_error_N": m["rms_force_error_N"],
+            "peak_force_N": m["peak_force_N"],
+            "chattering_N_per_s": m["chattering_N_per_s"],
+            **{f"final_rel_err_{k}": rel_final(r, k) for k in ("Dx", "Cx", "Gx")},
+            **{f"mean_rel_err_{k}_last_2s": rel_mean_last(r, k) for k in ("Dx", "Cx", "Gx")},
+        }
+        payload[label] = entry
+        rows.append((label, entry["rms_impedance_error_mm"], entry["max_impedance_error_mm"],
+                     entry["rms_impedance_error_last_2s_mm"], entry["rms_force_error_N"], entry["peak_force_N"],
+                     entry["chattering_N_per_s"],
+                     *(_pct(entry[f"final_rel_err_{k}"], entry[f"mean_rel_err_{k}_last_2s"])
+                       for k in ("Dx", "Cx", "Gx"))))
+    args.out.mkdir(parents=True, exist_ok=True)
+    save_json("controllers", payload)
+    plot(runs, args.out / "controllers.png")
+    text = header("Controllers on the paper's task")
+    text += ("10 s at 1 kHz, RK4 plant (Pinocchio ABA), wall K_e = 800 N/m at x = 1 m, impedance M = 1 kg, "
+             "B = 40 N s/m, K = 900 N/m, Λ = 10 1/s, K = 200 N s/m, k_s = 1 N for all. The quasi-static peak force "
+             "is 127.06 N. Learned-matrix errors: ‖M̂ − M‖/‖M‖ at the end (mean over the last 2 s).\n\n")
+    text += table(("controller", "RMS |x_d−x| [mm]", "max [mm]", "RMS last 2 s [mm]", "RMS force error [N]",
+                   "peak F_e [N]", "chattering [N/s]", "D̂_x", "Ĉ_x", "Ĝ_x"), rows)
+    text += ("\nReading: with the paper's gains the networks hardly learn in 10 s (b = 10 makes each an adaptive "
+             "constant, Γ = 0.4 is slow): `rbf` is a PD with a slowly adapting bias. Tuned, `rbf` tracks like the "
+             "exact model; warm-started from the offline fit it tracks better than `exact` over the run, because "
+             "its adaptive terms also absorb the zero-order-hold lag that the exact model ignores. The "
+             "chattering comes from k_s sgn(r): the more exact the model, the more r sits near 0 and flips "
+             "sign.\n")
+    text += f"\n![controllers](controllers.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
+    (args.out / "controllers.md").write_text(text)
+    print(f"wrote {args.out / 'controllers.md'}")
+    return 0
+
+
+def _pct(final: float | None, mean: float | None) -> str:
+    if final is None:
+        return "—"
+    return f"{final:.1%} ({mean:.1%})"
+
+
+def plot(runs: list[tuple[str, Result]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    for label, r in runs:
+        t = r.log["t"]
+        err = np.linalg.norm(r.log["x_d"] - r.log["x"], axis=1) * 1e3
+        axes[0].semilogy(t, np.maximum(err, 1e-6), lw=1, label=label)
+        axes[1].plot(t, np.linalg.norm(r.log["F_e"], axis=1), lw=1, label=label)
+    axes[0].set_ylabel("|x_d − x| [mm]")
+    axes[0].grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=8)
+    axes[1].axhline(127.06, color="k", lw=0.8, alpha=0.5)
+    axes[1].set_ylabel("|F_e| [N]")
+    axes[1].set_xlabel("t [s]")
+    axes[1].grid(alpha=0.3)
+    fig.suptitle("Controllers on the paper's task: impedance tracking error and contact force")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

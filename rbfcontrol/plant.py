@@ -1,0 +1,125 @@
+"""The true plant: joint-space dynamics with the wall's reaction, integrated under zero-order hold.
+
+``D(q) q̈ + C(q, q̇) q̇ + G(q) = τ - Jᵀ F_e`` (eq. 22 in joint space), q̈ from Pinocchio's ABA, the wall force
+recomputed from the actual tip position at every integration stage (it is physics, not a sensor). Also
+here: the force sensor as the controller reads it (noise, dropout) and a payload attached mid-run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from .errors import ScenarioError
+from .kernels import rk4_combine, rk4_stage
+from .robot import Robot
+from .scenario import Scenario
+
+FloatArray = npt.NDArray[np.float64]
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Bound on ω h for the plant step h against the wall, ω = √(K_e / m_n) with m_n the smallest mass the
+#: tip shows along the wall normal on the path. RK4 is stable to ω h ≈ 2.8; at 0.5 its error per step on
+#: the contact oscillation is ~1e-4, which keeps the contact force smooth.
+MAX_OMEGA_STEP = 0.5
+
+
+class Plant:
+    """Joint-space plant with the wall reaction, integrated by RK4 or semi-implicit Euler (ABA).
+
+    Any object with ``step(q, dq, tau, h) -> (q, dq)`` can stand in for it in :func:`simulate`
+    (the benchmarks put Robotics Toolbox's dynamics there)."""
+
+    def __init__(self, robot: Robot, scenario: Scenario) -> None:
+        self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
+        wall = scenario.wall
+        self.has_wall = wall is not None and wall.stiffness_n_m > 0
+        self.normal = wall.normal_array if wall is not None else np.zeros(3)
+        self.wall_pos = wall.position_m if wall is not None else 0.0
+        self.wall_k = wall.stiffness_n_m if wall is not None else 0.0
+        self.rk4 = scenario.integrator == "rk4"
+
+    def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
+        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall."""
+        model, data = self.model, self.data
+        if self.has_wall:
+            pin.forwardKinematics(model, data, q)
+            depth = self.normal.dot(pin.updateFramePlacement(model, data, self.fid).translation) - self.wall_pos
+            if depth > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
+                jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)[:3]
+                tau = tau - (self.wall_k * depth) * self.normal.dot(jac)
+        return pin.aba(model, data, q, dq, tau)
+
+    def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+        """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler."""
+        if not self.rk4:
+            dq_new = dq + h * self.accel(q, dq, tau)
+            return q + h * dq_new, dq_new
+        accel = self.accel
+        a1 = accel(q, dq, tau)
+        q2, v2 = rk4_stage(q, dq, dq, a1, 0.5 * h)
+        a2 = accel(q2, v2, tau)
+        q3, v3 = rk4_stage(q, dq, v2, a2, 0.5 * h)
+        a3 = accel(q3, v3, tau)
+        q4, v4 = rk4_stage(q, dq, v3, a3, h)
+        a4 = accel(q4, v4, tau)
+        return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)  # type: ignore[no-any-return]
+
+
+def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:
+    """Plant steps per control period: ``scenario.substeps``, or (``None``, 'auto') the fewest with
+    ω h <= MAX_OMEGA_STEP against the wall. An explicit count that is too coarse is refused, with the
+    step it would need."""
+    wall = scenario.wall
+    if wall is None or wall.stiffness_n_m <= 0:
+        return scenario.substeps or 1
+    n = wall.normal_array
+    masses = []
+    for q in q_path[:: max(1, len(q_path) // 200)]:
+        jac = robot.jacobian_unchecked(q)
+        mass = pin.crba(robot.model, robot.data, q)
+        masses.append(1.0 / float(n @ jac @ np.linalg.solve(mass, jac.T @ n)))
+    m_n = min(masses)
+    omega = math.sqrt(wall.stiffness_n_m / m_n)
+    h_max = MAX_OMEGA_STEP / omega
+    needed = max(1, math.ceil(scenario.dt_s / h_max - 1e-9))
+    if scenario.substeps is None:
+        return needed
+    if scenario.substeps < needed:
+        raise ScenarioError(
+            f"{scenario.substeps} plant step(s) per period give h = {scenario.dt_s / scenario.substeps:.3g} s, "
+            f"but the wall (K_e = {wall.stiffness_n_m:g} N/m against a tip mass of {m_n:.3g} kg, "
+            f"ω = {omega:.3g} rad/s) needs h <= {h_max:.3g} s: use substeps >= {needed} or 'auto'",
+            source=scenario.source, key="simulation.substeps")
+    return scenario.substeps
+
+
+class ForceSensor:
+    """The measured F_e: the true force with the scenario's noise and dropout (SensorFaults)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.faults = scenario.sensor
+        self.rng = np.random.default_rng(scenario.seed)
+        self.last = np.zeros(3)
+        self.active = self.faults.noise_std_n > 0 or self.faults.dropout_s is not None
+
+    def read(self, t_s: float, f_true: FloatArray) -> FloatArray:
+        if not self.active:
+            return f_true
+        f = self.faults
+        if f.dropout_s is not None and f.dropout_s[0] <= t_s < f.dropout_s[1]:
+            return self.last.copy() if f.dropout_mode == "hold" else np.zeros(3)
+        value = f_true + self.rng.normal(0.0, f.noise_std_n, 3) if f.noise_std_n > 0 else f_true
+        self.last = value
+        return value
+
+
+def add_payload(robot: Robot, mass_kg: float, offset_m: FloatArray) -> None:
+    """Attach a point mass [kg] at ``offset_m`` [m] in the end-effector frame to the body that carries it
+    (the plant's model is changed in place: from now on D, C, G and ABA include it)."""
+    frame = robot.model.frames[robot.ee_id]
+    lever = frame.placement.act(np.asarray(offset_m, dtype=float))
+    joint = frame.parentJoint
+    robot.model.inertias[joint] = robot.model.inertias[joint] + pin.Inertia(mass_kg, lever, np.zeros((3, 3)))
