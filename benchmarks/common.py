@@ -53,7 +53,7 @@ def table(columns: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
             return "—"
         if isinstance(value, float):
             return f"{value:.4g}"
-        return str(value)
+        return str(value).replace("|", "\\|")  # a literal | would split the cell
 
     lines = ["| " + " | ".join(columns) + " |", "| " + " | ".join("---" for _ in columns) + " |"]
     lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]

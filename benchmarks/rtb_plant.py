@@ -25,7 +25,7 @@ def dh_robot(table: DHTable) -> rtb.DHRobot:
         links.append(cls(a=link.a_m, alpha=link.alpha_rad, d=link.d_m, offset=link.offset_rad, m=mass, r=com,
                          I=inertia, Jm=0.0, G=1.0, B=0.0, Tc=[0.0, 0.0]))
     robot = rtb.DHRobot(links, name=table.name, base=SE3(table.base), tool=SE3(table.tool))
-    robot.gravity = -np.asarray(table.gravity_m_s2)  # RTB's `gravity` is the upward reaction: +9.81 z
+    robot.gravity = np.asarray(table.gravity_m_s2)  # [m/s²], the same convention as the DH table
     return robot
 
 

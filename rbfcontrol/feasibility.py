@@ -133,8 +133,7 @@ def plan(scenario: Scenario, robot: Robot) -> tuple[FloatArray, FloatArray, Floa
 
 def reference_arrays(scenario: Scenario, times_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """x_c [m], ẋ_c [m/s], ẍ_c [m/s²] at ``times_s``, (N, 3) each."""
-    samples = [scenario.trajectory.evaluate(float(t)) for t in times_s]
-    return tuple(np.array([s[i] for s in samples]) for i in range(3))  # type: ignore[return-value]
+    return scenario.trajectory.evaluate_many(times_s)
 
 
 def scenario_path(scenario: Scenario, sample_period_s: float = SAMPLE_PERIOD_S

@@ -153,3 +153,27 @@ def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):  # type: ignore[no-untype
     """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a)."""
     s = h / 6.0
     return q + s * (dq + 2.0 * v2 + 2.0 * v3 + v4), dq + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+
+@njit(cache=True)
+def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):  # type: ignore[no-untyped-def]
+    """x_d, ẋ_d, ẍ_d from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and eq. (16):
+    ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
+    x_d = np.empty(3)
+    dx_d = np.empty(3)
+    ddx_d = np.empty(3)
+    for i in range(3):
+        x_d[i] = x_c[i] - eps[0, i]
+        dx_d[i] = dx_c[i] - eps[1, i]
+        ddx_d[i] = ddx_c[i] - inv_m * (f_e[i] - b_m * eps[1, i] - k_m * eps[0, i])
+    return x_d, dx_d, ddx_d
+
+
+@njit(cache=True)
+def impedance_advance(phi, gam, eps, f_e):  # type: ignore[no-untyped-def]
+    """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize)."""
+    out = np.empty((2, 3))
+    for i in range(3):
+        out[0, i] = phi[0, 0] * eps[0, i] + phi[0, 1] * eps[1, i] + gam[0] * f_e[i]
+        out[1, i] = phi[1, 0] * eps[0, i] + phi[1, 1] * eps[1, i] + gam[1] * f_e[i]
+    return out

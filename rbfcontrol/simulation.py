@@ -33,6 +33,7 @@ from .errors import SimulationError, SingularityError
 from .factory import make_controller
 from .feasibility import plan, reference_arrays
 from .impedance import Wall
+from .kernels import impedance_advance, impedance_outputs
 from .plant import ForceSensor, Plant, add_payload, plant_substeps
 from .robot import Robot, workspace_matrices
 from .scenario import Scenario
@@ -143,11 +144,9 @@ class ClosedLoop:
         wall = self.scenario.wall
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
-        eps = self.eps
-        x_d = self.ref_x[k] - eps[0]
-        dx_d = self.ref_v[k] - eps[1]
         # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
-        ddx_d = self.ref_a[k] - self.inv_m * (f_e - self.b_m * eps[1] - self.k_m * eps[0])
+        x_d, dx_d, ddx_d = impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
+                                             self.inv_m, self.b_m, self.k_m)
         true = None
         if self.need_true:
             mass = pin.crba(model, data, q)
@@ -181,7 +180,7 @@ class ClosedLoop:
         for _ in range(self.substeps):
             q, dq = step(q, dq, tau, h)
         self.q, self.dq = q, dq
-        self.eps = self.phi @ self.eps + np.outer(self.gam, self.f_e)
+        self.eps = impedance_advance(self.phi, self.gam, self.eps, self.f_e)
         self.ctrl.advance(self.dt)
 
     def result(self, done: int, stopped: str | None, wall_seconds: float) -> Result:

@@ -31,6 +31,17 @@ class Spiral:
     omega_rad_s: float = math.pi
     z_rate_m_s: float = 0.05
 
+    def evaluate_many(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`evaluate` at many times ``t_s`` (N,): positions, velocities, accelerations (N, 3) each."""
+        t = np.asarray(t_s, dtype=float)
+        w, r = self.omega_rad_s, self.radius_m
+        c, s = np.cos(w * t), np.sin(w * t)
+        cx, cy, cz = self.center_m
+        pos = np.column_stack((cx + r * c, cy + r * s, cz + self.z_rate_m_s * t))
+        vel = np.column_stack((-r * w * s, r * w * c, np.full_like(t, self.z_rate_m_s)))
+        acc = np.column_stack((-r * w * w * c, -r * w * w * s, np.zeros_like(t)))
+        return pos, vel, acc
+
     def evaluate(self, t_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Position [m], velocity [m/s] and acceleration [m/s²] (3,) each at time ``t_s`` [s]."""
         w, r = self.omega_rad_s, self.radius_m

@@ -1,0 +1,236 @@
+"""How fast the 1 kHz loop runs, and how it compares with Robotics Toolbox dynamics.
+
+Measured in one run on one machine (the machines are shared and noisy: compare the ratios, not the
+absolute times across runs):
+
+1. latency of one control period's halves, after a warm-up, with perf_counter_ns: `control` (measure x, J,
+   F_e; impedance model; control law; τ = Jᵀ F_x; log row) and `advance` (RK4 plant on ABA, impedance
+   state, adaptive weights); p50 / p95 / p99 in µs, for pd, rbf and exact. The rbf row without the
+   true-matrix logging is the controller proper;
+2. the real-time factor of the whole 10 s paper scenario (`simulate`, planning included), best of 3;
+3. the control-step cost against the number of RBF nodes (paper-tuned networks);
+4. the same closed loop with the plant integrated on Robotics Toolbox for Python's `DHRobot.accel`
+   (benchmarks/rtb_plant.py, same DH table, same RK4), and the per-step dynamics quantities (FK, J, J̇, D,
+   C, G and four forward dynamics) in both libraries: ratios. RTB's rne is first checked against
+   Pinocchio's rnea on every preset.
+
+Usage: python benchmarks/bench_speed.py [--rtb-duration S] [--out DIR]
+Writes speed.md and speed.json into DIR (default benchmarks/results). Needs the `bench` extra
+(pip install -e ".[bench]") for part 4; without it that part is skipped and says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import RESULTS, header, save_json, table  # noqa: E402
+
+from rbfcontrol.scenario import Scenario  # noqa: E402
+from rbfcontrol.simulation import ClosedLoop, simulate  # noqa: E402
+
+WARMUP_STEPS = 500
+NODE_COUNTS = (10, 20, 40, 80, 160, 320)
+
+
+def percentiles(ns: np.ndarray) -> tuple[float, float, float]:
+    us = ns / 1e3
+    return float(np.percentile(us, 50)), float(np.percentile(us, 95)), float(np.percentile(us, 99))
+
+
+def halves(scenario: Scenario, kind: str, log_true: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step ns of control() and advance() over the run, after WARMUP_STEPS."""
+    loop = ClosedLoop(scenario, kind, log_true_matrices=log_true)
+    clock = time.perf_counter_ns
+    ctl = np.empty(loop.steps, dtype=np.int64)
+    adv = np.empty(loop.steps, dtype=np.int64)
+    for k in range(loop.steps):
+        t0 = clock()
+        tau = loop.control(k)
+        t1 = clock()
+        loop.advance(tau)
+        t2 = clock()
+        ctl[k], adv[k] = t1 - t0, t2 - t1
+    return ctl[WARMUP_STEPS:], adv[WARMUP_STEPS:]
+
+
+def stepping_seconds(scenario: Scenario, plant: object | None) -> tuple[float, int]:
+    """Wall time [s] of the stepping alone (no planning) and the step count."""
+    loop = ClosedLoop(scenario, "rbf", plant=plant)  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    for k in range(loop.steps):
+        loop.advance(loop.control(k))
+    return time.perf_counter() - t0, loop.steps
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--rtb-duration", type=float, default=2.0, help="simulated seconds for part 4 (default 2)")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    start = time.perf_counter()
+    paper = Scenario.load("paper")
+    tuned = Scenario.load("paper-tuned")
+    simulate(paper.with_overrides(duration_s=0.1), "rbf")  # compile the kernels, warm the caches
+    payload: dict[str, object] = {}
+
+    # 1. latency
+    lat_rows = []
+    for label, sc, kind, log_true in (("pd", paper, "pd", True), ("rbf (paper)", paper, "rbf", True),
+                                      ("rbf (paper-tuned, 40 nodes)", tuned, "rbf", True),
+                                      ("rbf (paper-tuned), no true-matrix logging", tuned, "rbf", False),
+                                      ("exact", paper, "exact", True)):
+        ctl, adv = halves(sc, kind, log_true)
+        c, a, total = percentiles(ctl), percentiles(adv), percentiles(ctl + adv)
+        payload[f"latency {label}"] = {"control_us": c, "advance_us": a, "period_us": total}
+        lat_rows.append((label, *c, *a, total[0], total[2]))
+        print(f"{label:<44s} control p50 {c[0]:.1f} µs, p99 {c[2]:.1f} µs; advance p50 {a[0]:.1f} µs", flush=True)
+
+    # 2. real-time factor of the whole paper scenario
+    rtf_rows = []
+    for label, sc in (("paper (rbf)", paper), ("paper-tuned (rbf)", tuned)):
+        walls = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            simulate(sc)
+            walls.append(time.perf_counter() - t0)
+        best = min(walls)
+        rtf_rows.append((label, sc.duration_s, best, float(np.median(walls)), sc.duration_s / best))
+        payload[f"rtf {label}"] = {"best_s": best, "median_s": float(np.median(walls)),
+                                   "real_time_factor": sc.duration_s / best}
+        print(f"{label}: {sc.duration_s:g} s simulated in {best:.3f} s (×{sc.duration_s / best:.1f} real time)",
+              flush=True)
+
+    # 3. cost against nodes
+    node_rows = []
+    short = tuned.with_overrides(duration_s=2.0)
+    for nodes in NODE_COUNTS:
+        sc = dataclasses.replace(short, rbf=dataclasses.replace(short.rbf, nodes=nodes))
+        ctl, _ = halves(sc, "rbf", False)
+        p = percentiles(ctl)
+        node_rows.append((nodes, *p))
+        payload[f"nodes {nodes}"] = {"control_us": p}
+        print(f"{nodes:4d} nodes: control p50 {p[0]:.1f} µs", flush=True)
+
+    # 4. Robotics Toolbox
+    rtb_text = ""
+    try:
+        from rtb_plant import RTBPlant, dh_robot
+    except ImportError as err:
+        rtb_text = f"\n## Robotics Toolbox comparison\n\nSkipped: {err} (install the `bench` extra).\n"
+    else:
+        rtb_text = rtb_section(args.rtb_duration, payload)
+        del RTBPlant, dh_robot
+    args.out.mkdir(parents=True, exist_ok=True)
+    save_json("speed", payload)
+    text = header("Speed of the closed loop")
+    text += "## 1. One control period, split in its halves (µs)\n\n"
+    text += table(("loop", "control p50", "p95", "p99", "advance p50", "p95", "p99", "period p50", "period p99"),
+                  lat_rows)
+    text += ("\n`control` = measure (FK, J), contact force, impedance model, control law, τ = Jᵀ F_x, the log row and "
+             "(unless said) Pinocchio's true D_x, C_x, G_x for the learned-vs-true log; `advance` = RK4 plant "
+             "(4 × ABA with the wall's reaction), impedance state, adaptive weights.\n\n")
+    text += "## 2. Whole paper scenario (10 s at 1 kHz, RK4, planning included), best of 3\n\n"
+    text += table(("scenario", "simulated [s]", "best wall [s]", "median wall [s]", "real-time factor"), rtf_rows)
+    text += "\n## 3. Control-step cost against RBF nodes (paper-tuned networks, no true-matrix logging, µs)\n\n"
+    text += table(("nodes", "p50", "p95", "p99"), node_rows)
+    text += rtb_text
+    text += f"\nRun time: {time.perf_counter() - start:.0f} s.\n"
+    (args.out / "speed.md").write_text(text)
+    print(f"wrote {args.out / 'speed.md'}")
+    return 0
+
+
+def rtb_section(duration_s: float, payload: dict[str, object]) -> str:
+    import pinocchio as pin
+    from rtb_plant import RTBPlant, dh_robot
+
+    from rbfcontrol.dh import DHTable
+    from rbfcontrol.plant import Plant
+    from rbfcontrol.presets import preset_names
+    from rbfcontrol.robot import Robot
+
+    rng = np.random.default_rng(0)
+    agreement = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name in preset_names():
+            tab = DHTable.from_preset(name)
+            rob, rtbr = Robot.from_dh(tab), dh_robot(tab)
+            worst = 0.0
+            for _ in range(20):
+                q, dq, ddq = (rng.uniform(-1, 1, tab.n) for _ in range(3))
+                tau = pin.rnea(rob.model, rob.data, q, dq, ddq)
+                worst = max(worst, float(np.abs(tau - rtbr.rne(q, dq, ddq)).max() / np.abs(tau).max()))
+            agreement.append((name, worst))
+    sc = Scenario.load("paper").with_overrides(duration_s=duration_s)
+    table_ = DHTable.from_preset("paper-3r")
+    robot = sc.make_robot()
+    pin_s, steps = stepping_seconds(sc, Plant(robot, sc))
+    rtb_s, _ = stepping_seconds(sc, RTBPlant(table_, sc))
+    loop_ratio = rtb_s / pin_s
+    # the per-step dynamics quantities alone, at the same states
+    rtbr = dh_robot(table_)
+    model, data, fid = robot.model, robot.data, robot.ee_id
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    states = [(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)) for _ in range(200)]
+
+    def pin_quantities(q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> None:
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, fid)
+        pin.getFrameJacobian(model, data, fid, lwa)
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        pin.getFrameJacobianTimeVariation(model, data, fid, lwa)
+        pin.crba(model, data, q)
+        pin.computeCoriolisMatrix(model, data, q, dq)
+        pin.computeGeneralizedGravity(model, data, q)
+        for _ in range(4):
+            pin.aba(model, data, q, dq, tau)
+
+    def rtb_quantities(q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> None:
+        rtbr.fkine(q)
+        rtbr.jacob0(q)
+        rtbr.jacob0_dot(q, dq)
+        rtbr.inertia(q)
+        rtbr.coriolis(q, dq)
+        rtbr.gravload(q)
+        for _ in range(4):
+            rtbr.accel(q, dq, tau)
+
+    timings = {}
+    for label, fn in (("pinocchio", pin_quantities), ("roboticstoolbox", rtb_quantities)):
+        for s in states[:20]:
+            fn(*s)
+        t0 = time.perf_counter_ns()
+        for s in states:
+            fn(*s)
+        timings[label] = (time.perf_counter_ns() - t0) / len(states) / 1e3
+    quantity_ratio = timings["roboticstoolbox"] / timings["pinocchio"]
+    payload["rtb"] = {"loop_pin_s": pin_s, "loop_rtb_s": rtb_s, "loop_ratio": loop_ratio, "steps": steps,
+                      "quantities_us": timings, "quantity_ratio": quantity_ratio,
+                      "rne_vs_rnea_max_rel": dict(agreement)}
+    print(f"RTB plant loop {rtb_s:.2f} s vs Pinocchio {pin_s:.2f} s: ×{loop_ratio:.1f}; quantities "
+          f"×{quantity_ratio:.1f}", flush=True)
+    text = "\n## 4. Robotics Toolbox for Python (roboticstoolbox-python) on the same DH table\n\n"
+    text += ("RTB's `rne` against Pinocchio's `rnea` (20 random states each, max relative difference of τ): "
+             + ", ".join(f"{n} {w:.1e}" for n, w in agreement) + ".\n\n")
+    text += table(("measure", "Pinocchio", "Robotics Toolbox", "ratio"), [
+        (f"closed loop, {duration_s:g} s at 1 kHz, plant on each library (s)", pin_s, rtb_s, loop_ratio),
+        ("per-step dynamics quantities: FK, J, J̇, D, C, G, 4 forward dynamics (µs)", timings["pinocchio"],
+         timings["roboticstoolbox"], quantity_ratio),
+    ])
+    text += ("\nIn the closed-loop row only the plant changes library (the controller side stays on Pinocchio), "
+             "so the ratio understates what a loop written wholly on RTB would cost; the second row is that "
+             "per-step cost.\n")
+    return text
+
+
+if __name__ == "__main__":
+    sys.exit(main())
