@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import RESULTS, header, save_json, table  # noqa: E402
+from common import RESULTS, header, save_json, table
 
-from rbfcontrol import fitting  # noqa: E402
-from rbfcontrol.scenario import Scenario  # noqa: E402
-from rbfcontrol.simulation import make_controller, plan, simulate  # noqa: E402
+from rbfcontrol import fitting
+from rbfcontrol.scenario import Scenario
+from rbfcontrol.simulation import make_controller, plan, simulate
 
 NODE_COUNTS = (5, 10, 20, 40, 80, 160)
 #: (label, centre rule, width rule, width b, width factor)

@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import RESULTS, header, save_json, table  # noqa: E402
+from common import RESULTS, header, save_json, table
 
-from rbfcontrol.scenario import Scenario  # noqa: E402
-from rbfcontrol.simulation import Result, simulate  # noqa: E402
+from rbfcontrol.scenario import Scenario
+from rbfcontrol.simulation import Result, simulate
 
 
 def variants(duration_s: float | None) -> list[tuple[str, Scenario, str]]:

@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import RESULTS, header, save_json, table  # noqa: E402
+from common import RESULTS, header, save_json, table
 
-from rbfcontrol.errors import SimulationError  # noqa: E402
-from rbfcontrol.scenario import Scenario  # noqa: E402
-from rbfcontrol.simulation import Result, simulate  # noqa: E402
+from rbfcontrol.errors import SimulationError
+from rbfcontrol.scenario import Scenario
+from rbfcontrol.simulation import Result, simulate
 
 FAULTS = ("fault-noise", "fault-payload", "fault-dropout", "fault-stiff-wall-1e4", "fault-stiff-wall-1e5")
 DRIFT = ("drift-circle-60s", "drift-circle-60s-sigma")
@@ -83,7 +83,7 @@ def main() -> int:
     for name in DRIFT:
         result, status = run(Scenario.load(name), "rbf")
         w, t = result.log["weight_norm"], result.log["t"]
-        values = [float(w[min(len(w) - 1, int(round(s / result.scenario.dt_s)))]) for s in DRIFT_TIMES_S]
+        values = [float(w[min(len(w) - 1, round(s / result.scenario.dt_s))]) for s in DRIFT_TIMES_S]
         drift_rows.append((name, status, *values, _mm(result.metrics["rms_impedance_error_last_2s_m"])))
         drift_logs[name] = (t, w)
         payload[name] = {"status": status, "weight_norm_at_s": dict(zip(map(str, DRIFT_TIMES_S), values,

@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import RESULTS, header, save_json, table  # noqa: E402
+from common import RESULTS, header, save_json, table
 
-from rbfcontrol.scenario import Scenario  # noqa: E402
-from rbfcontrol.simulation import ClosedLoop, simulate  # noqa: E402
+from rbfcontrol.scenario import Scenario
+from rbfcontrol.simulation import ClosedLoop, simulate
 
 WARMUP_STEPS = 500
 NODE_COUNTS = (10, 20, 40, 80, 160, 320)

@@ -21,7 +21,7 @@ _LAZY = {
     "simulate": "simulation",
     "Result": "simulation",
 }
-__all__ = ["RbfControlError", "__version__", *_LAZY]
+__all__ = ["DHTable", "RbfControlError", "Result", "Robot", "Scenario", "__version__", "dh_to_urdf", "simulate"]
 
 if TYPE_CHECKING:
     from .dh import DHTable

@@ -60,7 +60,7 @@ def trans(x_m: float, y_m: float, z_m: float) -> FloatArray:
     return out
 
 
-def rpy_to_matrix(rpy_rad: Sequence[float]) -> FloatArray:
+def rpy_to_matrix(rpy_rad: Sequence[float] | FloatArray) -> FloatArray:
     """URDF roll-pitch-yaw: ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (3×3)."""
     r, p, y = rpy_rad
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
@@ -80,7 +80,7 @@ def matrix_to_rpy(rot: FloatArray) -> FloatArray:
     return np.array([math.atan2(rot[2, 1], rot[2, 2]), pitch, math.atan2(rot[1, 0], rot[0, 0])])
 
 
-def pose(xyz_m: Sequence[float], rpy_rad: Sequence[float]) -> FloatArray:
+def pose(xyz_m: Sequence[float] | FloatArray, rpy_rad: Sequence[float] | FloatArray) -> FloatArray:
     out = np.eye(4)
     out[:3, :3] = rpy_to_matrix(rpy_rad)
     out[:3, 3] = xyz_m
@@ -252,7 +252,7 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
                   inertia_kg_m2=inertia)
 
 
-def inertia_matrix(six: Sequence[float]) -> FloatArray:
+def inertia_matrix(six: Sequence[float] | FloatArray) -> FloatArray:
     """``[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]`` [kg m²] to the symmetric 3×3 matrix."""
     ixx, iyy, izz, ixy, iyz, ixz = six
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)

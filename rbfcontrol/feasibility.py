@@ -126,8 +126,9 @@ def plan(scenario: Scenario, robot: Robot) -> tuple[FloatArray, FloatArray, Floa
     q0 = initial_configuration(robot, x_d0, seed)
     times, path, vel = scenario_path(scenario)
     q_path = check_path(robot, times, path, q0)
-    dq_path = np.array([np.linalg.solve(robot.jacobian_unchecked(q), v) for q, v in zip(q_path, vel, strict=True)])
-    dq0 = np.linalg.solve(robot.jacobian_unchecked(q0), dx_d0)
+    dq_path = np.array([np.linalg.solve(robot.jacobian_unchecked(q), v) for q, v in zip(q_path, vel, strict=True)],
+                       dtype=float)
+    dq0 = np.asarray(np.linalg.solve(robot.jacobian_unchecked(q0), dx_d0), dtype=float)
     return q0, dq0, x_d0, dx_d0, q_path, dq_path
 
 

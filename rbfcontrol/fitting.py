@@ -45,7 +45,11 @@ def tube_samples(scenario: Scenario, robot: Robot, count: int, *, radius_m: floa
     rng = np.random.default_rng(seed)
     times, path, vel = scenario_path(scenario)
     q_path = plan(scenario, robot)[4]
-    qs, dqs, dxs, cxs, gxs = [], [], [], [], []
+    qs: list[FloatArray] = []
+    dqs: list[FloatArray] = []
+    dxs: list[FloatArray] = []
+    cxs: list[FloatArray] = []
+    gxs: list[FloatArray] = []
     while len(qs) < count:
         i = int(rng.integers(len(times)))
         x = path[i] + radius_m * _in_ball(rng)

@@ -17,7 +17,7 @@ from numba import njit
 
 
 @njit(cache=True)
-def gaussian_activations(centres, neg_half_inv_b2, u, out):  # type: ignore[no-untyped-def]
+def gaussian_activations(centres, neg_half_inv_b2, u, out):
     """``out[i] = exp(-‖u - c_i‖² / (2 b_i²))`` (rbf.py)."""
     for i in range(centres.shape[0]):
         acc = 0.0
@@ -28,7 +28,7 @@ def gaussian_activations(centres, neg_half_inv_b2, u, out):  # type: ignore[no-u
 
 
 @njit(cache=True)
-def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,  # type: ignore[no-untyped-def]
+def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
                      lam, k_gain, k_s, boundary,
                      cq, nbq, cz, nbz, wd, wc, wg, gamma, m_gain, n_gain,
                      phi_q, phi_z, z, f_x, r_out, d_hat, c_hat, g_hat, rate_d, rate_c, rate_g):
@@ -87,7 +87,7 @@ def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,  # type: ignore[no-unt
 
 
 @njit(cache=True)
-def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out, gx_out):  # type: ignore[no-untyped-def]
+def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out, gx_out):
     """Eqs. (6)-(8), eq. (7) corrected, for a 3×3 J; returns the Frobenius condition number
     ‖J‖_F ‖J⁻¹‖_F (inf for a singular J, outputs then untouched)."""
     a00, a01, a02 = jac[0, 0], jac[0, 1], jac[0, 2]
@@ -143,20 +143,20 @@ def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out
 
 
 @njit(cache=True)
-def rk4_stage(q, dq, kq, kv, c):  # type: ignore[no-untyped-def]
+def rk4_stage(q, dq, kq, kv, c):
     """``(q + c kq, dq + c kv)``: the state at an RK4 stage."""
     return q + c * kq, dq + c * kv
 
 
 @njit(cache=True)
-def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):  # type: ignore[no-untyped-def]
+def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
     """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a)."""
     s = h / 6.0
     return q + s * (dq + 2.0 * v2 + 2.0 * v3 + v4), dq + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
 @njit(cache=True)
-def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):  # type: ignore[no-untyped-def]
+def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):
     """x_d, ẋ_d, ẍ_d from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and eq. (16):
     ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
     x_d = np.empty(3)
@@ -170,7 +170,7 @@ def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):  # type: ign
 
 
 @njit(cache=True)
-def impedance_advance(phi, gam, eps, f_e):  # type: ignore[no-untyped-def]
+def impedance_advance(phi, gam, eps, f_e):
     """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize)."""
     out = np.empty((2, 3))
     for i in range(3):

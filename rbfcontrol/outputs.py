@@ -25,7 +25,8 @@ def write_log(result: Result, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "log.npz"
     meta = dict(result.meta, stopped=result.stopped)
-    np.savez_compressed(path, **result.log, **result.matrices, meta=np.array(json.dumps(meta, sort_keys=True)))
+    arrays: dict[str, Any] = {**result.log, **result.matrices, "meta": np.array(json.dumps(meta, sort_keys=True))}
+    np.savez_compressed(path, **arrays)
     return path
 
 

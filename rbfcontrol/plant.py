@@ -65,7 +65,7 @@ class Plant:
         a3 = accel(q3, v3, tau)
         q4, v4 = rk4_stage(q, dq, v3, a3, h)
         a4 = accel(q4, v4, tau)
-        return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)  # type: ignore[no-any-return]
+        return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
 
 
 def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:

@@ -13,8 +13,9 @@ array ``W`` of shape (rows, cols, l) and ``M̂ = W · φ(u)``.
 Centre rules (:func:`centres`): ``line`` puts the l centres on the diagonal of a box, each input
 taking the same l equally spaced values (the textbook code's ``c = [-1.5 ... 1.5]`` for every input);
 ``grid`` is the full tensor grid of ``nodes`` values per input (l = nodes^m); ``path`` takes l of the
-samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``given`` takes them from the scenario. Width rules:
-``fixed`` b, or ``spacing``: b = factor × the median distance from a centre to its nearest neighbour.
+samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``given`` takes
+them from the scenario. Width rules: ``fixed`` b, or ``spacing``: b = factor × the median distance
+from a centre to its nearest neighbour.
 """
 
 from __future__ import annotations
@@ -70,20 +71,20 @@ class GaussianLayer:
 def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: FloatArray | None = None,
             samples: FloatArray | None = None, given: FloatArray | None = None) -> FloatArray:
     """Node centres (l, m) by ``rule`` (module docstring)."""
-    if rule in ("line", "grid") and (low is None or high is None):
-        raise InputError(f"centre rule {rule!r} needs a box (low, high)", key="controller.rbf")
-    if rule == "path" and samples is None:
-        raise InputError("centre rule 'path' needs samples of the path", key="controller.rbf")
-    if rule == "given" and given is None:
-        raise InputError("centre rule 'given' needs the centres", key="controller.rbf.given_centres")
-    if rule == "line":
-        return np.linspace(low, high, nodes)
-    if rule == "grid":
+    if rule in ("line", "grid"):
+        if low is None or high is None:
+            raise InputError(f"centre rule {rule!r} needs a box (low, high)", key="controller.rbf")
+        if rule == "line":
+            return np.linspace(low, high, nodes)
         axes = [np.linspace(lo, hi, nodes) for lo, hi in zip(low, high, strict=True)]
         return np.array(list(itertools.product(*axes)))
     if rule == "path":
+        if samples is None:
+            raise InputError("centre rule 'path' needs samples of the path", key="controller.rbf")
         return farthest_points(np.asarray(samples, dtype=float), nodes)
     if rule == "given":
+        if given is None:
+            raise InputError("centre rule 'given' needs the centres", key="controller.rbf.given_centres")
         return np.asarray(given, dtype=float)
     raise InputError(f"unknown centre rule {rule!r}", key="controller.rbf.centres")
 

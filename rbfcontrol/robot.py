@@ -25,8 +25,8 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from .dh import DHTable
-from .kernels import workspace_matrices_3x3
 from .errors import NotSquareError, SingularityError, UnknownNameError, URDFError
+from .kernels import workspace_matrices_3x3
 from .urdf import dh_to_urdf
 from .urdf_check import check_urdf
 from .validate import finite_array

@@ -7,7 +7,9 @@ and the viewer. A run that stops early still writes everything it has, then repo
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from .errors import SimulationError
 from .impedance import quasi_static_force
@@ -18,7 +20,7 @@ from .simulation import Result, simulate
 DEFAULT_RESULTS = Path("results")
 
 
-def _progress_bar(total_s: float, quiet: bool):  # type: ignore[no-untyped-def]
+def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int], None] | None]:
     if quiet:
         return None, None
     from tqdm import tqdm
@@ -92,23 +94,23 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
 
         live_viewer = LiveViewer(sc.make_robot(), sc)
         print(f"live viewer: {live_viewer.url}", file=sys.stderr)
+    failure: SimulationError | None = None
     try:
         result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None)
-        failure = None
     except SimulationError as err:
-        if err.result is None:
+        if not isinstance(err.result, Result):
             raise
-        result, failure = err.result, err  # type: ignore[assignment]
+        result, failure = err.result, err
     finally:
         if bar is not None:
             bar.close()
         if live_viewer is not None:
             live_viewer.close()
-    paths = write_outputs(result, out_dir, figures=figures, viewer=viewer)  # type: ignore[arg-type]
+    paths = write_outputs(result, out_dir, figures=figures, viewer=viewer)
     if failure is not None:
         raise SimulationError(f"{failure}; the log of the {failure.time_s:.3f} s simulated is in {out_dir}/",
                               time_s=failure.time_s, result=result)
     if not quiet:
-        print(format_metrics(result))  # type: ignore[arg-type]
+        print(format_metrics(result))
         print(f"wrote {len(paths)} files to {out_dir}/")
     return 0

@@ -173,7 +173,7 @@ class Scenario:
         v.choice(tr.get("kind", "spiral"), ("spiral",), source=s, key="trajectory.kind", error=_E)
         trajectory = Spiral(
             center_m=tuple(v.vector(tr.get("center", [1.0, 1.0, 0.0]), 3, source=s, key="trajectory.center",
-                                    error=_E)),  # type: ignore[arg-type]
+                                    error=_E)),
             radius_m=_num(tr, "radius", 0.3, s, "trajectory", minimum=0.0),
             omega_rad_s=_num(tr, "omega", math.pi, s, "trajectory"),
             z_rate_m_s=_num(tr, "z_rate", 0.05, s, "trajectory"),
@@ -188,7 +188,7 @@ class Scenario:
             if norm < 1e-9:
                 raise _E("must be a non-zero vector", source=s, key="environment.normal")
             wall = Wall(position_m=_num(env, "position", 1.0, s, "environment"),
-                        normal=tuple(normal / norm),  # type: ignore[arg-type]
+                        normal=tuple(normal / norm),
                         stiffness_n_m=_num(env, "stiffness", 800.0, s, "environment", minimum=0.0))
 
         imp = tables["impedance"]

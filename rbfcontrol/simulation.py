@@ -104,21 +104,22 @@ class ClosedLoop:
         self.plant: PlantLike = plant if plant is not None else Plant(robot, scenario)
         self.sensor = ForceSensor(scenario)
         payload = scenario.payload
-        self.payload_step = int(round(payload.time_s / scenario.dt_s)) if payload is not None else -1
+        self.payload_step = round(payload.time_s / scenario.dt_s) if payload is not None else -1
         self.dt = dt = scenario.dt_s
-        self.steps = steps = int(round(scenario.duration_s / dt))
+        self.steps = steps = round(scenario.duration_s / dt)
         self.h = dt / self.substeps
         n = robot.n
-        log = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
+        log: dict[str, FloatArray] = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
         log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
         log.update({k: np.full(steps, np.nan) for k in (*LOG_ERROR_KEYS, "rel_err_Gx", "weight_norm")})
-        log["t"] = np.arange(steps) * dt
+        log["t"] = np.arange(steps, dtype=float) * dt
         self.log = log
         # learned and true matrices per step; their differences' norms are taken once, after the run
-        self.mats = {k: np.full((steps, 3, 3), np.nan) for k in ("Dx", "Cx", "Dx_hat", "Cx_hat")}
+        self.mats: dict[str, FloatArray] = {k: np.full((steps, 3, 3), np.nan)
+                                            for k in ("Dx", "Cx", "Dx_hat", "Cx_hat")}
         self.mats.update({k: np.full((steps, 3), np.nan) for k in ("Gx", "Gx_hat")})
         # the reference at every sampling instant (and at the end of the last period)
-        self.ref_x, self.ref_v, self.ref_a = reference_arrays(scenario, np.arange(steps + 1) * dt)
+        self.ref_x, self.ref_v, self.ref_a = reference_arrays(scenario, np.arange(steps + 1, dtype=float) * dt)
         log["x_c"][:] = self.ref_x[:steps]
         # impedance model: exact discretization in the offset ε = x_c - x_d (ImpedanceModel.discretize)
         imp = scenario.impedance
@@ -220,7 +221,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     wall_start = time.perf_counter()
     loop = ClosedLoop(scenario, controller, log_true_matrices=log_true_matrices, plant=plant)
     steps, dt = loop.steps, loop.dt
-    observer_every = max(1, int(round(observer_period_s / dt)))
+    observer_every = max(1, round(observer_period_s / dt))
     control, advance = loop.control, loop.advance
     stopped: str | None = None
     k = 0

@@ -24,7 +24,8 @@ orbit, and the "Open Controls" panel has play, pause and a time scrubber. ``view
 ``#t=2.5``) opens it paused at t = 2.5 s, for links and screenshots, e.g.::
 
     chromium --headless --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader \\
-        --window-size=1200,800 --virtual-time-budget=5000 --screenshot=viewer.png \\
+        --host-resolver-rules="MAP * ~NOTFOUND" --window-size=1200,800 \\
+        --virtual-time-budget=5000 --screenshot=viewer.png \\
         "file://$PWD/results/paper/viewer.html?t=2.0"
 
 Live viewer (:class:`LiveViewer` for ``simulate --live``, :func:`show` and ``rbfcontrol view`` to
@@ -58,18 +59,21 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Self
 
-import meshcat
-import meshcat.geometry as mg
 import numpy as np
 import numpy.typing as npt
-import umsgpack
-import zmq
-from meshcat.animation import Animation
-from meshcat.visualizer import ViewerWindow
 
 from .errors import InputError, RbfControlError
+
+with warnings.catch_warnings():  # meshcat's server module imports pyzmq's deprecated zmq.eventloop.ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    import umsgpack
+    import zmq
+    from meshcat.animation import Animation
+    from meshcat.visualizer import ViewerWindow
 
 if TYPE_CHECKING:
     from .impedance import Wall
@@ -439,9 +443,9 @@ class _Server:
             values = dict(line.split("=", 1) for line in lines if "=" in line)
             self.zmq_url, self.web_url = values["zmq_url"], values["web_url"]
         except (ViewerError, KeyError) as err:
-            self.stop()
             self._log.seek(0)
             tail = self._log.read().decode(errors="replace").strip().splitlines()[-1:]
+            self.stop()
             raise ViewerError(f"the meshcat server did not start ({'; '.join(tail) or err})") from err
 
     @property
@@ -485,7 +489,7 @@ def _read_lines(proc: subprocess.Popen[bytes], count: int, timeout_s: float) -> 
     return buf.decode().splitlines()[:count]
 
 
-class _Client(ViewerWindow):  # type: ignore[misc]
+class _Client(ViewerWindow):
     """meshcat's viewer window talking to our server, with timeouts instead of blocking forever."""
 
     def __init__(self, zmq_url: str, web_url: str) -> None:  # not super(): it would start its own server
@@ -525,7 +529,7 @@ class _Live:
         self.client.close()
         self.server.stop()
 
-    def __enter__(self) -> _Live:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -657,9 +661,10 @@ def _serve(argv: Sequence[str]) -> int:
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
     from zmq.eventloop.zmqstream import ZMQStream
 
-    class LoopbackBridge(ZMQWebSocketBridge):  # type: ignore[misc]
+    class LoopbackBridge(ZMQWebSocketBridge):
         def __init__(self, port: int) -> None:  # the parent's __init__ listens on all interfaces
-            self.host, self.websocket_pool, self.tree = BIND_HOST, set(), SceneTree()
+            self.host, self.tree = BIND_HOST, SceneTree()
+            self.websocket_pool: set[Any] = set()
             self.app = self.make_app()
             self.ioloop = tornado.ioloop.IOLoop.current()
             self.zmq_socket = self.context.socket(zmq.REP)
