@@ -159,7 +159,8 @@ BAD: dict[str, Bad] = {
         "centres must have 3 columns, got 2", "plan"),
     # references out of the reachable workspace: refused by the feasibility check before step 0
     "radius of 3 m": Bad(
-        _one("radius = ", "radius = 3.0"), _U, None, r"at t = 0\.00 s .*reaches the start point \[2\.588\d*, 1\.0, 0\.0\] m", "plan"),
+        _one("radius = ", "radius = 3.0"), _U, None,
+        r"at t = 0\.00 s .*reaches the start point \[2\.588\d*, 1\.0, 0\.0\] m", "plan"),
     "rising out of reach": Bad(
         _one("z_rate = ", "z_rate = 0.3"), _U, None, r"at t = \d+\.\d\d s .*out of reach", "plan"),
     "sinking out of reach": Bad(
