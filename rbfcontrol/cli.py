@@ -7,6 +7,7 @@ status 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -59,6 +60,20 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return view_command(args.dir, port=args.port, once=args.once)
 
 
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenario import SCHEMA, scenario_names, scenario_summary
+
+    if args.keys:
+        for table, keys in SCHEMA.items():
+            print(f"[{table}]")
+            for key, text in keys.items():
+                print(f"  {key:<14s} {text}")
+        return 0
+    for name in scenario_names():
+        print(f"{name:<24s} {scenario_summary(name)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rbfcontrol",
@@ -88,6 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="show the run as it goes in meshcat's live viewer (127.0.0.1 only)")
     sim.set_defaults(func=_cmd_simulate)
 
+    scen = sub.add_parser("scenarios", help="list the built-in scenarios (or, with --keys, the scenario file's keys)")
+    scen.add_argument("--keys", action="store_true", help="print every scenario key with its unit")
+    scen.set_defaults(func=_cmd_scenarios)
+
     view = sub.add_parser("view", help="replay a recorded run in meshcat's live viewer (127.0.0.1 only)")
     view.add_argument("dir", nargs="?", default=str(Path("results") / "paper"),
                       help="a results folder written by `simulate` (default: results/paper)")
@@ -116,6 +135,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rbfcontrol: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `rbfcontrol scenarios | head`: the reader left, nothing is wrong
+        sys.stdout = open(os.devnull, "w")  # keeps the interpreter's final flush quiet
+        return 0
 
 
 if __name__ == "__main__":

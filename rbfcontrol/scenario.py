@@ -27,7 +27,7 @@ _SCENARIO_DIR = Path(__file__).with_name("scenarios")
 CONTROLLERS = ("rbf", "pd", "exact")
 _E = ScenarioError
 
-# key: (unit, description) -- the schema, also printed by `rbfcontrol simulate --help-scenario`
+# key: description with its unit -- the schema, printed by `rbfcontrol scenarios --keys`
 SCHEMA: dict[str, dict[str, str]] = {
     "robot": {"preset": "built-in arm name", "dh": "DH table file (relative to the scenario file)",
               "urdf": "URDF file", "ee_frame": "end-effector frame of the URDF (default 'ee')",
@@ -314,6 +314,14 @@ def _payload(table: Mapping[str, Any], source: str) -> Payload | None:
 def scenario_names() -> list[str]:
     """Names of the built-in scenarios."""
     return sorted(p.stem for p in _SCENARIO_DIR.glob("*.toml"))
+
+
+def scenario_summary(name: str) -> str:
+    """The first line of a built-in scenario's header comment."""
+    for line in (_SCENARIO_DIR / f"{name}.toml").read_text().splitlines():
+        if line.startswith("#"):
+            return line.lstrip("# ").strip()
+    return ""
 
 
 def _table(data: Mapping[str, Any], key: str, source: str) -> Mapping[str, Any]:
