@@ -15,7 +15,7 @@ What is drawn (meshcat paths under ``/meshcat/rbfcontrol``):
 Recorded page (:func:`record`, ``viewer.html`` of every ``rbfcontrol simulate``): the run as a meshcat
 animation at ``FRAME_RATE_HZ = 25`` frames per second of simulated time, i.e. one frame every 40 ms
 (the live viewer's update period too): fluent to the eye and about 1 kB a frame, so the paper's 10 s
-run is a page of about 1.3 MB, three quarters of it meshcat's viewer script. The page is built
+run is a page of about 1.3 MB, two thirds of it meshcat's viewer script (0.85 MB). The page is built
 without any server: the scene commands are packed as meshcat's server packs them and replayed,
 synchronously, by an inline script after meshcat's own viewer script, inlined too. The page loads
 nothing else (the only ``http://`` strings in it are the XHTML namespace name that three.js passes
@@ -75,6 +75,9 @@ with warnings.catch_warnings():  # meshcat's server module imports pyzmq's depre
     from meshcat.animation import Animation
     from meshcat.visualizer import ViewerWindow
 
+__all__ = ["BIND_HOST", "FORCE_SCALE_N_PER_M", "FRAME_RATE_HZ", "LiveViewer", "Replay", "ViewerError",
+           "force_scale_n_per_m", "record", "recorded_page", "show", "view_command"]
+
 if TYPE_CHECKING:
     from .impedance import Wall
     from .robot import Robot
@@ -99,7 +102,7 @@ _WALL_THICKNESS_M, _WALL_MARGIN_M, _WALL_OPACITY = 0.01, 0.15, 0.3
 _GRID_STEP_M = 0.25  # [m] spacing of the floor grid
 _CAMERA_DIRECTION = np.array([1.0, -1.0, 0.7])  # from the scene centre, world axes: front right, above
 _CAMERA_BACKOFF = 0.8  # [-] distance / (radius / sin(fov/2)): the scene's bounding sphere fills the view
-_CAMERA_DROP = 0.25  # [-] of the scene's radius: aim below its centre, clear of the page's caption
+_CAMERA_DROP = 0.2  # [-] of the scene's radius: aim below its centre, clear of the page's caption
 _CAMERA_FOV_DEG = 75.0  # meshcat's default camera
 
 
@@ -188,11 +191,8 @@ class _Scene:
         self.fallback_axis = wall.normal_array if wall is not None else np.array([1.0, 0.0, 0.0])
         visual_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf_xml, pin.GeometryType.VISUAL)
         self.arm = MeshcatVisualizer(robot.model, None, visual_model)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # meshcat-python's lack of set_cam_* is irrelevant here
-            self.arm.initViewer(viewer=vis)
-            self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
-        self.model, self.data = robot.model, robot.model.createData()
+        self.arm.initViewer(viewer=vis)
+        self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
         points = np.vstack([p for p in paths.values() if len(p)] or [np.zeros((1, 3))])
         if wall is not None:
             self._wall(wall, points)
@@ -211,11 +211,11 @@ class _Scene:
 
     def _wall(self, wall: Wall, points: FloatArray) -> None:
         n = wall.normal_array
-        rot = _arrow_frame(n, n)[:, [1, 0, 2]]  # columns: n, then two in-plane axes
+        rot = _arrow_frame(n, n)[:, [1, 2, 0]]  # a rotation with columns n, u, v (u = +z if n is level)
         local = (points - wall.position_m * n) @ rot  # coordinates along (n, u, v)
         low, high = local[:, 1:].min(axis=0) - _WALL_MARGIN_M, local[:, 1:].max(axis=0) + _WALL_MARGIN_M
-        if abs(n[2]) < 1e-9 and points[:, 2].min() >= 0.0:  # an upright wall stands on the floor (v = z)
-            low[1] = max(low[1], 0.0)
+        if abs(n[2]) < 1e-9 and points[:, 2].min() >= 0.0:  # an upright wall stands on the floor
+            low[0] = max(low[0], 0.0)
         centre = rot @ np.r_[0.5 * _WALL_THICKNESS_M, 0.5 * (low + high)] + wall.position_m * n
         pose = _translation(centre)
         pose[:3, :3] = rot
@@ -226,7 +226,7 @@ class _Scene:
     def _camera(self, points: FloatArray) -> None:
         """Aim meshcat's camera at the centre of ``points`` [m] and back off to see them all.
 
-        meshcat 0.3's orbit controls turn about the world origin, so the scene (and the grid and axes
+        meshcat 0.3's orbit controls turn about the world origin, so the scene (and meshcat's axes
         with it) is shifted to put its centre there."""
         low, high = points.min(axis=0), points.max(axis=0)
         radius = max(0.5 * float(np.linalg.norm(high - low)), 0.5)
@@ -401,6 +401,8 @@ def recorded_page(result: Result) -> str:
 
 
 def _page(run: _Run) -> str:
+    if not len(run.log["t"]):
+        raise InputError("the run has no logged step to show")
     window = _RecordingWindow()
     vis = meshcat.Visualizer(window=window)
     _, scale = _build(vis, run, animate=True)
@@ -517,8 +519,12 @@ class _Live:
 
     def __init__(self, port: int = 0) -> None:
         self.server = _Server(port)
-        self.client = _Client(self.server.zmq_url, self.server.web_url)
-        self.vis = meshcat.Visualizer(window=self.client)
+        try:
+            self.client = _Client(self.server.zmq_url, self.server.web_url)
+            self.vis = meshcat.Visualizer(window=self.client)
+        except BaseException:
+            self.server.stop()
+            raise
 
     @property
     def url(self) -> str:

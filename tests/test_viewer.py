@@ -1,0 +1,445 @@
+"""The meshcat viewer: the recorded page in headless Chromium (drawn, moving, offline, small) and the
+live viewer's servers (127.0.0.1 only, none left behind).
+
+The browser tests need Debian's Chromium; when it is missing the ``browser`` fixture runs
+``tests/setup_chromium.sh`` and skips, saying why, only if that cannot install it. Every Chromium run
+has a timeout and resolves no host name (``--host-resolver-rules``), so nothing leaves the machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import select
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from collections.abc import Iterator
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rbfcontrol.cli import main
+from rbfcontrol.scenario import Scenario
+from rbfcontrol.simulation import Result, simulate
+
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                  "--disable-background-networking", "--no-first-run", "--disable-component-update",
+                  "--disable-sync", "--host-resolver-rules=MAP * ~NOTFOUND", "--hide-scrollbars", "--mute-audio",
+                  "--enable-logging=stderr")
+CHROMIUM_TIMEOUT_S = 90.0  # one page load; a WebGL hang fails here instead of blocking the suite
+VIRTUAL_TIME_MS = 5000  # [ms] of page time Chromium lets pass before the screenshot or DOM dump
+WINDOW = (900, 600)  # [px]
+PROCESS_TIMEOUT_S = 30.0  # for `rbfcontrol view` to print its address, or to exit
+MAX_PAGE_MB = 20.0
+#: The only URL strings of the page: the XHTML namespace name that three.js (inside meshcat's
+#: main.min.js) passes to document.createElementNS("http://www.w3.org/1999/xhtml", "canvas" | "img").
+#: A namespace name is an identifier, never fetched.
+NAMESPACE_URLS = {"http://www.w3.org/1999/xhtml"}
+ARM_PIXELS_MIN = 200  # orange joint pixels at WINDOW size (about 1700 when drawn)
+MOVED_PIXELS_MIN = 2000  # pixels that change between two instants half a spiral turn apart
+
+
+# --- fixtures ----------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Result, Path]:
+    """The paper's full 10 s run, written as `simulate` writes it (without figures)."""
+    from rbfcontrol.run import write_outputs
+
+    scenario = Scenario.load("paper")
+    assert scenario.duration_s == pytest.approx(10.0)
+    result = simulate(scenario)
+    out = tmp_path_factory.mktemp("paper")
+    write_outputs(result, out, figures=False)
+    return result, out
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 1 s run's folder (log.npz, metrics.json), for `rbfcontrol view --once`."""
+    from rbfcontrol.run import write_outputs
+
+    result = simulate(Scenario.load("paper").with_overrides(duration_s=1.0))
+    out = tmp_path_factory.mktemp("short")
+    write_outputs(result, out, figures=False, viewer=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def browser() -> str:
+    """Chromium's path; installs it with tests/setup_chromium.sh if missing, skips if that fails."""
+    found = shutil.which("chromium")
+    if found is None:
+        setup = Path(__file__).with_name("setup_chromium.sh")
+        try:
+            proc = subprocess.run(["bash", str(setup)], capture_output=True, text=True, timeout=900)
+            why = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
+        except subprocess.TimeoutExpired:
+            why = "tests/setup_chromium.sh timed out"
+        found = shutil.which("chromium")
+        if found is None:
+            pytest.skip(f"Chromium is not installed and tests/setup_chromium.sh could not install it: {why}")
+    return found
+
+
+# --- helpers -----------------------------------------------------------------------------------------
+def _chromium(browser: str, args: list[str], tmp_path: Path) -> subprocess.CompletedProcess[str]:
+    """Run headless Chromium with a fresh profile; fail (not hang) past CHROMIUM_TIMEOUT_S."""
+    profile = tmp_path / f"profile-{time.monotonic_ns()}"
+    cmd = [browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                            text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=CHROMIUM_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"Chromium did not finish in {CHROMIUM_TIMEOUT_S:g} s (WebGL or the page hung): {cmd}")
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # helpers of the Chromium started here
+            os.killpg(proc.pid, signal.SIGKILL)
+        shutil.rmtree(profile, ignore_errors=True)
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def _console(stderr: str) -> str:
+    """The page's console messages and Chromium's WebGL complaints, from its log on stderr."""
+    lines = [ln for ln in stderr.splitlines() if "CONSOLE" in ln or "WebGL" in ln]
+    return "\n".join(lines[-8:]) or "(no console message)"
+
+
+def _screenshot(browser: str, page: Path, t_s: float, tmp_path: Path) -> tuple[np.ndarray, str]:
+    """The page paused at t_s [s] (``?t=``), as an (h, w, 3) array of 0-255 ints, and its console."""
+    from PIL import Image
+
+    png = tmp_path / f"shot-{t_s:g}.png"
+    proc = _chromium(browser, [f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--virtual-time-budget={VIRTUAL_TIME_MS}",
+                               f"--screenshot={png}", f"{page.as_uri()}?t={t_s:g}"], tmp_path)
+    if not png.exists():
+        pytest.fail(f"Chromium wrote no screenshot (exit {proc.returncode}):\n{_console(proc.stderr)}")
+    with Image.open(png) as image:
+        return np.asarray(image.convert("RGB")).astype(int), _console(proc.stderr)
+
+
+def _orange(image: np.ndarray) -> np.ndarray:
+    """Mask of the arm's orange joint cylinders (URDF colour 0.95, 0.55, 0.1, shaded)."""
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    return (r > 150) & (r - g > 50) & (g - b > 40)
+
+
+def _listening(pid: int) -> list[tuple[str, int]]:
+    """The (address, port) of every TCP socket that process ``pid`` listens on (from /proc)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        with contextlib.suppress(OSError):
+            target = os.readlink(fd)
+            if target.startswith("socket:["):
+                inodes.add(target[len("socket:["):-1])
+    found = []
+    for table, family in (("/proc/net/tcp", socket.AF_INET), ("/proc/net/tcp6", socket.AF_INET6)):
+        with contextlib.suppress(FileNotFoundError):
+            for line in Path(table).read_text().splitlines()[1:]:
+                fields = line.split()
+                local, state, inode = fields[1], fields[3], fields[9]
+                if state == "0A" and inode in inodes:  # 0A: TCP_LISTEN
+                    address, port = local.split(":")
+                    raw = bytes.fromhex(address)  # 32-bit words in host (little-endian) order
+                    raw = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
+                    found.append((socket.inet_ntop(family, raw), int(port, 16)))
+    return found
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            with contextlib.suppress(OSError):
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                if ppid == pid:
+                    out.append(int(entry.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+def _servers_of(parent_pid: int) -> list[int]:
+    """Processes running this viewer's server for ``parent_pid`` (whoever their parent is now)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            with contextlib.suppress(OSError):
+                argv = (entry / "cmdline").read_bytes().split(b"\0")
+                if b"rbfcontrol.viewer" in argv and str(parent_pid).encode() in argv and _alive(int(entry.name)):
+                    out.append(int(entry.name))
+    return out
+
+
+def _wait_gone(pids: list[int], timeout_s: float = 5.0) -> list[int]:
+    deadline = time.monotonic() + timeout_s
+    while (left := [p for p in pids if _alive(p)]) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return left
+
+
+@contextlib.contextmanager
+def _view(args: list[str]) -> Iterator[tuple[subprocess.Popen[str], str]]:
+    """Start ``rbfcontrol view ARGS``; yield it and the address it prints; kill it if still running."""
+    proc = subprocess.Popen([sys.executable, "-m", "rbfcontrol.cli", "view", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    try:
+        assert proc.stdout is not None
+        deadline, seen = time.monotonic() + PROCESS_TIMEOUT_S, ""
+        while (match := re.search(r"http://[\d.]+:\d+/static/", seen)) is None:
+            ready, _, _ = select.select([proc.stdout], [], [], max(deadline - time.monotonic(), 0.0))
+            line = proc.stdout.readline() if ready else ""
+            if not line:
+                proc.kill()
+                pytest.fail(f"`rbfcontrol view` printed no address in {PROCESS_TIMEOUT_S:g} s: "
+                            f"{seen!r} {proc.communicate()[1][-500:]!r}")
+            seen += line
+        yield proc, match.group(0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate()
+
+
+# --- tests -------------------------------------------------------------------------------------------
+def test_importing_rbfcontrol_does_not_import_meshcat() -> None:
+    code = ("import sys, rbfcontrol, rbfcontrol.simulation, rbfcontrol.run, rbfcontrol.cli; "
+            "assert 'meshcat' not in sys.modules, 'meshcat was imported'")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_force_arrow_scale_is_250_n_per_m_unless_the_peak_would_draw_longer_than_1_m() -> None:
+    from rbfcontrol.viewer import FORCE_SCALE_N_PER_M, MAX_ARROW_M, force_scale_n_per_m
+
+    assert FORCE_SCALE_N_PER_M == 250.0
+    assert force_scale_n_per_m(127.06) == 250.0  # the paper's peak: a 0.51 m arrow
+    assert force_scale_n_per_m(0.0) == 250.0
+    for peak_n in (251.0, 999.0, 1000.0, 4321.0, 2.5e5):
+        scale = force_scale_n_per_m(peak_n)
+        assert peak_n / scale <= MAX_ARROW_M
+        assert peak_n / scale > 0.2 * MAX_ARROW_M  # the next round scale, not a needlessly coarse one
+
+
+def test_recorded_page_is_self_contained_and_under_20_mb_for_the_papers_run(paper_run: tuple[Result, Path]) -> None:
+    from rbfcontrol.viewer import FRAME_RATE_HZ
+
+    _, out = paper_run
+    page = out / "viewer.html"
+    size_mb = page.stat().st_size / 1e6
+    print(f"viewer.html of the paper's 10 s run: {size_mb:.2f} MB at {FRAME_RATE_HZ:g} frames/s")
+    assert size_mb < MAX_PAGE_MB
+    text = page.read_text(encoding="utf-8")
+    urls = re.findall(r"https?://[^\s\"'<>)\\]*", text)
+    assert set(urls) <= NAMESPACE_URLS, f"URLs other than namespace names: {set(urls) - NAMESPACE_URLS}"
+
+    class Tags(HTMLParser):  # script bodies are data to HTMLParser: only real elements are seen
+        def __init__(self) -> None:
+            super().__init__()
+            self.loading: list[tuple[str, list[tuple[str, str | None]]]] = []
+            self.scripts: list[str] = []
+            self.in_script = False
+
+        def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+            if any(name in ("src", "href", "srcset", "data", "action", "poster") for name, _ in attrs):
+                self.loading.append((tag, attrs))
+            if tag == "script":
+                self.in_script = True
+                self.scripts.append("")
+
+        def handle_endtag(self, tag: str) -> None:
+            self.in_script = self.in_script and tag != "script"
+
+        def handle_data(self, data: str) -> None:
+            if self.in_script:
+                self.scripts[-1] += data
+
+    tags = Tags()
+    tags.feed(text)
+    assert tags.loading == [], f"elements that load a resource: {tags.loading}"
+    ours = tags.scripts[-1]  # meshcat's viewer script first, then the scene and player
+    assert "MeshCat.Viewer" in ours
+    for call in ("connect(", "fetch(", "XMLHttpRequest", "WebSocket", "import("):
+        assert call not in ours, f"the page's own script calls {call}"
+    assert "http-equiv" not in text.lower()  # no <meta http-equiv="refresh"> either
+
+
+def test_recorded_animation_has_a_frame_every_40_ms_of_simulated_time(paper_run: tuple[Result, Path]) -> None:
+    import base64
+    import json
+
+    import umsgpack
+
+    from rbfcontrol.viewer import FRAME_RATE_HZ
+
+    result, out = paper_run
+    text = (out / "viewer.html").read_text(encoding="utf-8")
+    found = re.search(r"var commands = (\[.*?\]);", text)
+    assert found is not None, "no scene commands in the page"
+    commands = json.loads(found.group(1))
+    decoded = [umsgpack.unpackb(base64.b64decode(c)) for c in commands]
+    (animation,) = [c for c in decoded if c["type"] == "set_animation"]
+    duration_s = float(result.log["t"][-1] - result.log["t"][0])
+    expected = int(duration_s * FRAME_RATE_HZ) + 1  # 250 for the paper's 10 s at dt = 1 ms
+    assert FRAME_RATE_HZ == 25.0
+    for track_set in animation["animations"]:
+        assert track_set["clip"]["fps"] == pytest.approx(FRAME_RATE_HZ)
+        for track in track_set["clip"]["tracks"]:
+            assert len(track["keys"]) == expected, (track_set["path"], track["name"])
+    paths = {a["path"] for a in animation["animations"]}
+    assert {"/meshcat/rbfcontrol/force", "/meshcat/rbfcontrol/force/shaft"} <= paths
+    assert sum("/arm/visuals/" in p for p in paths) == 6  # the paper arm's six URDF visuals
+
+
+def test_recorded_page_requests_nothing_over_the_network_in_chromium(
+        paper_run: tuple[Result, Path], browser: str, tmp_path: Path) -> None:
+    """Chromium's net log of the page holds no request it made (checked to see one that a page makes)."""
+    import json
+
+    def page_requests(url: str) -> list[str]:
+        log = tmp_path / f"net-{time.monotonic_ns()}.json"
+        _chromium(browser, [f"--log-net-log={log}", f"--virtual-time-budget={VIRTUAL_TIME_MS}", "--dump-dom", url],
+                  tmp_path)
+        net = json.loads(log.read_text())
+        start_job = net["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+        begins = [e["params"] for e in net["events"] if e["type"] == start_job and "url" in e.get("params", {})]
+        return [p["url"] for p in begins if p.get("initiator") != "not an origin"]  # that one: Chromium's own
+
+    control = tmp_path / "control.html"  # .invalid never resolves (and no name does, here)
+    control.write_text('<script>fetch("https://viewer-test.invalid/x").catch(() => 0)</script>')
+    assert page_requests(control.as_uri()) == ["https://viewer-test.invalid/x"]
+    assert page_requests((paper_run[1] / "viewer.html").as_uri() + "?t=1") == []
+
+
+def test_recorded_page_draws_the_arm_and_it_moves_between_two_instants(
+        paper_run: tuple[Result, Path], browser: str, tmp_path: Path) -> None:
+    page = paper_run[1] / "viewer.html"
+    (first, console), (second, _) = (_screenshot(browser, page, t_s, tmp_path) for t_s in (0.5, 1.5))
+    assert first.shape == second.shape == (WINDOW[1], WINDOW[0], 3)
+    for image in (first, second):  # 0.5 s and 1.5 s: half a turn of the spiral apart
+        assert image.std() > 10.0, f"the screenshot is blank; the page's console:\n{console}"
+        assert _orange(image).sum() > ARM_PIXELS_MIN, f"no arm in the screenshot (WebGL drew nothing?):\n{console}"
+    moved = np.abs(first - second).max(axis=2) > 40
+    assert moved.sum() > MOVED_PIXELS_MIN, "the two instants look the same: the animation did not seek"
+    assert (_orange(first) ^ _orange(second)).sum() > ARM_PIXELS_MIN / 2, "the arm's joints did not move"
+
+
+def test_recorded_page_runs_its_script_and_pauses_at_the_time_in_its_address(
+        paper_run: tuple[Result, Path], browser: str, tmp_path: Path) -> None:
+    page = paper_run[1] / "viewer.html"
+    proc = _chromium(browser, [f"--virtual-time-budget={VIRTUAL_TIME_MS}", "--dump-dom",
+                               f"{page.as_uri()}#t=2.25"], tmp_path)
+    dom = proc.stdout
+    assert 'data-ready="1"' in dom, f"the page's script did not finish:\n{_console(proc.stderr)}"
+    assert re.search(r'<span id="rbf-time">2\.25</span>', dom), "not paused at t = 2.25 s"
+    assert "(paused)" in dom
+
+
+def test_view_listens_on_127_0_0_1_only_and_ctrl_c_stops_its_server(paper_run: tuple[Result, Path]) -> None:
+    with _view([str(paper_run[1])]) as (proc, url):
+        servers = _children(proc.pid)
+        assert servers, "no server process"
+        sockets = [s for pid in (proc.pid, *servers) for s in _listening(pid)]
+        assert len(sockets) >= 2, f"expected the web and ZMQ sockets, found {sockets}"
+        assert {address for address, _ in sockets} == {"127.0.0.1"}, sockets
+        assert int(url.rsplit(":", 1)[1].split("/")[0]) in {port for _, port in sockets}
+        with urllib.request.urlopen(url, timeout=10) as reply:  # loopback: meshcat's viewer page
+            assert b"MeshCat" in reply.read()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=PROCESS_TIMEOUT_S) == 0
+        assert _wait_gone(servers) == [], "a server process outlived `rbfcontrol view`"
+        assert _servers_of(proc.pid) == []
+
+
+def test_view_once_plays_the_run_then_exits_leaving_no_server(short_run: Path) -> None:
+    with _view([str(short_run), "--once"]) as (proc, _url):
+        servers = _children(proc.pid)
+        assert servers and all(a == "127.0.0.1" for pid in servers for a, _ in _listening(pid))
+        assert proc.wait(timeout=PROCESS_TIMEOUT_S) == 0
+        assert _wait_gone(servers) == []
+        assert _servers_of(proc.pid) == []
+
+
+def test_view_of_a_folder_without_a_log_is_refused_in_one_line(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["view", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rbfcontrol: error:") and "log.npz" in err and "\n" not in err
+
+
+def test_view_on_a_port_in_use_is_refused_in_one_line(short_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(["view", str(short_run), "--port", str(port), "--once"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rbfcontrol: error:") and str(port) in err and "\n" not in err
+
+
+def test_live_viewer_listens_on_127_0_0_1_draws_updates_and_closes() -> None:
+    from rbfcontrol.viewer import LiveViewer
+
+    scenario = Scenario.load("paper")
+    robot = scenario.make_robot()
+    viewer = LiveViewer(robot, scenario)
+    pid = viewer.server.pid
+    try:
+        assert viewer.url.startswith("http://127.0.0.1:")
+        assert {address for address, _ in _listening(pid)} == {"127.0.0.1"}
+        q = np.zeros(robot.n)
+        for k in range(3):
+            x = np.array([1.0 + 0.01 * k, 1.0, 0.0])
+            viewer.update(0.04 * k, q, x, x, np.array([5.0 * k, 0.0, 0.0]))
+    finally:
+        viewer.close()
+    assert _wait_gone([pid]) == []
+
+
+def test_live_viewer_whose_server_died_warns_once_and_lets_the_run_go_on() -> None:
+    from rbfcontrol import viewer as viewer_module
+
+    scenario = Scenario.load("paper")
+    robot = scenario.make_robot()
+    live = viewer_module.LiveViewer(robot, scenario)
+    try:
+        live.server.proc.kill()
+        live.server.proc.wait()
+        state = (0.0, np.zeros(robot.n), np.ones(3), np.ones(3), np.zeros(3))
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(viewer_module, "ZMQ_TIMEOUT_MS", 200)
+            live.client.close()
+            live.client.connect_zmq()  # with the short timeout
+            with pytest.warns(RuntimeWarning, match="live viewer stopped"):
+                live.update(*state)
+            live.update(*state)  # silent from now on
+    finally:
+        live.close()
+
+
+def test_show_returns_a_viewer_of_the_result_on_127_0_0_1(paper_run: tuple[Result, Path]) -> None:
+    from rbfcontrol.viewer import show
+
+    with show(paper_run[0]) as viewer:
+        pid = viewer.server.pid
+        assert viewer.url.startswith("http://127.0.0.1:")
+        assert {address for address, _ in _listening(pid)} == {"127.0.0.1"}
+        assert viewer.url in viewer._repr_html_()
+    assert _wait_gone([pid]) == []
