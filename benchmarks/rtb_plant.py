@@ -12,7 +12,7 @@ import roboticstoolbox as rtb
 from spatialmath import SE3
 
 from rbfcontrol.dh import DHTable
-from rbfcontrol.kernels import rk4_combine, rk4_stage
+from rbfcontrol.kernels import rk4_combine
 from rbfcontrol.scenario import Scenario
 from rbfcontrol.urdf import dh_frame_inertial
 
@@ -49,11 +49,12 @@ class RTBPlant:
         return np.asarray(self.robot.accel(q, dq, tau), dtype=float)
 
     def step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        a1 = self.accel(q, dq, tau)
-        q2, v2 = rk4_stage(q, dq, dq, a1, 0.5 * h)
-        a2 = self.accel(q2, v2, tau)
-        q3, v3 = rk4_stage(q, dq, v2, a2, 0.5 * h)
-        a3 = self.accel(q3, v3, tau)
-        q4, v4 = rk4_stage(q, dq, v3, a3, h)
-        a4 = self.accel(q4, v4, tau)
+        accel, half = self.accel, 0.5 * h  # the same RK4 as rbfcontrol.plant.Plant.step
+        a1 = accel(q, dq, tau)
+        v2 = dq + half * a1
+        a2 = accel(q + half * dq, v2, tau)
+        v3 = dq + half * a2
+        a3 = accel(q + half * v2, v3, tau)
+        v4 = dq + h * a3
+        a4 = accel(q + h * v3, v4, tau)
         return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)

@@ -143,12 +143,6 @@ def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out
 
 
 @njit(cache=True)
-def rk4_stage(q, dq, kq, kv, c):
-    """``(q + c kq, dq + c kv)``: the state at an RK4 stage."""
-    return q + c * kq, dq + c * kv
-
-
-@njit(cache=True)
 def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
     """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a)."""
     s = h / 6.0

@@ -14,7 +14,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from .errors import ScenarioError
-from .kernels import rk4_combine, rk4_stage
+from .kernels import rk4_combine
 from .robot import Robot
 from .scenario import Scenario
 
@@ -57,14 +57,14 @@ class Plant:
         if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
             return q + h * dq_new, dq_new
-        accel = self.accel
+        accel, half = self.accel, 0.5 * h
         a1 = accel(q, dq, tau)
-        q2, v2 = rk4_stage(q, dq, dq, a1, 0.5 * h)
-        a2 = accel(q2, v2, tau)
-        q3, v3 = rk4_stage(q, dq, v2, a2, 0.5 * h)
-        a3 = accel(q3, v3, tau)
-        q4, v4 = rk4_stage(q, dq, v3, a3, h)
-        a4 = accel(q4, v4, tau)
+        v2 = dq + half * a1  # the stages in NumPy: a compiled kernel returning two arrays costs 4× more
+        a2 = accel(q + half * dq, v2, tau)
+        v3 = dq + half * a2
+        a3 = accel(q + half * v2, v3, tau)
+        v4 = dq + h * a3
+        a4 = accel(q + h * v3, v4, tau)
         return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
 
 
