@@ -1,0 +1,297 @@
+"""Ctrl-C: inside the control loop, simulate() stops, keeps the log of every completed step and raises a
+SimulationError ("interrupted at t = ..."); the command line writes that log and the metrics and exits
+with status 2 and one line. Before the loop (planning), the command line exits with 130 and writes
+nothing (nothing was simulated).
+
+The real-signal tests run ``python -m rbfcontrol.cli simulate ...`` in a subprocess and send SIGINT.
+When depends on where the child is, not on a guess of its speed: a ``sitecustomize`` module on the
+child's PYTHONPATH starts a watcher thread that reads the main thread's stack and writes a marker file
+once the child is inside the function of interest (``simulate``'s loop past step 500, or ``plan``).
+The watcher only reads; the command and its code path are unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rbfcontrol.cli import main
+from rbfcontrol.errors import SimulationError
+from rbfcontrol.outputs import read_log
+from rbfcontrol.scenario import Scenario
+from rbfcontrol.simulation import PROGRESS_EVERY, Result, simulate
+
+EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
+DT_S = 0.001  # [s] the paper scenario's control period
+DURATION_S = 10.0  # [s]
+MIN_STEP = 500  # the loop is past its first 0.5 s simulated (every kernel compiled and loaded)
+MIN_WALL_S = 1.5  # [s] and the child has run at least this long
+CHILD_TIMEOUT_S = 120.0  # [s] generous: a cold numba cache compiles the kernels first (~6 s)
+WATCH_PERIOD_S = 0.002  # [s] how often the watcher looks at the child's stack
+MAX_ATTEMPTS = 5  # SIGINTs tried in the loop (only the known numba crash is retried)
+
+WATCHER = '''\
+"""Test instrumentation (tests/test_interrupt.py): write a marker file once the main thread is inside
+the function WATCH_FUNCTION of WATCH_FILE (with local k >= WATCH_MIN_K if given). Reads only."""
+import os, sys, threading, time
+
+_function, _file = os.environ.get("WATCH_FUNCTION"), os.environ.get("WATCH_FILE", "")
+_marker, _min_k = os.environ.get("WATCH_MARKER"), os.environ.get("WATCH_MIN_K")
+_period_s = float(os.environ.get("WATCH_PERIOD_S", "0.002"))
+
+
+def _watch():
+    main_id = threading.main_thread().ident
+    while True:
+        frame = sys._current_frames().get(main_id)
+        while frame is not None:
+            code = frame.f_code
+            if code.co_name == _function and code.co_filename.endswith(_file):
+                k = frame.f_locals.get("k") if _min_k else None
+                if _min_k is None or (isinstance(k, int) and k >= int(_min_k)):
+                    with open(_marker, "w") as out:
+                        out.write(str(k))
+                    return
+            frame = frame.f_back
+        time.sleep(_period_s)
+
+
+if _function and _marker:
+    threading.Thread(target=_watch, daemon=True).start()
+'''
+
+
+def _command(out: Path) -> list[str]:
+    return [sys.executable, "-m", "rbfcontrol.cli", "simulate", "--scenario", "paper", "--duration",
+            str(DURATION_S), "--out", str(out), "--no-figures", "--no-viewer", "--quiet"]
+
+
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT's default action, which makes Python install its KeyboardInterrupt
+    handler (a child of a shell's background job would otherwise inherit SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _interrupt_when(tmp_path: Path, function: str, file: str, min_k: int | None = None,
+                    min_wall_s: float = 0.0) -> tuple[subprocess.CompletedProcess[str], Path, float]:
+    """Run the command; send SIGINT once the child is in ``function`` (and has run ``min_wall_s``).
+    Returns the finished process, its --out folder and the wall time [s] at which SIGINT was sent."""
+    watch_dir, out, marker = tmp_path / "watch", tmp_path / "out", tmp_path / "marker"
+    watch_dir.mkdir()
+    (watch_dir / "sitecustomize.py").write_text(WATCHER)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, (str(watch_dir), os.environ.get("PYTHONPATH")))),
+               WATCH_FUNCTION=function, WATCH_FILE=file, WATCH_MARKER=str(marker), WATCH_PERIOD_S=str(WATCH_PERIOD_S))
+    if min_k is not None:
+        env["WATCH_MIN_K"] = str(min_k)
+    start = time.monotonic()
+    proc = subprocess.Popen(_command(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_default_sigint)
+    try:
+        while not marker.exists() or time.monotonic() - start < min_wall_s:
+            if proc.poll() is not None:
+                stdout, stderr = proc.communicate()
+                pytest.fail(f"the child ended (status {proc.returncode}) before reaching {function}: {stderr}")
+            if time.monotonic() - start > CHILD_TIMEOUT_S:
+                pytest.fail(f"the child did not reach {function} in {CHILD_TIMEOUT_S:g} s")
+            time.sleep(WATCH_PERIOD_S)
+        sent_s = time.monotonic() - start
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=CHILD_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), out, sent_s
+
+
+def _is_numba_callback_crash(proc: subprocess.CompletedProcess[str]) -> bool:
+    """The known failure (test_ctrl_c_landing_in_a_numba_callback_still_stops_the_run_cleanly below): SIGINT
+    arrived while a compiled kernel was calling back into Python, and came out as a SystemError."""
+    return proc.returncode == 1 and "KeyboardInterrupt" in proc.stderr and (
+        "SystemError" in proc.stderr and "returned a result with an exception set" in proc.stderr)
+
+
+@pytest.fixture(scope="module")
+def interrupted_in_the_loop(tmp_path_factory: pytest.TempPathFactory
+                            ) -> tuple[subprocess.CompletedProcess[str], Path, float]:
+    """SIGINT in the loop. About one signal in six lands inside a numba kernel's call back into Python and
+    crashes (the xfail test below pins that bug); only that outcome is retried, at most
+    MAX_ATTEMPTS - 1 times, so that these tests check the path that is meant to work."""
+    for _ in range(MAX_ATTEMPTS):
+        proc, out, sent_s = _interrupt_when(tmp_path_factory.mktemp("loop"), "simulate", "simulation.py",
+                                            min_k=MIN_STEP, min_wall_s=MIN_WALL_S)
+        if not _is_numba_callback_crash(proc):
+            return proc, out, sent_s
+    pytest.fail(f"every one of {MAX_ATTEMPTS} interrupts crashed in a numba callback: {proc.stderr}")
+
+
+def _stop_time_s(stderr: str) -> float:
+    found = re.search(r"interrupted at t = (\d+\.\d+) s", stderr)
+    assert found, stderr
+    return float(found.group(1))
+
+
+def test_ctrl_c_in_the_loop_exits_2_with_one_line_and_no_traceback(
+        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, float]) -> None:
+    proc, out, _ = interrupted_in_the_loop
+    assert proc.returncode == EXIT_USAGE, proc.stderr
+    assert proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    stop_s = _stop_time_s(lines[0])
+    assert lines[0] == (f"rbfcontrol: error: interrupted at t = {stop_s:.3f} s; the log of the {stop_s:.3f} s "
+                        f"simulated is in {out}/")
+
+
+def test_ctrl_c_in_the_loop_leaves_a_log_with_one_row_per_step_up_to_the_stop(
+        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, float]) -> None:
+    proc, out, _ = interrupted_in_the_loop
+    stop_s = _stop_time_s(proc.stderr)
+    assert MIN_STEP * DT_S <= stop_s < DURATION_S
+    arrays, meta = read_log(out)
+    rows = round(stop_s / DT_S)
+    assert arrays["t"].shape == (rows,)
+    np.testing.assert_allclose(arrays["t"], np.arange(rows) * DT_S, rtol=0, atol=1e-12)
+    for key in ("x_c", "x_d", "x", "F_e", "F_x", "q", "dq", "tau"):
+        assert arrays[key].shape[0] == rows and np.all(np.isfinite(arrays[key])), key
+    assert meta["stopped"] == f"interrupted at t = {stop_s:.3f} s"
+
+
+def test_ctrl_c_in_the_loop_writes_metrics_naming_the_interruption(
+        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, float]) -> None:
+    proc, out, _ = interrupted_in_the_loop
+    stop_s = _stop_time_s(proc.stderr)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["stopped"] == f"interrupted at t = {stop_s:.3f} s"
+    assert metrics["steps"] == round(stop_s / DT_S)
+    assert metrics["sim_seconds"] == pytest.approx(stop_s, abs=1e-9)
+
+
+def test_ctrl_c_during_planning_exits_130_with_one_line_and_writes_nothing(tmp_path: Path) -> None:
+    """The loop's handler is not yet in place: KeyboardInterrupt reaches the command line, which prints
+    ``rbfcontrol: interrupted`` and exits with the shell's 128 + SIGINT; no step was simulated, nothing is
+    written."""
+    proc, out, _ = _interrupt_when(tmp_path, "plan", "feasibility.py")
+    assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
+    assert proc.stderr == "rbfcontrol: interrupted\n" and proc.stdout == ""
+    assert not out.exists()
+
+
+# --- in process: a KeyboardInterrupt at a known step -----------------------------------------------
+STOP_STEP = 5 * PROGRESS_EVERY  # the progress callback runs after every PROGRESS_EVERY-th step
+
+
+def _interrupt_at(step: int) -> Callable[[int, int], None]:
+    """A progress callback that raises KeyboardInterrupt once, after step ``step`` (simulate calls it once
+    more when the run ends, with the same count)."""
+    raised: list[int] = []
+
+    def progress(done: int, total: int) -> None:
+        if done == step and not raised:
+            raised.append(done)
+            raise KeyboardInterrupt
+
+    return progress
+
+
+def test_keyboard_interrupt_in_the_loop_raises_simulation_error_with_the_log_so_far() -> None:
+    scenario = Scenario.load("paper").with_overrides(duration_s=2.0)
+    with pytest.raises(SimulationError) as info:
+        simulate(scenario, progress=_interrupt_at(STOP_STEP))
+    err = info.value
+    assert str(err) == f"interrupted at t = {STOP_STEP * DT_S:.3f} s"
+    assert err.time_s == pytest.approx(STOP_STEP * DT_S, abs=1e-12)
+    result = err.result
+    assert isinstance(result, Result) and result.stopped == str(err)
+    assert len(result.log["t"]) == STOP_STEP == result.metrics["steps"]
+    assert np.all(np.isfinite(result.log["x"])) and np.all(np.isfinite(result.log["tau"]))
+
+
+def test_keyboard_interrupt_in_the_loop_on_the_command_line_writes_the_log(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """The command line under --quiet (no progress callback): a KeyboardInterrupt from inside the plant,
+    in the middle of control step STOP_STEP, stops the run there; that step is not logged, the steps
+    before it are, and the error is one line."""
+    import rbfcontrol.simulation as simulation
+
+    real_step = simulation.Plant.step
+    calls = {"n": 0}
+
+    def step(self: simulation.Plant, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+        calls["n"] += 1
+        if calls["n"] == STOP_STEP + 1:  # the plant step of control step STOP_STEP (one sub-step each)
+            raise KeyboardInterrupt
+        return real_step(self, q, dq, tau, h)
+
+    monkeypatch.setattr(simulation.Plant, "step", step)
+    out = tmp_path / "out"
+    status = main(["simulate", "--duration", "2", "--out", str(out), "--no-figures", "--no-viewer", "--quiet"])
+    _, stderr = capsys.readouterr()
+    assert status == EXIT_USAGE
+    assert stderr == (f"rbfcontrol: error: interrupted at t = {STOP_STEP * DT_S:.3f} s; the log of the "
+                      f"{STOP_STEP * DT_S:.3f} s simulated is in {out}/\n")
+    arrays, meta = read_log(out)
+    assert arrays["t"].shape == (STOP_STEP,) and meta["stopped"] == f"interrupted at t = {STOP_STEP * DT_S:.3f} s"
+
+
+# --- the known bug: Ctrl-C inside a compiled kernel's call back into Python -------------------------
+#: Run in a fresh child (numba's C helper caches _numba_unpickle at its first use): raise KeyboardInterrupt,
+#: as the signal handler does, from the first call compiled code makes back into Python once the loop is
+#: at step WATCH_MIN_K -- the kernels call numba_unpickle several times per step to box their results.
+INJECT = """\
+import os, sys
+import numba.core.serialize as serialize
+
+real, min_k, fired = serialize._numba_unpickle, int(os.environ["WATCH_MIN_K"]), []
+
+
+def _step():
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_code.co_name == "simulate" and frame.f_code.co_filename.endswith("simulation.py"):
+            return frame.f_locals.get("k")
+        frame = frame.f_back
+    return None
+
+
+def interrupted(*args):
+    if not fired:
+        k = _step()
+        if isinstance(k, int) and k >= min_k:
+            fired.append(k)
+            raise KeyboardInterrupt
+    return real(*args)
+
+
+serialize._numba_unpickle = interrupted
+from rbfcontrol.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG: a SIGINT that arrives while a numba kernel (impedance_outputs, rk4_combine) calls back into Python "
+    "(numba_unpickle, boxing its result) surfaces as SystemError('... returned a result with an exception "
+    "set'), which simulate() does not treat as an interruption: traceback, exit 1, no log.npz"))
+def test_ctrl_c_landing_in_a_numba_callback_still_stops_the_run_cleanly(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    env = dict(os.environ, WATCH_MIN_K=str(MIN_STEP))
+    proc = subprocess.run([sys.executable, "-c", INJECT, *_command(out)[3:]], capture_output=True, text=True,
+                          env=env, timeout=CHILD_TIMEOUT_S)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == EXIT_USAGE
+    assert proc.stderr.startswith(f"rbfcontrol: error: interrupted at t = {MIN_STEP * DT_S:.3f} s")
+    assert read_log(out)[0]["t"].shape == (MIN_STEP,)
