@@ -3,9 +3,11 @@
 The profile of the pure-NumPy loop showed NumPy's per-call overhead (0.5-2 µs on 3-vectors) as the
 cost, not arithmetic: the RBF controller alone took about 35 µs a step in some 30 small array calls.
 These kernels do the same arithmetic in compiled loops, a few hundred nanoseconds each. They take
-preallocated outputs, so the loop allocates nothing for them. The maths is the paper's, with the
-equation numbers; ``tests/test_controllers.py`` checks them against a NumPy transcription of eqs.
-(18)-(23).
+preallocated outputs, so the loop allocates nothing for them. Their signatures are explicit (float64
+arrays of any layout: Pinocchio returns column-major and strided views), so they are compiled, or
+loaded from numba's cache, when this module is imported, not in the first control period. The maths
+is the paper's, with the equation numbers; ``tests/test_controllers.py`` checks them against a NumPy
+transcription of eqs. (18)-(23).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit("void(f8[:, :], f8[:], f8[:], f8[:])", cache=True)
 def gaussian_activations(centres, neg_half_inv_b2, u, out):
     """``out[i] = exp(-‖u - c_i‖² / (2 b_i²))`` (rbf.py)."""
     for i in range(centres.shape[0]):
@@ -27,7 +29,16 @@ def gaussian_activations(centres, neg_half_inv_b2, u, out):
         out[i] = math.exp(acc * neg_half_inv_b2[i])
 
 
-@njit(cache=True)
+_RBF_STEP_SIGNATURE = "void(" + ", ".join(
+    ["f8[:]"] * 8  # q, dq, x, dx, x_d, dx_d, ddx_d, f_e
+    + ["f8"] * 4  # lam, k_gain, k_s, boundary
+    + ["f8[:, :]", "f8[:]", "f8[:, :]", "f8[:]", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]  # layers, weights
+    + ["f8"] * 3  # gamma, m_gain, n_gain
+    + ["f8[:]"] * 5  # phi_q, phi_z, z, f_x, r_out
+    + ["f8[:, :]", "f8[:, :]", "f8[:]", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]) + ")"  # learned, rates
+
+
+@njit(_RBF_STEP_SIGNATURE, cache=True)
 def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
                      lam, k_gain, k_s, boundary,
                      cq, nbq, cz, nbz, wd, wc, wg, gamma, m_gain, n_gain,
@@ -86,7 +97,7 @@ def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
         r_out[a] = r[a]
 
 
-@njit(cache=True)
+@njit("f8(f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:])", cache=True)
 def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out, gx_out):
     """Eqs. (6)-(8), eq. (7) corrected, for a 3×3 J; returns the Frobenius condition number
     ‖J‖_F ‖J⁻¹‖_F (inf for a singular J, outputs then untouched)."""
@@ -142,14 +153,14 @@ def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out
     return math.sqrt(norm_j * norm_inv)
 
 
-@njit(cache=True)
+@njit("UniTuple(f8[:], 2)(" + ", ".join(["f8[:]"] * 9) + ", f8)", cache=True)
 def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
     """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a)."""
     s = h / 6.0
     return q + s * (dq + 2.0 * v2 + 2.0 * v3 + v4), dq + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
-@njit(cache=True)
+@njit("UniTuple(f8[:], 3)(f8[:], f8[:], f8[:], f8[:, :], f8[:], f8, f8, f8)", cache=True)
 def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):
     """x_d, ẋ_d, ẍ_d from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and eq. (16):
     ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
@@ -163,7 +174,7 @@ def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):
     return x_d, dx_d, ddx_d
 
 
-@njit(cache=True)
+@njit("f8[:, :](f8[:, :], f8[:], f8[:, :], f8[:])", cache=True)
 def impedance_advance(phi, gam, eps, f_e):
     """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize)."""
     out = np.empty((2, 3))

@@ -36,10 +36,10 @@ def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int]
 
 
 def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bool = True) -> list[Path]:
-    """Write the run's files into ``out``; returns their paths."""
-    from . import plots
-
+    """Write the run's files into ``out``; returns their paths. The log first: whatever happens after,
+    the run is on disk."""
     paths = [write_log(result, out), write_metrics(result, out)]
+    from . import plots  # matplotlib takes a second to import
     wall = result.scenario.wall
     if figures and len(result.log["t"]):
         peak = float(quasi_static_force(result.log["x_c"], result.scenario.impedance, wall).max()) \
@@ -71,14 +71,15 @@ def format_metrics(result: Result) -> str:
         ("mean relative error of Ĝ_x, last 2 s", m["mean_rel_err_Gx_last_2s"], 100.0, "%"),
         ("chattering (total variation of F_x)", m["chattering_N_per_s"], 1.0, "N/s"),
         ("simulated", m["sim_seconds"], 1.0, "s"),
-        ("wall time", m["wall_seconds"], 1.0, "s"),
+        ("wall time (set-up, planning, loop)", m["wall_seconds"], 1.0, "s"),
+        ("wall time of the loop", m.get("loop_seconds"), 1.0, "s"),
     ]
     lines = [f"{result.scenario.name} · controller {result.controller}"]
     for label, value, scale, unit in rows:
         text = "—" if value is None else f"{value * scale:.4g}"
         lines.append(f"  {label:<38s} {text:>10s} {unit}")
-    if m["wall_seconds"]:
-        lines.append(f"  {'real-time factor':<38s} {m['sim_seconds'] / m['wall_seconds']:>10.1f} ×")
+    if m.get("loop_seconds"):
+        lines.append(f"  {'real-time factor of the loop':<38s} {m['sim_seconds'] / m['loop_seconds']:>10.1f} ×")
     return "\n".join(lines)
 
 
@@ -112,5 +113,8 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
                               time_s=failure.time_s, result=result)
     if not quiet:
         print(format_metrics(result))
-        print(f"wrote {len(paths)} files to {out_dir}/")
+        print(f"wrote {len(paths)} files to {out_dir}/:")
+        for path in paths:
+            note = "  (open in a browser: the run in 3-D, offline)" if path.suffix == ".html" else ""
+            print(f"  {path}{note}")
     return 0

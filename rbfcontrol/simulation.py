@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import json
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -81,6 +83,29 @@ class PlantLike(Protocol):
 
 class _Diverged(Exception):
     pass
+
+
+class _InterruptFlag:
+    """Ctrl-C (SIGINT) during the loop sets a flag that the loop reads between steps, instead of raising
+    KeyboardInterrupt wherever the signal lands: inside a compiled kernel's call back into Python that
+    would surface as a SystemError with a half-written step. Off the main thread (where signal handlers
+    cannot be set) Ctrl-C raises KeyboardInterrupt as usual."""
+
+    def __init__(self) -> None:
+        self.raised = False
+        self._previous: Any = None
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.raised = True
+
+    def __enter__(self) -> _InterruptFlag:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
 
 
 class ClosedLoop:
@@ -225,22 +250,28 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     control, advance = loop.control, loop.advance
     stopped: str | None = None
     k = 0
-    try:
-        for k in range(steps):
-            advance(control(k))
-            if progress is not None and k % PROGRESS_EVERY == 0:
-                progress(k, steps)
-            if observer is not None and k % observer_every == 0:
-                observer(k * dt, loop.q, loop.x, loop.x_d, loop.f_e)
-        k = steps
-    except (SingularityError, _Diverged) as err:
-        stopped = f"stopped at t = {k * dt:.3f} s: {err}"
-    except KeyboardInterrupt:
-        stopped = f"interrupted at t = {k * dt:.3f} s"
+    with _InterruptFlag() as interrupt:
+        loop_start = time.perf_counter()
+        try:
+            for k in range(steps):
+                if interrupt.raised:
+                    raise KeyboardInterrupt
+                advance(control(k))
+                if progress is not None and k % PROGRESS_EVERY == 0:
+                    progress(k, steps)
+                if observer is not None and k % observer_every == 0:
+                    observer(k * dt, loop.q, loop.x, loop.x_d, loop.f_e)
+            k = steps
+        except (SingularityError, _Diverged) as err:
+            stopped = f"stopped at t = {k * dt:.3f} s: {err}"
+        except KeyboardInterrupt:
+            stopped = f"interrupted at t = {k * dt:.3f} s"
     if progress is not None:
         progress(k, steps)
     done = k if stopped else steps
-    result = loop.result(done, stopped, time.perf_counter() - wall_start)
+    end = time.perf_counter()
+    result = loop.result(done, stopped, end - wall_start)
+    result.metrics["loop_seconds"] = end - loop_start  # the stepping alone, without set-up and planning
     if stopped:
         raise SimulationError(stopped, time_s=done * dt, result=result)
     return result

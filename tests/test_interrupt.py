@@ -38,7 +38,7 @@ MIN_STEP = 500  # the loop is past its first 0.5 s simulated (every kernel compi
 MIN_WALL_S = 1.5  # [s] and the child has run at least this long
 CHILD_TIMEOUT_S = 120.0  # [s] generous: a cold numba cache compiles the kernels first (~6 s)
 WATCH_PERIOD_S = 0.002  # [s] how often the watcher looks at the child's stack
-MAX_ATTEMPTS = 5  # SIGINTs tried in the loop (only the known numba crash is retried)
+MAX_ATTEMPTS = 1  # SIGINTs tried in the loop: simulate() turns SIGINT into a flag, nothing is retried
 
 WATCHER = '''\
 """Test instrumentation (tests/test_interrupt.py): write a marker file once the main thread is inside
@@ -115,8 +115,8 @@ def _interrupt_when(tmp_path: Path, function: str, file: str, min_k: int | None 
 
 
 def _is_numba_callback_crash(proc: subprocess.CompletedProcess[str]) -> bool:
-    """The known failure (test_ctrl_c_landing_in_a_numba_callback_still_stops_the_run_cleanly below): SIGINT
-    arrived while a compiled kernel was calling back into Python, and came out as a SystemError."""
+    """The failure fixed by simulate()'s SIGINT flag (test_ctrl_c_landing_in_a_numba_callback_... below):
+    SIGINT arriving while a compiled kernel called back into Python came out as a SystemError."""
     return proc.returncode == 1 and "KeyboardInterrupt" in proc.stderr and (
         "SystemError" in proc.stderr and "returned a result with an exception set" in proc.stderr)
 
@@ -124,9 +124,8 @@ def _is_numba_callback_crash(proc: subprocess.CompletedProcess[str]) -> bool:
 @pytest.fixture(scope="module")
 def interrupted_in_the_loop(tmp_path_factory: pytest.TempPathFactory
                             ) -> tuple[subprocess.CompletedProcess[str], Path, float]:
-    """SIGINT in the loop. About one signal in six lands inside a numba kernel's call back into Python and
-    crashes (the xfail test below pins that bug); only that outcome is retried, at most
-    MAX_ATTEMPTS - 1 times, so that these tests check the path that is meant to work."""
+    """SIGINT in the loop (once: before simulate() turned SIGINT into a flag, about one signal in six landed
+    inside a numba kernel's call back into Python and crashed; that outcome now fails the test)."""
     for _ in range(MAX_ATTEMPTS):
         proc, out, sent_s = _interrupt_when(tmp_path_factory.mktemp("loop"), "simulate", "simulation.py",
                                             min_k=MIN_STEP, min_wall_s=MIN_WALL_S)
@@ -246,12 +245,14 @@ def test_keyboard_interrupt_in_the_loop_on_the_command_line_writes_the_log(
     assert arrays["t"].shape == (STOP_STEP,) and meta["stopped"] == f"interrupted at t = {STOP_STEP * DT_S:.3f} s"
 
 
-# --- the known bug: Ctrl-C inside a compiled kernel's call back into Python -------------------------
-#: Run in a fresh child (numba's C helper caches _numba_unpickle at its first use): raise KeyboardInterrupt,
-#: as the signal handler does, from the first call compiled code makes back into Python once the loop is
-#: at step WATCH_MIN_K -- the kernels call numba_unpickle several times per step to box their results.
+# --- Ctrl-C inside a compiled kernel's call back into Python ------------------------------------------
+#: Run in a fresh child (numba's C helper caches _numba_unpickle at its first use): send SIGINT to the
+#: process from the first call compiled code makes back into Python once the loop is at step
+#: WATCH_MIN_K -- the kernels call numba_unpickle several times per step to box their results. Python's
+#: own handler would raise KeyboardInterrupt right there (a SystemError out of the kernel: traceback,
+#: exit 1, no log); simulate()'s handler only sets a flag that the loop reads before the next step.
 INJECT = """\
-import os, sys
+import os, signal, sys
 import numba.core.serialize as serialize
 
 real, min_k, fired = serialize._numba_unpickle, int(os.environ["WATCH_MIN_K"]), []
@@ -271,7 +272,7 @@ def interrupted(*args):
         k = _step()
         if isinstance(k, int) and k >= min_k:
             fired.append(k)
-            raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGINT)
     return real(*args)
 
 
@@ -282,10 +283,6 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: a SIGINT that arrives while a numba kernel (impedance_outputs, rk4_combine) calls back into Python "
-    "(numba_unpickle, boxing its result) surfaces as SystemError('... returned a result with an exception "
-    "set'), which simulate() does not treat as an interruption: traceback, exit 1, no log.npz"))
 def test_ctrl_c_landing_in_a_numba_callback_still_stops_the_run_cleanly(tmp_path: Path) -> None:
     out = tmp_path / "out"
     env = dict(os.environ, WATCH_MIN_K=str(MIN_STEP))
@@ -293,5 +290,6 @@ def test_ctrl_c_landing_in_a_numba_callback_still_stops_the_run_cleanly(tmp_path
                           env=env, timeout=CHILD_TIMEOUT_S)
     assert "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == EXIT_USAGE
-    assert proc.stderr.startswith(f"rbfcontrol: error: interrupted at t = {MIN_STEP * DT_S:.3f} s")
-    assert read_log(out)[0]["t"].shape == (MIN_STEP,)
+    # the step in which the signal lands completes; the loop stops before the next one
+    assert proc.stderr.startswith(f"rbfcontrol: error: interrupted at t = {(MIN_STEP + 1) * DT_S:.3f} s")
+    assert read_log(out)[0]["t"].shape == (MIN_STEP + 1,)
