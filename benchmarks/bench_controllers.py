@@ -101,10 +101,11 @@ def main() -> int:
                    "peak F_e [N]", "chattering [N/s]", "D̂_x", "Ĉ_x", "Ĝ_x"), rows)
     text += ("\nReading: with the paper's gains the networks hardly learn in 10 s (b = 10 makes each an adaptive "
              "constant, Γ = 0.4 is slow): `rbf` is a PD with a slowly adapting bias. Tuned, `rbf` tracks like the "
-             "exact model; warm-started from the offline fit it tracks better than `exact` over the run, because "
-             "its adaptive terms also absorb the zero-order-hold lag that the exact model ignores. The "
-             "chattering comes from k_s sgn(r): the more exact the model, the more r sits near 0 and flips "
-             "sign.\n")
+             "exact model; warm-started from the offline fit it tracks better than `exact`. The exact model's "
+             "error is set by the sampling, not by the model: it halves with the control period (0.080 mm at "
+             "1 ms, 0.039 mm at 0.5 ms over 4 s), and the adaptive terms can absorb part of that lag, which the "
+             "exact model cannot. The chattering comes from k_s sgn(r): the better the model, the more r sits "
+             "near 0 and flips sign.\n")
     text += f"\n![controllers](controllers.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
     (args.out / "controllers.md").write_text(text)
     print(f"wrote {args.out / 'controllers.md'}")
