@@ -91,6 +91,16 @@ class SimulationError(RbfControlError):
         super().__init__(message)
 
 
+class ViewerError(RbfControlError):
+    """The meshcat viewer failed: its server process (on 127.0.0.1) could not be started, stopped
+    answering within its timeout or exited, or meshcat's viewer script cannot be inlined into the
+    recorded page.
+
+    Raised by :mod:`rbfcontrol.viewer`, which also re-exports it; a live run that loses its viewer warns
+    and goes on instead.
+    """
+
+
 def suggest_key(key: str, known: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the nearest known key, or ``""``."""
     near = difflib.get_close_matches(key, list(known), n=1)

@@ -415,6 +415,7 @@ def test_live_viewer_listens_on_127_0_0_1_draws_updates_and_closes() -> None:
 
 def test_live_viewer_whose_server_died_warns_once_and_lets_the_run_go_on() -> None:
     from rbfcontrol import viewer as viewer_module
+    from rbfcontrol.viewer import server as viewer_server  # where the client reads its timeout
 
     scenario = Scenario.load("paper")
     robot = scenario.make_robot()
@@ -424,7 +425,7 @@ def test_live_viewer_whose_server_died_warns_once_and_lets_the_run_go_on() -> No
         live.server.proc.wait()
         state = (0.0, np.zeros(robot.n), np.ones(3), np.ones(3), np.zeros(3))
         with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(viewer_module, "ZMQ_TIMEOUT_MS", 200)
+            patch.setattr(viewer_server, "ZMQ_TIMEOUT_MS", 200)
             live.client.close()
             live.client.connect_zmq()  # with the short timeout
             with pytest.warns(RuntimeWarning, match="live viewer stopped"):

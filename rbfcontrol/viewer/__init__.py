@@ -1,0 +1,28 @@
+"""The meshcat viewer of a run: a recorded, self-contained page and a live viewer on 127.0.0.1.
+
+- :mod:`.scene`: what is drawn, shared by both: the arm (Pinocchio's ``MeshcatVisualizer``), the wall,
+  the x_c, x_d, x paths [m], the contact force F_e as an arrow of ``FORCE_SCALE_N_PER_M = 250`` N per
+  metre (:func:`force_scale_n_per_m` picks a coarser 1-2-5 scale when the peak would be longer than
+  ``MAX_ARROW_M`` = 1 m), the camera, and the logged rows subsampled to ``FRAME_RATE_HZ = 25`` frames
+  per second of simulated time (one every 40 ms).
+- :mod:`.page`: :func:`record` and :func:`recorded_page`, the ``viewer.html`` of every
+  ``rbfcontrol simulate``: a self-contained page that loads nothing, plays from ``file://``, and opens
+  paused at t = 2.5 s as ``viewer.html?t=2.5``.
+- :mod:`.server`: meshcat's server in a child process (``python -m rbfcontrol.viewer serve``), its ZMQ
+  and web sockets bound to ``BIND_HOST = 127.0.0.1`` only, and its client, with timeouts.
+- :mod:`.live`: :class:`LiveViewer` (``simulate --live``), :class:`Replay`, :func:`show` and
+  :func:`view_command` (``rbfcontrol view``).
+
+meshcat is imported by this package only: ``import rbfcontrol`` does not load it.
+"""
+
+from __future__ import annotations
+
+from ..errors import ViewerError
+from .live import LiveViewer, Replay, show, view_command
+from .page import record, recorded_page
+from .scene import FORCE_SCALE_N_PER_M, FRAME_RATE_HZ, MAX_ARROW_M, PATH_STEP_S, force_scale_n_per_m
+from .server import BIND_HOST
+
+__all__ = ["BIND_HOST", "FORCE_SCALE_N_PER_M", "FRAME_RATE_HZ", "MAX_ARROW_M", "PATH_STEP_S", "LiveViewer",
+           "Replay", "ViewerError", "force_scale_n_per_m", "record", "recorded_page", "show", "view_command"]
