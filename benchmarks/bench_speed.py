@@ -173,8 +173,8 @@ def rtb_section(duration_s: float, payload: dict[str, object]) -> str:
     sc = Scenario.load("paper").with_overrides(duration_s=duration_s)
     table_ = DHTable.from_preset("paper-3r")
     robot = sc.make_robot()
-    pin_s, steps = stepping_seconds(sc, Plant(robot, sc))
-    rtb_s, _ = stepping_seconds(sc, RTBPlant(table_, sc))
+    pin_s, steps = stepping_seconds(sc, Plant(robot, sc.wall, sc.integrator))
+    rtb_s, _ = stepping_seconds(sc, RTBPlant(table_, sc.wall))
     loop_ratio = rtb_s / pin_s
     # the per-step dynamics quantities alone, at the same states
     rtbr = dh_robot(table_)

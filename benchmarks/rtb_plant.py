@@ -12,8 +12,8 @@ import roboticstoolbox as rtb
 from spatialmath import SE3
 
 from rbfcontrol.dh import DHTable
-from rbfcontrol.kernels import rk4_combine
-from rbfcontrol.scenario import Scenario
+from rbfcontrol.impedance import Wall
+from rbfcontrol.plant import rk4_step
 from rbfcontrol.urdf import dh_frame_inertial
 
 
@@ -32,9 +32,8 @@ def dh_robot(table: DHTable) -> rtb.DHRobot:
 class RTBPlant:
     """`step(q, dq, tau, h)` like rbfcontrol.plant.Plant, on Robotics Toolbox dynamics."""
 
-    def __init__(self, table: DHTable, scenario: Scenario) -> None:
+    def __init__(self, table: DHTable, wall: Wall | None) -> None:
         self.robot = dh_robot(table)
-        wall = scenario.wall
         self.wall = wall
         self.normal = wall.normal_array if wall is not None else np.zeros(3)
 
@@ -49,12 +48,4 @@ class RTBPlant:
         return np.asarray(self.robot.accel(q, dq, tau), dtype=float)
 
     def step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        accel, half = self.accel, 0.5 * h  # the same RK4 as rbfcontrol.plant.Plant.step
-        a1 = accel(q, dq, tau)
-        v2 = dq + half * a1
-        a2 = accel(q + half * dq, v2, tau)
-        v3 = dq + half * a2
-        a3 = accel(q + half * v2, v3, tau)
-        v4 = dq + h * a3
-        a4 = accel(q + h * v3, v4, tau)
-        return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
+        return rk4_step(self.accel, q, dq, tau, h)  # the same RK4 as rbfcontrol.plant.Plant.step

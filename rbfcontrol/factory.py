@@ -43,5 +43,5 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, q_path: FloatAr
     if opt.initial == "fit":  # warm start: least squares to Pinocchio's matrices around the path
         from .fitting import fit, tube_samples
 
-        fit(networks, tube_samples(scenario, robot, opt.fit_samples, seed=scenario.seed))
+        fit(networks, tube_samples(scenario, robot, opt.fit_samples, seed=scenario.seed, q_path=q_path))
     return RBFAdaptiveController(gains=scenario.gains, adaptation=scenario.adaptation, networks=networks)

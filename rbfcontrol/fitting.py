@@ -15,7 +15,8 @@ import numpy as np
 import numpy.typing as npt
 
 from .controllers import RBFNetworks
-from .feasibility import inverse_kinematics, plan, scenario_path
+from .feasibility import inverse_kinematics
+from .planning import plan, scenario_path
 from .robot import Robot
 from .scenario import Scenario
 
@@ -38,13 +39,15 @@ class Samples:
 
 
 def tube_samples(scenario: Scenario, robot: Robot, count: int, *, radius_m: float = 0.05,
-                 speed_m_s: float = 0.2, seed: int = 0) -> Samples:
+                 speed_m_s: float = 0.2, seed: int = 0, q_path: FloatArray | None = None) -> Samples:
     """``count`` states around the scenario's impedance path: a uniform random time, the path point
     moved uniformly within a ball of ``radius_m`` [m], the path velocity plus a uniform random velocity
-    within ``speed_m_s`` [m/s]; joint states by IK (continued from the path) and J⁻¹."""
+    within ``speed_m_s`` [m/s]; joint states by IK (continued from the path, ``q_path`` from
+    :func:`rbfcontrol.planning.plan` if the caller has it) and J⁻¹."""
     rng = np.random.default_rng(seed)
     times, path, vel = scenario_path(scenario)
-    q_path = plan(scenario, robot)[4]
+    if q_path is None:  # the joint path at the same samples
+        q_path = plan(scenario, robot)[4]
     qs: list[FloatArray] = []
     dqs: list[FloatArray] = []
     dxs: list[FloatArray] = []

@@ -20,6 +20,7 @@ from .controllers import AdaptationGains, Gains
 from .dh import DHTable
 from .errors import ScenarioError, UnknownNameError
 from .impedance import ImpedanceModel, Wall
+from .plant import INTEGRATORS, Payload, SensorFaults
 from .robot import MAX_CONDITION, Robot
 from .trajectories import Spiral
 
@@ -82,30 +83,6 @@ class RBFOptions:
 
 
 @dataclass(frozen=True)
-class SensorFaults:
-    """The force sensor as the controller and impedance model read it (the plant feels the true F_e).
-
-    Attributes:
-        noise_std_n: σ [N] of zero-mean white Gaussian noise per axis, per sample (0 = none).
-        dropout_s: (start, end) [s] window of sensor failure, or None.
-        dropout_mode: ``zero`` (reads 0 N) or ``hold`` (repeats its last good value).
-    """
-
-    noise_std_n: float = 0.0
-    dropout_s: tuple[float, float] | None = None
-    dropout_mode: str = "zero"
-
-
-@dataclass(frozen=True)
-class Payload:
-    """A point mass [kg] attached at the tip at ``time_s`` [s], ``offset_m`` (3,) [m] in the ee frame."""
-
-    mass_kg: float = 0.0
-    time_s: float = 0.0
-    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
 class Scenario:
     """A validated scenario: the arm, the reference (eq. 24), the wall (eq. 25), the impedance model
     (eq. 16), the controller (eqs. 19-23) and the run settings."""
@@ -123,10 +100,10 @@ class Scenario:
     duration_s: float
     dt_s: float
     integrator: str = "rk4"
-    substeps: int | None = None  # None: as many as the wall's stiffness needs (simulation.plant_substeps)
+    substeps: int | None = None  # None: as many as the wall's stiffness needs (plant.contact_step)
     start: str = "equilibrium"
     seed: int = 0
-    sensor: SensorFaults = SensorFaults()
+    sensor: SensorFaults = field(default_factory=SensorFaults)
     payload: Payload | None = None
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
@@ -230,7 +207,7 @@ class Scenario:
         return cls(
             name=name, source=s, robot=robot, trajectory=trajectory, wall=wall, impedance=impedance,
             controller=controller, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=duration, dt_s=dt,
-            integrator=v.choice(sim.get("integrator", "rk4"), ("rk4", "euler"), source=s,
+            integrator=v.choice(sim.get("integrator", "rk4"), INTEGRATORS, source=s,
                                 key="simulation.integrator", error=_E),
             substeps=substeps,
             start=v.choice(sim.get("start", "equilibrium"), ("equilibrium", "reference"), source=s,

@@ -31,16 +31,16 @@ import pinocchio as pin
 
 from . import __version__
 from .controllers import Controller, ExactController, Measurement, RBFAdaptiveController
-from .errors import SimulationError, SingularityError
+from .errors import ScenarioError, SimulationError, SingularityError
 from .factory import make_controller
-from .feasibility import plan, reference_arrays
 from .impedance import Wall
 from .kernels import impedance_advance, impedance_outputs
-from .plant import ForceSensor, Plant, add_payload, plant_substeps
+from .planning import plan, reference_arrays
+from .plant import ForceSensor, Plant, add_payload, contact_step
 from .robot import Robot, workspace_matrices
 from .scenario import Scenario
 
-__all__ = ["ClosedLoop", "Result", "compute_metrics", "make_controller", "plan", "simulate"]
+__all__ = ["ClosedLoop", "Result", "compute_metrics", "make_controller", "plan", "plant_substeps", "simulate"]
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -126,8 +126,8 @@ class ClosedLoop:
         self.need_true = log_true_matrices or isinstance(self.ctrl, ExactController)
         self.is_rbf = isinstance(self.ctrl, RBFAdaptiveController)
         self.substeps = plant_substeps(scenario, robot, q_path)
-        self.plant: PlantLike = plant if plant is not None else Plant(robot, scenario)
-        self.sensor = ForceSensor(scenario)
+        self.plant: PlantLike = plant if plant is not None else Plant(robot, scenario.wall, scenario.integrator)
+        self.sensor = ForceSensor(scenario.sensor, scenario.seed)
         payload = scenario.payload
         self.payload_step = round(payload.time_s / scenario.dt_s) if payload is not None else -1
         self.dt = dt = scenario.dt_s
@@ -221,6 +221,26 @@ class ClosedLoop:
         return Result(scenario=sc, controller=self.kind, log=log, matrices=mats, robot=self.robot, stopped=stopped,
                       metrics=compute_metrics(log, self.dt, wall_seconds, sc.wall),
                       meta=_meta(sc, self.kind, self.robot, self.substeps))
+
+
+def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:
+    """Plant steps per control period: ``simulation.substeps``, or with 'auto' the fewest that the wall's
+    stiffness needs (:func:`rbfcontrol.plant.contact_step`). An explicit count that is too coarse is
+    refused before the run, with the count it would need."""
+    need = contact_step(robot, scenario.wall, q_path)
+    if need is None:
+        return scenario.substeps or 1
+    needed = need.substeps(scenario.dt_s)
+    if scenario.substeps is None:
+        return needed
+    if scenario.substeps < needed:
+        wall_k = scenario.wall.stiffness_n_m if scenario.wall is not None else 0.0
+        raise ScenarioError(
+            f"{scenario.substeps} plant step(s) per period give h = {scenario.dt_s / scenario.substeps:.3g} s, "
+            f"but the wall (K_e = {wall_k:g} N/m against a tip mass of {need.tip_mass_kg:.3g} kg, "
+            f"ω = {need.omega_rad_s:.3g} rad/s) needs h <= {need.h_max_s:.3g} s: use substeps >= {needed} or 'auto'",
+            source=scenario.source, key="simulation.substeps")
+    return scenario.substeps
 
 
 def simulate(scenario: Scenario, controller: str | Controller | None = None, *,

@@ -22,11 +22,11 @@ from rbfcontrol.cli import main
 from rbfcontrol.controllers import RBFAdaptiveController
 from rbfcontrol.errors import ScenarioError
 from rbfcontrol.factory import make_controller
-from rbfcontrol.feasibility import plan
-from rbfcontrol.plant import MAX_OMEGA_STEP, Plant, add_payload, plant_substeps
+from rbfcontrol.planning import plan
+from rbfcontrol.plant import MAX_OMEGA_STEP, Plant, add_payload
 from rbfcontrol.robot import Robot
 from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import Result, simulate
+from rbfcontrol.simulation import Result, plant_substeps, simulate
 
 EXIT_USAGE = 2
 QUIET = ("--no-figures", "--no-viewer", "--quiet")
@@ -277,10 +277,10 @@ def test_plant_built_before_the_payload_feels_it_afterwards(rng: np.random.Gener
     accelerates like a plant made on a robot that carried the payload from the start."""
     scenario = Scenario.load("fault-payload")
     early, late = _paper_robot(), _paper_robot()
-    plant_early = Plant(early, scenario)
+    plant_early = Plant(early, scenario.wall, scenario.integrator)
     add_payload(early, 0.5, np.zeros(3))
     add_payload(late, 0.5, np.zeros(3))
-    plant_late = Plant(late, scenario)
+    plant_late = Plant(late, scenario.wall, scenario.integrator)
     for _ in range(N_CONFIGS):
         q, dq, tau = rng.uniform(-np.pi, np.pi, 3), rng.normal(size=3), rng.normal(scale=20.0, size=3)
         np.testing.assert_allclose(plant_early.accel(q, dq, tau), plant_late.accel(q, dq, tau), rtol=0,

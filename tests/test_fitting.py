@@ -16,7 +16,7 @@ from scenario_text import edited, scenario_text
 from rbfcontrol import fitting
 from rbfcontrol.controllers import RBFAdaptiveController, RBFNetworks
 from rbfcontrol.factory import make_controller
-from rbfcontrol.feasibility import plan, scenario_path
+from rbfcontrol.planning import plan, scenario_path
 from rbfcontrol.robot import Robot
 from rbfcontrol.scenario import Scenario
 from rbfcontrol.simulation import ClosedLoop

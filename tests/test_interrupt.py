@@ -181,7 +181,7 @@ def test_ctrl_c_during_planning_exits_130_with_one_line_and_writes_nothing(tmp_p
     """The loop's handler is not yet in place: KeyboardInterrupt reaches the command line, which prints
     ``rbfcontrol: interrupted`` and exits with the shell's 128 + SIGINT; no step was simulated, nothing is
     written."""
-    proc, out, _ = _interrupt_when(tmp_path, "plan", "feasibility.py")
+    proc, out, _ = _interrupt_when(tmp_path, "plan", "planning.py")
     assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
     assert proc.stderr == "rbfcontrol: interrupted\n" and proc.stdout == ""
     assert not out.exists()
