@@ -91,8 +91,8 @@ def main() -> int:
         reach[label] = min(ok) if ok else None
 
     args.out.mkdir(parents=True, exist_ok=True)
-    save_json("approximation", {"offline": {k: {str(n): s for n, s in v.items()} for k, v in results.items()},
-                                "online": online, "nodes_to_5pct": reach})
+    offline = {k: {str(n): s for n, s in v.items()} for k, v in results.items()}
+    save_json("approximation", {"offline": offline, "online": online, "nodes_to_5pct": reach}, args.out)
     plot(results, online, args.out / "approximation.png")
     rows = [(label, nodes, *(f"{s[k][0]:.2%} / {s[k][1]:.2%}" for k in ("Dx", "Cx", "Gx")))
             for label, per_nodes in results.items() for nodes, s in per_nodes.items()]

@@ -91,7 +91,7 @@ def main() -> int:
                      *(_pct(entry[f"final_rel_err_{k}"], entry[f"mean_rel_err_{k}_last_2s"])
                        for k in ("Dx", "Cx", "Gx"))))
     args.out.mkdir(parents=True, exist_ok=True)
-    save_json("controllers", payload)
+    save_json("controllers", payload, args.out)
     plot(runs, args.out / "controllers.png")
     text = header("Controllers on the paper's task")
     text += ("10 s at 1 kHz, RK4 plant (Pinocchio ABA), wall K_e = 800 N/m at x = 1 m, impedance M = 1 kg, "

@@ -90,7 +90,7 @@ def main() -> int:
                                                                          strict=True))}
         print(f"{name}: weight norm {values[1]:.2f} (10 s) -> {values[-1]:.2f} (60 s)", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    save_json("faults", payload)
+    save_json("faults", payload, args.out)
     plot(drift_logs, args.out / "faults.png")
     text = header("Faults and robust adaptation")
     text += ("Each fault on `paper-robust` (Γ = M = 1, N = 4000, weight projection at 20, σ = 0.05 1/s, boundary "

@@ -129,7 +129,7 @@ def main() -> int:
         rtb_text = rtb_section(args.rtb_duration, payload)
         del RTBPlant, dh_robot
     args.out.mkdir(parents=True, exist_ok=True)
-    save_json("speed", payload)
+    save_json("speed", payload, args.out)
     text = header("Speed of the closed loop")
     text += "## 1. One control period, split in its halves (µs)\n\n"
     text += table(("loop", "control p50", "p95", "p99", "advance p50", "p95", "p99", "period p50", "period p99"),

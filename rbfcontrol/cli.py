@@ -13,7 +13,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import RbfControlError
+from .errors import InputError, RbfControlError
 
 EXIT_USAGE = 2
 
@@ -22,8 +22,13 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     from .dh import DHTable
     from .urdf import dh_to_urdf, write_preset_urdfs
 
+    if args.check and args.all_presets is None:
+        raise RbfControlError("--check goes with --all-presets DIR")
     if args.all_presets is not None:
-        changed = write_preset_urdfs(args.all_presets, check=args.check)
+        try:
+            changed = write_preset_urdfs(args.all_presets, check=args.check)
+        except OSError as err:
+            raise InputError(f"cannot write ({err.strerror})", source=args.all_presets) from err
         if args.check:
             if changed:
                 print(f"out of date in {args.all_presets}: {', '.join(changed)} "
@@ -39,7 +44,10 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     table = DHTable.from_preset(args.preset) if args.preset else DHTable.from_toml(args.table)
     text = dh_to_urdf(table)
     if args.output:
-        Path(args.output).write_text(text)
+        try:
+            Path(args.output).write_text(text)
+        except OSError as err:
+            raise InputError(f"cannot write ({err.strerror})", source=args.output) from err
         print(f"wrote {args.output} ({table.n} joints, {table.convention} DH)")
     else:
         sys.stdout.write(text)
@@ -55,7 +63,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .viewer import view_command
+    try:
+        from .viewer import view_command
+    except ImportError as err:
+        raise RbfControlError(f"the viewer is unavailable ({err}); install meshcat") from err
 
     return view_command(args.dir, port=args.port, once=args.once)
 

@@ -23,6 +23,11 @@ IK_TOLERANCE_M = 1e-10  # [m] position residual accepted as solved
 IK_DAMPING = 1e-6  # [m²] damping λ² of the least-squares step (J Jᵀ + λ² I)
 IK_ITERATIONS = 100
 SAMPLE_PERIOD_S = 0.01  # [s] the path is checked at 100 Hz
+#: [m] the path must stay this far from the edge of the well-conditioned workspace: the points at
+#: ±TRACKING_MARGIN_M along J's weakest direction must be reachable with cond(J) within the bound too.
+#: The built-in scenarios track to well under 1 cm; a path closer to a singularity than its tracking
+#: error would be refused only midway through the run.
+TRACKING_MARGIN_M = 0.02
 
 
 def inverse_kinematics(robot: Robot, x_m: FloatArray, seed_rad: FloatArray) -> tuple[FloatArray, float]:
@@ -78,13 +83,14 @@ def impedance_path(reference: Spiral, model: ImpedanceModel, wall: Wall, duratio
     return times, np.array(xs), np.array(vs)
 
 
-def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: FloatArray
-               ) -> FloatArray:
+def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: FloatArray,
+               margin_m: float = TRACKING_MARGIN_M) -> FloatArray:
     """Solve IK along ``path_m`` (continuation from ``q0_rad``); return the joint path (N, n).
 
     Raises:
         UnreachableTrajectoryError: naming the first time [s] at which the path is out of reach,
-            outside the joint limits, or at a Jacobian condition number above ``robot.max_condition``.
+            outside the joint limits, at a Jacobian condition number above ``robot.max_condition``, or
+            closer than ``margin_m`` [m] to such a point along J's weakest direction.
     """
     q = np.array(q0_rad, dtype=float)
     out = np.empty((len(times_s), robot.n))
@@ -97,10 +103,20 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
         if not _within_limits(robot, q):
             raise UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad "
                                              "outside the joint limits", time_s=float(t))
-        cond = float(np.linalg.cond(robot.jacobian_unchecked(q)))
+        u_svd, sigma, _ = np.linalg.svd(robot.jacobian_unchecked(q))
+        cond = float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else float("inf")
         if not cond <= robot.max_condition:
             raise UnreachableTrajectoryError(
                 f"{where} is near a singularity (Jacobian condition number {cond:.3g} > "
                 f"{robot.max_condition:g})", time_s=float(t))
+        for sign in (1.0, -1.0):  # the tracking margin, along the direction the arm moves worst
+            nearby = x + sign * margin_m * u_svd[:, -1]
+            q_near, res_near = inverse_kinematics(robot, nearby, q)
+            cond_near = float(np.linalg.cond(robot.jacobian_unchecked(q_near)))
+            if res_near > 1e-6 or not cond_near <= robot.max_condition:
+                raise UnreachableTrajectoryError(
+                    f"{where} is within {margin_m * 100:g} cm of the edge of the workspace (a point that far "
+                    f"along J's weakest direction is {'out of reach' if res_near > 1e-6 else 'near-singular'}):"
+                    " tracking errors would take the arm into a singularity", time_s=float(t))
         out[i] = q
     return out

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .errors import InputError
+
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -30,6 +32,16 @@ class Wall:
     position_m: float = 1.0
     normal: tuple[float, float, float] = (1.0, 0.0, 0.0)
     stiffness_n_m: float = 800.0
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.normal, dtype=float)
+        norm = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
+        if not (np.isfinite(norm) and norm > 1e-9):
+            raise InputError(f"must be a finite non-zero 3-vector, got {self.normal!r}", key="wall.normal")
+        if not (np.isfinite(self.stiffness_n_m) and self.stiffness_n_m >= 0 and np.isfinite(self.position_m)):
+            raise InputError(f"stiffness must be finite and >= 0 N/m, position finite; got {self.stiffness_n_m!r}, "
+                             f"{self.position_m!r}", key="wall")
+        object.__setattr__(self, "normal", tuple(float(c) for c in n / norm))  # a unit normal, always
 
     @property
     def normal_array(self) -> FloatArray:
@@ -104,7 +116,8 @@ def contact_equilibrium(x_c: FloatArray, dx_c: FloatArray, model: ImpedanceModel
     if depth <= 0.0:
         return x_c.copy(), dx_c.copy()
     n = wall.normal_array
-    ratio = model.stiffness_n_m / (model.stiffness_n_m + wall.stiffness_n_m)
+    # K_m / (K_m + K_e), and 1 for a wall of no stiffness (it pushes nothing back)
+    ratio = series_stiffness(model, wall) / wall.stiffness_n_m if wall.stiffness_n_m > 0 else 1.0
     x_d = x_c - (1.0 - ratio) * depth * n
     dx_d = dx_c - (1.0 - ratio) * float(n @ dx_c) * n
     return x_d, dx_d
@@ -114,6 +127,10 @@ def quasi_static_force(x_c: FloatArray, model: ImpedanceModel, wall: Wall) -> Fl
     """Magnitude [N] of the quasi-static contact force for reference positions ``x_c`` (N, 3):
     ``K_m K_e / (K_m + K_e) · max(n · x_c - p, 0)`` (Sect. 4: 127.06 N at 0.3 m penetration)."""
     depth = np.maximum(np.asarray(x_c) @ wall.normal_array - wall.position_m, 0.0)
-    k_series = model.stiffness_n_m * wall.stiffness_n_m / (model.stiffness_n_m + wall.stiffness_n_m) \
-        if model.stiffness_n_m + wall.stiffness_n_m > 0 else 0.0
-    return k_series * depth
+    return series_stiffness(model, wall) * depth
+
+
+def series_stiffness(model: ImpedanceModel, wall: Wall) -> float:
+    """K_m K_e / (K_m + K_e) [N/m], the impedance spring and the wall in series (0 if both are 0)."""
+    total = model.stiffness_n_m + wall.stiffness_n_m
+    return model.stiffness_n_m * wall.stiffness_n_m / total if total > 0 else 0.0

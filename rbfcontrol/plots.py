@@ -46,7 +46,7 @@ def fig2_impedance_trajectory(log: Mapping[str, np.ndarray], meta: Mapping[str, 
     ax = fig.add_subplot(1, 2, 2)
     ax.plot(log["x_c"][:, 0], log["x_c"][:, 1], color=COLOURS["ref"], ls="--", lw=1, label="reference $x_c$")
     ax.plot(log["x_d"][:, 0], log["x_d"][:, 1], color=COLOURS["imp"], lw=1.5, label="impedance $x_d$")
-    if wall_position_m is not None:
+    if wall_position_m is not None:  # the caller passes it only for a wall facing ±x (a vertical line here)
         ax.axvline(wall_position_m, color="k", lw=2, alpha=0.6, label=f"wall x = {wall_position_m:g} m")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")

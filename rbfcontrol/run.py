@@ -6,13 +6,14 @@ and the viewer. A run that stops early still writes everything it has, then repo
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .errors import SimulationError
-from .impedance import quasi_static_force
+from .errors import InputError, SimulationError
+from .impedance import Wall, quasi_static_force
 from .outputs import write_log, write_metrics
 from .scenario import Scenario
 from .simulation import Result, simulate
@@ -39,23 +40,46 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
     """Write the run's files into ``out``; returns their paths. The log first: whatever happens after,
     the run is on disk."""
     paths = [write_log(result, out), write_metrics(result, out)]
-    from . import plots  # matplotlib takes a second to import
     wall = result.scenario.wall
     if figures and len(result.log["t"]):
+        from . import plots  # matplotlib takes a second to import
+
         peak = float(quasi_static_force(result.log["x_c"], result.scenario.impedance, wall).max()) \
             if wall is not None else None
         meta = dict(result.meta)
         paths += plots.write_figures(result.log, result.matrices, meta, out / "figures",
-                                     wall_position_m=wall.position_m if wall is not None else None,
+                                     wall_position_m=_x_wall(wall),
                                      ideal_peak_n=peak)
     if viewer and len(result.log["t"]):
         try:
             from .viewer import record
-        except ImportError:  # the viewer is optional (meshcat)
-            pass
+        except ImportError as err:  # meshcat missing or broken: say so, the rest of the run is written
+            print(f"rbfcontrol: warning: viewer.html not written: the viewer is unavailable ({err})",
+                  file=sys.stderr)
         else:
             paths.append(record(result, out / "viewer.html"))
     return paths
+
+
+def _check_out_dir(path: Path) -> None:
+    """Refuse an output folder that could not be created or written, without creating it."""
+    source = f"--out {path}"
+    if path.exists() and not path.is_dir():
+        raise InputError("exists and is not a folder", source=source)
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{parent} is not a folder", source=source)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"no permission to write in {parent}", source=source)
+
+
+def _x_wall(wall: Wall | None) -> float | None:
+    """The wall's x [m] when it faces ±x (Fig. 2's top view draws it as a line), else None."""
+    if wall is None or abs(abs(wall.normal[0]) - 1.0) > 1e-9:
+        return None
+    return wall.position_m * wall.normal[0]
 
 
 def format_metrics(result: Result) -> str:
@@ -88,6 +112,7 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
     """The ``simulate`` command: returns the exit status (raises RbfControlError on bad input)."""
     sc = Scenario.load(scenario).with_overrides(controller=controller, duration_s=duration_s)
     out_dir = Path(out) if out else DEFAULT_RESULTS / sc.name
+    _check_out_dir(out_dir)  # before the run, not after it: a bad --out must not cost the simulation
     bar, update = _progress_bar(sc.duration_s, quiet or not sys.stderr.isatty())
     live_viewer = None
     if live:

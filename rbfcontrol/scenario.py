@@ -21,6 +21,7 @@ from .dh import DHTable
 from .errors import ScenarioError, UnknownNameError
 from .impedance import ImpedanceModel, Wall
 from .plant import INTEGRATORS, Payload, SensorFaults
+from .presets import preset_names
 from .robot import MAX_CONDITION, Robot
 from .trajectories import Spiral
 
@@ -40,8 +41,8 @@ SCHEMA: dict[str, dict[str, str]] = {
                     "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
     "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
     "controller": {"kind": "rbf | pd | exact", "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
-                   "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "Γ of D̂_x",
-                   "m": "M of Ĉ_x", "n": "N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",
+                   "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "[kg s²/m²] Γ of D̂_x",
+                   "m": "[kg/m²] M of Ĉ_x", "n": "[N/m] N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",
                    "projection": "[-] bound on each network's weight norm; 0 = off",
                    "dead_zone": "[m/s] no adaptation while |r| is below it; 0 = off",
                    "rbf": "table of network options"},
@@ -61,10 +62,14 @@ SCHEMA: dict[str, dict[str, str]] = {
     "sensor": {"noise_std": "[N] standard deviation of white noise on each axis of the measured F_e",
                "dropout": "[s] [start, end] window in which the force sensor fails",
                "dropout_mode": "zero | hold: what the failed sensor reads (0 N, or its last value)"},
-    "payload": {"mass": "[kg] point mass added at the tip, unknown to the controller",
+    "payload": {"mass": "[kg] point mass added at the tip, unknown to the rbf and pd controllers (exact sees it)",
                 "time": "[s] when it is added", "offset": "[m] its position in the ee frame"},
 }
 TOP_KEYS = ("extends", *(k for k in SCHEMA if k != "controller.rbf"))
+
+
+#: Bound on the nodes of a grid layer (l = nodes^inputs): memory and the 1 kHz budget.
+MAX_GRID_NODES = 5000
 
 
 @dataclass(frozen=True)
@@ -135,10 +140,19 @@ class Scenario:
         given = [k for k in ("preset", "dh", "urdf") if k in robot]
         if len(given) != 1:
             raise _E("give exactly one of 'preset', 'dh', 'urdf'", source=s, key="robot")
-        if base_dir is not None:
-            for k in ("dh", "urdf"):
-                if k in robot:
-                    robot[k] = str((base_dir / str(robot[k])).resolve())
+        for k in ("preset", "dh", "urdf", "ee_frame"):
+            if k in robot and not isinstance(robot[k], str):
+                raise _E(f"must be a string, got {robot[k]!r}", source=s, key=f"robot.{k}")
+        if "ee_frame" in robot and "urdf" not in robot:
+            raise _E("goes with 'urdf' only (a preset or DH table ends at frame 'ee')", source=s, key="robot.ee_frame")
+        if "preset" in robot and robot["preset"] not in preset_names():
+            raise UnknownNameError("preset", robot["preset"], preset_names(), source=f"{s}: robot.preset")
+        for k in ("dh", "urdf"):
+            if k in robot:
+                path = Path(robot[k]) if base_dir is None else (base_dir / robot[k]).resolve()
+                if not path.is_file():
+                    raise _E(f"file not found: {path}", source=s, key=f"robot.{k}")
+                robot[k] = str(path)
         if "ik_seed_deg" in robot:
             robot["ik_seed_deg"] = v.vector(robot["ik_seed_deg"], None, source=s, key="robot.ik_seed_deg",
                                             error=_E)
@@ -195,6 +209,7 @@ class Scenario:
         if dt > duration:
             raise _E(f"must not exceed simulation.duration ({duration:g} s), got {dt:g} s", source=s,
                      key="simulation.dt")
+        _check_steps(duration, dt, s, "simulation.duration")
         substeps = sim.get("substeps", "auto")
         if substeps == "auto":
             substeps = None
@@ -224,6 +239,7 @@ class Scenario:
             duration = v.real(duration_s, source="--duration", key="", error=_E, minimum=0.0, strict_minimum=True)
             if self.dt_s > duration:
                 raise _E(f"must be at least the control period {self.dt_s:g} s", source="--duration")
+            _check_steps(duration, self.dt_s, "--duration", "")
             out = replace(out, duration_s=duration)
         return out
 
@@ -237,6 +253,17 @@ class Scenario:
         if "dh" in spec:
             return Robot.from_dh(DHTable.from_toml(str(spec["dh"])), **kwargs)
         return Robot.from_urdf(str(spec["urdf"]), ee_frame=str(spec.get("ee_frame", "ee")), **kwargs)
+
+
+#: At most this many control periods in one run: the log holds ~600 B a step (3 GB at the bound).
+MAX_STEPS = 5_000_000
+
+
+def _check_steps(duration_s: float, dt_s: float, source: str, key: str) -> None:
+    steps = duration_s / dt_s
+    if steps > MAX_STEPS:
+        raise _E(f"{duration_s:g} s at dt = {dt_s:g} s is {steps:.3g} control periods; at most {MAX_STEPS:,} "
+                 f"(e.g. {MAX_STEPS * 0.001:g} s at 1 kHz)", source=source, key=key or None)
 
 
 def _resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...]) -> dict[str, Any]:
@@ -256,6 +283,11 @@ def _resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...]
     if base_path.resolve() in seen:
         raise _E(f"extends itself through {base_name!r}", source=str(path), key="extends")
     base = _resolve_extends(v.load_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
+    robot = base.get("robot")
+    if isinstance(robot, dict):  # the base's files are relative to the base's folder, not to this file's
+        for key in ("dh", "urdf"):
+            if isinstance(robot.get(key), str):
+                robot[key] = str((base_path.parent / robot[key]).resolve())
     return _merge(base, data)
 
 
@@ -339,6 +371,11 @@ def _rbf_options(table: Any, source: str) -> RBFOptions:
             given[key] = arr
     if rule == "given" and (given["centres_q"] is None or given["centres_z"] is None):
         raise _E("centres = 'given' needs both centres_q and centres_z", source=s, key=f"{prefix}.centres")
+    if rule != "given" and (given["centres_q"] is not None or given["centres_z"] is not None):
+        raise _E(f"given centres go with centres = 'given', not {rule!r}", source=s, key=f"{prefix}.centres")
+    if rule == "grid" and nodes**6 > MAX_GRID_NODES:  # z = [q; q̇] has 6 inputs on a 3-joint arm
+        raise _E(f"a grid of {nodes} per input is {nodes}^6 = {nodes**6:,} nodes on z = [q; q̇]; at most "
+                 f"{MAX_GRID_NODES:,} (nodes <= {int(MAX_GRID_NODES ** (1 / 6))})", source=s, key=f"{prefix}.nodes")
     return RBFOptions(
         centres=rule, nodes=nodes, q_box_rad=boxes[0], dq_box_rad_s=boxes[1],
         width_rule=v.choice(table.get("width_rule", "fixed"), ("fixed", "spacing"), source=s,

@@ -16,7 +16,6 @@ to the last completed step is kept in the :class:`SimulationError`'s ``result``.
 
 from __future__ import annotations
 
-import json
 import math
 import signal
 import threading
@@ -276,11 +275,12 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             for k in range(steps):
                 if interrupt.raised:
                     raise KeyboardInterrupt
-                advance(control(k))
+                tau = control(k)
+                if observer is not None and k % observer_every == 0:  # the state at t_k, before the step
+                    observer(k * dt, loop.q, loop.x, loop.x_d, loop.f_e)
+                advance(tau)
                 if progress is not None and k % PROGRESS_EVERY == 0:
                     progress(k, steps)
-                if observer is not None and k % observer_every == 0:
-                    observer(k * dt, loop.q, loop.x, loop.x_d, loop.f_e)
             k = steps
         except (SingularityError, _Diverged) as err:
             stopped = f"stopped at t = {k * dt:.3f} s: {err}"
@@ -364,5 +364,3 @@ def _meta(scenario: Scenario, controller: str, robot: Robot, substeps: int) -> d
             "versions": {"rbfcontrol": __version__, "pinocchio": pin.__version__, "numpy": np.__version__}}
 
 
-def meta_json(result: Result) -> str:
-    return json.dumps(result.meta, sort_keys=True)

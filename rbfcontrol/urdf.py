@@ -65,9 +65,7 @@ def link_segments(table: DHTable, i: int) -> list[tuple[FloatArray, FloatArray]]
         nxt = table.links[i + 1]
         knee = np.array([nxt.a_m, 0.0, 0.0])
         end = knee + (rot_x(nxt.alpha_rad) @ np.array([0.0, 0.0, nxt.d_m, 0.0]))[:3]
-        if i < 0:  # base_link: up to joint 1
-            return [(origin, knee), (knee, end)]
-        return [(origin, knee), (knee, end)]
+        return [(origin, knee), (knee, end)]  # for base_link (i = -1): up to joint 1
     return [(origin, np.array(table.tool[:3, 3], dtype=float))]
 
 

@@ -26,6 +26,7 @@ from rbfcontrol.errors import (
     UnknownNameError,
     UnreachableTrajectoryError,
 )
+from rbfcontrol.feasibility import TRACKING_MARGIN_M
 from rbfcontrol.scenario import Scenario, scenario_names
 from rbfcontrol.simulation import simulate
 
@@ -104,9 +105,9 @@ BAD: dict[str, Bad] = {
     "negative robust gain": Bad(
         _one("k_s = ", "k_s = -1.0"), _E, "controller.k_s", "must be >= 0"),
     "negative gamma": Bad(
-        _one("gamma = ", "gamma = -0.4"), _E, "controller.gamma", "must be >= 0, got -0.4"),
+        _one("gamma = ", "gamma = -0.4"), _E, "controller.gamma", "must be >= 0 kg s²/m², got -0.4"),
     "negative N": Bad(
-        _one("n = ", "n = -0.6"), _E, "controller.n", "must be >= 0, got -0.6"),
+        _one("n = ", "n = -0.6"), _E, "controller.n", "must be >= 0 N/m, got -0.6"),
     # the time grid
     "zero dt": Bad(
         _one("dt = ", "dt = 0.0"), _E, "simulation.dt", "must be > 0 s, got 0"),
@@ -292,9 +293,10 @@ def _quasi_static_path(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
 def test_reference_leaving_the_reach_is_refused_at_the_time_it_leaves(case: str, tmp_path: Path) -> None:
     scenario = Scenario.load(_write(tmp_path, case))
     times, path = _quasi_static_path(scenario)
-    beyond = np.linalg.norm(path - SHOULDER_M, axis=1) > REACH_M
+    # first sample within the planner's tracking margin of l_2 + l_3 from the shoulder
+    beyond = np.linalg.norm(path - SHOULDER_M, axis=1) > REACH_M - TRACKING_MARGIN_M
     assert beyond.any()
-    leaves_s = float(times[np.argmax(beyond)])  # first sample beyond l_2 + l_3 from the shoulder
+    leaves_s = float(times[np.argmax(beyond)])
     with pytest.raises(UnreachableTrajectoryError) as info:
         simulate(scenario, progress=_never)
     err = info.value
