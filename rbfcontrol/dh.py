@@ -16,7 +16,6 @@ along its DH segments (see :func:`rod_inertial`).
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import validate as v
-from .errors import DHTableError
+from .errors import DHTableError, PhysicallyImplausibleInertia
 
 FloatArray = npt.NDArray[np.float64]
 CONVENTIONS = ("standard", "modified")
@@ -34,9 +33,8 @@ DEFAULT_GRAVITY_M_S2 = (0.0, 0.0, -9.81)
 #: Radius [m] of the solid cylinder that stands for a link without inertial data (NOTES.md: "uniform
 #: slender rod, solid cylinder of small radius"); it keeps the inertia about the rod axis non-zero.
 ROD_RADIUS_M = 0.02
-#: Relative slack [-] of the triangle-inequality test on principal moments.
-TRIANGLE_RTOL = 1e-9
 
+__all__ = ["DHLink", "DHTable", "PhysicallyImplausibleInertia", "inertia_matrix", "rod_inertial"]
 _TOP_KEYS = ("name", "convention", "gravity", "base", "tool", "link")
 _LINK_KEYS = ("a", "alpha", "alpha_deg", "d", "offset", "offset_deg", "qlim", "qlim_deg", "mass", "com",
               "inertia")
@@ -247,7 +245,7 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
     if "com" in row:
         com = v.vector(row["com"], 3, source=source, key=prefix + "com", error=err)
         inertia = inertia_matrix(v.vector(row["inertia"], 6, source=source, key=prefix + "inertia", error=err))
-        check_inertia(inertia, source=source, key=prefix + "inertia")
+        v.inertia(inertia, source=source, key=prefix + "inertia", error=err, stacklevel=4)
     return DHLink(a_m=a, alpha_rad=alpha, d_m=d, offset_rad=offset, qlim_rad=qlim, mass_kg=mass, com_m=com,
                   inertia_kg_m2=inertia)
 
@@ -256,28 +254,6 @@ def inertia_matrix(six: Sequence[float] | FloatArray) -> FloatArray:
     """``[Ixx, Iyy, Izz, Ixy, Iyz, Ixz]`` [kg m²] to the symmetric 3×3 matrix."""
     ixx, iyy, izz, ixy, iyz, ixz = six
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
-
-
-def check_inertia(inertia: FloatArray, *, source: str, key: str) -> None:
-    """Refuse an inertia that is not positive semi-definite; warn (do not refuse) one whose principal
-    moments break the triangle inequality (physically impossible, but published tables carry them,
-    e.g. the lumped first link of the PUMA 560)."""
-    eig = np.linalg.eigvalsh(inertia)
-    scale = max(float(np.max(np.abs(eig))), 1e-300)
-    if eig[0] < -TRIANGLE_RTOL * scale:
-        raise DHTableError(f"must be positive semi-definite, has eigenvalue {eig[0]:.4g} kg m²",
-                           source=source, key=key)
-    if eig[0] + eig[1] < eig[2] * (1 - TRIANGLE_RTOL) - 1e-15:
-        warnings.warn(
-            f"{source}: {key}: principal moments {np.round(eig, 6).tolist()} kg m² break the triangle "
-            "inequality (no rigid body has them); kept as given",
-            PhysicallyImplausibleInertia,
-            stacklevel=4,
-        )
-
-
-class PhysicallyImplausibleInertia(UserWarning):
-    """An inertia tensor no rigid body can have (triangle inequality broken), kept as published."""
 
 
 # --- the rod model ---------------------------------------------------------------------------------

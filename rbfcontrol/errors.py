@@ -101,6 +101,11 @@ class ViewerError(RbfControlError):
     """
 
 
+class PhysicallyImplausibleInertia(UserWarning):
+    """A warning, not an error: an inertia tensor no rigid body can have (its principal moments break the
+    triangle inequality), kept as published (e.g. the PUMA 560's lumped first link)."""
+
+
 def suggest_key(key: str, known: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the nearest known key, or ``""``."""
     near = difflib.get_close_matches(key, list(known), n=1)

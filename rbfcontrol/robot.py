@@ -25,7 +25,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from .dh import DHTable
-from .errors import NotSquareError, SingularityError, UnknownNameError, URDFError
+from .errors import NotSquareError, PhysicallyImplausibleInertia, SingularityError, UnknownNameError, URDFError
 from .kernels import workspace_matrices_3x3
 from .urdf import dh_to_urdf
 from .urdf_check import check_urdf
@@ -86,8 +86,6 @@ class Robot:
     @classmethod
     def from_dh(cls, table: DHTable, **kwargs: float) -> Robot:
         """From a DH table, through its generated URDF; gravity from the table."""
-        from .dh import PhysicallyImplausibleInertia
-
         with warnings.catch_warnings():  # the table has warned already when it was loaded
             warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
             robot = cls(dh_to_urdf(table), "ee", source=f"DH table '{table.name}'", **kwargs)

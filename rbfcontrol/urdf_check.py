@@ -11,16 +11,15 @@ positive semi-definite inertia. Every failure is a :class:`URDFError` naming the
 
 from __future__ import annotations
 
-import warnings
 from xml.etree import ElementTree
 
 import numpy as np
 
+from . import validate
 from .errors import URDFError
 
 SUPPORTED_JOINTS = ("revolute", "fixed")
 AXIS_UNIT_TOLERANCE = 1e-6  # [-] allowed | |axis| - 1 |
-_PSD_RTOL = 1e-9
 
 
 def _numbers(text: str | None, count: int, *, source: str, key: str, default: str | None = None) -> np.ndarray:
@@ -64,15 +63,7 @@ def _inertial(link: ElementTree.Element, name: str, source: str) -> None:
     ixx, ixy, ixz, iyy, iyz, izz = (
         _numbers(inertia_el.get(n), 1, source=source, key=f"{key}/inertia@{n}")[0] for n in names)
     tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    eig = np.linalg.eigvalsh(tensor)
-    if eig[0] < -_PSD_RTOL * max(1e-300, float(np.abs(eig).max())):
-        raise URDFError(f"inertia must be positive semi-definite, has eigenvalue {eig[0]:.4g} kg m²",
-                        source=source, key=f"{key}/inertia")
-    if eig[0] + eig[1] < eig[2] * (1 - _PSD_RTOL) - 1e-15:
-        from .dh import PhysicallyImplausibleInertia
-
-        warnings.warn(f"{source}: {key}: inertia breaks the triangle inequality; kept as given",
-                      PhysicallyImplausibleInertia, stacklevel=3)
+    validate.inertia(tensor, source=source, key=f"{key}/inertia", error=URDFError, stacklevel=4)
 
 
 def check_urdf(xml: str, *, source: str = "<URDF>") -> ElementTree.Element:

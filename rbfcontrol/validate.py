@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .errors import InputError, suggest_key
+from .errors import InputError, PhysicallyImplausibleInertia, suggest_key
 
 
 def load_toml(path: str | Path, error: type[InputError]) -> dict[str, Any]:
@@ -119,6 +120,25 @@ def choice(value: Any, options: Iterable[str], *, source: str, key: str, error: 
             key=key,
         )
     return value
+
+
+#: Relative slack [-] of the positive-semi-definiteness and triangle-inequality tests on an inertia.
+INERTIA_RTOL = 1e-9
+
+
+def inertia(tensor: npt.NDArray[np.float64], *, source: str, key: str, error: type[InputError],
+            stacklevel: int = 3) -> None:
+    """Refuse an inertia [kg m²] that is not positive semi-definite; warn (do not refuse) one whose
+    principal moments break the triangle inequality (physically impossible, but published tables carry
+    them)."""
+    eig = np.linalg.eigvalsh(tensor)
+    scale = max(float(np.max(np.abs(eig))), 1e-300)
+    if eig[0] < -INERTIA_RTOL * scale:
+        raise error(f"must be positive semi-definite, has eigenvalue {eig[0]:.4g} kg m²", source=source, key=key)
+    if eig[0] + eig[1] < eig[2] * (1 - INERTIA_RTOL) - 1e-15:
+        warnings.warn(f"{source}: {key}: principal moments {np.round(eig, 6).tolist()} kg m² break the triangle "
+                      "inequality (no rigid body has them); kept as given",
+                      PhysicallyImplausibleInertia, stacklevel=stacklevel + 1)
 
 
 def finite_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> npt.NDArray[np.float64]:

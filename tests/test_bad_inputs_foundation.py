@@ -525,7 +525,7 @@ class TestValueFaultsAreCaughtBeforePinocchio:
             Robot.from_urdf(_bad_urdf('name="joint2" type="revolute"', 'name="joint2" type="prismatic"'))
 
     def test_urdf_link_with_non_positive_semidefinite_inertia_is_refused(self) -> None:
-        with pytest.raises(URDFError, match=r"link 'link1'/inertia: inertia must be positive semi-definite"):
+        with pytest.raises(URDFError, match=r"link 'link1'/inertia: must be positive semi-definite"):
             Robot.from_urdf(_bad_urdf('ixx="0.02" ixy="0"', 'ixx="0.02" ixy="0.5"'))
 
     def test_urdf_joint_with_lower_limit_above_upper_is_refused(self) -> None:
