@@ -90,6 +90,12 @@ def main() -> int:
                      entry["chattering_N_per_s"],
                      *(_pct(entry[f"final_rel_err_{k}"], entry[f"mean_rel_err_{k}_last_2s"])
                        for k in ("Dx", "Cx", "Gx"))))
+    # the exact model's floor: its error against the control period (4 s each)
+    floor = {}
+    for dt_s in (0.001, 0.0005):
+        sc = dataclasses.replace(Scenario.load("paper").with_overrides(duration_s=4.0), dt_s=dt_s)
+        floor[dt_s] = simulate(sc, "exact").metrics["rms_impedance_error_m"] * 1e3
+    payload["exact_rms_mm_by_dt_s"] = {str(k): v for k, v in floor.items()}
     args.out.mkdir(parents=True, exist_ok=True)
     save_json("controllers", payload, args.out)
     plot(runs, args.out / "controllers.png")
@@ -102,10 +108,10 @@ def main() -> int:
     text += ("\nReading: with the paper's gains the networks hardly learn in 10 s (b = 10 makes each an adaptive "
              "constant, Γ = 0.4 is slow): `rbf` is a PD with a slowly adapting bias. Tuned, `rbf` tracks like the "
              "exact model; warm-started from the offline fit it tracks better than `exact`. The exact model's "
-             "error is set by the sampling, not by the model: it halves with the control period (0.080 mm at "
-             "1 ms, 0.039 mm at 0.5 ms over 4 s), and the adaptive terms can absorb part of that lag, which the "
-             "exact model cannot. The chattering comes from k_s sgn(r): the better the model, the more r sits "
-             "near 0 and flips sign.\n")
+             "error is set by the sampling, not by the model: over 4 s it is "
+             f"{floor[0.001]:.3f} mm at dt = 1 ms and {floor[0.0005]:.3f} mm at 0.5 ms, and the adaptive terms "
+             "can absorb part of that lag, which the exact model cannot. The chattering comes from k_s sgn(r): "
+             "the better the model, the more r sits near 0 and flips sign.\n")
     text += f"\n![controllers](controllers.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
     (args.out / "controllers.md").write_text(text)
     print(f"wrote {args.out / 'controllers.md'}")

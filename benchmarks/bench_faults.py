@@ -112,8 +112,13 @@ def main() -> int:
     text += "## Weight drift over 60 s on a flat circle (2 N sensor noise)\n\n"
     text += table(("scenario", "status", *(f"‖W‖ at {s:g} s" for s in DRIFT_TIMES_S), "RMS last 2 s [mm]"),
                   drift_rows)
-    text += ("\nUnder the paper's law the weight norm creeps up after the first turns; σ-modification holds it. "
-             "The drift on this task is slow: the path repeats, the noise is zero-mean and Ĝ_x dominates.\n")
+    first, second = drift_rows
+    text += (f"\n`{first[0]}` runs the adaptive law without leakage or projection (paper-robust's gains and "
+             f"boundary layer otherwise); `{second[0]}` adds σ = 0.05 1/s. From 10 s to 60 s the weight norm goes "
+             f"{first[3]:.2f} → {first[-2]:.2f} ({(first[-2] / first[3] - 1):+.1%}) without σ and "
+             f"{second[3]:.2f} → {second[-2]:.2f} ({(second[-2] / second[3] - 1):+.1%}) with it. The drift on "
+             "this task is slow: the path repeats, the noise is zero-mean and Ĝ_x, which the path excites "
+             "well, holds most of the weight.\n")
     text += f"\n![weight norm](faults.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
     (args.out / "faults.md").write_text(text)
     print(f"wrote {args.out / 'faults.md'}")
