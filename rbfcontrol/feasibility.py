@@ -28,6 +28,7 @@ SAMPLE_PERIOD_S = 0.01  # [s] the path is checked at 100 Hz
 #: The built-in scenarios track to well under 1 cm; a path closer to a singularity than its tracking
 #: error would be refused only midway through the run.
 TRACKING_MARGIN_M = 0.02
+MARGIN_EVERY = 2  # the margin is checked at every 2nd sample (2 IK solves a check), the skipped one on failure
 
 
 def inverse_kinematics(robot: Robot, x_m: FloatArray, seed_rad: FloatArray) -> tuple[FloatArray, float]:
@@ -103,20 +104,37 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
         if not _within_limits(robot, q):
             raise UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad "
                                              "outside the joint limits", time_s=float(t))
-        u_svd, sigma, _ = np.linalg.svd(robot.jacobian_unchecked(q))
+        sigma = np.linalg.svd(robot.jacobian_unchecked(q), compute_uv=False)
         cond = float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else float("inf")
         if not cond <= robot.max_condition:
             raise UnreachableTrajectoryError(
                 f"{where} is near a singularity (Jacobian condition number {cond:.3g} > "
                 f"{robot.max_condition:g})", time_s=float(t))
-        for sign in (1.0, -1.0):  # the tracking margin, along the direction the arm moves worst
-            nearby = x + sign * margin_m * u_svd[:, -1]
-            q_near, res_near = inverse_kinematics(robot, nearby, q)
-            cond_near = float(np.linalg.cond(robot.jacobian_unchecked(q_near)))
-            if res_near > 1e-6 or not cond_near <= robot.max_condition:
-                raise UnreachableTrajectoryError(
-                    f"{where} is within {margin_m * 100:g} cm of the edge of the workspace (a point that far "
-                    f"along J's weakest direction is {'out of reach' if res_near > 1e-6 else 'near-singular'}):"
-                    " tracking errors would take the arm into a singularity", time_s=float(t))
         out[i] = q
+        if i % MARGIN_EVERY == 0 or i == len(times_s) - 1:
+            failed = _margin_failure(robot, x, q, margin_m)
+            if failed:  # the samples skipped since the last check: report the first that fails
+                first = i
+                for j in range(max(0, i - MARGIN_EVERY + 1), i):
+                    if earlier := _margin_failure(robot, path_m[j], out[j], margin_m):
+                        first, failed = j, earlier
+                        break
+                raise UnreachableTrajectoryError(
+                    f"at t = {times_s[first]:.2f} s the path point {np.round(path_m[first], 4).tolist()} m is "
+                    f"within {margin_m * 100:g} cm of the edge of the workspace (a point that far along J's "
+                    f"weakest direction is {failed}): tracking errors would take the arm into a singularity",
+                    time_s=float(times_s[first]))
     return out
+
+
+def _margin_failure(robot: Robot, x: FloatArray, q: FloatArray, margin_m: float) -> str:
+    """"" if the points ``margin_m`` [m] either side of ``x`` along J's weakest direction are reachable
+    with cond(J) within the bound, else what they are."""
+    weakest = np.linalg.svd(robot.jacobian_unchecked(q))[0][:, -1]
+    for sign in (1.0, -1.0):
+        q_near, residual = inverse_kinematics(robot, x + sign * margin_m * weakest, q)
+        if residual > 1e-6:
+            return "out of reach"
+        if not float(np.linalg.cond(robot.jacobian_unchecked(q_near))) <= robot.max_condition:
+            return "near-singular"
+    return ""
