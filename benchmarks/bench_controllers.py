@@ -41,21 +41,16 @@ def variants(duration_s: float | None) -> list[tuple[str, Scenario, str]]:
 
 
 def rel_mean_last(result: Result, name: str) -> float | None:
-    mats = result.matrices
-    if name + "_hat" not in mats or not np.any(np.isfinite(mats[name + "_hat"])):
-        return None
-    axes = (1, 2) if name != "Gx" else (1,)
-    rel = np.sqrt(np.sum((mats[name + "_hat"] - mats[name]) ** 2, axis=axes)) / np.sqrt(
-        np.sum(mats[name] ** 2, axis=axes))
+    """Mean over the last 2 s of the log's ‖learned − true‖/‖true‖ of ``name``, or None (nothing learned)."""
+    rel = result.log[f"rel_err_{name}"]
     last = result.log["t"] >= result.log["t"][-1] - 2.0
-    return float(np.mean(rel[last]))
+    return float(np.mean(rel[last])) if np.all(np.isfinite(rel[last])) else None
 
 
 def rel_final(result: Result, name: str) -> float | None:
-    mats = result.matrices
-    if name + "_hat" not in mats or not np.all(np.isfinite(mats[name + "_hat"][-1])):
-        return None
-    return float(np.linalg.norm(mats[name + "_hat"][-1] - mats[name][-1]) / np.linalg.norm(mats[name][-1]))
+    """The last step's ‖learned − true‖/‖true‖ of ``name``, or None (nothing learned)."""
+    value = float(result.log[f"rel_err_{name}"][-1])
+    return value if np.isfinite(value) else None
 
 
 def main() -> int:

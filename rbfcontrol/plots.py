@@ -116,10 +116,8 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
     fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     if "Dx" in matrices and np.any(np.isfinite(matrices.get("Dx_hat", np.array([np.nan])))):
         for name, colour in (("Dx", "C0"), ("Cx", "C1"), ("Gx", "C2")):
-            axes_sum = (1, 2) if name != "Gx" else (1,)
-            true_norm = np.sqrt(np.sum(matrices[name] ** 2, axis=axes_sum))
-            rel = log[f"err_{name}"] / np.maximum(true_norm, 1e-12)
-            axes[0].semilogy(t, rel, color=colour, lw=1.2, label=f"{name}: ‖learned − true‖/‖true‖")
+            axes[0].semilogy(t, log[f"rel_err_{name}"], color=colour, lw=1.2,
+                             label=f"{name}: ‖learned − true‖/‖true‖")
         axes[0].legend(fontsize=8)
         for i, style in enumerate(("-", "--", ":")):
             axes[1].plot(t, matrices["Gx"][:, i], color=f"C{i}", ls=style, lw=1.5, label=f"true $G_{{x,{AXES[i]}}}$")

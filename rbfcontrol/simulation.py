@@ -60,7 +60,8 @@ class Result:
     """One closed-loop run: the log (DESIGN.md ``log.npz`` arrays), its metrics and provenance.
 
     ``log["F_e"]`` is the true contact force; ``F_e_measured`` (N, 3) is what the sensor gave the
-    controller (noise, dropout). ``log`` also holds ``rel_err_Gx`` (N,) and ``weight_norm`` (N,); ``matrices``
+    controller (noise, dropout). ``log`` also holds ``rel_err_Dx``, ``rel_err_Cx``, ``rel_err_Gx`` (N,)
+    (‖learned − true‖/‖true‖, Frobenius) and ``weight_norm`` (N,); ``matrices``
     holds the true ``Dx``, ``Cx`` (N, 3, 3), ``Gx`` (N, 3) and the learned ``Dx_hat``, ``Cx_hat``, ``Gx_hat``
     (NaN where nothing is learned).
     ``stopped`` is None for a complete run, else why and when it stopped.
@@ -135,7 +136,7 @@ class ClosedLoop:
         n = robot.n
         log: dict[str, FloatArray] = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
         log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
-        log.update({k: np.full(steps, np.nan) for k in (*LOG_ERROR_KEYS, "rel_err_Gx", "weight_norm")})
+        log.update({k: np.full(steps, np.nan) for k in (*LOG_ERROR_KEYS, "weight_norm")})
         log["t"] = np.arange(steps, dtype=float) * dt
         self.log = log
         # learned and true matrices per step; their differences' norms are taken once, after the run
@@ -215,7 +216,8 @@ class ClosedLoop:
         for name in ("Dx", "Cx", "Gx"):  # NaN where the controller learns none
             axes = (1, 2) if name != "Gx" else (1,)
             log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))
-        log["rel_err_Gx"] = log["err_Gx"] / np.maximum(np.linalg.norm(mats["Gx"], axis=1), 1e-12)
+            log[f"rel_err_{name}"] = log[f"err_{name}"] / np.maximum(np.sqrt(np.sum(mats[name] ** 2, axis=axes)),
+                                                                       1e-12)
         sc = self.scenario
         return Result(scenario=sc, controller=self.kind, log=log, matrices=mats, robot=self.robot, stopped=stopped,
                       metrics=compute_metrics(log, self.dt, wall_seconds, sc.wall),
