@@ -164,9 +164,18 @@ class Robot:
                 f"workspace_dynamics needs a 3-joint arm (square 3×3 Jacobian); {self.name!r} has "
                 f"{self.n} joints. Redundant arms get it in a later release.")
         q, dq = self._q(q), self._q(dq, "dq")
-        mass, coriolis, gravity = self.joint_dynamics(q, dq)
-        jac = self.jacobian_unchecked(q)
-        jac_dot = self.jacobian_dot(q, dq)
+        return self.workspace_dynamics_unchecked(q, dq, self.jacobian_unchecked(q))
+
+    def workspace_dynamics_unchecked(self, q: FloatArray, dq: FloatArray, jac: FloatArray
+                                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`workspace_dynamics` for checked arrays and a J (3×3) already computed at ``q`` (the 1 kHz
+        loop has it from its measurement)."""
+        model, data = self.model, self.data
+        mass = pin.crba(model, data, q)
+        coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
+        gravity = pin.computeGeneralizedGravity(model, data, q)
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        jac_dot = pin.getFrameJacobianTimeVariation(model, data, self.ee_id, _LWA)[:3]
         return workspace_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
 
 

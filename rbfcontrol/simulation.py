@@ -36,7 +36,7 @@ from .impedance import Wall
 from .kernels import impedance_advance, impedance_outputs
 from .planning import plan, reference_arrays
 from .plant import ForceSensor, Plant, add_payload, contact_step
-from .robot import Robot, workspace_matrices
+from .robot import Robot
 from .scenario import Scenario
 
 __all__ = ["ClosedLoop", "Result", "compute_metrics", "make_controller", "plan", "plant_substeps", "simulate"]
@@ -52,7 +52,6 @@ PROGRESS_EVERY = 200  # steps between progress callbacks
 
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
 LOG_JOINT_KEYS = ("q", "dq", "tau")
-LOG_ERROR_KEYS = ("err_Dx", "err_Cx", "err_Gx")
 
 
 @dataclass
@@ -136,7 +135,7 @@ class ClosedLoop:
         n = robot.n
         log: dict[str, FloatArray] = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
         log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
-        log.update({k: np.full(steps, np.nan) for k in (*LOG_ERROR_KEYS, "weight_norm")})
+        log["weight_norm"] = np.full(steps, np.nan)  # err_* and rel_err_* are derived in result()
         log["t"] = np.arange(steps, dtype=float) * dt
         self.log = log
         # learned and true matrices per step; their differences' norms are taken once, after the run
@@ -175,12 +174,7 @@ class ClosedLoop:
                                              self.inv_m, self.b_m, self.k_m)
         true = None
         if self.need_true:
-            mass = pin.crba(model, data, q)
-            cor = pin.computeCoriolisMatrix(model, data, q, dq)
-            grav = pin.computeGeneralizedGravity(model, data, q)
-            pin.computeJointJacobiansTimeVariation(model, data, q, dq)
-            jac_dot = pin.getFrameJacobianTimeVariation(model, data, fid, _LWA)[:3]
-            true = workspace_matrices(mass, cor, grav, jac, jac_dot, robot.max_condition)
+            true = robot.workspace_dynamics_unchecked(q, dq, jac)
         ctrl = self.ctrl
         f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                      true_matrices=true), x_d, dx_d, ddx_d)
