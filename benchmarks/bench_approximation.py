@@ -1,6 +1,6 @@
 """What can the RBF networks represent, and what do they learn online?
 
-Offline: the GL networks are fitted by least squares (rbfcontrol.fitting) to Pinocchio's D_x, C_x, G_x on
+Offline: the GL networks are fitted by least squares (rbfcontrol.control.fitting) to Pinocchio's D_x, C_x, G_x on
 states sampled in a tube around the paper's path (5 cm, ±0.2 m/s around the impedance path), and scored on
 held-out states of the same tube: relative Frobenius error ‖M̂ - M‖/‖M‖, median and 95th percentile,
 against node count and width rule. Online: the networks learned by the adaptive law in a `simulate` run
@@ -23,9 +23,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RESULTS, header, save_json, table
 
-from rbfcontrol import fitting
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import make_controller, plan, simulate
+from rbfcontrol.control import fitting
+from rbfcontrol.scenario.build import make_controller, make_robot, plan_run
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
+from rbfcontrol.sim.sampling import tube_samples
 
 NODE_COUNTS = (5, 10, 20, 40, 80, 160)
 #: (label, centre rule, width rule, width b, width factor)
@@ -39,12 +41,12 @@ RULES = (
 TARGET_MEDIAN = 0.05  # the issue's bar: under 5 % median relative error on D_x and G_x
 
 
-def networks_for(scenario: Scenario, robot, q_path, dq_path, rule: tuple, nodes: int):  # type: ignore[no-untyped-def]
+def networks_for(scenario: Scenario, robot, run_plan, rule: tuple, nodes: int):  # type: ignore[no-untyped-def]
     _, centres, width_rule, width, factor = rule
     sc = dataclasses.replace(scenario, rbf=dataclasses.replace(scenario.rbf, centres=centres, nodes=nodes,
                                                                width_rule=width_rule, width=width,
                                                                width_factor=factor))
-    return make_controller(sc, "rbf", robot, q_path, dq_path).networks
+    return make_controller(sc, "rbf", robot, run_plan).networks
 
 
 def summary(errors: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
@@ -59,16 +61,16 @@ def main() -> int:
     args = parser.parse_args()
     start = time.perf_counter()
     scenario = Scenario.load("paper-tuned")
-    robot = scenario.make_robot()
-    q_path, dq_path = plan(scenario, robot)[4:]
-    train = fitting.tube_samples(scenario, robot, args.train, seed=1)
-    test = fitting.tube_samples(scenario, robot, args.test, seed=2)
+    robot = make_robot(scenario)
+    run_plan = plan_run(scenario, robot)
+    train = tube_samples(robot, run_plan, args.train, seed=1)
+    test = tube_samples(robot, run_plan, args.test, seed=2)
 
     results: dict[str, dict[int, dict[str, tuple[float, float]]]] = {}
     for rule in RULES:
         results[rule[0]] = {}
         for nodes in NODE_COUNTS:
-            nets = networks_for(scenario, robot, q_path, dq_path, rule, nodes)
+            nets = networks_for(scenario, robot, run_plan, rule, nodes)
             fitting.fit(nets, train)
             results[rule[0]][nodes] = summary(fitting.relative_errors(nets, test))
             print(f"{rule[0]:<32s} {nodes:4d} nodes: " + ", ".join(
@@ -77,9 +79,8 @@ def main() -> int:
     online = {}
     for name in ("paper", "paper-tuned"):
         sc = Scenario.load(name)
-        rob = sc.make_robot()
-        qp, dqp = plan(sc, rob)[4:]
-        ctrl = make_controller(sc, "rbf", rob, qp, dqp)
+        rob = make_robot(sc)
+        ctrl = make_controller(sc, "rbf", rob, plan_run(sc, rob))
         simulate(sc, ctrl)
         online[name] = summary(fitting.relative_errors(ctrl.networks, test))
         print(f"online, {name}: " + ", ".join(f"{k} {v[0]:.2%}" for k, v in online[name].items()), flush=True)

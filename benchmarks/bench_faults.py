@@ -1,6 +1,6 @@
 """Faults and robust adaptation: sensor noise, a payload, sensor dropout, stiffer walls, weight drift.
 
-For each built-in fault scenario (rbfcontrol/scenarios/fault-*.toml, all on the `paper-robust` settings),
+For each built-in fault scenario (rbfcontrol/scenario/scenarios/fault-*.toml, all on the `paper-robust` settings),
 the robust adaptive controller is run as the scenario says, then the same fault under the paper's law
 with `paper-tuned`'s large gains and no robust option, then `pd` and `exact` as references. Reported:
 whether the run completed (or when and why it stopped), RMS |x_d - x| over the run and its last 2 s, peak
@@ -25,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import RESULTS, header, save_json, table
 
 from rbfcontrol.errors import SimulationError
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import Result, simulate
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import Result, simulate
 
 FAULTS = ("fault-noise", "fault-payload", "fault-dropout", "fault-stiff-wall-1e4", "fault-stiff-wall-1e5")
 DRIFT = ("drift-circle-60s", "drift-circle-60s-sigma")

@@ -33,8 +33,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RESULTS, header, save_json, table
 
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import ClosedLoop, simulate
+from rbfcontrol.scenario.build import build, make_robot
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
 
 WARMUP_STEPS = 500
 NODE_COUNTS = (10, 20, 40, 80, 160, 320)
@@ -47,7 +48,7 @@ def percentiles(ns: np.ndarray) -> tuple[float, float, float]:
 
 def halves(scenario: Scenario, kind: str, log_true: bool) -> tuple[np.ndarray, np.ndarray]:
     """Per-step ns of control() and advance() over the run, after WARMUP_STEPS."""
-    loop = ClosedLoop(scenario, kind, log_true_matrices=log_true)
+    loop = build(scenario, kind).loop(log_true_matrices=log_true)
     clock = time.perf_counter_ns
     ctl = np.empty(loop.steps, dtype=np.int64)
     adv = np.empty(loop.steps, dtype=np.int64)
@@ -63,7 +64,7 @@ def halves(scenario: Scenario, kind: str, log_true: bool) -> tuple[np.ndarray, n
 
 def stepping_seconds(scenario: Scenario, plant: object | None) -> tuple[float, int]:
     """Wall time [s] of the stepping alone (no planning) and the step count."""
-    loop = ClosedLoop(scenario, "rbf", plant=plant)  # type: ignore[arg-type]
+    loop = build(scenario, "rbf", plant=plant).loop()  # type: ignore[arg-type]
     t0 = time.perf_counter()
     for k in range(loop.steps):
         loop.advance(loop.control(k))
@@ -152,10 +153,10 @@ def rtb_section(duration_s: float, payload: dict[str, object]) -> str:
     import pinocchio as pin
     from rtb_plant import RTBPlant, dh_robot
 
-    from rbfcontrol.dh import DHTable
-    from rbfcontrol.plant import Plant
-    from rbfcontrol.presets import preset_names
-    from rbfcontrol.robot import Robot
+    from rbfcontrol.model.dh import DHTable
+    from rbfcontrol.model.presets import preset_names
+    from rbfcontrol.model.robot import Robot
+    from rbfcontrol.sim.plant import Plant
 
     rng = np.random.default_rng(0)
     agreement = []
@@ -172,7 +173,7 @@ def rtb_section(duration_s: float, payload: dict[str, object]) -> str:
             agreement.append((name, worst))
     sc = Scenario.load("paper").with_overrides(duration_s=duration_s)
     table_ = DHTable.from_preset("paper-3r")
-    robot = sc.make_robot()
+    robot = make_robot(sc)
     pin_s, steps = stepping_seconds(sc, Plant(robot, sc.wall, sc.integrator))
     rtb_s, _ = stepping_seconds(sc, RTBPlant(table_, sc.wall))
     loop_ratio = rtb_s / pin_s

@@ -1,7 +1,7 @@
 """The same plant on Robotics Toolbox for Python's dynamics (benchmark-only extra `bench`).
 
 A `DHRobot` built from the same DH table (link masses, COMs and inertias in DH link frame i, so the rod
-model too), integrated exactly like rbfcontrol.plant.Plant: RK4 on `DHRobot.accel` with the wall's
+model too), integrated exactly like rbfcontrol.sim.plant.Plant: RK4 on `DHRobot.accel` with the wall's
 reaction -Jᵀ F_e from `fkine`/`jacob0` at every stage.
 """
 
@@ -11,10 +11,10 @@ import numpy as np
 import roboticstoolbox as rtb
 from spatialmath import SE3
 
-from rbfcontrol.dh import DHTable
-from rbfcontrol.impedance import Wall
-from rbfcontrol.plant import rk4_step
-from rbfcontrol.urdf import dh_frame_inertial
+from rbfcontrol.control.environment import Wall
+from rbfcontrol.model.dh import DHTable
+from rbfcontrol.model.urdf import dh_frame_inertial
+from rbfcontrol.sim.plant import rk4_step
 
 
 def dh_robot(table: DHTable) -> rtb.DHRobot:
@@ -30,7 +30,7 @@ def dh_robot(table: DHTable) -> rtb.DHRobot:
 
 
 class RTBPlant:
-    """`step(q, dq, tau, h)` like rbfcontrol.plant.Plant, on Robotics Toolbox dynamics."""
+    """`step(q, dq, tau, h)` like rbfcontrol.sim.plant.Plant, on Robotics Toolbox dynamics."""
 
     def __init__(self, table: DHTable, wall: Wall | None) -> None:
         self.robot = dh_robot(table)
@@ -48,4 +48,4 @@ class RTBPlant:
         return np.asarray(self.robot.accel(q, dq, tau), dtype=float)
 
     def step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        return rk4_step(self.accel, q, dq, tau, h)  # the same RK4 as rbfcontrol.plant.Plant.step
+        return rk4_step(self.accel, q, dq, tau, h)  # the same RK4 as rbfcontrol.sim.plant.Plant.step

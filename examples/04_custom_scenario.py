@@ -14,7 +14,7 @@ series, so the reference pressed δ past the wall gives
 
     F_e = K_m K_e / (K_m + K_e) · δ,   δ = max over the run of (n · x_c - p)   (0.3 m here).
 
-Then writes ``metrics.json`` (``rbfcontrol.outputs``) and the offline viewer page ``viewer.html``
+Then writes ``metrics.json`` (``rbfcontrol.app.outputs``) and the offline viewer page ``viewer.html``
 (``rbfcontrol.viewer.record``; open it in a browser, ``viewer.html?t=2`` opens paused at 2 s).
 
 Run:
@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from rbfcontrol import Scenario, simulate
+from rbfcontrol.app.outputs import write_metrics
 from rbfcontrol.errors import RbfControlError
-from rbfcontrol.outputs import write_metrics
 
 #: Time step [s] at which the reference is sampled to find its deepest point past the wall (1 ms,
 #: the control period: the spiral moves 0.9 mm per step).

@@ -1,12 +1,12 @@
 """What the RBF networks can represent: offline least-squares fits against the number of nodes.
 
 Independent of the adaptive law: samples states in a tube around the ``paper-tuned`` scenario's path
-(``rbfcontrol.fitting.tube_samples``: ±5 cm around the impedance path, ±0.2 m/s around its velocity),
+(``rbfcontrol.sim.sampling.tube_samples``: ±5 cm around the impedance path, ±0.2 m/s around its velocity),
 computes Pinocchio's D_x, C_x, G_x there, fits the networks' weights by least squares
 (``fitting.fit``) for a few node counts, and prints the median relative error ‖M̂ - M‖/‖M‖ on held-out
 states of the same tube (``fitting.relative_errors``). The networks are those of the scenario
 (centres sampled along the path's inverse kinematics, widths 2× their spacing), built by
-``rbfcontrol.simulation.make_controller`` with only the node count (and, if given, the width factor)
+``rbfcontrol.scenario.build.make_controller`` with only the node count (and, if given, the width factor)
 changed. The defaults reproduce the "path, b from spacing ×2" rows of
 benchmarks/results/approximation.md; ``--width-factor 3`` gives its best rows (README: 0.6 % on D_x,
 0.4 % on G_x with 40 nodes).
@@ -26,9 +26,11 @@ import time
 
 import numpy as np
 
-from rbfcontrol import RbfControlError, Scenario, fitting
-from rbfcontrol.controllers import RBFAdaptiveController
-from rbfcontrol.simulation import make_controller, plan
+from rbfcontrol import RbfControlError, Scenario
+from rbfcontrol.control import fitting
+from rbfcontrol.control.controllers import RBFAdaptiveController
+from rbfcontrol.scenario.build import make_controller, make_robot, plan_run
+from rbfcontrol.sim.sampling import tube_samples
 
 #: Seeds [-] of the training and the held-out samples: different, so that the test states are new.
 TRAIN_SEED, TEST_SEED = 1, 2
@@ -60,10 +62,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.width_factor is not None:
         scenario = dataclasses.replace(scenario, rbf=dataclasses.replace(scenario.rbf, width_factor=args.width_factor))
-    robot = scenario.make_robot()
-    q_path, dq_path = plan(scenario, robot)[4:]  # the joint path along the impedance path: centres
-    train = fitting.tube_samples(scenario, robot, args.train, seed=TRAIN_SEED)
-    test = fitting.tube_samples(scenario, robot, args.test, seed=TEST_SEED)
+    robot = make_robot(scenario)
+    run_plan = plan_run(scenario, robot)  # the joint path along the impedance path: the centres
+    train = tube_samples(robot, run_plan, args.train, seed=TRAIN_SEED)
+    test = tube_samples(robot, run_plan, args.test, seed=TEST_SEED)
     print(f"scenario {scenario.name!r}: centres {scenario.rbf.centres!r}, widths {scenario.rbf.width_rule!r} "
           f"(factor {scenario.rbf.width_factor:g}); "
           f"{args.train} training and {args.test} held-out states ({time.perf_counter() - start:.1f} s)")
@@ -71,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'nodes':>5}  {'D_x':>15}  {'C_x':>15}  {'G_x':>15}")
     for nodes in sorted(set(args.nodes)):
         sized = dataclasses.replace(scenario, rbf=dataclasses.replace(scenario.rbf, nodes=nodes))
-        controller = make_controller(sized, "rbf", robot, q_path, dq_path)
+        controller = make_controller(sized, "rbf", robot, run_plan)
         if not isinstance(controller, RBFAdaptiveController):  # "rbf" always builds one
             raise TypeError(f"make_controller('rbf') gave a {type(controller).__name__}")
         networks = controller.networks

@@ -1,7 +1,12 @@
 """rbfcontrol: adaptive RBF neural-network impedance control of robot arms in the workspace.
 
-The public names (DESIGN.md) are importable from here. Heavy parts (Pinocchio, the simulator) load on
-first use, and the meshcat viewer only from :mod:`rbfcontrol.viewer`, so ``import rbfcontrol`` is cheap.
+The public names (``DHTable``, ``Robot``, ``Scenario``, ``simulate``, ``Result``, ``dh_to_urdf``,
+``RbfControlError``) are importable from here. Heavy parts (Pinocchio, the simulator) load on first
+use, and the meshcat viewer only from :mod:`rbfcontrol.viewer`, so ``import rbfcontrol`` is cheap. The
+package is laid out by concept (``docs/architecture.md``): ``model`` (arms and their dynamics),
+``control`` (networks, laws, controllers, impedance model, wall), ``sim`` (reference, plant, closed
+loop), ``scenario`` (the file schema and ``build``), ``app`` (command line, outputs, figures) and
+``viewer``.
 """
 
 from __future__ import annotations
@@ -9,26 +14,25 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
+from ._version import __version__
 from .errors import RbfControlError
 
-__version__ = "0.1.0"
-
 _LAZY = {
-    "DHTable": "dh",
-    "dh_to_urdf": "urdf",
-    "Robot": "robot",
-    "Scenario": "scenario",
-    "simulate": "simulation",
-    "Result": "simulation",
+    "DHTable": "model.dh",
+    "dh_to_urdf": "model.urdf",
+    "Robot": "model.robot",
+    "Scenario": "scenario.scenario",
+    "simulate": "scenario.simulation",
+    "Result": "scenario.simulation",
 }
 __all__ = ["DHTable", "RbfControlError", "Result", "Robot", "Scenario", "__version__", "dh_to_urdf", "simulate"]
 
 if TYPE_CHECKING:
-    from .dh import DHTable
-    from .robot import Robot
-    from .scenario import Scenario
-    from .simulation import Result, simulate
-    from .urdf import dh_to_urdf
+    from .model.dh import DHTable
+    from .model.robot import Robot
+    from .model.urdf import dh_to_urdf
+    from .scenario.scenario import Scenario
+    from .scenario.simulation import Result, simulate
 
 
 def __getattr__(name: str) -> Any:

@@ -1,10 +1,10 @@
 """An independent reference for DH tables, written for the tests from DESIGN.md alone.
 
-It reads the TOML file with ``tomllib`` (not :mod:`rbfcontrol.dh`), multiplies the DH matrices with
+It reads the TOML file with ``tomllib`` (not :mod:`rbfcontrol.model.dh`), multiplies the DH matrices with
 NumPy, and computes the rigid-body dynamics directly in the DH frames: a Lagrangian mass matrix
 ``D = Σ m J_vᵀ J_v + J_ωᵀ R I Rᵀ J_ω``, the gravity torque as the gradient of the potential energy, and
-a recursive Newton-Euler inverse dynamics in world axes. Nothing here imports rbfcontrol.urdf or
-Pinocchio, so an agreement with :class:`rbfcontrol.robot.Robot` cross-checks the DH-to-URDF frames,
+a recursive Newton-Euler inverse dynamics in world axes. Nothing here imports rbfcontrol.model.urdf or
+Pinocchio, so an agreement with :class:`rbfcontrol.model.robot.Robot` cross-checks the DH-to-URDF frames,
 the COM and inertia placement and the Pinocchio wrapper at once.
 """
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import rbfcontrol
 
-SCENARIO_DIR = Path(rbfcontrol.__file__).resolve().parent / "scenarios"
+SCENARIO_DIR = Path(rbfcontrol.__file__).resolve().parent / "scenario" / "scenarios"
 
 
 def scenario_text(name: str) -> str:

@@ -6,8 +6,8 @@ import textwrap
 import warnings
 from pathlib import Path
 
-from rbfcontrol.dh import DHTable, PhysicallyImplausibleInertia
-from rbfcontrol.presets import preset_names, preset_path
+from rbfcontrol.model.dh import DHTable, PhysicallyImplausibleInertia
+from rbfcontrol.model.presets import preset_names, preset_path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SEED = 20240611  # fixed seed of every random test configuration

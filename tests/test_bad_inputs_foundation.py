@@ -21,8 +21,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rbfcontrol.cli import main
-from rbfcontrol.dh import DHTable, PhysicallyImplausibleInertia
+from rbfcontrol.app.cli import main
 from rbfcontrol.errors import (
     DHTableError,
     InputError,
@@ -32,7 +31,8 @@ from rbfcontrol.errors import (
     UnknownNameError,
     URDFError,
 )
-from rbfcontrol.robot import Robot
+from rbfcontrol.model.dh import DHTable, PhysicallyImplausibleInertia
+from rbfcontrol.model.robot import Robot
 
 EXIT_USAGE = 2  # DESIGN.md: every user error exits with status 2
 SUBPROCESS_TIMEOUT_S = 120  # [s] a child process that takes longer has hung
@@ -253,7 +253,7 @@ def test_puma560_preset_loads_with_warnings_naming_links_1_and_3() -> None:
 
 def test_puma560_on_the_command_line_warns_in_one_line_per_link_and_succeeds() -> None:
     """In a real process (pytest's own warning capture would swallow them in-process)."""
-    done = subprocess.run([sys.executable, "-m", "rbfcontrol.cli", "urdf", "--preset", "puma560"],
+    done = subprocess.run([sys.executable, "-m", "rbfcontrol.app.cli", "urdf", "--preset", "puma560"],
                           capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT_S, check=False)
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("<?xml")
@@ -296,7 +296,7 @@ def test_bad_dh_table_in_a_real_process_prints_one_line_and_exits_2(label: str, 
     path = tmp_path / f"{label}.toml"
     if text is not None:
         path.write_text(text)
-    done = subprocess.run([sys.executable, "-m", "rbfcontrol.cli", "urdf", str(path)], capture_output=True,
+    done = subprocess.run([sys.executable, "-m", "rbfcontrol.app.cli", "urdf", str(path)], capture_output=True,
                           text=True, timeout=SUBPROCESS_TIMEOUT_S, check=False)
     assert done.returncode == EXIT_USAGE, done.stderr
     assert done.stdout == ""
@@ -398,7 +398,7 @@ _NEEDS_PINOCCHIO = {"massless_moving_link"}
 _CHILD = textwrap.dedent("""\
     import json, os, sys
     import pinocchio as pin
-    from rbfcontrol.robot import Robot
+    from rbfcontrol.model.robot import Robot
 
     cases = json.load(sys.stdin)
     real_build = pin.buildModelFromXML

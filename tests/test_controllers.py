@@ -1,7 +1,7 @@
 """The controllers against a plain NumPy transcription of the paper's eqs. (18)-(21) and (23).
 
 The transcription below is written from the paper, not from the package: one line per equation, no
-shared code with :mod:`rbfcontrol.controllers` or the compiled kernel. Weights, states and gains are
+shared code with :mod:`rbfcontrol.control.controllers` or the compiled kernel. Weights, states and gains are
 random (seeded); the package's force and its weights after one adaptation step must equal it to
 round-off.
 """
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from rbfcontrol.controllers import (
+from rbfcontrol.control.controllers import (
     AdaptationGains,
     ExactController,
     Gains,
@@ -22,7 +22,7 @@ from rbfcontrol.controllers import (
     RBFAdaptiveController,
     RBFNetworks,
 )
-from rbfcontrol.rbf import GaussianLayer
+from rbfcontrol.control.rbf import GaussianLayer
 
 TOL = 1e-12  # [-] relative and absolute [N, weights]: the same arithmetic in another order
 N_TRIALS = 20  # random states per test

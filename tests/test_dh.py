@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from tables import ALL_TABLES, load_table, table_path
 
-from rbfcontrol.dh import (
+from rbfcontrol.model.dh import (
     ROD_RADIUS_M,
     DHTable,
     inertia_matrix,
@@ -18,7 +18,7 @@ from rbfcontrol.dh import (
     rod_inertial,
     rpy_to_matrix,
 )
-from rbfcontrol.presets import preset_names
+from rbfcontrol.model.presets import preset_names
 
 FK_TOL = 1e-12  # [m] and [-]: forward kinematics is a product of a few exact 4×4 matrices
 ROUND_TRIP_TOL = 1e-12  # [rad] rpy -> matrix -> rpy

@@ -2,7 +2,7 @@
 
 The reference reads the TOML file with tomllib, places COM and inertia in DH link frame i (DESIGN.md)
 and computes D by the Lagrangian sum over links, G as the gradient of the potential energy and
-τ = D q̈ + C q̇ + G by a recursive Newton-Euler in world axes: no rbfcontrol.urdf, no Pinocchio. One
+τ = D q̈ + C q̇ + G by a recursive Newton-Euler in world axes: no rbfcontrol.model.urdf, no Pinocchio. One
 short test per quantity (gravity zeroed for the Coriolis term, velocity zeroed for gravity), in the
 manner of adam's cross-checks.
 """
@@ -18,8 +18,8 @@ import pinocchio as pin
 import pytest
 from tables import load_table, table_path
 
-from rbfcontrol.dh import ROD_RADIUS_M
-from rbfcontrol.robot import Robot
+from rbfcontrol.model.dh import ROD_RADIUS_M
+from rbfcontrol.model.robot import Robot
 
 DYN_RTOL = 1e-10  # [-] relative error allowed between Pinocchio and the reference (round-off only)
 GRADIENT_STEP = 1e-6  # [rad] central-difference step for ∂V/∂q

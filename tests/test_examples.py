@@ -32,6 +32,8 @@ RUNS: dict[str, tuple[list[str], list[str]]] = {
                               ["extends paper-tuned", "quasi-static peak F_e", "viewer.html"]),
     "05_offline_fit.py": (["--nodes", "5", "20", "--train", "300", "--test", "100"],
                           ["held-out relative error", "D_x", "G_x"]),
+    "06_loop_by_hand.py": (["--controller", "exact", "--duration", "2"],
+                           ["2000 control periods", "RMS |x_d - x|", "quasi-static peak"]),
 }
 # files each run must leave in {tmp}
 OUTPUTS: dict[str, list[str]] = {
@@ -69,6 +71,6 @@ def test_example_runs(name: str, tmp_path: Path) -> None:
         assert fragment in out, f"{fragment!r} not in the output of {name}:\n{out}"
     for file in OUTPUTS.get(name, []):
         assert (tmp_path / file).is_file(), f"{name} did not write {file}"
-    if name == "04_custom_scenario.py":  # the peak force is the one the impedance model should reach
+    if name in ("04_custom_scenario.py", "06_loop_by_hand.py"):  # the peak the impedance model should reach
         ratio = float(re.search(r"run / expected = ([0-9.]+)", out).group(1))  # type: ignore[union-attr]
         assert ratio == pytest.approx(1.0, rel=PEAK_FORCE_RTOL)

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rbfcontrol.cli import main
+from rbfcontrol.app.cli import main
 from rbfcontrol.errors import ScenarioError, UnknownNameError
-from rbfcontrol.scenario import Scenario
+from rbfcontrol.scenario.scenario import Scenario
 
 EXIT_USAGE = 2
 QUIET = ("--no-figures", "--no-viewer", "--quiet")

@@ -1,4 +1,4 @@
-"""The fault scenarios (rbfcontrol/scenarios/fault-*.toml): each runs to its end with bounded errors, a
+"""The fault scenarios (rbfcontrol/scenario/scenarios/fault-*.toml): each runs to its end with bounded errors, a
 bounded contact force and weights inside the projection ball, and each fault does what it says -- the
 sensor noise has its σ, the dropout reads 0 N (or holds), the payload adds m Jᵀ J to the mass matrix
 and -m Jᵀ g to the gravity torque, the stiff walls get the plant sub-steps they need.
@@ -18,15 +18,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rbfcontrol.cli import main
-from rbfcontrol.controllers import RBFAdaptiveController
+from rbfcontrol.app.cli import main
+from rbfcontrol.control.controllers import RBFAdaptiveController
 from rbfcontrol.errors import ScenarioError
-from rbfcontrol.factory import make_controller
-from rbfcontrol.planning import plan
-from rbfcontrol.plant import MAX_OMEGA_STEP, Plant, add_payload
-from rbfcontrol.robot import Robot
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import Result, plant_substeps, simulate
+from rbfcontrol.model.robot import Robot
+from rbfcontrol.scenario.build import make_controller, make_robot, plan_run, plant_substeps
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import Result, simulate
+from rbfcontrol.sim.plant import MAX_OMEGA_STEP, Plant, add_payload
 
 EXIT_USAGE = 2
 QUIET = ("--no-figures", "--no-viewer", "--quiet")
@@ -75,9 +74,8 @@ class FaultRun:
 def _run(scenario: Scenario) -> FaultRun:
     """The scenario with its own rbf controller, built here so that its networks can be read after the
     run (the factory the simulator uses: the same controller)."""
-    robot = scenario.make_robot()
-    q_path, dq_path = plan(scenario, robot)[4:6]
-    ctrl = make_controller(scenario, "rbf", robot, q_path, dq_path)
+    robot = make_robot(scenario)
+    ctrl = make_controller(scenario, "rbf", robot, plan_run(scenario, robot))
     assert isinstance(ctrl, RBFAdaptiveController)
     return FaultRun(scenario, simulate(scenario, ctrl), ctrl)
 
@@ -221,7 +219,7 @@ def test_dropout_in_hold_mode_repeats_the_last_good_reading(fault_runs: dict[str
 
 # --- payload ---------------------------------------------------------------------------------------
 def _paper_robot() -> Robot:
-    return Scenario.load("fault-payload").make_robot()
+    return make_robot(Scenario.load("fault-payload"))
 
 
 def _point_jacobian_fd(robot: Robot, q: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
@@ -323,8 +321,8 @@ def _omega_rad_s(scenario: Scenario, robot: Robot, q_path: np.ndarray) -> float:
 
 def test_auto_substeps_for_a_1e5_wall_at_1_ms_are_the_fewest_with_omega_h_at_most_one_half() -> None:
     scenario = _stiff(0.001)
-    robot = scenario.make_robot()
-    q_path = plan(scenario, robot)[4]
+    robot = make_robot(scenario)
+    q_path = plan_run(scenario, robot).q_path_rad
     chosen = plant_substeps(scenario, robot, q_path)
     omega = _omega_rad_s(scenario, robot, q_path)  # 518 rad/s
     assert chosen >= 2
@@ -364,8 +362,8 @@ def test_one_substep_against_a_1e5_wall_at_1_ms_is_refused_before_the_run_naming
 
 def test_two_substeps_against_a_1e5_wall_at_1_ms_are_accepted() -> None:
     scenario = _stiff(0.001, substeps=2)
-    robot = scenario.make_robot()
-    assert plant_substeps(scenario, robot, plan(scenario, robot)[4]) == 2
+    robot = make_robot(scenario)
+    assert plant_substeps(scenario, robot, plan_run(scenario, robot).q_path_rad) == 2
 
 
 def test_one_substep_against_a_1e5_wall_is_refused_on_the_command_line_in_one_line(

@@ -1,4 +1,4 @@
-"""The offline least-squares fit of the RBF networks to Pinocchio's D_x, C_x, G_x (rbfcontrol.fitting):
+"""The offline least-squares fit of the RBF networks to Pinocchio's D_x, C_x, G_x (rbfcontrol.control.fitting):
 what paper-tuned's path networks can represent on held-out states of the tube around the path, how
 much worse the textbook's b = 10 networks are, recovery of a known weight vector, and the warm start
 ``initial = "fit"``.
@@ -13,17 +13,18 @@ import numpy as np
 import pytest
 from scenario_text import edited, scenario_text
 
-from rbfcontrol import fitting
-from rbfcontrol.controllers import RBFAdaptiveController, RBFNetworks
-from rbfcontrol.factory import make_controller
-from rbfcontrol.planning import plan, scenario_path
-from rbfcontrol.robot import Robot
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import ClosedLoop
+from rbfcontrol.control import fitting
+from rbfcontrol.control.controllers import RBFAdaptiveController, RBFNetworks
+from rbfcontrol.model.robot import Robot
+from rbfcontrol.scenario.build import build, make_controller, make_robot, plan_run
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.sim.loop import ClosedLoop
+from rbfcontrol.sim.planning import Plan
+from rbfcontrol.sim.sampling import tube_samples
 
 TRAIN_SAMPLES, HELD_OUT_SAMPLES = 1500, 500  # states in the tube (±5 cm, ±0.2 m/s) around the path
 TRAIN_SEED, HELD_OUT_SEED = 1, 2  # two different draws of the same tube
-TUBE_RADIUS_M = 0.05  # [m] fitting.tube_samples' default
+TUBE_RADIUS_M = 0.05  # [m] tube_samples' default
 #: [-] median held-out relative error ‖M̂ - M‖_F / ‖M‖_F of paper-tuned's networks (40 path nodes, widths
 #: 2 × the centre spacing): the issue's bar. Measured here 1.6 % (D_x) and 1.5 % (G_x);
 #: benchmarks/results/approximation.md (3000 / 1000 samples): 1.8 % and 1.6 %.
@@ -47,16 +48,17 @@ WARM_START_BOUND = {"Dx": 0.05, "Cx": 0.10, "Gx": 0.05}
 class Setup:
     scenario: Scenario
     robot: Robot
+    plan: Plan
     networks: RBFNetworks  # the scenario's layers, zero weights
 
 
 def _setup(name: str) -> Setup:
     scenario = Scenario.load(name)
-    robot = scenario.make_robot()
-    q_path, dq_path = plan(scenario, robot)[4:6]
-    ctrl = make_controller(scenario, "rbf", robot, q_path, dq_path)
+    robot = make_robot(scenario)
+    run_plan = plan_run(scenario, robot)
+    ctrl = make_controller(scenario, "rbf", robot, run_plan)
     assert isinstance(ctrl, RBFAdaptiveController)
-    return Setup(scenario, robot, ctrl.networks)
+    return Setup(scenario, robot, run_plan, ctrl.networks)
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +69,8 @@ def tuned() -> Setup:
 @pytest.fixture(scope="module")
 def samples(tuned: Setup) -> tuple[fitting.Samples, fitting.Samples]:
     """Training and held-out states of the tube around the paper's path (paper and paper-tuned share it)."""
-    return (fitting.tube_samples(tuned.scenario, tuned.robot, TRAIN_SAMPLES, seed=TRAIN_SEED),
-            fitting.tube_samples(tuned.scenario, tuned.robot, HELD_OUT_SAMPLES, seed=HELD_OUT_SEED))
+    return (tube_samples(tuned.robot, tuned.plan, TRAIN_SAMPLES, seed=TRAIN_SEED),
+            tube_samples(tuned.robot, tuned.plan, HELD_OUT_SAMPLES, seed=HELD_OUT_SEED))
 
 
 def _fresh(networks: RBFNetworks, flat: np.ndarray | None = None) -> RBFNetworks:
@@ -83,7 +85,7 @@ def _median_errors(networks: RBFNetworks, train: fitting.Samples, held_out: fitt
 
 def test_tube_samples_lie_within_five_centimetres_of_the_path(tuned: Setup,
                                                               samples: tuple[fitting.Samples, ...]) -> None:
-    _, path, _ = scenario_path(tuned.scenario)
+    path = tuned.plan.path.x_m
     for sample in samples:
         x = np.array([tuned.robot.position(q) for q in sample.q])
         nearest = np.min(np.linalg.norm(x[:, None, :] - path[None, :, :], axis=2), axis=1)
@@ -153,7 +155,7 @@ def _warm_start_loop(tmp_path: Path, initial: str) -> ClosedLoop:
     path.write_text(text)
     scenario = Scenario.load(path)
     assert scenario.rbf.initial == initial
-    loop = ClosedLoop(scenario)
+    loop = build(scenario).loop()
     loop.control(0)  # the first control step: learned and true matrices at the start state, before any update
     return loop
 

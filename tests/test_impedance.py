@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rbfcontrol.impedance import ImpedanceModel, Wall, contact_equilibrium, quasi_static_force
-from rbfcontrol.trajectories import Spiral
+from rbfcontrol.control.environment import Wall
+from rbfcontrol.control.impedance import ImpedanceModel, contact_equilibrium, quasi_static_force
+from rbfcontrol.sim.trajectories import Spiral
 
 PAPER_MODEL = ImpedanceModel(mass_kg=1.0, damping_n_s_m=40.0, stiffness_n_m=900.0)  # Sect. 4
 PAPER_WALL = Wall(position_m=1.0, normal=(1.0, 0.0, 0.0), stiffness_n_m=800.0)  # Sect. 4, eq. (25)

@@ -3,7 +3,7 @@ SimulationError ("interrupted at t = ..."); the command line writes that log and
 with status 2 and one line. Before the loop (planning), the command line exits with 130 and writes
 nothing (nothing was simulated).
 
-The real-signal tests run ``python -m rbfcontrol.cli simulate ...`` in a subprocess and send SIGINT.
+The real-signal tests run ``python -m rbfcontrol.app.cli simulate ...`` in a subprocess and send SIGINT.
 When depends on where the child is, not on a guess of its speed: a ``sitecustomize`` module on the
 child's PYTHONPATH starts a watcher thread that reads the main thread's stack and writes a marker file
 once the child is inside the function of interest (``simulate``'s loop past step 500, or ``plan``).
@@ -25,11 +25,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rbfcontrol.cli import main
+from rbfcontrol.app.cli import main
 from rbfcontrol.errors import SimulationError
-from rbfcontrol.outputs import read_log
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import PROGRESS_EVERY, Result, simulate
+from rbfcontrol.files import read_run_log as read_log
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import Result, simulate
+from rbfcontrol.sim.loop import PROGRESS_EVERY
 
 EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
 DT_S = 0.001  # [s] the paper scenario's control period
@@ -72,7 +73,7 @@ if _function and _marker:
 
 
 def _command(out: Path) -> list[str]:
-    return [sys.executable, "-m", "rbfcontrol.cli", "simulate", "--scenario", "paper", "--duration",
+    return [sys.executable, "-m", "rbfcontrol.app.cli", "simulate", "--scenario", "paper", "--duration",
             str(DURATION_S), "--out", str(out), "--no-figures", "--no-viewer", "--quiet"]
 
 
@@ -127,7 +128,7 @@ def interrupted_in_the_loop(tmp_path_factory: pytest.TempPathFactory
     """SIGINT in the loop (once: before simulate() turned SIGINT into a flag, about one signal in six landed
     inside a numba kernel's call back into Python and crashed; that outcome now fails the test)."""
     for _ in range(MAX_ATTEMPTS):
-        proc, out, sent_s = _interrupt_when(tmp_path_factory.mktemp("loop"), "simulate", "simulation.py",
+        proc, out, sent_s = _interrupt_when(tmp_path_factory.mktemp("loop"), "run", "loop.py",
                                             min_k=MIN_STEP, min_wall_s=MIN_WALL_S)
         if not _is_numba_callback_crash(proc):
             return proc, out, sent_s
@@ -222,7 +223,7 @@ def test_keyboard_interrupt_in_the_loop_on_the_command_line_writes_the_log(
     """The command line under --quiet (no progress callback): a KeyboardInterrupt from inside the plant,
     in the middle of control step STOP_STEP, stops the run there; that step is not logged, the steps
     before it are, and the error is one line."""
-    import rbfcontrol.simulation as simulation
+    import rbfcontrol.sim.plant as simulation
 
     real_step = simulation.Plant.step
     calls = {"n": 0}
@@ -261,7 +262,7 @@ real, min_k, fired = serialize._numba_unpickle, int(os.environ["WATCH_MIN_K"]), 
 def _step():
     frame = sys._getframe(1)
     while frame is not None:
-        if frame.f_code.co_name == "simulate" and frame.f_code.co_filename.endswith("simulation.py"):
+        if frame.f_code.co_name == "run" and frame.f_code.co_filename.endswith("loop.py"):
             return frame.f_locals.get("k")
         frame = frame.f_back
     return None
@@ -277,7 +278,7 @@ def interrupted(*args):
 
 
 serialize._numba_unpickle = interrupted
-from rbfcontrol.cli import main
+from rbfcontrol.app.cli import main
 
 sys.exit(main(sys.argv[1:]))
 """

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from scenario_text import edited, scenario_text
 
-from rbfcontrol.cli import main
-from rbfcontrol.dh import DHTable
-from rbfcontrol.outputs import read_log
-from rbfcontrol.robot import Robot
+from rbfcontrol.app.cli import main
+from rbfcontrol.files import read_run_log as read_log
+from rbfcontrol.model.dh import DHTable
+from rbfcontrol.model.robot import Robot
 
 EXIT_OK, EXIT_USAGE = 0, 2
 DT_S = 0.001  # [s] the paper scenario's control period

@@ -8,10 +8,10 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from rbfcontrol.controllers import RBFNetworks
+from rbfcontrol.control.controllers import RBFNetworks
+from rbfcontrol.control.kernels import gaussian_activations
+from rbfcontrol.control.rbf import GaussianLayer, GLApproximator, centres, widths
 from rbfcontrol.errors import InputError
-from rbfcontrol.kernels import gaussian_activations
-from rbfcontrol.rbf import GaussianLayer, GLApproximator, centres, widths
 
 KERNEL_TOL = 1e-13  # [-] the kernel and the layer differ by round-off in the exponent x only: exp(x) then
 #                     differs by |x| × 2.2e-16 relative, and |x| reaches ~100 for the far nodes here

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from tables import ALL_TABLES, load_table, table_path, truncated_table
 
-from rbfcontrol.dh import DHTable
-from rbfcontrol.robot import Robot
+from rbfcontrol.model.dh import DHTable
+from rbfcontrol.model.robot import Robot
 
 STEP = 1e-6  # [rad] central-difference step (error ~ STEP² ≈ 1e-12 relative, round-off ~ 1e-10)
 FD_TOL = 1e-7  # [-] relative error allowed between an analytic derivative and its central difference
@@ -92,7 +92,7 @@ def test_position_is_the_dh_tool_frame(name: str, robots: dict[str, Robot], tmp_
 
 
 def test_robot_from_urdf_file_equals_robot_from_dh(tmp_path: Path, rng: np.random.Generator) -> None:
-    from rbfcontrol.urdf import dh_to_urdf
+    from rbfcontrol.model.urdf import dh_to_urdf
 
     table = DHTable.from_preset("paper-3r")
     path = tmp_path / "arm.urdf"

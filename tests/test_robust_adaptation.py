@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rbfcontrol.controllers import (
+from rbfcontrol.control.controllers import (
     AdaptationGains,
     Gains,
     Measurement,
@@ -19,10 +19,10 @@ from rbfcontrol.controllers import (
     RBFNetworks,
     robust_term,
 )
+from rbfcontrol.control.rbf import GaussianLayer
 from rbfcontrol.errors import SimulationError
-from rbfcontrol.rbf import GaussianLayer
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import Result, simulate
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import Result, simulate
 
 DT_S = 0.001  # [s] control period
 NODES_Q, NODES_Z = 5, 7  # nodes of the q layer (D̂_x, Ĝ_x) and of the z = [q; q̇] layer (Ĉ_x)

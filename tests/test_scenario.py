@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from scenario_text import edited, scenario_text, without_section
 
-from rbfcontrol.cli import main
+from rbfcontrol.app.cli import main
 from rbfcontrol.errors import (
     InputError,
     RbfControlError,
@@ -26,14 +26,15 @@ from rbfcontrol.errors import (
     UnknownNameError,
     UnreachableTrajectoryError,
 )
-from rbfcontrol.feasibility import TRACKING_MARGIN_M
-from rbfcontrol.scenario import Scenario, scenario_names
-from rbfcontrol.simulation import simulate
+from rbfcontrol.scenario.extends import scenario_names
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
+from rbfcontrol.sim.feasibility import TRACKING_MARGIN_M
 
 EXIT_USAGE = 2  # DESIGN.md: every user error exits with status 2
 SHOULDER_M = np.array([0.0, 0.0, 0.5])  # paper-3r: joint 2 sits at the base height d_1 = 0.5 m
 REACH_M = 1.0 + 0.8  # l_2 + l_3 [m]
-FEASIBILITY_SAMPLE_S = 0.01  # [s] the path is checked at 100 Hz (rbfcontrol.feasibility)
+FEASIBILITY_SAMPLE_S = 0.01  # [s] the path is checked at 100 Hz (rbfcontrol.sim.feasibility)
 QUIET = ("--no-figures", "--no-viewer", "--quiet")  # nothing but the run and its error
 
 

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from scenario_text import edited, scenario_text
 
-from rbfcontrol.controllers import Controller, Gains, Measurement
+from rbfcontrol.control.controllers import Controller, Gains, Measurement
+from rbfcontrol.control.impedance import quasi_static_force
 from rbfcontrol.errors import SimulationError
-from rbfcontrol.impedance import quasi_static_force
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import Result, simulate
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import Result, simulate
 
 QUASI_STATIC_PEAK_N = 900.0 * 800.0 / (900.0 + 800.0) * 0.3  # K_m K_e/(K_m + K_e) · 0.3 m = 127.06 N
 QUASI_STATIC_DEPTH_M = (900.0 * 1.3 + 800.0 * 1.0) / (900.0 + 800.0) - 1.0  # x_d - x_e at x_c = 1.3 m: 0.159

@@ -15,19 +15,19 @@ import pinocchio as pin
 import pytest
 from tables import ALL_TABLES, REPO_ROOT, load_table, table_path
 
-from rbfcontrol.cli import main
-from rbfcontrol.dh import DHTable
-from rbfcontrol.presets import preset_names
-from rbfcontrol.robot import Robot
-from rbfcontrol.urdf import UNLIMITED_RANGE_RAD, dh_to_urdf, write_preset_urdfs
-from rbfcontrol.urdf_check import check_urdf
+from rbfcontrol.app.cli import main
+from rbfcontrol.model.dh import DHTable
+from rbfcontrol.model.presets import preset_names
+from rbfcontrol.model.robot import Robot
+from rbfcontrol.model.urdf import UNLIMITED_RANGE_RAD, dh_to_urdf, write_preset_urdfs
+from rbfcontrol.model.urdf_check import check_urdf
 
 FK_TOL = 1e-12  # [m], [-]: generated URDF vs product of DH matrices
 REFERENCE_ROBOT_TOL = 1e-9  # [m], [-]: preset vs example-robot-data's URDF (measured 1.4e-11, 1e-16)
 MASS_TOL = 1e-12  # [kg]
 N_CONFIGS = 20  # random configurations per table
 #: The PUMA 560's published inertias break the triangle inequality; that warning is tested elsewhere.
-pytestmark = pytest.mark.filterwarnings("ignore::rbfcontrol.dh.PhysicallyImplausibleInertia")
+pytestmark = pytest.mark.filterwarnings("ignore::rbfcontrol.errors.PhysicallyImplausibleInertia")
 
 
 def _frame_poses(robot: Robot, q: np.ndarray, names: list[str]) -> list[np.ndarray]:
@@ -147,7 +147,7 @@ def test_urdf_check_command_reports_a_stale_file_and_writes_nothing(
 def test_urdf_command_writes_a_paper_3r_urdf_that_loads_and_matches_the_dh_fk(
         tmp_path: Path, rng: np.random.Generator) -> None:
     out = tmp_path / "out.urdf"
-    done = subprocess.run([sys.executable, "-m", "rbfcontrol.cli", "urdf", "--preset", "paper-3r", "-o",
+    done = subprocess.run([sys.executable, "-m", "rbfcontrol.app.cli", "urdf", "--preset", "paper-3r", "-o",
                            str(out)], capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 0, done.stderr
     assert done.stderr == ""

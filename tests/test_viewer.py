@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rbfcontrol.cli import main
-from rbfcontrol.scenario import Scenario
-from rbfcontrol.simulation import Result, simulate
+from rbfcontrol.app.cli import main
+from rbfcontrol.scenario.build import make_robot
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import Result, simulate
 
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                   "--disable-background-networking", "--no-first-run", "--disable-component-update",
@@ -51,7 +52,7 @@ MOVED_PIXELS_MIN = 2000  # pixels that change between two instants half a spiral
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Result, Path]:
     """The paper's full 10 s run, written as `simulate` writes it (without figures)."""
-    from rbfcontrol.run import write_outputs
+    from rbfcontrol.app.run import write_outputs
 
     scenario = Scenario.load("paper")
     assert scenario.duration_s == pytest.approx(10.0)
@@ -64,7 +65,7 @@ def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Result, Path]:
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 1 s run's folder (log.npz, metrics.json), for `rbfcontrol view --once`."""
-    from rbfcontrol.run import write_outputs
+    from rbfcontrol.app.run import write_outputs
 
     result = simulate(Scenario.load("paper").with_overrides(duration_s=1.0))
     out = tmp_path_factory.mktemp("short")
@@ -198,7 +199,7 @@ def _wait_gone(pids: list[int], timeout_s: float = 5.0) -> list[int]:
 @contextlib.contextmanager
 def _view(args: list[str]) -> Iterator[tuple[subprocess.Popen[str], str]]:
     """Start ``rbfcontrol view ARGS``; yield it and the address it prints; kill it if still running."""
-    proc = subprocess.Popen([sys.executable, "-m", "rbfcontrol.cli", "view", *args], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "rbfcontrol.app.cli", "view", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
     try:
         assert proc.stdout is not None
@@ -220,7 +221,7 @@ def _view(args: list[str]) -> Iterator[tuple[subprocess.Popen[str], str]]:
 
 # --- tests -------------------------------------------------------------------------------------------
 def test_importing_rbfcontrol_does_not_import_meshcat() -> None:
-    code = ("import sys, rbfcontrol, rbfcontrol.simulation, rbfcontrol.run, rbfcontrol.cli; "
+    code = ("import sys, rbfcontrol, rbfcontrol.scenario.simulation, rbfcontrol.app.run, rbfcontrol.app.cli; "
             "assert 'meshcat' not in sys.modules, 'meshcat was imported'")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -398,7 +399,7 @@ def test_live_viewer_listens_on_127_0_0_1_draws_updates_and_closes() -> None:
     from rbfcontrol.viewer import LiveViewer
 
     scenario = Scenario.load("paper")
-    robot = scenario.make_robot()
+    robot = make_robot(scenario)
     viewer = LiveViewer(robot, scenario)
     pid = viewer.server.pid
     try:
@@ -418,7 +419,7 @@ def test_live_viewer_whose_server_died_warns_once_and_lets_the_run_go_on() -> No
     from rbfcontrol.viewer import server as viewer_server  # where the client reads its timeout
 
     scenario = Scenario.load("paper")
-    robot = scenario.make_robot()
+    robot = make_robot(scenario)
     live = viewer_module.LiveViewer(robot, scenario)
     try:
         live.server.proc.kill()

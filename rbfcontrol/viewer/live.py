@@ -30,9 +30,9 @@ with warnings.catch_warnings():  # meshcat's server module imports pyzmq's depre
     import meshcat
 
 if TYPE_CHECKING:
-    from ..robot import Robot
-    from ..scenario import Scenario
-    from ..simulation import Result
+    from ..model.robot import Robot
+    from ..scenario.scenario import Scenario
+    from ..scenario.simulation import Result
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -80,7 +80,7 @@ class LiveViewer(_Live):
     def __init__(self, robot: Robot, scenario: Scenario, *, port: int = 0) -> None:
         super().__init__(port)
         try:
-            from ..impedance import quasi_static_force
+            from ..control.impedance import quasi_static_force
 
             self.trajectory = scenario.trajectory
             times = np.arange(0.0, scenario.duration_s + 1e-9, PATH_STEP_S)

@@ -39,7 +39,7 @@ with warnings.catch_warnings():  # meshcat's server module imports pyzmq's depre
     import umsgpack
 
 if TYPE_CHECKING:
-    from ..simulation import Result
+    from ..scenario.simulation import Result
 
 
 class _RecordingWindow:

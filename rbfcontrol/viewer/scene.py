@@ -40,9 +40,9 @@ with warnings.catch_warnings():  # meshcat's server module imports pyzmq's depre
     from meshcat.animation import Animation
 
 if TYPE_CHECKING:
-    from ..impedance import Wall
-    from ..robot import Robot
-    from ..simulation import Result
+    from ..control.environment import Wall
+    from ..model.robot import Robot
+    from ..scenario.simulation import Result
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -80,10 +80,11 @@ class ViewedRun:
     @classmethod
     def load(cls, out_dir: str | Path) -> ViewedRun:
         """From a results folder (``log.npz``); the arm and the wall from the run's scenario file."""
-        from ..outputs import read_log
-        from ..scenario import Scenario
+        from ..files import read_run_log
+        from ..scenario.build import make_robot
+        from ..scenario.scenario import Scenario
 
-        log, meta = read_log(out_dir)
+        log, meta = read_run_log(out_dir)
         missing = [k for k in ("t", "x_c", "x_d", "x", "F_e", "q") if k not in log]
         if missing or not len(log.get("t", ())):
             raise InputError(f"log.npz has no {', '.join(missing) or 'rows'} to show", source=str(out_dir))
@@ -96,7 +97,7 @@ class ViewedRun:
         if scenario is None:
             raise InputError(f"cannot find the run's scenario {meta.get('scenario_source')!r} to rebuild its arm",
                              source=str(out_dir))
-        return cls(scenario.make_robot(), scenario.wall, log,
+        return cls(make_robot(scenario), scenario.wall, log,
                    f"{meta.get('scenario', scenario.name)} · controller {meta.get('controller', '?')}")
 
 

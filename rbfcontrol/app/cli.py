@@ -1,0 +1,156 @@
+"""The ``rbfcontrol`` command line (DESIGN.md, "Command line").
+
+Every error a user can cause prints one line on stderr, ``rbfcontrol: error: ...``, and exits with
+status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..errors import InputError, RbfControlError
+
+EXIT_USAGE = 2
+
+
+def _cmd_urdf(args: argparse.Namespace) -> int:
+    from ..model.dh import DHTable
+    from ..model.urdf import dh_to_urdf, write_preset_urdfs
+
+    if args.check and args.all_presets is None:
+        raise RbfControlError("--check goes with --all-presets DIR")
+    if args.all_presets is not None:
+        try:
+            changed = write_preset_urdfs(args.all_presets, check=args.check)
+        except OSError as err:
+            raise InputError(f"cannot write ({err.strerror})", source=args.all_presets) from err
+        if args.check:
+            if changed:
+                print(f"out of date in {args.all_presets}: {', '.join(changed)} "
+                      f"(regenerate: rbfcontrol urdf --all-presets {args.all_presets})", file=sys.stderr)
+                return 1
+            print(f"all preset URDFs in {args.all_presets} are up to date")
+            return 0
+        print(f"wrote {len(changed)} changed URDF(s) to {args.all_presets}" +
+              (f": {', '.join(changed)}" if changed else ""))
+        return 0
+    if (args.table is None) == (args.preset is None):
+        raise RbfControlError("give a DH table file or --preset NAME (one of them)")
+    table = DHTable.from_preset(args.preset) if args.preset else DHTable.from_toml(args.table)
+    text = dh_to_urdf(table)
+    if args.output:
+        try:
+            Path(args.output).write_text(text)
+        except OSError as err:
+            raise InputError(f"cannot write ({err.strerror})", source=args.output) from err
+        print(f"wrote {args.output} ({table.n} joints, {table.convention} DH)")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .run import run_and_write
+
+    return run_and_write(scenario=args.scenario, controller=args.controller, duration_s=args.duration,
+                         out=args.out, figures=not args.no_figures, viewer=not args.no_viewer,
+                         quiet=args.quiet, live=args.live)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    try:
+        from ..viewer import view_command
+    except ImportError as err:
+        raise RbfControlError(f"the viewer is unavailable ({err}); install meshcat") from err
+
+    return view_command(args.dir, port=args.port, once=args.once)
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from ..scenario.extends import scenario_names, scenario_summary
+    from ..scenario.schema import SCHEMA
+
+    if args.keys:
+        for table, keys in SCHEMA.items():
+            print(f"[{table}]")
+            for key, text in keys.items():
+                print(f"  {key:<14s} {text}")
+        return 0
+    for name in scenario_names():
+        print(f"{name:<24s} {scenario_summary(name)}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rbfcontrol",
+        description="Adaptive RBF neural-network impedance control of robot arms (Pinocchio dynamics).")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    urdf = sub.add_parser("urdf", help="DH table (TOML) to URDF")
+    urdf.add_argument("table", nargs="?", help="DH table file (TOML, format in DESIGN.md)")
+    urdf.add_argument("--preset", help="a built-in arm instead of a file (e.g. paper-3r, ur5, panda)")
+    urdf.add_argument("-o", "--output", help="write the URDF here (default: standard output)")
+    urdf.add_argument("--all-presets", metavar="DIR", help="write DIR/<preset>.urdf for every preset")
+    urdf.add_argument("--check", action="store_true",
+                      help="with --all-presets: write nothing, exit 1 if a file is out of date")
+    urdf.set_defaults(func=_cmd_urdf)
+
+    sim = sub.add_parser("simulate", help="run one closed loop and write its results")
+    sim.add_argument("--scenario", default="paper",
+                     help="built-in scenario name (paper, paper-tuned, ...) or a scenario TOML file "
+                          "(default: paper)")
+    sim.add_argument("--controller", help="override the scenario's controller: rbf, pd or exact")
+    sim.add_argument("--duration", type=float, metavar="S", help="override the run length [s]")
+    sim.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario>/)")
+    sim.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    sim.add_argument("--no-viewer", action="store_true", help="do not write viewer.html")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar, no metrics table")
+    sim.add_argument("--live", action="store_true",
+                     help="show the run as it goes in meshcat's live viewer (127.0.0.1 only)")
+    sim.set_defaults(func=_cmd_simulate)
+
+    scen = sub.add_parser("scenarios", help="list the built-in scenarios (or, with --keys, the scenario file's keys)")
+    scen.add_argument("--keys", action="store_true", help="print every scenario key with its unit")
+    scen.set_defaults(func=_cmd_scenarios)
+
+    view = sub.add_parser("view", help="replay a recorded run in meshcat's live viewer (127.0.0.1 only)")
+    view.add_argument("dir", nargs="?", default=str(Path("results") / "paper"),
+                      help="a results folder written by `simulate` (default: results/paper)")
+    view.add_argument("--port", type=int, default=0, help="port of the web server (default: a free one)")
+    view.add_argument("--once", action="store_true", help="play the run once, then stop the server and exit")
+    view.set_defaults(func=_cmd_view)
+
+    return parser
+
+
+def _show_warning(message: Warning | str, *_args: object, **_kwargs: object) -> None:
+    print(f"rbfcontrol: warning: {message}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        with warnings.catch_warnings():  # restores the filters and showwarning on exit
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
+    except RbfControlError as err:
+        print(f"rbfcontrol: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("rbfcontrol: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. `rbfcontrol scenarios | head`: the reader left, nothing is wrong
+        sys.stdout = open(os.devnull, "w")  # keeps the interpreter's final flush quiet
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,150 @@
+"""The paper's Figs. 2-5 and what the paper could not show (learned vs true matrices), as PNG.
+
+Every function takes the log arrays (``log.npz``, see :mod:`rbfcontrol.app.outputs`) so that figures can
+be redrawn from a saved run. Matplotlib's non-interactive Agg backend is used: no display needed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+AXES = ("x", "y", "z")
+COLOURS = {"ref": "#7f7f7f", "imp": "#1f77b4", "act": "#d62728"}
+DPI = 120
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _title(meta: Mapping[str, object]) -> str:
+    return f"{meta.get('scenario', '?')} · controller {meta.get('controller', '?')}"
+
+
+def fig2_impedance_trajectory(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path,
+                              wall_position_m: float | None = None) -> Path:
+    """Fig. 2: the impedance trajectory x_d against the reference x_c, in 3-D and seen from above."""
+    fig = plt.figure(figsize=(11, 4.8))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax3.plot(*log["x_c"].T, color=COLOURS["ref"], lw=1, ls="--", label="reference $x_c$")
+    ax3.plot(*log["x_d"].T, color=COLOURS["imp"], lw=1.5, label="impedance $x_d$")
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z [m]")
+    ax3.legend(loc="upper left", fontsize=8)
+    ax3.set_title("Fig. 2 · impedance trajectory (3-D)")
+    ax = fig.add_subplot(1, 2, 2)
+    ax.plot(log["x_c"][:, 0], log["x_c"][:, 1], color=COLOURS["ref"], ls="--", lw=1, label="reference $x_c$")
+    ax.plot(log["x_d"][:, 0], log["x_d"][:, 1], color=COLOURS["imp"], lw=1.5, label="impedance $x_d$")
+    if wall_position_m is not None:  # the caller passes it only for a wall facing ±x (a vertical line here)
+        ax.axvline(wall_position_m, color="k", lw=2, alpha=0.6, label=f"wall x = {wall_position_m:g} m")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("seen from above")
+    ax.legend(fontsize=8)
+    fig.suptitle(_title(meta), fontsize=9)
+    return _save(fig, path)
+
+
+def _tracking(log: Mapping[str, np.ndarray], target: str, target_label: str, title: str,
+              meta: Mapping[str, object], path: Path) -> Path:
+    t = log["t"]
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
+    for i, ax in enumerate(axes[:3]):
+        ax.plot(t, log[target][:, i], color=COLOURS["imp" if target == "x_d" else "ref"], lw=1.5,
+                label=f"{target_label} ${target[0]}_{{{target[2:]}}}$" if "_" in target else target_label)
+        ax.plot(t, log["x"][:, i], color=COLOURS["act"], lw=1, ls="--", label="actual $x$")
+        ax.set_ylabel(f"{AXES[i]} [m]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    err_mm = np.linalg.norm(log[target] - log["x"], axis=1) * 1e3
+    axes[3].plot(t, err_mm, color="k", lw=1)
+    axes[3].set_ylabel(f"|{target} - x| [mm]")
+    axes[3].set_xlabel("t [s]")
+    axes[3].grid(alpha=0.3)
+    rms = float(np.sqrt(np.mean(err_mm**2))) if err_mm.size else float("nan")
+    axes[3].set_title(f"RMS {rms:.3g} mm, max {err_mm.max() if err_mm.size else float('nan'):.3g} mm",
+                      fontsize=9)
+    fig.suptitle(f"{title}\n{_title(meta)}", fontsize=10)
+    return _save(fig, path)
+
+
+def fig3_impedance_vs_actual(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path) -> Path:
+    """Fig. 3: the impedance trajectory x_d and the actual x, per axis, with the error in mm."""
+    return _tracking(log, "x_d", "impedance", "Fig. 3 · impedance trajectory vs actual", meta, path)
+
+
+def fig4_reference_vs_actual(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path) -> Path:
+    """Fig. 4: the reference x_c and the actual x (they part where the wall stops the arm)."""
+    return _tracking(log, "x_c", "reference", "Fig. 4 · reference trajectory vs actual", meta, path)
+
+
+def fig5_contact_force(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path,
+                       ideal_peak_n: float | None = None) -> Path:
+    """Fig. 5: the contact force F_e [N] over time, with the quasi-static peak K_m K_e/(K_m+K_e)·0.3 m."""
+    t = log["t"]
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    for i, style in enumerate(("-", "--", ":")):
+        ax.plot(t, log["F_e"][:, i], ls=style, lw=1.3, label=f"$F_{{e,{AXES[i]}}}$")
+    if ideal_peak_n is not None:
+        ax.axhline(ideal_peak_n, color="k", lw=0.8, alpha=0.5, label=f"quasi-static peak {ideal_peak_n:.2f} N")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("contact force [N]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title(f"Fig. 5 · contact force (robot on wall); peak {np.abs(log['F_e']).max():.2f} N\n{_title(meta)}",
+                 fontsize=10)
+    return _save(fig, path)
+
+
+def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np.ndarray],
+                        meta: Mapping[str, object], path: Path) -> Path:
+    """What the networks learn: relative Frobenius errors of D̂_x, Ĉ_x, Ĝ_x over time, and Ĝ_x's
+    components against Pinocchio's G_x."""
+    t = log["t"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    if "Dx" in matrices and np.any(np.isfinite(matrices.get("Dx_hat", np.array([np.nan])))):
+        for name, colour in (("Dx", "C0"), ("Cx", "C1"), ("Gx", "C2")):
+            axes[0].semilogy(t, log[f"rel_err_{name}"], color=colour, lw=1.2,
+                             label=f"{name}: ‖learned − true‖/‖true‖")
+        axes[0].legend(fontsize=8)
+        for i, style in enumerate(("-", "--", ":")):
+            axes[1].plot(t, matrices["Gx"][:, i], color=f"C{i}", ls=style, lw=1.5, label=f"true $G_{{x,{AXES[i]}}}$")
+            axes[1].plot(t, matrices["Gx_hat"][:, i], color=f"C{i}", ls=style, lw=0.8, alpha=0.7,
+                         label=f"learned $\\hat G_{{x,{AXES[i]}}}$")
+        axes[1].legend(fontsize=7, ncol=3)
+    else:
+        axes[0].text(0.5, 0.5, f"controller '{meta.get('controller')}' learns no matrices", ha="center",
+                     va="center", transform=axes[0].transAxes)
+    axes[0].set_ylabel("relative error [-]")
+    axes[0].grid(alpha=0.3, which="both")
+    axes[1].set_ylabel("$G_x$ [N]")
+    axes[1].set_xlabel("t [s]")
+    axes[1].grid(alpha=0.3)
+    fig.suptitle(f"Learned vs true workspace matrices (Pinocchio)\n{_title(meta)}", fontsize=10)
+    return _save(fig, path)
+
+
+def write_figures(log: Mapping[str, np.ndarray], matrices: Mapping[str, np.ndarray], meta: Mapping[str, object],
+                  out_dir: Path, *, wall_position_m: float | None = None, ideal_peak_n: float | None = None
+                  ) -> list[Path]:
+    """All figures into ``out_dir`` (created); returns their paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [
+        fig2_impedance_trajectory(log, meta, out_dir / "fig2_impedance_trajectory.png", wall_position_m),
+        fig3_impedance_vs_actual(log, meta, out_dir / "fig3_impedance_vs_actual.png"),
+        fig4_reference_vs_actual(log, meta, out_dir / "fig4_reference_vs_actual.png"),
+        fig5_contact_force(log, meta, out_dir / "fig5_contact_force.png", ideal_peak_n),
+        fig_learned_vs_true(log, matrices, meta, out_dir / "fig6_learned_vs_true.png"),
+    ]

@@ -1,0 +1,247 @@
+"""Workspace force controllers (eqs. 18-23): RBF adaptive, PD, exact model.
+
+All share the tracking errors of Sect. 3.3 against the impedance trajectory x_d:
+
+- ``e = x_d - x`` (18), ``ẋ_r = ẋ_d + Λ e`` (19), ``r = ẋ_r - ẋ = ė + Λ e`` (20), ``ẍ_r = ẍ_d + Λ ė``;
+
+and the control law (21):
+
+``F_x = D̂_x ẍ_r + Ĉ_x ẋ_r + Ĝ_x + F_e + K r + k_s sgn(r)``
+
+where the model terms are the RBF networks (``rbf``), the true Pinocchio matrices (``exact``: the
+upper bound any learning is measured against) or nothing (``pd``). The joint torque is ``τ = Jᵀ F_x``
+(4). ``sgn`` may be replaced by the saturation ``sat(r/φ)`` of a boundary layer φ [m/s] (an option
+beyond the paper, against chattering).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .kernels import rbf_control_step
+from .rbf import GaussianLayer, GLApproximator
+
+FloatArray = npt.NDArray[np.float64]
+Matrices = tuple[FloatArray, FloatArray, FloatArray]
+
+
+@dataclass
+class Measurement:
+    """What the controller sees at a sampling instant.
+
+    Attributes:
+        t_s: time [s].
+        q_rad, dq_rad_s: joint angles [rad] and rates [rad/s] (n,).
+        x_m, dx_m_s: end-effector position [m] and velocity [m/s] (3,).
+        f_e_n: measured contact force F_e [N] (3,), robot on environment.
+        true_matrices: Pinocchio's (D_x, C_x, G_x) at (q, q̇) when the simulator computed them.
+    """
+
+    t_s: float
+    q_rad: FloatArray
+    dq_rad_s: FloatArray
+    x_m: FloatArray
+    dx_m_s: FloatArray
+    f_e_n: FloatArray
+    true_matrices: Matrices | None = None
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of eqs. (19)-(21).
+
+    Attributes:
+        lambda_1_s: Λ [1/s] (scalar × identity).
+        k_n_s_m: K [N s/m] (scalar × identity).
+        k_s_n: robust gain k_s [N]; the paper requires k_s > ‖E‖, the network's modelling error.
+        boundary_layer_m_s: φ [m/s]; 0 gives the paper's sgn(r), > 0 the saturation sat(r/φ).
+    """
+
+    lambda_1_s: float = 10.0
+    k_n_s_m: float = 200.0
+    k_s_n: float = 1.0
+    boundary_layer_m_s: float = 0.0
+
+
+@dataclass
+class _Errors:
+    e: FloatArray
+    r: FloatArray
+    dx_r: FloatArray
+    ddx_r: FloatArray
+
+
+def tracking_errors(meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray,
+                    lambda_1_s: float) -> _Errors:
+    """Eqs. (18)-(20) and ẍ_r."""
+    e = x_d - meas.x_m
+    de = dx_d - meas.dx_m_s
+    dx_r = dx_d + lambda_1_s * e
+    return _Errors(e=e, r=de + lambda_1_s * e, dx_r=dx_r, ddx_r=ddx_d + lambda_1_s * de)
+
+
+def robust_term(r: FloatArray, gains: Gains) -> FloatArray:
+    """``k_s sgn(r)`` (eq. 21) or ``k_s sat(r/φ)`` with a boundary layer φ > 0."""
+    if gains.boundary_layer_m_s > 0:
+        return gains.k_s_n * np.clip(r / gains.boundary_layer_m_s, -1.0, 1.0)
+    return gains.k_s_n * np.sign(r)
+
+
+class Controller:
+    """Base class: eq. (21) without model terms, i.e. the ``pd`` controller ``F_e + K r + k_s sgn(r)``."""
+
+    name = "pd"
+    learns = False
+
+    def __init__(self, gains: Gains) -> None:
+        self.gains = gains
+
+    def model_terms(self, meas: Measurement, err: _Errors) -> FloatArray:
+        return np.zeros(3)
+
+    def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
+        """F_x [N] (3,) by eq. (21)."""
+        err = tracking_errors(meas, x_d, dx_d, ddx_d, self.gains.lambda_1_s)
+        return self.model_terms(meas, err) + meas.f_e_n + self.gains.k_n_s_m * err.r + robust_term(err.r, self.gains)
+
+    def advance(self, dt_s: float) -> None:
+        """Integrate internal states (adaptive weights) over one control period."""
+
+    def learned_matrices(self) -> Matrices | None:
+        """The learned (D̂_x, Ĉ_x, Ĝ_x) of the last :meth:`force` call, or None."""
+        return None
+
+
+class PDController(Controller):
+    """``F_x = F_e + K r + k_s sgn(r)``: eq. (21) with no model terms."""
+
+
+class ExactController(Controller):
+    """Eq. (21) with Pinocchio's true D_x, C_x, G_x (the simulator supplies them)."""
+
+    name = "exact"
+
+    def model_terms(self, meas: Measurement, err: _Errors) -> FloatArray:
+        if meas.true_matrices is None:
+            raise RuntimeError("the exact controller needs the true workspace matrices in the measurement")
+        dx, cx, gx = meas.true_matrices
+        return dx @ err.ddx_r + cx @ err.dx_r + gx
+
+
+@dataclass(frozen=True)
+class AdaptationGains:
+    """Gains of the adaptive law (23), scalar per node (NOTES.md: the paper's 3×3 Γ_k, M_k, N_k act as
+    scalars), plus robust modifications beyond the paper.
+
+    Attributes:
+        gamma: Γ of the D̂_x weights (paper: 0.4) [kg s²/m²]: D̂_x weights are [kg], activations
+            dimensionless, so Γ ẍ_r r must be [kg/s].
+        m: M of the Ĉ_x weights (paper: 0.8) [kg/m²] (weights [kg/s], M ẋ_r r in [kg/s²]).
+        n: N of the Ĝ_x weights (paper: 0.6) [N/m] (weights [N], N r in [N/s]).
+        sigma_1_s: σ-modification leakage [1/s]: ``Ŵ̇ = law - σ Ŵ``; 0 is the paper's law.
+        projection: bound on the Frobenius norm of each network's weights (D̂, Ĉ, Ĝ separately); after
+            each update a network outside the ball is scaled back onto it. 0 = off.
+        dead_zone_m_s: [m/s] no adaptation while ‖r‖ is below it (noise does not drive the weights). 0 = off.
+    """
+
+    gamma: float = 0.4
+    m: float = 0.8
+    n: float = 0.6
+    sigma_1_s: float = 0.0
+    projection: float = 0.0
+    dead_zone_m_s: float = 0.0
+
+
+class RBFNetworks:
+    """The three GL approximators: D̂_x and Ĝ_x on q (layer ``layer_q``), Ĉ_x on z = [q; q̇] (``layer_z``).
+
+    All weights live in one flat buffer (``flat``) that the approximators view, so that the adaptive law
+    advances them in one operation and their norm is one dot product.
+    """
+
+    def __init__(self, layer_q: GaussianLayer, layer_z: GaussianLayer, flat: FloatArray | None = None) -> None:
+        lq, lz = layer_q.size, layer_z.size
+        self.sizes = (9 * lq, 9 * lz, 3 * lq)
+        self.flat = np.zeros(sum(self.sizes)) if flat is None else np.array(flat, dtype=float)
+        if self.flat.shape != (sum(self.sizes),):
+            raise ValueError(f"flat weights must have {sum(self.sizes)} entries, got {self.flat.shape}")
+        wd, wc, wg = self.split(self.flat)
+        self.d = GLApproximator(layer_q, (3, 3))
+        self.c = GLApproximator(layer_z, (3, 3))
+        self.g = GLApproximator(layer_q, (3,))
+        self.d.weights, self.c.weights, self.g.weights = wd, wc, wg
+
+    def split(self, flat: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Views (3, 3, l_q), (3, 3, l_z), (3, l_q) of a flat buffer laid out like ``self.flat``."""
+        a, b, _ = self.sizes
+        lq, lz = a // 9, b // 9
+        return flat[:a].reshape(3, 3, lq), flat[a:a + b].reshape(3, 3, lz), flat[a + b:].reshape(3, lq)
+
+
+class RBFAdaptiveController(Controller):
+    """The paper's controller: eq. (21) with RBF networks adapted by eq. (23):
+
+    ``Q̂̇_kj = Γ ξ(q) ẍ_r,j r_k``,  ``Â̇_kj = M ξ(z) ẋ_r,j r_k``,  ``B̂̇_k = N η(q) r_k``
+
+    (NOTES.md: the C_x law uses ẋ_r, a velocity). The rates are sampled with the control law and held
+    over the period, so the weights advance by ``dt × rate`` (the discrete-time law a real controller
+    at 1 kHz would run). Beyond the paper, as options (:class:`AdaptationGains`): σ-modification adds
+    ``- σ Ŵ`` to each rate; a dead zone stops adaptation while ‖r‖ < r₀; projection keeps each network's
+    weights in a ball. The arithmetic runs in :func:`rbfcontrol.control.kernels.rbf_control_step`.
+    """
+
+    name = "rbf"
+    learns = True
+
+    def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks) -> None:
+        super().__init__(gains)
+        self.adaptation = adaptation
+        self.networks = networks
+        lq, lz = networks.d.layer.size, networks.c.layer.size
+        self._rates = np.zeros_like(networks.flat)
+        self._rate_views = networks.split(self._rates)
+        self._phi_q, self._phi_z, self._z = np.empty(lq), np.empty(lz), np.empty(networks.c.layer.dim)
+        self._f_x = np.empty(3)
+        self._r = np.empty(3)
+        self._learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
+        self._fresh = False
+
+    def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
+        g, a, net = self.gains, self.adaptation, self.networks
+        rd, rc, rg = self._rate_views
+        rbf_control_step(meas.q_rad, meas.dq_rad_s, meas.x_m, meas.dx_m_s, x_d, dx_d, ddx_d, meas.f_e_n,
+                         g.lambda_1_s, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s,
+                         net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
+                         net.c.layer.neg_half_inv_b2, net.d.weights, net.c.weights, net.g.weights,
+                         a.gamma, a.m, a.n, self._phi_q, self._phi_z, self._z, self._f_x, self._r,
+                         self._learned[0], self._learned[1], self._learned[2], rd, rc, rg)
+        self._fresh = True
+        return self._f_x.copy()
+
+    def advance(self, dt_s: float) -> None:
+        if not self._fresh:
+            return
+        self._fresh = False
+        a = self.adaptation
+        if a.dead_zone_m_s > 0 and float(self._r @ self._r) < a.dead_zone_m_s**2:
+            return
+        flat = self.networks.flat
+        if a.sigma_1_s > 0:
+            flat *= 1.0 - a.sigma_1_s * dt_s
+        flat += dt_s * self._rates
+        if a.projection > 0:
+            for weights in self.networks.split(flat):
+                norm = float(np.sqrt(np.vdot(weights, weights)))
+                if norm > a.projection:
+                    weights *= a.projection / norm
+
+    def learned_matrices(self) -> Matrices | None:
+        return self._learned
+
+    def weight_norm(self) -> float:
+        """Frobenius norm of all weights together (for drift monitoring)."""
+        flat = self.networks.flat
+        return float(np.sqrt(flat @ flat))

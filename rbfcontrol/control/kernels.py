@@ -1,0 +1,121 @@
+"""Compiled kernels (numba) of the 1 kHz control step: Gaussian activations, the RBF control law and
+its adaptive rates (eqs. 18-23), and the exactly discretized impedance model (eq. 16).
+
+The profile of the pure-NumPy loop showed NumPy's per-call overhead (0.5-2 µs on 3-vectors) as the
+cost, not arithmetic: the RBF controller alone took about 35 µs a step in some 30 small array calls.
+These kernels do the same arithmetic in compiled loops, a few hundred nanoseconds each. They take
+preallocated outputs where they can, so the loop allocates little. Their signatures are explicit
+(float64 arrays of any layout), so they are compiled, or loaded from numba's cache, when this module is
+imported, not in the first control period. ``tests/test_controllers.py`` checks them against a NumPy
+transcription of eqs. (18)-(23).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit("void(f8[:, :], f8[:], f8[:], f8[:])", cache=True)
+def gaussian_activations(centres, neg_half_inv_b2, u, out):
+    """``out[i] = exp(-‖u - c_i‖² / (2 b_i²))`` (rbf.py)."""
+    for i in range(centres.shape[0]):
+        acc = 0.0
+        for j in range(centres.shape[1]):
+            diff = u[j] - centres[i, j]
+            acc += diff * diff
+        out[i] = math.exp(acc * neg_half_inv_b2[i])
+
+
+_RBF_STEP_SIGNATURE = "void(" + ", ".join(
+    ["f8[:]"] * 8  # q, dq, x, dx, x_d, dx_d, ddx_d, f_e
+    + ["f8"] * 4  # lam, k_gain, k_s, boundary
+    + ["f8[:, :]", "f8[:]", "f8[:, :]", "f8[:]", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]  # layers, weights
+    + ["f8"] * 3  # gamma, m_gain, n_gain
+    + ["f8[:]"] * 5  # phi_q, phi_z, z, f_x, r_out
+    + ["f8[:, :]", "f8[:, :]", "f8[:]", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]) + ")"  # learned, rates
+
+
+@njit(_RBF_STEP_SIGNATURE, cache=True)
+def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
+                     lam, k_gain, k_s, boundary,
+                     cq, nbq, cz, nbz, wd, wc, wg, gamma, m_gain, n_gain,
+                     phi_q, phi_z, z, f_x, r_out, d_hat, c_hat, g_hat, rate_d, rate_c, rate_g):
+    """Eqs. (18)-(21) and the rates of eq. (23) for the RBF controller, into the given outputs.
+
+    Inputs are the measured state, the impedance trajectory, the gains (Λ, K, k_s, boundary layer φ;
+    φ = 0 for sgn), the layers (centres, -1/(2b²)) and weights (``wd``, ``wc`` (3, 3, l), ``wg`` (3, l)),
+    and the adaptation gains Γ, M, N. Outputs: activations, F_x, r (eq. 20), the learned D̂_x, Ĉ_x, Ĝ_x
+    and the weight rates (same shapes as the weights).
+    """
+    n = q.shape[0]
+    gaussian_activations(cq, nbq, q, phi_q)
+    for i in range(n):
+        z[i] = q[i]
+        z[n + i] = dq[i]
+    gaussian_activations(cz, nbz, z, phi_z)
+    e = np.empty(3)
+    r = np.empty(3)
+    dx_r = np.empty(3)
+    ddx_r = np.empty(3)
+    for i in range(3):
+        e[i] = x_d[i] - x[i]  # (18)
+        de = dx_d[i] - dx[i]
+        dx_r[i] = dx_d[i] + lam * e[i]  # (19)
+        r[i] = de + lam * e[i]  # (20)
+        ddx_r[i] = ddx_d[i] + lam * de
+    lq = phi_q.shape[0]
+    lz = phi_z.shape[0]
+    for a in range(3):
+        g_acc = 0.0
+        for node in range(lq):
+            g_acc += wg[a, node] * phi_q[node]
+            rate_g[a, node] = n_gain * phi_q[node] * r[a]  # (23), B̂
+        g_hat[a] = g_acc
+        for b in range(3):
+            d_acc = 0.0
+            for node in range(lq):
+                d_acc += wd[a, b, node] * phi_q[node]
+                rate_d[a, b, node] = gamma * phi_q[node] * ddx_r[b] * r[a]  # (23), Q̂
+            c_acc = 0.0
+            for node in range(lz):
+                c_acc += wc[a, b, node] * phi_z[node]
+                rate_c[a, b, node] = m_gain * phi_z[node] * dx_r[b] * r[a]  # (23), Â with ẋ_r
+            d_hat[a, b] = d_acc
+            c_hat[a, b] = c_acc
+    for a in range(3):  # (21)
+        model = g_hat[a]
+        for b in range(3):
+            model += d_hat[a, b] * ddx_r[b] + c_hat[a, b] * dx_r[b]
+        if boundary > 0.0:
+            robust = k_s * min(1.0, max(-1.0, r[a] / boundary))
+        else:
+            robust = k_s * (1.0 if r[a] > 0.0 else (-1.0 if r[a] < 0.0 else 0.0))
+        f_x[a] = model + f_e[a] + k_gain * r[a] + robust
+        r_out[a] = r[a]
+
+
+@njit("UniTuple(f8[:], 3)(f8[:], f8[:], f8[:], f8[:, :], f8[:], f8, f8, f8)", cache=True)
+def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):
+    """x_d, ẋ_d, ẍ_d from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and eq. (16):
+    ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
+    x_d = np.empty(3)
+    dx_d = np.empty(3)
+    ddx_d = np.empty(3)
+    for i in range(3):
+        x_d[i] = x_c[i] - eps[0, i]
+        dx_d[i] = dx_c[i] - eps[1, i]
+        ddx_d[i] = ddx_c[i] - inv_m * (f_e[i] - b_m * eps[1, i] - k_m * eps[0, i])
+    return x_d, dx_d, ddx_d
+
+
+@njit("f8[:, :](f8[:, :], f8[:], f8[:, :], f8[:])", cache=True)
+def impedance_advance(phi, gam, eps, f_e):
+    """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize)."""
+    out = np.empty((2, 3))
+    for i in range(3):
+        out[0, i] = phi[0, 0] * eps[0, i] + phi[0, 1] * eps[1, i] + gam[0] * f_e[i]
+        out[1, i] = phi[1, 0] * eps[0, i] + phi[1, 1] * eps[1, i] + gam[1] * f_e[i]
+    return out

@@ -1,0 +1,157 @@
+"""Structural checks of a URDF, run before Pinocchio sees it.
+
+Pinocchio segfaults on a kinematic loop, silently gives zero inertia to a link without
+``<inertial>``, accepts negative masses, zero joint axes and NaN (NOTES.md); yourdfpy's
+``validate()`` is shallow. So the XML is checked here: one ``<robot>``, unique names, every joint's
+parent and child present, each link the child of at most one joint, exactly one root, every link
+reachable from it (a tree, hence no loop), supported joint types, finite numbers everywhere, unit
+joint axes, an ``<inertial>`` on every link but the root with a non-negative mass and a symmetric
+positive semi-definite inertia. Every failure is a :class:`URDFError` naming the element.
+"""
+
+from __future__ import annotations
+
+from xml.etree import ElementTree
+
+import numpy as np
+
+from .. import validate
+from ..errors import URDFError
+
+SUPPORTED_JOINTS = ("revolute", "fixed")
+AXIS_UNIT_TOLERANCE = 1e-6  # [-] allowed | |axis| - 1 |
+
+
+def _numbers(text: str | None, count: int, *, source: str, key: str, default: str | None = None) -> np.ndarray:
+    raw = text if text is not None else default
+    if raw is None:
+        raise URDFError("attribute is missing", source=source, key=key)
+    try:
+        values = np.array([float(tok) for tok in raw.split()])
+    except ValueError as err:
+        raise URDFError(f"not a list of numbers: {raw!r}", source=source, key=key) from err
+    if values.shape != (count,):
+        raise URDFError(f"want {count} numbers, got {raw!r}", source=source, key=key)
+    if not np.all(np.isfinite(values)):
+        raise URDFError(f"must be finite, got {raw!r}", source=source, key=key)
+    return values
+
+
+def _origin(element: ElementTree.Element, source: str, key: str) -> None:
+    origin = element.find("origin")
+    if origin is not None:
+        _numbers(origin.get("xyz"), 3, source=source, key=f"{key}/origin@xyz", default="0 0 0")
+        _numbers(origin.get("rpy"), 3, source=source, key=f"{key}/origin@rpy", default="0 0 0")
+
+
+def _inertial(link: ElementTree.Element, name: str, source: str) -> None:
+    key = f"link '{name}'"
+    inertial = link.find("inertial")
+    if inertial is None:
+        raise URDFError("has no <inertial> (Pinocchio would give it zero inertia)", source=source, key=key)
+    _origin(inertial, source, f"{key}/inertial")
+    mass_el = inertial.find("mass")
+    if mass_el is None:
+        raise URDFError("<inertial> has no <mass>", source=source, key=key)
+    (mass,) = _numbers(mass_el.get("value"), 1, source=source, key=f"{key}/mass@value")
+    if mass < 0:
+        raise URDFError(f"mass must be >= 0 kg, got {mass:g}", source=source, key=f"{key}/mass@value")
+    inertia_el = inertial.find("inertia")
+    if inertia_el is None:
+        raise URDFError("<inertial> has no <inertia>", source=source, key=key)
+    names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    ixx, ixy, ixz, iyy, iyz, izz = (
+        _numbers(inertia_el.get(n), 1, source=source, key=f"{key}/inertia@{n}")[0] for n in names)
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    validate.inertia(tensor, source=source, key=f"{key}/inertia", error=URDFError, stacklevel=4)
+
+
+def check_urdf(xml: str, *, source: str = "<URDF>") -> ElementTree.Element:
+    """Check the URDF text ``xml``; return its parsed root, or raise :class:`URDFError`."""
+    try:
+        root = ElementTree.fromstring(xml)
+    except ElementTree.ParseError as err:
+        raise URDFError(f"not well-formed XML ({err})", source=source) from err
+    if root.tag != "robot":
+        raise URDFError(f"root element must be <robot>, got <{root.tag}>", source=source)
+    links = root.findall("link")
+    joints = root.findall("joint")
+    if not links:
+        raise URDFError("has no <link>", source=source)
+    link_names: list[str] = []
+    for link in links:
+        name = link.get("name")
+        if not name:
+            raise URDFError("a <link> has no name", source=source)
+        if name in link_names:
+            raise URDFError("link name used twice", source=source, key=f"link '{name}'")
+        link_names.append(name)
+    parent_of: dict[str, str] = {}
+    children: dict[str, list[str]] = {n: [] for n in link_names}
+    joint_names: set[str] = set()
+    for joint in joints:
+        name = joint.get("name")
+        if not name:
+            raise URDFError("a <joint> has no name", source=source)
+        key = f"joint '{name}'"
+        if name in joint_names:
+            raise URDFError("joint name used twice", source=source, key=key)
+        joint_names.add(name)
+        jtype = joint.get("type")
+        if jtype not in SUPPORTED_JOINTS:
+            hint = " (a 'continuous' joint becomes 2 coordinates in Pinocchio: use 'revolute' with limits)" \
+                if jtype == "continuous" else ""
+            raise URDFError(f"type {jtype!r} is not supported; supported: {', '.join(SUPPORTED_JOINTS)}{hint}",
+                            source=source, key=key)
+        parent_el, child_el = joint.find("parent"), joint.find("child")
+        parent = parent_el.get("link") if parent_el is not None else None
+        child = child_el.get("link") if child_el is not None else None
+        if not parent or not child:
+            raise URDFError(f"has no <{'parent' if not parent else 'child'} link=...>", source=source, key=key)
+        for role, link_name in (("parent", parent), ("child", child)):
+            if link_name not in children:
+                raise URDFError(f"{role} link {link_name!r} does not exist", source=source, key=key)
+        if child in parent_of:
+            raise URDFError(f"link {child!r} is the child of two joints (a kinematic loop)", source=source,
+                            key=key)
+        if child == parent:
+            raise URDFError(f"link {child!r} is its own parent (a kinematic loop)", source=source, key=key)
+        parent_of[child] = parent
+        children[parent].append(child)
+        _origin(joint, source, key)
+        if jtype != "fixed":
+            axis_el = joint.find("axis")
+            axis = _numbers(axis_el.get("xyz") if axis_el is not None else None, 3, source=source,
+                            key=f"{key}/axis@xyz", default="1 0 0")
+            if abs(float(np.linalg.norm(axis)) - 1.0) > AXIS_UNIT_TOLERANCE:
+                raise URDFError(f"axis must be a unit vector, got {axis.tolist()}", source=source,
+                                key=f"{key}/axis@xyz")
+            limit = joint.find("limit")
+            if limit is not None:
+                lower = _numbers(limit.get("lower"), 1, source=source, key=f"{key}/limit@lower", default="0")[0]
+                upper = _numbers(limit.get("upper"), 1, source=source, key=f"{key}/limit@upper", default="0")[0]
+                if lower > upper:
+                    raise URDFError(f"limit lower {lower:g} > upper {upper:g}", source=source,
+                                    key=f"{key}/limit")
+    roots = [n for n in link_names if n not in parent_of]
+    if len(roots) != 1:
+        detail = ", ".join(roots) if roots else "none: every link has a parent, so the joints form a loop"
+        raise URDFError(f"must have exactly one root link, has {detail}", source=source)
+    reached, stack = set(), [roots[0]]
+    while stack:
+        name = stack.pop()
+        if name in reached:
+            raise URDFError(f"link {name!r} is reached twice (a kinematic loop)", source=source)
+        reached.add(name)
+        stack.extend(children[name])
+    if len(reached) != len(link_names):
+        missing = sorted(set(link_names) - reached)
+        raise URDFError(f"links not connected to the root {roots[0]!r}: {', '.join(missing)} (a loop)",
+                        source=source)
+    for link in links:
+        name = link.get("name", "")
+        if name != roots[0]:
+            _inertial(link, name, source)
+        for k, visual in enumerate(link.findall("visual")):
+            _origin(visual, source, f"link '{name}'/visual[{k}]")
+    return root

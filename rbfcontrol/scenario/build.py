@@ -1,0 +1,143 @@
+"""``build``: a scenario's objects, ready for the closed loop (scenario → robot, plan, controller, plant,
+sensor, timing), the only place where the scenario schema meets the simulator.
+
+:func:`build` returns :class:`Parts`; ``Parts.loop()`` is a :class:`rbfcontrol.sim.loop.ClosedLoop`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ..control.controllers import Controller, ExactController, PDController, RBFAdaptiveController, RBFNetworks
+from ..control.fitting import fit
+from ..control.rbf import GaussianLayer, centres, widths
+from ..errors import ScenarioError, UnknownNameError
+from ..model.dh import DHTable
+from ..model.robot import MAX_CONDITION, Robot
+from ..sim.loop import ClosedLoop, PlantLike, SampledReference, StartState, Timing
+from ..sim.planning import Plan, plan
+from ..sim.plant import ForceSensor, Plant, contact_step
+from ..sim.sampling import tube_samples
+from .scenario import Scenario
+from .schema import CONTROLLERS
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def make_robot(scenario: Scenario) -> Robot:
+    """The true plant of the scenario's ``[robot]`` table."""
+    spec = scenario.robot
+    kwargs = {"max_condition": float(spec.get("max_condition", MAX_CONDITION))}
+    if "preset" in spec:
+        return Robot.from_dh(DHTable.from_preset(str(spec["preset"])), **kwargs)
+    if "dh" in spec:
+        return Robot.from_dh(DHTable.from_toml(str(spec["dh"])), **kwargs)
+    return Robot.from_urdf(str(spec["urdf"]), ee_frame=str(spec.get("ee_frame", "ee")), **kwargs)
+
+
+def plan_run(scenario: Scenario, robot: Robot) -> Plan:
+    """The run's :class:`~rbfcontrol.sim.planning.Plan` (start state, joint path), from the scenario's
+    reference, wall, impedance model, duration, start mode and IK seed."""
+    seed = None
+    if "ik_seed_deg" in scenario.robot:
+        seed = np.radians(np.asarray(scenario.robot["ik_seed_deg"], dtype=float))
+        if seed.shape != (robot.n,):
+            raise ScenarioError(f"must hold {robot.n} angles (one per joint of {robot.name!r}), got {seed.size}",
+                                source=scenario.source, key="robot.ik_seed_deg")
+    return plan(robot, scenario.trajectory, scenario.wall, scenario.impedance, scenario.duration_s,
+                start=scenario.start, ik_seed_rad=seed)
+
+
+def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan) -> Controller:
+    """The controller ``kind`` with the scenario's gains and, for ``rbf``, its networks (centres from the
+    planned path for the ``path`` rule; a least-squares warm start for ``initial = "fit"``)."""
+    if kind == "pd":
+        return PDController(scenario.gains)
+    if kind == "exact":
+        return ExactController(scenario.gains)
+    if kind != "rbf":
+        raise UnknownNameError("controller", kind, CONTROLLERS)
+    opt = scenario.rbf
+    n = robot.n
+    q_path, dq_path = run_plan.q_path_rad, run_plan.dq_path_rad_s
+    z_path = np.hstack((q_path, dq_path))
+    layers = []
+    for dim, box, path, given, key in ((n, opt.q_box_rad, q_path, opt.centres_q, "centres_q"),
+                                       (2 * n, None, z_path, opt.centres_z, "centres_z")):
+        if box is None:  # z = [q; q̇]: q box for the angles, dq box for the rates
+            low = np.r_[np.full(n, opt.q_box_rad[0]), np.full(n, opt.dq_box_rad_s[0])]
+            high = np.r_[np.full(n, opt.q_box_rad[1]), np.full(n, opt.dq_box_rad_s[1])]
+        else:
+            low, high = np.full(dim, box[0]), np.full(dim, box[1])
+        c = centres(opt.centres, nodes=opt.nodes, low=low, high=high, samples=path, given=given)
+        if c.shape[1] != dim:
+            raise ScenarioError(f"centres must have {dim} columns, got {c.shape[1]}", source=scenario.source,
+                                key=f"controller.rbf.{key}")
+        layers.append(GaussianLayer(c, widths(opt.width_rule, c, width=opt.width, factor=opt.width_factor)))
+    networks = RBFNetworks(layers[0], layers[1])
+    if opt.initial == "fit":  # warm start: least squares to Pinocchio's matrices around the path
+        fit(networks, tube_samples(robot, run_plan, opt.fit_samples, seed=scenario.seed))
+    return RBFAdaptiveController(gains=scenario.gains, adaptation=scenario.adaptation, networks=networks)
+
+
+def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:
+    """Plant steps per control period: ``simulation.substeps``, or with 'auto' the fewest that the wall's
+    stiffness needs (:func:`rbfcontrol.sim.plant.contact_step`). An explicit count that is too coarse is
+    refused before the run, with the count it would need."""
+    need = contact_step(robot, scenario.wall, q_path)
+    if need is None:
+        return scenario.substeps or 1
+    needed = need.substeps(scenario.dt_s)
+    if scenario.substeps is None:
+        return needed
+    if scenario.substeps < needed:
+        wall_k = scenario.wall.stiffness_n_m if scenario.wall is not None else 0.0
+        raise ScenarioError(
+            f"{scenario.substeps} plant step(s) per period give h = {scenario.dt_s / scenario.substeps:.3g} s, "
+            f"but the wall (K_e = {wall_k:g} N/m against a tip mass of {need.tip_mass_kg:.3g} kg, "
+            f"ω = {need.omega_rad_s:.3g} rad/s) needs h <= {need.h_max_s:.3g} s: use substeps >= {needed} or 'auto'",
+            source=scenario.source, key="simulation.substeps")
+    return scenario.substeps
+
+
+@dataclass
+class Parts:
+    """The closed loop's parts for one scenario (``build``): plain objects, each usable alone."""
+
+    scenario: Scenario
+    robot: Robot
+    plan: Plan
+    controller: Controller
+    plant: PlantLike
+    sensor: ForceSensor
+    timing: Timing
+    reference: SampledReference
+
+    def loop(self, *, log_true_matrices: bool = True) -> ClosedLoop:
+        """The :class:`~rbfcontrol.sim.loop.ClosedLoop` of these parts."""
+        sc, p = self.scenario, self.plan
+        return ClosedLoop(self.robot, self.controller, sc.impedance, sc.wall, self.reference, self.plant,
+                          self.sensor, self.timing, StartState(p.q0_rad, p.dq0_rad_s, p.x_d0_m, p.dx_d0_m_s),
+                          payload=sc.payload, log_true_matrices=log_true_matrices)
+
+
+def build(scenario: Scenario, controller: str | Controller | None = None, *, plant: PlantLike | None = None
+          ) -> Parts:
+    """The parts of ``scenario``'s closed loop: the arm, the plan (refused if the path is infeasible), the
+    controller (``controller`` overrides the scenario's: a name or an instance), the plant (RK4 or Euler on
+    the arm, or the given stand-in), the force sensor and the timing."""
+    robot = make_robot(scenario)
+    run_plan = plan_run(scenario, robot)
+    if isinstance(controller, Controller):
+        ctrl = controller
+    else:
+        ctrl = make_controller(scenario, controller or scenario.controller, robot, run_plan)
+    substeps = plant_substeps(scenario, robot, run_plan.q_path_rad)
+    timing = Timing(dt_s=scenario.dt_s, steps=round(scenario.duration_s / scenario.dt_s), substeps=substeps)
+    return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=ctrl,
+                 plant=plant if plant is not None else Plant(robot, scenario.wall, scenario.integrator),
+                 sensor=ForceSensor(scenario.sensor, scenario.seed), timing=timing,
+                 reference=SampledReference.of(scenario.trajectory, timing))

@@ -1,0 +1,70 @@
+"""The built-in scenario files (``rbfcontrol/scenario/scenarios/*.toml``) and ``extends``: a scenario
+file that starts from another (a built-in name or a file) and changes some of its keys."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from .. import validate as v
+from ..errors import ScenarioError, UnknownNameError
+
+SCENARIO_DIR = Path(__file__).with_name("scenarios")
+
+
+def scenario_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def scenario_summary(name: str) -> str:
+    """The first line of a built-in scenario's header comment."""
+    for line in (SCENARIO_DIR / f"{name}.toml").read_text().splitlines():
+        if line.startswith("#"):
+            return line.lstrip("# ").strip()
+    return ""
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """The file of a built-in scenario name, or the given path of a scenario file."""
+    text = str(name_or_path)
+    if text in scenario_names():
+        return SCENARIO_DIR / f"{text}.toml"
+    if text.endswith(".toml") or Path(text).exists():
+        return Path(text)
+    raise UnknownNameError("scenario", text, scenario_names())
+
+
+def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...]) -> dict[str, Any]:
+    """``extends = "NAME"`` (a built-in) or ``"file.toml"`` (relative to this file): the base's tables,
+    updated key by key with this file's."""
+    base_name = data.pop("extends", None)
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise ScenarioError(f"must be a scenario name or file, got {base_name!r}", source=str(path), key="extends")
+    if base_name in scenario_names():
+        base_path = SCENARIO_DIR / f"{base_name}.toml"
+    elif base_name.endswith(".toml"):
+        base_path = path.parent / base_name
+    else:
+        raise UnknownNameError("scenario", base_name, scenario_names(), source=f"{path}: extends")
+    if base_path.resolve() in seen:
+        raise ScenarioError(f"extends itself through {base_name!r}", source=str(path), key="extends")
+    base = resolve_extends(v.load_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
+    robot = base.get("robot")
+    if isinstance(robot, dict):  # the base's files are relative to the base's folder, not to this file's
+        for key in ("dh", "urdf"):
+            if isinstance(robot.get(key), str):
+                robot[key] = str((base_path.parent / robot[key]).resolve())
+    return merge(base, data)
+
+
+def merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over``'s keys set, tables merged key by key."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = merge(out[key], value) if isinstance(value, Mapping) and isinstance(out.get(key), dict) \
+            else value
+    return out

@@ -1,0 +1,96 @@
+"""A scenario: one validated run description (the scenario file of DESIGN.md, or a built-in one).
+
+``Scenario.load`` takes a built-in name (:func:`rbfcontrol.scenario.extends.scenario_names`) or a TOML
+file; :mod:`.schema` checks every table and key; ``extends`` is resolved first (:mod:`.extends`). The
+objects a scenario describes are built by :func:`rbfcontrol.scenario.build.build`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from .. import validate as v
+from ..control.controllers import AdaptationGains, Gains
+from ..control.environment import Wall
+from ..control.impedance import ImpedanceModel
+from ..errors import ScenarioError
+from ..sim.plant import Payload, SensorFaults
+from ..sim.trajectories import Spiral
+from . import schema
+from .extends import resolve_extends, scenario_path
+
+_TABLES = ("robot", "trajectory", "environment", "impedance", "controller", "simulation", "sensor", "payload")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: the arm, the reference (eq. 24), the wall (eq. 25), the impedance model
+    (eq. 16), the controller (eqs. 19-23) and the run settings."""
+
+    name: str
+    source: str
+    robot: Mapping[str, Any]
+    trajectory: Spiral
+    wall: Wall | None
+    impedance: ImpedanceModel
+    controller: str
+    gains: Gains
+    adaptation: AdaptationGains
+    rbf: schema.RBFOptions
+    duration_s: float
+    dt_s: float
+    integrator: str = "rk4"
+    substeps: int | None = None  # None: as many as the wall's stiffness needs (sim.plant.contact_step)
+    start: str = "equilibrium"
+    seed: int = 0
+    sensor: SensorFaults = field(default_factory=SensorFaults)
+    payload: Payload | None = None
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> Scenario:
+        """A built-in scenario by name or a scenario file path."""
+        path = scenario_path(name_or_path)
+        data = resolve_extends(v.load_toml(path, ScenarioError), path, seen=(path.resolve(),))
+        return cls.from_dict(data, name=path.stem, source=str(path), base_dir=path.parent)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, name: str = "custom", source: str = "<scenario>",
+                  base_dir: Path | None = None) -> Scenario:
+        """Validate the parsed tables of a scenario file (``extends`` already resolved)."""
+        s = source
+        v.check_keys(data, schema.TOP_KEYS, source=s, prefix="", error=ScenarioError,
+                     required=("robot", "trajectory", "impedance", "controller", "simulation"))
+        tables = {key: schema.table(data, key, s) for key in _TABLES}
+        for key, tab in tables.items():
+            v.check_keys(tab, schema.SCHEMA[key], source=s, prefix=f"{key}.", error=ScenarioError)
+        robot = schema.robot_spec(tables["robot"], s, base_dir)
+        trajectory = schema.trajectory(tables["trajectory"], s)
+        wall = schema.environment(tables["environment"], s)
+        impedance = schema.impedance(tables["impedance"], s)
+        kind, gains, adaptation, rbf = schema.controller(tables["controller"], s)
+        sensor = schema.sensor(tables["sensor"], s)
+        payload = schema.payload(tables["payload"], s)
+        run = schema.run_settings(tables["simulation"], s)
+        return cls(name=name, source=s, robot=robot, trajectory=trajectory, wall=wall, impedance=impedance,
+                   controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
+                   dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
+                   sensor=sensor, payload=payload, raw=data)
+
+    def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
+        """A copy with the command-line overrides applied (validated like the file's values)."""
+        out = self
+        if controller is not None:
+            out = replace(out, controller=v.choice(controller, schema.CONTROLLERS, source="--controller", key="",
+                                                   error=ScenarioError))
+        if duration_s is not None:
+            duration = v.real(duration_s, source="--duration", key="", error=ScenarioError, minimum=0.0,
+                              strict_minimum=True)
+            if self.dt_s > duration:
+                raise ScenarioError(f"must be at least the control period {self.dt_s:g} s", source="--duration")
+            schema.check_steps(duration, self.dt_s, "--duration", "")
+            out = replace(out, duration_s=duration)
+        return out

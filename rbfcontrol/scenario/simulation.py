@@ -1,0 +1,90 @@
+"""``simulate``: one scenario's closed loop, run, with its metrics and provenance (the public entry).
+
+It builds the parts with :func:`rbfcontrol.scenario.build.build`, runs the
+:class:`~rbfcontrol.sim.loop.ClosedLoop`, and returns a :class:`Result`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from .._version import __version__
+from ..control.controllers import Controller
+from ..errors import SimulationError
+from ..model.robot import Robot
+from ..sim.loop import Observer, PlantLike
+from ..sim.metrics import compute_metrics
+from .build import build
+from .scenario import Scenario
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass
+class Result:
+    """One closed-loop run: the log (DESIGN.md ``log.npz`` arrays), its metrics and provenance.
+
+    ``log["F_e"]`` is the true contact force; ``F_e_measured`` (N, 3) is what the sensor gave the
+    controller (noise, dropout). ``log`` also holds ``rel_err_Dx``, ``rel_err_Cx``, ``rel_err_Gx`` (N,)
+    (‖learned − true‖/‖true‖, Frobenius) and ``weight_norm`` (N,); ``matrices``
+    holds the true ``Dx``, ``Cx`` (N, 3, 3), ``Gx`` (N, 3) and the learned ``Dx_hat``, ``Cx_hat``, ``Gx_hat``
+    (NaN where nothing is learned).
+    ``stopped`` is None for a complete run, else why and when it stopped.
+    """
+
+    scenario: Scenario
+    controller: str
+    log: dict[str, FloatArray]
+    metrics: dict[str, Any]
+    meta: dict[str, Any]
+    robot: Robot = field(repr=False)
+    matrices: dict[str, FloatArray] = field(default_factory=dict, repr=False)
+    stopped: str | None = None
+
+
+def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
+             progress: Callable[[int, int], None] | None = None, log_true_matrices: bool = True,
+             observer: Observer | None = None, observer_period_s: float = 0.04,
+             plant: PlantLike | None = None) -> Result:
+    """Run the closed loop of ``scenario`` and return its :class:`Result`.
+
+    Args:
+        scenario: a validated :class:`Scenario`.
+        controller: ``"rbf"``, ``"pd"``, ``"exact"``, a :class:`Controller` instance, or None for the
+            scenario's own.
+        progress: called as ``progress(steps_done, steps_total)`` now and then.
+        log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for ``err_*`` (the ``exact``
+            controller needs them anyway).
+        observer: called as ``observer(t_s, q_rad, x_m, x_d_m, f_e_n)`` every ``observer_period_s`` [s]
+            of simulated time (e.g. a live viewer).
+        plant: a stand-in for :class:`rbfcontrol.sim.plant.Plant` (``step(q, dq, tau, h)``).
+
+    Raises:
+        SimulationError: the run stopped early; ``err.result`` holds the log so far.
+    """
+    wall_start = time.perf_counter()
+    parts = build(scenario, controller, plant=plant)
+    loop = parts.loop(log_true_matrices=log_true_matrices)
+    run = loop.run(progress=progress, observer=observer, observer_period_s=observer_period_s)
+    metrics = compute_metrics(run.log, scenario.dt_s, time.perf_counter() - wall_start, scenario.wall)
+    metrics["loop_seconds"] = run.loop_seconds  # the stepping alone, without set-up and planning
+    result = Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,
+                    stopped=run.stopped, metrics=metrics, meta=_meta(scenario, loop.kind, parts.robot,
+                                                                      parts.timing.substeps))
+    if run.stopped:
+        raise SimulationError(run.stopped, time_s=run.steps_done * scenario.dt_s, result=result)
+    return result
+
+
+def _meta(scenario: Scenario, controller: str, robot: Robot, substeps: int) -> dict[str, Any]:
+    return {"scenario": scenario.name, "scenario_source": scenario.source, "controller": controller,
+            "robot": robot.name, "dt_s": scenario.dt_s, "start": scenario.start, "seed": scenario.seed,
+            "integrator": scenario.integrator, "substeps": substeps,
+            "versions": {"rbfcontrol": __version__, "pinocchio": pin.__version__, "numpy": np.__version__}}

@@ -1,0 +1,141 @@
+"""Inverse kinematics and the feasibility of a reference before any simulation.
+
+The robot follows the impedance trajectory x_d, which equals the reference x_c out of contact and its
+quasi-static contact equilibrium against the wall inside (:func:`contact_equilibrium`). That path is
+sampled, solved by damped least squares continued from sample to sample, and refused with the time
+at which it leaves the reachable workspace, breaks a joint limit or nears a singularity.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import numpy.typing as npt
+
+from ..control.environment import Wall
+from ..control.impedance import ImpedanceModel, contact_equilibrium
+from ..errors import UnreachableTrajectoryError
+from ..model.robot import Robot
+from .trajectories import Spiral
+
+FloatArray = npt.NDArray[np.float64]
+IK_TOLERANCE_M = 1e-10  # [m] position residual accepted as solved
+IK_DAMPING = 1e-6  # [m²] damping λ² of the least-squares step (J Jᵀ + λ² I)
+IK_ITERATIONS = 100
+SAMPLE_PERIOD_S = 0.01  # [s] the path is checked at 100 Hz
+#: [m] the path must stay this far from the edge of the well-conditioned workspace: the points at
+#: ±TRACKING_MARGIN_M along J's weakest direction must be reachable with cond(J) within the bound too.
+#: The built-in scenarios track to well under 1 cm; a path closer to a singularity than its tracking
+#: error would be refused only midway through the run.
+TRACKING_MARGIN_M = 0.02
+MARGIN_EVERY = 2  # the margin is checked at every 2nd sample (2 IK solves a check), the skipped one on failure
+
+
+def inverse_kinematics(robot: Robot, x_m: FloatArray, seed_rad: FloatArray) -> tuple[FloatArray, float]:
+    """Joint angles [rad] that put the end effector at ``x_m`` [m], from ``seed_rad``, and the final
+    residual [m]. Damped least squares (Levenberg-Marquardt) with a step cap of 0.5 rad."""
+    q = np.array(seed_rad, dtype=float)
+    residual = np.inf
+    for _ in range(IK_ITERATIONS):
+        err = x_m - robot.position_unchecked(q)
+        residual = float(np.linalg.norm(err))
+        if residual < IK_TOLERANCE_M:
+            break
+        jac = robot.jacobian_unchecked(q)
+        step = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING * np.eye(3), err)
+        norm = float(np.linalg.norm(step))
+        q = q + (step * (0.5 / norm) if norm > 0.5 else step)
+    return q, residual
+
+
+def initial_configuration(robot: Robot, x_m: FloatArray, seed_rad: FloatArray | None = None) -> FloatArray:
+    """A configuration reaching ``x_m``: from ``seed_rad`` if given, else the best-conditioned solution
+    over a coarse grid of seeds (deterministic), within the joint limits."""
+    seeds = [np.asarray(seed_rad, dtype=float)] if seed_rad is not None else [
+        np.array(s) for s in itertools.product(*[np.linspace(-2.5, 2.5, 5)] * robot.n)]
+    best, best_cond = None, np.inf
+    for seed in seeds:
+        q, residual = inverse_kinematics(robot, x_m, seed)
+        if residual > 1e-8 or not _within_limits(robot, q):
+            continue
+        cond = float(np.linalg.cond(robot.jacobian_unchecked(q)))
+        if cond < best_cond:
+            best, best_cond = q, cond
+    if best is None:
+        raise UnreachableTrajectoryError(f"at t = 0.00 s no joint configuration reaches the start point "
+                                         f"{np.round(x_m, 4).tolist()} m within the joint limits", time_s=0.0)
+    return best
+
+
+def _within_limits(robot: Robot, q: FloatArray) -> bool:
+    return bool(np.all(q >= robot.q_lower_rad - 1e-9) and np.all(q <= robot.q_upper_rad + 1e-9))
+
+
+def impedance_path(reference: Spiral, model: ImpedanceModel, wall: Wall, duration_s: float,
+                   sample_period_s: float = SAMPLE_PERIOD_S) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Times [s] and the quasi-static impedance path x_d [m], ẋ_d [m/s] sampled over the run."""
+    times = np.arange(0.0, duration_s + 1e-12, sample_period_s)
+    xs, vs = [], []
+    for t in times:
+        xc, vc, _ = reference.evaluate(float(t))
+        xd, vd = contact_equilibrium(xc, vc, model, wall)
+        xs.append(xd)
+        vs.append(vd)
+    return times, np.array(xs), np.array(vs)
+
+
+def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: FloatArray,
+               margin_m: float = TRACKING_MARGIN_M) -> FloatArray:
+    """Solve IK along ``path_m`` (continuation from ``q0_rad``); return the joint path (N, n).
+
+    Raises:
+        UnreachableTrajectoryError: naming the first time [s] at which the path is out of reach,
+            outside the joint limits, at a Jacobian condition number above ``robot.max_condition``, or
+            closer than ``margin_m`` [m] to such a point along J's weakest direction.
+    """
+    q = np.array(q0_rad, dtype=float)
+    out = np.empty((len(times_s), robot.n))
+    for i, (t, x) in enumerate(zip(times_s, path_m, strict=True)):
+        q, residual = inverse_kinematics(robot, x, q)
+        where = f"at t = {t:.2f} s the path point {np.round(x, 4).tolist()} m"
+        if residual > 1e-6:
+            raise UnreachableTrajectoryError(f"{where} is out of reach (IK residual {residual:.3g} m)",
+                                             time_s=float(t))
+        if not _within_limits(robot, q):
+            raise UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad "
+                                             "outside the joint limits", time_s=float(t))
+        sigma = np.linalg.svd(robot.jacobian_unchecked(q), compute_uv=False)
+        cond = float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else float("inf")
+        if not cond <= robot.max_condition:
+            raise UnreachableTrajectoryError(
+                f"{where} is near a singularity (Jacobian condition number {cond:.3g} > "
+                f"{robot.max_condition:g})", time_s=float(t))
+        out[i] = q
+        if i % MARGIN_EVERY == 0 or i == len(times_s) - 1:
+            failed = _margin_failure(robot, x, q, margin_m)
+            if failed:  # the samples skipped since the last check: report the first that fails
+                first = i
+                for j in range(max(0, i - MARGIN_EVERY + 1), i):
+                    if earlier := _margin_failure(robot, path_m[j], out[j], margin_m):
+                        first, failed = j, earlier
+                        break
+                raise UnreachableTrajectoryError(
+                    f"at t = {times_s[first]:.2f} s the path point {np.round(path_m[first], 4).tolist()} m is "
+                    f"within {margin_m * 100:g} cm of the edge of the workspace (a point that far along J's "
+                    f"weakest direction is {failed}): tracking errors would take the arm into a singularity",
+                    time_s=float(times_s[first]))
+    return out
+
+
+def _margin_failure(robot: Robot, x: FloatArray, q: FloatArray, margin_m: float) -> str:
+    """"" if the points ``margin_m`` [m] either side of ``x`` along J's weakest direction are reachable
+    with cond(J) within the bound, else what they are."""
+    weakest = np.linalg.svd(robot.jacobian_unchecked(q))[0][:, -1]
+    for sign in (1.0, -1.0):
+        q_near, residual = inverse_kinematics(robot, x + sign * margin_m * weakest, q)
+        if residual > 1e-6:
+            return "out of reach"
+        if not float(np.linalg.cond(robot.jacobian_unchecked(q_near))) <= robot.max_condition:
+            return "near-singular"
+    return ""

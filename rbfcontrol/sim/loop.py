@@ -1,0 +1,308 @@
+"""The closed loop on plain objects: arm, controller, impedance model, wall, sampled reference, plant,
+force sensor and timing (``../../docs/architecture.md`` shows where each comes from).
+
+Per control period dt (1 kHz by default), at t_k = k dt (:class:`ClosedLoop`):
+
+1. measure q, q̇ → x, ẋ = J q̇ (eq. 2), the contact force F_e (eq. 25) through the sensor model;
+2. impedance model (eq. 16): x_d, ẋ_d and ẍ_d from x_c(t_k) and the measured F_e;
+3. controller (eq. 21) → F_x, joint torque τ = Jᵀ F_x (eq. 4), held over the period (zero-order hold);
+4. log the row (and Pinocchio's true D_x, C_x, G_x beside the learned ones);
+5. plant (:mod:`rbfcontrol.sim.plant`): RK4 or Euler on Pinocchio's ABA with the wall's reaction, in
+   ``timing.substeps`` steps;
+6. the impedance state and the adaptive weights advance by dt.
+
+A non-finite or runaway state or weight, a near-singular Jacobian or Ctrl-C stops the run; the log up
+to the last completed step is kept in the :class:`LoopRun`. Nothing here reads a file or knows the
+scenario schema: :func:`rbfcontrol.scenario.build.build` assembles a loop from a scenario, and
+``examples/06_loop_by_hand.py`` assembles one in Python.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from ..control.controllers import Controller, ExactController, Measurement, RBFAdaptiveController
+from ..control.environment import Wall
+from ..control.impedance import ImpedanceModel
+from ..control.kernels import impedance_advance, impedance_outputs
+from ..errors import SingularityError
+from ..model.robot import Robot
+from .plant import ForceSensor, Payload, add_payload
+from .trajectories import Spiral
+
+FloatArray = npt.NDArray[np.float64]
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: A run stops when the joint rates' norm exceeds this [rad/s], the tracking error exceeds MAX_ERROR_M
+#: [m] or the adaptive weights' norm exceeds MAX_WEIGHT_NORM [-] (a drifting or diverging adaptive law).
+MAX_JOINT_RATE_RAD_S = 100.0
+MAX_ERROR_M = 1.0
+MAX_WEIGHT_NORM = 1.0e6
+PROGRESS_EVERY = 200  # steps between progress callbacks
+
+LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
+LOG_JOINT_KEYS = ("q", "dq", "tau")
+Observer = Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None]
+
+
+class PlantLike(Protocol):
+    """What the loop needs of a plant (:class:`rbfcontrol.sim.plant.Plant`, or a stand-in)."""
+
+    def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]: ...
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The loop's clock: control period ``dt_s`` [s], ``steps`` control periods, ``substeps`` plant steps
+    per period (h = dt / substeps)."""
+
+    dt_s: float
+    steps: int
+    substeps: int = 1
+
+
+@dataclass(frozen=True)
+class SampledReference:
+    """The reference x_c [m], ẋ_c [m/s], ẍ_c [m/s²] at t_k = k dt for k = 0..steps, (steps + 1, 3) each."""
+
+    x_m: FloatArray
+    dx_m_s: FloatArray
+    ddx_m_s2: FloatArray
+
+    @classmethod
+    def of(cls, reference: Spiral, timing: Timing) -> SampledReference:
+        """Sample ``reference`` (anything with ``evaluate_many(t_s)``) at every control instant."""
+        return cls(*reference.evaluate_many(np.arange(timing.steps + 1, dtype=float) * timing.dt_s))
+
+
+@dataclass(frozen=True)
+class StartState:
+    """Joint state q [rad], q̇ [rad/s] (n,) and impedance trajectory x_d [m], ẋ_d [m/s] (3,) at t = 0."""
+
+    q_rad: FloatArray
+    dq_rad_s: FloatArray
+    x_d_m: FloatArray
+    dx_d_m_s: FloatArray
+
+
+@dataclass
+class LoopRun:
+    """What a run of the loop produced: the log (one row per completed control step), the true and learned
+    matrices per step, why it stopped (None if it completed) and the wall time of the stepping [s]."""
+
+    log: dict[str, FloatArray]
+    matrices: dict[str, FloatArray]
+    stopped: str | None
+    steps_done: int
+    loop_seconds: float
+
+
+class _Diverged(Exception):
+    pass
+
+
+class _InterruptFlag:
+    """Ctrl-C (SIGINT) during the loop sets a flag that the loop reads between steps, instead of raising
+    KeyboardInterrupt wherever the signal lands: inside a compiled kernel's call back into Python that
+    would surface as a SystemError with a half-written step. Off the main thread (where signal handlers
+    cannot be set) Ctrl-C raises KeyboardInterrupt as usual."""
+
+    def __init__(self) -> None:
+        self.raised = False
+        self._previous: Any = None
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.raised = True
+
+    def __enter__(self) -> _InterruptFlag:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+class ClosedLoop:
+    """The state of one run and its two halves per period: :meth:`control` (measure, impedance model,
+    control law, log) and :meth:`advance` (plant, impedance state, weights). :meth:`run` drives them;
+    the speed benchmark times the halves apart.
+
+    Args:
+        robot: the arm whose model gives the measurement (and, for ``exact``, the true matrices).
+        controller: any :class:`rbfcontrol.control.controllers.Controller`.
+        impedance: the impedance model of eq. (16).
+        wall: the environment, or None for free space.
+        reference: x_c sampled at every control instant.
+        plant: the true plant (``step(q, dq, tau, h)``).
+        sensor: the force sensor the controller and the impedance model read.
+        timing: control period, number of periods, plant steps per period.
+        start: the state at t = 0.
+        payload: a point mass attached at the tip mid-run, or None.
+        log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for the learned-vs-true log (the
+            ``exact`` controller needs them anyway).
+    """
+
+    def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,
+                 reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
+                 start: StartState, *, payload: Payload | None = None, log_true_matrices: bool = True) -> None:
+        self.robot = robot
+        self.ctrl, self.kind = controller, controller.name
+        self.wall = wall
+        self.need_true = log_true_matrices or isinstance(controller, ExactController)
+        self.is_rbf = isinstance(controller, RBFAdaptiveController)
+        self.plant = plant
+        self.sensor = sensor
+        self.payload = payload
+        self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
+        self.timing = timing
+        self.dt = dt = timing.dt_s
+        self.steps = steps = timing.steps
+        self.substeps = timing.substeps
+        self.h = dt / timing.substeps
+        self.q, self.dq = np.array(start.q_rad, dtype=float), np.array(start.dq_rad_s, dtype=float)
+        x_d, dx_d = start.x_d_m, start.dx_d_m_s
+        n = robot.n
+        log: dict[str, FloatArray] = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
+        log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
+        log["weight_norm"] = np.full(steps, np.nan)  # err_* and rel_err_* are derived in finish()
+        log["t"] = np.arange(steps, dtype=float) * dt
+        self.log = log
+        # learned and true matrices per step; their differences' norms are taken once, after the run
+        self.mats: dict[str, FloatArray] = {k: np.full((steps, 3, 3), np.nan)
+                                            for k in ("Dx", "Cx", "Dx_hat", "Cx_hat")}
+        self.mats.update({k: np.full((steps, 3), np.nan) for k in ("Gx", "Gx_hat")})
+        # the reference at every sampling instant (and at the end of the last period)
+        self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2
+        log["x_c"][:] = self.ref_x[:steps]
+        # impedance model: exact discretization in the offset ε = x_c - x_d (ImpedanceModel.discretize)
+        self.phi, self.gam = impedance.discretize(dt)
+        self.eps = np.vstack((self.ref_x[0] - x_d, self.ref_v[0] - dx_d))  # (2, 3): ε and ε̇ per axis
+        self.inv_m, self.b_m, self.k_m = 1.0 / impedance.mass_kg, impedance.damping_n_s_m, impedance.stiffness_n_m
+        self.f_e = np.zeros(3)
+        self.x = np.zeros(3)
+        self.x_d = x_d
+
+    def control(self, k: int) -> FloatArray:
+        """Steps 1-4 of the module docstring at t_k = k dt; returns τ [N m] to hold over the period."""
+        q, dq, log = self.q, self.dq, self.log
+        robot = self.robot
+        model, data, fid = robot.model, robot.data, robot.ee_id
+        t = k * self.dt
+        if k == self.payload_step and self.payload is not None:
+            add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
+        pin.computeJointJacobians(model, data, q)
+        x = pin.updateFramePlacement(model, data, fid).translation.copy()
+        jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+        dx = jac @ dq
+        wall = self.wall
+        f_true = wall.force(x) if wall is not None else np.zeros(3)
+        f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
+        # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
+        x_d, dx_d, ddx_d = impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
+                                             self.inv_m, self.b_m, self.k_m)
+        true = None
+        if self.need_true:
+            true = robot.workspace_dynamics_unchecked(q, dq, jac)
+        ctrl = self.ctrl
+        f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
+                                     true_matrices=true), x_d, dx_d, ddx_d)
+        tau = jac.T @ f_x
+        log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
+        log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
+        if true is not None:
+            mats = self.mats
+            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
+            if (learned := ctrl.learned_matrices()) is not None:
+                mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
+        if self.is_rbf:
+            log["weight_norm"][k] = wnorm = ctrl.weight_norm()  # type: ignore[attr-defined]
+            if not wnorm < MAX_WEIGHT_NORM:
+                raise _Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
+        _guard(q, dq, x, x_d, f_x)
+        self.f_e, self.x, self.x_d = f_e, x, x_d
+        return tau
+
+    def advance(self, tau: FloatArray) -> None:
+        """Steps 5-6: the plant under τ held for dt, the impedance state, the weights."""
+        q, dq, step, h = self.q, self.dq, self.plant.step, self.h
+        for _ in range(self.substeps):
+            q, dq = step(q, dq, tau, h)
+        self.q, self.dq = q, dq
+        self.eps = impedance_advance(self.phi, self.gam, self.eps, self.f_e)
+        self.ctrl.advance(self.dt)
+
+    def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,
+            observer_period_s: float = 0.04) -> LoopRun:
+        """Step the loop to the end, or until it stops (module docstring).
+
+        Args:
+            progress: called as ``progress(steps_done, steps_total)`` every ``PROGRESS_EVERY`` steps.
+            observer: called as ``observer(t_s, q_rad, x_m, x_d_m, f_e_n)`` every ``observer_period_s`` [s]
+                of simulated time, with the state at t_k (e.g. a live viewer).
+        """
+        steps, dt = self.steps, self.dt
+        observer_every = max(1, round(observer_period_s / dt))
+        control, advance = self.control, self.advance
+        stopped: str | None = None
+        k = 0
+        with _InterruptFlag() as interrupt:
+            loop_start = time.perf_counter()
+            try:
+                for k in range(steps):
+                    if interrupt.raised:
+                        raise KeyboardInterrupt
+                    tau = control(k)
+                    if observer is not None and k % observer_every == 0:  # the state at t_k, before the step
+                        observer(k * dt, self.q, self.x, self.x_d, self.f_e)
+                    advance(tau)
+                    if progress is not None and k % PROGRESS_EVERY == 0:
+                        progress(k, steps)
+                k = steps
+            except (SingularityError, _Diverged) as err:
+                stopped = f"stopped at t = {k * dt:.3f} s: {err}"
+            except KeyboardInterrupt:
+                stopped = f"interrupted at t = {k * dt:.3f} s"
+        if progress is not None:
+            progress(k, steps)
+        done = k if stopped else steps
+        return self.finish(done, stopped, time.perf_counter() - loop_start)
+
+    def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
+        """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
+        ``err_*`` = ‖learned − true‖_F and ``rel_err_*`` = that / ‖true‖_F (NaN where nothing is learned)."""
+        log = {key: val[:done] for key, val in self.log.items()}
+        mats = {key: val[:done] for key, val in self.mats.items()}
+        for name in ("Dx", "Cx", "Gx"):
+            axes = (1, 2) if name != "Gx" else (1,)
+            log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))
+            log[f"rel_err_{name}"] = log[f"err_{name}"] / np.maximum(np.sqrt(np.sum(mats[name] ** 2, axis=axes)),
+                                                                       1e-12)
+        return LoopRun(log=log, matrices=mats, stopped=stopped, steps_done=done, loop_seconds=loop_seconds)
+
+
+def _guard(q: FloatArray, dq: FloatArray, x: FloatArray, x_d: FloatArray, f_x: FloatArray) -> None:
+    """Stop on a non-finite or runaway state or command, naming the quantity. One cheap test per
+    step (NaN fails every comparison); the diagnosis only when it fails."""
+    err = x_d - x
+    if (dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2 and err.dot(err) < MAX_ERROR_M**2
+            and math.isfinite(q.dot(q) + f_x.dot(f_x))):
+        return
+    for name, value in (("joint angles q", q), ("joint rates dq", dq), ("command F_x", f_x),
+                        ("impedance trajectory x_d", x_d)):
+        if not np.all(np.isfinite(value)):
+            raise _Diverged(f"{name} became non-finite")
+    if not dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2:
+        raise _Diverged(f"the joint rates' norm |dq| exceeded {MAX_JOINT_RATE_RAD_S:g} rad/s "
+                        f"(dq = {np.round(dq, 2).tolist()} rad/s)")
+    raise _Diverged(f"the tracking error |x_d - x| = {np.linalg.norm(err):.3g} m exceeded {MAX_ERROR_M:g} m")

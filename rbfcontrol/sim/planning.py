@@ -1,0 +1,97 @@
+"""A run, planned before it starts: the path the arm is to follow, its feasibility, the start state.
+
+The arm follows the impedance trajectory x_d: the reference x_c out of contact and, against a wall, its
+quasi-static contact equilibrium (:func:`rbfcontrol.control.impedance.contact_equilibrium`). That path is
+sampled at ``SAMPLE_PERIOD_S`` (100 Hz) and solved by inverse kinematics
+(:func:`rbfcontrol.sim.feasibility.check_path`), which refuses it with the time at which it leaves the
+reach, breaks a joint limit or nears a singularity. Everything here takes plain objects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ..control.environment import Wall
+from ..control.impedance import ImpedanceModel, contact_equilibrium
+from ..errors import NotSquareError
+from ..model.robot import Robot
+from .feasibility import SAMPLE_PERIOD_S, check_path, impedance_path, initial_configuration
+from .trajectories import Spiral
+
+FloatArray = npt.NDArray[np.float64]
+START_MODES = ("equilibrium", "reference")
+
+
+@dataclass(frozen=True)
+class Path:
+    """The path the end effector is to follow, sampled: times (N,) [s], positions x_d (N, 3) [m] and
+    velocities ẋ_d (N, 3) [m/s]."""
+
+    times_s: FloatArray
+    x_m: FloatArray
+    dx_m_s: FloatArray
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The start state and the joint path of a feasible run.
+
+    Attributes:
+        q0_rad, dq0_rad_s: joint state at t = 0 [rad], [rad/s] (n,).
+        x_d0_m, dx_d0_m_s: impedance trajectory at t = 0 [m], [m/s] (3,).
+        path: the task-space path (:class:`Path`).
+        q_path_rad, dq_path_rad_s: its inverse kinematics (N, n) [rad], [rad/s].
+    """
+
+    q0_rad: FloatArray
+    dq0_rad_s: FloatArray
+    x_d0_m: FloatArray
+    dx_d0_m_s: FloatArray
+    path: Path
+    q_path_rad: FloatArray
+    dq_path_rad_s: FloatArray
+
+
+def task_path(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, duration_s: float,
+              sample_period_s: float = SAMPLE_PERIOD_S) -> Path:
+    """The path to follow over ``duration_s`` [s]: the quasi-static impedance path against the wall, or
+    the reference itself without one."""
+    if wall is not None:
+        return Path(*impedance_path(reference, impedance, wall, duration_s, sample_period_s))
+    times = np.arange(0.0, duration_s + 1e-12, sample_period_s)
+    pos, vel, _ = reference.evaluate_many(times)
+    return Path(times, pos, vel)
+
+
+def start_point(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, start: str = "equilibrium"
+                ) -> tuple[FloatArray, FloatArray]:
+    """x_d(0) [m] and ẋ_d(0) [m/s]: the quasi-static contact equilibrium (``equilibrium``), or the paper's
+    verbatim x(0) = x_c(0) (``reference``)."""
+    xc0, vc0, _ = reference.evaluate(0.0)
+    if start == "equilibrium" and wall is not None:
+        return contact_equilibrium(xc0, vc0, impedance, wall)
+    return xc0.copy(), vc0.copy()
+
+
+def plan(robot: Robot, reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, duration_s: float, *,
+         start: str = "equilibrium", ik_seed_rad: FloatArray | None = None) -> Plan:
+    """Feasibility before the run: the start state and the joint path along :func:`task_path`.
+
+    Raises:
+        NotSquareError: the arm has not 3 joints (the workspace controllers need a square Jacobian).
+        UnreachableTrajectoryError: the path leaves the reach, a joint limit or the well-conditioned
+            workspace, with the time at which it does.
+    """
+    if robot.n != 3:
+        raise NotSquareError(f"the workspace controllers need a 3-joint arm; {robot.name!r} has {robot.n}")
+    x_d0, dx_d0 = start_point(reference, wall, impedance, start)
+    q0 = initial_configuration(robot, x_d0, ik_seed_rad)
+    path = task_path(reference, wall, impedance, duration_s)
+    q_path = check_path(robot, path.times_s, path.x_m, q0)
+    dq_path = np.array([np.linalg.solve(robot.jacobian_unchecked(q), v) for q, v in zip(q_path, path.dx_m_s,
+                                                                                          strict=True)], dtype=float)
+    dq0 = np.asarray(np.linalg.solve(robot.jacobian_unchecked(q0), dx_d0), dtype=float)
+    return Plan(q0, dq0, x_d0, dx_d0, path, q_path, dq_path)

@@ -1,0 +1,163 @@
+"""The true plant: joint-space dynamics with the wall's reaction, integrated under zero-order hold.
+
+``D(q) q̈ + C(q, q̇) q̇ + G(q) = τ - Jᵀ F_e`` (eq. 22 in joint space), q̈ from Pinocchio's ABA, the wall force
+recomputed from the actual tip position at every integration stage (it is physics, not a sensor). Also
+here: the force sensor as the controller reads it (noise, dropout) and a payload attached mid-run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from ..control.environment import Wall
+from ..model.robot import Robot
+from .kernels import rk4_combine
+
+FloatArray = npt.NDArray[np.float64]
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Bound on ω h for the plant step h against the wall, ω = √(K_e / m_n) with m_n the smallest mass the
+#: tip shows along the wall normal on the path. RK4 is stable to ω h ≈ 2.8; at 0.5 its error per step on
+#: the contact oscillation is ~1e-4, which keeps the contact force smooth.
+MAX_OMEGA_STEP = 0.5
+INTEGRATORS = ("rk4", "euler")
+
+
+@dataclass(frozen=True)
+class SensorFaults:
+    """The force sensor as the controller and impedance model read it (the plant feels the true F_e).
+
+    Attributes:
+        noise_std_n: σ [N] of zero-mean white Gaussian noise per axis, per sample (0 = none).
+        dropout_s: (start, end) [s] window of sensor failure, or None.
+        dropout_mode: ``zero`` (reads 0 N) or ``hold`` (repeats its last good value).
+    """
+
+    noise_std_n: float = 0.0
+    dropout_s: tuple[float, float] | None = None
+    dropout_mode: str = "zero"
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A point mass [kg] attached at the tip at ``time_s`` [s], ``offset_m`` (3,) [m] in the ee frame.
+    It changes the plant; the adaptive and PD controllers are not told (the exact controller, the upper
+    bound, uses the plant's model and so sees it)."""
+
+    mass_kg: float = 0.0
+    time_s: float = 0.0
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: FloatArray, dq: FloatArray,
+             tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+    """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held."""
+    half = 0.5 * h
+    a1 = accel(q, dq, tau)
+    v2 = dq + half * a1
+    a2 = accel(q + half * dq, v2, tau)
+    v3 = dq + half * a2
+    a3 = accel(q + half * v2, v3, tau)
+    v4 = dq + h * a3
+    a4 = accel(q + h * v3, v4, tau)
+    return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
+
+
+class Plant:
+    """Joint-space plant with the wall reaction, integrated by RK4 or semi-implicit Euler (ABA).
+
+    Any object with ``step(q, dq, tau, h) -> (q, dq)`` can stand in for it in :func:`simulate`
+    (the benchmarks put Robotics Toolbox's dynamics there)."""
+
+    def __init__(self, robot: Robot, wall: Wall | None, integrator: str = "rk4") -> None:
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
+        self.has_wall = wall is not None and wall.stiffness_n_m > 0
+        self.normal = wall.normal_array if wall is not None else np.zeros(3)
+        self.wall_pos = wall.position_m if wall is not None else 0.0
+        self.wall_k = wall.stiffness_n_m if wall is not None else 0.0
+        self.rk4 = integrator == "rk4"
+
+    def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
+        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall."""
+        model, data = self.model, self.data
+        if self.has_wall:
+            pin.forwardKinematics(model, data, q)
+            depth = self.normal.dot(pin.updateFramePlacement(model, data, self.fid).translation) - self.wall_pos
+            if depth > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
+                jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)[:3]
+                tau = tau - (self.wall_k * depth) * self.normal.dot(jac)
+        return pin.aba(model, data, q, dq, tau)
+
+    def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+        """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler."""
+        if not self.rk4:
+            dq_new = dq + h * self.accel(q, dq, tau)
+            return q + h * dq_new, dq_new
+        return rk4_step(self.accel, q, dq, tau, h)
+
+
+@dataclass(frozen=True)
+class ContactStep:
+    """What the wall asks of the plant step: ω = √(K_e / m_n) [rad/s] with m_n [kg] the smallest mass the tip
+    shows along the wall normal on the path, and the largest step h_max = MAX_OMEGA_STEP / ω [s]."""
+
+    tip_mass_kg: float
+    omega_rad_s: float
+    h_max_s: float
+
+    def substeps(self, dt_s: float) -> int:
+        """The fewest plant steps per control period ``dt_s`` [s] with h <= h_max."""
+        return max(1, math.ceil(dt_s / self.h_max_s - 1e-9))
+
+
+def contact_step(robot: Robot, wall: Wall | None, q_path: FloatArray) -> ContactStep | None:
+    """The step the wall's stiffness needs along the joint path ``q_path`` (N, n), or None without a wall.
+    The tip's mass along the normal n is ``1 / (nᵀ J D⁻¹ Jᵀ n)``, sampled at up to 200 points."""
+    if wall is None or wall.stiffness_n_m <= 0:
+        return None
+    n = wall.normal_array
+    masses = []
+    for q in q_path[:: max(1, len(q_path) // 200)]:
+        jac = robot.jacobian_unchecked(q)
+        mass = pin.crba(robot.model, robot.data, q)
+        masses.append(1.0 / float(n @ jac @ np.linalg.solve(mass, jac.T @ n)))
+    m_n = min(masses)
+    omega = math.sqrt(wall.stiffness_n_m / m_n)
+    return ContactStep(tip_mass_kg=m_n, omega_rad_s=omega, h_max_s=MAX_OMEGA_STEP / omega)
+
+
+class ForceSensor:
+    """The measured F_e: the true force with noise and dropout (:class:`SensorFaults`); the noise is drawn
+    from ``default_rng(seed)``, so a run is repeatable."""
+
+    def __init__(self, faults: SensorFaults, seed: int = 0) -> None:
+        self.faults = faults
+        self.rng = np.random.default_rng(seed)
+        self.last = np.zeros(3)
+        self.active = self.faults.noise_std_n > 0 or self.faults.dropout_s is not None
+
+    def read(self, t_s: float, f_true: FloatArray) -> FloatArray:
+        if not self.active:
+            return f_true
+        f = self.faults
+        if f.dropout_s is not None and f.dropout_s[0] <= t_s < f.dropout_s[1]:
+            return self.last.copy() if f.dropout_mode == "hold" else np.zeros(3)
+        value = f_true + self.rng.normal(0.0, f.noise_std_n, 3) if f.noise_std_n > 0 else f_true
+        self.last = value
+        return value
+
+
+def add_payload(robot: Robot, mass_kg: float, offset_m: FloatArray) -> None:
+    """Attach a point mass [kg] at ``offset_m`` [m] in the end-effector frame to the body that carries it
+    (the plant's model is changed in place: from now on D, C, G and ABA include it)."""
+    frame = robot.model.frames[robot.ee_id]
+    lever = frame.placement.act(np.asarray(offset_m, dtype=float))
+    joint = frame.parentJoint
+    robot.model.inertias[joint] = robot.model.inertias[joint] + pin.Inertia(mass_kg, lever, np.zeros((3, 3)))
