@@ -67,8 +67,9 @@ class SingularityError(RbfControlError):
         super().__init__(message)
 
 
-class NotSquareError(RbfControlError):
-    """A workspace quantity needs a square (3×3) position Jacobian, i.e. a 3-joint arm."""
+class TooFewJointsError(InputError):
+    """An arm with fewer than 3 moving joints: the 3-D position task of the workspace controllers needs at
+    least 3."""
 
 
 class UnreachableTrajectoryError(RbfControlError):

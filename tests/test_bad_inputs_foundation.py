@@ -25,9 +25,9 @@ from rbfcontrol.app.cli import main
 from rbfcontrol.errors import (
     DHTableError,
     InputError,
-    NotSquareError,
     RbfControlError,
     SingularityError,
+    TooFewJointsError,
     UnknownNameError,
     URDFError,
 )
@@ -515,14 +515,28 @@ class TestValueFaultsAreCaughtBeforePinocchio:
         with pytest.raises(URDFError, match=r"joint 'joint1'/axis@xyz: axis must be a unit vector"):
             Robot.from_urdf(GOOD_URDF.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 2"/>', 1))
 
-    def test_urdf_continuous_joint_is_refused_as_unsupported(self) -> None:
-        with pytest.raises(URDFError,
-                           match=r"joint 'joint1': type 'continuous' is not supported.*2 coordinates"):
-            Robot.from_urdf(_bad_urdf('name="joint1" type="revolute"', 'name="joint1" type="continuous"'))
-
-    def test_urdf_prismatic_joint_is_refused_as_unsupported(self) -> None:
-        with pytest.raises(URDFError, match=r"joint 'joint2': type 'prismatic' is not supported"):
+    def test_urdf_unlocked_prismatic_joint_is_refused(self) -> None:
+        with pytest.raises(URDFError, match=r"joint 'joint2': a prismatic joint is supported only when locked"):
             Robot.from_urdf(_bad_urdf('name="joint2" type="revolute"', 'name="joint2" type="prismatic"'))
+
+    def test_urdf_floating_joint_is_refused_as_a_mobile_base(self) -> None:
+        with pytest.raises(URDFError, match=r"joint 'joint1': type 'floating' is not supported.*mobile base"):
+            Robot.from_urdf(_bad_urdf('name="joint1" type="revolute"', 'name="joint1" type="floating"'))
+
+    def test_urdf_mimic_joint_that_is_not_locked_is_refused(self) -> None:
+        text = _bad_urdf('<child link="link2"/>', '<child link="link2"/>\n    <mimic joint="joint1"/>')
+        with pytest.raises(URDFError, match=r"joint 'joint2': mimics joint 'joint1': lock both"):
+            Robot.from_urdf(text)
+        with pytest.raises(URDFError, match=r"joint 'joint2': mimics joint 'joint1': lock both"):
+            Robot.from_urdf(text, locked_joints={"joint2": 0.0})
+
+    def test_urdf_locked_joint_that_does_not_exist_is_refused_naming_the_joints(self) -> None:
+        with pytest.raises(UnknownNameError, match=r"unknown joint to lock 'joint9'.*known: joint1, joint2"):
+            Robot.from_urdf(GOOD_URDF, locked_joints={"joint9": 0.0})
+
+    def test_urdf_locked_value_outside_the_joint_limits_is_refused(self) -> None:
+        with pytest.raises(URDFError, match=r"locked_joints.joint2: 3.5 rad is outside the joint's limits \[-3, 3\]"):
+            Robot.from_urdf(GOOD_URDF, locked_joints={"joint2": 3.5})
 
     def test_urdf_link_with_non_positive_semidefinite_inertia_is_refused(self) -> None:
         with pytest.raises(URDFError, match=r"link 'link1'/inertia: must be positive semi-definite"):
@@ -604,10 +618,15 @@ def test_robot_refuses_nan_gravity(paper_3r: Robot) -> None:
         paper_3r.set_gravity([0.0, 0.0, np.nan])
 
 
-def test_workspace_dynamics_of_a_six_joint_arm_raises_not_square() -> None:
-    ur5 = Robot.from_dh(DHTable.from_preset("ur5"))
-    with pytest.raises(NotSquareError, match=r"3-joint arm.*'ur5' has 6 joints"):
-        ur5.workspace_dynamics(np.zeros(6), np.zeros(6))
+def test_urdf_end_effector_frame_that_does_not_exist_is_refused_naming_the_frames() -> None:
+    with pytest.raises(UnknownNameError, match=r"unknown frame 'tool0'.*known: .*ee"):
+        Robot.from_urdf(GOOD_URDF, ee_frame="tool0")
+
+
+def test_workspace_dynamics_of_a_two_joint_arm_is_refused_as_too_few_joints() -> None:
+    two_link = Robot.from_urdf(GOOD_URDF)
+    with pytest.raises(TooFewJointsError, match=r"'two_link' has 2 moving joint\(s\).*at least 3"):
+        two_link.workspace_dynamics(np.zeros(2), np.zeros(2))
 
 
 @pytest.mark.parametrize("q", [[0.3, 0.6, 0.0], [1.0, -0.4, 0.0], [0.0, 0.0, 0.0]])

@@ -1,8 +1,9 @@
-"""Compiled kernel (numba) of the workspace matrices, eqs. (6)-(8), for a square 3×3 Jacobian.
+"""Compiled kernels (numba) of the operational-space (workspace) dynamics for a 3-D position task on an
+arm of n >= 3 joints (:mod:`rbfcontrol.model.operational` gives the formulas and their sources).
 
-numba's explicit signature (float64 arrays of any layout: Pinocchio returns column-major and strided
-views) compiles it, or loads it from numba's cache, when this module is imported. It replaces some
-30 NumPy calls of 0.5-2 µs each on 3×3 matrices with a few hundred nanoseconds of compiled loops.
+numba's explicit signatures (float64 arrays of any layout: Pinocchio returns column-major and strided
+views) compile them, or load them from numba's cache, when this module is imported. They replace some
+30-60 NumPy calls of 0.5-2 µs each on 3×n matrices with about a microsecond of compiled loops.
 """
 
 from __future__ import annotations
@@ -13,57 +14,130 @@ import numpy as np
 from numba import njit
 
 
-@njit("f8(f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:])", cache=True)
-def workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx_out, cx_out, gx_out):
-    """Eqs. (6)-(8), eq. (7) corrected, for a 3×3 J; returns the Frobenius condition number
-    ‖J‖_F ‖J⁻¹‖_F (inf for a singular J, outputs then untouched)."""
-    a00, a01, a02 = jac[0, 0], jac[0, 1], jac[0, 2]
-    a10, a11, a12 = jac[1, 0], jac[1, 1], jac[1, 2]
-    a20, a21, a22 = jac[2, 0], jac[2, 1], jac[2, 2]
-    c00 = a11 * a22 - a12 * a21
-    c01 = a12 * a20 - a10 * a22
-    c02 = a10 * a21 - a11 * a20
-    det = a00 * c00 + a01 * c01 + a02 * c02
+@njit("f8(f8[:, :], f8[:, :])", cache=True)
+def inverse_3x3(a, out):
+    """``out = a⁻¹`` for a 3×3 ``a`` by cofactors; returns det(a) (``out`` untouched when it is 0)."""
+    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
     if det == 0.0:
-        return np.inf
-    inv = np.empty((3, 3))
-    inv[0, 0], inv[0, 1], inv[0, 2] = c00, a02 * a21 - a01 * a22, a01 * a12 - a02 * a11
-    inv[1, 0], inv[1, 1], inv[1, 2] = c01, a00 * a22 - a02 * a20, a02 * a10 - a00 * a12
-    inv[2, 0], inv[2, 1], inv[2, 2] = c02, a01 * a20 - a00 * a21, a00 * a11 - a01 * a10
-    norm_j = 0.0
-    norm_inv = 0.0
-    for i in range(3):
-        for j in range(3):
-            inv[i, j] /= det
-            norm_j += jac[i, j] * jac[i, j]
-            norm_inv += inv[i, j] * inv[i, j]
-    # D J⁻¹ and (C - D J⁻¹ J̇), then J⁻ᵀ (·) J⁻¹ -- explicit loops: no BLAS call for 3×3
-    d_jinv = np.zeros((3, 3))
-    inner = np.zeros((3, 3))
-    for i in range(3):
-        for j in range(3):
+        return 0.0
+    inv_det = 1.0 / det
+    out[0, 0], out[1, 0], out[2, 0] = c00 * inv_det, c01 * inv_det, c02 * inv_det
+    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) * inv_det
+    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) * inv_det
+    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) * inv_det
+    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) * inv_det
+    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) * inv_det
+    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) * inv_det
+    return det
+
+
+_OSD_SIGNATURE = "f8(f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:], f8[:, :])"
+
+
+@njit(_OSD_SIGNATURE, cache=True)
+def operational_space(mass, coriolis, gravity, jac, jac_dot, lam_out, mu_out, p_out, jbar_out):
+    """Λ_x = (J D⁻¹ Jᵀ)⁻¹, J̄ = D⁻¹ Jᵀ Λ_x, μ_x = J̄ᵀ C J̄ − Λ_x J̇ J̄, p_x = J̄ᵀ G (J: 3×n, D: n×n).
+
+    D⁻¹ Jᵀ comes from a Cholesky factorisation of D (symmetric positive definite). Returns
+    ``sqrt(‖J Jᵀ‖_F ‖(J Jᵀ)⁻¹‖_F)``, an upper bound of the 2-norm condition number of J (inf when J Jᵀ or
+    J D⁻¹ Jᵀ is singular or D is not positive definite; the outputs are then not to be used).
+    """
+    n = mass.shape[0]
+    low = np.zeros((n, n))  # D = L Lᵀ
+    for i in range(n):
+        for j in range(i + 1):
+            acc = mass[i, j]
+            for k in range(j):
+                acc -= low[i, k] * low[j, k]
+            if i == j:
+                if acc <= 0.0:
+                    return np.inf
+                low[i, i] = math.sqrt(acc)
+            else:
+                low[i, j] = acc / low[j, j]
+    y = np.empty((n, 3))  # D⁻¹ Jᵀ: L w = Jᵀ, then Lᵀ y = w
+    for c in range(3):
+        for i in range(n):
+            acc = jac[c, i]
+            for k in range(i):
+                acc -= low[i, k] * y[k, c]
+            y[i, c] = acc / low[i, i]
+        for i in range(n - 1, -1, -1):
+            acc = y[i, c]
+            for k in range(i + 1, n):
+                acc -= low[k, i] * y[k, c]
+            y[i, c] = acc / low[i, i]
+    a = np.empty((3, 3))  # J D⁻¹ Jᵀ, symmetric
+    jjt = np.empty((3, 3))  # J Jᵀ, for the condition number of J
+    for r in range(3):
+        for c in range(3):
             acc = 0.0
-            for m in range(3):
-                acc += mass[i, m] * inv[m, j]
-            d_jinv[i, j] = acc
-    for i in range(3):
-        for j in range(3):
-            acc = coriolis[i, j]
-            for m in range(3):
-                acc -= d_jinv[i, m] * jac_dot[m, j]
-            inner[i, j] = acc
-    for i in range(3):
-        g_acc = 0.0
-        for m in range(3):
-            g_acc += inv[m, i] * gravity[m]
-        gx_out[i] = g_acc  # (8)
-        for j in range(3):
-            d_acc = 0.0
-            c_acc = 0.0
-            for m in range(3):
-                d_acc += inv[m, i] * d_jinv[m, j]  # (6): J⁻ᵀ D J⁻¹
-                for p in range(3):
-                    c_acc += inv[m, i] * inner[m, p] * inv[p, j]  # (7), corrected
-            dx_out[i, j] = d_acc
-            cx_out[i, j] = c_acc
-    return math.sqrt(norm_j * norm_inv)
+            acc_j = 0.0
+            for k in range(n):
+                acc += jac[r, k] * y[k, c]
+                acc_j += jac[r, k] * jac[c, k]
+            a[r, c] = acc
+            jjt[r, c] = acc_j
+    jjt_inv = np.empty((3, 3))
+    if inverse_3x3(a, lam_out) == 0.0 or inverse_3x3(jjt, jjt_inv) == 0.0:
+        return np.inf
+    for i in range(n):  # J̄ = D⁻¹ Jᵀ Λ_x (n×3)
+        for c in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += y[i, k] * lam_out[k, c]
+            jbar_out[i, c] = acc
+    cj = np.empty((n, 3))  # C J̄
+    for i in range(n):
+        for c in range(3):
+            acc = 0.0
+            for k in range(n):
+                acc += coriolis[i, k] * jbar_out[k, c]
+            cj[i, c] = acc
+    jdj = np.empty((3, 3))  # J̇ J̄
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for k in range(n):
+                acc += jac_dot[r, k] * jbar_out[k, c]
+            jdj[r, c] = acc
+    for r in range(3):
+        acc_g = 0.0
+        for k in range(n):
+            acc_g += jbar_out[k, r] * gravity[k]
+        p_out[r] = acc_g  # p_x = J̄ᵀ G
+        for c in range(3):
+            acc = 0.0
+            for k in range(n):
+                acc += jbar_out[k, r] * cj[k, c]
+            for k in range(3):
+                acc -= lam_out[r, k] * jdj[k, c]
+            mu_out[r, c] = acc  # μ_x = J̄ᵀ C J̄ − Λ_x J̇ J̄
+    norm = 0.0
+    norm_inv = 0.0
+    for r in range(3):
+        for c in range(3):
+            norm += jjt[r, c] * jjt[r, c]
+            norm_inv += jjt_inv[r, c] * jjt_inv[r, c]
+    return math.sqrt(math.sqrt(norm * norm_inv))
+
+
+@njit("void(f8[:, :], f8[:, :], f8[:], f8[:], f8[:])", cache=True)
+def null_space_torque(jac, jbar, tau_task, tau_posture, tau_out):
+    """``τ = τ_task + Nᵀ τ₀`` with the dynamically consistent ``Nᵀ = I − Jᵀ J̄ᵀ`` (n×n), without forming
+    Nᵀ: ``Nᵀ τ₀ = τ₀ − Jᵀ (J̄ᵀ τ₀)``."""
+    n = tau_task.shape[0]
+    proj = np.zeros(3)
+    for c in range(3):
+        acc = 0.0
+        for k in range(n):
+            acc += jbar[k, c] * tau_posture[k]
+        proj[c] = acc
+    for i in range(n):
+        acc = tau_task[i] + tau_posture[i]
+        for c in range(3):
+            acc -= jac[c, i] * proj[c]
+        tau_out[i] = acc

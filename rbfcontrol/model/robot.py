@@ -2,95 +2,145 @@
 
 Joint space (eq. 1): ``D(q) q̈ + C(q, q̇) q̇ + G(q) = τ`` with D from CRBA, C from
 ``computeCoriolisMatrix`` (Christoffel-consistent, so ``Ḋ - 2C`` is skew) and G from
-``computeGeneralizedGravity``. Workspace (eqs. 2-8), with x the position of the ``ee`` frame in the
-world and J its 3×n linear Jacobian in world-aligned axes:
+``computeGeneralizedGravity``. Workspace (eqs. 2-8), with x the position of the end-effector frame in
+the world and J its 3×n linear Jacobian in world-aligned axes: ``ẋ = J q̇`` (2), ``ẍ = J q̈ + J̇ q̇`` (3),
+``τ = Jᵀ F_x`` (4), and the workspace matrices ``D_x, C_x, G_x`` of the operational-space formulation
+(:mod:`rbfcontrol.model.operational`), which for 3 joints are eqs. (6)-(8) with eq. (7) corrected
+(``C_x = J⁻ᵀ (C - D J⁻¹ J̇) J⁻¹``; the printed ``D J⁻ᵀ J̇`` breaks both ``D_x ẍ + C_x ẋ = J⁻ᵀ (D q̈ + C q̇)``
+and the skew symmetry of ``Ḋ_x - 2 C_x``).
 
-- ``ẋ = J q̇`` (2), ``ẍ = J q̈ + J̇ q̇`` (3), ``τ = Jᵀ F_x`` (4);
-- ``D_x = J⁻ᵀ D J⁻¹`` (6);
-- ``C_x = J⁻ᵀ (C - D J⁻¹ J̇) J⁻¹`` (7, *corrected*: the paper prints ``D J⁻ᵀ J̇``, with which neither
-  ``D_x ẍ + C_x ẋ = J⁻ᵀ (D q̈ + C q̇)`` nor the skew symmetry of ``Ḋ_x - 2 C_x`` holds; NOTES.md);
-- ``G_x = J⁻ᵀ G`` (8).
-
-The workspace matrices need a square J (3 joints) away from singularities: above
-``max_condition`` (condition number of J) :class:`SingularityError` is raised instead of huge numbers.
+Joint coordinates: one per degree of freedom (Pinocchio's nv), in [rad]. A ``continuous`` joint, which
+Pinocchio represents by (cos θ, sin θ), is given and returned as its angle θ; :meth:`Robot.config` maps
+the angles to Pinocchio's configuration (``pin.integrate`` from the neutral one), so nq ≠ nv never leaks
+out. The workspace matrices need cond(J) within ``max_condition``: beyond it :class:`SingularityError`
+is raised instead of huge numbers.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..errors import NotSquareError, PhysicallyImplausibleInertia, SingularityError, UnknownNameError, URDFError
+from ..errors import PhysicallyImplausibleInertia, TooFewJointsError, UnknownNameError, URDFError
 from ..validate import finite_array
 from .dh import DHTable
-from .kernels import workspace_matrices_3x3
+from .loaders import example_robot_data_urdf, reduce
+from .operational import OperationalSpace, operational_space_matrices
 from .urdf import dh_to_urdf
 from .urdf_check import check_urdf
 
 FloatArray = npt.NDArray[np.float64]
-#: Default bound on the condition number [-] of the 3×3 position Jacobian beyond which the workspace
+#: Default bound on the condition number [-] of the 3×n position Jacobian beyond which the workspace
 #: matrices are refused. At 1e3 a 1 N error in F_x maps to up to 1000× amplified joint torques.
 MAX_CONDITION = 1.0e3
+MIN_JOINTS = 3  # a 3-D position task needs at least 3 joints
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class Robot:
-    """A fixed-base arm of revolute joints (Pinocchio), seen at its end-effector frame.
+    """A fixed-base arm (a Pinocchio model), seen at its end-effector frame.
+
+    Build it with :meth:`from_dh`, :meth:`from_urdf` or :meth:`from_example_robot_data`.
 
     Args:
-        urdf_xml: URDF text, already checked by :func:`rbfcontrol.model.urdf_check.check_urdf`.
+        urdf_xml: URDF text, checked by :func:`rbfcontrol.model.urdf_check.check_urdf` here.
         ee_frame: name of the end-effector frame (a URDF link or joint).
+        locked_joints: joints held fixed (name: value [rad or m]) through Pinocchio's reduced model.
+        package_dirs: folders against which the URDF's ``package://`` mesh paths resolve (viewer only).
         max_condition: bound on cond(J) [-] for the workspace matrices.
+        source: the URDF's origin, named in error messages.
     """
 
-    def __init__(self, urdf_xml: str, ee_frame: str = "ee", *, max_condition: float = MAX_CONDITION,
+    def __init__(self, urdf_xml: str, ee_frame: str = "ee", *, locked_joints: Mapping[str, float] | None = None,
+                 package_dirs: tuple[str, ...] = (), max_condition: float = MAX_CONDITION,
                  source: str = "<URDF>") -> None:
-        check_urdf(urdf_xml, source=source)
+        locked = dict(locked_joints or {})
+        check_urdf(urdf_xml, source=source, locked=locked)
         try:
-            self.model: pin.Model = pin.buildModelFromXML(urdf_xml)
+            full = pin.buildModelFromXML(urdf_xml)
         except (RuntimeError, ValueError) as err:
             raise URDFError(f"Pinocchio refused it ({err})", source=source) from err
+        self.model, self.locked_ids, self.locked_q_full = reduce(full, locked, source=source)
+        self.full_model = full
         names = [f.name for f in self.model.frames]
         if ee_frame not in names:  # getFrameId would return len(frames), then segfault downstream
             raise UnknownNameError("frame", ee_frame, [n for n in names if n != "universe"], source=source)
         self.urdf_xml = urdf_xml
+        self.package_dirs = tuple(package_dirs)
+        self.locked_joints = locked
         self.name: str = self.model.name
         self.ee_frame = ee_frame
         self.ee_id: int = self.model.getFrameId(ee_frame)
         self.max_condition = float(max_condition)
         self.data: pin.Data = self.model.createData()
         self.n: int = self.model.nv
-        self.q_lower_rad = np.array(self.model.lowerPositionLimit, dtype=float)
-        self.q_upper_rad = np.array(self.model.upperPositionLimit, dtype=float)
+        self.joint_names: list[str] = list(self.model.names)[1:]
+        self._neutral = pin.neutral(self.model)
+        #: True when Pinocchio's configuration is the joint angles themselves (no continuous joint)
+        self.config_is_angles = bool(self.model.nq == self.n and not np.any(self._neutral))
+        self.q_lower_rad, self.q_upper_rad = self._angle_limits()
         self.gravity_m_s2 = np.array(self.model.gravity.linear, dtype=float)
         self._check_mass_matrix(source)
 
     # construction
     @classmethod
-    def from_urdf(cls, path_or_xml: str | Path, ee_frame: str = "ee", **kwargs: float) -> Robot:
-        """From a URDF file path or URDF text."""
+    def from_urdf(cls, path_or_xml: str | Path, ee_frame: str = "ee", *,
+                  locked_joints: Mapping[str, float] | None = None, package_dirs: tuple[str, ...] = (),
+                  max_condition: float = MAX_CONDITION) -> Robot:
+        """From a URDF file path or URDF text (``package_dirs`` default to the file's folder)."""
         text = str(path_or_xml)
         if text.lstrip().startswith("<"):
-            return cls(text, ee_frame, source="<URDF text>", **kwargs)
+            return cls(text, ee_frame, locked_joints=locked_joints, package_dirs=package_dirs,
+                       max_condition=max_condition, source="<URDF text>")
         path = Path(path_or_xml)
-        try:
-            xml = path.read_text()
-        except OSError as err:
-            raise URDFError(f"cannot read ({err.strerror})", source=str(path)) from err
-        return cls(xml, ee_frame, source=str(path), **kwargs)
+        return cls(_read(path), ee_frame, locked_joints=locked_joints,
+                   package_dirs=package_dirs or (str(path.resolve().parent),), max_condition=max_condition,
+                   source=str(path))
 
     @classmethod
-    def from_dh(cls, table: DHTable, **kwargs: float) -> Robot:
+    def from_example_robot_data(cls, name: str, ee_frame: str, *, locked_joints: Mapping[str, float] | None = None,
+                                max_condition: float = MAX_CONDITION) -> Robot:
+        """example-robot-data's robot ``name`` (its URDF, published inertias and meshes)."""
+        found = example_robot_data_urdf(name)
+        source = f"example-robot-data {name!r} ({found.path})"
+        if found.free_flyer:
+            raise URDFError("has a floating base (a mobile robot): rbfcontrol controls arms fixed to the ground",
+                            source=source)
+        return cls(_read(found.path), ee_frame, locked_joints=locked_joints,
+                   package_dirs=found.package_dirs, max_condition=max_condition, source=source)
+
+    @classmethod
+    def from_dh(cls, table: DHTable, *, max_condition: float = MAX_CONDITION) -> Robot:
         """From a DH table, through its generated URDF; gravity from the table."""
         with warnings.catch_warnings():  # the table has warned already when it was loaded
             warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
-            robot = cls(dh_to_urdf(table), "ee", source=f"DH table '{table.name}'", **kwargs)
+            robot = cls(dh_to_urdf(table), "ee", source=f"DH table '{table.name}'", max_condition=max_condition)
         robot.set_gravity(table.gravity_m_s2)
         return robot
+
+    def require_task_joints(self) -> None:
+        """Refuse an arm with fewer than 3 joints for the workspace (3-D position) task."""
+        if self.n < MIN_JOINTS:
+            raise TooFewJointsError(f"{self.name!r} has {self.n} moving joint(s); the workspace controllers' 3-D "
+                                    f"position task needs at least {MIN_JOINTS}")
+
+    def geometry(self, kind: str = "visual") -> pin.GeometryModel:
+        """The URDF's visual (or ``collision``) geometry on this model (the locked joints' links placed at
+        their values), meshes resolved against ``package_dirs``; for the viewer."""
+        geometry_type = pin.GeometryType.COLLISION if kind == "collision" else pin.GeometryType.VISUAL
+        try:
+            geom = pin.buildGeomFromUrdfString(self.full_model, self.urdf_xml, geometry_type,
+                                               package_dirs=list(self.package_dirs))
+        except (RuntimeError, ValueError) as err:
+            raise URDFError(f"its {kind} geometry cannot be loaded ({err})", source=self.name) from err
+        if not self.locked_ids:
+            return geom
+        return pin.buildReducedModel(self.full_model, geom, self.locked_ids, self.locked_q_full)[1]
 
     def set_gravity(self, gravity_m_s2: npt.ArrayLike) -> None:
         """Set the gravity vector [m/s²] in the world frame."""
@@ -98,11 +148,21 @@ class Robot:
         self.model.gravity.linear = g
         self.gravity_m_s2 = g.copy()
 
+    def _angle_limits(self) -> tuple[FloatArray, FloatArray]:
+        """Joint limits [rad] per degree of freedom (±inf for a continuous joint)."""
+        lower, upper = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        for joint in self.model.joints[1:]:
+            if joint.nq == joint.nv:
+                lower[joint.idx_v: joint.idx_v + joint.nv] = self.model.lowerPositionLimit[joint.idx_q: joint.idx_q
+                                                                                           + joint.nq]
+                upper[joint.idx_v: joint.idx_v + joint.nv] = self.model.upperPositionLimit[joint.idx_q: joint.idx_q
+                                                                                           + joint.nq]
+        return lower, upper
+
     def _check_mass_matrix(self, source: str) -> None:
-        q = pin.neutral(self.model)
-        mass_matrix = pin.crba(self.model, self.data, q)
+        mass_matrix = pin.crba(self.model, self.data, self._neutral)
         eig = np.linalg.eigvalsh(mass_matrix)
-        if self.n and eig[0] <= 1e-12 * max(1.0, float(eig[-1])):
+        if eig[0] <= 1e-12 * max(1.0, float(eig[-1])):
             raise URDFError(
                 f"joint-space mass matrix is singular at q = 0 (smallest eigenvalue {eig[0]:.3g}): "
                 "some moving link has neither mass nor inertia", source=source)
@@ -110,6 +170,13 @@ class Robot:
     # checks of Python arguments (NaN passes silently through Pinocchio)
     def _q(self, q: npt.ArrayLike, name: str = "q") -> FloatArray:
         return finite_array(name, q, (self.n,))
+
+    def config(self, q_rad: FloatArray) -> FloatArray:
+        """Pinocchio's configuration (nq,) for the joint angles ``q_rad`` (n,) [rad] (the angles themselves
+        unless a joint is continuous)."""
+        if self.config_is_angles:
+            return q_rad
+        return np.asarray(pin.integrate(self.model, self._neutral, q_rad))
 
     # kinematics
     def position(self, q: npt.ArrayLike) -> FloatArray:
@@ -123,85 +190,78 @@ class Robot:
     def jacobian_dot(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> FloatArray:
         """Time derivative J̇(q, q̇) of :meth:`jacobian` (3×n) [m/(rad s)]."""
         q, dq = self._q(q), self._q(dq, "dq")
-        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, self.config(q), dq)
         pin.updateFramePlacement(self.model, self.data, self.ee_id)
         return np.array(pin.getFrameJacobianTimeVariation(self.model, self.data, self.ee_id, _LWA)[:3])
 
     def position_unchecked(self, q: FloatArray) -> FloatArray:
-        pin.forwardKinematics(self.model, self.data, q)
+        pin.forwardKinematics(self.model, self.data, self.config(q))
         return np.array(pin.updateFramePlacement(self.model, self.data, self.ee_id).translation)
 
     def jacobian_unchecked(self, q: FloatArray) -> FloatArray:
-        return np.array(pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)[:3])
+        return np.array(pin.computeFrameJacobian(self.model, self.data, self.config(q), self.ee_id, _LWA)[:3])
 
     def condition_number(self, q: npt.ArrayLike) -> float:
         """Condition number [-] of J(q) (ratio of its largest to smallest singular value)."""
         return float(np.linalg.cond(self.jacobian(q)))
 
     # dynamics
+    def mass_matrix_unchecked(self, q: FloatArray) -> FloatArray:
+        """D(q) [kg m²] (n×n) for checked joint angles."""
+        return np.array(pin.crba(self.model, self.data, self.config(q)))
+
     def joint_dynamics(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(D, C, G)`` of eq. (1): inertia [kg m²] (n×n), Coriolis [kg m²/s] (n×n), gravity [N m] (n,)."""
         q, dq = self._q(q), self._q(dq, "dq")
-        mass = np.array(pin.crba(self.model, self.data, q))  # full symmetric matrix in Python (pin >= 3)
-        coriolis = np.array(pin.computeCoriolisMatrix(self.model, self.data, q, dq))
-        gravity = np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
+        qc = self.config(q)
+        mass = np.array(pin.crba(self.model, self.data, qc))  # full symmetric matrix in Python (pin >= 3)
+        coriolis = np.array(pin.computeCoriolisMatrix(self.model, self.data, qc, dq))
+        gravity = np.array(pin.computeGeneralizedGravity(self.model, self.data, qc))
         return mass, coriolis, gravity
 
     def forward_dynamics(self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike) -> FloatArray:
         """Joint accelerations q̈ [rad/s²] from torques τ [N m] (ABA)."""
         q, dq, tau = self._q(q), self._q(dq, "dq"), self._q(tau, "tau")
-        return np.array(pin.aba(self.model, self.data, q, dq, tau))
+        return np.array(pin.aba(self.model, self.data, self.config(q), dq, tau))
 
     def workspace_dynamics(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(D_x, C_x, G_x)`` of eqs. (6)-(8), eq. (7) corrected: [kg] (3×3), [kg/s] (3×3), [N] (3,).
+        """``(D_x, C_x, G_x)``: [kg] (3×3), [kg/s] (3×3), [N] (3,); eqs. (6)-(8), eq. (7) corrected, for 3
+        joints, and Khatib's Λ_x, μ_x, p_x for more (:mod:`rbfcontrol.model.operational`).
 
         Raises:
-            NotSquareError: the arm does not have exactly 3 joints.
+            TooFewJointsError: the arm has fewer than 3 joints.
             SingularityError: cond(J) > ``max_condition``.
         """
-        if self.n != 3:
-            raise NotSquareError(
-                f"workspace_dynamics needs a 3-joint arm (square 3×3 Jacobian); {self.name!r} has "
-                f"{self.n} joints. Redundant arms get it in a later release.")
+        ops = self.operational_space(q, dq)
+        return ops.lam, ops.mu, ops.p
+
+    def operational_space(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> OperationalSpace:
+        """Λ_x, μ_x, p_x and the dynamically consistent inverse J̄ (n×3) at (q, q̇).
+
+        Raises:
+            TooFewJointsError: the arm has fewer than 3 joints (J D⁻¹ Jᵀ is then singular everywhere).
+            SingularityError: cond(J) > ``max_condition``.
+        """
+        self.require_task_joints()
         q, dq = self._q(q), self._q(dq, "dq")
-        return self.workspace_dynamics_unchecked(q, dq, self.jacobian_unchecked(q))
+        return self.operational_space_unchecked(q, dq, self.jacobian_unchecked(q))
 
-    def workspace_dynamics_unchecked(self, q: FloatArray, dq: FloatArray, jac: FloatArray
-                                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """:meth:`workspace_dynamics` for checked arrays and a J (3×3) already computed at ``q`` (the 1 kHz
-        loop has it from its measurement)."""
+    def operational_space_unchecked(self, q: FloatArray, dq: FloatArray, jac: FloatArray) -> OperationalSpace:
+        """:meth:`operational_space` for checked arrays and a J (3×n) already computed at ``q`` (the 1 kHz loop
+        has it from its measurement)."""
         model, data = self.model, self.data
-        mass = pin.crba(model, data, q)
-        coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
-        gravity = pin.computeGeneralizedGravity(model, data, q)
-        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        qc = self.config(q)
+        mass = np.array(pin.crba(model, data, qc))
+        coriolis = pin.computeCoriolisMatrix(model, data, qc, dq)
+        gravity = np.array(pin.computeGeneralizedGravity(model, data, qc))
+        pin.computeJointJacobiansTimeVariation(model, data, qc, dq)
         jac_dot = pin.getFrameJacobianTimeVariation(model, data, self.ee_id, _LWA)[:3]
-        return workspace_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
+        return operational_space_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
 
 
-def check_conditioning(jac: FloatArray, cond_frobenius: float, max_condition: float) -> None:
-    """Raise :class:`SingularityError` when the 2-norm condition number of ``jac`` exceeds the bound.
-
-    ``cond_frobenius`` = ‖J‖_F ‖J⁻¹‖_F bounds the 2-norm one from above (κ₂ ≤ κ_F ≤ 3 κ₂), so the SVD
-    is computed only when the cheap bound does not already prove κ₂ ≤ bound."""
-    if cond_frobenius <= max_condition:
-        return
-    singular = np.linalg.svd(jac, compute_uv=False)
-    cond = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
-    if not cond <= max_condition:
-        raise SingularityError(
-            f"Jacobian near-singular: condition number {cond:.3g} > {max_condition:g}", condition_number=cond)
-
-
-def workspace_matrices(mass: FloatArray, coriolis: FloatArray, gravity: FloatArray, jac: FloatArray,
-                       jac_dot: FloatArray, max_condition: float = MAX_CONDITION
-                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Eqs. (6)-(8) (eq. 7 corrected) from joint-space D, C, G and J, J̇ (3×3 each).
-
-    Computed by a compiled kernel (:func:`rbfcontrol.model.kernels.workspace_matrices_3x3`, cofactor inverse);
-    raises :class:`SingularityError` when cond(J) > ``max_condition``.
-    """
-    dx, cx, gx = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    cond_f = workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx, cx, gx)
-    check_conditioning(jac, cond_f, max_condition)
-    return dx, cx, gx
+def _read(path: Path) -> str:
+    """The text of a URDF file."""
+    try:
+        return path.read_text()
+    except OSError as err:
+        raise URDFError(f"cannot read ({err.strerror})", source=str(path)) from err

@@ -1,25 +1,43 @@
 """Structural checks of a URDF, run before Pinocchio sees it.
 
 Pinocchio segfaults on a kinematic loop, silently gives zero inertia to a link without
-``<inertial>``, accepts negative masses, zero joint axes and NaN (NOTES.md); yourdfpy's
-``validate()`` is shallow. So the XML is checked here: one ``<robot>``, unique names, every joint's
-parent and child present, each link the child of at most one joint, exactly one root, every link
-reachable from it (a tree, hence no loop), supported joint types, finite numbers everywhere, unit
-joint axes, an ``<inertial>`` on every link but the root with a non-negative mass and a symmetric
-positive semi-definite inertia. Every failure is a :class:`URDFError` naming the element.
+``<inertial>``, accepts negative masses, zero joint axes and NaN, and ignores ``<mimic>`` (the mimicking
+joint becomes an independent one); yourdfpy's ``validate()`` is shallow. So the XML is checked here:
+one ``<robot>``, unique names, every joint's parent and child present, each link the child of at most
+one joint, exactly one root, every link reachable from it (a tree, hence no loop), finite numbers
+everywhere, unit joint axes, an ``<inertial>`` with a non-negative mass and a symmetric positive
+semi-definite inertia on every link a joint moves (a link fixed to its parent may have none), and joint
+types an arm fixed to the ground can have: ``revolute``, ``continuous`` (an angle without limits) and
+``fixed`` move or hold; a ``prismatic`` joint and a joint with ``<mimic>`` (and its master) are accepted
+only when they are locked (held at a given value, ``locked``); ``floating`` and ``planar`` joints (a
+mobile base) are refused. Every failure is a :class:`URDFError` naming the element.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from xml.etree import ElementTree
 
 import numpy as np
 
 from .. import validate
-from ..errors import URDFError
+from ..errors import UnknownNameError, URDFError
 
-SUPPORTED_JOINTS = ("revolute", "fixed")
+MOVING_JOINTS = ("revolute", "continuous")  # the arm's joints
+LOCKABLE_JOINTS = ("prismatic",)  # accepted only when locked (e.g. a gripper's fingers)
+SUPPORTED_JOINTS = (*MOVING_JOINTS, "fixed", *LOCKABLE_JOINTS)
 AXIS_UNIT_TOLERANCE = 1e-6  # [-] allowed | |axis| - 1 |
+LIMIT_SLACK = 1e-9  # [rad or m] a locked value may sit this far outside its joint's limits
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """A joint of the URDF: its type, its limits (lower, upper) [rad or m] or None, and the joint it mimics."""
+
+    kind: str
+    limits: tuple[float, float] | None
+    mimics: str | None
 
 
 def _numbers(text: str | None, count: int, *, source: str, key: str, default: str | None = None) -> np.ndarray:
@@ -66,8 +84,11 @@ def _inertial(link: ElementTree.Element, name: str, source: str) -> None:
     validate.inertia(tensor, source=source, key=f"{key}/inertia", error=URDFError, stacklevel=4)
 
 
-def check_urdf(xml: str, *, source: str = "<URDF>") -> ElementTree.Element:
-    """Check the URDF text ``xml``; return its parsed root, or raise :class:`URDFError`."""
+def check_urdf(xml: str, *, source: str = "<URDF>", locked: Mapping[str, float] | None = None
+               ) -> ElementTree.Element:
+    """Check the URDF text ``xml`` with the joints ``locked`` (name: value [rad or m]) held fixed; return
+    its parsed root, or raise :class:`URDFError` (:class:`UnknownNameError` for a locked joint that does
+    not exist)."""
     try:
         root = ElementTree.fromstring(xml)
     except ElementTree.ParseError as err:
@@ -75,7 +96,6 @@ def check_urdf(xml: str, *, source: str = "<URDF>") -> ElementTree.Element:
     if root.tag != "robot":
         raise URDFError(f"root element must be <robot>, got <{root.tag}>", source=source)
     links = root.findall("link")
-    joints = root.findall("joint")
     if not links:
         raise URDFError("has no <link>", source=source)
     link_names: list[str] = []
@@ -87,52 +107,76 @@ def check_urdf(xml: str, *, source: str = "<URDF>") -> ElementTree.Element:
             raise URDFError("link name used twice", source=source, key=f"link '{name}'")
         link_names.append(name)
     parent_of: dict[str, str] = {}
+    moved_by: dict[str, str] = {}  # child link: the type of the joint above it
     children: dict[str, list[str]] = {n: [] for n in link_names}
-    joint_names: set[str] = set()
-    for joint in joints:
-        name = joint.get("name")
-        if not name:
-            raise URDFError("a <joint> has no name", source=source)
-        key = f"joint '{name}'"
-        if name in joint_names:
-            raise URDFError("joint name used twice", source=source, key=key)
-        joint_names.add(name)
-        jtype = joint.get("type")
-        if jtype not in SUPPORTED_JOINTS:
-            hint = " (a 'continuous' joint becomes 2 coordinates in Pinocchio: use 'revolute' with limits)" \
-                if jtype == "continuous" else ""
-            raise URDFError(f"type {jtype!r} is not supported; supported: {', '.join(SUPPORTED_JOINTS)}{hint}",
-                            source=source, key=key)
-        parent_el, child_el = joint.find("parent"), joint.find("child")
-        parent = parent_el.get("link") if parent_el is not None else None
-        child = child_el.get("link") if child_el is not None else None
-        if not parent or not child:
-            raise URDFError(f"has no <{'parent' if not parent else 'child'} link=...>", source=source, key=key)
-        for role, link_name in (("parent", parent), ("child", child)):
-            if link_name not in children:
-                raise URDFError(f"{role} link {link_name!r} does not exist", source=source, key=key)
-        if child in parent_of:
-            raise URDFError(f"link {child!r} is the child of two joints (a kinematic loop)", source=source,
-                            key=key)
-        if child == parent:
-            raise URDFError(f"link {child!r} is its own parent (a kinematic loop)", source=source, key=key)
+    joints: dict[str, JointInfo] = {}
+    for joint in root.findall("joint"):
+        name, info, parent, child = _joint(joint, source, set(children), parent_of, joints)
+        joints[name] = info
         parent_of[child] = parent
+        moved_by[child] = info.kind
         children[parent].append(child)
-        _origin(joint, source, key)
-        if jtype != "fixed":
-            axis_el = joint.find("axis")
-            axis = _numbers(axis_el.get("xyz") if axis_el is not None else None, 3, source=source,
-                            key=f"{key}/axis@xyz", default="1 0 0")
-            if abs(float(np.linalg.norm(axis)) - 1.0) > AXIS_UNIT_TOLERANCE:
-                raise URDFError(f"axis must be a unit vector, got {axis.tolist()}", source=source,
-                                key=f"{key}/axis@xyz")
-            limit = joint.find("limit")
-            if limit is not None:
-                lower = _numbers(limit.get("lower"), 1, source=source, key=f"{key}/limit@lower", default="0")[0]
-                upper = _numbers(limit.get("upper"), 1, source=source, key=f"{key}/limit@upper", default="0")[0]
-                if lower > upper:
-                    raise URDFError(f"limit lower {lower:g} > upper {upper:g}", source=source,
-                                    key=f"{key}/limit")
+    _check_tree(link_names, parent_of, children, source)
+    _check_locked(joints, dict(locked or {}), source)
+    for link in links:
+        name = link.get("name", "")
+        if name in moved_by and (moved_by[name] != "fixed" or link.find("inertial") is not None):
+            _inertial(link, name, source)
+        for k, visual in enumerate(link.findall("visual")):
+            _origin(visual, source, f"link '{name}'/visual[{k}]")
+    return root
+
+
+def _joint(joint: ElementTree.Element, source: str, link_names: set[str], parent_of: Mapping[str, str],
+           seen: Mapping[str, JointInfo]) -> tuple[str, JointInfo, str, str]:
+    name = joint.get("name")
+    if not name:
+        raise URDFError("a <joint> has no name", source=source)
+    key = f"joint '{name}'"
+    if name in seen:
+        raise URDFError("joint name used twice", source=source, key=key)
+    jtype = joint.get("type")
+    if jtype not in SUPPORTED_JOINTS:
+        hint = " (a mobile base: rbfcontrol controls arms fixed to the ground)" if jtype in ("floating", "planar") \
+            else ""
+        raise URDFError(f"type {jtype!r} is not supported; supported: {', '.join(SUPPORTED_JOINTS)}{hint}",
+                        source=source, key=key)
+    parent_el, child_el = joint.find("parent"), joint.find("child")
+    parent = parent_el.get("link") if parent_el is not None else None
+    child = child_el.get("link") if child_el is not None else None
+    if not parent or not child:
+        raise URDFError(f"has no <{'parent' if not parent else 'child'} link=...>", source=source, key=key)
+    for role, link_name in (("parent", parent), ("child", child)):
+        if link_name not in link_names:
+            raise URDFError(f"{role} link {link_name!r} does not exist", source=source, key=key)
+    if child in parent_of:
+        raise URDFError(f"link {child!r} is the child of two joints (a kinematic loop)", source=source, key=key)
+    if child == parent:
+        raise URDFError(f"link {child!r} is its own parent (a kinematic loop)", source=source, key=key)
+    _origin(joint, source, key)
+    limits = None
+    if jtype != "fixed":
+        axis_el = joint.find("axis")
+        axis = _numbers(axis_el.get("xyz") if axis_el is not None else None, 3, source=source,
+                        key=f"{key}/axis@xyz", default="1 0 0")
+        if abs(float(np.linalg.norm(axis)) - 1.0) > AXIS_UNIT_TOLERANCE:
+            raise URDFError(f"axis must be a unit vector, got {axis.tolist()}", source=source, key=f"{key}/axis@xyz")
+        limit = joint.find("limit")
+        if limit is not None and jtype != "continuous":
+            lower = _numbers(limit.get("lower"), 1, source=source, key=f"{key}/limit@lower", default="0")[0]
+            upper = _numbers(limit.get("upper"), 1, source=source, key=f"{key}/limit@upper", default="0")[0]
+            if lower > upper:
+                raise URDFError(f"limit lower {lower:g} > upper {upper:g}", source=source, key=f"{key}/limit")
+            limits = (float(lower), float(upper))
+    mimic = joint.find("mimic")
+    master = mimic.get("joint") if mimic is not None else None
+    if mimic is not None and not master:
+        raise URDFError("<mimic> names no joint", source=source, key=key)
+    return name, JointInfo(str(jtype), limits, master), parent, child
+
+
+def _check_tree(link_names: list[str], parent_of: Mapping[str, str], children: Mapping[str, list[str]],
+                source: str) -> None:
     roots = [n for n in link_names if n not in parent_of]
     if len(roots) != 1:
         detail = ", ".join(roots) if roots else "none: every link has a parent, so the joints form a loop"
@@ -148,10 +192,25 @@ def check_urdf(xml: str, *, source: str = "<URDF>") -> ElementTree.Element:
         missing = sorted(set(link_names) - reached)
         raise URDFError(f"links not connected to the root {roots[0]!r}: {', '.join(missing)} (a loop)",
                         source=source)
-    for link in links:
-        name = link.get("name", "")
-        if name != roots[0]:
-            _inertial(link, name, source)
-        for k, visual in enumerate(link.findall("visual")):
-            _origin(visual, source, f"link '{name}'/visual[{k}]")
-    return root
+
+
+def _check_locked(joints: Mapping[str, JointInfo], locked: Mapping[str, float], source: str) -> None:
+    """Locked joints exist, move, hold values within their limits; prismatic and mimic joints are locked."""
+    movable = [n for n, j in joints.items() if j.kind != "fixed"]
+    for name, value in locked.items():
+        if name not in joints or joints[name].kind == "fixed":
+            raise UnknownNameError("joint to lock", name, movable, source=f"{source}: locked_joints")
+        number = validate.real(value, source=source, key=f"locked_joints.{name}", error=URDFError)
+        lim = joints[name].limits
+        if lim is not None and not lim[0] - LIMIT_SLACK <= number <= lim[1] + LIMIT_SLACK:
+            unit = "m" if joints[name].kind == "prismatic" else "rad"
+            raise URDFError(f"{number:g} {unit} is outside the joint's limits [{lim[0]:g}, {lim[1]:g}] {unit}",
+                            source=source, key=f"locked_joints.{name}")
+    for name, info in joints.items():
+        if info.kind in LOCKABLE_JOINTS and name not in locked:
+            raise URDFError(f"a {info.kind} joint is supported only when locked (give it in locked_joints with "
+                            "its value in m): the workspace controllers move revolute joints", source=source,
+                            key=f"joint '{name}'")
+        if info.mimics is not None and (name not in locked or info.mimics not in locked):
+            raise URDFError(f"mimics joint {info.mimics!r}: lock both it and {info.mimics!r} (locked_joints); "
+                            "Pinocchio would make it an independent joint", source=source, key=f"joint '{name}'")

@@ -13,6 +13,7 @@ import numpy.typing as npt
 
 from ..control.controllers import Controller, ExactController, PDController, RBFAdaptiveController, RBFNetworks
 from ..control.fitting import fit
+from ..control.posture import PostureTask
 from ..control.rbf import GaussianLayer, centres, widths
 from ..errors import ScenarioError, UnknownNameError
 from ..model.dh import DHTable
@@ -22,7 +23,7 @@ from ..sim.planning import Plan, plan
 from ..sim.plant import ForceSensor, Plant, contact_step
 from ..sim.sampling import tube_samples
 from .scenario import Scenario
-from .schema import CONTROLLERS
+from .schema import CONTROLLERS, MAX_GRID_NODES
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -30,12 +31,17 @@ FloatArray = npt.NDArray[np.float64]
 def make_robot(scenario: Scenario) -> Robot:
     """The true plant of the scenario's ``[robot]`` table."""
     spec = scenario.robot
-    kwargs = {"max_condition": float(spec.get("max_condition", MAX_CONDITION))}
+    max_condition = float(spec.get("max_condition", MAX_CONDITION))
     if "preset" in spec:
-        return Robot.from_dh(DHTable.from_preset(str(spec["preset"])), **kwargs)
+        return Robot.from_dh(DHTable.from_preset(str(spec["preset"])), max_condition=max_condition)
     if "dh" in spec:
-        return Robot.from_dh(DHTable.from_toml(str(spec["dh"])), **kwargs)
-    return Robot.from_urdf(str(spec["urdf"]), ee_frame=str(spec.get("ee_frame", "ee")), **kwargs)
+        return Robot.from_dh(DHTable.from_toml(str(spec["dh"])), max_condition=max_condition)
+    locked = spec.get("locked_joints")
+    if "example_robot_data" in spec:
+        return Robot.from_example_robot_data(str(spec["example_robot_data"]), str(spec["ee_frame"]),
+                                             locked_joints=locked, max_condition=max_condition)
+    return Robot.from_urdf(str(spec["urdf"]), ee_frame=str(spec.get("ee_frame", "ee")), locked_joints=locked,
+                           max_condition=max_condition)
 
 
 def plan_run(scenario: Scenario, robot: Robot) -> Plan:
@@ -47,8 +53,12 @@ def plan_run(scenario: Scenario, robot: Robot) -> Plan:
         if seed.shape != (robot.n,):
             raise ScenarioError(f"must hold {robot.n} angles (one per joint of {robot.name!r}), got {seed.size}",
                                 source=scenario.source, key="robot.ik_seed_deg")
+    rest = scenario.posture.rest_rad
+    if rest is not None and rest.shape != (robot.n,):
+        raise ScenarioError(f"must hold {robot.n} angles (one per joint of {robot.name!r}), got {rest.size}",
+                            source=scenario.source, key="posture.rest_deg")
     return plan(robot, scenario.trajectory, scenario.wall, scenario.impedance, scenario.duration_s,
-                start=scenario.start, ik_seed_rad=seed)
+                start=scenario.start, ik_seed_rad=seed, rest_rad=rest)
 
 
 def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan) -> Controller:
@@ -62,6 +72,10 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan)
         raise UnknownNameError("controller", kind, CONTROLLERS)
     opt = scenario.rbf
     n = robot.n
+    if opt.centres == "grid" and opt.nodes ** (2 * n) > MAX_GRID_NODES:  # z = [q; q̇] has 2n inputs
+        raise ScenarioError(f"a grid of {opt.nodes} per input is {opt.nodes}^{2 * n} = {opt.nodes ** (2 * n):,} "
+                            f"nodes on z = [q; q̇] of {n} joints; at most {MAX_GRID_NODES:,}: use 'path' centres",
+                            source=scenario.source, key="controller.rbf.nodes")
     q_path, dq_path = run_plan.q_path_rad, run_plan.dq_path_rad_s
     z_path = np.hstack((q_path, dq_path))
     layers = []
@@ -115,13 +129,14 @@ class Parts:
     sensor: ForceSensor
     timing: Timing
     reference: SampledReference
+    posture: PostureTask | None = None
 
     def loop(self, *, log_true_matrices: bool = True) -> ClosedLoop:
         """The :class:`~rbfcontrol.sim.loop.ClosedLoop` of these parts."""
         sc, p = self.scenario, self.plan
         return ClosedLoop(self.robot, self.controller, sc.impedance, sc.wall, self.reference, self.plant,
                           self.sensor, self.timing, StartState(p.q0_rad, p.dq0_rad_s, p.x_d0_m, p.dx_d0_m_s),
-                          payload=sc.payload, log_true_matrices=log_true_matrices)
+                          payload=sc.payload, posture=self.posture, log_true_matrices=log_true_matrices)
 
 
 def build(scenario: Scenario, controller: str | Controller | None = None, *, plant: PlantLike | None = None
@@ -137,7 +152,12 @@ def build(scenario: Scenario, controller: str | Controller | None = None, *, pla
         ctrl = make_controller(scenario, controller or scenario.controller, robot, run_plan)
     substeps = plant_substeps(scenario, robot, run_plan.q_path_rad)
     timing = Timing(dt_s=scenario.dt_s, steps=round(scenario.duration_s / scenario.dt_s), substeps=substeps)
+    posture = None
+    if robot.n > 3 and run_plan.rest_rad is not None and run_plan.rest_inertia_kg_m2 is not None:
+        opt = scenario.posture
+        posture = PostureTask(run_plan.rest_rad, run_plan.rest_inertia_kg_m2, opt.stiffness_1_s2, opt.damping_1_s,
+                              opt.gravity_compensation)
     return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=ctrl,
                  plant=plant if plant is not None else Plant(robot, scenario.wall, scenario.integrator),
                  sensor=ForceSensor(scenario.sensor, scenario.seed), timing=timing,
-                 reference=SampledReference.of(scenario.trajectory, timing))
+                 reference=SampledReference.of(scenario.trajectory, timing), posture=posture)

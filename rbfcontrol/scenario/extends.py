@@ -11,6 +11,7 @@ from .. import validate as v
 from ..errors import ScenarioError, UnknownNameError
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
+ARM_KEYS = ("preset", "dh", "urdf", "example_robot_data")  # keys of [robot] that choose the arm
 
 
 def scenario_names() -> list[str]:
@@ -38,7 +39,8 @@ def scenario_path(name_or_path: str | Path) -> Path:
 
 def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...]) -> dict[str, Any]:
     """``extends = "NAME"`` (a built-in) or ``"file.toml"`` (relative to this file): the base's tables,
-    updated key by key with this file's."""
+    updated key by key with this file's; a ``[robot]`` table that chooses an arm (one of ``ARM_KEYS``)
+    replaces the base's whole ``[robot]`` table (its IK seed and frames belong to the base's arm)."""
     base_name = data.pop("extends", None)
     if base_name is None:
         return data
@@ -58,6 +60,9 @@ def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...])
         for key in ("dh", "urdf"):
             if isinstance(robot.get(key), str):
                 robot[key] = str((base_path.parent / robot[key]).resolve())
+    over_robot = data.get("robot")
+    if isinstance(over_robot, Mapping) and any(k in over_robot for k in ARM_KEYS):
+        base.pop("robot", None)  # a key that chooses the arm replaces the base's whole [robot] table
     return merge(base, data)
 
 

@@ -22,7 +22,8 @@ from ..sim.trajectories import Spiral
 from . import schema
 from .extends import resolve_extends, scenario_path
 
-_TABLES = ("robot", "trajectory", "environment", "impedance", "controller", "simulation", "sensor", "payload")
+_TABLES = ("robot", "trajectory", "environment", "impedance", "controller", "simulation", "sensor", "payload",
+           "posture")
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ class Scenario:
     seed: int = 0
     sensor: SensorFaults = field(default_factory=SensorFaults)
     payload: Payload | None = None
+    posture: schema.PostureOptions = field(default_factory=schema.PostureOptions)
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -74,11 +76,12 @@ class Scenario:
         kind, gains, adaptation, rbf = schema.controller(tables["controller"], s)
         sensor = schema.sensor(tables["sensor"], s)
         payload = schema.payload(tables["payload"], s)
+        posture = schema.posture(tables["posture"], s)
         run = schema.run_settings(tables["simulation"], s)
         return cls(name=name, source=s, robot=robot, trajectory=trajectory, wall=wall, impedance=impedance,
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
-                   sensor=sensor, payload=payload, raw=data)
+                   sensor=sensor, payload=payload, posture=posture, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

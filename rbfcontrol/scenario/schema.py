@@ -19,51 +19,18 @@ from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
+from ..control.posture import DEFAULT_DAMPING_1_S, DEFAULT_STIFFNESS_1_S2
 from ..errors import ScenarioError, UnknownNameError
 from ..model.presets import preset_names
 from ..sim.planning import START_MODES
 from ..sim.plant import INTEGRATORS, Payload, SensorFaults
 from ..sim.trajectories import Spiral
+from .extends import ARM_KEYS
+from .keys import SCHEMA
 
 CONTROLLERS = ("rbf", "pd", "exact")
 _E = ScenarioError
 
-# key: description with its unit -- the schema, printed by `rbfcontrol scenarios --keys`
-SCHEMA: dict[str, dict[str, str]] = {
-    "robot": {"preset": "built-in arm name", "dh": "DH table file (relative to the scenario file)",
-              "urdf": "URDF file", "ee_frame": "end-effector frame of the URDF (default 'ee')",
-              "ik_seed_deg": "[deg] IK seed of the start configuration (default: best-conditioned)",
-              "max_condition": "[-] bound on cond(J) (default 1e3)"},
-    "trajectory": {"kind": "'spiral' (eq. 24)", "center": "[m]", "radius": "[m]", "omega": "[rad/s]",
-                   "z_rate": "[m/s]"},
-    "environment": {"kind": "'wall' (eq. 25) or 'none'", "position": "[m] along the normal",
-                    "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
-    "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
-    "controller": {"kind": "rbf | pd | exact", "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
-                   "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "[kg s²/m²] Γ of D̂_x",
-                   "m": "[kg/m²] M of Ĉ_x", "n": "[N/m] N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",
-                   "projection": "[-] bound on each network's weight norm; 0 = off",
-                   "dead_zone": "[m/s] no adaptation while |r| is below it; 0 = off",
-                   "rbf": "table of network options"},
-    "controller.rbf": {"centres": "line | grid | path | given", "nodes": "[-] nodes (per input for grid)",
-                       "q_box": "[rad] [low, high] of every joint (line, grid)",
-                       "dq_box": "[rad/s] [low, high] of every joint rate (line, grid)",
-                       "width_rule": "fixed | spacing", "width": "[rad or rad/s] b for 'fixed'",
-                       "width_factor": "[-] b = factor × centre spacing for 'spacing'",
-                       "centres_q": "[rad] (l, n) given centres on q",
-                       "centres_z": "[rad, rad/s] (l, 2n) given centres on z",
-                       "initial": "zero | fit: initial weights, or a least-squares fit to Pinocchio's matrices "
-                                  "in a tube around the path (rbfcontrol.control.fitting)",
-                       "fit_samples": "[-] states sampled for initial = 'fit' (default 2000)"},
-    "simulation": {"duration": "[s]", "dt": "[s] control period", "integrator": "rk4 | euler",
-                   "substeps": "[-] plant steps per control period, or 'auto' (default: enough for the wall)",
-                   "start": "equilibrium | reference", "seed": "[-] random seed (noise)"},
-    "sensor": {"noise_std": "[N] standard deviation of white noise on each axis of the measured F_e",
-               "dropout": "[s] [start, end] window in which the force sensor fails",
-               "dropout_mode": "zero | hold: what the failed sensor reads (0 N, or its last value)"},
-    "payload": {"mass": "[kg] point mass added at the tip, unknown to the rbf and pd controllers (exact sees it)",
-                "time": "[s] when it is added", "offset": "[m] its position in the ee frame"},
-}
 TOP_KEYS = ("extends", *(k for k in SCHEMA if k != "controller.rbf"))
 #: Bound on the nodes of a grid layer (l = nodes^inputs): memory and the 1 kHz budget.
 MAX_GRID_NODES = 5000
@@ -134,18 +101,26 @@ def check_steps(duration_s: float, dt_s: float, source: str, key: str) -> None:
                  f"(e.g. {MAX_STEPS * 0.001:g} s at 1 kHz)", source=source, key=key or None)
 
 
+
+
 def robot_spec(tab: Mapping[str, Any], s: str, base_dir: Path | None) -> dict[str, Any]:
-    """The ``[robot]`` table, checked: exactly one of preset, dh, urdf; files resolved against
-    ``base_dir`` (the scenario file's folder)."""
+    """The ``[robot]`` table, checked: exactly one of :data:`ARM_KEYS`; files resolved against ``base_dir``
+    (the scenario file's folder); ``ee_frame`` and ``locked_joints`` only with a URDF."""
     robot = dict(tab)
-    given = [k for k in ("preset", "dh", "urdf") if k in robot]
+    given = [k for k in ARM_KEYS if k in robot]
     if len(given) != 1:
-        raise _E("give exactly one of 'preset', 'dh', 'urdf'", source=s, key="robot")
-    for k in ("preset", "dh", "urdf", "ee_frame"):
+        raise _E(f"give exactly one of {', '.join(repr(k) for k in ARM_KEYS)}", source=s, key="robot")
+    for k in (*ARM_KEYS, "ee_frame"):
         if k in robot and not isinstance(robot[k], str):
             raise _E(f"must be a string, got {robot[k]!r}", source=s, key=f"robot.{k}")
-    if "ee_frame" in robot and "urdf" not in robot:
-        raise _E("goes with 'urdf' only (a preset or DH table ends at frame 'ee')", source=s, key="robot.ee_frame")
+    urdf_like = "urdf" in robot or "example_robot_data" in robot
+    for k in ("ee_frame", "locked_joints"):
+        if k in robot and not urdf_like:
+            raise _E("goes with 'urdf' or 'example_robot_data' only (a preset or DH table ends at frame 'ee' and "
+                     "has revolute joints only)", source=s, key=f"robot.{k}")
+    if "example_robot_data" in robot and "ee_frame" not in robot:
+        raise _E("required with 'example_robot_data' (the frame whose position the controller tracks, e.g. "
+                 "'tool0' of the UR5 or 'panda_hand' of the Panda)", source=s, key="robot.ee_frame")
     if "preset" in robot and robot["preset"] not in preset_names():
         raise UnknownNameError("preset", robot["preset"], preset_names(), source=f"{s}: robot.preset")
     for k in ("dh", "urdf"):
@@ -154,12 +129,43 @@ def robot_spec(tab: Mapping[str, Any], s: str, base_dir: Path | None) -> dict[st
             if not path.is_file():
                 raise _E(f"file not found: {path}", source=s, key=f"robot.{k}")
             robot[k] = str(path)
+    if "locked_joints" in robot:
+        locked = robot["locked_joints"]
+        if not isinstance(locked, Mapping):
+            raise _E(f"must be a table {{ joint = value }}, got {locked!r}", source=s, key="robot.locked_joints")
+        robot["locked_joints"] = {str(name): v.real(value, source=s, key=f"robot.locked_joints.{name}", error=_E)
+                                  for name, value in locked.items()}
     if "ik_seed_deg" in robot:
         robot["ik_seed_deg"] = v.vector(robot["ik_seed_deg"], None, source=s, key="robot.ik_seed_deg", error=_E)
     if "max_condition" in robot:
         robot["max_condition"] = v.real(robot["max_condition"], source=s, key="robot.max_condition", error=_E,
                                         minimum=1.0, strict_minimum=True)
     return robot
+
+
+@dataclass(frozen=True)
+class PostureOptions:
+    """The ``[posture]`` table (redundant arms): rest posture [rad] (None: the start configuration),
+    stiffness k_p [1/s²], damping k_d [1/s], gravity compensation in the null space."""
+
+    rest_rad: np.ndarray | None = None
+    stiffness_1_s2: float = DEFAULT_STIFFNESS_1_S2
+    damping_1_s: float = DEFAULT_DAMPING_1_S
+    gravity_compensation: bool = True
+
+
+def posture(tab: Mapping[str, Any], s: str) -> PostureOptions:
+    """The ``[posture]`` table."""
+    rest = None
+    if "rest_deg" in tab:
+        rest = np.radians(v.vector(tab["rest_deg"], None, source=s, key="posture.rest_deg", error=_E))
+    gravity = tab.get("gravity_compensation", True)
+    if not isinstance(gravity, bool):
+        raise _E(f"must be true or false, got {gravity!r}", source=s, key="posture.gravity_compensation")
+    return PostureOptions(rest_rad=rest,
+                          stiffness_1_s2=number(tab, "stiffness", DEFAULT_STIFFNESS_1_S2, s, "posture", minimum=0.0),
+                          damping_1_s=number(tab, "damping", DEFAULT_DAMPING_1_S, s, "posture", minimum=0.0),
+                          gravity_compensation=gravity)
 
 
 def trajectory(tr: Mapping[str, Any], s: str) -> Spiral:
@@ -236,7 +242,7 @@ def rbf_options(tab: Any, s: str) -> RBFOptions:
         raise _E("centres = 'given' needs both centres_q and centres_z", source=s, key=f"{prefix}.centres")
     if rule != "given" and (given["centres_q"] is not None or given["centres_z"] is not None):
         raise _E(f"given centres go with centres = 'given', not {rule!r}", source=s, key=f"{prefix}.centres")
-    if rule == "grid" and nodes**6 > MAX_GRID_NODES:  # z = [q; q̇] has 6 inputs on a 3-joint arm
+    if rule == "grid" and nodes**6 > MAX_GRID_NODES:  # z = [q; q̇] has 6 inputs on 3 joints (more on more)
         raise _E(f"a grid of {nodes} per input is {nodes}^6 = {nodes**6:,} nodes on z = [q; q̇]; at most "
                  f"{MAX_GRID_NODES:,} (nodes <= {int(MAX_GRID_NODES ** (1 / 6))})", source=s, key=f"{prefix}.nodes")
     return RBFOptions(

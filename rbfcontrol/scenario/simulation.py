@@ -21,6 +21,7 @@ from ..errors import SimulationError
 from ..model.robot import Robot
 from ..sim.loop import Observer, PlantLike
 from ..sim.metrics import compute_metrics
+from ..sim.planning import posture_errors
 from .build import build
 from .scenario import Scenario
 
@@ -73,6 +74,8 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     parts = build(scenario, controller, plant=plant)
     loop = parts.loop(log_true_matrices=log_true_matrices)
     run = loop.run(progress=progress, observer=observer, observer_period_s=observer_period_s)
+    if parts.posture is not None:  # a redundant arm: how far the null space is from where the posture task holds it
+        run.log["posture_error_rad"] = posture_errors(parts.robot, parts.plan, run.log["t"], run.log["q"])
     metrics = compute_metrics(run.log, scenario.dt_s, time.perf_counter() - wall_start, scenario.wall)
     metrics["loop_seconds"] = run.loop_seconds  # the stepping alone, without set-up and planning
     result = Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,

@@ -23,6 +23,9 @@ FloatArray = npt.NDArray[np.float64]
 IK_TOLERANCE_M = 1e-10  # [m] position residual accepted as solved
 IK_DAMPING = 1e-6  # [m²] damping λ² of the least-squares step (J Jᵀ + λ² I)
 IK_ITERATIONS = 100
+IK_POSTURE_ITERATIONS = 200  # Gauss-Newton steps of a redundant arm's posture-optimal IK
+IK_POSTURE_TOLERANCE_RAD = 1e-8  # [rad] null-space step accepted as converged
+REDUNDANT_SEEDS = 32  # seeded random seeds (within the limits) for a redundant arm's start configuration
 SAMPLE_PERIOD_S = 0.01  # [s] the path is checked at 100 Hz
 #: [m] the path must stay this far from the edge of the well-conditioned workspace: the points at
 #: ±TRACKING_MARGIN_M along J's weakest direction must be reachable with cond(J) within the bound too.
@@ -32,18 +35,37 @@ TRACKING_MARGIN_M = 0.02
 MARGIN_EVERY = 2  # the margin is checked at every 2nd sample (2 IK solves a check), the skipped one on failure
 
 
-def inverse_kinematics(robot: Robot, x_m: FloatArray, seed_rad: FloatArray) -> tuple[FloatArray, float]:
+def inverse_kinematics(robot: Robot, x_m: FloatArray, seed_rad: FloatArray, rest_rad: FloatArray | None = None,
+                       weight: FloatArray | None = None) -> tuple[FloatArray, float]:
     """Joint angles [rad] that put the end effector at ``x_m`` [m], from ``seed_rad``, and the final
-    residual [m]. Damped least squares (Levenberg-Marquardt) with a step cap of 0.5 rad."""
+    residual [m]. Damped least squares (Levenberg-Marquardt) with a step cap of 0.5 rad.
+
+    On a redundant arm with a rest posture ``rest_rad``, the solution is instead the one nearest to it in
+    the metric ``weight`` W (n×n, default I): the minimum of ``½ (q − q_rest)ᵀ W (q − q_rest)`` on the
+    self-motion manifold, by Gauss-Newton steps ``δq = W⁻¹ Jᵀ (A + λ² I)⁻¹ e − (d − W⁻¹ Jᵀ A⁻¹ J d)`` with
+    A = J W⁻¹ Jᵀ, d = q − q_rest and e the position error: a damped position step, and the W-orthogonal
+    projection of −d on the null space of J (the damping biases the position step only). With the posture
+    task's metric (:mod:`rbfcontrol.control.posture`) that is the configuration it holds quasi-statically
+    (``W (q_rest − q)`` in the range of Jᵀ)."""
     q = np.array(seed_rad, dtype=float)
     residual = np.inf
-    for _ in range(IK_ITERATIONS):
+    posture = rest_rad is not None and robot.n > 3
+    w_inv = np.linalg.inv(weight) if posture and weight is not None else np.eye(robot.n)
+    for _ in range(IK_POSTURE_ITERATIONS if posture else IK_ITERATIONS):
         err = x_m - robot.position_unchecked(q)
         residual = float(np.linalg.norm(err))
-        if residual < IK_TOLERANCE_M:
-            break
         jac = robot.jacobian_unchecked(q)
-        step = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING * np.eye(3), err)
+        if posture:  # the position step (damped), plus the W-orthogonal null-space step to the optimum
+            d = q - np.asarray(rest_rad)
+            wj = w_inv @ jac.T
+            a = jac @ wj
+            step = wj @ np.linalg.solve(a + IK_DAMPING * np.eye(3), err) - (d - wj @ np.linalg.solve(a, jac @ d))
+            if residual < IK_TOLERANCE_M and float(np.linalg.norm(step)) < IK_POSTURE_TOLERANCE_RAD:
+                break
+        else:
+            if residual < IK_TOLERANCE_M:
+                break
+            step = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING * np.eye(3), err)
         norm = float(np.linalg.norm(step))
         q = q + (step * (0.5 / norm) if norm > 0.5 else step)
     return q, residual
@@ -51,9 +73,9 @@ def inverse_kinematics(robot: Robot, x_m: FloatArray, seed_rad: FloatArray) -> t
 
 def initial_configuration(robot: Robot, x_m: FloatArray, seed_rad: FloatArray | None = None) -> FloatArray:
     """A configuration reaching ``x_m``: from ``seed_rad`` if given, else the best-conditioned solution
-    over a coarse grid of seeds (deterministic), within the joint limits."""
-    seeds = [np.asarray(seed_rad, dtype=float)] if seed_rad is not None else [
-        np.array(s) for s in itertools.product(*[np.linspace(-2.5, 2.5, 5)] * robot.n)]
+    over a deterministic set of seeds within the joint limits (a grid of 5 values per joint on 3 joints;
+    ``REDUNDANT_SEEDS`` seeded samples on more, where a grid would have 5ⁿ points)."""
+    seeds = [np.asarray(seed_rad, dtype=float)] if seed_rad is not None else _seeds(robot)
     best, best_cond = None, np.inf
     for seed in seeds:
         q, residual = inverse_kinematics(robot, x_m, seed)
@@ -66,6 +88,16 @@ def initial_configuration(robot: Robot, x_m: FloatArray, seed_rad: FloatArray | 
         raise UnreachableTrajectoryError(f"at t = 0.00 s no joint configuration reaches the start point "
                                          f"{np.round(x_m, 4).tolist()} m within the joint limits", time_s=0.0)
     return best
+
+
+def _seeds(robot: Robot) -> list[FloatArray]:
+    if robot.n <= 3:
+        return [np.array(s) for s in itertools.product(*[np.linspace(-2.5, 2.5, 5)] * robot.n)]
+    low = np.where(np.isfinite(robot.q_lower_rad), robot.q_lower_rad, -np.pi)
+    high = np.where(np.isfinite(robot.q_upper_rad), robot.q_upper_rad, np.pi)
+    rng = np.random.default_rng(0)
+    return [np.clip(np.zeros(robot.n), low, high), 0.5 * (low + high),
+            *(rng.uniform(low, high) for _ in range(REDUNDANT_SEEDS))]
 
 
 def _within_limits(robot: Robot, q: FloatArray) -> bool:
@@ -86,7 +118,8 @@ def impedance_path(reference: Spiral, model: ImpedanceModel, wall: Wall, duratio
 
 
 def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: FloatArray,
-               margin_m: float = TRACKING_MARGIN_M) -> FloatArray:
+               margin_m: float = TRACKING_MARGIN_M, rest_rad: FloatArray | None = None,
+               weight: FloatArray | None = None) -> FloatArray:
     """Solve IK along ``path_m`` (continuation from ``q0_rad``); return the joint path (N, n).
 
     Raises:
@@ -97,7 +130,7 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
     q = np.array(q0_rad, dtype=float)
     out = np.empty((len(times_s), robot.n))
     for i, (t, x) in enumerate(zip(times_s, path_m, strict=True)):
-        q, residual = inverse_kinematics(robot, x, q)
+        q, residual = inverse_kinematics(robot, x, q, rest_rad, weight)
         where = f"at t = {t:.2f} s the path point {np.round(x, 4).tolist()} m"
         if residual > 1e-6:
             raise UnreachableTrajectoryError(f"{where} is out of reach (IK residual {residual:.3g} m)",

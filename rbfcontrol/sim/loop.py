@@ -5,7 +5,9 @@ Per control period dt (1 kHz by default), at t_k = k dt (:class:`ClosedLoop`):
 
 1. measure q, q̇ → x, ẋ = J q̇ (eq. 2), the contact force F_e (eq. 25) through the sensor model;
 2. impedance model (eq. 16): x_d, ẋ_d and ẍ_d from x_c(t_k) and the measured F_e;
-3. controller (eq. 21) → F_x, joint torque τ = Jᵀ F_x (eq. 4), held over the period (zero-order hold);
+3. controller (eq. 21) → F_x, joint torque τ = Jᵀ F_x (eq. 4), plus on a redundant arm the posture task
+   through the null space, τ = Jᵀ F_x + Nᵀ τ₀ (:mod:`rbfcontrol.control.posture`), held over the period
+   (zero-order hold);
 4. log the row (and Pinocchio's true D_x, C_x, G_x beside the learned ones);
 5. plant (:mod:`rbfcontrol.sim.plant`): RK4 or Euler on Pinocchio's ABA with the wall's reaction, in
    ``timing.substeps`` steps;
@@ -35,6 +37,7 @@ from ..control.controllers import Controller, ExactController, Measurement, RBFA
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.kernels import impedance_advance, impedance_outputs
+from ..control.posture import PostureTask
 from ..errors import SingularityError
 from ..model.robot import Robot
 from .plant import ForceSensor, Payload, add_payload
@@ -149,14 +152,18 @@ class ClosedLoop:
         timing: control period, number of periods, plant steps per period.
         start: the state at t = 0.
         payload: a point mass attached at the tip mid-run, or None.
+        posture: the posture task of a redundant arm (n > 3), or None.
         log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for the learned-vs-true log (the
             ``exact`` controller needs them anyway).
     """
 
     def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
-                 start: StartState, *, payload: Payload | None = None, log_true_matrices: bool = True) -> None:
+                 start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
+                 log_true_matrices: bool = True) -> None:
         self.robot = robot
+        self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
+        self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.ctrl, self.kind = controller, controller.name
         self.wall = wall
         self.need_true = log_true_matrices or isinstance(controller, ExactController)
@@ -201,7 +208,7 @@ class ClosedLoop:
         t = k * self.dt
         if k == self.payload_step and self.payload is not None:
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
-        pin.computeJointJacobians(model, data, q)
+        pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
         x = pin.updateFramePlacement(model, data, fid).translation.copy()
         jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
         dx = jac @ dq
@@ -211,13 +218,16 @@ class ClosedLoop:
         # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
         x_d, dx_d, ddx_d = impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
                                              self.inv_m, self.b_m, self.k_m)
-        true = None
-        if self.need_true:
-            true = robot.workspace_dynamics_unchecked(q, dq, jac)
+        true = ops = None
+        if self.need_true or self.posture is not None:
+            ops = robot.operational_space_unchecked(q, dq, jac)
+            true = (ops.lam, ops.mu, ops.p) if self.need_true else None
         ctrl = self.ctrl
         f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                      true_matrices=true), x_d, dx_d, ddx_d)
         tau = jac.T @ f_x
+        if self.posture is not None and ops is not None:
+            tau = self.posture.joint_torque(jac, tau, q, dq, ops)
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
         log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
         if true is not None:

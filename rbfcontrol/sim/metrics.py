@@ -49,6 +49,8 @@ def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float
         "final_err_Dx": float(log["err_Dx"][-1]) if steps else math.nan,
         "final_err_Cx": float(log["err_Cx"][-1]) if steps else math.nan,
         "chattering_N_per_s": chatter,
+        # a redundant arm's null space against the posture task's equilibrium (NaN on 3 joints)
+        "rms_posture_error_rad": rms(log["posture_error_rad"]) if "posture_error_rad" in log else math.nan,
         "steps": steps,
         "sim_seconds": steps * dt_s,
         "wall_seconds": wall_seconds,

@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel, contact_equilibrium
-from ..errors import NotSquareError
+from ..control.posture import null_space_part, posture_metric
 from ..model.robot import Robot
 from .feasibility import SAMPLE_PERIOD_S, check_path, impedance_path, initial_configuration
 from .trajectories import Spiral
@@ -44,6 +44,10 @@ class Plan:
         x_d0_m, dx_d0_m_s: impedance trajectory at t = 0 [m], [m/s] (3,).
         path: the task-space path (:class:`Path`).
         q_path_rad, dq_path_rad_s: its inverse kinematics (N, n) [rad], [rad/s].
+        rest_rad: on a redundant arm (n > 3), the rest posture the inverse kinematics held the null space
+            at (the posture task's, :mod:`rbfcontrol.control.posture`); None on 3 joints.
+        rest_inertia_kg_m2: D(q_rest) (n×n) [kg m²], which shapes the posture task's gains and the metric of
+            the inverse kinematics (:func:`rbfcontrol.control.posture.posture_metric`).
     """
 
     q0_rad: FloatArray
@@ -53,6 +57,8 @@ class Plan:
     path: Path
     q_path_rad: FloatArray
     dq_path_rad_s: FloatArray
+    rest_rad: FloatArray | None = None
+    rest_inertia_kg_m2: FloatArray | None = None
 
 
 def task_path(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, duration_s: float,
@@ -77,21 +83,48 @@ def start_point(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel,
 
 
 def plan(robot: Robot, reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, duration_s: float, *,
-         start: str = "equilibrium", ik_seed_rad: FloatArray | None = None) -> Plan:
+         start: str = "equilibrium", ik_seed_rad: FloatArray | None = None, rest_rad: FloatArray | None = None
+         ) -> Plan:
     """Feasibility before the run: the start state and the joint path along :func:`task_path`.
 
+    On a redundant arm the path's inverse kinematics holds the null space at the rest posture ``rest_rad``
+    [rad] (default: the start configuration), as the posture task will.
+
     Raises:
-        NotSquareError: the arm has not 3 joints (the workspace controllers need a square Jacobian).
+        TooFewJointsError: the arm has fewer than 3 joints.
         UnreachableTrajectoryError: the path leaves the reach, a joint limit or the well-conditioned
             workspace, with the time at which it does.
     """
-    if robot.n != 3:
-        raise NotSquareError(f"the workspace controllers need a 3-joint arm; {robot.name!r} has {robot.n}")
+    robot.require_task_joints()
     x_d0, dx_d0 = start_point(reference, wall, impedance, start)
     q0 = initial_configuration(robot, x_d0, ik_seed_rad)
+    rest = inertia = None
+    if robot.n > 3:
+        rest = q0.copy() if rest_rad is None else np.asarray(rest_rad, dtype=float)
+        inertia = robot.mass_matrix_unchecked(rest)
     path = task_path(reference, wall, impedance, duration_s)
-    q_path = check_path(robot, path.times_s, path.x_m, q0)
-    dq_path = np.array([np.linalg.solve(robot.jacobian_unchecked(q), v) for q, v in zip(q_path, path.dx_m_s,
-                                                                                          strict=True)], dtype=float)
-    dq0 = np.asarray(np.linalg.solve(robot.jacobian_unchecked(q0), dx_d0), dtype=float)
-    return Plan(q0, dq0, x_d0, dx_d0, path, q_path, dq_path)
+    q_path = check_path(robot, path.times_s, path.x_m, q0, rest_rad=rest,
+                        weight=None if inertia is None else posture_metric(inertia))
+    dq_path = np.array([joint_velocity(robot, q, v) for q, v in zip(q_path, path.dx_m_s, strict=True)], dtype=float)
+    dq0 = joint_velocity(robot, q0, dx_d0)
+    return Plan(q0, dq0, x_d0, dx_d0, path, q_path, dq_path, rest, inertia)
+
+
+def posture_errors(robot: Robot, run_plan: Plan, t_s: FloatArray, q_rad: FloatArray) -> FloatArray:
+    """The null-space posture error [rad] (N,) of a run's joint angles ``q_rad`` (N, n) at times ``t_s``:
+    ``‖(I − J⁺ J)(q − q_plan(t))‖``, the part of the deviation from the planned configuration (the posture
+    task's quasi-static equilibrium, linearly interpolated between the plan's samples) that does not move
+    the end effector."""
+    times = run_plan.path.times_s
+    planned = np.column_stack([np.interp(t_s, times, column) for column in run_plan.q_path_rad.T])
+    return np.array([float(np.linalg.norm(null_space_part(robot.jacobian_unchecked(q), q - q_star)))
+                     for q, q_star in zip(q_rad, planned, strict=True)])
+
+
+def joint_velocity(robot: Robot, q_rad: FloatArray, dx_m_s: FloatArray) -> FloatArray:
+    """q̇ [rad/s] that moves the end effector at ``dx_m_s`` [m/s]: J⁻¹ ẋ on 3 joints, the least-norm J⁺ ẋ
+    (no null-space motion) on more."""
+    jac = robot.jacobian_unchecked(q_rad)
+    if robot.n == 3:
+        return np.asarray(np.linalg.solve(jac, dx_m_s), dtype=float)
+    return np.asarray(jac.T @ np.linalg.solve(jac @ jac.T, dx_m_s), dtype=float)

@@ -78,6 +78,7 @@ class Plant:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
+        self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.has_wall = wall is not None and wall.stiffness_n_m > 0
         self.normal = wall.normal_array if wall is not None else np.zeros(3)
         self.wall_pos = wall.position_m if wall is not None else 0.0
@@ -85,8 +86,11 @@ class Plant:
         self.rk4 = integrator == "rk4"
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall."""
+        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
+        joint angles [rad], mapped to Pinocchio's configuration for continuous joints)."""
         model, data = self.model, self.data
+        if self.config is not None:
+            q = self.config(q)
         if self.has_wall:
             pin.forwardKinematics(model, data, q)
             depth = self.normal.dot(pin.updateFramePlacement(model, data, self.fid).translation) - self.wall_pos
@@ -126,7 +130,7 @@ def contact_step(robot: Robot, wall: Wall | None, q_path: FloatArray) -> Contact
     masses = []
     for q in q_path[:: max(1, len(q_path) // 200)]:
         jac = robot.jacobian_unchecked(q)
-        mass = pin.crba(robot.model, robot.data, q)
+        mass = pin.crba(robot.model, robot.data, robot.config(q))
         masses.append(1.0 / float(n @ jac @ np.linalg.solve(mass, jac.T @ n)))
     m_n = min(masses)
     omega = math.sqrt(wall.stiffness_n_m / m_n)

@@ -87,10 +87,8 @@ class LiveViewer(_Live):
             x_c = np.array([self.trajectory.evaluate(float(t))[0] for t in times])
             peak = float(quasi_static_force(x_c, scenario.impedance, scenario.wall).max()) \
                 if scenario.wall is not None else 0.0
-            import pinocchio as pin
-
             self.scene = Scene(self.vis, robot, scenario.wall, {"ref": x_c}, force_scale_n_per_m(peak),
-                               joint_positions(robot, pin.neutral(robot.model)[None, :]))
+                               joint_positions(robot, np.zeros((1, robot.n))))
         except BaseException:
             self.close()
             raise

@@ -120,7 +120,7 @@ def _page(run: ViewedRun) -> str:
         raise InputError("the run has no logged step to show")
     window = _RecordingWindow()
     vis = meshcat.Visualizer(window=window)
-    _, scale = build_scene(vis, run, animate=True)
+    _, scale = build_scene(vis, run, animate=True, meshes="compact")
     script = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
     if "</script" in script.lower():  # would end the inline script early
         raise ViewerError("meshcat's main.min.js contains '</script': cannot inline it")

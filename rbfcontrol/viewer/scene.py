@@ -135,14 +135,13 @@ class Scene:
     """
 
     def __init__(self, vis: meshcat.Visualizer, robot: Robot, wall: Wall | None, paths: Mapping[str, FloatArray],
-                 force_scale: float, seen: FloatArray) -> None:
-        import pinocchio as pin
+                 force_scale: float, seen: FloatArray, meshes: str = "visual") -> None:
         from pinocchio.visualize import MeshcatVisualizer
 
-        self.vis, self.force_scale = vis, force_scale
+        self.vis, self.force_scale, self.robot = vis, force_scale, robot
         self.root = vis[ROOT]
         self.fallback_axis = wall.normal_array if wall is not None else np.array([1.0, 0.0, 0.0])
-        visual_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf_xml, pin.GeometryType.VISUAL)
+        visual_model = _geometry(robot, meshes)
         self.arm = MeshcatVisualizer(robot.model, None, visual_model)
         self.arm.initViewer(viewer=vis)
         self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
@@ -217,7 +216,7 @@ class Scene:
         root = vis[ROOT]
         self.arm.viewer = vis  # MeshcatVisualizer.display writes through .viewer
         try:
-            self.arm.display(np.asarray(q, dtype=float))
+            self.arm.display(self.robot.config(np.asarray(q, dtype=float)))
         finally:
             self.arm.viewer = self.vis
         for key, p in (("ref", x_c), ("imp", x_d), ("act", x)):
@@ -239,6 +238,17 @@ class Scene:
         root["force/head"].set_transform(_translation([0.0, length + 0.5 * _HEAD_LENGTH_M, 0.0]))
 
 
+def _geometry(robot: Robot, meshes: str) -> Any:
+    """The arm's geometry to draw: ``visual``, or ``compact``: the URDF's collision meshes where its visuals
+    are mesh files (a real arm's visual meshes weigh megabytes in a self-contained page; its collision
+    meshes a few hundred kB) and it has collision geometry, else the visuals."""
+    visual = robot.geometry("visual")
+    if meshes != "compact" or not any(g.meshPath for g in visual.geometryObjects):
+        return visual
+    collision = robot.geometry("collision")
+    return collision if len(collision.geometryObjects) else visual
+
+
 def frame_rows(t_s: FloatArray) -> tuple[npt.NDArray[np.intp], float]:
     """Indices of the logged rows (times ``t_s`` [s]) shown as frames, and the frame rate [1/s] they give:
     every ``step``-th row, ``step`` the whole number of log steps nearest to 1 / ``FRAME_RATE_HZ``."""
@@ -253,13 +263,14 @@ def joint_positions(robot: Robot, q_rad: FloatArray) -> FloatArray:
 
     model, data, out = robot.model, robot.model.createData(), [np.zeros((1, 3))]
     for q in q_rad:
-        pin.forwardKinematics(model, data, q)
+        pin.forwardKinematics(model, data, robot.config(np.asarray(q, dtype=float)))
         out.append(np.array([m.translation for m in data.oMi[1:]]))
         out.append(pin.updateFramePlacement(model, data, robot.ee_id).translation[None, :].copy())
     return np.vstack(out)
 
 
-def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool) -> tuple[Scene, float]:
+def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool, meshes: str = "visual"
+                ) -> tuple[Scene, float]:
     """Draw ``run`` on ``vis`` (static parts, first pose, and the animation if ``animate``).
 
     Returns the scene and the arrow scale [N/m]."""
@@ -271,7 +282,7 @@ def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool) -> tu
     rows, fps = frame_rows(t)
     arrow_tips = log["x"][rows] + log["F_e"][rows] / scale
     scene = Scene(vis, run.robot, run.wall, paths, scale,
-                  np.vstack((joint_positions(run.robot, log["q"][rows]), arrow_tips)))
+                  np.vstack((joint_positions(run.robot, log["q"][rows]), arrow_tips)), meshes)
     scene.pose(log["q"][0], log["x"][0], log["x_d"][0], log["x_c"][0], log["F_e"][0])
     if animate:
         anim = Animation(default_framerate=fps)

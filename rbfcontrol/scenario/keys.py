@@ -1,0 +1,49 @@
+"""The scenario file's keys, each with its unit or meaning: the schema the parsers of :mod:`.schema`
+check against, printed by ``rbfcontrol scenarios --keys`` (and in ``docs/scenario-file.md``)."""
+
+from __future__ import annotations
+
+#: table: {key: description with its unit}
+SCHEMA: dict[str, dict[str, str]] = {
+    "robot": {"preset": "built-in arm name (a DH table shipped with the package)",
+              "dh": "DH table file (relative to the scenario file)",
+              "urdf": "URDF file (relative to the scenario file); its package:// meshes resolve against its folder",
+              "example_robot_data": "a robot name example-robot-data's loader knows (e.g. 'ur5', 'panda')",
+              "ee_frame": "end-effector frame of a URDF (default 'ee'; required with example_robot_data)",
+              "locked_joints": "[rad or m] { joint = value }: joints held fixed (grippers, joints outside the arm)",
+              "ik_seed_deg": "[deg] IK seed of the start configuration (default: best-conditioned)",
+              "max_condition": "[-] bound on cond(J) (default 1e3)"},
+    "trajectory": {"kind": "'spiral' (eq. 24)", "center": "[m]", "radius": "[m]", "omega": "[rad/s]",
+                   "z_rate": "[m/s]"},
+    "environment": {"kind": "'wall' (eq. 25) or 'none'", "position": "[m] along the normal",
+                    "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
+    "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
+    "controller": {"kind": "rbf | pd | exact", "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
+                   "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "[kg s²/m²] Γ of D̂_x",
+                   "m": "[kg/m²] M of Ĉ_x", "n": "[N/m] N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",
+                   "projection": "[-] bound on each network's weight norm; 0 = off",
+                   "dead_zone": "[m/s] no adaptation while |r| is below it; 0 = off",
+                   "rbf": "table of network options"},
+    "controller.rbf": {"centres": "line | grid | path | given", "nodes": "[-] nodes (per input for grid)",
+                       "q_box": "[rad] [low, high] of every joint (line, grid)",
+                       "dq_box": "[rad/s] [low, high] of every joint rate (line, grid)",
+                       "width_rule": "fixed | spacing", "width": "[rad or rad/s] b for 'fixed'",
+                       "width_factor": "[-] b = factor × centre spacing for 'spacing'",
+                       "centres_q": "[rad] (l, n) given centres on q",
+                       "centres_z": "[rad, rad/s] (l, 2n) given centres on z",
+                       "initial": "zero | fit: initial weights, or a least-squares fit to Pinocchio's matrices "
+                                  "in a tube around the path (rbfcontrol.control.fitting)",
+                       "fit_samples": "[-] states sampled for initial = 'fit' (default 2000)"},
+    "simulation": {"duration": "[s]", "dt": "[s] control period", "integrator": "rk4 | euler",
+                   "substeps": "[-] plant steps per control period, or 'auto' (default: enough for the wall)",
+                   "start": "equilibrium | reference", "seed": "[-] random seed (noise)"},
+    "sensor": {"noise_std": "[N] standard deviation of white noise on each axis of the measured F_e",
+               "dropout": "[s] [start, end] window in which the force sensor fails",
+               "dropout_mode": "zero | hold: what the failed sensor reads (0 N, or its last value)"},
+    "posture": {"rest_deg": "[deg] rest posture of a redundant arm's null-space task (default: the start)",
+                "stiffness": "[1/s²] k_p of τ₀ = D (k_p (q_rest − q) − k_d q̇) + G, applied through Nᵀ (n > 3 only)",
+                "damping": "[1/s] k_d of the posture task",
+                "gravity_compensation": "true | false: G(q) in τ₀ (default true; the null space sags without)"},
+    "payload": {"mass": "[kg] point mass added at the tip, unknown to the rbf and pd controllers (exact sees it)",
+                "time": "[s] when it is added", "offset": "[m] its position in the ee frame"},
+}
