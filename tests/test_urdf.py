@@ -10,6 +10,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 import dh_reference as ref
+import example_robot_data  # a hard dependency (pyproject): a broken install fails here, it does not skip
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -90,7 +91,6 @@ def test_generated_urdf_carries_every_link_mass_and_the_table_gravity(name: str,
 
 @pytest.fixture(scope="module")
 def example_robots() -> dict[str, object]:
-    example_robot_data = pytest.importorskip("example_robot_data")
     return {"ur5": example_robot_data.load("ur5"), "panda": example_robot_data.load("panda")}
 
 
