@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Installs Debian's Chromium for the viewer's browser tests (tests/test_viewer.py) when it is missing.
-# Called by .ci/run and the README's test command; safe to run again (it does nothing when
-# /usr/bin/chromium exists). When it cannot install (not root and no password-less sudo, no apt, or apt
-# fails) it says so on stderr and still exits 0, so that the test command goes on: the browser tests
-# then skip and say why.
+# Called by the README's test command (which .ci/run runs), never by the tests themselves; safe to run
+# again (it does nothing when /usr/bin/chromium exists). When it cannot install (not root and no
+# password-less sudo, no apt, or apt fails) it says so on stderr and still exits 0, so that the test
+# command goes on: the browser tests then skip and say why (under CI=true, as .ci/run sets, they fail).
 set -uo pipefail
 
 if [ -x /usr/bin/chromium ]; then

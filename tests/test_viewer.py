@@ -1,9 +1,10 @@
 """The meshcat viewer: the recorded page in headless Chromium (drawn, moving, offline, small) and the
 live viewer's servers (127.0.0.1 only, none left behind).
 
-The browser tests need Debian's Chromium; when it is missing the ``browser`` fixture runs
-``tests/setup_chromium.sh`` and skips, saying why, only if that cannot install it. Every Chromium run
-has a timeout and resolves no host name (``--host-resolver-rules``), so nothing leaves the machine.
+The browser tests need Debian's Chromium, which the README's test command installs
+(``tests/setup_chromium.sh``); the tests never install anything. Without it they skip, saying why, except
+under ``CI=true`` (``.ci/run``), where a missing browser fails them. Every Chromium run has a timeout and
+resolves no host name (``--host-resolver-rules``), so nothing leaves the machine.
 """
 
 from __future__ import annotations
@@ -73,21 +74,21 @@ def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-@pytest.fixture(scope="module")
-def browser() -> str:
-    """Chromium's path; installs it with tests/setup_chromium.sh if missing, skips if that fails."""
+def find_chromium() -> str:
+    """Chromium's path; skips the test when it is missing, or fails it under ``CI=true``."""
     found = shutil.which("chromium")
     if found is None:
-        setup = Path(__file__).with_name("setup_chromium.sh")
-        try:
-            proc = subprocess.run(["bash", str(setup)], capture_output=True, text=True, timeout=900)
-            why = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
-        except subprocess.TimeoutExpired:
-            why = "tests/setup_chromium.sh timed out"
-        found = shutil.which("chromium")
-        if found is None:
-            pytest.skip(f"Chromium is not installed and tests/setup_chromium.sh could not install it: {why}")
+        why = ("Chromium is not installed: the README's test command installs it (bash tests/setup_chromium.sh), "
+               "the tests do not")
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{why}; CI=true, where the viewer's browser tests must run")
+        pytest.skip(why)
     return found
+
+
+@pytest.fixture(scope="module")
+def browser() -> str:
+    return find_chromium()
 
 
 # --- helpers -----------------------------------------------------------------------------------------
@@ -220,6 +221,19 @@ def _view(args: list[str]) -> Iterator[tuple[subprocess.Popen[str], str]]:
 
 
 # --- tests -------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("ci", "outcome"), [(None, pytest.skip.Exception), ("false", pytest.skip.Exception),
+                                             ("true", pytest.fail.Exception)], ids=["no CI", "CI=false", "CI=true"])
+def test_a_missing_chromium_skips_the_browser_tests_and_fails_them_under_ci_true(
+        ci: str | None, outcome: type[BaseException], monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    if ci is None:
+        monkeypatch.delenv("CI", raising=False)
+    else:
+        monkeypatch.setenv("CI", ci)
+    with pytest.raises(outcome, match="Chromium is not installed: the README's test command installs it"):
+        find_chromium()
+
+
 def test_importing_rbfcontrol_does_not_import_meshcat() -> None:
     code = ("import sys, rbfcontrol, rbfcontrol.scenario.simulation, rbfcontrol.app.run, rbfcontrol.app.cli; "
             "assert 'meshcat' not in sys.modules, 'meshcat was imported'")
@@ -310,7 +324,7 @@ def test_recorded_animation_has_a_frame_every_40_ms_of_simulated_time(paper_run:
 
 
 def test_recorded_page_requests_nothing_over_the_network_in_chromium(
-        paper_run: tuple[Result, Path], browser: str, tmp_path: Path) -> None:
+        browser: str, paper_run: tuple[Result, Path], tmp_path: Path) -> None:
     """Chromium's net log of the page holds no request it made (checked to see one that a page makes)."""
     import json
 
@@ -330,7 +344,7 @@ def test_recorded_page_requests_nothing_over_the_network_in_chromium(
 
 
 def test_recorded_page_draws_the_arm_and_it_moves_between_two_instants(
-        paper_run: tuple[Result, Path], browser: str, tmp_path: Path) -> None:
+        browser: str, paper_run: tuple[Result, Path], tmp_path: Path) -> None:
     page = paper_run[1] / "viewer.html"
     (first, console), (second, _) = (_screenshot(browser, page, t_s, tmp_path) for t_s in (0.5, 1.5))
     assert first.shape == second.shape == (WINDOW[1], WINDOW[0], 3)
@@ -343,7 +357,7 @@ def test_recorded_page_draws_the_arm_and_it_moves_between_two_instants(
 
 
 def test_recorded_page_runs_its_script_and_pauses_at_the_time_in_its_address(
-        paper_run: tuple[Result, Path], browser: str, tmp_path: Path) -> None:
+        browser: str, paper_run: tuple[Result, Path], tmp_path: Path) -> None:
     page = paper_run[1] / "viewer.html"
     proc = _chromium(browser, [f"--virtual-time-budget={VIRTUAL_TIME_MS}", "--dump-dom",
                                f"{page.as_uri()}#t=2.25"], tmp_path)
