@@ -7,7 +7,10 @@ The real-signal tests run ``python -m rbfcontrol.app.cli simulate ...`` in a sub
 When depends on where the child is, not on a guess of its speed: a ``sitecustomize`` module on the
 child's PYTHONPATH starts a watcher thread that reads the main thread's stack and writes a marker file
 once the child is inside the function of interest (``simulate``'s loop past step 500, or ``plan``).
-The watcher only reads; the command and its code path are unchanged.
+The watcher only reads; the command and its code path are unchanged. The interrupted run is 60 s of a
+flat circle (``drift-circle-60s``): after the marker at step 500, 59 500 control periods remain, over a
+second even at 50× real time, while the signal follows the marker within milliseconds. No condition
+on the wall time.
 """
 
 from __future__ import annotations
@@ -33,10 +36,12 @@ from rbfcontrol.scenario.simulation import Result, simulate
 from rbfcontrol.sim.loop import PROGRESS_EVERY
 
 EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
-DT_S = 0.001  # [s] the paper scenario's control period
-DURATION_S = 10.0  # [s]
+DT_S = 0.001  # [s] the control period of both scenarios
+DURATION_S = 10.0  # [s] of the paper scenario (its spiral leaves the reach after about 15 s)
+#: the run interrupted in its loop: a flat circle that stays in reach, long enough that the loop cannot
+#: end between the marker and the signal on any machine (59 500 steps left after MIN_STEP)
+LOOP_SCENARIO, LOOP_DURATION_S = "drift-circle-60s", 60.0
 MIN_STEP = 500  # the loop is past its first 0.5 s simulated (every kernel compiled and loaded)
-MIN_WALL_S = 1.5  # [s] and the child has run at least this long
 CHILD_TIMEOUT_S = 120.0  # [s] generous: a cold numba cache compiles the kernels first (~6 s)
 WATCH_PERIOD_S = 0.002  # [s] how often the watcher looks at the child's stack
 MAX_ATTEMPTS = 1  # SIGINTs tried in the loop: simulate() turns SIGINT into a flag, nothing is retried
@@ -72,9 +77,9 @@ if _function and _marker:
 '''
 
 
-def _command(out: Path) -> list[str]:
-    return [sys.executable, "-m", "rbfcontrol.app.cli", "simulate", "--scenario", "paper", "--duration",
-            str(DURATION_S), "--out", str(out), "--no-figures", "--no-viewer", "--quiet"]
+def _command(out: Path, scenario: str = "paper", duration_s: float = DURATION_S) -> list[str]:
+    return [sys.executable, "-m", "rbfcontrol.app.cli", "simulate", "--scenario", scenario, "--duration",
+            str(duration_s), "--out", str(out), "--no-figures", "--no-viewer", "--quiet"]
 
 
 def _default_sigint() -> None:
@@ -83,10 +88,10 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _interrupt_when(tmp_path: Path, function: str, file: str, min_k: int | None = None,
-                    min_wall_s: float = 0.0) -> tuple[subprocess.CompletedProcess[str], Path, float]:
-    """Run the command; send SIGINT once the child is in ``function`` (and has run ``min_wall_s``).
-    Returns the finished process, its --out folder and the wall time [s] at which SIGINT was sent."""
+def _interrupt_when(tmp_path: Path, function: str, file: str, min_k: int | None = None, scenario: str = "paper",
+                    duration_s: float = DURATION_S) -> tuple[subprocess.CompletedProcess[str], Path, int | None]:
+    """Run the command; send SIGINT as soon as the child is in ``function`` (at a step k >= ``min_k``).
+    Returns the finished process, its --out folder and the step k the watcher saw (None without min_k)."""
     watch_dir, out, marker = tmp_path / "watch", tmp_path / "out", tmp_path / "marker"
     watch_dir.mkdir()
     (watch_dir / "sitecustomize.py").write_text(WATCHER)
@@ -95,24 +100,24 @@ def _interrupt_when(tmp_path: Path, function: str, file: str, min_k: int | None 
     if min_k is not None:
         env["WATCH_MIN_K"] = str(min_k)
     start = time.monotonic()
-    proc = subprocess.Popen(_command(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=_default_sigint)
+    proc = subprocess.Popen(_command(out, scenario, duration_s), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, preexec_fn=_default_sigint)
     try:
-        while not marker.exists() or time.monotonic() - start < min_wall_s:
+        while not marker.exists():
             if proc.poll() is not None:
                 stdout, stderr = proc.communicate()
                 pytest.fail(f"the child ended (status {proc.returncode}) before reaching {function}: {stderr}")
             if time.monotonic() - start > CHILD_TIMEOUT_S:
                 pytest.fail(f"the child did not reach {function} in {CHILD_TIMEOUT_S:g} s")
             time.sleep(WATCH_PERIOD_S)
-        sent_s = time.monotonic() - start
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=CHILD_TIMEOUT_S)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), out, sent_s
+    seen_k = int(marker.read_text()) if min_k is not None else None
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), out, seen_k
 
 
 def _is_numba_callback_crash(proc: subprocess.CompletedProcess[str]) -> bool:
@@ -124,14 +129,14 @@ def _is_numba_callback_crash(proc: subprocess.CompletedProcess[str]) -> bool:
 
 @pytest.fixture(scope="module")
 def interrupted_in_the_loop(tmp_path_factory: pytest.TempPathFactory
-                            ) -> tuple[subprocess.CompletedProcess[str], Path, float]:
+                            ) -> tuple[subprocess.CompletedProcess[str], Path, int | None]:
     """SIGINT in the loop (once: before simulate() turned SIGINT into a flag, about one signal in six landed
     inside a numba kernel's call back into Python and crashed; that outcome now fails the test)."""
     for _ in range(MAX_ATTEMPTS):
-        proc, out, sent_s = _interrupt_when(tmp_path_factory.mktemp("loop"), "run", "loop.py",
-                                            min_k=MIN_STEP, min_wall_s=MIN_WALL_S)
+        proc, out, seen_k = _interrupt_when(tmp_path_factory.mktemp("loop"), "run", "loop.py", min_k=MIN_STEP,
+                                            scenario=LOOP_SCENARIO, duration_s=LOOP_DURATION_S)
         if not _is_numba_callback_crash(proc):
-            return proc, out, sent_s
+            return proc, out, seen_k
     pytest.fail(f"every one of {MAX_ATTEMPTS} interrupts crashed in a numba callback: {proc.stderr}")
 
 
@@ -142,7 +147,7 @@ def _stop_time_s(stderr: str) -> float:
 
 
 def test_ctrl_c_in_the_loop_exits_2_with_one_line_and_no_traceback(
-        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, float]) -> None:
+        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, int | None]) -> None:
     proc, out, _ = interrupted_in_the_loop
     assert proc.returncode == EXIT_USAGE, proc.stderr
     assert proc.stdout == ""
@@ -155,10 +160,11 @@ def test_ctrl_c_in_the_loop_exits_2_with_one_line_and_no_traceback(
 
 
 def test_ctrl_c_in_the_loop_leaves_a_log_with_one_row_per_step_up_to_the_stop(
-        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, float]) -> None:
-    proc, out, _ = interrupted_in_the_loop
+        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, int | None]) -> None:
+    proc, out, seen_k = interrupted_in_the_loop
     stop_s = _stop_time_s(proc.stderr)
-    assert MIN_STEP * DT_S <= stop_s < DURATION_S
+    assert seen_k is not None and MIN_STEP <= seen_k <= round(stop_s / DT_S)  # stopped after the marker's step
+    assert stop_s < LOOP_DURATION_S - 1.0  # [s] well before the end: the signal landed in the loop
     arrays, meta = read_log(out)
     rows = round(stop_s / DT_S)
     assert arrays["t"].shape == (rows,)
@@ -169,7 +175,7 @@ def test_ctrl_c_in_the_loop_leaves_a_log_with_one_row_per_step_up_to_the_stop(
 
 
 def test_ctrl_c_in_the_loop_writes_metrics_naming_the_interruption(
-        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, float]) -> None:
+        interrupted_in_the_loop: tuple[subprocess.CompletedProcess[str], Path, int | None]) -> None:
     proc, out, _ = interrupted_in_the_loop
     stop_s = _stop_time_s(proc.stderr)
     metrics = json.loads((out / "metrics.json").read_text())
