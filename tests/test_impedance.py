@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 
 from rbfcontrol.control.environment import Wall
 from rbfcontrol.control.impedance import ImpedanceModel, contact_equilibrium, quasi_static_force
+from rbfcontrol.control.kernels import impedance_advance
 from rbfcontrol.sim.trajectories import Spiral
 
 PAPER_MODEL = ImpedanceModel(mass_kg=1.0, damping_n_s_m=40.0, stiffness_n_m=900.0)  # Sect. 4
@@ -86,12 +87,72 @@ def test_out_of_contact_the_impedance_trajectory_is_the_reference(x_c: list[floa
     assert x_d is not x_c_m  # a copy: the caller's reference is not aliased
 
 
-def test_out_of_contact_the_discretized_model_keeps_x_d_on_the_reference_exactly() -> None:
-    phi, gam = PAPER_MODEL.discretize(0.001)
+def free_decay_m(model: ImpedanceModel, eps0_m: np.ndarray, deps0_m_s: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """The closed form of eq. (16) out of contact (F_e = 0) in the offset ε = x_c - x_d: the solution of
+    M ε̈ + B ε̇ + K ε = 0, underdamped (B² < 4 M K): ``ε(t) = e^(-σt) (ε₀ cos ωt + (ε̇₀ + σ ε₀)/ω sin ωt)``,
+    σ = B/2M, ω = √(K/M - σ²). Returns ε (len(t), 3) [m]."""
+    m, b, k = model.mass_kg, model.damping_n_s_m, model.stiffness_n_m
+    sigma, omega = b / (2 * m), math.sqrt(k / m - (b / (2 * m)) ** 2)
+    t = t_s[:, None]
+    return np.exp(-sigma * t) * (eps0_m * np.cos(omega * t) + (deps0_m_s + sigma * eps0_m) / omega * np.sin(omega * t))
+
+
+#: [m, m/s] x_d off the reference at t = 0 (x_c - x_d, ε̇), each axis its own start
+FREE_OFFSET_M = np.array([0.05, -0.02, 0.0])
+FREE_OFFSET_RATE_M_S = np.array([0.0, 0.3, -0.1])
+FREE_DECAY_S = 1.0  # [s] e^(-20 t): the offset decays to 2e-9 of itself
+FREE_END_M = 1e-9  # [m] what is left of the centimetre offset after FREE_DECAY_S
+FREE_DECAY_TOL_M = 1e-12  # [m] round-off of 1000 steps of a 2×2 recurrence on offsets of centimetres
+
+
+def free_decay_deviation_m(phi: np.ndarray, gam: np.ndarray, dt_s: float) -> float:
+    """The largest |ε_k - ε(k dt)| [m] over FREE_DECAY_S of steps of ``[ε, ε̇] <- Φ [ε, ε̇] + Γ F_e`` with
+    F_e = 0 (the loop's kernel, control.kernels.impedance_advance) from the offset start, against the
+    closed form of the paper's model."""
+    steps = round(FREE_DECAY_S / dt_s)
+    eps = np.vstack((FREE_OFFSET_M, FREE_OFFSET_RATE_M_S))
+    stepped = [eps[0]]
+    for _ in range(steps):
+        eps = impedance_advance(phi, gam, eps, np.zeros(3))
+        stepped.append(eps[0])
+    closed = free_decay_m(PAPER_MODEL, FREE_OFFSET_M, FREE_OFFSET_RATE_M_S, np.arange(steps + 1) * dt_s)
+    return float(np.abs(np.array(stepped) - closed).max())
+
+
+@pytest.mark.parametrize("dt_s", [0.001, 0.01])
+def test_out_of_contact_the_discretized_model_brings_x_d_back_to_the_reference_along_the_free_decay(
+        dt_s: float) -> None:
+    """Started off the reference, the discretized eq. (16) with F_e = 0 follows the closed form
+    step for step and ends on x_c (ε → 0)."""
+    phi, gam = PAPER_MODEL.discretize(dt_s)
+    assert free_decay_deviation_m(phi, gam, dt_s) < FREE_DECAY_TOL_M
+    end = free_decay_m(PAPER_MODEL, FREE_OFFSET_M, FREE_OFFSET_RATE_M_S, np.array([FREE_DECAY_S]))
+    assert np.abs(end).max() < FREE_END_M  # and the closed form has decayed: x_d is back on x_c
+
+
+def _wrong_discretization(name: str, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    m, b, k = PAPER_MODEL.mass_kg, PAPER_MODEL.damping_n_s_m, PAPER_MODEL.stiffness_n_m
+    if name == "zero gains":
+        return np.zeros((2, 2)), np.zeros(2)
+    if name == "identity":  # x_d frozen where it started
+        return np.eye(2), np.zeros(2)
+    if name == "forward Euler":
+        return np.eye(2) + dt_s * np.array([[0.0, 1.0], [-k / m, -b / m]]), np.array([0.0, dt_s / m])
+    raise ValueError(name)
+
+
+@pytest.mark.parametrize("name", ["zero gains", "identity", "forward Euler"])
+def test_a_wrong_discretization_fails_the_free_decay_check(name: str) -> None:
+    """Each of these kept x_d exactly on the reference when started on it (Φ·0 + Γ·0 = 0), the whole of
+    the check before the free decay; started off it, each leaves the closed form (measured: zero gains
+    5.0e-2 m, identity 5.3e-2 m, forward Euler 4.2e-4 m; the exact discretization 3.5e-17 m)."""
+    dt_s = 0.001
+    phi, gam = _wrong_discretization(name, dt_s)
     eps = np.zeros((2, 3))
-    for _ in range(1000):
-        eps = phi @ eps + np.outer(gam, np.zeros(3))  # F_e = 0: eq. (16) is unforced
-    assert np.all(eps == 0.0)
+    for _ in range(100):
+        eps = impedance_advance(phi, gam, eps, np.zeros(3))
+    assert np.all(eps == 0.0)  # the old check: passed
+    assert free_decay_deviation_m(phi, gam, dt_s) > FREE_DECAY_TOL_M
 
 
 def test_integrating_eq16_against_a_fixed_reference_in_the_wall_settles_at_the_equilibrium() -> None:
