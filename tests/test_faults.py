@@ -3,9 +3,9 @@ bounded contact force and weights inside the projection ball, and each fault doe
 sensor noise has its σ, the dropout reads 0 N (or holds), the payload adds m Jᵀ J to the mass matrix
 and -m Jᵀ g to the gravity torque, the stiff walls get the plant sub-steps they need.
 
-Every fault run is simulated once, in a module fixture, as short as still covers its fault event.
-The error bounds are 3× the values measured (git 4b83214): tight enough to catch a regression of a
-few times, loose enough for round-off and platform differences.
+Every fault run is simulated once, in a module fixture, as short as still covers its fault event, and
+once more with the pd controller (eq. 21 without the model terms, what a controller that learns nothing
+does): the tracking error is bounded as a ratio to pd's in the same scenario.
 """
 
 from __future__ import annotations
@@ -36,12 +36,15 @@ QUIET = ("--no-figures", "--no-viewer", "--quiet")
 DURATION_S = {"fault-noise": 10.0, "fault-payload": 6.5, "fault-dropout": 5.0, "fault-stiff-wall-1e4": 2.5,
               "fault-stiff-wall-1e5": 2.5}
 FAULTS = tuple(DURATION_S)
-#: Measured (git 4b83214) RMS and max |x_d - x| [m] of these runs.
-MEASURED_RMS_M = {"fault-noise": 0.168e-3, "fault-payload": 0.1385e-3, "fault-dropout": 16.26e-3,
-                  "fault-stiff-wall-1e4": 0.391e-3, "fault-stiff-wall-1e5": 0.386e-3}
-MEASURED_MAX_M = {"fault-noise": 0.706e-3, "fault-payload": 0.585e-3, "fault-dropout": 62.8e-3,
-                  "fault-stiff-wall-1e4": 1.94e-3, "fault-stiff-wall-1e5": 1.30e-3}
-ERROR_MARGIN = 3.0  # [-] bound = margin × measured
+#: [-] RMS and max |x_d - x| of the rbf run over pd's in the same scenario (the same rows): learning
+#: removes at least 90 % of the RMS error and 75 % of the largest error a controller without the model
+#: leaves. Measured RMS 0.020 (payload) to 0.062 (1e4 wall), max 0.030 (1e5 wall) to 0.166 (1e4 wall); a
+#: controller that learns nothing (Γ = M = N = 0) is pd to the last digit: 1.0.
+RMS_OVER_PD_BOUND, MAX_OVER_PD_BOUND = 0.10, 0.25
+#: [s] after the dropout the rows are scored again once x_d has settled back: the impedance model's
+#: transient decays as e^(-20 t), 4.5e-5 after 0.5 s. During the dropout the error is the wall's doing
+#: (x_d runs back to x_c inside the wall, the tip cannot follow): bounded by the peak-force test instead.
+DROPOUT_RECOVERY_S = 0.5
 PEAK_TOL = 0.02  # [-] a quasi-static peak within 2 %
 #: [-] the 1e5 wall's peak over its quasi-static peak: the sampled contact loop bounces (a 1 mm lag of
 #: the tip behind x_d is 100 N); measured 1.38 (369.5 N), and the failures it must not become reach
@@ -85,6 +88,12 @@ def fault_runs() -> dict[str, FaultRun]:
     return {name: _run(Scenario.load(name).with_overrides(duration_s=DURATION_S[name])) for name in FAULTS}
 
 
+@pytest.fixture(scope="module")
+def pd_runs(fault_runs: dict[str, FaultRun]) -> dict[str, Result]:
+    """The same scenarios (same length, same sensor noise) under the pd controller."""
+    return {name: simulate(run.scenario, "pd") for name, run in fault_runs.items()}
+
+
 def quasi_static_peak_n(scenario: Scenario) -> float:
     """K_m K_e / (K_m + K_e) × the reference's deepest point behind the wall (normal +x): the force of the
     impedance model's static balance against the wall, from the scenario's numbers."""
@@ -115,15 +124,47 @@ def test_fault_run_completes_with_one_finite_log_row_per_step(name: str, fault_r
         assert log[key].shape[0] == steps and np.all(np.isfinite(log[key])), key
 
 
+def scored_rows(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
+    """The rows whose tracking error the controller answers for: all of them, but for a dropout the
+    window itself and DROPOUT_RECOVERY_S after it."""
+    scored = np.ones(len(t_s), dtype=bool)
+    if scenario.sensor.dropout_s is not None:
+        start, end = scenario.sensor.dropout_s
+        scored &= (t_s < start) | (t_s >= end + DROPOUT_RECOVERY_S)
+    return scored
+
+
+def error_over_pd(scenario: Scenario, result: Result, pd: Result) -> tuple[float, float]:
+    """RMS and max |x_d - x| of ``result`` over those of ``pd`` [-], on the scored rows."""
+    scored = scored_rows(scenario, result.log["t"])
+    error, pd_error = _impedance_error_m(result)[scored], _impedance_error_m(pd)[scored]
+    return (float(np.sqrt(np.mean(error**2) / np.mean(pd_error**2))), float(error.max() / pd_error.max()))
+
+
 @pytest.mark.parametrize("name", FAULTS)
-def test_fault_run_tracks_the_impedance_trajectory_within_three_times_the_measured_error(
-        name: str, fault_runs: dict[str, FaultRun]) -> None:
-    result = fault_runs[name].result
+def test_fault_run_tracks_the_impedance_trajectory_with_a_tenth_of_pds_error(
+        name: str, fault_runs: dict[str, FaultRun], pd_runs: dict[str, Result]) -> None:
+    run, pd = fault_runs[name], pd_runs[name]
+    error = _impedance_error_m(run.result)
+    assert run.result.metrics["rms_impedance_error_m"] == pytest.approx(float(np.sqrt(np.mean(error**2))), rel=1e-12)
+    np.testing.assert_array_equal(pd.log["t"], run.result.log["t"])
+    rms_ratio, max_ratio = error_over_pd(run.scenario, run.result, pd)
+    assert rms_ratio < RMS_OVER_PD_BOUND, f"RMS {rms_ratio:.3g} × pd's"
+    assert max_ratio < MAX_OVER_PD_BOUND, f"max {max_ratio:.3g} × pd's"
+
+
+def test_a_controller_that_learns_nothing_fails_the_dropout_tracking_check(
+        fault_runs: dict[str, FaultRun], pd_runs: dict[str, Result]) -> None:
+    """rbf with Γ = M = N = 0 through the dropout: the old bounds (3 × the measured 16.3 mm RMS and 62.8 mm
+    max over the whole run) passed it at 22.6 mm and 80.2 mm; scored against pd outside the dropout and its
+    recovery, it is pd."""
+    scenario = fault_runs["fault-dropout"].scenario
+    still = dataclasses.replace(scenario, adaptation=dataclasses.replace(scenario.adaptation, gamma=0.0, m=0.0, n=0.0))
+    result = simulate(still, "rbf")
     error = _impedance_error_m(result)
-    rms = float(np.sqrt(np.mean(error**2)))
-    assert result.metrics["rms_impedance_error_m"] == pytest.approx(rms, rel=1e-12)
-    assert rms < ERROR_MARGIN * MEASURED_RMS_M[name], f"RMS {rms * 1e3:.4g} mm"
-    assert error.max() < ERROR_MARGIN * MEASURED_MAX_M[name], f"max {error.max() * 1e3:.4g} mm"
+    assert float(np.sqrt(np.mean(error**2))) < 3 * 16.26e-3 and error.max() < 3 * 62.8e-3  # the old check
+    rms_ratio, max_ratio = error_over_pd(scenario, result, pd_runs["fault-dropout"])
+    assert rms_ratio > RMS_OVER_PD_BOUND and max_ratio > MAX_OVER_PD_BOUND
 
 
 @pytest.mark.parametrize("name", FAULTS)
