@@ -32,11 +32,16 @@ DIVERGED_QUANTITIES = ("joint rate", "joint angles", "command F_x", "impedance t
                        "weights")
 TURN_S = 2.0  # [s] one turn of the circle: 2π / ω with ω = π rad/s
 DRIFT_CHECK_S = 30.0  # [s] the weight norm over the last 30 s against the turn that ends at 30 s
-DRIFT_TOL = 0.05  # [-] σ-modification: per-turn mean and max of ‖W‖ within 5 % of that turn's
-#: [-] σ-modification: the trend of the per-turn mean ‖W‖ over the last 30 s, as a fraction of its level
-#: per 30 s, stays under 1 % (measured +0.31 %; the paper's law: +2.85 %).
-SIGMA_TREND_BOUND = 0.01
-DRIFT_RMS_BOUND_M = 3 * 0.081e-3  # [m] RMS |x_d - x| over the last 2 s: 3 × the larger measured (0.081 mm)
+#: [-] σ-modification holds ‖W‖ over 30-60 s: the largest per-turn mean and the largest value exceed
+#: those of the turn ending at 30 s by under 1 % and 3 % (measured +0.34 % and +1.97 %), and the trend of
+#: the per-turn mean, as a fraction of its level per 30 s, stays under 1 % (measured +0.31 %). The paper's
+#: law without σ, same run otherwise, fails all three: +2.47 %, +3.85 %, +2.85 %.
+DRIFT_MEAN_RISE_BOUND, DRIFT_MAX_RISE_BOUND, DRIFT_TREND_BOUND = 0.01, 0.03, 0.01
+#: [-] RMS |x_d - x| of an rbf run against the exact model's in the same scenario (the issue's bar for
+#: paper-tuned): measured 0.67-0.77 here (under sensor noise the exact model's D_x ẍ_r carries the noise
+#: that reaches ẍ_d); a controller that learns nothing (pd) is at 24 (noisy spiral) and 65 (circle).
+OVER_EXACT_BOUND = 2.0
+REFERENCE_TURNS_S = 4.0  # [s] the exact model's run on the flat circle: periodic once its 0.1 s transient is over
 
 
 # --- each option on the controller -----------------------------------------------------------------
@@ -168,14 +173,23 @@ def test_papers_law_with_tuned_gains_diverges_under_sensor_noise_keeping_its_log
         assert result.log[key].shape[0] == rows and np.all(np.isfinite(result.log[key])), key
 
 
-def test_paper_robust_completes_the_same_noisy_run(noisy: Scenario) -> None:
+@pytest.fixture(scope="module")
+def noisy_exact_rms_m(noisy: Scenario) -> float:
+    """RMS |x_d - x| [m] of the exact model on the noisy run (paper-robust's Λ, K, k_s, φ): 0.249 mm."""
+    return float(simulate(noisy, "exact").metrics["rms_impedance_error_m"])
+
+
+def test_paper_robust_completes_the_same_noisy_run_within_twice_the_exact_models_error(
+        noisy: Scenario, noisy_exact_rms_m: float) -> None:
     tuned = Scenario.load("paper-tuned")
     assert noisy.rbf == tuned.rbf  # the same networks: only the adaptation and the robust term differ
     result = simulate(noisy)
     assert result.stopped is None and len(result.log["t"]) == round(noisy.duration_s / noisy.dt_s)
+    assert result.metrics["rms_impedance_error_m"] < OVER_EXACT_BOUND * noisy_exact_rms_m  # 0.168 mm
 
 
-def test_small_gamma_and_m_alone_fix_the_papers_law_under_sensor_noise(noisy: Scenario) -> None:
+def test_small_gamma_and_m_alone_fix_the_papers_law_under_sensor_noise(noisy: Scenario,
+                                                                      noisy_exact_rms_m: float) -> None:
     """The D̂_x and Ĉ_x laws are driven by ẍ_r and ẋ_r, and ẍ_d = ẍ_c - (F_e - ...)/M_m carries every newton
     of sensor noise into ẍ_r: paper-robust's Γ = M = 1, with none of its guards, completes the run.
     (Measured, not asserted: projection, σ, the boundary layer or a dead zone alone, or all of them with
@@ -187,6 +201,7 @@ def test_small_gamma_and_m_alone_fix_the_papers_law_under_sensor_noise(noisy: Sc
         0.0, 0.0, 0.0)
     result = simulate(scenario)
     assert result.stopped is None and len(result.log["t"]) == round(noisy.duration_s / noisy.dt_s)
+    assert result.metrics["rms_impedance_error_m"] < OVER_EXACT_BOUND * noisy_exact_rms_m  # 0.171 mm
 
 
 # --- weight drift over 60 s ------------------------------------------------------------------------
@@ -212,25 +227,50 @@ def _trend_per_30_s(result: Result) -> float:
     return float(slope * DRIFT_CHECK_S / turns[first - 1])
 
 
-def test_drift_runs_cover_60_s_and_track(drift_runs: dict[str, Result]) -> None:
-    for name, result in drift_runs.items():
-        assert result.stopped is None and len(result.log["t"]) == 60_000, name
-        assert result.scenario.trajectory.z_rate_m_s == 0.0 and result.scenario.sensor.noise_std_n == 2.0
-        assert result.metrics["rms_impedance_error_last_2s_m"] < DRIFT_RMS_BOUND_M, name
-
-
-def test_sigma_modification_holds_the_weight_norm_over_the_last_30_s(drift_runs: dict[str, Result]) -> None:
-    """Compared turn by turn (‖W‖ swings by ~5 % within one turn, so single samples are not comparable):
-    the per-turn mean and max of ‖W‖ over 30-60 s stay within 5 % of the turn ending at 30 s (measured
-    +0.3 % and +2.0 %), and the per-turn mean has no upward trend to speak of."""
-    result = drift_runs["drift-circle-60s-sigma"]
-    assert result.scenario.adaptation.sigma_1_s == 0.05 and result.scenario.adaptation.projection == 0.0
+def drift_measures(result: Result) -> dict[str, float]:
+    """How much ‖W‖ grows over 30-60 s, compared turn by turn (‖W‖ swings by ~5 % within one turn, so
+    single samples are not comparable) with the turn ending at 30 s: the rise of the largest per-turn mean
+    and of the largest value [-], and the trend of the per-turn mean per 30 s [-]."""
     turns = _per_turn(result)
     first = round(DRIFT_CHECK_S / TURN_S)
     reference, later = turns[first - 1], turns[first:]
-    assert later.mean(axis=1).max() <= (1 + DRIFT_TOL) * reference.mean()
-    assert later.max() <= (1 + DRIFT_TOL) * reference.max()
-    assert abs(_trend_per_30_s(result)) < SIGMA_TREND_BOUND
+    return {"mean rise": float(later.mean(axis=1).max() / reference.mean() - 1.0),
+            "max rise": float(later.max() / reference.max() - 1.0), "trend": _trend_per_30_s(result)}
+
+
+DRIFT_BOUNDS = {"mean rise": DRIFT_MEAN_RISE_BOUND, "max rise": DRIFT_MAX_RISE_BOUND, "trend": DRIFT_TREND_BOUND}
+
+
+@pytest.fixture(scope="module")
+def circle_exact_last_2s_m(drift_runs: dict[str, Result]) -> float:
+    """RMS |x_d - x| [m] over the last 2 s of the exact model on the same circle, REFERENCE_TURNS_S long (the
+    circle is flat and periodic: pd's last-2-s RMS is 6.874 mm after 4 s and 6.878 mm after 60 s)."""
+    scenario = drift_runs["drift-circle-60s"].scenario.with_overrides(duration_s=REFERENCE_TURNS_S)
+    return float(simulate(scenario, "exact").metrics["rms_impedance_error_last_2s_m"])  # 0.106 mm
+
+
+def test_drift_runs_cover_60_s_and_track_within_twice_the_exact_models_error(
+        drift_runs: dict[str, Result], circle_exact_last_2s_m: float) -> None:
+    for name, result in drift_runs.items():
+        assert result.stopped is None and len(result.log["t"]) == 60_000, name
+        assert result.scenario.trajectory.z_rate_m_s == 0.0 and result.scenario.sensor.noise_std_n == 2.0
+        last_2s = result.metrics["rms_impedance_error_last_2s_m"]  # 0.071 mm (no σ), 0.081 mm (σ)
+        assert last_2s < OVER_EXACT_BOUND * circle_exact_last_2s_m, name
+
+
+def test_sigma_modification_holds_the_weight_norm_over_the_last_30_s(drift_runs: dict[str, Result]) -> None:
+    result = drift_runs["drift-circle-60s-sigma"]
+    assert result.scenario.adaptation.sigma_1_s == 0.05 and result.scenario.adaptation.projection == 0.0
+    measures = drift_measures(result)
+    for key, bound in DRIFT_BOUNDS.items():
+        assert abs(measures[key]) < bound, (key, measures)
+
+
+def test_the_papers_law_without_sigma_fails_every_bound_sigma_modification_meets(
+        drift_runs: dict[str, Result]) -> None:
+    measures = drift_measures(drift_runs["drift-circle-60s"])
+    for key, bound in DRIFT_BOUNDS.items():
+        assert measures[key] > bound, (key, measures)
 
 
 def test_papers_law_ends_with_a_larger_weight_norm_and_creeps_more_than_sigma_modification(
