@@ -16,7 +16,7 @@ from scenario_text import edited, scenario_text
 from rbfcontrol.control import fitting
 from rbfcontrol.control.controllers import RBFAdaptiveController, RBFNetworks
 from rbfcontrol.model.robot import Robot
-from rbfcontrol.scenario.build import build, make_controller, make_robot, plan_run
+from rbfcontrol.scenario.build import Parts, build, make_controller, make_robot, plan_run
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.sim.loop import ClosedLoop
 from rbfcontrol.sim.planning import Plan
@@ -32,16 +32,18 @@ PATH_NETWORKS_BOUND = 0.05
 #: [-] the textbook networks (7 nodes on the diagonal of ±1.5, b = 10: every Gaussian ≈ 1) are an adaptive
 #: constant: their median D_x error stays above 10 % (measured 13.0 %).
 TEXTBOOK_D_X_FLOOR = 0.10
-#: [-] relative error of weights recovered by plain least squares (ridge 0) from targets the networks
-#: themselves generated: cond(Φ) ≈ 3e4, so cond(ΦᵀΦ) ≈ 1e9 and round-off ~1e-7 (measured 3.8e-8).
-RECOVERY_TOL = 1e-5
-#: [-] with the default ridge (1e-10 of the mean diagonal) the targets are reproduced to 1e-4 (measured
-#: 3.4e-6) while the weights along the weakest directions shrink a little (measured 7e-4 relative).
-RIDGE_TARGET_TOL = 1e-4
-RIDGE_WEIGHT_TOL = 1e-2
-#: [-] relative error of the warm start's learned matrices at the start state (measured: D_x 2.3 %,
-#: C_x 3.3 %, G_x 1.4 %); C_x, a function of six inputs, gets the looser bound.
-WARM_START_BOUND = {"Dx": 0.05, "Cx": 0.10, "Gx": 0.05}
+#: Plain least squares (ridge 0) solves the normal equations ΦᵀΦ w = Φᵀ y: recovered weights are exact to
+#: the round-off bound cond(ΦᵀΦ) × ε of the worse of the two layers, computed in the test (2.6e-7 here;
+#: measured 2.6e-8). A ridge of 1e-12 (error 9e-6, which the old fixed 1e-5 passed) is far above it.
+#: The default ridge λ = RIDGE × mean diagonal of ΦᵀΦ shrinks the weights by at most λ / (λ_min + λ)
+#: (λ_min the smallest eigenvalue of ΦᵀΦ; 0.005 here, measured 0.001) and moves the targets Φw by at most
+#: √λ/2 ‖w‖ in the aggregate: both bounds computed in the test from the layers' ΦᵀΦ.
+ROUND_OFF_MARGIN = 1.0  # [-] the bounds above as they are: no fudge factor
+#: [-] the warm start's learned matrices at the start state are the offline fit's (the same samples, the
+#: same networks) to round-off, and within the 90th percentile of that fit's own held-out errors
+#: (D_x 4.4 %, C_x 38 %, G_x 3.9 %; measured at the start state 2.3 %, 3.3 %, 1.4 %).
+WARM_START_TOL = 1e-9
+WARM_START_PERCENTILE = 90.0
 
 
 @dataclass
@@ -118,24 +120,53 @@ def _generated(networks: RBFNetworks, states: fitting.Samples) -> fitting.Sample
                            np.einsum("kjl,nl->nkj", wc, phi_z), phi_q @ wg.T)
 
 
-def test_least_squares_recovers_the_weights_that_generated_the_data(
-        tuned: Setup, samples: tuple[fitting.Samples, fitting.Samples], rng: np.random.Generator) -> None:
-    truth = rng.normal(size=tuned.networks.flat.shape)
-    data = _generated(_fresh(tuned.networks, truth), samples[0])
+def _grams(networks: RBFNetworks, states: fitting.Samples) -> tuple[np.ndarray, np.ndarray]:
+    """ΦᵀΦ of the q layer (D̂_x, Ĝ_x) and of the z layer (Ĉ_x) on ``states``."""
+    phi_q, phi_z = fitting.activations(networks, states)
+    return phi_q.T @ phi_q, phi_z.T @ phi_z
+
+
+def recovery_bound(networks: RBFNetworks, states: fitting.Samples) -> float:
+    """cond(ΦᵀΦ) ε of the worse layer [-]: the relative round-off of solving the normal equations."""
+    return ROUND_OFF_MARGIN * max(float(np.linalg.cond(g)) for g in _grams(networks, states)) * np.finfo(float).eps
+
+
+def _recovery_error(tuned: Setup, data: fitting.Samples, truth: np.ndarray, ridge: float) -> float:
     fitted = _fresh(tuned.networks)
-    fitting.fit(fitted, data, ridge=0.0)
-    assert np.linalg.norm(fitted.flat - truth) / np.linalg.norm(truth) < RECOVERY_TOL
+    fitting.fit(fitted, data, ridge=ridge)
+    return float(np.linalg.norm(fitted.flat - truth) / np.linalg.norm(truth))
 
 
-def test_default_ridge_reproduces_generated_targets_and_nearly_the_weights(
-        tuned: Setup, samples: tuple[fitting.Samples, fitting.Samples], rng: np.random.Generator) -> None:
+@pytest.mark.parametrize(("ridge", "recovers"), [(0.0, True), (1e-12, False)], ids=["plain", "ridge 1e-12"])
+def test_least_squares_recovers_the_weights_that_generated_the_data_to_round_off(
+        ridge: float, recovers: bool, tuned: Setup, samples: tuple[fitting.Samples, fitting.Samples],
+        rng: np.random.Generator) -> None:
+    """Plain least squares recovers them to cond(ΦᵀΦ) ε; a fit biased by a ridge of 1e-12 (which the old
+    fixed tolerance 1e-5 passed, at 9e-6) does not."""
     truth = rng.normal(size=tuned.networks.flat.shape)
     data = _generated(_fresh(tuned.networks, truth), samples[0])
+    error = _recovery_error(tuned, data, truth, ridge)
+    assert (error < recovery_bound(tuned.networks, samples[0])) == recovers, error
+
+
+def test_default_ridge_moves_the_weights_and_the_targets_by_no_more_than_its_bounds(
+        tuned: Setup, samples: tuple[fitting.Samples, fitting.Samples], rng: np.random.Generator) -> None:
+    """w_λ = (G + λI)⁻¹ G w, G = ΦᵀΦ: ‖w - w_λ‖ <= λ/(λ_min + λ) ‖w‖ and ‖Φ(w - w_λ)‖ <= √λ/2 ‖w‖, per
+    network (each weight column shares its layer's G)."""
+    truth = rng.normal(size=tuned.networks.flat.shape)
+    truth_net = _fresh(tuned.networks, truth)
+    data = _generated(truth_net, samples[0])
     fitted = _fresh(tuned.networks)
     fitting.fit(fitted, data)
-    for key, errors in fitting.relative_errors(fitted, data).items():
-        assert errors.max() < RIDGE_TARGET_TOL, key
-    assert np.linalg.norm(fitted.flat - truth) / np.linalg.norm(truth) < RIDGE_WEIGHT_TOL
+    gram_q, gram_z = _grams(tuned.networks, samples[0])
+    phi_q, phi_z = fitting.activations(tuned.networks, samples[0])
+    for weights, true_w, gram, phi in zip(fitted.split(fitted.flat), truth_net.split(truth_net.flat),
+                                          (gram_q, gram_z, gram_q), (phi_q, phi_z, phi_q), strict=True):
+        lam = fitting.RIDGE * float(np.trace(gram)) / gram.shape[0]
+        lam_min = float(np.linalg.eigvalsh(gram)[0])
+        moved = (weights - true_w).reshape(-1, gram.shape[0])  # one row per matrix element
+        assert np.linalg.norm(moved) <= lam / (lam_min + lam) * np.linalg.norm(true_w)
+        assert np.linalg.norm(phi @ moved.T) <= 0.5 * np.sqrt(lam) * np.linalg.norm(true_w)
 
 
 def test_fit_starts_from_nothing_it_overwrites_every_weight(
@@ -147,7 +178,7 @@ def test_fit_starts_from_nothing_it_overwrites_every_weight(
     np.testing.assert_array_equal(from_zero.flat, from_noise.flat)
 
 
-def _warm_start_loop(tmp_path: Path, initial: str) -> ClosedLoop:
+def _warm_start_loop(tmp_path: Path, initial: str) -> tuple[Parts, ClosedLoop]:
     text = scenario_text("paper-tuned")
     if initial == "fit":
         text = edited(text, "width_factor = 2.0", 'width_factor = 2.0\ninitial = "fit"  #')
@@ -155,22 +186,63 @@ def _warm_start_loop(tmp_path: Path, initial: str) -> ClosedLoop:
     path.write_text(text)
     scenario = Scenario.load(path)
     assert scenario.rbf.initial == initial
-    loop = build(scenario).loop()
+    parts = build(scenario)
+    loop = parts.loop()
     loop.control(0)  # the first control step: learned and true matrices at the start state, before any update
-    return loop
+    return parts, loop
 
 
-def test_warm_start_fit_gives_learned_matrices_close_to_pinocchios_at_the_start_state(tmp_path: Path) -> None:
-    loop = _warm_start_loop(tmp_path, "fit")
-    mats = loop.mats
-    for name, bound in WARM_START_BOUND.items():
-        true, learned = mats[name][0], mats[f"{name}_hat"][0]
-        rel = float(np.linalg.norm(learned - true) / np.linalg.norm(true))
-        assert rel < bound, (name, rel)
+def _offline_matrices_at(networks: RBFNetworks, q: np.ndarray, dq: np.ndarray) -> dict[str, np.ndarray]:
+    """D̂_x, Ĉ_x, Ĝ_x of ``networks`` at one state (eqs. 10-12, by the fitting module's design matrices)."""
+    zero = np.zeros((1, 3, 3))
+    out = _generated(networks, fitting.Samples(q[None, :], dq[None, :], zero, zero, np.zeros((1, 3))))
+    return {"Dx": out.dx[0], "Cx": out.cx[0], "Gx": out.gx[0]}
+
+
+@pytest.fixture(scope="module")
+def warm_start(tmp_path_factory: pytest.TempPathFactory) -> tuple[Parts, ClosedLoop]:
+    return _warm_start_loop(tmp_path_factory.mktemp("warm"), "fit")
+
+
+def _offline_fit(parts: Parts, seed: int) -> RBFNetworks:
+    """The run's networks (zero weights) fitted offline on ``fit_samples`` tube states drawn with ``seed``."""
+    ctrl = parts.controller
+    assert isinstance(ctrl, RBFAdaptiveController)
+    fitted = _fresh(ctrl.networks)
+    fitting.fit(fitted, tube_samples(parts.robot, parts.plan, parts.scenario.rbf.fit_samples, seed=seed))
+    return fitted
+
+
+def test_warm_start_fit_is_the_offline_fit_and_as_close_to_pinocchio_as_its_held_out_states(
+        warm_start: tuple[Parts, ClosedLoop], samples: tuple[fitting.Samples, fitting.Samples]) -> None:
+    parts, loop = warm_start
     np.testing.assert_allclose(loop.log["q"][0], loop.q)  # row 0 is the start state
+    offline = _offline_fit(parts, parts.scenario.seed)
+    at_start = _offline_matrices_at(offline, loop.log["q"][0], loop.log["dq"][0])
+    held_out = fitting.relative_errors(offline, samples[1])
+    for name, matrix in at_start.items():
+        true, learned = loop.mats[name][0], loop.mats[f"{name}_hat"][0]
+        np.testing.assert_allclose(learned, matrix, rtol=WARM_START_TOL, atol=WARM_START_TOL * np.abs(true).max(),
+                                   err_msg=name)
+        rel = float(np.linalg.norm(learned - true) / np.linalg.norm(true))
+        assert rel < np.percentile(held_out[name], WARM_START_PERCENTILE), (name, rel)
+
+
+def test_a_warm_start_fitted_to_another_draw_of_the_tube_is_not_the_runs(warm_start: tuple[Parts, ClosedLoop]
+                                                                          ) -> None:
+    """Fitted on the tube drawn with another seed, the networks are as close to Pinocchio at the start state
+    (what the old check looked at: under 5 %, 10 %, 5 %) but are not the run's warm start."""
+    parts, loop = warm_start
+    other = _offline_matrices_at(_offline_fit(parts, parts.scenario.seed + 1), loop.log["q"][0], loop.log["dq"][0])
+    differs = []
+    for name, matrix in other.items():
+        true, learned = loop.mats[name][0], loop.mats[f"{name}_hat"][0]
+        assert np.linalg.norm(matrix - true) / np.linalg.norm(true) < {"Dx": 0.05, "Cx": 0.10, "Gx": 0.05}[name]
+        differs.append(not np.allclose(learned, matrix, rtol=WARM_START_TOL, atol=WARM_START_TOL * np.abs(true).max()))
+    assert all(differs)
 
 
 def test_zero_start_learns_nothing_before_the_first_update(tmp_path: Path) -> None:
-    loop = _warm_start_loop(tmp_path, "zero")
+    _, loop = _warm_start_loop(tmp_path, "zero")
     for name in ("Dx", "Cx", "Gx"):
         np.testing.assert_array_equal(loop.mats[f"{name}_hat"][0], 0.0)
