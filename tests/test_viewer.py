@@ -20,9 +20,11 @@ import subprocess
 import sys
 import time
 import urllib.request
+import warnings
 from collections.abc import Iterator
 from html.parser import HTMLParser
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
@@ -31,6 +33,11 @@ from rbfcontrol.app.cli import main
 from rbfcontrol.scenario.build import make_robot
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import Result, simulate
+
+if TYPE_CHECKING:  # the viewer imports meshcat: each test imports it where it needs it
+    from rbfcontrol.model.robot import Robot
+    from rbfcontrol.viewer import LiveViewer
+    from rbfcontrol.viewer.server import Client
 
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                   "--disable-background-networking", "--no-first-run", "--disable-component-update",
@@ -409,32 +416,202 @@ def test_view_on_a_port_in_use_is_refused_in_one_line(short_run: Path, capsys: p
     assert err.startswith("rbfcontrol: error:") and str(port) in err and "\n" not in err
 
 
-def test_live_viewer_listens_on_127_0_0_1_draws_updates_and_closes() -> None:
+#: (t [s], q [rad], x [m], x_d [m], F_e [N]) of three live updates: the arm moving, x_d off x, no force
+#: first (the arrow hidden), then a push along +x and one along a tilted direction
+LIVE_STATES = [(0.0, np.array([0.0, 0.3, -0.6]), np.array([1.0, 1.0, 0.0]), np.array([1.01, 1.0, 0.0]), np.zeros(3)),
+               (0.04, np.array([0.1, 0.35, -0.65]), np.array([1.02, 1.01, 0.01]), np.array([1.03, 1.01, 0.0]),
+                np.array([20.0, 0.0, 0.0])),
+               (0.08, np.array([0.2, 0.4, -0.7]), np.array([1.04, 1.02, 0.02]), np.array([1.05, 1.03, 0.01]),
+                np.array([60.0, 30.0, -10.0]))]
+POSE_TOL = 1e-12  # [m], [-]: the poses sent are the numbers given, or Pinocchio's placements, in float64
+LINE_TOL_M = 1e-6  # [m] path points are sent as float32
+SUBSCRIBER_TIMEOUT_S = 30.0  # a server that forwards nothing fails the test instead of hanging it
+_ROOT = "/meshcat/rbfcontrol"
+
+
+def _record_sent(client: Client) -> list[dict]:
+    """Every command ``client`` sends from now on, lowered (the dict meshcat packs onto the wire)."""
+    sent: list[dict] = []
+    send = client.send
+
+    def record(command: Any) -> None:
+        sent.append(command.lower())
+        send(command)
+
+    client.send = record  # type: ignore[method-assign]
+    return sent
+
+
+def _matrix(command: dict) -> np.ndarray:
+    return np.array(command["matrix"], dtype=float).reshape(4, 4).T  # meshcat sends column-major
+
+
+def _last(commands: list[dict], kind: str, path: str) -> dict:
+    found = [c for c in commands if c["type"] == kind and c["path"] == path]
+    assert found, f"no {kind} of {path} was sent"
+    return found[-1]
+
+
+def assert_drew(batches: list[list[dict]], states: list, robot: Robot, scenario: Scenario, scale_n_per_m: float
+                ) -> None:
+    """What each update sent, in order: the arm's visuals at Pinocchio's placements for its q, the markers at
+    x, x_d and x_c(t), the force arrow at x along F_e, |F_e| / scale long, shown only when |F_e| > 0, and
+    from the second update on the actual and impedance paths through every x and x_d so far."""
+    import pinocchio as pin
+
+    model = robot.model
+    visuals = pin.buildGeomFromUrdfString(model, robot.urdf_xml, pin.GeometryType.VISUAL)
+    data, geom_data = model.createData(), visuals.createData()
+    assert len(batches) == len(states)
+    for k, (sent, (t_s, q, x, x_d, f_e)) in enumerate(zip(batches, states, strict=True)):
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, visuals, geom_data)
+        for i, geom in enumerate(visuals.geometryObjects):
+            np.testing.assert_allclose(_matrix(_last(sent, "set_transform", f"{_ROOT}/arm/visuals/{geom.name}")),
+                                       geom_data.oMg[i].homogeneous, atol=POSE_TOL, err_msg=f"update {k}: {geom.name}")
+        x_c = scenario.trajectory.evaluate(float(t_s))[0]
+        for key, point in (("act", x), ("imp", x_d), ("ref", x_c)):
+            np.testing.assert_allclose(_matrix(_last(sent, "set_transform", f"{_ROOT}/{key}_point"))[:3, 3], point,
+                                       atol=POSE_TOL, err_msg=f"update {k}: {key} marker")
+        magnitude = float(np.linalg.norm(f_e))
+        assert _last(sent, "set_property", f"{_ROOT}/force")["value"] is (magnitude > 0.0), f"update {k}: arrow"
+        arrow = _matrix(_last(sent, "set_transform", f"{_ROOT}/force"))
+        np.testing.assert_allclose(arrow[:3, 3], x, atol=POSE_TOL, err_msg=f"update {k}: arrow origin")
+        if magnitude > 0.0:
+            np.testing.assert_allclose(arrow[:3, 1], f_e / magnitude, atol=POSE_TOL, err_msg=f"update {k}: direction")
+            shaft = _matrix(_last(sent, "set_transform", f"{_ROOT}/force/shaft"))
+            assert shaft[1, 1] == pytest.approx(magnitude / scale_n_per_m, rel=POSE_TOL), f"update {k}: length"
+        for key, points in (("act", [s[2] for s in states[:k + 1]]), ("imp", [s[3] for s in states[:k + 1]])):
+            lines = [c for c in sent if c["type"] == "set_object" and c["path"] == f"{_ROOT}/{key}_path"]
+            if k == 0:
+                assert lines == [], "a path of one point was drawn"
+                continue
+            assert len(lines) == 1, f"update {k}: {key} path"
+            packed = lines[0]["object"]["geometries"][0]["data"]["attributes"]["position"]["array"]
+            drawn = np.frombuffer(packed.data, dtype=np.float32).reshape(-1, 3)
+            np.testing.assert_allclose(drawn, np.array(points), atol=LINE_TOL_M, err_msg=f"update {k}: {key} path")
+
+
+class _Subscriber:
+    """What a page sees: a websocket to the live server, reading the messages the server sends it."""
+
+    def __init__(self, web_url: str) -> None:
+        import asyncio
+
+        import tornado.websocket
+
+        address = web_url.split("/static/")[0].replace("http://", "ws://") + "/"
+
+        async def connect() -> tornado.websocket.WebSocketClientConnection:
+            return await tornado.websocket.websocket_connect(address)  # on the loop that runs it
+
+        self.loop = asyncio.new_event_loop()
+        self.conn = self.loop.run_until_complete(asyncio.wait_for(connect(), SUBSCRIBER_TIMEOUT_S))
+
+    def read_until(self, path: str) -> list[dict]:
+        """The messages received, up to and with the first one for ``path``."""
+        import asyncio
+
+        import umsgpack
+
+        received: list[dict] = []
+
+        async def read() -> None:
+            while True:
+                raw = await self.conn.read_message()
+                assert raw is not None, "the server closed the page's connection"
+                received.append(umsgpack.unpackb(raw))
+                if received[-1].get("path") == path:
+                    return
+
+        self.loop.run_until_complete(asyncio.wait_for(read(), SUBSCRIBER_TIMEOUT_S))
+        return received
+
+    def close(self) -> None:
+        self.conn.close()
+        self.loop.close()
+
+
+def _live_viewer() -> tuple[LiveViewer, Scenario, Robot]:
     from rbfcontrol.viewer import LiveViewer
 
     scenario = Scenario.load("paper")
     robot = make_robot(scenario)
-    viewer = LiveViewer(robot, scenario)
+    return LiveViewer(robot, scenario), scenario, robot
+
+
+def _update_all(viewer: LiveViewer, sent: list[dict]) -> list[list[dict]]:
+    batches = []
+    for state in LIVE_STATES:
+        sent.clear()
+        viewer.update(*state)
+        batches.append(list(sent))
+    return batches
+
+
+def test_live_viewer_listens_on_127_0_0_1_draws_updates_and_closes() -> None:
+    """The commands the client sends, and what the server forwards to a page that is open."""
+    viewer, scenario, robot = _live_viewer()
     pid = viewer.server.pid
     try:
         assert viewer.url.startswith("http://127.0.0.1:")
         assert {address for address, _ in _listening(pid)} == {"127.0.0.1"}
-        q = np.zeros(robot.n)
-        for k in range(3):
-            x = np.array([1.0 + 0.01 * k, 1.0, 0.0])
-            viewer.update(0.04 * k, q, x, x, np.array([5.0 * k, 0.0, 0.0]))
+        page = _Subscriber(viewer.server.web_url)
+        try:
+            viewer.vis["start_of_test"].delete()  # forwarded after the scene the server sends a new page
+            page.read_until("/meshcat/start_of_test")
+            sent = _record_sent(viewer.client)
+            batches = _update_all(viewer, sent)
+            assert_drew(batches, LIVE_STATES, robot, scenario, viewer.scene.force_scale)
+            viewer.vis["end_of_test"].delete()
+            forwarded = page.read_until("/meshcat/end_of_test")
+        finally:
+            page.close()
+        on_the_wire = [c for batch in batches for c in batch if c["type"] == "set_transform"]
+        at_the_page = [c for c in forwarded if c["type"] == "set_transform"]
+        assert [c["path"] for c in at_the_page] == [c["path"] for c in on_the_wire]
+        for sent_command, seen in zip(on_the_wire, at_the_page, strict=True):
+            np.testing.assert_array_equal(_matrix(seen), _matrix(sent_command), err_msg=seen["path"])
     finally:
         viewer.close()
     assert _wait_gone([pid]) == []
 
 
+def test_a_live_viewer_that_draws_nothing_or_the_arm_at_rest_fails_the_drawing_check(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    viewer, scenario, robot = _live_viewer()
+    try:
+        sent = _record_sent(viewer.client)
+        scene = viewer.scene
+        real_pose = scene.pose
+        for wrong in ("draws nothing", "the arm at rest"):
+            with monkeypatch.context() as patch:
+                if wrong == "draws nothing":
+                    patch.setattr(scene, "pose", lambda *args, **kwargs: None)
+                    patch.setattr(scene, "line", lambda *args, **kwargs: None)
+                else:
+                    patch.setattr(scene, "pose", lambda q, *rest, **kw: real_pose(np.zeros_like(q), *rest, **kw))
+                batches = _update_all(viewer, sent)
+            with pytest.raises(AssertionError):
+                assert_drew(batches, LIVE_STATES, robot, scenario, scene.force_scale)
+    finally:
+        viewer.close()
+
+
+def _silence(live: LiveViewer, state: tuple) -> tuple[list[warnings.WarningMessage], list[dict]]:
+    """The warnings and the commands of three more updates."""
+    sent = _record_sent(live.client)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(3):
+            live.update(*state)
+    return list(caught), sent
+
+
 def test_live_viewer_whose_server_died_warns_once_and_lets_the_run_go_on() -> None:
-    from rbfcontrol import viewer as viewer_module
     from rbfcontrol.viewer import server as viewer_server  # where the client reads its timeout
 
-    scenario = Scenario.load("paper")
-    robot = make_robot(scenario)
-    live = viewer_module.LiveViewer(robot, scenario)
+    live, _, robot = _live_viewer()
     try:
         live.server.proc.kill()
         live.server.proc.wait()
@@ -443,9 +620,14 @@ def test_live_viewer_whose_server_died_warns_once_and_lets_the_run_go_on() -> No
             patch.setattr(viewer_server, "ZMQ_TIMEOUT_MS", 200)
             live.client.close()
             live.client.connect_zmq()  # with the short timeout
-            with pytest.warns(RuntimeWarning, match="live viewer stopped"):
+            with pytest.warns(RuntimeWarning, match="live viewer stopped") as first:
                 live.update(*state)
-            live.update(*state)  # silent from now on
+            assert len(first) == 1
+            caught, sent = _silence(live, state)
+            assert caught == [] and sent == []  # silent from now on: no warning, nothing sent
+            live._failed = False  # a viewer that forgets it stopped tries again, and warns again:
+            caught, sent = _silence(live, state)
+            assert len(caught) == 1 and sent != []  # what the check above rejects
     finally:
         live.close()
 
