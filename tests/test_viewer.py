@@ -633,11 +633,40 @@ def test_live_viewer_whose_server_died_warns_once_and_lets_the_run_go_on() -> No
 
 
 def test_show_returns_a_viewer_of_the_result_on_127_0_0_1(paper_run: tuple[Result, Path]) -> None:
-    from rbfcontrol.viewer import show
+    """A page that opens it gets the run's animation: 250 frames of the paper's 10 s on every track."""
+    from rbfcontrol.viewer import FRAME_RATE_HZ, show
 
-    with show(paper_run[0]) as viewer:
+    result = paper_run[0]
+    with show(result) as viewer:
         pid = viewer.server.pid
         assert viewer.url.startswith("http://127.0.0.1:")
         assert {address for address, _ in _listening(pid)} == {"127.0.0.1"}
         assert viewer.url in viewer._repr_html_()
+        page = _Subscriber(viewer.server.web_url)
+        try:
+            viewer.vis["end_of_test"].delete()
+            scene = page.read_until("/meshcat/end_of_test")
+        finally:
+            page.close()
     assert _wait_gone([pid]) == []
+    (animation,) = [m for m in scene if m["type"] == "set_animation"]
+    frames = int((result.log["t"][-1] - result.log["t"][0]) * FRAME_RATE_HZ) + 1
+    tracks = [t for a in animation["animations"] for t in a["clip"]["tracks"]]
+    assert tracks and all(len(t["keys"]) == frames for t in tracks)
+    assert sum("/arm/visuals/" in a["path"] for a in animation["animations"]) == 6
+
+
+def test_replay_once_sends_the_logged_poses_one_frame_every_40_ms_of_the_run(short_run: Path) -> None:
+    """``view --once`` (Replay.play_once): one pose per frame, at the logged rows 0, 40, 80, ... ms."""
+    from rbfcontrol.viewer import Replay
+    from rbfcontrol.viewer.scene import ViewedRun
+
+    run = ViewedRun.load(short_run)
+    with Replay(run, animate=False) as viewer:
+        sent = _record_sent(viewer.client)
+        viewer.play_once(speed=1e6)  # no waiting between frames
+    rows = np.arange(0, len(run.log["t"]), 40)  # 25 frames/s at dt = 1 ms
+    markers = [_matrix(c)[:3, 3] for c in sent if c["type"] == "set_transform" and c["path"] == f"{_ROOT}/act_point"]
+    np.testing.assert_allclose(np.array(markers), run.log["x"][rows], atol=POSE_TOL)
+    references = [_matrix(c)[:3, 3] for c in sent if c["type"] == "set_transform" and c["path"] == f"{_ROOT}/ref_point"]
+    np.testing.assert_allclose(np.array(references), run.log["x_c"][rows], atol=POSE_TOL)
