@@ -32,6 +32,7 @@ MIN_FIGURES = 4  # the paper's Figs. 2-5
 FK_TOL_M = 1e-12  # [m] the log's x against FK of the log's q: the same Pinocchio call, round-off only
 TAU_TOL = 1e-12  # [-] relative, τ = Jᵀ F_x
 NORM_TOL = 1e-12  # [-] relative, err_* against the norm of the saved matrices
+MATRIX_TOL = 1e-9  # [-] relative: the saved D_x, C_x, G_x against a fresh Robot's, the same Pinocchio calls
 SAMPLE_EVERY = 10  # rows checked against the robot model (every 10th: 100 rows of 1000)
 #: words that name the quantity that ran away, in the message of a run that stopped
 DIVERGED_QUANTITIES = ("joint rate", "joint angles", "command F_x", "impedance trajectory", "tracking error",
@@ -124,12 +125,20 @@ def test_simulate_draws_the_papers_figures(rbf_run: Path) -> None:
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000, path.name
 
 
-def test_err_dx_is_the_frobenius_norm_of_the_saved_learned_minus_true_matrices(rbf_run: Path) -> None:
+def test_err_dx_is_the_frobenius_norm_of_the_saved_learned_minus_true_matrices(rbf_run: Path,
+                                                                              paper_robot: Robot) -> None:
+    """The saved true matrices are Pinocchio's at the logged state (a norm of wrong matrices would pass the
+    norm check alone), and err_* their distance to the learned ones."""
     log = _load(rbf_run)
     for name, axes in (("Dx", (1, 2)), ("Cx", (1, 2)), ("Gx", (1,))):
         assert log[f"{name}_hat"].shape == log[name].shape
         norm = np.sqrt(np.sum((log[f"{name}_hat"] - log[name]) ** 2, axis=axes))
         np.testing.assert_allclose(log[f"err_{name}"], norm, rtol=NORM_TOL, atol=0.0)
+    for k in range(0, len(log["t"]), SAMPLE_EVERY):
+        for name, true in zip(("Dx", "Cx", "Gx"), paper_robot.workspace_dynamics(log["q"][k], log["dq"][k]),
+                              strict=True):
+            np.testing.assert_allclose(log[name][k], true, rtol=MATRIX_TOL, atol=MATRIX_TOL * np.abs(true).max(),
+                                       err_msg=f"{name} at row {k}")
 
 
 def test_logged_position_is_the_forward_kinematics_of_the_logged_angles(rbf_run: Path,
