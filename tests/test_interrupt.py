@@ -7,10 +7,10 @@ The real-signal tests run ``python -m rbfcontrol.app.cli simulate ...`` in a sub
 When depends on where the child is, not on a guess of its speed: a ``sitecustomize`` module on the
 child's PYTHONPATH starts a watcher thread that reads the main thread's stack and writes a marker file
 once the child is inside the function of interest (``simulate``'s loop past step 500, or ``plan``).
-The watcher only reads; the command and its code path are unchanged. The interrupted run is 60 s of a
-flat circle (``drift-circle-60s``): after the marker at step 500, 59 500 control periods remain, over a
-second even at 50× real time, while the signal follows the marker within milliseconds. No condition
-on the wall time.
+The watcher only reads; the command and its code path are unchanged. The interrupted run is 30 s of a
+flat circle (``drift-circle-60s --duration 30``): after the marker at step 500, 29 500 control periods
+remain, 0.6 s even at 50× real time, while the signal follows the marker within milliseconds (measured:
+one step after it). No condition on the wall time.
 """
 
 from __future__ import annotations
@@ -39,8 +39,9 @@ EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
 DT_S = 0.001  # [s] the control period of both scenarios
 DURATION_S = 10.0  # [s] of the paper scenario (its spiral leaves the reach after about 15 s)
 #: the run interrupted in its loop: a flat circle that stays in reach, long enough that the loop cannot
-#: end between the marker and the signal on any machine (59 500 steps left after MIN_STEP)
-LOOP_SCENARIO, LOOP_DURATION_S = "drift-circle-60s", 60.0
+#: end between the marker and the signal on any machine (29 500 steps left after MIN_STEP); its planning
+#: costs about 0.2 s per simulated second here, which is why it is not longer
+LOOP_SCENARIO, LOOP_DURATION_S = "drift-circle-60s", 30.0
 MIN_STEP = 500  # the loop is past its first 0.5 s simulated (every kernel compiled and loaded)
 CHILD_TIMEOUT_S = 120.0  # [s] generous: a cold numba cache compiles the kernels first (~6 s)
 WATCH_PERIOD_S = 0.002  # [s] how often the watcher looks at the child's stack
