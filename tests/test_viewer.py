@@ -670,3 +670,50 @@ def test_replay_once_sends_the_logged_poses_one_frame_every_40_ms_of_the_run(sho
     np.testing.assert_allclose(np.array(markers), run.log["x"][rows], atol=POSE_TOL)
     references = [_matrix(c)[:3, 3] for c in sent if c["type"] == "set_transform" and c["path"] == f"{_ROOT}/ref_point"]
     np.testing.assert_allclose(np.array(references), run.log["x_c"][rows], atol=POSE_TOL)
+
+
+# --- a real arm's meshes ----------------------------------------------------------------------------
+PANDA_LINK_MESHES = 9  # panda_link0..7 and panda_hand: one mesh each (the fingers are boxes in the collision model)
+
+
+@pytest.fixture(scope="module")
+def panda_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Result, Path]:
+    """2 s of ``panda-wall`` (example-robot-data's Panda, fingers locked), written with its viewer page."""
+    from rbfcontrol.app.run import write_outputs
+
+    result = simulate(Scenario.load("panda-wall").with_overrides(duration_s=2.0), "exact")
+    out = tmp_path_factory.mktemp("panda")
+    write_outputs(result, out, figures=False)
+    return result, out
+
+
+def _page_commands(page: Path) -> list[dict[str, Any]]:
+    import base64
+    import json
+
+    import umsgpack
+
+    found = re.search(r"var commands = (\[.*?\]);", page.read_text(encoding="utf-8"))
+    assert found is not None, "no scene commands in the page"
+    return [umsgpack.unpackb(base64.b64decode(c)) for c in json.loads(found.group(1))]
+
+
+def test_recorded_page_of_a_real_arm_carries_its_meshes_and_stays_small(panda_run: tuple[Result, Path]) -> None:
+    page = panda_run[1] / "viewer.html"
+    meshes = [c["path"] for c in _page_commands(page) if c["type"] == "set_object"
+              and c["object"]["geometries"][0]["type"] == "_meshfile" and "/arm/" in c["path"]]
+    assert len(meshes) == PANDA_LINK_MESHES, meshes
+    assert {p.rsplit("/", 1)[1] for p in meshes} >= {f"panda_link{i}_0" for i in range(8)}
+    assert page.stat().st_size < 3e6  # [B] the collision meshes: about 1.2 MB (the visual ones would be 15 MB)
+    assert "http://" not in page.read_text(encoding="utf-8").replace("http://www.w3.org/", "")
+
+
+def test_recorded_page_of_a_real_arm_draws_its_meshes_moving_in_chromium(
+        browser: str, panda_run: tuple[Result, Path], tmp_path: Path) -> None:
+    """Two instants half a turn apart: the page draws something (not blank) and the arm's meshes move."""
+    page = panda_run[1] / "viewer.html"
+    (first, console), (second, _) = (_screenshot(browser, page, t_s, tmp_path) for t_s in (0.5, 1.5))
+    for image in (first, second):
+        assert image.std() > 10.0, f"the screenshot is blank; the page's console:\n{console}"
+    moved = np.abs(first - second).max(axis=2) > 40
+    assert moved.sum() > MOVED_PIXELS_MIN, f"the two instants look the same: no arm drawn?\n{console}"

@@ -55,7 +55,7 @@ def example_robot_data_urdf(name: str) -> URDFSource:
         model_path = loader.model_path or getModelPath(relative)
     except OSError as err:
         raise URDFError(f"its files are not installed ({err})", source=f"example-robot-data {name!r}") from err
-    return URDFSource(Path(model_path) / relative, (str(Path(model_path, "..", "..").resolve()),),
+    return URDFSource((Path(model_path) / relative).resolve(), (str(Path(model_path, "..", "..").resolve()),),
                       bool(loader.free_flyer))
 
 

@@ -207,10 +207,10 @@ def _check_locked(joints: Mapping[str, JointInfo], locked: Mapping[str, float], 
             raise URDFError(f"{number:g} {unit} is outside the joint's limits [{lim[0]:g}, {lim[1]:g}] {unit}",
                             source=source, key=f"locked_joints.{name}")
     for name, info in joints.items():
+        if info.mimics is not None and (name not in locked or info.mimics not in locked):
+            raise URDFError(f"mimics joint {info.mimics!r}: lock both it and {info.mimics!r} (locked_joints); "
+                            "Pinocchio would make it an independent joint", source=source, key=f"joint '{name}'")
         if info.kind in LOCKABLE_JOINTS and name not in locked:
             raise URDFError(f"a {info.kind} joint is supported only when locked (give it in locked_joints with "
                             "its value in m): the workspace controllers move revolute joints", source=source,
                             key=f"joint '{name}'")
-        if info.mimics is not None and (name not in locked or info.mimics not in locked):
-            raise URDFError(f"mimics joint {info.mimics!r}: lock both it and {info.mimics!r} (locked_joints); "
-                            "Pinocchio would make it an independent joint", source=source, key=f"joint '{name}'")

@@ -60,6 +60,7 @@ _GRID_STEP_M = 0.25  # [m] spacing of the floor grid
 _CAMERA_DIRECTION = np.array([1.0, -1.0, 0.7])  # from the scene centre, world axes: front right, above
 _CAMERA_BACKOFF = 0.8  # [-] distance / (radius / sin(fov/2)): the scene's bounding sphere fills the view
 _CAMERA_DROP = 0.2  # [-] of the scene's radius: aim below its centre, clear of the page's caption
+_CAMERA_MARGIN_M = 0.25  # [m] added to the radius of the joints' and paths' bounding sphere: the links' bodies
 _CAMERA_FOV_DEG = 75.0  # meshcat's default camera
 
 
@@ -181,7 +182,7 @@ class Scene:
         meshcat 0.3's orbit controls turn about the world origin, so the scene (and meshcat's axes
         with it) is shifted to put its centre there."""
         low, high = points.min(axis=0), points.max(axis=0)
-        radius = max(0.5 * float(np.linalg.norm(high - low)), 0.5)
+        radius = max(0.5 * float(np.linalg.norm(high - low)), 0.5) + _CAMERA_MARGIN_M
         centre = 0.5 * (low + high) - np.array([0.0, 0.0, _CAMERA_DROP * radius])
         for node in (ROOT, "/Axes"):
             self.vis[node].set_transform(_translation(-centre))
