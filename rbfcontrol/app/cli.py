@@ -59,7 +59,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     return run_and_write(scenario=args.scenario, controller=args.controller, duration_s=args.duration,
                          out=args.out, figures=not args.no_figures, viewer=not args.no_viewer,
-                         quiet=args.quiet, live=args.live)
+                         quiet=args.quiet, live=args.live, force=args.force,
+                         live_options={"speed": args.speed, "once": args.once})
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -68,7 +69,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     except ImportError as err:
         raise RbfControlError(f"the viewer is unavailable ({err}); install meshcat") from err
 
-    return view_command(args.dir, port=args.port, once=args.once)
+    return view_command(args.dir, port=args.port, once=args.once, speed=args.speed)
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -84,6 +85,17 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     for name in scenario_names():
         print(f"{name:<24s} {scenario_summary(name)}")
     return 0
+
+
+def _speed(text: str) -> float:
+    """``--speed FACTOR``: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -107,12 +119,20 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default: paper)")
     sim.add_argument("--controller", help="override the scenario's controller: rbf, pd or exact")
     sim.add_argument("--duration", type=float, metavar="S", help="override the run length [s]")
-    sim.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario>/)")
+    sim.add_argument("--out", metavar="DIR",
+                     help="output folder (default: results/<scenario>/, or results/<scenario>-<controller>/ "
+                          "when --controller names another than the scenario's own)")
     sim.add_argument("--no-figures", action="store_true", help="do not draw the figures")
     sim.add_argument("--no-viewer", action="store_true", help="do not write viewer.html")
     sim.add_argument("--quiet", action="store_true", help="no progress bar, no metrics table")
+    sim.add_argument("--force", action="store_true",
+                     help="write into a folder holding another run's outputs, replacing that run's files (only those)")
     sim.add_argument("--live", action="store_true",
-                     help="show the run as it goes in meshcat's live viewer (127.0.0.1 only)")
+                     help="show the run as it goes in meshcat's live viewer (127.0.0.1 only), at real time; the "
+                          "viewer stays up after the run until Ctrl-C")
+    sim.add_argument("--speed", type=_speed, default=1.0, metavar="FACTOR",
+                     help="with --live: simulated seconds per second of wall time (default 1: real time)")
+    sim.add_argument("--once", action="store_true", help="with --live: close the viewer when the run ends")
     sim.set_defaults(func=_cmd_simulate)
 
     scen = sub.add_parser("scenarios", help="list the built-in scenarios (or, with --keys, the scenario file's keys)")
@@ -124,6 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="a results folder written by `simulate` (default: results/paper)")
     view.add_argument("--port", type=int, default=0, help="port of the web server (default: a free one)")
     view.add_argument("--once", action="store_true", help="play the run once, then stop the server and exit")
+    view.add_argument("--speed", type=_speed, default=1.0, metavar="FACTOR",
+                      help="simulated seconds per second of wall time (default 1: real time)")
     view.set_defaults(func=_cmd_view)
 
     return parser

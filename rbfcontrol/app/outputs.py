@@ -1,4 +1,4 @@
-"""Writing a run to disk: ``log.npz`` and ``metrics.json`` (the DESIGN.md contract).
+"""Writing a run to disk: ``log.npz`` and ``metrics.json`` (``docs/outputs.md`` lists every file and array).
 
 ``log.npz`` holds one row per control step: ``t`` (N,), ``x_c``, ``x_d``, ``x``, ``F_e``, ``F_x`` (N, 3),
 ``q``, ``dq``, ``tau`` (N, n), ``err_Dx``, ``err_Cx``, ``err_Gx`` (N,) (Frobenius norm of learned minus
@@ -34,7 +34,7 @@ def write_metrics(result: Result, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "metrics.json"
     payload = dict(result.metrics, controller=result.controller, scenario=result.scenario.name,
-                   stopped=result.stopped)
+                   stopped=result.stopped, seed=result.meta.get("seed"), versions=result.meta.get("versions"))
     path.write_text(json.dumps(_clean(payload), indent=2, sort_keys=True) + "\n")
     return path
 

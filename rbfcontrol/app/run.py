@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +18,9 @@ from ..errors import InputError, SimulationError
 from ..scenario.build import make_robot
 from ..scenario.scenario import Scenario
 from ..scenario.simulation import Result, simulate
+from .manifest import claim
 from .outputs import write_log, write_metrics
+from .run_folder import write_run_files
 
 DEFAULT_RESULTS = Path("results")
 
@@ -39,9 +41,11 @@ def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int]
 
 
 def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bool = True) -> list[Path]:
-    """Write the run's files into ``out``; returns their paths. The log first: whatever happens after,
-    the run is on disk."""
-    paths = [write_log(result, out), write_metrics(result, out)]
+    """Write the run's files into ``out``; returns their paths. What it ran first (``scenario.toml``,
+    ``robot.urdf``: :mod:`.run_folder`), then the log: whatever happens after, the run is on disk."""
+    paths, run_files = write_run_files(result.scenario, result.robot, out)
+    result.meta["run_files"] = run_files
+    paths += [write_log(result, out), write_metrics(result, out)]
     wall = result.scenario.wall
     if figures and len(result.log["t"]):
         from . import plots  # matplotlib takes a second to import
@@ -109,19 +113,32 @@ def format_metrics(result: Result) -> str:
     return "\n".join(lines)
 
 
+def default_out_dir(scenario: Scenario, controller: str | None) -> Path:
+    """``results/<scenario>/`` for the scenario's own controller, ``results/<scenario>-<controller>/`` for
+    another one."""
+    own = controller is None or controller == scenario.controller
+    return DEFAULT_RESULTS / (scenario.name if own else f"{scenario.name}-{controller}")
+
+
 def run_and_write(*, scenario: str, controller: str | None, duration_s: float | None, out: str | None,
-                  figures: bool, viewer: bool, quiet: bool, live: bool = False) -> int:
-    """The ``simulate`` command: returns the exit status (raises RbfControlError on bad input)."""
-    sc = Scenario.load(scenario).with_overrides(controller=controller, duration_s=duration_s)
-    out_dir = Path(out) if out else DEFAULT_RESULTS / sc.name
+                  figures: bool, viewer: bool, quiet: bool, live: bool = False, force: bool = False,
+                  live_options: Mapping[str, Any] | None = None) -> int:
+    """The ``simulate`` command: returns the exit status (raises RbfControlError on bad input).
+    ``live_options``: ``speed`` (simulated seconds per second) and ``once`` (close the live viewer with
+    the run instead of at Ctrl-C)."""
+    loaded = Scenario.load(scenario)
+    sc = loaded.with_overrides(controller=controller, duration_s=duration_s)
+    out_dir = Path(out) if out else default_out_dir(loaded, controller)
     _check_out_dir(out_dir)  # before the run, not after it: a bad --out must not cost the simulation
+    folder = claim(out_dir, sc.name, sc.controller, force=force, where=f"--out {out_dir}" if out else str(out_dir))
+    live_options = dict(live_options or {})
     bar, update = _progress_bar(sc.duration_s, quiet or not sys.stderr.isatty())
     live_viewer = None
     if live:
         from ..viewer import LiveViewer
 
-        live_viewer = LiveViewer(make_robot(sc), sc)
-        print(f"live viewer: {live_viewer.url}", file=sys.stderr)
+        live_viewer = LiveViewer(make_robot(sc), sc, speed=float(live_options.get("speed", 1.0)))
+        print(f"live viewer: {live_viewer.url} (at {live_viewer.pacer.speed:g}× real time)", file=sys.stderr)
     failure: SimulationError | None = None
     try:
         result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None)
@@ -129,19 +146,30 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
         if not isinstance(err.result, Result):
             raise
         result, failure = err.result, err
-    finally:
-        if bar is not None:
-            bar.close()
+    except BaseException:
         if live_viewer is not None:
             live_viewer.close()
-    paths = write_outputs(result, out_dir, figures=figures, viewer=viewer)
-    if failure is not None:
-        raise SimulationError(f"{failure}; the log of the {failure.time_s:.3f} s simulated is in {out_dir}/",
-                              time_s=failure.time_s, result=result)
-    if not quiet:
-        print(format_metrics(result))
-        print(f"wrote {len(paths)} files to {out_dir}/:")
-        for path in paths:
-            note = "  (open in a browser: the run in 3-D, offline)" if path.suffix == ".html" else ""
-            print(f"  {path}{note}")
+        raise
+    finally:  # (the live viewer stays up after a run, until Ctrl-C)
+        if bar is not None:
+            bar.close()
+    try:
+        folder.clear_previous()  # the replaced run's files, only those, just before the new ones
+        folder.write_manifest([], complete=False)
+        paths = write_outputs(result, out_dir, figures=figures, viewer=viewer)
+        paths.append(folder.write_manifest(paths))
+        if failure is not None:
+            raise SimulationError(f"{failure}; the log of the {failure.time_s:.3f} s simulated is in {out_dir}/",
+                                  time_s=failure.time_s, result=result)
+        if not quiet:
+            print(format_metrics(result))
+            print(f"wrote {len(paths)} files to {out_dir}/:")
+            for path in paths:
+                note = "  (open in a browser: the run in 3-D, offline)" if path.suffix == ".html" else ""
+                print(f"  {path}{note}")
+        if live_viewer is not None and not live_options.get("once", False):
+            live_viewer.wait_for_interrupt()
+    finally:
+        if live_viewer is not None:
+            live_viewer.close()
     return 0

@@ -37,23 +37,32 @@ def scenario_path(name_or_path: str | Path) -> Path:
     raise UnknownNameError("scenario", text, scenario_names())
 
 
-def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...]) -> dict[str, Any]:
-    """``extends = "NAME"`` (a built-in) or ``"file.toml"`` (relative to this file): the base's tables,
-    updated key by key with this file's; a ``[robot]`` table that chooses an arm (one of ``ARM_KEYS``)
-    replaces the base's whole ``[robot]`` table (its IK seed and frames belong to the base's arm)."""
+def resolve_extends(data: Mapping[str, Any], path: Path | None = None, *, seen: tuple[Path, ...] = (),
+                    base_dir: Path | None = None, source: str | None = None) -> dict[str, Any]:
+    """``extends = "NAME"`` (a built-in) or ``"file.toml"`` (relative to this file's folder): the base's
+    tables, updated key by key with this file's; a ``[robot]`` table that chooses an arm (one of
+    ``ARM_KEYS``) replaces the base's whole ``[robot]`` table (its IK seed and frames belong to the base's
+    arm).
+
+    ``path`` is the file ``data`` was read from; without one (a dictionary built in Python), relative
+    base files resolve against ``base_dir`` (default: the working folder) and ``source`` names the data
+    in messages. ``data`` itself is not changed."""
+    data = dict(data)
+    folder = path.parent if path is not None else (base_dir if base_dir is not None else Path("."))
+    where = str(path) if path is not None else (source or "<scenario>")
     base_name = data.pop("extends", None)
     if base_name is None:
         return data
     if not isinstance(base_name, str):
-        raise ScenarioError(f"must be a scenario name or file, got {base_name!r}", source=str(path), key="extends")
+        raise ScenarioError(f"must be a scenario name or file, got {base_name!r}", source=where, key="extends")
     if base_name in scenario_names():
         base_path = SCENARIO_DIR / f"{base_name}.toml"
     elif base_name.endswith(".toml"):
-        base_path = path.parent / base_name
+        base_path = folder / base_name
     else:
-        raise UnknownNameError("scenario", base_name, scenario_names(), source=f"{path}: extends")
+        raise UnknownNameError("scenario", base_name, scenario_names(), source=f"{where}: extends")
     if base_path.resolve() in seen:
-        raise ScenarioError(f"extends itself through {base_name!r}", source=str(path), key="extends")
+        raise ScenarioError(f"extends itself through {base_name!r}", source=where, key="extends")
     base = resolve_extends(v.load_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
     robot = base.get("robot")
     if isinstance(robot, dict):  # the base's files are relative to the base's folder, not to this file's

@@ -3,6 +3,12 @@ check against, printed by ``rbfcontrol scenarios --keys`` (and in ``docs/scenari
 
 from __future__ import annotations
 
+#: the keys outside any table: {key: description}
+TOP_LEVEL: dict[str, str] = {
+    "extends": "a built-in scenario name or a scenario file (relative to this one) whose keys this file changes",
+    "name": "the scenario's name in the outputs and in the default results folder (default: the file's name)",
+}
+
 #: table: {key: description with its unit}
 SCHEMA: dict[str, dict[str, str]] = {
     "robot": {"preset": "built-in arm name (a DH table shipped with the package)",

@@ -62,10 +62,18 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, name: str = "custom", source: str = "<scenario>",
                   base_dir: Path | None = None) -> Scenario:
-        """Validate the parsed tables of a scenario file (``extends`` already resolved)."""
+        """Validate the parsed tables of a scenario file. ``extends`` is resolved here when present: a
+        built-in name, or a file relative to ``base_dir`` (default: the working folder)."""
         s = source
+        if "extends" in data:
+            data = resolve_extends(data, base_dir=base_dir, source=source)
         v.check_keys(data, schema.TOP_KEYS, source=s, prefix="", error=ScenarioError,
                      required=("robot", "trajectory", "impedance", "controller", "simulation"))
+        if "name" in data:
+            name = data["name"]
+            if not isinstance(name, str) or not name or not name.replace("-", "").replace("_", "").isalnum():
+                raise ScenarioError(f"must be a name of letters, digits, '-' or '_', got {name!r}", source=s,
+                                    key="name")
         tables = {key: schema.table(data, key, s) for key in _TABLES}
         for key, tab in tables.items():
             v.check_keys(tab, schema.SCHEMA[key], source=s, prefix=f"{key}.", error=ScenarioError)

@@ -26,12 +26,12 @@ from ..sim.planning import START_MODES
 from ..sim.plant import INTEGRATORS, Payload, SensorFaults
 from ..sim.trajectories import Spiral
 from .extends import ARM_KEYS
-from .keys import SCHEMA
+from .keys import SCHEMA, TOP_LEVEL
 
 CONTROLLERS = ("rbf", "pd", "exact")
 _E = ScenarioError
 
-TOP_KEYS = ("extends", *(k for k in SCHEMA if k != "controller.rbf"))
+TOP_KEYS = (*TOP_LEVEL, *(k for k in SCHEMA if k != "controller.rbf"))
 #: Bound on the nodes of a grid layer (l = nodes^inputs): memory and the 1 kHz budget.
 MAX_GRID_NODES = 5000
 #: At most this many control periods in one run: the log holds ~600 B a step (3 GB at the bound).

@@ -3,9 +3,12 @@ recorded run replayed (:class:`Replay`, :func:`show`, ``rbfcontrol view`` = :fun
 
 Each starts its own meshcat server process (:mod:`rbfcontrol.viewer.server`), listening on 127.0.0.1
 only, on a free port or the one asked for, and stops it on ``close()`` (or leaving its ``with`` block).
-The replay streams the poses at ``FRAME_RATE_HZ = 25`` frames per second of simulated time (one every
-40 ms), the rate of the recorded page; the force arrow is drawn at 250 N per metre, or the next round
-scale keeping the peak force within 1 m.
+Both play at real time, or ``speed`` simulated seconds per second (:mod:`.pacing`), and both pages carry
+the recorded page's caption: title, time, legend and the arrow's scale (:mod:`.live_page`). After a live
+run the server stays up until Ctrl-C (:meth:`_Live.wait_for_interrupt`). The replay streams the poses at
+``FRAME_RATE_HZ = 25`` frames per second of simulated time (one every 40 ms), the rate of the recorded
+page; the force arrow is drawn at 250 N per metre, or the next round scale keeping the peak force within
+1 m.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError, ViewerError
+from .caption import LIVE_HINT, caption_html
+from .live_page import CAPTION_PATH, CLOCK_PATH
+from .pacing import Pacer
 from .scene import PATH_STEP_S, Scene, ViewedRun, build_scene, force_scale_n_per_m, frame_rows, joint_positions
 from .server import Client, Server
 
@@ -51,7 +57,32 @@ class _Live:
 
     @property
     def url(self) -> str:
-        return str(self.server.web_url)
+        """The live page (meshcat's viewer with the run's caption: :mod:`.live_page`)."""
+        return str(self.server.page_url)
+
+    def caption(self, text_html: str) -> None:
+        """Show ``text_html`` (:func:`.caption.caption_html`) as the live page's caption."""
+        self.vis[CAPTION_PATH].set_property("html", text_html)
+
+    def clock(self, t_s: float) -> None:
+        """Show the simulated time t_s [s] in the caption."""
+        matrix = np.eye(4)
+        matrix[0, 3] = t_s
+        self.vis[CLOCK_PATH].set_transform(matrix)
+
+    def wait_for_interrupt(self) -> None:
+        """Keep the server up until Ctrl-C (or SIGTERM); raise ViewerError if it dies first."""
+        print(f"the viewer stays up at {self.url}, on 127.0.0.1 only; Ctrl-C stops it", file=sys.stderr, flush=True)
+        previous = signal.signal(signal.SIGTERM, _terminate)
+        try:
+            while self.server.alive():
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            print("stopped", file=sys.stderr, flush=True)
+            return
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+        raise ViewerError("the meshcat server exited unexpectedly")
 
     def close(self) -> None:
         """Stop the server process; the viewer pages lose their connection."""
@@ -71,13 +102,20 @@ class _Live:
 class LiveViewer(_Live):
     """A run shown as it goes (``simulate --live``): ``update`` is the simulator's observer.
 
+    ``update`` is paced (:class:`.pacing.Pacer`): the frame at simulated time t is shown at t / ``speed``
+    seconds after the first, so the run plays at real time (``speed`` = 1) however fast it is computed.
+
     Args:
         robot: the arm.
         scenario: its wall and reference, drawn at once (the reference over the whole run).
         port: web server port on 127.0.0.1; 0 for a free one.
+        speed: simulated seconds per second of wall time.
+        pacer: the pacing (default ``Pacer(speed)`` on the wall clock; a test gives one with its own clock).
     """
 
-    def __init__(self, robot: Robot, scenario: Scenario, *, port: int = 0) -> None:
+    def __init__(self, robot: Robot, scenario: Scenario, *, port: int = 0, speed: float = 1.0,
+                 pacer: Pacer | None = None) -> None:
+        self.pacer = pacer if pacer is not None else Pacer(speed)
         super().__init__(port)
         try:
             from ..control.impedance import quasi_static_force
@@ -87,8 +125,11 @@ class LiveViewer(_Live):
             x_c = np.array([self.trajectory.evaluate(float(t))[0] for t in times])
             peak = float(quasi_static_force(x_c, scenario.impedance, scenario.wall).max()) \
                 if scenario.wall is not None else 0.0
-            self.scene = Scene(self.vis, robot, scenario.wall, {"ref": x_c}, force_scale_n_per_m(peak),
+            scale = force_scale_n_per_m(peak)
+            self.scene = Scene(self.vis, robot, scenario.wall, {"ref": x_c}, scale,
                                joint_positions(robot, np.zeros((1, robot.n))))
+            self.caption(caption_html(f"{scenario.name} · controller {scenario.controller}", scenario.duration_s,
+                                      scenario.wall, scale, f"quasi-static peak {peak:.1f} N", LIVE_HINT))
         except BaseException:
             self.close()
             raise
@@ -101,7 +142,9 @@ class LiveViewer(_Live):
         one warning, never the run."""
         if self._failed:
             return
+        self.pacer.wait(t_s)
         try:
+            self.clock(t_s)
             self._x.append(np.array(x, dtype=float))
             self._x_d.append(np.array(x_d, dtype=float))
             self.scene.pose(q, x, x_d, self.trajectory.evaluate(float(t_s))[0], f_e)
@@ -116,24 +159,27 @@ class Replay(_Live):
     """A recorded run in the live viewer: the scene, and the animation looping (:func:`show`), or
     nothing moving until :meth:`play_once` streams the poses."""
 
-    def __init__(self, run: ViewedRun, *, port: int = 0, animate: bool = True) -> None:
+    def __init__(self, run: ViewedRun, *, port: int = 0, animate: bool = True, speed: float = 1.0) -> None:
         super().__init__(port)
         try:
             self.run = run
-            self.scene, _ = build_scene(self.vis, run, animate=animate)
+            self.scene, scale = build_scene(self.vis, run, animate=animate, speed=speed)
+            peak = float(np.linalg.norm(run.log["F_e"], axis=1).max())
+            self.caption(caption_html(run.title, float(run.log["t"][-1]), run.wall, scale, f"peak {peak:.1f} N",
+                                      LIVE_HINT))
+            self.vis[CLOCK_PATH].set_property("speed", float(speed))  # the looping animation's time scale
         except BaseException:
             self.close()
             raise
 
-    def play_once(self, speed: float = 1.0) -> None:
-        """Send the poses at FRAME_RATE_HZ, in step with the simulated time / ``speed``."""
+    def play_once(self, speed: float = 1.0, *, pacer: Pacer | None = None) -> None:
+        """Send the poses at FRAME_RATE_HZ, in step with the simulated time / ``speed`` (or ``pacer``)."""
         log = self.run.log
         rows, fps = frame_rows(np.asarray(log["t"]))
-        start = time.monotonic()
+        pacer = pacer if pacer is not None else Pacer(speed)
         for frame, k in enumerate(rows):
-            delay = start + frame / (fps * speed) - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            pacer.wait(frame / fps)
+            self.clock(float(log["t"][k]))
             self.scene.pose(log["q"][k], log["x"][k], log["x_d"][k], log["x_c"][k], log["F_e"][k])
 
 
@@ -145,17 +191,18 @@ def show(result: Result, *, port: int = 0) -> Replay:
     return viewer
 
 
-def view_command(out_dir: str | Path, *, port: int = 0, once: bool = False) -> int:
-    """``rbfcontrol view DIR``: replay a recorded run until Ctrl-C (or once, with ``once``); exit status."""
+def view_command(out_dir: str | Path, *, port: int = 0, once: bool = False, speed: float = 1.0) -> int:
+    """``rbfcontrol view DIR``: replay a recorded run, looping at ``speed`` × real time, until Ctrl-C (or
+    once, with ``once``); exit status."""
     if not 0 <= port <= 65535:
         raise InputError(f"port must be in 0..65535, got {port}", key="--port")
     run = ViewedRun.load(out_dir)
     previous = signal.signal(signal.SIGTERM, _terminate)  # SIGTERM also stops the server
     try:
-        with Replay(run, port=port, animate=not once) as viewer:
+        with Replay(run, port=port, animate=not once, speed=speed) as viewer:
             print(f"meshcat viewer of {out_dir} ({run.title}): {viewer.url}", flush=True)
             if once:
-                viewer.play_once()
+                viewer.play_once(speed)
                 return 0
             print("listening on 127.0.0.1 only; Ctrl-C stops it", flush=True)
             try:

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError, ViewerError
+from .caption import CAPTION_CSS, caption_html
 from .scene import ViewedRun, build_scene
 
 with warnings.catch_warnings():  # meshcat's server module imports pyzmq's deprecated zmq.eventloop.ioloop
@@ -58,24 +59,11 @@ _PAGE = """<!DOCTYPE html>
 <html lang="en">
 <head><meta charset="utf-8"><title>rbfcontrol · @TITLE@</title>
 <style>
-body { margin: 0; font: 13px/1.45 system-ui, sans-serif; }
-#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
-#rbf-caption { position: absolute; left: 10px; bottom: 10px; padding: 6px 10px; border-radius: 4px;
-  background: rgba(255, 255, 255, 0.85); color: #222; pointer-events: none; }
-#rbf-caption b { font-weight: 600; }
-.sw { display: inline-block; width: 18px; height: 4px; margin: 0 4px 3px 10px; vertical-align: middle; }
+@CSS@
 </style></head>
 <body>
 <div id="meshcat-pane"></div>
-<div id="rbf-caption"><b>@TITLE@</b> &nbsp; t = <span id="rbf-time">0.00</span> s of @DURATION@ s
-<span id="rbf-paused"></span><br>
-<span class="sw" style="background:#7f7f7f"></span>reference x<sub>c</sub>
-<span class="sw" style="background:#1f77b4"></span>impedance x<sub>d</sub>
-<span class="sw" style="background:#d62728"></span>actual x
-@WALL@<span class="sw" style="background:#9467bd"></span>contact force F<sub>e</sub>:
-1 m of arrow = @SCALE@ N (peak @PEAK@ N)<br>
-drag to orbit, scroll to zoom; Open Controls &rarr; Animations: play, pause, time;
-?t=2.5 in the address opens the page paused at 2.5 s</div>
+<div id="rbf-caption">@CAPTION@</div>
 <script>
 @MESHCAT@
 </script>
@@ -125,13 +113,9 @@ def _page(run: ViewedRun) -> str:
     if "</script" in script.lower():  # would end the inline script early
         raise ViewerError("meshcat's main.min.js contains '</script': cannot inline it")
     commands = json.dumps([base64.b64encode(c).decode("ascii") for c in window.commands])
-    wall = run.wall
-    wall_text = "" if wall is None else (
-        f'<span class="sw" style="background:#6baed6"></span>wall n&middot;x = {wall.position_m:g} m '
-        f"(K<sub>e</sub> = {wall.stiffness_n_m:g} N/m)")
     peak = float(np.linalg.norm(run.log["F_e"], axis=1).max())
-    fields = {"@TITLE@": html.escape(run.title), "@DURATION@": f"{float(run.log['t'][-1]):.2f}",
-              "@WALL@": wall_text, "@SCALE@": f"{scale:g}", "@PEAK@": f"{peak:.1f}", "@COMMANDS@": commands}
+    caption = caption_html(run.title, float(run.log["t"][-1]), run.wall, scale, f"peak {peak:.1f} N")
+    fields = {"@TITLE@": html.escape(run.title), "@CSS@": CAPTION_CSS, "@CAPTION@": caption, "@COMMANDS@": commands}
     page = _PAGE
     for key, value in fields.items():
         page = page.replace(key, value)

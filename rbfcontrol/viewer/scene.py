@@ -80,7 +80,9 @@ class ViewedRun:
 
     @classmethod
     def load(cls, out_dir: str | Path) -> ViewedRun:
-        """From a results folder (``log.npz``); the arm and the wall from the run's scenario file."""
+        """From a results folder (``log.npz``); the arm and the wall from the run's ``scenario.toml`` (what it
+        ran, resolved: it works from any working folder), or, for a folder written before those existed,
+        from the scenario the log's meta names."""
         from ..files import read_run_log
         from ..scenario.build import make_robot
         from ..scenario.scenario import Scenario
@@ -89,8 +91,9 @@ class ViewedRun:
         missing = [k for k in ("t", "x_c", "x_d", "x", "F_e", "q") if k not in log]
         if missing or not len(log.get("t", ())):
             raise InputError(f"log.npz has no {', '.join(missing) or 'rows'} to show", source=str(out_dir))
-        scenario = None
-        for name in (meta.get("scenario_source"), meta.get("scenario")):
+        resolved = Path(out_dir) / "scenario.toml"
+        scenario = Scenario.load(resolved) if resolved.is_file() else None
+        for name in () if scenario is not None else (meta.get("scenario_source"), meta.get("scenario")):
             if name:
                 with contextlib.suppress(RbfControlError, OSError):
                     scenario = Scenario.load(name)
@@ -270,9 +273,10 @@ def joint_positions(robot: Robot, q_rad: FloatArray) -> FloatArray:
     return np.vstack(out)
 
 
-def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool, meshes: str = "visual"
-                ) -> tuple[Scene, float]:
-    """Draw ``run`` on ``vis`` (static parts, first pose, and the animation if ``animate``).
+def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool, meshes: str = "visual",
+                speed: float = 1.0) -> tuple[Scene, float]:
+    """Draw ``run`` on ``vis`` (static parts, first pose, and the animation if ``animate``, playing at
+    ``speed`` × real time).
 
     Returns the scene and the arrow scale [N/m]."""
     log = run.log
@@ -286,7 +290,7 @@ def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool, meshe
                   np.vstack((joint_positions(run.robot, log["q"][rows]), arrow_tips)), meshes)
     scene.pose(log["q"][0], log["x"][0], log["x_d"][0], log["x_c"][0], log["F_e"][0])
     if animate:
-        anim = Animation(default_framerate=fps)
+        anim = Animation(default_framerate=fps * speed)
         for frame, k in enumerate(rows):
             with anim.at_frame(vis, frame) as target:
                 scene.pose(log["q"][k], log["x"][k], log["x_d"][k], log["x_c"][k], log["F_e"][k], target)

@@ -4,7 +4,8 @@ meshcat's own server (``meshcat-server``, its ``ZMQWebSocketBridge``) would serv
 interfaces (``0.0.0.0:7000``). Here it is started by :class:`Server` instead, as
 ``python -m rbfcontrol.viewer serve [--port N] [--parent PID]`` (:func:`main`), with its ZMQ socket and
 its web server both bound to ``BIND_HOST = 127.0.0.1`` only, on free ports (or the web port asked for).
-It prints its two addresses (``zmq_url=...``, ``web_url=...``), which the parent reads within
+Beside meshcat's page (``/static/``) it serves the live page with the run's caption at ``/rbfcontrol/``
+(:mod:`.live_page`). It prints its two addresses (``zmq_url=...``, ``web_url=...``), which the parent reads within
 ``SERVER_START_TIMEOUT_S`` (30 s). It is stopped by :meth:`Server.stop` (SIGTERM, then SIGKILL after
 3 s), at interpreter exit, and by itself within half a second when the process that started it dies.
 :class:`Client` requests time out after ``ZMQ_TIMEOUT_MS`` (10 s) instead of hanging on a dead server.
@@ -26,6 +27,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..errors import ViewerError
+from .live_page import PAGE_ROUTE, live_page
 
 with warnings.catch_warnings():  # meshcat's server module imports pyzmq's deprecated zmq.eventloop.ioloop
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -54,6 +56,11 @@ class Server:
             tail = self._log.read().decode(errors="replace").strip().splitlines()[-1:]
             self.stop()
             raise ViewerError(f"the meshcat server did not start ({'; '.join(tail) or err})") from err
+
+    @property
+    def page_url(self) -> str:
+        """The live page, with the run's caption (:mod:`.live_page`); ``web_url`` is meshcat's own."""
+        return self.web_url.replace("/static/", PAGE_ROUTE)
 
     @property
     def pid(self) -> int:
@@ -129,6 +136,7 @@ def _serve(argv: Sequence[str]) -> int:
     import tornado.httpserver
     import tornado.ioloop
     import tornado.netutil
+    import tornado.web
     from meshcat.servers.tree import SceneTree
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
     from zmq.eventloop.zmqstream import ZMQStream
@@ -148,6 +156,17 @@ def _serve(argv: Sequence[str]) -> int:
             tornado.httpserver.HTTPServer(self.app).add_sockets(sockets)
             self.fileserver_port = sockets[0].getsockname()[1]
             self.web_url = f"http://{BIND_HOST}:{self.fileserver_port}/static/"
+
+        def make_app(self) -> Any:  # meshcat's routes, and our page with the caption
+            app = super().make_app()
+            app.add_handlers(r".*", [(PAGE_ROUTE, LivePageHandler)])
+            return app
+
+    class LivePageHandler(tornado.web.RequestHandler):
+        def get(self) -> None:
+            self.set_header("Content-Type", "text/html; charset=utf-8")
+            self.set_header("Cache-Control", "no-store")
+            self.write(live_page())
 
     try:
         bridge = LoopbackBridge(args.port)

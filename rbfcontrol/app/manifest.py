@@ -1,0 +1,109 @@
+"""Which run a results folder holds: its manifest ``run.json``, and the rules for writing into a folder.
+
+``run.json`` names the run (scenario, controller) and every file it wrote, relative to the folder.
+Before a run writes into a folder (:func:`claim`, checked before the simulation starts):
+
+- an empty or new folder is taken;
+- a folder holding the outputs of the same scenario and controller is taken, and that run's files (those
+  its manifest lists, and only those) are deleted just before the new ones are written: a run again
+  replaces its own files, never leaving a mix of two runs (a figure of the old one beside the new log);
+- a folder holding another run's outputs is refused, with one line naming that run; ``--force`` takes it,
+  deleting that run's files, and only those;
+- a file at a path the run would write that no run wrote (a user's own ``scenario.toml``, say) is never
+  deleted or overwritten: the folder is refused, with ``--force`` too.
+
+A folder written before manifests existed (a ``log.npz`` without ``run.json``) is recognised by the
+scenario and controller in its log's meta, and its files by the names a run writes (:data:`OUTPUT_NAMES`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._version import __version__
+from ..errors import InputError
+from ..files import read_run_log
+
+MANIFEST = "run.json"
+#: Every file a run may write, relative to its folder (``figures/*.png`` as a pattern).
+OUTPUT_NAMES = ("scenario.toml", "robot.urdf", "robot_dh.toml", "log.npz", "metrics.json", "model.npz",
+                "viewer.html", "figures/*.png")
+
+
+@dataclass
+class Claim:
+    """A folder a run may write into: ``previous`` are the files (relative paths) of the run it replaces."""
+
+    folder: Path
+    scenario: str
+    controller: str
+    previous: list[str] = field(default_factory=list)
+
+    def clear_previous(self) -> None:
+        """Delete the replaced run's files (only those) and its emptied ``figures/`` folder."""
+        for name in self.previous:
+            path = self.folder / name
+            if path.is_file() or path.is_symlink():
+                path.unlink()
+        figures = self.folder / "figures"
+        if figures.is_dir() and not any(figures.iterdir()):
+            figures.rmdir()
+        self.previous = []
+
+    def write_manifest(self, paths: list[Path], *, complete: bool = True) -> Path:
+        """Write ``run.json`` listing ``paths`` (the run's files); returns its path."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        names = sorted({p.relative_to(self.folder).as_posix() for p in paths} - {MANIFEST})
+        path = self.folder / MANIFEST
+        path.write_text(json.dumps({"scenario": self.scenario, "controller": self.controller, "files": names,
+                                    "complete": complete, "rbfcontrol": __version__}, indent=2) + "\n")
+        return path
+
+
+def _expected(folder: Path) -> list[str]:
+    """The files of :data:`OUTPUT_NAMES` that exist in ``folder`` (relative paths)."""
+    found = []
+    for pattern in OUTPUT_NAMES:
+        found += [p.relative_to(folder).as_posix() for p in sorted(folder.glob(pattern)) if p.is_file()]
+    return found
+
+
+def _previous_run(folder: Path, where: str) -> tuple[str | None, str | None, list[str]]:
+    """(scenario, controller, files) of the run that wrote ``folder``, or (None, None, []) if none did."""
+    manifest = folder / MANIFEST
+    if manifest.exists():
+        try:
+            data: Any = json.loads(manifest.read_text())
+            # an interrupted write (``complete`` false) is cleaned by the names a run writes
+            files = [str(f) for f in data["files"]] if data.get("complete", True) else _expected(folder)
+            return str(data["scenario"]), str(data["controller"]), [*files, MANIFEST]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise InputError(f"its {MANIFEST} is unreadable ({err}); nothing was written", source=where) from err
+    if (folder / "log.npz").is_file():  # written before manifests: the log's meta names the run
+        try:
+            _, meta = read_run_log(folder)
+        except InputError:
+            meta = {}
+        return str(meta.get("scenario", "?")), str(meta.get("controller", "?")), _expected(folder)
+    return None, None, []
+
+
+def claim(folder: Path, scenario: str, controller: str, *, force: bool = False, where: str | None = None) -> Claim:
+    """Check that the run (``scenario``, ``controller``) may write into ``folder`` (module docstring);
+    ``where`` names the folder in messages. Deletes nothing: :meth:`Claim.clear_previous` does, later."""
+    where = where or str(folder)
+    if not folder.is_dir():
+        return Claim(folder, scenario, controller)
+    old_scenario, old_controller, files = _previous_run(folder, where)
+    if old_scenario is not None and (old_scenario, old_controller) != (scenario, controller) and not force:
+        raise InputError(f"holds the outputs of another run (scenario {old_scenario!r}, controller "
+                         f"{old_controller!r}); choose another --out, or give --force to replace that run's files",
+                         source=where)
+    others = sorted(set(_expected(folder)) - set(files))
+    if others:
+        raise InputError(f"holds {', '.join(others)}, which no run of rbfcontrol wrote and this run would "
+                         "overwrite; move them or choose another --out", source=where)
+    return Claim(folder, scenario, controller, previous=files)

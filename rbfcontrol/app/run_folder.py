@@ -1,0 +1,112 @@
+"""What a run ran, written into its folder, resolved, so that the folder stands on its own.
+
+- ``scenario.toml``: the scenario as run: ``extends`` merged, the command line's ``--controller`` and
+  ``--duration`` applied, its ``name`` set, and every file it names either copied into the folder (a DH
+  table becomes ``robot_dh.toml``; a URDF that names no mesh file is the folder's ``robot.urdf``) or given
+  by its absolute path (a URDF whose meshes resolve against its own folder). A built-in preset or an
+  example-robot-data name stays a name: it resolves from any working folder.
+  ``rbfcontrol simulate --scenario DIR/scenario.toml`` runs the same loop again, bit for bit (the seed is
+  in it), and ``rbfcontrol view DIR`` rebuilds the arm from it, from any working folder.
+- ``robot.urdf``: the URDF of the arm the run used (generated from the DH table, or the arm's own file).
+- in ``log.npz``'s ``meta`` (and ``metrics.json``): ``run_files`` (these names, and the package folders
+  the URDF's ``package://`` meshes resolve against), beside the versions and the seed.
+
+A Scenario changed in Python after it was loaded (``dataclasses.replace``) no longer matches its tables:
+its ``scenario.toml`` is then written from the tables and a warning says which fields differ.
+"""
+
+from __future__ import annotations
+
+import copy
+import shutil
+import warnings
+from collections.abc import Mapping
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..model.robot import Robot
+from ..scenario.dump import dumps
+from ..scenario.scenario import Scenario
+
+SCENARIO_FILE = "scenario.toml"  #: the resolved scenario of the run
+URDF_FILE = "robot.urdf"  #: the arm's URDF
+DH_FILE = "robot_dh.toml"  #: the DH table a scenario's ``robot.dh`` named, copied
+RUN_FILES = (SCENARIO_FILE, URDF_FILE, DH_FILE)
+
+
+def resolved_tables(scenario: Scenario, robot: Robot) -> tuple[dict[str, Any], dict[str, Path]]:
+    """The tables of ``scenario.toml`` and the files to copy beside it ({name in the folder: source})."""
+    data: dict[str, Any] = copy.deepcopy({k: _plain(v) for k, v in scenario.raw.items()})
+    data.pop("extends", None)
+    data = {"name": scenario.name, **{k: v for k, v in data.items() if k != "name"}}
+    data.setdefault("controller", {})["kind"] = scenario.controller
+    data.setdefault("simulation", {})["duration"] = scenario.duration_s
+    data["simulation"]["seed"] = scenario.seed
+    copies: dict[str, Path] = {}
+    table = data.setdefault("robot", {})
+    if "dh" in scenario.robot:
+        copies[DH_FILE] = Path(scenario.robot["dh"])
+        table["dh"] = DH_FILE
+    if "urdf" in scenario.robot:
+        table["urdf"] = URDF_FILE if "filename=" not in robot.urdf_xml else str(Path(scenario.robot["urdf"]))
+    return data, copies
+
+
+def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[list[Path], dict[str, Any]]:
+    """Write ``scenario.toml``, ``robot.urdf`` (and ``robot_dh.toml``) into ``out_dir``; return their paths
+    and the ``run_files`` entry of the run's meta."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data, copies = resolved_tables(scenario, robot)
+    paths = []
+    for name, source in copies.items():
+        paths.append(Path(shutil.copyfile(source, out_dir / name)))
+    urdf = out_dir / URDF_FILE
+    urdf.write_text(robot.urdf_xml, encoding="utf-8")
+    path = out_dir / SCENARIO_FILE
+    path.write_text(f"# The scenario of this run, resolved (extends merged, the command line's overrides applied),\n"
+                    f"# written by rbfcontrol simulate: `rbfcontrol simulate --scenario {SCENARIO_FILE}` runs it "
+                    f"again.\n{dumps(data)}", encoding="utf-8")
+    paths = [path, urdf, *paths]
+    differ = differences(scenario, Scenario.load(path))
+    if differ:
+        warnings.warn(f"{path} may not reproduce this run: the Scenario was changed after loading "
+                      f"({', '.join(differ)} differ from its tables)", RuntimeWarning, stacklevel=2)
+    meta = {"scenario": SCENARIO_FILE, "urdf": URDF_FILE, "package_dirs": list(robot.package_dirs),
+            **({"dh": DH_FILE} if DH_FILE in copies else {})}
+    return paths, meta
+
+
+def differences(a: Scenario, b: Scenario) -> list[str]:
+    """The fields in which two scenarios differ (beyond their source, tables and the arm's file paths)."""
+    out = []
+    for f in fields(Scenario):
+        if f.name in ("source", "raw"):
+            continue
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "robot":
+            x, y = ({k: v for k, v in r.items() if k not in ("dh", "urdf")} for r in (x, y))
+        if not _equal(x, y):
+            out.append(f.name)
+    return out
+
+
+def _equal(x: Any, y: Any) -> bool:
+    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        return bool(np.array_equal(np.asarray(x), np.asarray(y)))
+    if isinstance(x, Mapping) and isinstance(y, Mapping):
+        return x.keys() == y.keys() and all(_equal(x[k], y[k]) for k in x)
+    if hasattr(x, "__dataclass_fields__") and type(x) is type(y):
+        return all(_equal(getattr(x, f.name), getattr(y, f.name)) for f in fields(x))
+    if isinstance(x, list | tuple) and isinstance(y, list | tuple):
+        return len(x) == len(y) and all(_equal(p, q) for p, q in zip(x, y, strict=True))
+    return bool(x == y)
+
+
+def _plain(value: Any) -> Any:
+    """Mappings as dicts (the scenario's tables may be read-only mappings)."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
