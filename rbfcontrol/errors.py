@@ -107,6 +107,11 @@ class PhysicallyImplausibleInertia(UserWarning):
     triangle inequality), kept as published (e.g. the PUMA 560's lumped first link)."""
 
 
+class UnitWarning(UserWarning):
+    """A warning, not an error: a value that is probably in another unit than its key's (an angle of 90 in a
+    radian key, a link of 500 m); :mod:`rbfcontrol.units` holds the rules."""
+
+
 def suggest_key(key: str, known: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the nearest known key, or ``""``."""
     near = difflib.get_close_matches(key, list(known), n=1)

@@ -28,7 +28,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "rbfcontrol"
 #: The folders in data-flow order: each may import the ones before it (DESIGN.md's table, top to bottom).
 ORDER = ("model", "control", "sim", "scenario", "sweep", "viewer", "app")
-BOTTOM = ("errors", "validate", "files", "_version")  # modules at the bottom, importable by every folder
+BOTTOM = ("errors", "validate", "units", "files", "_version")  # modules at the bottom, importable by every folder
 #: Optional dependencies and the folders whose modules may import them.
 OPTIONAL = {"matplotlib": ("app", "sweep"), "meshcat": ("viewer",), "dask": ("sweep",), "distributed": ("sweep",),
             "optuna": ("sweep",)}

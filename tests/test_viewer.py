@@ -212,7 +212,7 @@ def _view(args: list[str]) -> Iterator[tuple[subprocess.Popen[str], str]]:
     try:
         assert proc.stdout is not None
         deadline, seen = time.monotonic() + PROCESS_TIMEOUT_S, ""
-        while (match := re.search(r"http://[\d.]+:\d+/static/", seen)) is None:
+        while (match := re.search(r"http://[\d.]+:\d+/rbfcontrol/", seen)) is None:
             ready, _, _ = select.select([proc.stdout], [], [], max(deadline - time.monotonic(), 0.0))
             line = proc.stdout.readline() if ready else ""
             if not line:

@@ -24,14 +24,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .. import units
 from .. import validate as v
 from ..errors import DHTableError, PhysicallyImplausibleInertia
 
 FloatArray = npt.NDArray[np.float64]
 CONVENTIONS = ("standard", "modified")
 DEFAULT_GRAVITY_M_S2 = (0.0, 0.0, -9.81)
-#: Radius [m] of the solid cylinder that stands for a link without inertial data (NOTES.md: "uniform
-#: slender rod, solid cylinder of small radius"); it keeps the inertia about the rod axis non-zero.
+#: Radius [m] of the solid cylinder that stands for a link without inertial data (``docs/paper.md``:
+#: "uniform slender rods"); it keeps the inertia about the rod axis non-zero.
 ROD_RADIUS_M = 0.02
 
 __all__ = ["DHLink", "DHTable", "PhysicallyImplausibleInertia", "inertia_matrix", "rod_inertial"]
@@ -130,7 +131,7 @@ class DHTable:
     # loading
     @classmethod
     def from_toml(cls, path: str | Path) -> DHTable:
-        """Load a DH table file (format in DESIGN.md); every value is validated."""
+        """Load a DH table file (format in ``docs/dh-file.md``); every value is validated."""
         return cls.from_dict(v.load_toml(path, DHTableError), source=str(path))
 
     @classmethod
@@ -197,6 +198,7 @@ def _pose_from(table: Any, source: str, key: str) -> FloatArray:
         raise DHTableError("must be a table { xyz = [...], rpy = [...] }", source=source, key=key)
     v.check_keys(table, _POSE_KEYS, source=source, prefix=f"{key}.", error=DHTableError)
     xyz = v.vector(table.get("xyz", [0, 0, 0]), 3, source=source, key=f"{key}.xyz", error=DHTableError)
+    units.length_m(xyz, source=source, key=f"{key}.xyz")
     rpy = v.vector(table.get("rpy", [0, 0, 0]), 3, source=source, key=f"{key}.rpy", error=DHTableError)
     return pose(xyz, rpy)
 
@@ -208,10 +210,13 @@ def _angle(row: Mapping[str, Any], name: str, source: str, prefix: str, *, requi
         raise DHTableError(f"give {name!r} [rad] or {name + '_deg'!r} [deg], not both", source=source,
                            key=f"{prefix}{name}")
     if has_deg:
-        return math.radians(v.real(row[f"{name}_deg"], source=source, key=f"{prefix}{name}_deg",
-                                   error=DHTableError))
+        degrees = v.real(row[f"{name}_deg"], source=source, key=f"{prefix}{name}_deg", error=DHTableError)
+        units.angle_deg(degrees, source=source, key=f"{prefix}{name}_deg")
+        return math.radians(degrees)
     if has_rad:
-        return v.real(row[name], source=source, key=f"{prefix}{name}", error=DHTableError)
+        radians = v.real(row[name], source=source, key=f"{prefix}{name}", error=DHTableError)
+        units.angle_rad(radians, source=source, key=f"{prefix}{name}")
+        return radians
     if required:
         raise DHTableError(f"required: {name!r} [rad] or {name + '_deg'!r} [deg]", source=source,
                            key=f"{prefix}{name}")
@@ -226,6 +231,8 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
     v.check_keys(row, _LINK_KEYS, source=source, prefix=prefix, error=err, required=("a", "d", "mass"))
     a = v.real(row["a"], source=source, key=prefix + "a", error=err)
     d = v.real(row["d"], source=source, key=prefix + "d", error=err)
+    for key, length in (("a", a), ("d", d)):
+        units.length_m(length, source=source, key=prefix + key)
     alpha = _angle(row, "alpha", source, prefix, required=True)
     offset = _angle(row, "offset", source, prefix, required=False)
     qlim: tuple[float, float] | None = None
@@ -236,6 +243,7 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
             lim = v.vector(row[key], 2, source=source, key=prefix + key, error=err) * scale
             if not lim[0] < lim[1]:
                 raise err(f"lower limit must be below upper, got {row[key]}", source=source, key=prefix + key)
+            (units.angle_rad if key == "qlim" else units.range_deg)(row[key], source=source, key=prefix + key)
             qlim = (float(lim[0]), float(lim[1]))
     mass = v.real(row["mass"], source=source, key=prefix + "mass", error=err, minimum=0.0, unit="kg")
     com = inertia = None

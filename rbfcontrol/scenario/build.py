@@ -24,6 +24,7 @@ from ..sim.plant import ForceSensor, Plant, contact_step
 from ..sim.sampling import tube_samples
 from .scenario import Scenario
 from .schema import CONTROLLERS, MAX_GRID_NODES
+from .stability import check_control_period
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -146,6 +147,7 @@ def build(scenario: Scenario, controller: str | Controller | None = None, *, pla
     the arm, or the given stand-in), the force sensor and the timing."""
     robot = make_robot(scenario)
     run_plan = plan_run(scenario, robot)
+    check_control_period(scenario, robot, run_plan.q_path_rad)  # a period that cannot be stable is refused here
     if isinstance(controller, Controller):
         ctrl = controller
     else:

@@ -1,4 +1,4 @@
-"""A scenario: one validated run description (the scenario file of DESIGN.md, or a built-in one).
+"""A scenario: one validated run description (a scenario file, ``docs/scenario-file.md``, or a built-in one).
 
 ``Scenario.load`` takes a built-in name (:func:`rbfcontrol.scenario.extends.scenario_names`) or a TOML
 file; :mod:`.schema` checks every table and key; ``extends`` is resolved first (:mod:`.extends`). The
@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .. import units
 from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
@@ -86,6 +87,8 @@ class Scenario:
         payload = schema.payload(tables["payload"], s)
         posture = schema.posture(tables["posture"], s)
         run = schema.run_settings(tables["simulation"], s)
+        units.check_tables(data, source=s)  # values in a plausible wrong unit: warnings (rbfcontrol.units)
+        units.reference_speed(trajectory.radius_m, trajectory.omega_rad_s, trajectory.z_rate_m_s, source=s)
         return cls(name=name, source=s, robot=robot, trajectory=trajectory, wall=wall, impedance=impedance,
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
