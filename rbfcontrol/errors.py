@@ -47,7 +47,8 @@ class UnknownNameError(InputError, KeyError):
 
     def __init__(self, kind: str, name: str, known: Iterable[str], *, source: str | None = None) -> None:
         known = sorted(known)
-        near = difflib.get_close_matches(name, known, n=3)
+        lowered = {k.lower(): k for k in known}  # PUMA finds puma560: case does not make a name far
+        near = [lowered[k] for k in difflib.get_close_matches(str(name).lower(), list(lowered), n=3)]
         hint = f" (did you mean {', '.join(repr(n) for n in near)}?)" if near else ""
         self.name = name
         self.known = known

@@ -1,4 +1,4 @@
-"""The ``rbfcontrol`` command line (DESIGN.md, "Command line").
+"""The ``rbfcontrol`` command line (the README's "Use" section; the output files in ``docs/outputs.md``).
 
 Every error a user can cause prints one line on stderr, ``rbfcontrol: error: ...``, and exits with
 status 2, without a traceback.
@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
+import textwrap
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,14 +27,23 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     if args.check and args.all_presets is None:
         raise RbfControlError("--check goes with --all-presets DIR")
     if args.all_presets is not None:
+        folder = Path(args.all_presets)
+        if args.check and not folder.is_dir():
+            print(f"missing: {folder} is not a folder (generate it: rbfcontrol urdf --all-presets {folder})",
+                  file=sys.stderr)
+            return 1
         try:
-            changed = write_preset_urdfs(args.all_presets, check=args.check)
+            changed = write_preset_urdfs(folder, check=args.check)
         except OSError as err:
             raise InputError(f"cannot write ({err.strerror})", source=args.all_presets) from err
         if args.check:
+            missing = [name for name in changed if not (folder / name).exists()]
+            stale = [name for name in changed if name not in missing]
+            for label, names in (("missing", missing), ("out of date", stale)):
+                if names:
+                    print(f"{label} in {folder}: {', '.join(names)}", file=sys.stderr)
             if changed:
-                print(f"out of date in {args.all_presets}: {', '.join(changed)} "
-                      f"(regenerate: rbfcontrol urdf --all-presets {args.all_presets})", file=sys.stderr)
+                print(f"(regenerate: rbfcontrol urdf --all-presets {folder})", file=sys.stderr)
                 return 1
             print(f"all preset URDFs in {args.all_presets} are up to date")
             return 0
@@ -82,8 +93,10 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
             for key, text in keys.items():
                 print(f"  {key:<14s} {text}")
         return 0
+    width = max(shutil.get_terminal_size((100, 24)).columns, 60)
     for name in scenario_names():
-        print(f"{name:<24s} {scenario_summary(name)}")
+        print(textwrap.fill(scenario_summary(name), width=width, initial_indent=f"{name:<24s} ",
+                            subsequent_indent=" " * 25, break_on_hyphens=False))
     return 0
 
 
@@ -105,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     urdf = sub.add_parser("urdf", help="DH table (TOML) to URDF")
-    urdf.add_argument("table", nargs="?", help="DH table file (TOML, format in DESIGN.md)")
+    urdf.add_argument("table", nargs="?", help="DH table file (TOML, format in docs/dh-file.md)")
     urdf.add_argument("--preset", help="a built-in arm instead of a file (e.g. paper-3r, ur5, panda)")
     urdf.add_argument("-o", "--output", help="write the URDF here (default: standard output)")
     urdf.add_argument("--all-presets", metavar="DIR", help="write DIR/<preset>.urdf for every preset")

@@ -28,7 +28,28 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 
 
 def _title(meta: Mapping[str, object]) -> str:
-    return f"{meta.get('scenario', '?')} · controller {meta.get('controller', '?')}"
+    """The run's name, and for a run that stopped early, where and why (``meta["stopped"]``)."""
+    title = f"{meta.get('scenario', '?')} · controller {meta.get('controller', '?')}"
+    if meta.get("stopped"):
+        return f"{title} · STOPPED: {meta['stopped']}"
+    return title
+
+
+def _legend_above(ax: plt.Axes, **kwargs: object) -> None:
+    """The legend in a row above the axes: it never covers a curve (near the contact, say)."""
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=len(handles), frameon=False, fontsize=8,
+              borderaxespad=0.2, **kwargs)
+
+
+def _log_ticks(ax: plt.Axes) -> None:
+    """Labels at 1, 2 and 5 × 10^k on a log axis, so that a range of one decade or less still has several."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _pos: f"{y:g}"))
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(range(1, 10))))
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def fig2_impedance_trajectory(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path,
@@ -67,7 +88,7 @@ def _tracking(log: Mapping[str, np.ndarray], target: str, target_label: str, tit
         ax.plot(t, log["x"][:, i], color=COLOURS["act"], lw=1, ls="--", label="actual $x$")
         ax.set_ylabel(f"{AXES[i]} [m]")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
+    _legend_above(axes[0])
     err_mm = np.linalg.norm(log[target] - log["x"], axis=1) * 1e3
     axes[3].plot(t, err_mm, color="k", lw=1)
     axes[3].set_ylabel(f"|{target} - x| [mm]")
@@ -94,7 +115,7 @@ def fig5_contact_force(log: Mapping[str, np.ndarray], meta: Mapping[str, object]
                        ideal_peak_n: float | None = None) -> Path:
     """Fig. 5: the contact force F_e [N] over time, with the quasi-static peak K_m K_e/(K_m+K_e)·0.3 m."""
     t = log["t"]
-    fig, ax = plt.subplots(figsize=(9, 3.8))
+    fig, ax = plt.subplots(figsize=(9, 4.3))
     for i, style in enumerate(("-", "--", ":")):
         ax.plot(t, log["F_e"][:, i], ls=style, lw=1.3, label=f"$F_{{e,{AXES[i]}}}$")
     if ideal_peak_n is not None:
@@ -102,8 +123,8 @@ def fig5_contact_force(log: Mapping[str, np.ndarray], meta: Mapping[str, object]
     ax.set_xlabel("t [s]")
     ax.set_ylabel("contact force [N]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
-    ax.set_title(f"Fig. 5 · contact force (robot on wall); peak {np.abs(log['F_e']).max():.2f} N\n{_title(meta)}",
+    _legend_above(ax)
+    fig.suptitle(f"Fig. 5 · contact force (robot on wall); peak {np.abs(log['F_e']).max():.2f} N\n{_title(meta)}",
                  fontsize=10)
     return _save(fig, path)
 
@@ -118,6 +139,7 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
         for name, colour in (("Dx", "C0"), ("Cx", "C1"), ("Gx", "C2")):
             axes[0].semilogy(t, log[f"rel_err_{name}"], color=colour, lw=1.2,
                              label=f"{name}: ‖learned − true‖/‖true‖")
+        _log_ticks(axes[0])
         axes[0].legend(fontsize=8)
         for i, style in enumerate(("-", "--", ":")):
             axes[1].plot(t, matrices["Gx"][:, i], color=f"C{i}", ls=style, lw=1.5, label=f"true $G_{{x,{AXES[i]}}}$")

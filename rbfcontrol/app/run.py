@@ -23,6 +23,7 @@ from .outputs import write_log, write_metrics
 from .run_folder import write_run_files
 
 DEFAULT_RESULTS = Path("results")
+LAST_WINDOW_S = 2.0  #: [s] the window of the "last 2 s" metrics
 
 
 def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int], None] | None]:
@@ -52,7 +53,7 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
 
         peak = float(quasi_static_force(result.log["x_c"], result.scenario.impedance, wall).max()) \
             if wall is not None else None
-        meta = dict(result.meta)
+        meta = dict(result.meta, stopped=result.stopped, sim_seconds=result.metrics.get("sim_seconds"))
         paths += plots.write_figures(result.log, result.matrices, meta, out / "figures",
                                      wall_position_m=_x_wall(wall),
                                      ideal_peak_n=peak)
@@ -104,6 +105,8 @@ def format_metrics(result: Result) -> str:
         ("wall time (set-up, planning, loop)", m["wall_seconds"], 1.0, "s"),
         ("wall time of the loop", m.get("loop_seconds"), 1.0, "s"),
     ]
+    if (m.get("sim_seconds") or 0.0) < LAST_WINDOW_S:  # a run shorter than the window has no "last 2 s"
+        rows = [row for row in rows if "last 2 s" not in row[0]]
     lines = [f"{result.scenario.name} · controller {result.controller}"]
     for label, value, scale, unit in rows:
         text = "—" if value is None else f"{value * scale:.4g}"

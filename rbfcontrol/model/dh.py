@@ -100,6 +100,7 @@ class DHLink:
         mass_kg: link mass [kg].
         com_m: centre of mass in link frame i [m], or None for the rod model.
         inertia_kg_m2: 3×3 inertia about the COM, link frame i axes [kg m²], or None for the rod model.
+        qlim_key: the key that gave the limits (``qlim_deg`` or ``qlim``), or None.
     """
 
     a_m: float
@@ -110,6 +111,7 @@ class DHLink:
     mass_kg: float = 0.0
     com_m: FloatArray | None = None
     inertia_kg_m2: FloatArray | None = None
+    qlim_key: str | None = None
 
 
 @dataclass(frozen=True)
@@ -122,6 +124,7 @@ class DHTable:
     gravity_m_s2: FloatArray = field(default_factory=lambda: np.array(DEFAULT_GRAVITY_M_S2))
     base: FloatArray = field(default_factory=lambda: np.eye(4))
     tool: FloatArray = field(default_factory=lambda: np.eye(4))
+    source: str = "<DH table>"  #: the file (or object) it was read from, named in messages
 
     @property
     def n(self) -> int:
@@ -162,7 +165,8 @@ class DHTable:
         if not isinstance(rows, list) or not rows:
             raise err("must be one or more [[link]] tables", source=source, key="link")
         links = tuple(_link_from(row, i + 1, source) for i, row in enumerate(rows))
-        return cls(name=name, convention=convention, links=links, gravity_m_s2=gravity, base=base, tool=tool)
+        return cls(name=name, convention=convention, links=links, gravity_m_s2=gravity, base=base, tool=tool,
+                   source=source)
 
     # kinematics
     def link_transform(self, i: int, q_rad: float) -> FloatArray:
@@ -236,6 +240,7 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
     alpha = _angle(row, "alpha", source, prefix, required=True)
     offset = _angle(row, "offset", source, prefix, required=False)
     qlim: tuple[float, float] | None = None
+    qlim_key = next((k for k in ("qlim", "qlim_deg") if k in row), None)
     if "qlim" in row and "qlim_deg" in row:
         raise err("give 'qlim' [rad] or 'qlim_deg' [deg], not both", source=source, key=prefix + "qlim")
     for key, scale in (("qlim", 1.0), ("qlim_deg", math.pi / 180)):
@@ -255,7 +260,7 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
         inertia = inertia_matrix(v.vector(row["inertia"], 6, source=source, key=prefix + "inertia", error=err))
         v.inertia(inertia, source=source, key=prefix + "inertia", error=err, stacklevel=4)
     return DHLink(a_m=a, alpha_rad=alpha, d_m=d, offset_rad=offset, qlim_rad=qlim, mass_kg=mass, com_m=com,
-                  inertia_kg_m2=inertia)
+                  inertia_kg_m2=inertia, qlim_key=qlim_key)
 
 
 def inertia_matrix(six: Sequence[float] | FloatArray) -> FloatArray:

@@ -18,6 +18,7 @@ is raised instead of huge numbers.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -31,7 +32,7 @@ from ..validate import finite_array
 from .dh import DHTable
 from .loaders import example_robot_data_urdf, reduce
 from .operational import OperationalSpace, operational_space_matrices
-from .urdf import dh_to_urdf
+from .urdf import UNLIMITED_RANGE_RAD, dh_to_urdf
 from .urdf_check import check_urdf
 
 FloatArray = npt.NDArray[np.float64]
@@ -84,6 +85,8 @@ class Robot:
         #: True when Pinocchio's configuration is the joint angles themselves (no continuous joint)
         self.config_is_angles = bool(self.model.nq == self.n and not np.any(self._neutral))
         self.q_lower_rad, self.q_upper_rad = self._angle_limits()
+        #: per degree of freedom, what set its limits (a URDF joint; a DH table's key: :meth:`from_dh`)
+        self.limit_sources: list[str] = [f"{source}: joint {name!r} <limit>" for name in self._dof_joint_names()]
         self.gravity_m_s2 = np.array(self.model.gravity.linear, dtype=float)
         self._check_mass_matrix(source)
 
@@ -121,7 +124,29 @@ class Robot:
             warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
             robot = cls(dh_to_urdf(table), "ee", source=f"DH table '{table.name}'", max_condition=max_condition)
         robot.set_gravity(table.gravity_m_s2)
+        lo, hi = (round(math.degrees(x)) for x in UNLIMITED_RANGE_RAD)
+        robot.limit_sources = [f"{table.source}: link[{i + 1}].{link.qlim_key}" if link.qlim_key else
+                               f"{table.source}: link[{i + 1}] gives no qlim_deg, so the URDF's [{lo}, {hi}]°"
+                               for i, link in enumerate(table.links)]
         return robot
+
+    def _dof_joint_names(self) -> list[str]:
+        """The joint name of each degree of freedom."""
+        out = []
+        for joint, name in zip(self.model.joints[1:], list(self.model.names)[1:], strict=True):
+            out += [name] * joint.nv
+        return out
+
+    def limit_violations(self, q_rad: FloatArray, tol_rad: float = 1e-9) -> list[str]:
+        """One line per joint of ``q_rad`` outside its limits: the joint, its value and limits [deg], and
+        what set them (:attr:`limit_sources`)."""
+        out = []
+        names = self._dof_joint_names()
+        for i, (q, lo, hi) in enumerate(zip(q_rad, self.q_lower_rad, self.q_upper_rad, strict=True)):
+            if q < lo - tol_rad or q > hi + tol_rad:
+                out.append(f"joint {i + 1} ({names[i]}) at {math.degrees(q):.1f}°, outside "
+                           f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}]° (set by {self.limit_sources[i]})")
+        return out
 
     def require_task_joints(self) -> None:
         """Refuse an arm with fewer than 3 joints for the workspace (3-D position) task."""

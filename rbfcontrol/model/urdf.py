@@ -15,12 +15,14 @@ the slender-rod model along their DH segments, which are also drawn as cylinders
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 import yourdfpy
 from lxml import etree
 
+from ..errors import PhysicallyImplausibleInertia
 from .dh import ROD_RADIUS_M, DHTable, FloatArray, rod_inertial, rot_x, rot_z, trans
 
 #: Joint range [rad] written for a joint the table gives no limits for. URDF "continuous" joints would
@@ -150,7 +152,9 @@ def write_preset_urdfs(folder: str | Path, *, check: bool = False) -> list[str]:
     folder = Path(folder)
     changed = []
     for name in preset_names():
-        text = dh_to_urdf(DHTable.from_preset(name))
+        with warnings.catch_warnings():  # a preset's published oddities warn when it is used, not here
+            warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
+            text = dh_to_urdf(DHTable.from_preset(name))
         path = folder / f"{name}.urdf"
         if not path.exists() or path.read_text() != text:
             changed.append(path.name)

@@ -19,12 +19,22 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
 
+#: Words after which a full stop does not end a sentence.
+_ABBREVIATIONS = ("e.g", "i.e", "Sect", "Fig", "Figs", "eq", "eqs", "cf", "vs", "al", "approx")
+
+
 def scenario_summary(name: str) -> str:
-    """The first line of a built-in scenario's header comment."""
+    """The first sentence of a built-in scenario's header comment (which may run over several lines)."""
+    words: list[str] = []
     for line in (SCENARIO_DIR / f"{name}.toml").read_text().splitlines():
-        if line.startswith("#"):
-            return line.lstrip("# ").strip()
-    return ""
+        text = line[1:].strip() if line.startswith("#") else None
+        if not text or text.startswith("-") or (words and text.endswith(":") and " " not in text):
+            break  # the end of the header's first paragraph
+        for word in text.split():
+            words.append(word)
+            if word.endswith(".") and word[:-1].strip("()") not in _ABBREVIATIONS:
+                return " ".join(words)
+    return " ".join(words)
 
 
 def scenario_path(name_or_path: str | Path) -> Path:

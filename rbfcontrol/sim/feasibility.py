@@ -77,16 +77,24 @@ def initial_configuration(robot: Robot, x_m: FloatArray, seed_rad: FloatArray | 
     ``REDUNDANT_SEEDS`` seeded samples on more, where a grid would have 5ⁿ points)."""
     seeds = [np.asarray(seed_rad, dtype=float)] if seed_rad is not None else _seeds(robot)
     best, best_cond = None, np.inf
+    nearest, nearest_excess = None, np.inf  # the reaching solution that breaks the limits least
     for seed in seeds:
         q, residual = inverse_kinematics(robot, x_m, seed)
-        if residual > 1e-8 or not _within_limits(robot, q):
+        if residual > 1e-8:
+            continue
+        if not _within_limits(robot, q):
+            excess = _limit_excess(robot, q)
+            if excess < nearest_excess:
+                nearest, nearest_excess = q, excess
             continue
         cond = float(np.linalg.cond(robot.jacobian_unchecked(q)))
         if cond < best_cond:
             best, best_cond = q, cond
     if best is None:
+        why = "" if nearest is None else ("; the solution that breaks them least has " +
+                                          "; ".join(robot.limit_violations(nearest)))
         raise UnreachableTrajectoryError(f"at t = 0.00 s no joint configuration reaches the start point "
-                                         f"{np.round(x_m, 4).tolist()} m within the joint limits", time_s=0.0)
+                                         f"{np.round(x_m, 4).tolist()} m within the joint limits{why}", time_s=0.0)
     return best
 
 
@@ -98,6 +106,11 @@ def _seeds(robot: Robot) -> list[FloatArray]:
     rng = np.random.default_rng(0)
     return [np.clip(np.zeros(robot.n), low, high), 0.5 * (low + high),
             *(rng.uniform(low, high) for _ in range(REDUNDANT_SEEDS))]
+
+
+def _limit_excess(robot: Robot, q: FloatArray) -> float:
+    """How far [rad] ``q`` is outside the joint limits, summed over the joints."""
+    return float(np.sum(np.maximum(robot.q_lower_rad - q, 0.0) + np.maximum(q - robot.q_upper_rad, 0.0)))
 
 
 def _within_limits(robot: Robot, q: FloatArray) -> bool:
@@ -136,8 +149,9 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
             raise UnreachableTrajectoryError(f"{where} is out of reach (IK residual {residual:.3g} m)",
                                              time_s=float(t))
         if not _within_limits(robot, q):
-            raise UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad "
-                                             "outside the joint limits", time_s=float(t))
+            raise UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad outside "
+                                             f"the joint limits: {'; '.join(robot.limit_violations(q))}",
+                                             time_s=float(t))
         sigma = np.linalg.svd(robot.jacobian_unchecked(q), compute_uv=False)
         cond = float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else float("inf")
         if not cond <= robot.max_condition:
