@@ -133,3 +133,39 @@ def test_a_cycle_is_refused_on_the_command_line_in_one_line(tmp_path: Path,
     assert len(lines) == 1 and "Traceback" not in stderr, stderr
     assert lines[0].startswith("rbfcontrol: error: ") and "extends itself" in lines[0]
     assert not out.exists()
+
+
+# --- Scenario.from_dict resolves extends too (issue 15, item 6) -------------------------------------
+def test_from_dict_resolves_a_built_in_extends() -> None:
+    scenario = Scenario.from_dict({"extends": "paper", "environment": {"stiffness": 2000.0}})
+    paper = Scenario.load("paper")
+    assert scenario.wall is not None and scenario.wall.stiffness_n_m == 2000.0
+    assert _differences(scenario, paper) == ["wall"]
+
+
+def test_from_dict_resolves_a_relative_extends_against_base_dir_and_a_built_in_name_from_any_folder(
+        tmp_path: Path) -> None:
+    _write(tmp_path / "bases" / "base.toml", 'extends = "paper"\n\n[simulation]\nduration = 4.0\n')
+    scenario = Scenario.from_dict({"extends": "base.toml", "simulation": {"dt": 0.0005}}, base_dir=tmp_path / "bases")
+    assert (scenario.duration_s, scenario.dt_s) == (4.0, 0.0005)
+    elsewhere = Scenario.from_dict({"extends": "paper-tuned"}, base_dir=tmp_path / "nowhere")
+    assert _differences(elsewhere, Scenario.load("paper-tuned")) == []
+
+
+def test_from_dict_with_a_missing_base_file_names_it() -> None:
+    with pytest.raises(ScenarioError, match=r"missing\.toml: file not found"):
+        Scenario.from_dict({"extends": "missing.toml"}, base_dir=Path("/nonexistent"))
+
+
+def test_from_dict_does_not_change_the_dictionary_it_is_given() -> None:
+    data = {"extends": "paper", "impedance": {"mass": 2.0}}
+    Scenario.from_dict(data)
+    assert data == {"extends": "paper", "impedance": {"mass": 2.0}}
+
+
+def test_a_scenario_name_key_names_the_run_and_a_bad_one_is_refused(tmp_path: Path) -> None:
+    path = _write(tmp_path / "file.toml", 'extends = "paper"\nname = "my-run"\n')
+    assert Scenario.load(path).name == "my-run"
+    with pytest.raises(ScenarioError, match=r"name: must be a name of letters") as info:
+        Scenario.load(_write(tmp_path / "bad.toml", 'extends = "paper"\nname = "../up"\n'))
+    assert info.value.key == "name"
