@@ -1,0 +1,112 @@
+"""A control period that cannot be stable is refused before the run (issue 15, item 7), by the two
+criteria of :mod:`rbfcontrol.scenario.stability`: (a) the sampled impedance model against the wall,
+(b) the task-space velocity loop, K dt / Λ_min < 1 on the planned path."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from rbfcontrol.app.cli import main
+from rbfcontrol.control.impedance import ImpedanceModel
+from rbfcontrol.errors import ScenarioError, SimulationError
+from rbfcontrol.scenario import build as build_module
+from rbfcontrol.scenario.build import make_robot, plan_run
+from rbfcontrol.scenario.extends import scenario_names
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
+from rbfcontrol.scenario.stability import (
+    check_control_period,
+    impedance_wall_radius,
+    largest_impedance_period,
+    smallest_task_inertia,
+)
+
+UR5_DH = {"extends": "ur5-wall", "robot": {"preset": "ur5", "ik_seed_deg": [180.0, -60.0, 90.0, -120.0, -90.0, 0.0]}}
+RADIUS_RTOL = 1e-3  # the delayed force shifts the radius off exp(-B dt / 2M) by this much at 1 ms
+BOUNDARY_STEP = 1e-3  # [-] relative step across the largest stable period
+
+
+def _largest_s(message: str) -> float:
+    match = re.search(r"use dt < ([0-9.e+-]+) s", message)
+    assert match, message
+    return float(match.group(1))
+
+
+def _checked(scenario: Scenario) -> None:
+    robot = make_robot(scenario)
+    check_control_period(scenario, robot, plan_run(scenario, robot).q_path_rad)
+
+
+#: [s] planned for the check of a built-in scenario: as shipped, but the 60 s drift runs repeat one flat
+#: circle (the same path 30 times), whose first 10 s hold every configuration of the run
+PERIODIC_CHECK_S = 10.0
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_every_built_in_scenario_passes_as_shipped(name: str) -> None:
+    scenario = Scenario.load(name)
+    if name.startswith("drift-circle"):
+        assert scenario.trajectory.z_rate_m_s == 0.0  # flat: periodic
+        scenario = scenario.with_overrides(duration_s=PERIODIC_CHECK_S)
+    _checked(scenario)
+
+
+def test_a_period_of_one_second_is_refused_naming_the_key_and_the_largest_stable_period(
+        capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    path = tmp_path / "slow.toml"
+    path.write_text('extends = "paper"\n\n[simulation]\ndt = 1.0\n')
+    assert main(["simulate", "--scenario", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "simulation.dt: 1 s cannot be stable" in err and "K dt / Λ_min" in err
+    assert not (tmp_path / "out").exists()  # refused before the run: nothing written
+    # the largest period is Λ_min / K, Λ_min from Pinocchio's D_x (workspace_dynamics) on the planned path
+    scenario = Scenario.load(path)
+    robot = make_robot(scenario)
+    q_path = plan_run(scenario, robot).q_path_rad
+    lam_min = min(float(np.linalg.eigvalsh(robot.workspace_dynamics(q, np.zeros(robot.n))[0])[0]) for q in q_path)
+    assert _largest_s(err) == pytest.approx(lam_min / scenario.gains.k_n_s_m, rel=2e-3)  # 3 digits printed
+
+
+def test_the_dh_ur5_whose_wrist_weighs_grams_is_refused_at_1_ms_and_accepted_at_half_a_millisecond() -> None:
+    scenario = Scenario.from_dict(UR5_DH).with_overrides(duration_s=2.0)
+    with pytest.raises(ScenarioError, match=r"0\.001 s cannot be stable") as info:
+        _checked(scenario)
+    assert info.value.key == "simulation.dt"
+    assert 0.0005 < _largest_s(str(info.value)) < 0.001
+    _checked(Scenario.from_dict({**UR5_DH, "simulation": {"dt": 0.0005}}).with_overrides(duration_s=2.0))
+    robot = make_robot(scenario)
+    assert smallest_task_inertia(robot, plan_run(scenario, robot).q_path_rad) == pytest.approx(0.10, abs=0.005)
+
+
+def test_what_the_criterion_refuses_diverges_and_what_it_accepts_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The DH UR5 with the rbf controller, the check bypassed: at 1 ms it stops within 0.3 s, at 0.5 ms not."""
+    monkeypatch.setattr(build_module, "check_control_period", lambda *args: None)
+    with pytest.raises(SimulationError, match=r"exceeded"):
+        simulate(Scenario.from_dict(UR5_DH).with_overrides(duration_s=0.3), "rbf")
+    result = simulate(Scenario.from_dict({**UR5_DH, "simulation": {"dt": 0.0005}}).with_overrides(duration_s=0.3),
+                      "rbf")
+    assert result.stopped is None
+
+
+def test_the_impedance_wall_radius_has_its_two_limits() -> None:
+    """Short periods: the continuous model's decay exp(-B dt / 2M); long ones: K_e / K_m."""
+    model = ImpedanceModel(mass_kg=1.0, damping_n_s_m=40.0, stiffness_n_m=900.0)
+    assert impedance_wall_radius(model, 800.0, 1e-3) == pytest.approx(math.exp(-40.0 * 1e-3 / 2.0), rel=RADIUS_RTOL)
+    assert impedance_wall_radius(model, 800.0, 50.0) == pytest.approx(800.0 / 900.0, rel=1e-6)
+    assert largest_impedance_period(model, 800.0) == math.inf  # a wall softer than K_m: every period
+
+
+def test_a_stiff_wall_at_a_long_period_is_refused_and_its_largest_period_is_the_stability_boundary() -> None:
+    scenario = Scenario.from_dict({"extends": "paper", "environment": {"stiffness": 1e5},
+                                   "simulation": {"dt": 0.01}})
+    with pytest.raises(ScenarioError, match=r"spectral radius [0-9.]+ >= 1") as info:
+        _checked(scenario)
+    assert info.value.key == "simulation.dt"
+    boundary = largest_impedance_period(scenario.impedance, 1e5)
+    assert impedance_wall_radius(scenario.impedance, 1e5, boundary * (1 - BOUNDARY_STEP)) < 1.0
+    assert impedance_wall_radius(scenario.impedance, 1e5, boundary * (1 + BOUNDARY_STEP)) >= 1.0
+    assert _largest_s(str(info.value)) <= boundary * (1 + BOUNDARY_STEP)
