@@ -1,4 +1,4 @@
-"""An independent reference for DH tables, written for the tests from DESIGN.md alone.
+"""An independent reference for DH tables, written for the tests from docs/dh-file.md alone.
 
 It reads the TOML file with ``tomllib`` (not :mod:`rbfcontrol.model.dh`), multiplies the DH matrices with
 NumPy, and computes the rigid-body dynamics directly in the DH frames: a Lagrangian mass matrix
@@ -94,7 +94,7 @@ def _pose(raw: dict | None) -> FloatArray:
 
 
 def read_table(path: str | Path) -> RefTable:
-    """Parse a DH TOML file (format of DESIGN.md) with tomllib only."""
+    """Parse a DH TOML file (format of docs/dh-file.md) with tomllib only."""
     with Path(path).open("rb") as fh:
         raw = tomllib.load(fh)
     links = []
@@ -242,7 +242,7 @@ def rnea(axes: FloatArray, points: FloatArray, bodies: list[Body], dq: FloatArra
     return tau
 
 
-# --- the slender-rod model (DESIGN.md, NOTES.md), for one straight segment ---------------------------
+# --- the slender-rod model (docs/dh-file.md, docs/paper.md), for one straight segment ---------------------------
 def rod_body(p0_m: FloatArray, p1_m: FloatArray, mass_kg: float, radius_m: float) -> Body:
     """A solid cylinder of radius ``radius_m`` from p0 to p1 (world): COM at the middle,
     ``I = m (3r² + L²)/12`` across the axis and ``m r²/2`` about it."""

@@ -34,7 +34,7 @@ from rbfcontrol.errors import (
 from rbfcontrol.model.dh import DHTable, PhysicallyImplausibleInertia
 from rbfcontrol.model.robot import Robot
 
-EXIT_USAGE = 2  # DESIGN.md: every user error exits with status 2
+EXIT_USAGE = 2  # the README: every user error exits with status 2
 SUBPROCESS_TIMEOUT_S = 120  # [s] a child process that takes longer has hung
 
 # --- DH tables ----------------------------------------------------------------------------------

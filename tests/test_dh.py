@@ -54,7 +54,7 @@ def test_every_preset_loads_with_its_joint_count() -> None:
 
 def test_convention_changes_the_kinematics_of_the_same_numbers(tmp_path: Path) -> None:
     """The Panda's numbers read as standard DH put the flange far from where modified DH does: the
-    file must name its convention (NOTES.md: 1.9 m off)."""
+    file must name its convention (read as standard DH it is 1.9 m off)."""
     path = table_path("panda", tmp_path)
     text = path.read_text().replace('convention = "modified"', 'convention = "standard"')
     standard = tmp_path / "panda_standard.toml"

@@ -1,6 +1,6 @@
 """Robot dynamics against an independent implementation written from the DH table (dh_reference.py).
 
-The reference reads the TOML file with tomllib, places COM and inertia in DH link frame i (DESIGN.md)
+The reference reads the TOML file with tomllib, places COM and inertia in DH link frame i (docs/dh-file.md)
 and computes D by the Lagrangian sum over links, G as the gradient of the potential energy and
 τ = D q̈ + C q̇ + G by a recursive Newton-Euler in world axes: no rbfcontrol.model.urdf, no Pinocchio. One
 short test per quantity (gravity zeroed for the Coriolis term, velocity zeroed for gravity), in the

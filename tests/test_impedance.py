@@ -18,7 +18,7 @@ from rbfcontrol.sim.trajectories import Spiral
 PAPER_MODEL = ImpedanceModel(mass_kg=1.0, damping_n_s_m=40.0, stiffness_n_m=900.0)  # Sect. 4
 PAPER_WALL = Wall(position_m=1.0, normal=(1.0, 0.0, 0.0), stiffness_n_m=800.0)  # Sect. 4, eq. (25)
 DEEPEST_REFERENCE_M = np.array([1.3, 1.0, 0.0])  # x_c(0) of eq. (24): 0.3 m beyond the wall
-#: Sect. 4 / NOTES.md: x_d = (K_m x_c + K_e x_e)/(K_m + K_e) and F_e = K_e (x_d - x_e) at x_c = 1.3 m
+#: Sect. 4 / docs/paper.md: x_d = (K_m x_c + K_e x_e)/(K_m + K_e) and F_e = K_e (x_d - x_e) at x_c = 1.3 m
 EQUILIBRIUM_X_M = (900.0 * 1.3 + 800.0 * 1.0) / (900.0 + 800.0)  # 1.15882... m
 EQUILIBRIUM_FORCE_N = 800.0 * (EQUILIBRIUM_X_M - 1.0)  # 127.0588... N
 PAPER_X_M, PAPER_FORCE_N = 1.1588, 127.06  # the rounded numbers quoted by the issue

@@ -3,7 +3,7 @@ read with :mod:`ast` (nothing is imported to check them), against the rules of t
 
 - the folders in data-flow order: ``model`` < ``control`` < ``sim`` < ``scenario`` < ``sweep`` < the faces
   ``viewer`` < ``app`` (the command line opens the viewer); a module imports only its own folder, the
-  bottom modules (``errors``, ``validate``, ``files``, ``_version``) and folders earlier in that order;
+  bottom modules (``errors``, ``validate``, ``units``, ``files``, ``_version``) and folders earlier in that order;
 - nothing outside ``app`` imports ``app``; no module imports the package's ``__init__``;
 - no import cycle between modules;
 - optional dependencies (matplotlib, meshcat, Dask, Optuna) are imported only by the modules that need
@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "rbfcontrol"
-#: The folders in data-flow order: each may import the ones before it (DESIGN.md's table, top to bottom).
+#: The folders in data-flow order: each may import the ones before it (docs/architecture.md, top to bottom).
 ORDER = ("model", "control", "sim", "scenario", "sweep", "viewer", "app")
 BOTTOM = ("errors", "validate", "units", "files", "_version")  # modules at the bottom, importable by every folder
 #: Optional dependencies and the folders whose modules may import them.

@@ -1,4 +1,4 @@
-"""``rbfcontrol simulate`` writes the DESIGN.md contract: ``log.npz`` (arrays, shapes, one row per control
+"""``rbfcontrol simulate`` writes what docs/outputs.md lists: ``log.npz`` (arrays, shapes, one row per control
 step), ``metrics.json`` (keys and values consistent with the log), the figures; the log is physically
 consistent (x = FK(q), τ = Jᵀ F_x, err_* = ‖learned - true‖_F); a run that fails midway keeps its log.
 """

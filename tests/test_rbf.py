@@ -66,7 +66,7 @@ def test_compiled_kernel_and_numpy_layer_agree(rng: np.random.Generator) -> None
 
 
 def test_textbook_width_of_ten_makes_every_activation_nearly_one() -> None:
-    """NOTES.md: with b = 10 on the ±1.5 box every Gaussian is ≈ 1 (the network is an adaptive
+    """docs/paper.md: with b = 10 on the ±1.5 box every Gaussian is ≈ 1 (the network is an adaptive
     constant): the smallest activation over the box corners is exp(-(3² · 3)/(2·10²)) ≈ 0.87."""
     box = np.full(3, 1.5)  # [rad]
     layer = GaussianLayer(centres("line", nodes=7, low=-box, high=box), np.array(10.0))

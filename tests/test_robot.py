@@ -216,7 +216,7 @@ def test_workspace_gravity_is_the_joint_gravity_mapped_by_jacobian(
 def test_printed_eq_7_breaks_the_workspace_identity_that_the_corrected_one_keeps(
         robots: dict[str, Robot], rng: np.random.Generator) -> None:
     """The identity test can tell: with the paper's printed ``C_x = J⁻ᵀ (C - D J⁻ᵀ J̇) J⁻¹`` it fails
-    (NOTES.md, errata)."""
+    (docs/paper.md, errata)."""
     robot = robots["paper-3r"]
     q, dq, ddq = _regular_state(robot, rng)
     mass, coriolis, gravity = robot.joint_dynamics(q, dq)

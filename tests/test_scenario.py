@@ -31,7 +31,7 @@ from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
 from rbfcontrol.sim.feasibility import TRACKING_MARGIN_M
 
-EXIT_USAGE = 2  # DESIGN.md: every user error exits with status 2
+EXIT_USAGE = 2  # the README: every user error exits with status 2
 SHOULDER_M = np.array([0.0, 0.0, 0.5])  # paper-3r: joint 2 sits at the base height d_1 = 0.5 m
 REACH_M = 1.0 + 0.8  # l_2 + l_3 [m]
 FEASIBILITY_SAMPLE_S = 0.01  # [s] the path is checked at 100 Hz (rbfcontrol.sim.feasibility)

@@ -307,7 +307,7 @@ def printed_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Result]:
 
 
 def test_paper_task_runs_on_the_printed_dh_table_too(printed_runs: dict[str, Result]) -> None:
-    """The printed table reaches the whole path (NOTES.md); the elbow-up seed of the paper scenario finds
+    """The printed table reaches the whole path (docs/paper.md); the elbow-up seed of the paper scenario finds
     its start, and the contact force peaks where the impedance model puts it."""
     result = printed_runs["rbf"]
     scenario = result.scenario

@@ -101,7 +101,7 @@ def example_robots() -> dict[str, object]:
 def test_preset_reproduces_the_example_robot_data_arm(name: str, base_frame: str, tip_frame: str,
                                                       example_robots: dict, rng: np.random.Generator) -> None:
     """The UR5 preset gives ``tool0`` in ``base``, the Panda preset ``panda_link8`` in ``panda_link0``
-    (NOTES.md; measured 1.4e-11 and 1e-16), full pose, same joint angles, no offsets."""
+    (measured 1.4e-11 and 1e-16), full pose, same joint angles, no offsets."""
     other = example_robots[name]
     model, data = other.model, other.model.createData()
     robot = Robot.from_dh(load_table(table_path(name, Path())))

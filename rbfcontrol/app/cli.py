@@ -87,6 +87,13 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     from ..scenario.extends import scenario_names, scenario_summary
     from ..scenario.schema import SCHEMA
 
+    if args.markdown and not args.keys:
+        raise RbfControlError("--markdown goes with --keys")
+    if args.keys and args.markdown:
+        from ..scenario.reference import scenario_file_markdown
+
+        sys.stdout.write(scenario_file_markdown())
+        return 0
     if args.keys:
         for table, keys in SCHEMA.items():
             print(f"[{table}]")
@@ -150,6 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     scen = sub.add_parser("scenarios", help="list the built-in scenarios (or, with --keys, the scenario file's keys)")
     scen.add_argument("--keys", action="store_true", help="print every scenario key with its unit")
+    scen.add_argument("--markdown", action="store_true",
+                      help="with --keys: as docs/scenario-file.md (the reference generated from the keys)")
     scen.set_defaults(func=_cmd_scenarios)
 
     view = sub.add_parser("view", help="replay a recorded run in meshcat's live viewer (127.0.0.1 only)")

@@ -133,7 +133,7 @@ class ExactController(Controller):
 
 @dataclass(frozen=True)
 class AdaptationGains:
-    """Gains of the adaptive law (23), scalar per node (NOTES.md: the paper's 3×3 Γ_k, M_k, N_k act as
+    """Gains of the adaptive law (23), scalar per node (docs/paper.md: the paper's 3×3 Γ_k, M_k, N_k act as
     scalars), plus robust modifications beyond the paper.
 
     Attributes:
@@ -186,7 +186,7 @@ class RBFAdaptiveController(Controller):
 
     ``Q̂̇_kj = Γ ξ(q) ẍ_r,j r_k``,  ``Â̇_kj = M ξ(z) ẋ_r,j r_k``,  ``B̂̇_k = N η(q) r_k``
 
-    (NOTES.md: the C_x law uses ẋ_r, a velocity). The rates are sampled with the control law and held
+    (docs/paper.md: the C_x law uses ẋ_r, a velocity). The rates are sampled with the control law and held
     over the period, so the weights advance by ``dt × rate`` (the discrete-time law a real controller
     at 1 kHz would run). Beyond the paper, as options (:class:`AdaptationGains`): σ-modification adds
     ``- σ Ŵ`` to each rate; a dead zone stops adaptation while ‖r‖ < r₀; projection keeps each network's

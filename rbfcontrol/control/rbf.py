@@ -7,7 +7,7 @@ A layer of l Gaussian nodes maps an input u (dimension m) to activations in (0, 
 with centres c_i and widths b_i (the same units as u: rad for q, rad/s for q̇). Every element of a
 learned matrix is a weight vector times the activations (eqs. 10-12); in the GL notation of Ge & Lee
 (eqs. 13-15) ``[{Ŵ}ᵀ • {Φ}]`` is the matrix of those element-wise products. All elements share one
-layer here (the paper's ξ_kj are one set of Gaussians; NOTES.md), so an approximator is a weight
+layer here (the paper's ξ_kj are one set of Gaussians; docs/paper.md), so an approximator is a weight
 array ``W`` of shape (rows, cols, l) and ``M̂ = W · φ(u)``.
 
 Centre rules (:func:`centres`): ``line`` puts the l centres on the diagonal of a box, each input

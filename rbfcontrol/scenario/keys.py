@@ -1,5 +1,6 @@
 """The scenario file's keys, each with its unit or meaning: the schema the parsers of :mod:`.schema`
-check against, printed by ``rbfcontrol scenarios --keys`` (and in ``docs/scenario-file.md``)."""
+check against, printed by ``rbfcontrol scenarios --keys`` and generated into ``docs/scenario-file.md``
+(:mod:`.reference`; a test keeps the two in step)."""
 
 from __future__ import annotations
 
@@ -19,8 +20,9 @@ SCHEMA: dict[str, dict[str, str]] = {
               "locked_joints": "[rad or m] { joint = value }: joints held fixed (grippers, joints outside the arm)",
               "ik_seed_deg": "[deg] IK seed of the start configuration (default: best-conditioned)",
               "max_condition": "[-] bound on cond(J) (default 1e3)"},
-    "trajectory": {"kind": "'spiral' (eq. 24)", "center": "[m]", "radius": "[m]", "omega": "[rad/s]",
-                   "z_rate": "[m/s]"},
+    "trajectory": {"kind": "'spiral' (eq. 24)", "center": "[m] centre of the circle (z at t = 0)",
+                   "radius": "[m] radius of the circle", "omega": "[rad/s] angular rate around the circle",
+                   "z_rate": "[m/s] rise along z"},
     "environment": {"kind": "'wall' (eq. 25) or 'none'", "position": "[m] along the normal",
                     "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
     "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
@@ -40,7 +42,7 @@ SCHEMA: dict[str, dict[str, str]] = {
                        "initial": "zero | fit: initial weights, or a least-squares fit to Pinocchio's matrices "
                                   "in a tube around the path (rbfcontrol.control.fitting)",
                        "fit_samples": "[-] states sampled for initial = 'fit' (default 2000)"},
-    "simulation": {"duration": "[s]", "dt": "[s] control period", "integrator": "rk4 | euler",
+    "simulation": {"duration": "[s] simulated time", "dt": "[s] control period", "integrator": "rk4 | euler",
                    "substeps": "[-] plant steps per control period, or 'auto' (default: enough for the wall)",
                    "start": "equilibrium | reference", "seed": "[-] random seed (noise)"},
     "sensor": {"noise_std": "[N] standard deviation of white noise on each axis of the measured F_e",

@@ -30,7 +30,7 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass
 class Result:
-    """One closed-loop run: the log (DESIGN.md ``log.npz`` arrays), its metrics and provenance.
+    """One closed-loop run: the log (the ``log.npz`` arrays of docs/outputs.md), its metrics and provenance.
 
     ``log["F_e"]`` is the true contact force; ``F_e_measured`` (N, 3) is what the sensor gave the
     controller (noise, dropout). ``log`` also holds ``rel_err_Dx``, ``rel_err_Cx``, ``rel_err_Gx`` (N,)

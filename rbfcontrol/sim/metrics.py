@@ -1,4 +1,4 @@
-"""The metrics of a run (``metrics.json``, DESIGN contract) from its log arrays."""
+"""The metrics of a run (``metrics.json``, docs/outputs.md) from its log arrays."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ FloatArray = npt.NDArray[np.float64]
 
 def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float, wall: Wall | None = None
                     ) -> dict[str, Any]:
-    """The metrics of DESIGN.md (plus a few) from a log. NaN (nothing learned) becomes None in JSON.
+    """The metrics of ``metrics.json`` (docs/outputs.md) from a log. NaN (nothing learned) becomes None in JSON.
 
     ``rms_force_error_N`` compares F_e with the ideal impedance force, the force the wall would exert if
     the tip were exactly on the impedance trajectory: ``K_e max(n · x_d - p, 0) n``."""
