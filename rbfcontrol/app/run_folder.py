@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import RbfControlError
 from ..model.robot import Robot
 from ..scenario.dump import dumps
 from ..scenario.scenario import Scenario
@@ -70,7 +71,10 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
                     f"# written by rbfcontrol simulate: `rbfcontrol simulate --scenario {SCENARIO_FILE}` runs it "
                     f"again.\n{dumps(data)}", encoding="utf-8")
     paths = [path, urdf, *paths]
-    differ = differences(scenario, Scenario.load(path))
+    try:
+        differ = differences(scenario, Scenario.load(path))
+    except RbfControlError as err:  # never lose the run over its record: say so, write the rest
+        differ = [f"it does not load ({err})"]
     if differ:
         warnings.warn(f"{path} may not reproduce this run: the Scenario was changed after loading "
                       f"({', '.join(differ)} differ from its tables)", RuntimeWarning, stacklevel=2)

@@ -7,6 +7,7 @@ objects a scenario describes are built by :func:`rbfcontrol.scenario.build.build
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -23,6 +24,7 @@ from ..sim.trajectories import Spiral
 from . import schema
 from .extends import resolve_extends, scenario_path
 
+_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # a scenario's name is a folder name of the results
 _TABLES = ("robot", "trajectory", "environment", "impedance", "controller", "simulation", "sensor", "payload",
            "posture")
 
@@ -72,9 +74,9 @@ class Scenario:
                      required=("robot", "trajectory", "impedance", "controller", "simulation"))
         if "name" in data:
             name = data["name"]
-            if not isinstance(name, str) or not name or not name.replace("-", "").replace("_", "").isalnum():
-                raise ScenarioError(f"must be a name of letters, digits, '-' or '_', got {name!r}", source=s,
-                                    key="name")
+            if not isinstance(name, str) or not _NAME.match(name):
+                raise ScenarioError(f"must be a name of letters, digits, '-', '_' or '.' (not first), got {name!r}",
+                                    source=s, key="name")
         tables = {key: schema.table(data, key, s) for key in _TABLES}
         for key, tab in tables.items():
             v.check_keys(tab, schema.SCHEMA[key], source=s, prefix=f"{key}.", error=ScenarioError)
