@@ -179,3 +179,20 @@ def test_the_live_page_shows_the_caption_and_the_time_in_chromium(browser: str, 
     assert 'data-ready="1"' in dom, f"the live page's script did not finish:\n{_console(proc.stderr)}"
     assert "paper · controller rbf" in dom and "contact force F<sub>e</sub>" in dom, _console(proc.stderr)
     assert re.search(r'<span id="rbf-time">1\.24</span>', dom), f"no time in the caption:\n{_console(proc.stderr)}"
+
+
+def test_view_once_plays_the_recorded_frames_at_their_time_over_the_speed() -> None:
+    from rbfcontrol.viewer import Replay
+    from rbfcontrol.viewer.scene import ViewedRun, frame_rows
+
+    result = simulate(Scenario.load("paper").with_overrides(duration_s=0.3), "pd")
+    clock = FakeClock()
+    start = clock.now
+    shown: list[float] = []
+    with Replay(ViewedRun.of(result), animate=False) as viewer:
+        send = viewer.scene.pose
+        viewer.scene.pose = lambda *args, **kw: (shown.append(clock.now - start), send(*args, **kw))  # type: ignore
+        viewer.play_once(pacer=Pacer(3.0, clock=clock, sleep=clock.sleep))
+    rows, fps = frame_rows(result.log["t"])
+    assert len(shown) == len(rows)
+    np.testing.assert_allclose(shown, np.arange(len(rows)) / fps / 3.0, atol=TIME_TOL_S)

@@ -181,3 +181,31 @@ def test_a_folder_written_before_manifests_is_known_by_its_logs_meta(tmp_path: P
     assert _simulate("--controller", "pd", "--out", str(out)) == 2  # another run's: refused
     assert _simulate("--out", str(out)) == 0  # the same run: replaced
     assert (out / "run.json").is_file()
+
+
+def test_a_run_again_from_its_own_folder_into_that_folder_replaces_itself(
+        tmp_path: Path, user_scenario: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(user_scenario.parent)
+    out = tmp_path / "run"
+    assert _simulate("--scenario", user_scenario.name, "--out", str(out)) == 0
+    first = _log(out)
+    assert _simulate("--scenario", str(out / "scenario.toml"), "--out", str(out)) == 0
+    again = _log(out)
+    assert all(first[k].tobytes() == again[k].tobytes() for k in first if k != "meta")
+    assert (out / "robot_dh.toml").read_bytes() == (user_scenario.parent / "mine.toml").read_bytes()
+
+
+def test_an_example_robot_data_run_records_its_mesh_folders_and_views_from_anywhere(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from rbfcontrol.viewer.scene import ViewedRun
+
+    out = tmp_path / "ur5"
+    assert _simulate("--scenario", "ur5-wall", "--out", str(out)) == 0
+    tables = tomllib.loads((out / "scenario.toml").read_text())
+    assert tables["robot"]["example_robot_data"] == "ur5" and "urdf" not in tables["robot"]
+    dirs = _meta(out)["run_files"]["package_dirs"]
+    assert dirs and all(Path(d).is_dir() for d in dirs)
+    assert "package://" in (out / "robot.urdf").read_text()
+    monkeypatch.chdir(tmp_path)
+    run = ViewedRun.load(out)
+    assert len(run.robot.geometry("visual").geometryObjects) > 0  # its meshes resolve

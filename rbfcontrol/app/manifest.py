@@ -42,11 +42,13 @@ class Claim:
     controller: str
     previous: list[str] = field(default_factory=list)
 
-    def clear_previous(self) -> None:
-        """Delete the replaced run's files (only those) and its emptied ``figures/`` folder."""
+    def clear_previous(self, keep: set[Path] | None = None) -> None:
+        """Delete the replaced run's files (only those, and none of ``keep``: the files this run reads, when
+        it runs again from its own folder's ``scenario.toml``) and its emptied ``figures/`` folder."""
+        kept = {p.resolve() for p in keep or set()}
         for name in self.previous:
             path = self.folder / name
-            if path.is_file() or path.is_symlink():
+            if (path.is_file() or path.is_symlink()) and path.resolve() not in kept:
                 path.unlink()
         figures = self.folder / "figures"
         if figures.is_dir() and not any(figures.iterdir()):

@@ -20,7 +20,7 @@ from ..scenario.scenario import Scenario
 from ..scenario.simulation import Result, simulate
 from .manifest import claim
 from .outputs import write_log, write_metrics
-from .run_folder import write_run_files
+from .run_folder import input_files, write_run_files
 
 DEFAULT_RESULTS = Path("results")
 LAST_WINDOW_S = 2.0  #: [s] the window of the "last 2 s" metrics
@@ -157,7 +157,7 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
         if bar is not None:
             bar.close()
     try:
-        folder.clear_previous()  # the replaced run's files, only those, just before the new ones
+        folder.clear_previous(keep=input_files(sc))  # the replaced run's files, only those, just before the new
         folder.write_manifest([], complete=False)
         paths = write_outputs(result, out_dir, figures=figures, viewer=viewer)
         paths.append(folder.write_manifest(paths))

@@ -63,7 +63,9 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
     data, copies = resolved_tables(scenario, robot)
     paths = []
     for name, source in copies.items():
-        paths.append(Path(shutil.copyfile(source, out_dir / name)))
+        if source.resolve() != (out_dir / name).resolve():  # a run again from its own folder: already there
+            shutil.copyfile(source, out_dir / name)
+        paths.append(out_dir / name)
     urdf = out_dir / URDF_FILE
     urdf.write_text(robot.urdf_xml, encoding="utf-8")
     path = out_dir / SCENARIO_FILE
@@ -81,6 +83,13 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
     meta = {"scenario": SCENARIO_FILE, "urdf": URDF_FILE, "package_dirs": list(robot.package_dirs),
             **({"dh": DH_FILE} if DH_FILE in copies else {})}
     return paths, meta
+
+
+def input_files(scenario: Scenario) -> set[Path]:
+    """The files a run reads: its scenario file and the arm's file, if any."""
+    files = {Path(scenario.source)}
+    files |= {Path(scenario.robot[k]) for k in ("dh", "urdf") if k in scenario.robot}
+    return files
 
 
 def differences(a: Scenario, b: Scenario) -> list[str]:

@@ -49,7 +49,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
 
 def resolve_extends(data: Mapping[str, Any], path: Path | None = None, *, seen: tuple[Path, ...] = (),
                     base_dir: Path | None = None, source: str | None = None) -> dict[str, Any]:
-    """``extends = "NAME"`` (a built-in) or ``"file.toml"`` (relative to this file's folder): the base's
+    """``extends = "NAME"`` (a built-in) or ``"FILE.toml"`` (relative to this file's folder): the base's
     tables, updated key by key with this file's; a ``[robot]`` table that chooses an arm (one of
     ``ARM_KEYS``) replaces the base's whole ``[robot]`` table (its IK seed and frames belong to the base's
     arm).
