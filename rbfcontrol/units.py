@@ -13,8 +13,9 @@ The rules, each a function below:
   radians? (``robot.ik_seed_deg``, ``posture.rest_deg``).
 - :func:`length_m`: a length over ``MAX_LENGTH_M`` = 10 m: millimetres? (DH ``a``, ``d``, ``base`` and
   ``tool`` ``xyz``; ``trajectory.center``, ``radius``; ``environment.position``).
-- :func:`reference_speed`: a reference faster than ``MAX_REFERENCE_SPEED_M_S`` = 5 m/s (an industrial
-  arm's tip moves at 1-3 m/s at most): ``omega`` in degrees per second?
+- :func:`reference_speed`: a reference faster than ``MAX_REFERENCE_SPEED_M_S`` = 10 m/s (the fastest arms,
+  delta pickers, reach about that at the tool; an industrial arm's tip 1-3 m/s); with ω over 2π rad/s (a
+  turn a second), ``omega`` in degrees per second?
 
 :data:`SCENARIO_RULES` names the rule of each scenario key (:func:`check_tables` applies them).
 """
@@ -32,7 +33,9 @@ from .errors import UnitWarning
 
 TWO_PI = 2.0 * math.pi
 MAX_LENGTH_M = 10.0  #: [m] a length beyond it is probably in millimetres
-MAX_REFERENCE_SPEED_M_S = 5.0  #: [m/s] a reference faster than this is beyond what an arm follows
+#: [m/s] a reference faster than this is beyond what an arm follows (the fastest, delta pickers, reach about
+#: 10 m/s at the tool; an industrial arm's tip 1-3 m/s)
+MAX_REFERENCE_SPEED_M_S = 10.0
 _DIGITS_TOL = 5e-5  # [-] "to four digits": |value − kπ/4| below it
 
 
@@ -94,9 +97,10 @@ def reference_speed(radius_m: float, omega_rad_s: float, z_rate_m_s: float, *, s
     """Warn when the spiral's speed sqrt((r ω)² + ż²) [m/s] exceeds ``MAX_REFERENCE_SPEED_M_S``."""
     speed = math.hypot(radius_m * omega_rad_s, z_rate_m_s)
     if speed > MAX_REFERENCE_SPEED_M_S:
+        hint = (f": degrees per second? ({omega_rad_s:g}°/s = {math.radians(omega_rad_s):.4g} rad/s)"
+                if abs(omega_rad_s) > TWO_PI else "")
         _warn(source, key, f"{omega_rad_s:g} rad/s moves the reference at {speed:.3g} m/s (radius {radius_m:g} m), "
-                           f"faster than an arm follows ({MAX_REFERENCE_SPEED_M_S:g} m/s): degrees per second? "
-                           f"({omega_rad_s:g}°/s = {math.radians(omega_rad_s):.4g} rad/s)")
+                           f"faster than an arm follows ({MAX_REFERENCE_SPEED_M_S:g} m/s){hint}")
 
 
 Rule = Callable[..., None]

@@ -110,3 +110,15 @@ def test_a_stiff_wall_at_a_long_period_is_refused_and_its_largest_period_is_the_
     assert impedance_wall_radius(scenario.impedance, 1e5, boundary * (1 - BOUNDARY_STEP)) < 1.0
     assert impedance_wall_radius(scenario.impedance, 1e5, boundary * (1 + BOUNDARY_STEP)) >= 1.0
     assert _largest_s(str(info.value)) <= boundary * (1 + BOUNDARY_STEP)
+
+
+def test_a_gain_that_makes_the_period_unstable_is_refused_before_the_run() -> None:
+    """K = 1e7 N s/m at 10 ms used to run and diverge; K dt / Λ_min ≈ 4e5 is refused before any step."""
+    scenario = Scenario.from_dict({"extends": "paper", "controller": {"k": 1e7}, "simulation": {"dt": 0.01}})
+
+    def never(done: int, total: int) -> None:
+        raise AssertionError("the run started")
+
+    with pytest.raises(ScenarioError, match=r"simulation\.dt: 0\.01 s cannot be stable.*K = 1e\+07 N s/m") as info:
+        simulate(scenario, progress=never)
+    assert _largest_s(str(info.value)) == pytest.approx(0.248 / 1e7, rel=0.01)

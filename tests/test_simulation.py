@@ -332,7 +332,8 @@ def test_exact_model_of_the_printed_dh_table_tracks_to_under_half_a_millimetre_t
 # --- runs that fail midway -----------------------------------------------------------------------
 DIVERGENT = {
     "adaptation gain 1e9": [("gamma = ", "gamma = 1e9  #")],
-    "K = 1e7 at dt = 10 ms": [("k = 200.0", "k = 1e7  #"), ("dt = ", "dt = 0.01  #")],
+    # (K = 1e7 at dt = 10 ms, which diverged here, is now refused before the run: tests/test_control_period.py)
+    "robust gain k_s = 1e4": [("k_s = ", "k_s = 1e4  #")],
 }
 #: words that name the quantity that ran away, in the SimulationError's message
 DIVERGED_QUANTITIES = ("joint rate", "joint angles", "command F_x", "impedance trajectory", "tracking error",

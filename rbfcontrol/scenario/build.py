@@ -147,12 +147,12 @@ def build(scenario: Scenario, controller: str | Controller | None = None, *, pla
     the arm, or the given stand-in), the force sensor and the timing."""
     robot = make_robot(scenario)
     run_plan = plan_run(scenario, robot)
+    substeps = plant_substeps(scenario, robot, run_plan.q_path_rad)
     check_control_period(scenario, robot, run_plan.q_path_rad)  # a period that cannot be stable is refused here
     if isinstance(controller, Controller):
         ctrl = controller
     else:
         ctrl = make_controller(scenario, controller or scenario.controller, robot, run_plan)
-    substeps = plant_substeps(scenario, robot, run_plan.q_path_rad)
     timing = Timing(dt_s=scenario.dt_s, steps=round(scenario.duration_s / scenario.dt_s), substeps=substeps)
     posture = None
     if robot.n > 3 and run_plan.rest_rad is not None and run_plan.rest_inertia_kg_m2 is not None:
