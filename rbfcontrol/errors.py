@@ -41,6 +41,10 @@ class ScenarioError(InputError):
     """A scenario file or its values are malformed."""
 
 
+class ModelFileError(InputError):
+    """A learned model file (``model.npz``) that is missing, unreadable, or of another arm or network shape."""
+
+
 class UnknownNameError(InputError, KeyError):
     """A name (preset, scenario, frame, controller...) that does not exist; the message lists the ones
     that do, nearest first."""

@@ -20,8 +20,8 @@ from rbfcontrol.control.controllers import (
     Measurement,
     PDController,
     RBFAdaptiveController,
-    RBFNetworks,
 )
+from rbfcontrol.control.networks import RBFNetworks
 from rbfcontrol.control.rbf import GaussianLayer
 
 TOL = 1e-12  # [-] relative and absolute [N, weights]: the same arithmetic in another order

@@ -14,7 +14,8 @@ import pytest
 from scenario_text import edited, scenario_text
 
 from rbfcontrol.control import fitting
-from rbfcontrol.control.controllers import RBFAdaptiveController, RBFNetworks
+from rbfcontrol.control.controllers import RBFAdaptiveController
+from rbfcontrol.control.networks import RBFNetworks
 from rbfcontrol.model.robot import Robot
 from rbfcontrol.scenario.build import Parts, build, make_controller, make_robot, plan_run
 from rbfcontrol.scenario.scenario import Scenario

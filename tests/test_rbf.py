@@ -8,8 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from rbfcontrol.control.controllers import RBFNetworks
 from rbfcontrol.control.kernels import gaussian_activations
+from rbfcontrol.control.networks import RBFNetworks
 from rbfcontrol.control.rbf import GaussianLayer, GLApproximator, centres, widths
 from rbfcontrol.errors import InputError
 

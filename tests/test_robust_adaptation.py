@@ -16,9 +16,9 @@ from rbfcontrol.control.controllers import (
     Gains,
     Measurement,
     RBFAdaptiveController,
-    RBFNetworks,
     robust_term,
 )
+from rbfcontrol.control.networks import RBFNetworks
 from rbfcontrol.control.rbf import GaussianLayer
 from rbfcontrol.errors import SimulationError
 from rbfcontrol.scenario.scenario import Scenario

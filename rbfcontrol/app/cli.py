@@ -59,7 +59,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     return run_and_write(scenario=args.scenario, controller=args.controller, duration_s=args.duration,
                          out=args.out, figures=not args.no_figures, viewer=not args.no_viewer,
-                         quiet=args.quiet, live=args.live)
+                         quiet=args.quiet, live=args.live, capacity=args.capacity)
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -113,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true", help="no progress bar, no metrics table")
     sim.add_argument("--live", action="store_true",
                      help="show the run as it goes in meshcat's live viewer (127.0.0.1 only)")
+    sim.add_argument("--capacity", action="store_true",
+                     help="rbf: also the networks' offline capacity and the least-squares ceiling of the run's own "
+                          "data on the held-out states (capacity_rel_err_*, ceiling_rel_err_* in metrics.json)")
     sim.set_defaults(func=_cmd_simulate)
 
     scen = sub.add_parser("scenarios", help="list the built-in scenarios (or, with --keys, the scenario file's keys)")

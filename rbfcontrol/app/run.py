@@ -42,6 +42,8 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
     """Write the run's files into ``out``; returns their paths. The log first: whatever happens after,
     the run is on disk."""
     paths = [write_log(result, out), write_metrics(result, out)]
+    if result.model is not None:  # the learned model at the end of the run (an rbf controller)
+        paths.append(result.model.save(out / "model.npz"))
     wall = result.scenario.wall
     if figures and len(result.log["t"]):
         from . import plots  # matplotlib takes a second to import
@@ -94,6 +96,9 @@ def format_metrics(result: Result) -> str:
         ("RMS reference error |x_c - x|", m["rms_reference_error_m"], 1e3, "mm"),
         ("peak contact force", m["peak_force_N"], 1.0, "N"),
         ("final relative error of Ĝ_x", m["final_rel_err_Gx"], 100.0, "%"),
+        ("held-out median error of D̂_x", m.get("heldout_rel_err_Dx"), 100.0, "%"),
+        ("held-out median error of Ĝ_x", m.get("heldout_rel_err_Gx"), 100.0, "%"),
+        ("held-out median error of Ĉ_x ẋ", m.get("heldout_rel_err_Cx_dx"), 100.0, "%"),
         ("mean relative error of Ĝ_x, last 2 s", m["mean_rel_err_Gx_last_2s"], 100.0, "%"),
         ("chattering (total variation of F_x)", m["chattering_N_per_s"], 1.0, "N/s"),
         ("simulated", m["sim_seconds"], 1.0, "s"),
@@ -110,7 +115,7 @@ def format_metrics(result: Result) -> str:
 
 
 def run_and_write(*, scenario: str, controller: str | None, duration_s: float | None, out: str | None,
-                  figures: bool, viewer: bool, quiet: bool, live: bool = False) -> int:
+                  figures: bool, viewer: bool, quiet: bool, live: bool = False, capacity: bool = False) -> int:
     """The ``simulate`` command: returns the exit status (raises RbfControlError on bad input)."""
     sc = Scenario.load(scenario).with_overrides(controller=controller, duration_s=duration_s)
     out_dir = Path(out) if out else DEFAULT_RESULTS / sc.name
@@ -124,7 +129,8 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
         print(f"live viewer: {live_viewer.url}", file=sys.stderr)
     failure: SimulationError | None = None
     try:
-        result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None)
+        result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None,
+                          references=capacity)
     except SimulationError as err:
         if not isinstance(err.result, Result):
             raise

@@ -22,7 +22,8 @@ import numpy as np
 import numpy.typing as npt
 
 from .kernels import rbf_control_step
-from .rbf import GaussianLayer, GLApproximator
+from .laws import Law, PeriodSample, PredictionGains
+from .networks import RBFNetworks
 
 FloatArray = npt.NDArray[np.float64]
 Matrices = tuple[FloatArray, FloatArray, FloatArray]
@@ -155,71 +156,64 @@ class AdaptationGains:
     dead_zone_m_s: float = 0.0
 
 
-class RBFNetworks:
-    """The three GL approximators: D̂_x and Ĝ_x on q (layer ``layer_q``), Ĉ_x on z = [q; q̇] (``layer_z``).
-
-    All weights live in one flat buffer (``flat``) that the approximators view, so that the adaptive law
-    advances them in one operation and their norm is one dot product.
-    """
-
-    def __init__(self, layer_q: GaussianLayer, layer_z: GaussianLayer, flat: FloatArray | None = None) -> None:
-        lq, lz = layer_q.size, layer_z.size
-        self.sizes = (9 * lq, 9 * lz, 3 * lq)
-        self.flat = np.zeros(sum(self.sizes)) if flat is None else np.array(flat, dtype=float)
-        if self.flat.shape != (sum(self.sizes),):
-            raise ValueError(f"flat weights must have {sum(self.sizes)} entries, got {self.flat.shape}")
-        wd, wc, wg = self.split(self.flat)
-        self.d = GLApproximator(layer_q, (3, 3))
-        self.c = GLApproximator(layer_z, (3, 3))
-        self.g = GLApproximator(layer_q, (3,))
-        self.d.weights, self.c.weights, self.g.weights = wd, wc, wg
-
-    def split(self, flat: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Views (3, 3, l_q), (3, 3, l_z), (3, l_q) of a flat buffer laid out like ``self.flat``."""
-        a, b, _ = self.sizes
-        lq, lz = a // 9, b // 9
-        return flat[:a].reshape(3, 3, lq), flat[a:a + b].reshape(3, 3, lz), flat[a + b:].reshape(3, lq)
-
-
 class RBFAdaptiveController(Controller):
     """The paper's controller: eq. (21) with RBF networks adapted by eq. (23):
 
     ``Q̂̇_kj = Γ ξ(q) ẍ_r,j r_k``,  ``Â̇_kj = M ξ(z) ẋ_r,j r_k``,  ``B̂̇_k = N η(q) r_k``
 
-    (NOTES.md: the C_x law uses ẋ_r, a velocity). The rates are sampled with the control law and held
-    over the period, so the weights advance by ``dt × rate`` (the discrete-time law a real controller
-    at 1 kHz would run). Beyond the paper, as options (:class:`AdaptationGains`): σ-modification adds
-    ``- σ Ŵ`` to each rate; a dead zone stops adaptation while ‖r‖ < r₀; projection keeps each network's
-    weights in a ball. The arithmetic runs in :func:`rbfcontrol.control.kernels.rbf_control_step`.
+    (the C_x law uses ẋ_r, a velocity; with the Ĉ_x form linear in q̇ the activation ξ(z) is q̇_i ξ_l(q)).
+    The rates are sampled with the control law and held over the period, so the weights advance by
+    ``dt × rate`` (the discrete-time law a real controller at 1 kHz would run). Beyond the paper, as options
+    (:class:`AdaptationGains`): σ-modification adds ``- σ Ŵ`` to each rate; a dead zone stops adaptation while
+    ‖r‖ < r₀; projection keeps each network's weights in a ball; and a law with a prediction-error term of
+    its own (``law``, :mod:`rbfcontrol.control.laws`) learns from each period's measurements before the
+    control law is computed. The arithmetic of eqs. (18)-(23) runs in
+    :func:`rbfcontrol.control.kernels.rbf_control_step`.
     """
 
     name = "rbf"
     learns = True
 
-    def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks) -> None:
+    def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks, law: Law | None = None
+                 ) -> None:
         super().__init__(gains)
         self.adaptation = adaptation
         self.networks = networks
-        lq, lz = networks.d.layer.size, networks.c.layer.size
+        self.law = law if law is not None else Law(networks, PredictionGains())
+        lq = networks.d.layer.size
         self._rates = np.zeros_like(networks.flat)
         self._rate_views = networks.split(self._rates)
-        self._phi_q, self._phi_z, self._z = np.empty(lq), np.empty(lz), np.empty(networks.c.layer.dim)
+        self._phi_q, self._phi_z = np.empty(lq), np.empty(networks.c_size)
+        self._z = np.empty(2 * networks.n)
+        self._phi_cq = np.empty(networks.c.layer.size)
+        self._c_form = 0 if networks.c_form == "z" else 1
         self._f_x = np.empty(3)
         self._r = np.empty(3)
         self._learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
         self._fresh = False
+        self._last: tuple[Measurement, FloatArray] | None = None  # the previous period's measurement and F_x
 
     def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
         g, a, net = self.gains, self.adaptation, self.networks
+        if self._last is not None and self.law.name != "tracking":  # the period that just ended
+            last, f_x = self._last
+            dt = meas.t_s - last.t_s
+            self.law.observe(PeriodSample.between(last.q_rad, last.dq_rad_s, last.dx_m_s, last.f_e_n, meas.q_rad,
+                                                  meas.dq_rad_s, meas.dx_m_s, meas.f_e_n, f_x, dt), dt)
         rd, rc, rg = self._rate_views
         rbf_control_step(meas.q_rad, meas.dq_rad_s, meas.x_m, meas.dx_m_s, x_d, dx_d, ddx_d, meas.f_e_n,
                          g.lambda_1_s, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s,
                          net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
                          net.c.layer.neg_half_inv_b2, net.d.weights, net.c.weights, net.g.weights,
                          a.gamma, a.m, a.n, self._phi_q, self._phi_z, self._z, self._f_x, self._r,
-                         self._learned[0], self._learned[1], self._learned[2], rd, rc, rg)
+                         self._learned[0], self._learned[1], self._learned[2], rd, rc, rg, self._c_form,
+                         self._phi_cq)
         self._fresh = True
-        return self._f_x.copy()
+        f_x = self._f_x.copy()
+        if self.law.name != "tracking":
+            self._last = (Measurement(meas.t_s, meas.q_rad.copy(), meas.dq_rad_s.copy(), meas.x_m.copy(),
+                                      meas.dx_m_s.copy(), meas.f_e_n.copy()), f_x)
+        return f_x
 
     def advance(self, dt_s: float) -> None:
         if not self._fresh:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .controllers import RBFNetworks
+from .networks import RBFNetworks
 
 FloatArray = npt.NDArray[np.float64]
 #: Ridge parameter [-], relative to the mean diagonal of ΦᵀΦ: keeps the b = 10 layers (nearly equal
@@ -36,9 +36,8 @@ class Samples:
 
 
 def activations(networks: RBFNetworks, samples: Samples) -> tuple[FloatArray, FloatArray]:
-    """Design matrices Φ_q (N, l_q) on q and Φ_z (N, l_z) on z = [q; q̇]."""
-    z = np.hstack((samples.q, samples.dq))
-    return (np.array([networks.d.layer(q) for q in samples.q]), np.array([networks.c.layer(u) for u in z]))
+    """Design matrices Φ_q (N, l_q) on q and Φ_c (N, c_size) of Ĉ_x (on z = [q; q̇], or q̇ ⊗ ξ(q))."""
+    return networks.activations(samples.q, samples.dq)
 
 
 def _ridge(phi: FloatArray, targets: FloatArray, ridge: float) -> FloatArray:

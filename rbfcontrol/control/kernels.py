@@ -35,27 +35,37 @@ _RBF_STEP_SIGNATURE = "void(" + ", ".join(
     + ["f8[:, :]", "f8[:]", "f8[:, :]", "f8[:]", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]  # layers, weights
     + ["f8"] * 3  # gamma, m_gain, n_gain
     + ["f8[:]"] * 5  # phi_q, phi_z, z, f_x, r_out
-    + ["f8[:, :]", "f8[:, :]", "f8[:]", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]) + ")"  # learned, rates
+    + ["f8[:, :]", "f8[:, :]", "f8[:]", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]  # learned, rates
+    + ["i8", "f8[:]"]) + ")"  # c_form (0: on z, 1: linear in q̇), the q-activations of the Ĉ_x layer (form 1)
 
 
 @njit(_RBF_STEP_SIGNATURE, cache=True)
 def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
                      lam, k_gain, k_s, boundary,
                      cq, nbq, cz, nbz, wd, wc, wg, gamma, m_gain, n_gain,
-                     phi_q, phi_z, z, f_x, r_out, d_hat, c_hat, g_hat, rate_d, rate_c, rate_g):
+                     phi_q, phi_z, z, f_x, r_out, d_hat, c_hat, g_hat, rate_d, rate_c, rate_g, c_form, phi_cq):
     """Eqs. (18)-(21) and the rates of eq. (23) for the RBF controller, into the given outputs.
 
     Inputs are the measured state, the impedance trajectory, the gains (Λ, K, k_s, boundary layer φ;
     φ = 0 for sgn), the layers (centres, -1/(2b²)) and weights (``wd``, ``wc`` (3, 3, l), ``wg`` (3, l)),
     and the adaptation gains Γ, M, N. Outputs: activations, F_x, r (eq. 20), the learned D̂_x, Ĉ_x, Ĝ_x
-    and the weight rates (same shapes as the weights).
+    and the weight rates (same shapes as the weights). Ĉ_x's activations ``phi_z`` are Gaussians on
+    z = [q; q̇] (``c_form = 0``, eq. 11, layer ``cz``) or ``q̇_i ξ_l(q)`` (``c_form = 1``, linear in q̇, layer
+    ``cz`` on q, its Gaussians in ``phi_cq``) (:mod:`rbfcontrol.control.networks`).
     """
     n = q.shape[0]
     gaussian_activations(cq, nbq, q, phi_q)
-    for i in range(n):
-        z[i] = q[i]
-        z[n + i] = dq[i]
-    gaussian_activations(cz, nbz, z, phi_z)
+    if c_form == 0:
+        for i in range(n):
+            z[i] = q[i]
+            z[n + i] = dq[i]
+        gaussian_activations(cz, nbz, z, phi_z)
+    else:
+        gaussian_activations(cz, nbz, q, phi_cq)
+        lc = phi_cq.shape[0]
+        for i in range(n):
+            for node in range(lc):
+                phi_z[i * lc + node] = dq[i] * phi_cq[node]
     e = np.empty(3)
     r = np.empty(3)
     dx_r = np.empty(3)

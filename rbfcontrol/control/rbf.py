@@ -13,9 +13,10 @@ array ``W`` of shape (rows, cols, l) and ``M̂ = W · φ(u)``.
 Centre rules (:func:`centres`): ``line`` puts the l centres on the diagonal of a box, each input
 taking the same l equally spaced values (the textbook code's ``c = [-1.5 ... 1.5]`` for every input);
 ``grid`` is the full tensor grid of ``nodes`` values per input (l = nodes^m); ``path`` takes l of the
-samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``given`` takes
-them from the scenario. Width rules: ``fixed`` b, or ``spacing``: b = factor × the median distance
-from a centre to its nearest neighbour.
+samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``path_grid`` is the
+tensor grid of ``nodes`` values per input over the bounding box of those samples, widened by ``margin`` (the
+region the run visits, as an identification grid); ``given`` takes them from the scenario. Width rules:
+``fixed`` b, or ``spacing``: b = factor × the median distance from a centre to its nearest neighbour.
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ class GaussianLayer:
 
 
 def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: FloatArray | None = None,
-            samples: FloatArray | None = None, given: FloatArray | None = None) -> FloatArray:
+            samples: FloatArray | None = None, given: FloatArray | None = None, margin: float = 0.0) -> FloatArray:
     """Node centres (l, m) by ``rule`` (module docstring)."""
     if rule in ("line", "grid"):
         if low is None or high is None:
@@ -82,6 +83,13 @@ def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: Float
         if samples is None:
             raise InputError("centre rule 'path' needs samples of the path", key="controller.rbf")
         return farthest_points(np.asarray(samples, dtype=float), nodes)
+    if rule == "path_grid":
+        if samples is None:
+            raise InputError("centre rule 'path_grid' needs samples of the path", key="controller.rbf")
+        points = np.asarray(samples, dtype=float)
+        axes = [np.linspace(lo - margin, hi + margin, nodes) for lo, hi in zip(points.min(axis=0), points.max(axis=0),
+                                                                              strict=True)]
+        return np.array(list(itertools.product(*axes)))
     if rule == "given":
         if given is None:
             raise InputError("centre rule 'given' needs the centres", key="controller.rbf.given_centres")

@@ -11,8 +11,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ..control.controllers import Controller, ExactController, PDController, RBFAdaptiveController, RBFNetworks
+from ..control.controllers import Controller, ExactController, PDController, RBFAdaptiveController
 from ..control.fitting import fit
+from ..control.laws import make_law
+from ..control.learned_model import LearnedModel
+from ..control.networks import RBFNetworks
 from ..control.posture import PostureTask
 from ..control.rbf import GaussianLayer, centres, widths
 from ..errors import ScenarioError, UnknownNameError
@@ -62,39 +65,55 @@ def plan_run(scenario: Scenario, robot: Robot) -> Plan:
 
 
 def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan) -> Controller:
-    """The controller ``kind`` with the scenario's gains and, for ``rbf``, its networks (centres from the
-    planned path for the ``path`` rule; a least-squares warm start for ``initial = "fit"``)."""
+    """The controller ``kind`` with the scenario's gains and, for ``rbf``, its networks (:func:`make_networks`)
+    and adaptive law (``controller.law``)."""
     if kind == "pd":
         return PDController(scenario.gains)
     if kind == "exact":
         return ExactController(scenario.gains)
     if kind != "rbf":
         raise UnknownNameError("controller", kind, CONTROLLERS)
+    networks = make_networks(scenario, robot, run_plan)
+    return RBFAdaptiveController(gains=scenario.gains, adaptation=scenario.adaptation, networks=networks,
+                                 law=make_law(scenario.law, networks, scenario.prediction))
+
+
+def make_networks(scenario: Scenario, robot: Robot, run_plan: Plan) -> RBFNetworks:
+    """The rbf controller's networks: the layers by the centre and width rules (centres from the planned
+    path for ``path`` and ``path_grid``), the initial weights zero, a least-squares warm start
+    (``initial = "fit"``), or layers and weights from a learned model file (``initial = "file"``)."""
     opt = scenario.rbf
     n = robot.n
-    if opt.centres == "grid" and opt.nodes ** (2 * n) > MAX_GRID_NODES:  # z = [q; q̇] has 2n inputs
-        raise ScenarioError(f"a grid of {opt.nodes} per input is {opt.nodes}^{2 * n} = {opt.nodes ** (2 * n):,} "
-                            f"nodes on z = [q; q̇] of {n} joints; at most {MAX_GRID_NODES:,}: use 'path' centres",
-                            source=scenario.source, key="controller.rbf.nodes")
+    if opt.initial == "file" and opt.weights is not None:
+        model = LearnedModel.load(opt.weights, source=f"{scenario.source}: controller.rbf.weights ({opt.weights})")
+        model.check_fits(robot.name, n, robot.ee_frame, source=f"{scenario.source}: controller.rbf.weights")
+        return model.networks
     q_path, dq_path = run_plan.q_path_rad, run_plan.dq_path_rad_s
     z_path = np.hstack((q_path, dq_path))
+    c_on_z = opt.c_form == "z"
+    specs = [(n, opt.nodes, False, q_path, opt.centres_q, "centres_q"),
+             (2 * n if c_on_z else n, opt.nodes if c_on_z else opt.c_nodes, c_on_z, z_path if c_on_z else q_path,
+              opt.centres_z, "centres_z")]
     layers = []
-    for dim, box, path, given, key in ((n, opt.q_box_rad, q_path, opt.centres_q, "centres_q"),
-                                       (2 * n, None, z_path, opt.centres_z, "centres_z")):
-        if box is None:  # z = [q; q̇]: q box for the angles, dq box for the rates
-            low = np.r_[np.full(n, opt.q_box_rad[0]), np.full(n, opt.dq_box_rad_s[0])]
-            high = np.r_[np.full(n, opt.q_box_rad[1]), np.full(n, opt.dq_box_rad_s[1])]
-        else:
-            low, high = np.full(dim, box[0]), np.full(dim, box[1])
-        c = centres(opt.centres, nodes=opt.nodes, low=low, high=high, samples=path, given=given)
+    for dim, nodes, on_z, path, given, key in specs:
+        grid_nodes = nodes**dim
+        if opt.centres in ("grid", "path_grid") and grid_nodes > MAX_GRID_NODES:
+            raise ScenarioError(f"a grid of {nodes} per input on {dim} inputs is {grid_nodes:,} nodes; at most "
+                                f"{MAX_GRID_NODES:,}: use 'path' centres", source=scenario.source,
+                                key="controller.rbf.nodes" if nodes == opt.nodes else "controller.rbf.c_nodes")
+        low, high = np.full(n, opt.q_box_rad[0]), np.full(n, opt.q_box_rad[1])
+        if on_z:  # z = [q; q̇]: q box for the angles, dq box for the rates
+            low = np.r_[low, np.full(n, opt.dq_box_rad_s[0])]
+            high = np.r_[high, np.full(n, opt.dq_box_rad_s[1])]
+        c = centres(opt.centres, nodes=nodes, low=low, high=high, samples=path, given=given, margin=opt.box_margin)
         if c.shape[1] != dim:
             raise ScenarioError(f"centres must have {dim} columns, got {c.shape[1]}", source=scenario.source,
                                 key=f"controller.rbf.{key}")
         layers.append(GaussianLayer(c, widths(opt.width_rule, c, width=opt.width, factor=opt.width_factor)))
-    networks = RBFNetworks(layers[0], layers[1])
+    networks = RBFNetworks(layers[0], layers[1], c_form=opt.c_form)
     if opt.initial == "fit":  # warm start: least squares to Pinocchio's matrices around the path
         fit(networks, tube_samples(robot, run_plan, opt.fit_samples, seed=scenario.seed))
-    return RBFAdaptiveController(gains=scenario.gains, adaptation=scenario.adaptation, networks=networks)
+    return networks
 
 
 def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:

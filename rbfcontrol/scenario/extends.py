@@ -9,9 +9,11 @@ from typing import Any
 
 from .. import validate as v
 from ..errors import ScenarioError, UnknownNameError
+from .law_table import LAW_KEYS
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 ARM_KEYS = ("preset", "dh", "urdf", "example_robot_data")  # keys of [robot] that choose the arm
+KIND_TABLES = ("trajectory", "environment")  # tables whose keys depend on their ``kind``
 
 
 def scenario_names() -> list[str]:
@@ -40,7 +42,9 @@ def scenario_path(name_or_path: str | Path) -> Path:
 def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...]) -> dict[str, Any]:
     """``extends = "NAME"`` (a built-in) or ``"file.toml"`` (relative to this file): the base's tables,
     updated key by key with this file's; a ``[robot]`` table that chooses an arm (one of ``ARM_KEYS``)
-    replaces the base's whole ``[robot]`` table (its IK seed and frames belong to the base's arm)."""
+    replaces the base's whole ``[robot]`` table (its IK seed and frames belong to the base's arm), and a
+    ``[trajectory]`` or ``[environment]`` of another ``kind`` the base's table of that name, and another
+    ``controller.law`` the base's gains of its own law."""
     base_name = data.pop("extends", None)
     if base_name is None:
         return data
@@ -63,6 +67,17 @@ def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...])
     over_robot = data.get("robot")
     if isinstance(over_robot, Mapping) and any(k in over_robot for k in ARM_KEYS):
         base.pop("robot", None)  # a key that chooses the arm replaces the base's whole [robot] table
+    over_ctl, base_ctl = data.get("controller"), base.get("controller")
+    if isinstance(over_ctl, Mapping) and isinstance(base_ctl, dict) and "law" in over_ctl \
+            and over_ctl["law"] != base_ctl.get("law", "tracking"):  # another law: the base's law's own gains go
+        for keys in LAW_KEYS.values():
+            for key in keys:
+                base_ctl.pop(key, None)
+    for table in KIND_TABLES:  # so does another kind of reference or environment
+        over, under = data.get(table), base.get(table)
+        if isinstance(over, Mapping) and isinstance(under, Mapping) and over.get("kind", under.get("kind")) != \
+                under.get("kind"):
+            base.pop(table)
     return merge(base, data)
 
 

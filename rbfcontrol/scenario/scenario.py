@@ -16,10 +16,11 @@ from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
+from ..control.laws import PredictionGains
 from ..errors import ScenarioError
 from ..sim.plant import Payload, SensorFaults
-from ..sim.trajectories import Spiral
-from . import schema
+from ..sim.trajectories import Reference
+from . import law_table, robot_table, schema, trajectory_table
 from .extends import resolve_extends, scenario_path
 
 _TABLES = ("robot", "trajectory", "environment", "impedance", "controller", "simulation", "sensor", "payload",
@@ -34,7 +35,7 @@ class Scenario:
     name: str
     source: str
     robot: Mapping[str, Any]
-    trajectory: Spiral
+    trajectory: Reference
     wall: Wall | None
     impedance: ImpedanceModel
     controller: str
@@ -49,7 +50,9 @@ class Scenario:
     seed: int = 0
     sensor: SensorFaults = field(default_factory=SensorFaults)
     payload: Payload | None = None
-    posture: schema.PostureOptions = field(default_factory=schema.PostureOptions)
+    posture: robot_table.PostureOptions = field(default_factory=robot_table.PostureOptions)
+    law: str = "tracking"
+    prediction: PredictionGains = field(default_factory=PredictionGains)
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -67,21 +70,23 @@ class Scenario:
         v.check_keys(data, schema.TOP_KEYS, source=s, prefix="", error=ScenarioError,
                      required=("robot", "trajectory", "impedance", "controller", "simulation"))
         tables = {key: schema.table(data, key, s) for key in _TABLES}
-        for key, tab in tables.items():
-            v.check_keys(tab, schema.SCHEMA[key], source=s, prefix=f"{key}.", error=ScenarioError)
-        robot = schema.robot_spec(tables["robot"], s, base_dir)
-        trajectory = schema.trajectory(tables["trajectory"], s)
+        for key, tab in tables.items():  # the trajectory's keys are checked against its kind
+            if key != "trajectory":
+                v.check_keys(tab, schema.SCHEMA[key], source=s, prefix=f"{key}.", error=ScenarioError)
+        robot = robot_table.robot_spec(tables["robot"], s, base_dir)
+        trajectory = trajectory_table.trajectory(tables["trajectory"], s)
         wall = schema.environment(tables["environment"], s)
         impedance = schema.impedance(tables["impedance"], s)
-        kind, gains, adaptation, rbf = schema.controller(tables["controller"], s)
+        kind, gains, adaptation, rbf = schema.controller(tables["controller"], s, base_dir)
+        law, prediction = law_table.law(tables["controller"], s)
         sensor = schema.sensor(tables["sensor"], s)
         payload = schema.payload(tables["payload"], s)
-        posture = schema.posture(tables["posture"], s)
+        posture = robot_table.posture(tables["posture"], s)
         run = schema.run_settings(tables["simulation"], s)
         return cls(name=name, source=s, robot=robot, trajectory=trajectory, wall=wall, impedance=impedance,
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
-                   sensor=sensor, payload=payload, posture=posture, raw=data)
+                   sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

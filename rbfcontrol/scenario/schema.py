@@ -7,7 +7,6 @@ nearest valid name). ``tomllib`` accepts ``nan`` and ``inf``: they stop here.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,13 +18,10 @@ from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
-from ..control.posture import DEFAULT_DAMPING_1_S, DEFAULT_STIFFNESS_1_S2
-from ..errors import ScenarioError, UnknownNameError
-from ..model.presets import preset_names
+from ..control.networks import C_FORMS
+from ..errors import ScenarioError
 from ..sim.planning import START_MODES
 from ..sim.plant import INTEGRATORS, Payload, SensorFaults
-from ..sim.trajectories import Spiral
-from .extends import ARM_KEYS
 from .keys import SCHEMA
 
 CONTROLLERS = ("rbf", "pd", "exact")
@@ -54,6 +50,10 @@ class RBFOptions:
     centres_z: np.ndarray | None = None
     initial: str = "zero"
     fit_samples: int = 2000
+    c_form: str = "z"
+    c_nodes: int = 2
+    box_margin: float = 0.1
+    weights: str | None = None
 
 
 @dataclass(frozen=True)
@@ -103,82 +103,6 @@ def check_steps(duration_s: float, dt_s: float, source: str, key: str) -> None:
 
 
 
-def robot_spec(tab: Mapping[str, Any], s: str, base_dir: Path | None) -> dict[str, Any]:
-    """The ``[robot]`` table, checked: exactly one of :data:`ARM_KEYS`; files resolved against ``base_dir``
-    (the scenario file's folder); ``ee_frame`` and ``locked_joints`` only with a URDF."""
-    robot = dict(tab)
-    given = [k for k in ARM_KEYS if k in robot]
-    if len(given) != 1:
-        raise _E(f"give exactly one of {', '.join(repr(k) for k in ARM_KEYS)}", source=s, key="robot")
-    for k in (*ARM_KEYS, "ee_frame"):
-        if k in robot and not isinstance(robot[k], str):
-            raise _E(f"must be a string, got {robot[k]!r}", source=s, key=f"robot.{k}")
-    urdf_like = "urdf" in robot or "example_robot_data" in robot
-    for k in ("ee_frame", "locked_joints"):
-        if k in robot and not urdf_like:
-            raise _E("goes with 'urdf' or 'example_robot_data' only (a preset or DH table ends at frame 'ee' and "
-                     "has revolute joints only)", source=s, key=f"robot.{k}")
-    if "example_robot_data" in robot and "ee_frame" not in robot:
-        raise _E("required with 'example_robot_data' (the frame whose position the controller tracks, e.g. "
-                 "'tool0' of the UR5 or 'panda_hand' of the Panda)", source=s, key="robot.ee_frame")
-    if "preset" in robot and robot["preset"] not in preset_names():
-        raise UnknownNameError("preset", robot["preset"], preset_names(), source=f"{s}: robot.preset")
-    for k in ("dh", "urdf"):
-        if k in robot:
-            path = Path(robot[k]) if base_dir is None else (base_dir / robot[k]).resolve()
-            if not path.is_file():
-                raise _E(f"file not found: {path}", source=s, key=f"robot.{k}")
-            robot[k] = str(path)
-    if "locked_joints" in robot:
-        locked = robot["locked_joints"]
-        if not isinstance(locked, Mapping):
-            raise _E(f"must be a table {{ joint = value }}, got {locked!r}", source=s, key="robot.locked_joints")
-        robot["locked_joints"] = {str(name): v.real(value, source=s, key=f"robot.locked_joints.{name}", error=_E)
-                                  for name, value in locked.items()}
-    if "ik_seed_deg" in robot:
-        robot["ik_seed_deg"] = v.vector(robot["ik_seed_deg"], None, source=s, key="robot.ik_seed_deg", error=_E)
-    if "max_condition" in robot:
-        robot["max_condition"] = v.real(robot["max_condition"], source=s, key="robot.max_condition", error=_E,
-                                        minimum=1.0, strict_minimum=True)
-    return robot
-
-
-@dataclass(frozen=True)
-class PostureOptions:
-    """The ``[posture]`` table (redundant arms): rest posture [rad] (None: the start configuration),
-    stiffness k_p [1/s²], damping k_d [1/s], gravity compensation in the null space."""
-
-    rest_rad: np.ndarray | None = None
-    stiffness_1_s2: float = DEFAULT_STIFFNESS_1_S2
-    damping_1_s: float = DEFAULT_DAMPING_1_S
-    gravity_compensation: bool = True
-
-
-def posture(tab: Mapping[str, Any], s: str) -> PostureOptions:
-    """The ``[posture]`` table."""
-    rest = None
-    if "rest_deg" in tab:
-        rest = np.radians(v.vector(tab["rest_deg"], None, source=s, key="posture.rest_deg", error=_E))
-    gravity = tab.get("gravity_compensation", True)
-    if not isinstance(gravity, bool):
-        raise _E(f"must be true or false, got {gravity!r}", source=s, key="posture.gravity_compensation")
-    return PostureOptions(rest_rad=rest,
-                          stiffness_1_s2=number(tab, "stiffness", DEFAULT_STIFFNESS_1_S2, s, "posture", minimum=0.0),
-                          damping_1_s=number(tab, "damping", DEFAULT_DAMPING_1_S, s, "posture", minimum=0.0),
-                          gravity_compensation=gravity)
-
-
-def trajectory(tr: Mapping[str, Any], s: str) -> Spiral:
-    """The ``[trajectory]`` table: the spiral of eq. (24)."""
-    v.choice(tr.get("kind", "spiral"), ("spiral",), source=s, key="trajectory.kind", error=_E)
-    return Spiral(
-        center_m=tuple(v.vector(tr.get("center", [1.0, 1.0, 0.0]), 3, source=s, key="trajectory.center", error=_E)),
-        radius_m=number(tr, "radius", 0.3, s, "trajectory", minimum=0.0),
-        omega_rad_s=number(tr, "omega", math.pi, s, "trajectory"),
-        z_rate_m_s=number(tr, "z_rate", 0.05, s, "trajectory"),
-    )
-
-
 def environment(env: Mapping[str, Any], s: str) -> Wall | None:
     """The ``[environment]`` table: the wall of eq. (25), or None."""
     kind = v.choice(env.get("kind", "wall"), ("wall", "none"), source=s, key="environment.kind", error=_E)
@@ -199,7 +123,8 @@ def impedance(imp: Mapping[str, Any], s: str) -> ImpedanceModel:
                           stiffness_n_m=number(imp, "stiffness", 900.0, s, "impedance", minimum=0.0))
 
 
-def controller(ctl: Mapping[str, Any], s: str) -> tuple[str, Gains, AdaptationGains, RBFOptions]:
+def controller(ctl: Mapping[str, Any], s: str, base_dir: Path | None = None
+               ) -> tuple[str, Gains, AdaptationGains, RBFOptions]:
     """The ``[controller]`` table: its kind, the gains of eqs. (19)-(21), those of the adaptive law (23)
     and the networks' options."""
     kind = v.choice(ctl.get("kind", "rbf"), CONTROLLERS, source=s, key="controller.kind", error=_E)
@@ -213,17 +138,19 @@ def controller(ctl: Mapping[str, Any], s: str) -> tuple[str, Gains, AdaptationGa
                                  sigma_1_s=number(ctl, "sigma", 0.0, s, "controller", minimum=0.0),
                                  projection=number(ctl, "projection", 0.0, s, "controller", minimum=0.0),
                                  dead_zone_m_s=number(ctl, "dead_zone", 0.0, s, "controller", minimum=0.0))
-    return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s)
+    return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s, base_dir)
 
 
-def rbf_options(tab: Any, s: str) -> RBFOptions:
+CENTRE_RULES = ("line", "grid", "path", "path_grid", "given")
+
+
+def rbf_options(tab: Any, s: str, base_dir: Path | None = None) -> RBFOptions:
     """The ``[controller.rbf]`` table."""
     prefix = "controller.rbf"
     if not isinstance(tab, Mapping):
         raise _E("must be a table", source=s, key=prefix)
     v.check_keys(tab, SCHEMA[prefix], source=s, prefix=f"{prefix}.", error=_E)
-    rule = v.choice(tab.get("centres", "line"), ("line", "grid", "path", "given"), source=s,
-                    key=f"{prefix}.centres", error=_E)
+    rule = v.choice(tab.get("centres", "line"), CENTRE_RULES, source=s, key=f"{prefix}.centres", error=_E)
     nodes = whole(tab.get("nodes", 7), 1, 2000, s, f"{prefix}.nodes")
     boxes = []
     for key, default in (("q_box", (-1.5, 1.5)), ("dq_box", (-1.5, 1.5))):
@@ -245,6 +172,18 @@ def rbf_options(tab: Any, s: str) -> RBFOptions:
     if rule == "grid" and nodes**6 > MAX_GRID_NODES:  # z = [q; q̇] has 6 inputs on 3 joints (more on more)
         raise _E(f"a grid of {nodes} per input is {nodes}^6 = {nodes**6:,} nodes on z = [q; q̇]; at most "
                  f"{MAX_GRID_NODES:,} (nodes <= {int(MAX_GRID_NODES ** (1 / 6))})", source=s, key=f"{prefix}.nodes")
+    initial = v.choice(tab.get("initial", "zero"), ("zero", "fit", "file"), source=s, key=f"{prefix}.initial", error=_E)
+    weights = tab.get("weights")
+    if (initial == "file") != (weights is not None):
+        raise _E("initial = 'file' and weights = 'FILE' go together", source=s,
+                 key=f"{prefix}.{'weights' if initial == 'file' else 'initial'}")
+    if weights is not None:
+        if not isinstance(weights, str) or not weights:
+            raise _E(f"must be a file name, got {weights!r}", source=s, key=f"{prefix}.weights")
+        path = Path(weights) if base_dir is None else (base_dir / weights).resolve()
+        if not path.is_file():
+            raise _E(f"file not found: {path}", source=s, key=f"{prefix}.weights")
+        weights = str(path)
     return RBFOptions(
         centres=rule, nodes=nodes, q_box_rad=boxes[0], dq_box_rad_s=boxes[1],
         width_rule=v.choice(tab.get("width_rule", "fixed"), ("fixed", "spacing"), source=s,
@@ -254,8 +193,11 @@ def rbf_options(tab: Any, s: str) -> RBFOptions:
         width_factor=v.real(tab.get("width_factor", 1.0), source=s, key=f"{prefix}.width_factor", error=_E,
                             minimum=0.0, strict_minimum=True),
         centres_q=given["centres_q"], centres_z=given["centres_z"],
-        initial=v.choice(tab.get("initial", "zero"), ("zero", "fit"), source=s, key=f"{prefix}.initial", error=_E),
-        fit_samples=whole(tab.get("fit_samples", 2000), 10, 100_000, s, f"{prefix}.fit_samples"))
+        initial=initial, fit_samples=whole(tab.get("fit_samples", 2000), 10, 100_000, s, f"{prefix}.fit_samples"),
+        c_form=v.choice(tab.get("c_form", "z"), C_FORMS, source=s, key=f"{prefix}.c_form", error=_E),
+        c_nodes=whole(tab.get("c_nodes", 2), 1, 2000, s, f"{prefix}.c_nodes"),
+        box_margin=v.real(tab.get("box_margin", 0.1), source=s, key=f"{prefix}.box_margin", error=_E, minimum=0.0),
+        weights=weights)
 
 
 def sensor(tab: Mapping[str, Any], s: str) -> SensorFaults:

@@ -16,9 +16,12 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from .._version import __version__
-from ..control.controllers import Controller
+from ..control.controllers import Controller, RBFAdaptiveController
+from ..control.learned_model import LearnedModel
 from ..errors import SimulationError
 from ..model.robot import Robot
+from ..sim.heldout import States, heldout_states, relative_errors, summary
+from ..sim.identification import capacity, ceiling
 from ..sim.loop import Observer, PlantLike
 from ..sim.metrics import compute_metrics
 from ..sim.planning import posture_errors
@@ -48,12 +51,16 @@ class Result:
     robot: Robot = field(repr=False)
     matrices: dict[str, FloatArray] = field(default_factory=dict, repr=False)
     stopped: str | None = None
+    model: LearnedModel | None = field(default=None, repr=False)  # the rbf controller's networks at the end
+    heldout: States | None = field(default=None, repr=False)  # the held-out states of the learning metrics
+    snapshots: list[tuple[float, FloatArray]] = field(default_factory=list, repr=False)  # (t [s], weights)
 
 
 def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
              progress: Callable[[int, int], None] | None = None, log_true_matrices: bool = True,
              observer: Observer | None = None, observer_period_s: float = 0.04,
-             plant: PlantLike | None = None) -> Result:
+             plant: PlantLike | None = None, references: bool = False,
+             snapshot_period_s: float | None = None) -> Result:
     """Run the closed loop of ``scenario`` and return its :class:`Result`.
 
     Args:
@@ -66,6 +73,10 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
         observer: called as ``observer(t_s, q_rad, x_m, x_d_m, f_e_n)`` every ``observer_period_s`` [s]
             of simulated time (e.g. a live viewer).
         plant: a stand-in for :class:`rbfcontrol.sim.plant.Plant` (``step(q, dq, tau, h)``).
+        references: for an rbf controller, also compute the networks' offline capacity and the least-squares
+            ceiling of the run's own data on the held-out states (:mod:`rbfcontrol.sim.identification`;
+            seconds of work); the held-out errors themselves are always computed.
+        snapshot_period_s: keep the rbf controller's weights every so many seconds [s] (``Result.snapshots``).
 
     Raises:
         SimulationError: the run stopped early; ``err.result`` holds the log so far.
@@ -73,14 +84,27 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     wall_start = time.perf_counter()
     parts = build(scenario, controller, plant=plant)
     loop = parts.loop(log_true_matrices=log_true_matrices)
-    run = loop.run(progress=progress, observer=observer, observer_period_s=observer_period_s)
+    run = loop.run(progress=progress, observer=observer, observer_period_s=observer_period_s,
+                   snapshot_period_s=snapshot_period_s)
     if parts.posture is not None:  # a redundant arm: how far the null space is from where the posture task holds it
         run.log["posture_error_rad"] = posture_errors(parts.robot, parts.plan, run.log["t"], run.log["q"])
     metrics = compute_metrics(run.log, scenario.dt_s, time.perf_counter() - wall_start, scenario.wall)
     metrics["loop_seconds"] = run.loop_seconds  # the stepping alone, without set-up and planning
+    model = held = None
+    if isinstance(parts.controller, RBFAdaptiveController):  # what the networks learned, on held-out states
+        robot, networks = parts.robot, parts.controller.networks
+        model = LearnedModel(networks, robot.name, robot.n, robot.ee_frame)
+        held = heldout_states(robot, run.log["q"], run.log["dq"], seed=scenario.seed)
+        metrics.update(summary(relative_errors(networks, held), "heldout"))
+        metrics["heldout_states"] = len(held)
+        if references:
+            metrics.update(summary(capacity(networks, robot, run.log["q"], run.log["dq"], held, seed=scenario.seed),
+                                   "capacity"))
+            metrics.update(summary(ceiling(networks, robot, run.log, scenario.dt_s, held), "ceiling"))
     result = Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,
                     stopped=run.stopped, metrics=metrics, meta=_meta(scenario, loop.kind, parts.robot,
-                                                                      parts.timing.substeps))
+                                                                      parts.timing.substeps),
+                    model=model, heldout=held, snapshots=run.snapshots)
     if run.stopped:
         raise SimulationError(run.stopped, time_s=run.steps_done * scenario.dt_s, result=result)
     return result

@@ -17,7 +17,7 @@ from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel, contact_equilibrium
 from ..errors import UnreachableTrajectoryError
 from ..model.robot import Robot
-from .trajectories import Spiral
+from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
 IK_TOLERANCE_M = 1e-10  # [m] position residual accepted as solved
@@ -104,7 +104,7 @@ def _within_limits(robot: Robot, q: FloatArray) -> bool:
     return bool(np.all(q >= robot.q_lower_rad - 1e-9) and np.all(q <= robot.q_upper_rad + 1e-9))
 
 
-def impedance_path(reference: Spiral, model: ImpedanceModel, wall: Wall, duration_s: float,
+def impedance_path(reference: Reference, model: ImpedanceModel, wall: Wall, duration_s: float,
                    sample_period_s: float = SAMPLE_PERIOD_S) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Times [s] and the quasi-static impedance path x_d [m], ẋ_d [m/s] sampled over the run."""
     times = np.arange(0.0, duration_s + 1e-12, sample_period_s)

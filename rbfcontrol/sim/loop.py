@@ -21,13 +21,10 @@ scenario schema: :func:`rbfcontrol.scenario.build.build` assembles a loop from a
 
 from __future__ import annotations
 
-import math
-import signal
-import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Protocol
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -40,16 +37,12 @@ from ..control.kernels import impedance_advance, impedance_outputs
 from ..control.posture import PostureTask
 from ..errors import SingularityError
 from ..model.robot import Robot
+from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, add_payload
-from .trajectories import Spiral
+from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: A run stops when the joint rates' norm exceeds this [rad/s], the tracking error exceeds MAX_ERROR_M
-#: [m] or the adaptive weights' norm exceeds MAX_WEIGHT_NORM [-] (a drifting or diverging adaptive law).
-MAX_JOINT_RATE_RAD_S = 100.0
-MAX_ERROR_M = 1.0
-MAX_WEIGHT_NORM = 1.0e6
 PROGRESS_EVERY = 200  # steps between progress callbacks
 
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
@@ -82,7 +75,7 @@ class SampledReference:
     ddx_m_s2: FloatArray
 
     @classmethod
-    def of(cls, reference: Spiral, timing: Timing) -> SampledReference:
+    def of(cls, reference: Reference, timing: Timing) -> SampledReference:
         """Sample ``reference`` (anything with ``evaluate_many(t_s)``) at every control instant."""
         return cls(*reference.evaluate_many(np.arange(timing.steps + 1, dtype=float) * timing.dt_s))
 
@@ -107,33 +100,7 @@ class LoopRun:
     stopped: str | None
     steps_done: int
     loop_seconds: float
-
-
-class _Diverged(Exception):
-    pass
-
-
-class _InterruptFlag:
-    """Ctrl-C (SIGINT) during the loop sets a flag that the loop reads between steps, instead of raising
-    KeyboardInterrupt wherever the signal lands: inside a compiled kernel's call back into Python that
-    would surface as a SystemError with a half-written step. Off the main thread (where signal handlers
-    cannot be set) Ctrl-C raises KeyboardInterrupt as usual."""
-
-    def __init__(self) -> None:
-        self.raised = False
-        self._previous: Any = None
-
-    def _handler(self, signum: int, frame: Any) -> None:
-        self.raised = True
-
-    def __enter__(self) -> _InterruptFlag:
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+    snapshots: list[tuple[float, FloatArray]] = field(default_factory=list)  # (t [s], the networks' weights)
 
 
 class ClosedLoop:
@@ -238,8 +205,8 @@ class ClosedLoop:
         if self.is_rbf:
             log["weight_norm"][k] = wnorm = ctrl.weight_norm()  # type: ignore[attr-defined]
             if not wnorm < MAX_WEIGHT_NORM:
-                raise _Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
-        _guard(q, dq, x, x_d, f_x)
+                raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
+        guard(q, dq, x, x_d, f_x)
         self.f_e, self.x, self.x_d = f_e, x, x_d
         return tau
 
@@ -253,25 +220,32 @@ class ClosedLoop:
         self.ctrl.advance(self.dt)
 
     def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,
-            observer_period_s: float = 0.04) -> LoopRun:
+            observer_period_s: float = 0.04, snapshot_period_s: float | None = None) -> LoopRun:
         """Step the loop to the end, or until it stops (module docstring).
 
         Args:
             progress: called as ``progress(steps_done, steps_total)`` every ``PROGRESS_EVERY`` steps.
             observer: called as ``observer(t_s, q_rad, x_m, x_d_m, f_e_n)`` every ``observer_period_s`` [s]
                 of simulated time, with the state at t_k (e.g. a live viewer).
+            snapshot_period_s: keep a copy of a learning controller's weights (its ``networks.flat``) every so
+                many seconds [s] of simulated time, and at the end (for learning curves); None: none.
         """
         steps, dt = self.steps, self.dt
         observer_every = max(1, round(observer_period_s / dt))
+        flat = getattr(getattr(self.ctrl, "networks", None), "flat", None)
+        snapshot_every = max(1, round(snapshot_period_s / dt)) if snapshot_period_s and flat is not None else 0
+        snapshots: list[tuple[float, FloatArray]] = []
         control, advance = self.control, self.advance
         stopped: str | None = None
         k = 0
-        with _InterruptFlag() as interrupt:
+        with InterruptFlag() as interrupt:
             loop_start = time.perf_counter()
             try:
                 for k in range(steps):
                     if interrupt.raised:
                         raise KeyboardInterrupt
+                    if snapshot_every and k % snapshot_every == 0:
+                        snapshots.append((k * dt, flat.copy()))  # type: ignore[union-attr]
                     tau = control(k)
                     if observer is not None and k % observer_every == 0:  # the state at t_k, before the step
                         observer(k * dt, self.q, self.x, self.x_d, self.f_e)
@@ -279,14 +253,18 @@ class ClosedLoop:
                     if progress is not None and k % PROGRESS_EVERY == 0:
                         progress(k, steps)
                 k = steps
-            except (SingularityError, _Diverged) as err:
+            except (SingularityError, Diverged) as err:
                 stopped = f"stopped at t = {k * dt:.3f} s: {err}"
             except KeyboardInterrupt:
                 stopped = f"interrupted at t = {k * dt:.3f} s"
         if progress is not None:
             progress(k, steps)
         done = k if stopped else steps
-        return self.finish(done, stopped, time.perf_counter() - loop_start)
+        if snapshot_every:
+            snapshots.append((done * dt, flat.copy()))  # type: ignore[union-attr]
+        out = self.finish(done, stopped, time.perf_counter() - loop_start)
+        out.snapshots = snapshots
+        return out
 
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
         """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
@@ -299,20 +277,3 @@ class ClosedLoop:
             log[f"rel_err_{name}"] = log[f"err_{name}"] / np.maximum(np.sqrt(np.sum(mats[name] ** 2, axis=axes)),
                                                                        1e-12)
         return LoopRun(log=log, matrices=mats, stopped=stopped, steps_done=done, loop_seconds=loop_seconds)
-
-
-def _guard(q: FloatArray, dq: FloatArray, x: FloatArray, x_d: FloatArray, f_x: FloatArray) -> None:
-    """Stop on a non-finite or runaway state or command, naming the quantity. One cheap test per
-    step (NaN fails every comparison); the diagnosis only when it fails."""
-    err = x_d - x
-    if (dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2 and err.dot(err) < MAX_ERROR_M**2
-            and math.isfinite(q.dot(q) + f_x.dot(f_x))):
-        return
-    for name, value in (("joint angles q", q), ("joint rates dq", dq), ("command F_x", f_x),
-                        ("impedance trajectory x_d", x_d)):
-        if not np.all(np.isfinite(value)):
-            raise _Diverged(f"{name} became non-finite")
-    if not dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2:
-        raise _Diverged(f"the joint rates' norm |dq| exceeded {MAX_JOINT_RATE_RAD_S:g} rad/s "
-                        f"(dq = {np.round(dq, 2).tolist()} rad/s)")
-    raise _Diverged(f"the tracking error |x_d - x| = {np.linalg.norm(err):.3g} m exceeded {MAX_ERROR_M:g} m")

@@ -19,7 +19,7 @@ from ..control.impedance import ImpedanceModel, contact_equilibrium
 from ..control.posture import null_space_part, posture_metric
 from ..model.robot import Robot
 from .feasibility import SAMPLE_PERIOD_S, check_path, impedance_path, initial_configuration
-from .trajectories import Spiral
+from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
 START_MODES = ("equilibrium", "reference")
@@ -61,7 +61,7 @@ class Plan:
     rest_inertia_kg_m2: FloatArray | None = None
 
 
-def task_path(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, duration_s: float,
+def task_path(reference: Reference, wall: Wall | None, impedance: ImpedanceModel, duration_s: float,
               sample_period_s: float = SAMPLE_PERIOD_S) -> Path:
     """The path to follow over ``duration_s`` [s]: the quasi-static impedance path against the wall, or
     the reference itself without one."""
@@ -72,7 +72,7 @@ def task_path(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, d
     return Path(times, pos, vel)
 
 
-def start_point(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, start: str = "equilibrium"
+def start_point(reference: Reference, wall: Wall | None, impedance: ImpedanceModel, start: str = "equilibrium"
                 ) -> tuple[FloatArray, FloatArray]:
     """x_d(0) [m] and ẋ_d(0) [m/s]: the quasi-static contact equilibrium (``equilibrium``), or the paper's
     verbatim x(0) = x_c(0) (``reference``)."""
@@ -82,7 +82,7 @@ def start_point(reference: Spiral, wall: Wall | None, impedance: ImpedanceModel,
     return xc0.copy(), vc0.copy()
 
 
-def plan(robot: Robot, reference: Spiral, wall: Wall | None, impedance: ImpedanceModel, duration_s: float, *,
+def plan(robot: Robot, reference: Reference, wall: Wall | None, impedance: ImpedanceModel, duration_s: float, *,
          start: str = "equilibrium", ik_seed_rad: FloatArray | None = None, rest_rad: FloatArray | None = None
          ) -> Plan:
     """Feasibility before the run: the start state and the joint path along :func:`task_path`.
