@@ -41,6 +41,10 @@ class ScenarioError(InputError):
     """A scenario file or its values are malformed."""
 
 
+class SweepSpecError(InputError):
+    """A sweep spec file (``rbfcontrol sweep SPEC.toml``) or its values are malformed."""
+
+
 class UnknownNameError(InputError, KeyError):
     """A name (preset, scenario, frame, controller...) that does not exist; the message lists the ones
     that do, nearest first."""

@@ -62,6 +62,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                          quiet=args.quiet, live=args.live)
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep_run import sweep_command
+
+    return sweep_command(args.spec, out=args.out, resume=args.resume, keep_logs=args.keep_logs,
+                         scheduler=args.scheduler, dask_local=args.dask_local, workers=args.workers, quiet=args.quiet)
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     try:
         from ..viewer import view_command
@@ -114,6 +121,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--live", action="store_true",
                      help="show the run as it goes in meshcat's live viewer (127.0.0.1 only)")
     sim.set_defaults(func=_cmd_simulate)
+
+    sweep = sub.add_parser("sweep", help="many runs of one scenario: a grid, a random sample or a gain search")
+    sweep.add_argument("spec", help="sweep spec (TOML: scenario, controller, duration; [grid], [random] or [search])")
+    sweep.add_argument("--out", metavar="DIR", help="output folder (default: results/sweep-<spec name>/)")
+    sweep.add_argument("--resume", action="store_true", help="continue the sweep in --out: run only the missing runs")
+    sweep.add_argument("--keep-logs", action="store_true", help="also write each run's log.npz and metrics.json")
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster (e.g. tcp://10.0.0.5:8786)")
+    where.add_argument("--dask-local", type=int, metavar="N",
+                       help="run on a local Dask cluster of N workers (on 127.0.0.1)")
+    sweep.add_argument("--workers", type=int, metavar="N",
+                       help="local worker processes (default: one per core; 0: in this process)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    sweep.set_defaults(func=_cmd_sweep)
 
     scen = sub.add_parser("scenarios", help="list the built-in scenarios (or, with --keys, the scenario file's keys)")
     scen.add_argument("--keys", action="store_true", help="print every scenario key with its unit")

@@ -1,0 +1,144 @@
+"""``summary.png``: the spec's metric against each swept key (one panel per key, the best run starred, runs
+that did not complete as crosses along the top), and for a search its history (the metric per trial, the
+best so far, the best trial starred). Axes with units; logarithmic where the values span decades."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .columns import header
+from .journal import Row
+from .progress import failed
+from .spec import SweepSpec
+from .summary import ranked
+from .tables import latest
+
+FIGURE = "summary.png"
+DECADES_FOR_LOG = 1.0  # a positive axis whose values span more than this many decades is drawn in log
+PANEL_W_IN, PANEL_H_IN, COLUMNS = 4.2, 3.4, 3
+OK_COLOR, BAD_COLOR, BEST_COLOR, INFEASIBLE_COLOR = "tab:blue", "0.55", "tab:red", "tab:orange"
+
+
+def write_figure(spec: SweepSpec, rows: Sequence[Row], out: Path) -> Path | None:
+    """Draw and save ``out/summary.png``; None when no run has the metric (nothing to draw)."""
+    rows = latest(rows)
+    metric = spec.minimize
+    good = ranked(rows, metric)
+    if not good:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = len(spec.keys) + (spec.kind == "search")
+    cols = min(COLUMNS, panels)
+    lines = math.ceil(panels / cols)
+    fig, axes = plt.subplots(lines, cols, figsize=(PANEL_W_IN * cols, PANEL_H_IN * lines), squeeze=False)
+    flat = list(axes.flat)
+    best = good[0]
+    infeasible = [r for r in rows if r.status == "ok" and r.feasible is False and _number(r.metrics.get(metric))]
+    bad = [r for r in rows if failed(r) and r not in infeasible]
+    for ax, key in zip(flat, spec.keys, strict=False):
+        _scatter(ax, key, metric, good, infeasible, bad, best, log_x=_log_x(spec, key, rows))
+    if spec.kind == "search":
+        _history(flat[len(spec.keys)], metric, rows, good, infeasible, bad, best)
+    for ax in flat[panels:]:
+        ax.set_visible(False)
+    fig.suptitle(f"{spec.path.name}: {header(metric)}, {len(good)} of {len(rows)} runs "
+                 f"{'feasible' if spec.constraints else 'ok'}; best: run {best.run_id}", fontsize=11)
+    fig.tight_layout()
+    path = out / FIGURE
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _scatter(ax: Any, key: str, metric: str, good: list[Row], infeasible: list[Row], bad: list[Row], best: Row,
+             *, log_x: bool) -> None:
+    numeric = [r for r in good if _number(r.params.get(key))]
+    ax.scatter([r.params[key] for r in numeric], [r.metrics[metric] for r in numeric], s=18, color=OK_COLOR,
+               label="ok", zorder=2)
+    pts = [r for r in infeasible if _number(r.params.get(key))]
+    if pts:
+        ax.scatter([r.params[key] for r in pts], [r.metrics[metric] for r in pts], s=18, color=INFEASIBLE_COLOR,
+                   label="breaks a constraint", zorder=2)
+    if _number(best.params.get(key)):
+        ax.scatter([best.params[key]], [best.metrics[metric]], s=160, marker="*", color=BEST_COLOR,
+                   label=f"best (run {best.run_id})", zorder=3)
+    if log_x:
+        _log_axis(ax.xaxis, ax.set_xscale)
+    _log_y(ax, [r.metrics[metric] for r in good + infeasible])
+    _crosses(ax, [r.params.get(key) for r in bad if _number(r.params.get(key))])
+    ax.set_xlabel(header(key))
+    ax.set_ylabel(header(metric))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+
+
+def _history(ax: Any, metric: str, rows: list[Row], good: list[Row], infeasible: list[Row], bad: list[Row],
+             best: Row) -> None:
+    ax.scatter([r.run_id for r in good], [r.metrics[metric] for r in good], s=14, color=OK_COLOR, label="trial")
+    if infeasible:
+        ax.scatter([r.run_id for r in infeasible], [r.metrics[metric] for r in infeasible], s=14,
+                   color=INFEASIBLE_COLOR, label="breaks a constraint")
+    so_far, xs, ys = math.inf, [], []
+    for r in rows:
+        if r in good:
+            so_far = min(so_far, float(r.metrics[metric]))
+        if math.isfinite(so_far):
+            xs.append(r.run_id)
+            ys.append(so_far)
+    ax.step([*xs, xs[-1] + 0.5], [*ys, ys[-1]], where="post", color=BEST_COLOR, lw=1.2, label="best so far")
+    ax.scatter([best.run_id], [best.metrics[metric]], s=160, marker="*", color=BEST_COLOR,
+               label=f"best (trial {best.run_id})", zorder=3)
+    _log_y(ax, [r.metrics[metric] for r in good + infeasible])
+    _crosses(ax, [r.run_id for r in bad])
+    ax.set_xlabel("trial")
+    ax.set_ylabel(header(metric))
+    ax.set_title("search history", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+
+
+def _crosses(ax: Any, xs: list[Any]) -> None:
+    """Runs that did not complete: crosses along the top edge (they have no metric to plot)."""
+    if xs:
+        low, high = ax.get_ylim()
+        ax.scatter(xs, [high] * len(xs), marker="x", color=BAD_COLOR, label="did not complete", zorder=2,
+                   clip_on=False)
+        ax.set_ylim(low, high)
+
+
+def _log_axis(axis: Any, set_scale: Any) -> None:
+    """A log axis labelled in plain numbers at 1, 2, 5 × 10^k."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    set_scale("log")
+    plain = FuncFormatter(lambda value, _pos: f"{value:g}")
+    axis.set_major_formatter(plain)
+    axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+    axis.set_minor_formatter(plain)
+
+
+def _log_x(spec: SweepSpec, key: str, rows: list[Row]) -> bool:
+    if key in spec.ranges:
+        return spec.ranges[key].scale == "log"
+    return _spans_decades([r.params.get(key) for r in rows])
+
+
+def _log_y(ax: Any, values: list[Any]) -> None:
+    if _spans_decades(values):
+        _log_axis(ax.yaxis, ax.set_yscale)
+
+
+def _spans_decades(values: list[Any]) -> bool:
+    numbers = [float(v) for v in values if _number(v)]
+    return bool(numbers) and min(numbers) > 0 and math.log10(max(numbers) / min(numbers)) > DECADES_FOR_LOG
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
