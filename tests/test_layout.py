@@ -6,7 +6,7 @@ read with :mod:`ast` (nothing is imported to check them), against the rules of t
   bottom modules (``errors``, ``validate``, ``files``, ``_version``) and folders earlier in that order;
 - nothing outside ``app`` imports ``app``; no module imports the package's ``__init__``;
 - no import cycle between modules;
-- optional dependencies (matplotlib, meshcat, Dask, Optuna) are imported only by the modules that need
+- optional dependencies (matplotlib, meshcat, Dask, Optuna, pyarrow) are imported only by the modules that need
   them, and never at ``import rbfcontrol``;
 - no module is much longer than 300 lines.
 
@@ -31,7 +31,7 @@ ORDER = ("model", "control", "sim", "scenario", "sweep", "viewer", "app")
 BOTTOM = ("errors", "validate", "files", "_version")  # modules at the bottom, importable by every folder
 #: Optional dependencies and the folders whose modules may import them.
 OPTIONAL = {"matplotlib": ("app", "sweep"), "meshcat": ("viewer",), "dask": ("sweep",), "distributed": ("sweep",),
-            "optuna": ("sweep",)}
+            "optuna": ("sweep",), "pyarrow": ("sweep",)}
 MAX_LINES = 320  # "a module stays around 300 lines or fewer"
 
 

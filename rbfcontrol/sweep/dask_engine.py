@@ -1,7 +1,9 @@
 """The Dask engine (``dask.distributed``): an existing cluster (``--scheduler ADDRESS``: the same command,
 many machines) or a local cluster of N worker processes (``--dask-local N``).
 
-A local cluster listens on 127.0.0.1 only (scheduler, nannies, workers) and has no dashboard. Each worker
+A local cluster listens on 127.0.0.1 only (scheduler, nannies, workers) and has no dashboard (the
+scheduler's HTTP server, which Dask always starts, serves only its health and metrics routes, on a free
+port of 127.0.0.1). Each worker
 runs one run at a time (one thread). Dask reschedules the runs of a worker that dies; a run that has killed
 :data:`ALLOWED_FAILURES` workers comes back as a ``failed`` row. The workers of an existing cluster need
 rbfcontrol installed (the runs travel as pickled scenarios; a scenario's ``dh``/``urdf`` files must exist
@@ -73,7 +75,9 @@ class DaskEngine:
             else:
                 self.cluster = distributed.LocalCluster(
                     n_workers=local_workers, threads_per_worker=1, processes=True, host=LOCALHOST,
-                    dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.CRITICAL)
+                    dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.CRITICAL,
+                    # the scheduler's HTTP server (health and metrics routes; no dashboard) on a free port
+                    scheduler_kwargs={"dashboard": False, "dashboard_address": f"{LOCALHOST}:0"})
                 self.client = distributed.Client(self.cluster, timeout=timeout_s)
         self.address = self.client.scheduler.address
 

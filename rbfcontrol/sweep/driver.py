@@ -8,6 +8,7 @@ loses nothing, and the one that did is a ``failed`` row if it kills its worker a
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -37,6 +38,9 @@ def drive(engine: Engine, next_group: Callable[[], RunGroup | None], on_rows: Ca
         if not in_flight:
             if not lost:
                 return
+            runs = sum(len(group.tasks) for group in lost)
+            warnings.warn(f"a worker process died: rerunning the {runs} run(s) in flight then, each alone",
+                          RuntimeWarning, stacklevel=2)
             for group in lost:  # the pool is rebuilt for each; nothing else runs meanwhile
                 on_rows(engine.run_alone(group))
             lost = []

@@ -18,6 +18,7 @@ from .tables import latest
 
 FIGURE = "summary.png"
 DECADES_FOR_LOG = 1.0  # a positive axis whose values span more than this many decades is drawn in log
+MINOR_LABELS_DECADES = 2.0  # a log axis of at most this many decades is labelled at 2 and 5 × 10^k too
 PANEL_W_IN, PANEL_H_IN, COLUMNS = 4.2, 3.4, 3
 OK_COLOR, BAD_COLOR, BEST_COLOR, INFEASIBLE_COLOR = "tab:blue", "0.55", "tab:red", "tab:orange"
 
@@ -42,14 +43,15 @@ def write_figure(spec: SweepSpec, rows: Sequence[Row], out: Path) -> Path | None
     best = good[0]
     infeasible = [r for r in rows if r.status == "ok" and r.feasible is False and _number(r.metrics.get(metric))]
     bad = [r for r in rows if failed(r) and r not in infeasible]
-    for ax, key in zip(flat, spec.keys, strict=False):
-        _scatter(ax, key, metric, good, infeasible, bad, best, log_x=_log_x(spec, key, rows))
+    for i, (ax, key) in enumerate(zip(flat, spec.keys, strict=False)):
+        _scatter(ax, key, metric, good, infeasible, bad, best, log_x=_log_x(spec, key, rows), legend=i == 0)
     if spec.kind == "search":
         _history(flat[len(spec.keys)], metric, rows, good, infeasible, bad, best)
     for ax in flat[panels:]:
         ax.set_visible(False)
     fig.suptitle(f"{spec.path.name}: {header(metric)}, {len(good)} of {len(rows)} runs "
-                 f"{'feasible' if spec.constraints else 'ok'}; best: run {best.run_id}", fontsize=11)
+                 f"{'feasible' if spec.constraints else 'ok'}; best: {'trial' if spec.kind == 'search' else 'run'} "
+                 f"{best.run_id}", fontsize=11)
     fig.tight_layout()
     path = out / FIGURE
     fig.savefig(path, dpi=120)
@@ -58,7 +60,7 @@ def write_figure(spec: SweepSpec, rows: Sequence[Row], out: Path) -> Path | None
 
 
 def _scatter(ax: Any, key: str, metric: str, good: list[Row], infeasible: list[Row], bad: list[Row], best: Row,
-             *, log_x: bool) -> None:
+             *, log_x: bool, legend: bool) -> None:
     numeric = [r for r in good if _number(r.params.get(key))]
     ax.scatter([r.params[key] for r in numeric], [r.metrics[metric] for r in numeric], s=18, color=OK_COLOR,
                label="ok", zorder=2)
@@ -76,7 +78,8 @@ def _scatter(ax: Any, key: str, metric: str, good: list[Row], infeasible: list[R
     ax.set_xlabel(header(key))
     ax.set_ylabel(header(metric))
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    if legend:
+        ax.legend(fontsize=7, loc="best", framealpha=0.8)
 
 
 def _history(ax: Any, metric: str, rows: list[Row], good: list[Row], infeasible: list[Row], bad: list[Row],
@@ -101,7 +104,7 @@ def _history(ax: Any, metric: str, rows: list[Row], good: list[Row], infeasible:
     ax.set_ylabel(header(metric))
     ax.set_title("search history", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="best", framealpha=0.8)
 
 
 def _crosses(ax: Any, xs: list[Any]) -> None:
@@ -114,14 +117,18 @@ def _crosses(ax: Any, xs: list[Any]) -> None:
 
 
 def _log_axis(axis: Any, set_scale: Any) -> None:
-    """A log axis labelled in plain numbers at 1, 2, 5 × 10^k."""
+    """A log axis labelled in plain numbers: at 1, 2, 5 × 10^k when it spans two decades or fewer, else at the
+    powers of ten only."""
     from matplotlib.ticker import FuncFormatter, LogLocator
 
+    def minor(value: float, _pos: int) -> str:  # asked when drawn, with the axis' final limits
+        low, high = sorted(axis.get_view_interval())
+        return f"{value:g}" if low > 0 and math.log10(high / low) <= MINOR_LABELS_DECADES else ""
+
     set_scale("log")
-    plain = FuncFormatter(lambda value, _pos: f"{value:g}")
-    axis.set_major_formatter(plain)
+    axis.set_major_formatter(FuncFormatter(lambda value, _pos: f"{value:g}"))
     axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
-    axis.set_minor_formatter(plain)
+    axis.set_minor_formatter(FuncFormatter(minor))
 
 
 def _log_x(spec: SweepSpec, key: str, rows: list[Row]) -> bool:

@@ -32,14 +32,16 @@ def random_points(ranges: Mapping[str, Range], count: int, seed: int) -> list[Po
 
 
 def draw(rng: np.random.Generator, r: Range) -> float | int:
-    """One value of the range: uniform in [low, high] or log-uniform (uniform in log), rounded to a whole
-    number for an integer range."""
+    """One value of the range: uniform in [low, high] or log-uniform (uniform in log). An integer range
+    draws from [low, high + 1) and floors, so that every whole number from low to high is as likely (on the
+    log scale: as likely as the width of its interval in log)."""
     u = float(rng.random())
+    high = r.high + 1.0 if r.integer else r.high
     if r.scale == "log":
-        value = math.exp(math.log(r.low) + u * (math.log(r.high) - math.log(r.low)))
+        value = math.exp(math.log(r.low) + u * (math.log(high) - math.log(r.low)))
     else:
-        value = r.low + u * (r.high - r.low)
-    return int(min(max(round(value), r.low), r.high)) if r.integer else value
+        value = r.low + u * (high - r.low)
+    return int(min(math.floor(value), r.high)) if r.integer else value
 
 
 def sweep_points(spec: SweepSpec) -> list[Point]:

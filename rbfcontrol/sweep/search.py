@@ -3,10 +3,12 @@
 
 The study lives in ``out/study.optuna.jsonl`` (Optuna's journal storage), so a resumed search continues it
 and reruns no finished trial. Trials are asked one at a time as engine slots free up and told as their runs
-finish (the journal row first, then the study). A run that stops, is refused or fails is a FAIL trial; one
-that completes but breaks a constraint is a complete trial with its constraint values (Optuna's
-``set_constraint``: the sampler learns where the feasible region is) and a row with ``feasible = false``.
-A trial left running by an interrupted session is marked failed and its parameters are asked again first.
+finish (the journal row first, then the study). A trial whose run completes but breaks a constraint, or
+stops midway (diverges), is a row that counts as failed (``feasible = false``) and, for the sampler, a
+complete but infeasible trial (Optuna's ``set_constraint``): the constraint ``unfinished`` is the share
+of the run not simulated, so the sampler learns where runs diverge instead of sampling there again (a
+FAIL trial would teach it nothing). A refused or failed run (no metrics) is a FAIL trial. A trial left
+running by an interrupted session is marked failed and its parameters are asked again first.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import math
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 from ..errors import InputError
 from .driver import drive
@@ -27,6 +29,8 @@ from .spec import Range, SweepSpec
 
 STUDY_FILE = "study.optuna.jsonl"
 STUDY_NAME = "rbfcontrol-sweep"
+#: The sampler's constraint on a run that stopped midway: the share of its duration not simulated (> 0).
+UNFINISHED = "unfinished"
 
 
 def _optuna() -> Any:
@@ -60,25 +64,32 @@ def distributions(ranges: dict[str, Range]) -> dict[str, Any]:
 
 
 def constraint_values(row: Row, spec: SweepSpec) -> dict[str, float]:
-    """``metric - max`` per constraint (<= 0: met); a metric the run does not have counts as broken."""
+    """``metric - max`` per constraint (<= 0: met); a metric the run does not have counts as broken by 1."""
     values = {}
     for name, bound in spec.constraints.items():
         got = row.metrics.get(name)
-        values[name] = float(got) - bound if isinstance(got, int | float) and math.isfinite(got) else math.inf
+        values[name] = float(got) - bound if _finite(got) else 1.0
     return values
+
+
+def unfinished(row: Row, duration_s: float) -> float:
+    """The share of the run's duration not simulated: 0 for a complete run, up to 1."""
+    if row.status == "ok":
+        return 0.0
+    simulated = row.metrics.get("sim_seconds")
+    return max(0.0, 1.0 - float(simulated) / duration_s) if _finite(simulated) else 1.0
 
 
 def objective(row: Row, spec: SweepSpec) -> float | None:
     """The metric to minimise, or None when the run did not complete (a FAIL trial)."""
     value = row.metrics.get(spec.minimize)
-    if row.status != "ok" or not isinstance(value, int | float) or not math.isfinite(value):
-        return None
-    return float(value)
+    return float(value) if row.status == "ok" and _finite(value) else None
 
 
 def judge(row: Row, spec: SweepSpec) -> Row:
     """Set ``row.feasible`` (completed, and every constraint met) and say which constraint broke."""
-    broken = [f"{name} = {row.metrics.get(name)} > {spec.constraints[name]:g}"
+    broken = [f"{name} = {row.metrics.get(name, 'missing'):.6g} > {spec.constraints[name]:g}"
+              if _finite(row.metrics.get(name)) else f"{name} is missing"
               for name, excess in constraint_values(row, spec).items() if excess > 0.0]
     row.feasible = objective(row, spec) is not None and not broken
     if broken and row.status == "ok":
@@ -119,23 +130,28 @@ def run_search(spec: SweepSpec, out: Path, engine: Engine, done: list[Row],
             except InputError as err:  # e.g. a combination the schema refuses: a refused trial, the search goes on
                 record([Row(run_id=trial.number, params=params, status="refused", error=str(err))], trial)
                 continue
-            trials[trial.number] = trial
+            trials[trial.number] = (trial, scenario.duration_s)
             return RunGroup((RunTask(trial.number, params, scenario, log_dir(trial.number)),))
         return None
 
-    def record(rows: list[Row], trial: Any = None) -> None:
+    def record(rows: list[Row], refused: Any = None) -> None:
         for row in rows:
             judge(row, spec)
             on_rows([row])
-            current = trial if trial is not None else trials.pop(row.run_id)
-            value = objective(row, spec)
-            if value is None:
-                study.tell(current, state=optuna.trial.TrialState.FAIL)
+            trial, duration_s = (refused, 1.0) if refused is not None else trials.pop(row.run_id)
+            value = row.metrics.get(spec.minimize)
+            if row.status not in ("ok", "stopped") or not _finite(value):
+                study.tell(trial, state=optuna.trial.TrialState.FAIL)
                 continue
             for name, excess in constraint_values(row, spec).items():
-                current.set_constraint(name, excess)
+                trial.set_constraint(name, excess)
+            trial.set_constraint(UNFINISHED, unfinished(row, duration_s))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", category=optuna.exceptions.ExperimentalWarning)
-                study.tell(current, value)
+                study.tell(trial, float(value))
 
     drive(engine, next_group, record, on_tick=on_tick)
+
+
+def _finite(value: Any) -> TypeGuard[float]:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
