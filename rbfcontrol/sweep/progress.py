@@ -25,8 +25,8 @@ class Progress:
 
             self.bar = tqdm(total=total, initial=done, desc="sweep", unit="run", file=sys.stderr, leave=False,
                             dynamic_ncols=True,
-                            bar_format="{desc}: {n}/{total} runs |{bar}| {postfix} [{elapsed} elapsed, "
-                                       "{remaining} left]")
+                            bar_format="{desc}: {n}/{total} runs{postfix} |{bar}| [{elapsed} elapsed, "
+                                       "{remaining} left]")  # tqdm puts ", " before the postfix
             self._postfix()
 
     def _postfix(self) -> None:
