@@ -185,6 +185,7 @@ def test_bad_sweep_spec_is_refused_in_one_line_naming_the_key(case: str, tmp_pat
     (("--workers", "-1"), "--workers: must be >= 0"),
     (("--dask-local", "0"), "--dask-local: must be >= 1 worker"),
     (("--workers", "2", "--dask-local", "2"), "--workers: goes with the local engine"),
+    (("--scheduler", "nonsense"), "--scheduler nonsense: not a scheduler address"),
 ])
 def test_bad_engine_flag_is_refused_in_one_line(flags: tuple[str, ...], expected: str, tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:

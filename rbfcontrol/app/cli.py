@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--resume", action="store_true", help="continue the sweep in --out: run only the missing runs")
     sweep.add_argument("--keep-logs", action="store_true", help="also write each run's log.npz and metrics.json")
     where = sweep.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster (e.g. tcp://10.0.0.5:8786)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster (e.g. tcp://HOST:8786)")
     where.add_argument("--dask-local", type=int, metavar="N",
                        help="run on a local Dask cluster of N workers (on 127.0.0.1)")
     sweep.add_argument("--workers", type=int, metavar="N",

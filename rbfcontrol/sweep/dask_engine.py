@@ -90,7 +90,7 @@ class DaskEngine:
             raise InputError(f"no Dask scheduler answered within {timeout_s:g} s ({type(err).__name__})",
                              source=source) from err
         except ValueError as err:  # a malformed address
-            raise InputError(f"not a scheduler address, e.g. tcp://10.0.0.5:8786 ({err})", source=source) from err
+            raise InputError(f"not a scheduler address, e.g. tcp://HOST:8786 ({err})", source=source) from err
 
     @property
     def slots(self) -> int:

@@ -105,7 +105,7 @@ class LocalEngine:
     """``workers`` local worker processes (module docstring)."""
 
     def __init__(self, workers: int | None = None, writer: Writer | None = None) -> None:
-        self.workers = workers or os.cpu_count() or 1
+        self.workers = workers or cores()
         self.writer = writer
         self._pool: futures.ProcessPoolExecutor | None = None
 
@@ -154,6 +154,12 @@ class LocalEngine:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+
+
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    return len(affinity(0)) if affinity is not None else os.cpu_count() or 1
 
 
 def _terminate(pool: futures.ProcessPoolExecutor) -> None:

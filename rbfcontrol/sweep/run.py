@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -19,7 +19,7 @@ from ..errors import InputError
 from .driver import drive
 from .engines import Engine, LocalEngine
 from .figure import write_figure
-from .groups import plan_groups
+from .groups import RunGroup, plan_groups
 from .journal import Journal, Row
 from .outdir import prepare_out
 from .points import run_key, sweep_points
@@ -31,6 +31,8 @@ from .summary import ranked, write_summary
 from .tables import latest, write_tables
 
 RUNS_DIR = "runs"  # per-run log.npz and metrics.json, with --keep-logs
+#: Runs planned into groups at a time (:func:`.groups.plan_groups`): bounds the scenarios held in memory.
+PLAN_CHUNK = 512
 
 
 @dataclass
@@ -92,8 +94,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
         if spec.kind == "search":
             run_search(spec, out, engine, done, on_rows, log_dir=log_dir, on_tick=bar.refresh)
         else:
-            tasks = _tasks(spec, done, on_rows, log_dir)
-            groups = iter(plan_groups(tasks))
+            groups = _groups(spec, done, on_rows, log_dir)
             drive(engine, lambda: next(groups, None), on_rows, on_tick=bar.refresh)
     except KeyboardInterrupt:
         interrupted = True
@@ -109,11 +110,13 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
                         best=best[0] if best else None)
 
 
-def _tasks(spec: SweepSpec, done: list[Row], on_rows: Callable[[list[Row]], None],
-           log_dir: Callable[[int], str | None]) -> list[RunTask]:
-    """The runs still to do; a point whose scenario the schema refuses is a ``refused`` row at once."""
+def _groups(spec: SweepSpec, done: list[Row], on_rows: Callable[[list[Row]], None],
+            log_dir: Callable[[int], str | None]) -> Iterator[RunGroup]:
+    """The groups of the runs still to do, planned :data:`PLAN_CHUNK` runs at a time as the engine asks
+    (a large grid's scenarios are not all held at once). A point whose scenario the schema refuses is a
+    ``refused`` row when its turn comes."""
     finished = {run_key(row.params) for row in done}
-    tasks = []
+    chunk: list[RunTask] = []
     for run_id, params in enumerate(sweep_points(spec)):
         if run_key(params) in finished:
             continue
@@ -122,8 +125,11 @@ def _tasks(spec: SweepSpec, done: list[Row], on_rows: Callable[[list[Row]], None
         except InputError as err:
             on_rows([Row(run_id=run_id, params=params, status="refused", error=str(err))])
             continue
-        tasks.append(RunTask(run_id, params, scenario, log_dir(run_id)))
-    return tasks
+        chunk.append(RunTask(run_id, params, scenario, log_dir(run_id)))
+        if len(chunk) == PLAN_CHUNK:
+            yield from plan_groups(chunk)
+            chunk = []
+    yield from plan_groups(chunk)
 
 
 def in_plan(spec: SweepSpec, rows: list[Row]) -> list[Row]:
