@@ -22,6 +22,7 @@ from rbfcontrol.sweep.outdir import fingerprint
 from rbfcontrol.sweep.points import grid_points, random_points, run_key
 from rbfcontrol.sweep.runner import RunTask
 from rbfcontrol.sweep.spec import Range, load_spec
+from rbfcontrol.sweep.tables import write_tables
 
 SEED = 7
 
@@ -110,3 +111,16 @@ def test_importing_the_sweep_loads_no_optional_dependency() -> None:
             "print(sorted(m for m in ('dask', 'distributed', 'optuna', 'pyarrow', 'matplotlib') if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert done.stdout.strip() == "[]"
+
+
+def test_list_and_mixed_parameters_are_list_and_text_columns(tmp_path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    rows = [Row(run_id=i, params={"trajectory.center": [1.0, 1.0 + 0.05 * i, 0.0], "simulation.substeps": sub},
+                status="ok", metrics={"rms_impedance_error_m": 1e-3 * (i + 1)}) for i, sub in enumerate((2, "auto"))]
+    write_tables(rows, ["trajectory.center", "simulation.substeps"], tmp_path)
+    table = pq.read_table(tmp_path / "results.parquet")
+    assert table.column("trajectory.center").to_pylist() == [[1.0, 1.0, 0.0], [1.0, 1.05, 0.0]]
+    assert table.column("simulation.substeps").to_pylist() == ["2", "auto"]
+    lines = (tmp_path / "results.csv").read_text().splitlines()
+    assert lines[1].startswith('0,"[1.0, 1.0, 0.0]",2,0.001,') and lines[2].startswith('1,"[1.0, 1.05, 0.0]",auto,')

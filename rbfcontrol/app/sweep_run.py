@@ -8,7 +8,7 @@ The face of :mod:`rbfcontrol.sweep`: it picks the engine from the flags, gives t
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ..errors import InputError
@@ -73,11 +73,11 @@ def sweep_command(spec_path: str, *, out: str | None = None, resume: bool = Fals
               "--resume runs the rest", file=sys.stderr)
         return EXIT_INTERRUPTED
     if not quiet:
-        print(format_outcome(outcome, spec.minimize))
+        print(format_outcome(outcome, spec.minimize, spec.keys))
     return 0
 
 
-def format_outcome(outcome: SweepOutcome, metric: str) -> str:
+def format_outcome(outcome: SweepOutcome, metric: str, keys: Sequence[str]) -> str:
     """Counts, the best run with its parameters, and the files written."""
     rows = outcome.rows
     statuses: dict[str, int] = {}
@@ -90,7 +90,8 @@ def format_outcome(outcome: SweepOutcome, metric: str) -> str:
     if best:
         top = best[0]
         lines.append(f"best by {metric}: run {top.run_id}, {metric} = {top.metrics[metric]:.4g} {metric_unit(metric)}")
-        for key, value in top.params.items():
+        for key in keys:
+            value = top.params.get(key)
             unit = key_unit(key)
             lines.append(f"  {key} = {value:.6g}" if isinstance(value, float) else f"  {key} = {value}")
             lines[-1] += f" {unit}" if unit and unit != "-" else ""

@@ -60,8 +60,9 @@ def write_tables(rows: Sequence[Row], keys: Sequence[str], out: Path) -> list[Pa
     for name, values in table.items():
         try:
             arrays[name] = pa.array(values)
-        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types (e.g. substeps = [2, "auto"]): as JSON text
-            arrays[name] = pa.array([None if v is None else json.dumps(v) for v in values])
+        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types (e.g. substeps = [2, "auto"]): as text
+            arrays[name] = pa.array([None if v is None else v if isinstance(v, str) else json.dumps(v)
+                                     for v in values])
     pq.write_table(pa.table(arrays), out / PARQUET)
     return [*paths, out / PARQUET]
 
