@@ -13,9 +13,9 @@ The rules, each a function below:
   radians? (``robot.ik_seed_deg``, ``posture.rest_deg``).
 - :func:`length_m`: a length over ``MAX_LENGTH_M`` = 10 m: millimetres? (DH ``a``, ``d``, ``base`` and
   ``tool`` ``xyz``; ``trajectory.center``, ``radius``; ``environment.position``).
-- :func:`reference_speed`: a reference faster than ``MAX_REFERENCE_SPEED_M_S`` = 10 m/s (the fastest arms,
-  delta pickers, reach about that at the tool; an industrial arm's tip 1-3 m/s); with ω over 2π rad/s (a
-  turn a second), ``omega`` in degrees per second?
+- :func:`reference_speed`: a reference whose peak speed over the run exceeds ``MAX_REFERENCE_SPEED_M_S`` =
+  10 m/s (the fastest arms, delta pickers, reach about that at the tool; an industrial arm's tip 1-3 m/s);
+  with ω over 2π rad/s (a turn a second), ``omega`` in degrees per second?
 
 :data:`SCENARIO_RULES` names the rule of each scenario key (:func:`check_tables` applies them).
 """
@@ -92,15 +92,17 @@ def length_m(value: Any, *, source: str, key: str) -> None:
                            f"({_show(value)} mm = {_show(np.asarray(value, dtype=float) / 1e3)} m)")
 
 
-def reference_speed(radius_m: float, omega_rad_s: float, z_rate_m_s: float, *, source: str,
+def reference_speed(peak_speed_m_s: float, omega_rad_s: float | None, *, source: str,
                     key: str = "trajectory.omega") -> None:
-    """Warn when the spiral's speed sqrt((r ω)² + ż²) [m/s] exceeds ``MAX_REFERENCE_SPEED_M_S``."""
-    speed = math.hypot(radius_m * omega_rad_s, z_rate_m_s)
-    if speed > MAX_REFERENCE_SPEED_M_S:
-        hint = (f": degrees per second? ({omega_rad_s:g}°/s = {math.radians(omega_rad_s):.4g} rad/s)"
-                if abs(omega_rad_s) > TWO_PI else "")
-        _warn(source, key, f"{omega_rad_s:g} rad/s moves the reference at {speed:.3g} m/s (radius {radius_m:g} m), "
-                           f"faster than an arm follows ({MAX_REFERENCE_SPEED_M_S:g} m/s){hint}")
+    """Warn when the reference's peak speed [m/s] exceeds ``MAX_REFERENCE_SPEED_M_S``; ``omega_rad_s`` is its
+    angular rate or base frequency [rad/s] (None if it has none), named with a degrees hint above 2π."""
+    if peak_speed_m_s <= MAX_REFERENCE_SPEED_M_S:
+        return
+    value = "" if omega_rad_s is None else f"{omega_rad_s:g} rad/s "
+    hint = (f": degrees per second? ({omega_rad_s:g}°/s = {math.radians(omega_rad_s):.4g} rad/s)"
+            if omega_rad_s is not None and abs(omega_rad_s) > TWO_PI else "")
+    _warn(source, key, f"{value}moves the reference at up to {peak_speed_m_s:.3g} m/s, faster than an arm follows "
+                       f"({MAX_REFERENCE_SPEED_M_S:g} m/s){hint}")
 
 
 Rule = Callable[..., None]

@@ -46,7 +46,7 @@ def test_a_dh_value_in_a_plausible_wrong_unit_warns_naming_key_value_and_unit(
 @pytest.mark.parametrize(("tables", "key", "hint"), [
     ({"controller": {"rbf": {"q_box": [-90, 90]}}}, "controller.rbf.q_box", r"\[-90, 90\] rad.*degrees\?"),
     ({"trajectory": {"omega": 180.0}}, "trajectory.omega",
-     r"180 rad/s moves the reference at 54 m/s.*degrees per second\? \(180°/s = 3\.142 rad/s\)"),
+     r"180 rad/s moves the reference at up to 54 m/s.*degrees per second\? \(180°/s = 3\.142 rad/s\)"),
     ({"robot": {"preset": "paper-3r", "ik_seed_deg": [0.8, 0.5, -1.6]}}, "robot.ik_seed_deg",
      r"\[0\.8, 0\.5, -1\.6\]° are all within ±2π: radians\?"),
     ({"environment": {"position": 1000.0}}, "environment.position",

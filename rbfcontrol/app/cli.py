@@ -70,8 +70,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     return run_and_write(scenario=args.scenario, controller=args.controller, duration_s=args.duration,
                          out=args.out, figures=not args.no_figures, viewer=not args.no_viewer,
-                         quiet=args.quiet, live=args.live, force=args.force,
+                         quiet=args.quiet, live=args.live, capacity=args.capacity, force=args.force,
                          live_options={"speed": args.speed, "once": args.once})
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep_run import sweep_command
+
+    return sweep_command(args.spec, out=args.out, resume=args.resume, keep_logs=args.keep_logs,
+                         scheduler=args.scheduler, dask_local=args.dask_local, workers=args.workers, quiet=args.quiet)
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -153,7 +160,24 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--speed", type=_speed, default=1.0, metavar="FACTOR",
                      help="with --live: simulated seconds per second of wall time (default 1: real time)")
     sim.add_argument("--once", action="store_true", help="with --live: close the viewer when the run ends")
+    sim.add_argument("--capacity", action="store_true",
+                     help="rbf: also the networks' offline capacity and the least-squares ceiling of the run's own "
+                          "data on the held-out states (capacity_rel_err_*, ceiling_rel_err_* in metrics.json)")
     sim.set_defaults(func=_cmd_simulate)
+
+    sweep = sub.add_parser("sweep", help="many runs of one scenario: a grid, a random sample or a gain search")
+    sweep.add_argument("spec", help="sweep spec (TOML: scenario, controller, duration; [grid], [random] or [search])")
+    sweep.add_argument("--out", metavar="DIR", help="output folder (default: results/sweep-<spec name>/)")
+    sweep.add_argument("--resume", action="store_true", help="continue the sweep in --out: run only the missing runs")
+    sweep.add_argument("--keep-logs", action="store_true", help="also write each run's log.npz and metrics.json")
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask cluster (e.g. tcp://HOST:8786)")
+    where.add_argument("--dask-local", type=int, metavar="N",
+                       help="run on a local Dask cluster of N workers (on 127.0.0.1)")
+    sweep.add_argument("--workers", type=int, metavar="N",
+                       help="local worker processes (default: one per core; 0: in this process)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    sweep.set_defaults(func=_cmd_sweep)
 
     scen = sub.add_parser("scenarios", help="list the built-in scenarios (or, with --keys, the scenario file's keys)")
     scen.add_argument("--keys", action="store_true", help="print every scenario key with its unit")

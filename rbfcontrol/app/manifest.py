@@ -29,8 +29,8 @@ from ..files import read_run_log
 
 MANIFEST = "run.json"
 #: Every file a run may write, relative to its folder (``figures/*.png`` as a pattern).
-OUTPUT_NAMES = ("scenario.toml", "robot.urdf", "robot_dh.toml", "log.npz", "metrics.json", "model.npz",
-                "viewer.html", "figures/*.png")
+OUTPUT_NAMES = ("scenario.toml", "robot.urdf", "robot_dh.toml", "initial_model.npz", "log.npz", "metrics.json",
+                "model.npz", "viewer.html", "figures/*.png")
 
 
 @dataclass

@@ -47,6 +47,8 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
     paths, run_files = write_run_files(result.scenario, result.robot, out)
     result.meta["run_files"] = run_files
     paths += [write_log(result, out), write_metrics(result, out)]
+    if result.model is not None:  # the learned model at the end of the run (an rbf controller)
+        paths.append(result.model.save(out / "model.npz"))
     wall = result.scenario.wall
     if figures and len(result.log["t"]):
         from . import plots  # matplotlib takes a second to import
@@ -99,6 +101,9 @@ def format_metrics(result: Result) -> str:
         ("RMS reference error |x_c - x|", m["rms_reference_error_m"], 1e3, "mm"),
         ("peak contact force", m["peak_force_N"], 1.0, "N"),
         ("final relative error of Ĝ_x", m["final_rel_err_Gx"], 100.0, "%"),
+        ("held-out median error of D̂_x", m.get("heldout_rel_err_Dx"), 100.0, "%"),
+        ("held-out median error of Ĝ_x", m.get("heldout_rel_err_Gx"), 100.0, "%"),
+        ("held-out median error of Ĉ_x ẋ", m.get("heldout_rel_err_Cx_dx"), 100.0, "%"),
         ("mean relative error of Ĝ_x, last 2 s", m["mean_rel_err_Gx_last_2s"], 100.0, "%"),
         ("chattering (total variation of F_x)", m["chattering_N_per_s"], 1.0, "N/s"),
         ("simulated", m["sim_seconds"], 1.0, "s"),
@@ -124,8 +129,8 @@ def default_out_dir(scenario: Scenario, controller: str | None) -> Path:
 
 
 def run_and_write(*, scenario: str, controller: str | None, duration_s: float | None, out: str | None,
-                  figures: bool, viewer: bool, quiet: bool, live: bool = False, force: bool = False,
-                  live_options: Mapping[str, Any] | None = None) -> int:
+                  figures: bool, viewer: bool, quiet: bool, live: bool = False, capacity: bool = False,
+                  force: bool = False, live_options: Mapping[str, Any] | None = None) -> int:
     """The ``simulate`` command: returns the exit status (raises RbfControlError on bad input).
     ``live_options``: ``speed`` (simulated seconds per second) and ``once`` (close the live viewer with
     the run instead of at Ctrl-C)."""
@@ -144,7 +149,8 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
         print(f"live viewer: {live_viewer.url} (at {live_viewer.pacer.speed:g}× real time)", file=sys.stderr)
     failure: SimulationError | None = None
     try:
-        result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None)
+        result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None,
+                          references=capacity)
     except SimulationError as err:
         if not isinstance(err.result, Result):
             raise

@@ -2,7 +2,8 @@
 
 - ``scenario.toml``: the scenario as run: ``extends`` merged, the command line's ``--controller`` and
   ``--duration`` applied, its ``name`` set, and every file it names either copied into the folder (a DH
-  table becomes ``robot_dh.toml``; a URDF that names no mesh file is the folder's ``robot.urdf``) or given
+  table becomes ``robot_dh.toml``, a learned model to start from ``initial_model.npz``; a URDF that names
+  no mesh file is the folder's ``robot.urdf``) or given
   by its absolute path (a URDF whose meshes resolve against its own folder). A built-in preset or an
   example-robot-data name stays a name: it resolves from any working folder.
   ``rbfcontrol simulate --scenario DIR/scenario.toml`` runs the same loop again, bit for bit (the seed is
@@ -35,7 +36,8 @@ from ..scenario.scenario import Scenario
 SCENARIO_FILE = "scenario.toml"  #: the resolved scenario of the run
 URDF_FILE = "robot.urdf"  #: the arm's URDF
 DH_FILE = "robot_dh.toml"  #: the DH table a scenario's ``robot.dh`` named, copied
-RUN_FILES = (SCENARIO_FILE, URDF_FILE, DH_FILE)
+MODEL_FILE = "initial_model.npz"  #: the learned model ``controller.rbf.weights`` named (initial = "file"), copied
+RUN_FILES = (SCENARIO_FILE, URDF_FILE, DH_FILE, MODEL_FILE)
 
 
 def resolved_tables(scenario: Scenario, robot: Robot) -> tuple[dict[str, Any], dict[str, Path]]:
@@ -51,6 +53,9 @@ def resolved_tables(scenario: Scenario, robot: Robot) -> tuple[dict[str, Any], d
     if "dh" in scenario.robot:
         copies[DH_FILE] = Path(scenario.robot["dh"])
         table["dh"] = DH_FILE
+    if scenario.rbf.weights is not None:  # a learned model file to start from: copied beside it
+        copies[MODEL_FILE] = Path(scenario.rbf.weights)
+        data["controller"].setdefault("rbf", {})["weights"] = MODEL_FILE
     if "urdf" in scenario.robot:
         table["urdf"] = URDF_FILE if "filename=" not in robot.urdf_xml else str(Path(scenario.robot["urdf"]))
     return data, copies
@@ -81,7 +86,8 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
         warnings.warn(f"{path} may not reproduce this run: the Scenario was changed after loading "
                       f"({', '.join(differ)} differ from its tables)", RuntimeWarning, stacklevel=2)
     meta = {"scenario": SCENARIO_FILE, "urdf": URDF_FILE, "package_dirs": list(robot.package_dirs),
-            **({"dh": DH_FILE} if DH_FILE in copies else {})}
+            **({"dh": DH_FILE} if DH_FILE in copies else {}),
+            **({"initial_model": MODEL_FILE} if MODEL_FILE in copies else {})}
     return paths, meta
 
 
@@ -89,6 +95,8 @@ def input_files(scenario: Scenario) -> set[Path]:
     """The files a run reads: its scenario file and the arm's file, if any."""
     files = {Path(scenario.source)}
     files |= {Path(scenario.robot[k]) for k in ("dh", "urdf") if k in scenario.robot}
+    if scenario.rbf.weights is not None:
+        files.add(Path(scenario.rbf.weights))
     return files
 
 
