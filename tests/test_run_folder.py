@@ -137,8 +137,8 @@ def test_the_same_run_again_replaces_its_own_files_and_leaves_no_mix_nor_a_users
     assert not (out / "figures").exists(), "the first run's figures were left beside the second run's log"
     assert (out / "notes.txt").read_text() == "mine"
     manifest = json.loads((out / "run.json").read_text())
-    assert manifest["complete"] and set(manifest["files"]) == {"log.npz", "metrics.json", "robot.urdf",
-                                                               "scenario.toml"}
+    assert manifest["complete"] and set(manifest["files"]) == {"log.npz", "metrics.json", "model.npz",
+                                                               "robot.urdf", "scenario.toml"}
 
 
 def test_a_folder_holding_another_runs_outputs_is_refused_and_left_as_it_was(
@@ -209,3 +209,24 @@ def test_an_example_robot_data_run_records_its_mesh_folders_and_views_from_anywh
     monkeypatch.chdir(tmp_path)
     run = ViewedRun.load(out)
     assert len(run.robot.geometry("visual").geometryObjects) > 0  # its meshes resolve
+
+
+def test_a_warm_start_from_a_model_file_is_copied_into_the_run_folder_and_reproduces(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    first = tmp_path / "first"
+    assert _simulate("--out", str(first)) == 0  # an rbf run: its model.npz
+    user = tmp_path / "user"
+    user.mkdir()
+    shutil.copyfile(first / "model.npz", user / "learned.npz")
+    (user / "warm.toml").write_text('extends = "paper"\n\n[controller.rbf]\ninitial = "file"\n'
+                                    'weights = "learned.npz"\n')
+    warm = tmp_path / "warm"
+    assert _simulate("--scenario", str(user / "warm.toml"), "--out", str(warm)) == 0
+    tables = tomllib.loads((warm / "scenario.toml").read_text())
+    assert tables["controller"]["rbf"]["weights"] == "initial_model.npz"
+    assert (warm / "initial_model.npz").read_bytes() == (user / "learned.npz").read_bytes()
+    shutil.rmtree(user)
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--scenario", str(warm / "scenario.toml"), "--out", "again", *SHORT]) == 0
+    a, b = _log(warm), _log(tmp_path / "again")
+    assert all(a[k].tobytes() == b[k].tobytes() for k in a if k != "meta")

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from rbfcontrol.app.cli import main
-from rbfcontrol.errors import UnitWarning
+from rbfcontrol.errors import PhysicallyImplausibleInertia, UnitWarning
 from rbfcontrol.model.dh import DHTable
 from rbfcontrol.model.presets import preset_names, preset_path
 from rbfcontrol.scenario.extends import scenario_names
@@ -61,6 +61,7 @@ def test_a_scenario_value_in_a_plausible_wrong_unit_warns_naming_key_value_and_u
 def test_built_in_arms_and_scenarios_load_without_a_unit_warning() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", UnitWarning)
+        warnings.simplefilter("ignore", PhysicallyImplausibleInertia)  # the PUMA 560's, as published
         for name in preset_names():
             DHTable.from_preset(name)
         for name in scenario_names():
