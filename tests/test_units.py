@@ -75,3 +75,12 @@ def test_a_unit_warning_is_one_line_on_the_command_line_and_the_command_goes_on(
     assert main(["urdf", str(tmp_path / "big.toml"), "-o", str(tmp_path / "big.urdf")]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("rbfcontrol: warning: ") and "millimetres?" in err[0]
+
+
+def test_a_run_of_a_scenario_with_a_unit_warning_says_it_once(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "slow.toml").write_text('extends = "paper"\n\n[trajectory]\nomega = 40.0\n')
+    monkeypatch.chdir(tmp_path)
+    main(["simulate", "--scenario", "slow.toml", "--duration", "0.01", "--no-viewer", "--no-figures"])
+    warned = [line for line in capsys.readouterr().err.splitlines() if "trajectory.omega" in line]
+    assert len(warned) == 1 and warned[0].startswith("rbfcontrol: warning: slow.toml: "), warned

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import RbfControlError
+from ..errors import RbfControlError, UnitWarning
 from ..model.robot import Robot
 from ..scenario.dump import dumps
 from ..scenario.scenario import Scenario
@@ -79,7 +79,9 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
                     f"again.\n{dumps(data)}", encoding="utf-8")
     paths = [path, urdf, *paths]
     try:
-        differ = differences(scenario, Scenario.load(path))
+        with warnings.catch_warnings():  # its unit warnings were the user's file's, said once already
+            warnings.simplefilter("ignore", UnitWarning)
+            differ = differences(scenario, Scenario.load(path))
     except RbfControlError as err:  # never lose the run over its record: say so, write the rest
         differ = [f"it does not load ({err})"]
     if differ:
