@@ -138,7 +138,8 @@ def test_the_live_viewer_stays_up_after_the_run_until_ctrl_c(tmp_path: Path) -> 
         with urllib.request.urlopen(url, timeout=10) as reply:
             assert b"rbf-caption" in reply.read()
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=PROCESS_TIMEOUT_S) == 0
+        status = proc.wait(timeout=PROCESS_TIMEOUT_S)
+        assert status == 0, f"exited {status}; stderr: {proc.communicate()[1][-2000:]}"
     finally:
         if proc.poll() is None:
             proc.kill()

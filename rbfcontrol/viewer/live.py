@@ -72,9 +72,10 @@ class _Live:
 
     def wait_for_interrupt(self) -> None:
         """Keep the server up until Ctrl-C (or SIGTERM); raise ViewerError if it dies first."""
-        print(f"the viewer stays up at {self.url}, on 127.0.0.1 only; Ctrl-C stops it", file=sys.stderr, flush=True)
         previous = signal.signal(signal.SIGTERM, _terminate)
-        try:
+        try:  # the line inside: a Ctrl-C as soon as it is read lands in this handler
+            print(f"the viewer stays up at {self.url}, on 127.0.0.1 only; Ctrl-C stops it", file=sys.stderr,
+                  flush=True)
             while self.server.alive():
                 time.sleep(0.2)
         except KeyboardInterrupt:
