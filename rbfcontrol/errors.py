@@ -116,6 +116,11 @@ class PhysicallyImplausibleInertia(UserWarning):
     triangle inequality), kept as published (e.g. the PUMA 560's lumped first link)."""
 
 
+class ControlPeriodWarning(UserWarning):
+    """A warning, not an error: a control period that can be stable but only just (the task-space velocity
+    loop overshoots every period): :mod:`rbfcontrol.scenario.stability`."""
+
+
 class UnitWarning(UserWarning):
     """A warning, not an error: a value that is probably in another unit than its key's (an angle of 90 in a
     radian key, a link of 500 m); :mod:`rbfcontrol.units` holds the rules."""

@@ -1,18 +1,19 @@
 """A control period that cannot be stable is refused before the run (issue 15, item 7), by the two
 criteria of :mod:`rbfcontrol.scenario.stability`: (a) the sampled impedance model against the wall,
-(b) the task-space velocity loop, K dt / Λ_min < 1 on the planned path."""
+(b) the task-space velocity loop, K dt / Λ_min < 2 on the planned path; between 1 and 2 a warning."""
 
 from __future__ import annotations
 
 import math
 import re
+import warnings
 
 import numpy as np
 import pytest
 
 from rbfcontrol.app.cli import main
 from rbfcontrol.control.impedance import ImpedanceModel
-from rbfcontrol.errors import ScenarioError, SimulationError
+from rbfcontrol.errors import ControlPeriodWarning, ScenarioError, SimulationError
 from rbfcontrol.scenario import build as build_module
 from rbfcontrol.scenario.build import make_robot, plan_run
 from rbfcontrol.scenario.extends import scenario_names
@@ -28,6 +29,7 @@ from rbfcontrol.scenario.stability import (
 UR5_DH = {"extends": "ur5-wall", "robot": {"preset": "ur5", "ik_seed_deg": [180.0, -60.0, 90.0, -120.0, -90.0, 0.0]}}
 RADIUS_RTOL = 1e-3  # the delayed force shifts the radius off exp(-B dt / 2M) by this much at 1 ms
 BOUNDARY_STEP = 1e-3  # [-] relative step across the largest stable period
+PRINTED_RTOL = 5e-3  # a period printed with 3 significant digits
 
 
 def _largest_s(message: str) -> float:
@@ -52,7 +54,9 @@ def test_every_built_in_scenario_passes_as_shipped(name: str) -> None:
     if name.startswith("drift-circle"):
         assert scenario.trajectory.z_rate_m_s == 0.0  # flat: periodic
         scenario = scenario.with_overrides(duration_s=PERIODIC_CHECK_S)
-    _checked(scenario)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ControlPeriodWarning)  # not even close to unstable
+        _checked(scenario)
 
 
 def test_a_period_of_one_second_is_refused_naming_the_key_and_the_largest_stable_period(
@@ -68,27 +72,45 @@ def test_a_period_of_one_second_is_refused_naming_the_key_and_the_largest_stable
     robot = make_robot(scenario)
     q_path = plan_run(scenario, robot).q_path_rad
     lam_min = min(float(np.linalg.eigvalsh(robot.workspace_dynamics(q, np.zeros(robot.n))[0])[0]) for q in q_path)
-    assert _largest_s(err) == pytest.approx(lam_min / scenario.gains.k_n_s_m, rel=2e-3)  # 3 digits printed
+    assert _largest_s(err) == pytest.approx(2 * lam_min / scenario.gains.k_n_s_m, rel=PRINTED_RTOL)
 
 
-def test_the_dh_ur5_whose_wrist_weighs_grams_is_refused_at_1_ms_and_accepted_at_half_a_millisecond() -> None:
-    scenario = Scenario.from_dict(UR5_DH).with_overrides(duration_s=2.0)
-    with pytest.raises(ScenarioError, match=r"0\.001 s cannot be stable") as info:
+def test_the_dh_ur5_whose_wrist_weighs_grams_is_refused_at_2_ms_warned_at_1_ms_and_accepted_at_half() -> None:
+    scenario = Scenario.from_dict({**UR5_DH, "simulation": {"dt": 0.002}}).with_overrides(duration_s=2.0)
+    with pytest.raises(ScenarioError, match=r"0\.002 s cannot be stable") as info:
         _checked(scenario)
     assert info.value.key == "simulation.dt"
-    assert 0.0005 < _largest_s(str(info.value)) < 0.001
-    _checked(Scenario.from_dict({**UR5_DH, "simulation": {"dt": 0.0005}}).with_overrides(duration_s=2.0))
     robot = make_robot(scenario)
-    assert smallest_task_inertia(robot, plan_run(scenario, robot).q_path_rad) == pytest.approx(0.10, abs=0.005)
+    lam_min = smallest_task_inertia(robot, plan_run(scenario, robot).q_path_rad)
+    assert lam_min == pytest.approx(0.10, abs=0.005)
+    assert _largest_s(str(info.value)) == pytest.approx(2 * lam_min / scenario.gains.k_n_s_m, rel=PRINTED_RTOL)
+    with pytest.warns(ControlPeriodWarning, match=r"simulation\.dt: 0\.001 s is close to unstable.*may diverge"):
+        _checked(Scenario.from_dict(UR5_DH).with_overrides(duration_s=2.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ControlPeriodWarning)
+        _checked(Scenario.from_dict({**UR5_DH, "simulation": {"dt": 0.0005}}).with_overrides(duration_s=2.0))
 
 
-def test_what_the_criterion_refuses_diverges_and_what_it_accepts_runs(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The DH UR5 with the rbf controller, the check bypassed: at 1 ms it stops within 0.3 s, at 0.5 ms not."""
-    monkeypatch.setattr(build_module, "check_control_period", lambda *args: None)
-    with pytest.raises(SimulationError, match=r"exceeded"):
+def test_what_the_criterion_refuses_or_warns_diverges_and_what_it_accepts_runs(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The DH UR5 with the rbf controller: at 1 ms (warned) it stops within 0.3 s; at 2 ms, the check
+    bypassed, too; at 0.5 ms it runs."""
+    with pytest.warns(ControlPeriodWarning), pytest.raises(SimulationError, match=r"exceeded"):
         simulate(Scenario.from_dict(UR5_DH).with_overrides(duration_s=0.3), "rbf")
     result = simulate(Scenario.from_dict({**UR5_DH, "simulation": {"dt": 0.0005}}).with_overrides(duration_s=0.3),
                       "rbf")
+    assert result.stopped is None
+    monkeypatch.setattr(build_module, "check_control_period", lambda *args: None)
+    with pytest.raises(SimulationError, match=r"exceeded"):
+        simulate(Scenario.from_dict({**UR5_DH, "simulation": {"dt": 0.002}}).with_overrides(duration_s=0.3), "rbf")
+
+
+def test_the_gain_searchs_best_gains_of_the_readme_are_warned_and_run() -> None:
+    """K = 292.66 N s/m at 1 ms is K dt / Λ_min = 1.18 on the paper's arm: close, not unstable."""
+    scenario = Scenario.from_dict({"extends": "paper-tuned", "controller": {
+        "lambda": 42.62, "k": 292.66, "gamma": 18.27, "m": 39.98, "n": 41418.0}}).with_overrides(duration_s=2.0)
+    with pytest.warns(ControlPeriodWarning, match=r"gives 1\.18"):
+        result = simulate(scenario)
     assert result.stopped is None
 
 
@@ -121,4 +143,4 @@ def test_a_gain_that_makes_the_period_unstable_is_refused_before_the_run() -> No
 
     with pytest.raises(ScenarioError, match=r"simulation\.dt: 0\.01 s cannot be stable.*K = 1e\+07 N s/m") as info:
         simulate(scenario, progress=never)
-    assert _largest_s(str(info.value)) == pytest.approx(0.248 / 1e7, rel=0.01)
+    assert _largest_s(str(info.value)) == pytest.approx(2 * 0.248 / 1e7, rel=0.01)

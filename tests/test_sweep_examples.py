@@ -47,7 +47,10 @@ def test_example_spec_validates_and_runs_small(name: str, tmp_path: Path) -> Non
         spec = spec.with_size(duration_s=SMALL_S, count=SMALL_TRIALS)
     outcome = run_sweep(spec, tmp_path / "out", make_engine=lambda writer: InlineEngine(writer))
     assert len(outcome.rows) == spec.count
-    assert all(row.status in ("ok", "stopped") for row in outcome.rows), [r.error for r in outcome.rows]
-    assert all(row.metrics["sim_seconds"] <= SMALL_S + 1e-12 for row in outcome.rows)
+    # a search's range may hold gains that cannot be stable at the scenario's period: refused before they run
+    assert all(row.status in ("ok", "stopped") or (row.status == "refused" and "cannot be stable" in row.error)
+               for row in outcome.rows), [r.error for r in outcome.rows]
+    assert any(row.status == "ok" for row in outcome.rows)
+    assert all(row.metrics["sim_seconds"] <= SMALL_S + 1e-12 for row in outcome.rows if row.status != "refused")
     for file in ("results.parquet", "results.csv", "summary.md"):
         assert (tmp_path / "out" / file).is_file(), file

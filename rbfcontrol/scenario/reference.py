@@ -38,8 +38,9 @@ nearest valid key); a value in a plausible wrong unit loads with a warning namin
 the likely unit (`rbfcontrol/units.py`); a reference the arm cannot follow (out of reach, beyond a joint
 limit, near a singularity) is refused with the time at which it fails; a control period `simulation.dt`
 that cannot be stable is refused with the largest one that can (`rbfcontrol/scenario/stability.py`: the
-sampled impedance model against the wall, and `K dt / Λ_min < 1` along the planned path, Λ_min the
-smallest eigenvalue of the workspace inertia D_x).
+sampled impedance model against the wall, and `K dt / Λ_min < 2` along the planned path, Λ_min the
+smallest eigenvalue of the workspace inertia D_x); a period with `K dt / Λ_min` between 1 and 2 runs with a
+warning (the loop overshoots every period and may diverge).
 
 A run writes its scenario resolved (`extends` merged, the command line's overrides applied, files
 copied or made absolute) as `scenario.toml` in its folder (`docs/outputs.md`).

@@ -10,21 +10,28 @@
     softer than the impedance spring never makes this loop unstable, a stiffer one does above some dt.
 (b) **The task-space velocity loop.** The control law's damping term −K r (eq. 21) acts on the end
     effector's inertia D_x; held over a period it changes r by about −K dt / Λ r, with Λ the inertia along
-    the direction of r. The loop is stable when ``K dt / Λ_min < 1`` along the whole planned path, with
-    Λ_min the smallest eigenvalue of D_x = (J D⁻¹ Jᵀ)⁻¹ at the path's samples. (A UR5 from its DH table,
-    whose rod-model wrist weighs grams, has Λ_min ≈ 0.10 kg: with K = 200 N s/m it diverges at 1 ms and
-    runs at 0.5 ms; the paper's 3R arm has Λ_min ≈ 0.25 kg, 1.24 ms.)
+    the direction of r: r_{k+1} ≈ (1 − K dt / Λ) r_k. Along the direction of Λ_min, the smallest eigenvalue
+    of D_x = (J D⁻¹ Jᵀ)⁻¹ at the path's samples, that factor leaves the unit circle at ``K dt / Λ_min = 2``:
+    no period at or above ``2 Λ_min / K`` can be stable, and it is refused. Between 1 and 2 the factor is
+    negative (r changes sign every period): the loop can still converge, but the margin left for the
+    rest of the controller (the adaptation, the Λ e term, a changing D_x) is small, and the run gets a
+    :class:`~rbfcontrol.errors.ControlPeriodWarning`. (A UR5 from its DH table, whose rod-model wrist
+    weighs grams, has Λ_min ≈ 0.10 kg: with K = 200 N s/m, 1.97 at 1 ms, it is warned and diverges, and
+    runs at 0.5 ms; the paper's 3R arm has Λ_min ≈ 0.25 kg: K = 200 N s/m at 1 ms gives 0.81, and the gain
+    search's best K = 293 N s/m (README) 1.18, warned, runs.)
 
 :func:`check_control_period` checks both on the arm's planned path, before the run.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import numpy.typing as npt
 
 from ..control.impedance import ImpedanceModel
-from ..errors import ScenarioError
+from ..errors import ControlPeriodWarning, ScenarioError
 from ..model.robot import Robot
 from .scenario import Scenario
 
@@ -35,6 +42,10 @@ _BISECTIONS = 40
 #: At most this many configurations of the planned path (evenly spaced) for Λ_min: D_x changes slowly along
 #: a path sampled every 10 ms, and a 60 s path of 6000 samples would cost a tenth of a second more.
 MAX_PATH_SAMPLES = 500
+#: K dt / Λ_min at and above which the velocity loop's factor 1 − K dt / Λ_min leaves the unit circle.
+VELOCITY_LOOP_LIMIT = 2.0
+#: K dt / Λ_min above which the factor is negative (the loop overshoots every period): a warning.
+VELOCITY_LOOP_MONOTONE = 1.0
 
 
 def impedance_wall_radius(impedance: ImpedanceModel, wall_stiffness_n_m: float, dt_s: float) -> float:
@@ -89,14 +100,19 @@ def check_control_period(scenario: Scenario, robot: Robot, q_path_rad: FloatArra
                            f"N s/m, K_m = {imp.stiffness_n_m:g} N/m) against the wall (K_e = {wall.stiffness_n_m:g} "
                            f"N/m) has spectral radius {radius:.3g} >= 1")
     ratio = k * dt / lam_min
-    if ratio >= 1.0:
-        reasons.append(f"the task-space velocity loop needs K dt / Λ_min < 1, and K = {k:g} N s/m with Λ_min = "
-                       f"{lam_min:.3g} kg (the smallest eigenvalue of the workspace inertia D_x on the planned path "
-                       f"of {robot.name!r}) gives {ratio:.3g}")
+    loop = (f"K = {k:g} N s/m with Λ_min = {lam_min:.3g} kg (the smallest eigenvalue of the workspace inertia D_x "
+            f"on the planned path of {robot.name!r}) gives {ratio:.3g}")
+    if ratio >= VELOCITY_LOOP_LIMIT:
+        reasons.append(f"the task-space velocity loop needs K dt / Λ_min < {VELOCITY_LOOP_LIMIT:g}, and {loop}")
     if reasons:
-        largest = lam_min / k
+        largest = VELOCITY_LOOP_LIMIT * lam_min / k
         if in_contact and wall is not None:
             largest = min(largest, largest_impedance_period(imp, wall.stiffness_n_m))
         raise ScenarioError(f"{dt:g} s cannot be stable: {'; and '.join(reasons)}; the largest stable period is "
                             f"{largest * 1e3:.3g} ms (use dt < {largest:.3g} s)", source=scenario.source,
                             key="simulation.dt")
+    if ratio > VELOCITY_LOOP_MONOTONE:
+        monotone = VELOCITY_LOOP_MONOTONE * lam_min / k
+        warnings.warn(f"{scenario.source}: simulation.dt: {dt:g} s is close to unstable: {loop} (stable below "
+                      f"{VELOCITY_LOOP_LIMIT:g}), so the velocity loop overshoots every period and may diverge; "
+                      f"dt < {monotone:.3g} s keeps it monotone", ControlPeriodWarning, stacklevel=3)
