@@ -8,30 +8,14 @@ subclass with a message naming the key. ``tomllib`` accepts ``nan`` and ``inf``:
 from __future__ import annotations
 
 import math
-import tomllib
 import warnings
 from collections.abc import Iterable, Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from .errors import InputError, PhysicallyImplausibleInertia, suggest_key
-
-
-def load_toml(path: str | Path, error: type[InputError]) -> dict[str, Any]:
-    """Read a TOML file; a missing file or a syntax error becomes ``error`` naming the file."""
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError as err:
-        raise error("file not found", source=str(path)) from err
-    except tomllib.TOMLDecodeError as err:
-        raise error(f"not valid TOML ({err})", source=str(path)) from err
-    except OSError as err:
-        raise error(f"cannot read ({err.strerror})", source=str(path)) from err
 
 
 def check_keys(

@@ -538,7 +538,7 @@ class TestValueFaultsAreCaughtBeforePinocchio:
 
     def test_urdf_file_that_does_not_exist_is_refused(self, tmp_path: Path) -> None:
         missing = tmp_path / "no_such_arm.urdf"
-        with pytest.raises(URDFError, match="cannot read") as info:
+        with pytest.raises(URDFError, match="file not found") as info:
             Robot.from_urdf(missing)
         assert str(missing) in str(info.value)
 

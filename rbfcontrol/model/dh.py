@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .. import files
 from .. import validate as v
 from ..errors import DHTableError, PhysicallyImplausibleInertia
 
@@ -131,7 +132,7 @@ class DHTable:
     @classmethod
     def from_toml(cls, path: str | Path) -> DHTable:
         """Load a DH table file (format in DESIGN.md); every value is validated."""
-        return cls.from_dict(v.load_toml(path, DHTableError), source=str(path))
+        return cls.from_dict(files.read_toml(path, DHTableError), source=files.describe(path))
 
     @classmethod
     def from_preset(cls, name: str) -> DHTable:

@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from .. import files
 from ..errors import NotSquareError, PhysicallyImplausibleInertia, SingularityError, UnknownNameError, URDFError
 from ..validate import finite_array
 from .dh import DHTable
@@ -49,6 +50,7 @@ class Robot:
 
     def __init__(self, urdf_xml: str, ee_frame: str = "ee", *, max_condition: float = MAX_CONDITION,
                  source: str = "<URDF>") -> None:
+        files.check_text(urdf_xml, source=source, error=URDFError, max_bytes=files.MAX_URDF_BYTES)
         check_urdf(urdf_xml, source=source)
         try:
             self.model: pin.Model = pin.buildModelFromXML(urdf_xml)
@@ -76,12 +78,8 @@ class Robot:
         text = str(path_or_xml)
         if text.lstrip().startswith("<"):
             return cls(text, ee_frame, source="<URDF text>", **kwargs)
-        path = Path(path_or_xml)
-        try:
-            xml = path.read_text()
-        except OSError as err:
-            raise URDFError(f"cannot read ({err.strerror})", source=str(path)) from err
-        return cls(xml, ee_frame, source=str(path), **kwargs)
+        xml = files.read_text(path_or_xml, error=URDFError, max_bytes=files.MAX_URDF_BYTES, what="URDF file")
+        return cls(xml, ee_frame, source=files.describe(path_or_xml), **kwargs)
 
     @classmethod
     def from_dh(cls, table: DHTable, **kwargs: float) -> Robot:

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .. import validate as v
+from .. import files
 from ..errors import ScenarioError, UnknownNameError
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
@@ -20,7 +20,8 @@ def scenario_names() -> list[str]:
 
 def scenario_summary(name: str) -> str:
     """The first line of a built-in scenario's header comment."""
-    for line in (SCENARIO_DIR / f"{name}.toml").read_text().splitlines():
+    text = files.read_text(SCENARIO_DIR / f"{name}.toml", error=ScenarioError, max_bytes=files.MAX_TOML_BYTES)
+    for line in text.splitlines():
         if line.startswith("#"):
             return line.lstrip("# ").strip()
     return ""
@@ -52,7 +53,7 @@ def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...])
         raise UnknownNameError("scenario", base_name, scenario_names(), source=f"{path}: extends")
     if base_path.resolve() in seen:
         raise ScenarioError(f"extends itself through {base_name!r}", source=str(path), key="extends")
-    base = resolve_extends(v.load_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
+    base = resolve_extends(files.read_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
     robot = base.get("robot")
     if isinstance(robot, dict):  # the base's files are relative to the base's folder, not to this file's
         for key in ("dh", "urdf"):

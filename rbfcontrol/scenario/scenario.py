@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .. import files
 from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
@@ -54,7 +55,7 @@ class Scenario:
     def load(cls, name_or_path: str | Path) -> Scenario:
         """A built-in scenario by name or a scenario file path."""
         path = scenario_path(name_or_path)
-        data = resolve_extends(v.load_toml(path, ScenarioError), path, seen=(path.resolve(),))
+        data = resolve_extends(files.read_toml(path, ScenarioError), path, seen=(path.resolve(),))
         return cls.from_dict(data, name=path.stem, source=str(path), base_dir=path.parent)
 
     @classmethod
