@@ -55,7 +55,11 @@ def real(
     """A finite real number, optionally bounded below (``> minimum`` if ``strict_minimum``)."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
         raise error(f"must be a number, got {value!r}", source=source, key=key)
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError as err:  # TOML integers have no bound
+        raise error(f"must be a finite number, got an integer of {len(str(abs(value)))} digits", source=source,
+                    key=key) from err
     unit_text = f" {unit}" if unit else ""
     if not math.isfinite(number):
         raise error(f"must be a finite number, got {number}", source=source, key=key)
@@ -77,10 +81,13 @@ def vector(
     key: str,
     error: type[InputError],
     minimum: float | None = None,
+    maximum: float | None = None,
 ) -> npt.NDArray[np.float64]:
-    """A finite float vector of the given length (any length if ``None``)."""
+    """A finite float vector of the given length (any length if ``None``), optionally bounded."""
     try:
         arr = np.asarray(value, dtype=float)
+    except OverflowError as err:  # TOML integers have no bound
+        raise error("must hold finite numbers, got an integer too large for a float", source=source, key=key) from err
     except (TypeError, ValueError) as err:
         raise error(f"must be a list of numbers, got {value!r}", source=source, key=key) from err
     if arr.ndim != 1 or (length is not None and arr.shape[0] != length):
@@ -90,6 +97,8 @@ def vector(
         raise error(f"must hold finite numbers, got {arr.tolist()}", source=source, key=key)
     if minimum is not None and np.any(arr < minimum):
         raise error(f"entries must be >= {minimum:g}, got {arr.tolist()}", source=source, key=key)
+    if maximum is not None and np.any(arr > maximum):
+        raise error(f"entries must be <= {maximum:g}, got {arr.tolist()}", source=source, key=key)
     return arr
 
 
@@ -106,6 +115,9 @@ def choice(value: Any, options: Iterable[str], *, source: str, key: str, error: 
     return value
 
 
+#: Bound [m] on every length read from a file (DH a and d, base, tool and origin offsets, centres of mass):
+#: far beyond any arm, and small enough that products of lengths and masses in the dynamics stay finite.
+MAX_LENGTH_M = 1.0e3
 #: Relative slack [-] of the positive-semi-definiteness and triangle-inequality tests on an inertia.
 INERTIA_RTOL = 1e-9
 

@@ -34,6 +34,7 @@ DEFAULT_GRAVITY_M_S2 = (0.0, 0.0, -9.81)
 #: Radius [m] of the solid cylinder that stands for a link without inertial data (NOTES.md: "uniform
 #: slender rod, solid cylinder of small radius"); it keeps the inertia about the rod axis non-zero.
 ROD_RADIUS_M = 0.02
+MAX_LENGTH_M = v.MAX_LENGTH_M  # [m] bound on a, d, the base and tool offsets and com
 
 __all__ = ["DHLink", "DHTable", "PhysicallyImplausibleInertia", "inertia_matrix", "rod_inertial"]
 _TOP_KEYS = ("name", "convention", "gravity", "base", "tool", "link")
@@ -197,7 +198,8 @@ def _pose_from(table: Any, source: str, key: str) -> FloatArray:
     if not isinstance(table, Mapping):
         raise DHTableError("must be a table { xyz = [...], rpy = [...] }", source=source, key=key)
     v.check_keys(table, _POSE_KEYS, source=source, prefix=f"{key}.", error=DHTableError)
-    xyz = v.vector(table.get("xyz", [0, 0, 0]), 3, source=source, key=f"{key}.xyz", error=DHTableError)
+    xyz = v.vector(table.get("xyz", [0, 0, 0]), 3, source=source, key=f"{key}.xyz", error=DHTableError,
+                   minimum=-MAX_LENGTH_M, maximum=MAX_LENGTH_M)
     rpy = v.vector(table.get("rpy", [0, 0, 0]), 3, source=source, key=f"{key}.rpy", error=DHTableError)
     return pose(xyz, rpy)
 
@@ -225,8 +227,8 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
     if not isinstance(row, Mapping):
         raise err("must be a table", source=source, key=f"link[{index}]")
     v.check_keys(row, _LINK_KEYS, source=source, prefix=prefix, error=err, required=("a", "d", "mass"))
-    a = v.real(row["a"], source=source, key=prefix + "a", error=err)
-    d = v.real(row["d"], source=source, key=prefix + "d", error=err)
+    a, d = (v.real(row[k], source=source, key=prefix + k, error=err, minimum=-MAX_LENGTH_M, maximum=MAX_LENGTH_M,
+                   unit="m") for k in ("a", "d"))
     alpha = _angle(row, "alpha", source, prefix, required=True)
     offset = _angle(row, "offset", source, prefix, required=False)
     qlim: tuple[float, float] | None = None
@@ -244,7 +246,8 @@ def _link_from(row: Any, index: int, source: str) -> DHLink:
         raise err("give both 'com' and 'inertia', or neither (rod model)", source=source,
                   key=prefix + ("inertia" if "com" in row else "com"))
     if "com" in row:
-        com = v.vector(row["com"], 3, source=source, key=prefix + "com", error=err)
+        com = v.vector(row["com"], 3, source=source, key=prefix + "com", error=err, minimum=-MAX_LENGTH_M,
+                       maximum=MAX_LENGTH_M)
         inertia = inertia_matrix(v.vector(row["inertia"], 6, source=source, key=prefix + "inertia", error=err))
         v.inertia(inertia, source=source, key=prefix + "inertia", error=err, stacklevel=4)
     return DHLink(a_m=a, alpha_rad=alpha, d_m=d, offset_rad=offset, qlim_rad=qlim, mass_kg=mass, com_m=com,

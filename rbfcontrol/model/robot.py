@@ -75,7 +75,7 @@ class Robot:
     @classmethod
     def from_urdf(cls, path_or_xml: str | Path, ee_frame: str = "ee", **kwargs: float) -> Robot:
         """From a URDF file path or URDF text."""
-        text = str(path_or_xml)
+        text = str(path_or_xml).lstrip("\ufeff")  # a byte-order mark left by a reader that kept it
         if text.lstrip().startswith("<"):
             return cls(text, ee_frame, source="<URDF text>", **kwargs)
         xml = files.read_text(path_or_xml, error=URDFError, max_bytes=files.MAX_URDF_BYTES, what="URDF file")

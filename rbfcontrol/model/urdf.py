@@ -152,11 +152,11 @@ def write_preset_urdfs(folder: str | Path, *, check: bool = False) -> list[str]:
     for name in preset_names():
         text = dh_to_urdf(DHTable.from_preset(name))
         path = folder / f"{name}.urdf"
-        if not path.exists() or path.read_text() != text:
+        if not path.exists() or path.read_bytes() != text.encode("utf-8"):  # bytes: any file compares
             changed.append(path.name)
             if not check:
                 folder.mkdir(parents=True, exist_ok=True)
-                path.write_text(text)
+                path.write_text(text, encoding="utf-8")
     return changed
 
 

@@ -40,7 +40,10 @@ def _numbers(text: str | None, count: int, *, source: str, key: str, default: st
 def _origin(element: ElementTree.Element, source: str, key: str) -> None:
     origin = element.find("origin")
     if origin is not None:
-        _numbers(origin.get("xyz"), 3, source=source, key=f"{key}/origin@xyz", default="0 0 0")
+        xyz = _numbers(origin.get("xyz"), 3, source=source, key=f"{key}/origin@xyz", default="0 0 0")
+        if np.any(np.abs(xyz) > validate.MAX_LENGTH_M):
+            raise URDFError(f"must be within ±{validate.MAX_LENGTH_M:g} m, got {xyz.tolist()}", source=source,
+                            key=f"{key}/origin@xyz")
         _numbers(origin.get("rpy"), 3, source=source, key=f"{key}/origin@rpy", default="0 0 0")
 
 
