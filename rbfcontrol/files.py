@@ -20,6 +20,7 @@ Each failure is the caller's own :class:`~rbfcontrol.errors.InputError` subclass
 from __future__ import annotations
 
 import json
+import os
 import stat
 import tomllib
 import zipfile
@@ -53,6 +54,25 @@ def describe(path: str | Path) -> str:
     if len(text) <= MAX_SHOWN_NAME and text.isprintable():
         return text
     return repr(text[:MAX_SHOWN_NAME]) + ("…" if len(text) > MAX_SHOWN_NAME else "")
+
+
+def kind(path: str | Path) -> str | None:
+    """``"file"`` (a regular file), ``"folder"`` or ``"other"`` (a device, a pipe) for an existing path; None
+    when it does not exist or the system refuses its name (too long, a NUL). Never raises."""
+    try:
+        mode = Path(path).stat().st_mode
+    except (OSError, ValueError):
+        return None
+    return "file" if stat.S_ISREG(mode) else "folder" if stat.S_ISDIR(mode) else "other"
+
+
+def resolved(path: str | Path) -> Path:
+    """``path`` made absolute, its links resolved where the system allows; never raises (a name it refuses
+    stays as given, for the reader to refuse)."""
+    try:
+        return Path(path).resolve()
+    except (OSError, ValueError):
+        return Path(os.path.abspath(path))
 
 
 def _check_file(path: str | Path, *, error: type[InputError], max_bytes: int, what: str,

@@ -32,7 +32,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
     text = str(name_or_path)
     if text in scenario_names():
         return SCENARIO_DIR / f"{text}.toml"
-    if text.endswith(".toml") or Path(text).exists():
+    if text.endswith(".toml") or files.kind(text) is not None:
         return Path(text)
     raise UnknownNameError("scenario", text, scenario_names())
 
@@ -51,14 +51,15 @@ def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...])
         base_path = path.parent / base_name
     else:
         raise UnknownNameError("scenario", base_name, scenario_names(), source=f"{path}: extends")
-    if base_path.resolve() in seen:
+    resolved = files.resolved(base_path)
+    if resolved in seen:
         raise ScenarioError(f"extends itself through {base_name!r}", source=str(path), key="extends")
-    base = resolve_extends(files.read_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
+    base = resolve_extends(files.read_toml(base_path, ScenarioError), base_path, seen=(*seen, resolved))
     robot = base.get("robot")
     if isinstance(robot, dict):  # the base's files are relative to the base's folder, not to this file's
         for key in ("dh", "urdf"):
             if isinstance(robot.get(key), str):
-                robot[key] = str((base_path.parent / robot[key]).resolve())
+                robot[key] = str(files.resolved(base_path.parent / robot[key]))
     return merge(base, data)
 
 

@@ -55,7 +55,7 @@ class Scenario:
     def load(cls, name_or_path: str | Path) -> Scenario:
         """A built-in scenario by name or a scenario file path."""
         path = scenario_path(name_or_path)
-        data = resolve_extends(files.read_toml(path, ScenarioError), path, seen=(path.resolve(),))
+        data = resolve_extends(files.read_toml(path, ScenarioError), path, seen=(files.resolved(path),))
         return cls.from_dict(data, name=path.stem, source=str(path), base_dir=path.parent)
 
     @classmethod

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import files
 from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
@@ -150,9 +151,9 @@ def robot_spec(tab: Mapping[str, Any], s: str, base_dir: Path | None) -> dict[st
         raise UnknownNameError("preset", robot["preset"], preset_names(), source=f"{s}: robot.preset")
     for k in ("dh", "urdf"):
         if k in robot:
-            path = Path(robot[k]) if base_dir is None else (base_dir / robot[k]).resolve()
-            if not path.is_file():
-                raise _E(f"file not found: {path}", source=s, key=f"robot.{k}")
+            path = Path(robot[k]) if base_dir is None else files.resolved(base_dir / robot[k])
+            if files.kind(path) != "file":
+                raise _E(f"file not found: {files.describe(path)}", source=s, key=f"robot.{k}")
             robot[k] = str(path)
     if "ik_seed_deg" in robot:
         robot["ik_seed_deg"] = v.vector(robot["ik_seed_deg"], None, source=s, key="robot.ik_seed_deg", error=_E)
