@@ -61,6 +61,9 @@ _CAMERA_DIRECTION = np.array([1.0, -1.0, 0.7])  # from the scene centre, world a
 _CAMERA_BACKOFF = 0.8  # [-] distance / (radius / sin(fov/2)): the scene's bounding sphere fills the view
 _CAMERA_DROP = 0.2  # [-] of the scene's radius: aim below its centre, clear of the page's caption
 _CAMERA_FOV_DEG = 75.0  # meshcat's default camera
+#: What a log must hold to be drawn (a run's log always does): times [s] rising by at least MIN_LOG_STEP_S,
+#: positions [m] within MAX_SCENE_M of the origin, forces [N] below MAX_FORCE_N, all finite.
+MIN_LOG_STEP_S, MAX_SCENE_M, MAX_FORCE_N = 1e-9, 1e3, 1e9
 
 
 @dataclass(frozen=True)
@@ -86,19 +89,41 @@ class ViewedRun:
 
         log, meta = read_run_log(out_dir)
         missing = [k for k in ("t", "x_c", "x_d", "x", "F_e", "q") if k not in log]
-        if missing or not len(log.get("t", ())):
+        if missing or not log["t"].size:
             raise InputError(f"log.npz has no {', '.join(missing) or 'rows'} to show", source=str(out_dir))
         scenario = None
         for name in (meta.get("scenario_source"), meta.get("scenario")):
-            if name:
+            if name and isinstance(name, str):
                 with contextlib.suppress(RbfControlError, OSError):
                     scenario = Scenario.load(name)
                     break
         if scenario is None:
             raise InputError(f"cannot find the run's scenario {meta.get('scenario_source')!r} to rebuild its arm",
                              source=str(out_dir))
-        return cls(make_robot(scenario), scenario.wall, log,
+        robot = make_robot(scenario)
+        log = drawable(log, robot.model.nq, str(out_dir))
+        return cls(robot, scenario.wall, log,
                    f"{meta.get('scenario', scenario.name)} · controller {meta.get('controller', '?')}")
+
+
+def drawable(log: Mapping[str, np.ndarray], nq: int, source: str) -> dict[str, FloatArray]:
+    """The log with its drawn arrays as float64, or refused if they are not what a run writes: ``t`` (N,)
+    rising, ``x_c``, ``x_d``, ``x``, ``F_e`` (N, 3) and ``q`` (N, nq), real, finite, within the bounds above."""
+    rows = log["t"].shape[0] if log["t"].ndim == 1 else -1
+    for key, columns, bound in (("t", None, None), ("x_c", 3, MAX_SCENE_M), ("x_d", 3, MAX_SCENE_M),
+                                ("x", 3, MAX_SCENE_M), ("F_e", 3, MAX_FORCE_N), ("q", nq, None)):
+        arr = log[key]
+        shape = (rows,) if columns is None else (rows, columns)
+        if arr.shape != shape or arr.dtype.kind not in "iuf":
+            want = "(N,)" if columns is None else f"(N, {columns})"
+            raise InputError(f"log.npz: {key} must be real numbers of shape {want} with N rows as in t, got "
+                             f"{arr.dtype} {arr.shape}", source=source)
+        if not np.all(np.isfinite(arr)) or (bound is not None and np.any(np.abs(arr) > bound)):
+            limit = f" of at most {bound:g} in size" if bound is not None else ""
+            raise InputError(f"log.npz: {key} must hold finite numbers{limit}", source=source)
+    if rows > 1 and not np.all(np.diff(log["t"].astype(float)) >= MIN_LOG_STEP_S):
+        raise InputError(f"log.npz: t must rise by at least {MIN_LOG_STEP_S:g} s a row", source=source)
+    return {**log, **{key: np.asarray(log[key], dtype=np.float64) for key in ("t", "x_c", "x_d", "x", "F_e", "q")}}
 
 
 def force_scale_n_per_m(peak_force_n: float) -> float:
