@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import textwrap
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -27,3 +27,13 @@ def write_toml(tmp_path: Path) -> Callable[[str, str], Path]:
         return path
 
     return _write
+
+
+@pytest.fixture(scope="session")
+def fuzz_worker() -> Iterator[object]:
+    """The one worker process of the fuzz tests (:class:`fuzz_harness.Worker`), restarted when it dies."""
+    from fuzz_harness import Worker
+
+    worker = Worker()
+    yield worker
+    worker.close()
