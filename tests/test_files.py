@@ -181,3 +181,10 @@ def test_a_run_log_meta_round_trips(tmp_path: Path) -> None:
     np.savez(tmp_path / "log.npz", t=np.arange(3.0), meta=np.array(json.dumps({"scenario": "paper"})))
     arrays, meta = files.read_run_log(tmp_path)
     assert meta == {"scenario": "paper"} and list(arrays) == ["t"]
+
+
+def test_a_scenario_name_too_long_for_the_system_is_an_unknown_name() -> None:
+    from rbfcontrol.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="unknown scenario 'xxx"):
+        Scenario.load("x" * 300)  # Path.exists() raises OSError (name too long) on such a name
