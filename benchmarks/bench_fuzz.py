@@ -53,6 +53,7 @@ def merge(name: str, parts: list[tuple[Stats, float]]) -> tuple[Stats, float]:
         for key in ("count", "past_format", "accepted", "refused", "cli_runs"):
             setattr(total, key, getattr(total, key) + getattr(part, key))
         total.failures += part.failures
+    total.failures = list(dict(total.failures).items())  # an input counted once however often it was drawn
     return total, sum(seconds for _, seconds in parts)
 
 
@@ -83,7 +84,8 @@ def main() -> None:
                      len(stats.failures), seconds))
         payload["readers"][name] = {**asdict(stats), "past_format_share": stats.past_format_share,
                                     "chunk_seconds": seconds}
-    failures = [(name, saved, what) for name, (stats, _) in results.items() for saved, what in stats.failures]
+    failures = [(name, Path(saved).relative_to(Path.cwd()) if Path(saved).is_relative_to(Path.cwd()) else saved, what)
+                for name, (stats, _) in results.items() for saved, what in stats.failures]
     fixed = regression_cases()
     payload["fixed"] = [asdict(case) for case in fixed]
 

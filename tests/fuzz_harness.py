@@ -5,7 +5,8 @@ package's own exception (an :class:`~rbfcontrol.errors.RbfControlError`); never 
 numerical warning, a hang or a crash. On a sample of the mutants (one in :data:`CLI_EVERY`, picked by a
 checksum of the bytes) the command line that reads the file runs too and must exit with status 2 and
 print exactly one error line, ``rbfcontrol: error: <the reader's message>``, and no traceback (before it
-only the command line's own ``rbfcontrol: warning:`` lines, e.g. an implausible published inertia).
+only the command line's own ``rbfcontrol: warning:`` lines, e.g. an implausible published inertia); what
+compiled code writes on file descriptor 2 counts too, as it reaches the user's terminal.
 
 Readers that reach Pinocchio (all four today: a DH table, a scenario and a run log all build a
 ``Robot``) run in one :class:`Worker` process, restarted when it dies, so that a segfault fails the test
@@ -237,14 +238,21 @@ def run_cli(argv: list[str]) -> dict[str, Any]:
     from rbfcontrol.app.cli import main
 
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    saved = os.dup(2)  # what compiled code writes on descriptor 2 reaches the user's terminal too: keep it
+    with tempfile.TemporaryFile() as native, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        os.dup2(native.fileno(), 2)
         try:
             status: object = main(argv)
         except SystemExit as exc:
             status = exc.code
-        except BaseException:
+        except BaseException:  # the property is that nothing gets here
             status = "raised"
             err.write(traceback.format_exc())
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            native.seek(0)
+            err.write(native.read().decode("utf-8", errors="replace"))
     return {"argv": argv, "status": status, "stdout": out.getvalue()[:200], "stderr": err.getvalue()[-4000:]}
 
 

@@ -35,3 +35,14 @@ def test_urdf_regression_case_is_read_or_refused_as_listed(fuzz_worker: object, 
         assert outcome["status"] == "ok", (case.broke, outcome)
     else:
         assert outcome["status"] == "own" and re.search(case.message, outcome["message"]), (case.broke, outcome)
+
+
+def test_what_the_urdf_parser_prints_becomes_a_warning_not_terminal_output(capfd: pytest.CaptureFixture[str]) -> None:
+    from rbfcontrol.model.robot import Robot
+
+    case = next(c for c in regression_cases("urdf") if c.file == "urdf/empty-visual-geometry.urdf")
+    with pytest.warns(UserWarning, match="the URDF parser skipped what it could not read: Geometry tag contains no "
+                                         "child element"):
+        robot = Robot.from_urdf(case.path)
+    assert robot.n == 3
+    assert capfd.readouterr().err == ""  # urdfdom's own "Error: ..." lines did not reach the terminal

@@ -17,7 +17,12 @@ The workspace matrices need a square J (3 joints) away from singularities: above
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -52,17 +57,30 @@ class Robot:
                  source: str = "<URDF>") -> None:
         files.check_text(urdf_xml, source=source, error=URDFError, max_bytes=files.MAX_URDF_BYTES)
         check_urdf(urdf_xml, source=source)
-        try:
-            self.model: pin.Model = pin.buildModelFromXML(urdf_xml)
-        except (RuntimeError, ValueError) as err:
-            raise URDFError(f"Pinocchio refused it ({err})", source=source) from err
+        with _native_stderr() as parser_said:
+            try:
+                self.model: pin.Model = pin.buildModelFromXML(urdf_xml)
+            except (RuntimeError, ValueError) as err:
+                failure: Exception | None = err
+            else:
+                failure = None
+        said = [line.strip().removeprefix("Error:").strip() for line in parser_said[0].splitlines()
+                if line.strip() and not line.strip().startswith("at line")]  # urdfdom's messages, not its source
+        if failure is not None:  # its last messages say why it stopped
+            raise URDFError(f"Pinocchio refused it ({'; '.join([str(failure), *said[-3:]])})", source=source) \
+                from failure
+        if said:  # urdfdom went on past an element it could not parse (e.g. a visual's empty <geometry>)
+            warnings.warn(f"{source}: the URDF parser skipped what it could not read: {'; '.join(said[:2])}",
+                          UserWarning, stacklevel=2)
         names = [f.name for f in self.model.frames]
         if ee_frame not in names:  # getFrameId would return len(frames), then segfault downstream
             raise UnknownNameError("frame", ee_frame, [n for n in names if n != "universe"], source=source)
         self.urdf_xml = urdf_xml
         self.name: str = self.model.name
         self.ee_frame = ee_frame
-        self.ee_id: int = self.model.getFrameId(ee_frame)
+        # a link and a joint may share the name (getFrameId then raises): the link's (body) frame is meant
+        same = [i for i, f in enumerate(self.model.frames) if f.name == ee_frame]
+        self.ee_id: int = next((i for i in same if self.model.frames[i].type == pin.FrameType.BODY), same[0])
         self.max_condition = float(max_condition)
         self.data: pin.Data = self.model.createData()
         self.n: int = self.model.nv
@@ -203,3 +221,23 @@ def workspace_matrices(mass: FloatArray, coriolis: FloatArray, gravity: FloatArr
     cond_f = workspace_matrices_3x3(mass, coriolis, gravity, jac, jac_dot, dx, cx, gx)
     check_conditioning(jac, cond_f, max_condition)
     return dx, cx, gx
+
+
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """Keep what compiled code writes on file descriptor 2 meanwhile out of the user's terminal (urdfdom
+    prints an "Error: ..." line for each element it cannot parse): the text is in the yielded list after."""
+    said: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with tempfile.TemporaryFile() as capture:
+            os.dup2(capture.fileno(), 2)
+            try:
+                yield said
+            finally:
+                os.dup2(saved, 2)
+                capture.seek(0)
+                said.append(capture.read(4096).decode("utf-8", errors="replace"))
+    finally:
+        os.close(saved)

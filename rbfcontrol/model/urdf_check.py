@@ -11,6 +11,7 @@ positive semi-definite inertia. Every failure is a :class:`URDFError` naming the
 
 from __future__ import annotations
 
+import math
 from xml.etree import ElementTree
 
 import numpy as np
@@ -126,7 +127,7 @@ def check_urdf(xml: str, *, source: str = "<URDF>") -> ElementTree.Element:
             axis_el = joint.find("axis")
             axis = _numbers(axis_el.get("xyz") if axis_el is not None else None, 3, source=source,
                             key=f"{key}/axis@xyz", default="1 0 0")
-            if abs(float(np.linalg.norm(axis)) - 1.0) > AXIS_UNIT_TOLERANCE:
+            if abs(math.hypot(*axis) - 1.0) > AXIS_UNIT_TOLERANCE:  # hypot: no overflow warning at 1e300
                 raise URDFError(f"axis must be a unit vector, got {axis.tolist()}", source=source,
                                 key=f"{key}/axis@xyz")
             limit = joint.find("limit")

@@ -180,10 +180,12 @@ def environment(env: Mapping[str, Any], s: str) -> Wall | None:
     if kind == "none":
         return None
     normal = v.vector(env.get("normal", [1.0, 0.0, 0.0]), 3, source=s, key="environment.normal", error=_E)
-    norm = float(np.linalg.norm(normal))
-    if norm < 1e-9:
+    peak = float(np.max(np.abs(normal)))  # scaled first: the norm of [1e300, 0, 0] would overflow
+    if peak < 1e-9:
         raise _E("must be a non-zero vector", source=s, key="environment.normal")
-    return Wall(position_m=number(env, "position", 1.0, s, "environment"), normal=tuple(normal / norm),
+    direction = normal / peak
+    return Wall(position_m=number(env, "position", 1.0, s, "environment"),
+                normal=tuple(direction / np.linalg.norm(direction)),
                 stiffness_n_m=number(env, "stiffness", 800.0, s, "environment", minimum=0.0))
 
 

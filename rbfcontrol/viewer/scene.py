@@ -110,6 +110,7 @@ def drawable(log: Mapping[str, np.ndarray], nq: int, source: str) -> dict[str, F
     """The log with its drawn arrays as float64, or refused if they are not what a run writes: ``t`` (N,)
     rising, ``x_c``, ``x_d``, ``x``, ``F_e`` (N, 3) and ``q`` (N, nq), real, finite, within the bounds above."""
     rows = log["t"].shape[0] if log["t"].ndim == 1 else -1
+    out = dict(log)
     for key, columns, bound in (("t", None, None), ("x_c", 3, MAX_SCENE_M), ("x_d", 3, MAX_SCENE_M),
                                 ("x", 3, MAX_SCENE_M), ("F_e", 3, MAX_FORCE_N), ("q", nq, None)):
         arr = log[key]
@@ -118,12 +119,13 @@ def drawable(log: Mapping[str, np.ndarray], nq: int, source: str) -> dict[str, F
             want = "(N,)" if columns is None else f"(N, {columns})"
             raise InputError(f"log.npz: {key} must be real numbers of shape {want} with N rows as in t, got "
                              f"{arr.dtype} {arr.shape}", source=source)
+        out[key] = arr = arr.astype(np.float64)  # before the bounds: 1e9 does not fit in a float16
         if not np.all(np.isfinite(arr)) or (bound is not None and np.any(np.abs(arr) > bound)):
             limit = f" of at most {bound:g} in size" if bound is not None else ""
             raise InputError(f"log.npz: {key} must hold finite numbers{limit}", source=source)
-    if rows > 1 and not np.all(np.diff(log["t"].astype(float)) >= MIN_LOG_STEP_S):
+    if rows > 1 and not np.all(np.diff(out["t"]) >= MIN_LOG_STEP_S):
         raise InputError(f"log.npz: t must rise by at least {MIN_LOG_STEP_S:g} s a row", source=source)
-    return {**log, **{key: np.asarray(log[key], dtype=np.float64) for key in ("t", "x_c", "x_d", "x", "F_e", "q")}}
+    return out
 
 
 def force_scale_n_per_m(peak_force_n: float) -> float:
