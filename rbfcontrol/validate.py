@@ -10,12 +10,20 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from . import files
 from .errors import InputError, PhysicallyImplausibleInertia, suggest_key
+
+
+def load_toml(path: str | Path, error: type[InputError]) -> dict[str, Any]:
+    """A TOML file's tables, or ``error`` naming the file: :func:`rbfcontrol.files.read_toml`, the one way in
+    for files (kept here for the readers that call it by this name)."""
+    return files.read_toml(path, error)
 
 
 def check_keys(
