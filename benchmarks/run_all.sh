@@ -7,5 +7,5 @@ PY=${PYTHON:-.venv/bin/python}
 for bench in approximation controllers speed faults; do
     "$PY" "benchmarks/bench_${bench}.py" --out benchmarks/results
 done
-# Not a timing benchmark: 10,000 mutants per reader, about 40 minutes on 2 cores (it may share them).
+# Not a timing benchmark: 10,000 mutants per reader, about 30 minutes on 2 cores (it may share them).
 "$PY" benchmarks/bench_fuzz.py --out benchmarks/results
