@@ -51,7 +51,8 @@ LAWS = {
 CIRCLE = ('[trajectory]\nkind = "spiral"\ncenter = [1.0, 1.0, 0.25]\nradius = 0.3\nomega = 3.141592653589793\n'
           'z_rate = 0.0\n')
 FAULTS = ("fault-noise", "fault-payload")  # paper-robust with 5 N of sensor noise; with a 0.5 kg payload at 5 s
-ROBUST_LAWS = {"composite": 'law = "composite"\ncomposite = 50.0', "rls": 'law = "rls"\ninitial_covariance = 1.0\nrls_gain = 0.2'}
+ROBUST_LAWS = {"composite": 'law = "composite"\ncomposite = 50.0',
+               "rls": 'law = "rls"\ninitial_covariance = 1.0\nrls_gain = 0.2'}
 QUANTITIES = (("Dx", "D_x"), ("Gx", "G_x"), ("Cx_dx", "C_x ẋ"))
 
 

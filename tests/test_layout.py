@@ -260,3 +260,24 @@ def test_an_optional_dependency_imported_by_the_simulator_is_named(tmp_path: Pat
     root = _fake_package(tmp_path, {"sim/loop.py": "import matplotlib.pyplot as plt\n"})
     assert optional_violations(package_imports(root)) == [
         "rbfcontrol/sim/loop.py:1 imports matplotlib.pyplot: matplotlib is optional: only app, sweep may import it"]
+
+
+#: Heavy modules the simulator loads only when it needs them: numba with the first loop (its kernels), yourdfpy
+#: (and trimesh, networkx, scipy with it) only where a URDF is written, not for a cached preset.
+HEAVY = ("numba", "yourdfpy", "trimesh", "networkx", "scipy", "matplotlib", "meshcat", "pinocchio.visualize")
+
+
+def test_importing_the_simulator_loads_no_heavy_module() -> None:
+    code = ("import sys, rbfcontrol; rbfcontrol.simulate; rbfcontrol.Scenario; rbfcontrol.Robot; "
+            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert done.stdout.strip() == "[]"
+
+
+def test_a_cached_preset_arm_loads_without_the_urdf_writer(tmp_path: Path) -> None:
+    code = ("import sys; from rbfcontrol.model.dh import DHTable; from rbfcontrol.model.robot import Robot; "
+            "Robot.from_dh(DHTable.from_preset('paper-3r')); print('yourdfpy' in sys.modules)")
+    env = {**__import__("os").environ, "RBFCONTROL_CACHE_DIR": str(tmp_path)}
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env, check=True)
+    second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env, check=True)
+    assert (first.stdout.strip(), second.stdout.strip()) == ("True", "False")

@@ -163,7 +163,7 @@ def test_model_file_round_trips_and_evaluates_like_the_controller(short_rbf_run:
 
 
 def test_a_warm_start_from_a_model_file_starts_from_its_weights(short_rbf_run: Result, tmp_path: Path) -> None:
-    path = short_rbf_run.model.save(tmp_path / "model.npz")  # type: ignore[union-attr]
+    short_rbf_run.model.save(tmp_path / "model.npz")  # type: ignore[union-attr]
     scenario = tmp_path / "warm.toml"
     scenario.write_text('extends = "excite"\n\n[controller.rbf]\ninitial = "file"\nweights = "model.npz"\n')
     parts = build(Scenario.load(scenario).with_overrides(duration_s=SHORT_S))
@@ -192,7 +192,7 @@ def test_a_bad_weights_file_is_refused_in_one_clear_line(short_rbf_run: Result, 
     scenario = tmp_path / "warm.toml"
     scenario.write_text('extends = "excite"\n\n[controller.rbf]\ninitial = "file"\nweights = "model.npz"\n')
     if content is None:
-        with pytest.raises(ScenarioError, match="controller.rbf.weights: file not found"):
+        with pytest.raises(ScenarioError, match=r"controller\.rbf\.weights: file not found"):
             Scenario.load(scenario)
         return
     with pytest.raises(ModelFileError, match=message):
@@ -204,7 +204,7 @@ def test_multisine_velocity_and_acceleration_are_its_derivatives(rng: np.random.
     ref = MultiSine((1.0, 1.0, 0.2), 0.7, (1, 2, 5), tuple(map(tuple, rng.uniform(0, 0.1, (3, 3)))),
                     tuple(map(tuple, rng.uniform(0, 6, (3, 3)))))
     for t in rng.uniform(0, 20, 10):
-        pos, vel, acc = ref.evaluate(float(t))
+        _, vel, acc = ref.evaluate(float(t))
         fd_v = (ref.evaluate(t + FD_STEP_S)[0] - ref.evaluate(t - FD_STEP_S)[0]) / (2 * FD_STEP_S)
         fd_a = (ref.evaluate(t + FD_STEP_S)[1] - ref.evaluate(t - FD_STEP_S)[1]) / (2 * FD_STEP_S)
         np.testing.assert_allclose(vel, fd_v, atol=1e-8)
@@ -235,7 +235,7 @@ def test_a_bad_law_gain_is_refused_naming_its_key(tmp_path: Path, extra: str, ke
 
 
 def test_a_law_name_is_one_of_the_laws() -> None:
-    with pytest.raises(ValueError, match="controller.law"):
+    with pytest.raises(ValueError, match=r"controller\.law"):
         make_law("lms", _networks(np.random.default_rng(0)), PredictionGains())
 
 

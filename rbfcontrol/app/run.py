@@ -21,6 +21,7 @@ from ..scenario.simulation import Result, simulate
 from .outputs import write_log, write_metrics
 
 DEFAULT_RESULTS = Path("results")
+FIGURE_TIMEOUT_S = 300.0  # [s] for the forked process drawing the figures
 
 
 def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int], None] | None]:
@@ -40,21 +41,15 @@ def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int]
 
 def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bool = True) -> list[Path]:
     """Write the run's files into ``out``; returns their paths. The log first: whatever happens after,
-    the run is on disk."""
+    the run is on disk. With both figures and the viewer page, the figures are drawn in a forked process
+    while this one writes the page (two cores, half the wait); where fork is not available, or the child
+    fails, they are drawn here."""
     paths = [write_log(result, out), write_metrics(result, out)]
     if result.model is not None:  # the learned model at the end of the run (an rbf controller)
         paths.append(result.model.save(out / "model.npz"))
-    wall = result.scenario.wall
-    if figures and len(result.log["t"]):
-        from . import plots  # matplotlib takes a second to import
-
-        peak = float(quasi_static_force(result.log["x_c"], result.scenario.impedance, wall).max()) \
-            if wall is not None else None
-        meta = dict(result.meta)
-        paths += plots.write_figures(result.log, result.matrices, meta, out / "figures",
-                                     wall_position_m=_x_wall(wall),
-                                     ideal_peak_n=peak)
-    if viewer and len(result.log["t"]):
+    rows = len(result.log["t"])
+    job = _start_figures(result, out) if figures and viewer and rows else None
+    if viewer and rows:
         try:
             from ..viewer import record
         except ImportError as err:  # meshcat missing or broken: say so, the rest of the run is written
@@ -62,7 +57,55 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
                   file=sys.stderr)
         else:
             paths.append(record(result, out / "viewer.html"))
+    if figures and rows:
+        drawn = _finish_figures(job)
+        paths += drawn if drawn is not None else _figures(result, out)
     return paths
+
+
+def _figures(result: Result, out: Path) -> list[Path]:
+    """Draw the paper's figures and the learned-vs-true one into ``out/figures``."""
+    from . import plots  # matplotlib takes a second to import
+
+    wall = result.scenario.wall
+    peak = float(quasi_static_force(result.log["x_c"], result.scenario.impedance, wall).max()) \
+        if wall is not None else None
+    return plots.write_figures(result.log, result.matrices, dict(result.meta), out / "figures",
+                               wall_position_m=_x_wall(wall), ideal_peak_n=peak)
+
+
+def _start_figures(result: Result, out: Path) -> tuple[Any, Any] | None:
+    """A forked process drawing the figures, and the pipe it answers on; None where fork is not available."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    ctx = multiprocessing.get_context("fork")
+    receiver, sender = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_figures_child, args=(result, out, sender), daemon=True)
+    proc.start()
+    sender.close()
+    return proc, receiver
+
+
+def _figures_child(result: Result, out: Path, sender: Any) -> None:
+    sender.send([str(p) for p in _figures(result, out)])
+    sender.close()
+
+
+def _finish_figures(job: tuple[Any, Any] | None) -> list[Path] | None:
+    """The paths the child drew, or None when there was no child or it failed (then they are drawn here)."""
+    if job is None:
+        return None
+    proc, receiver = job
+    try:
+        drawn = receiver.recv() if receiver.poll(FIGURE_TIMEOUT_S) else None
+    except (EOFError, OSError):
+        drawn = None
+    proc.join(timeout=FIGURE_TIMEOUT_S)
+    if proc.is_alive():
+        proc.kill()
+    return [Path(p) for p in drawn] if drawn is not None and proc.exitcode == 0 else None
 
 
 def _check_out_dir(path: Path) -> None:

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .kernels import rbf_control_step
 from .laws import Law, PeriodSample, PredictionGains
 from .networks import RBFNetworks
 
@@ -177,6 +176,9 @@ class RBFAdaptiveController(Controller):
     def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks, law: Law | None = None
                  ) -> None:
         super().__init__(gains)
+        from .kernels import rbf_control_step  # numba loads with the first controller, not with the package
+
+        self._step = rbf_control_step
         self.adaptation = adaptation
         self.networks = networks
         self.law = law if law is not None else Law(networks, PredictionGains())
@@ -201,7 +203,7 @@ class RBFAdaptiveController(Controller):
             self.law.observe(PeriodSample.between(last.q_rad, last.dq_rad_s, last.dx_m_s, last.f_e_n, meas.q_rad,
                                                   meas.dq_rad_s, meas.dx_m_s, meas.f_e_n, f_x, dt), dt)
         rd, rc, rg = self._rate_views
-        rbf_control_step(meas.q_rad, meas.dq_rad_s, meas.x_m, meas.dx_m_s, x_d, dx_d, ddx_d, meas.f_e_n,
+        self._step(meas.q_rad, meas.dq_rad_s, meas.x_m, meas.dx_m_s, x_d, dx_d, ddx_d, meas.f_e_n,
                          g.lambda_1_s, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s,
                          net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
                          net.c.layer.neg_half_inv_b2, net.d.weights, net.c.weights, net.g.weights,

@@ -141,3 +141,27 @@ def null_space_torque(jac, jbar, tau_task, tau_posture, tau_out):
         for c in range(3):
             acc -= jac[c, i] * proj[c]
         tau_out[i] = acc
+
+
+@njit("f8(f8[:, :])", cache=True)
+def condition_bound(jac):
+    """``sqrt(‖J Jᵀ‖_F ‖(J Jᵀ)⁻¹‖_F)`` for a 3×n J: an upper bound of its 2-norm condition number (inf when
+    J Jᵀ is singular); the singularity guard's cheap first test."""
+    n = jac.shape[1]
+    jjt = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for k in range(n):
+                acc += jac[r, k] * jac[c, k]
+            jjt[r, c] = acc
+    inv = np.empty((3, 3))
+    if inverse_3x3(jjt, inv) == 0.0:
+        return np.inf
+    norm = 0.0
+    norm_inv = 0.0
+    for r in range(3):
+        for c in range(3):
+            norm += jjt[r, c] * jjt[r, c]
+            norm_inv += inv[r, c] * inv[r, c]
+    return math.sqrt(math.sqrt(norm * norm_inv))

@@ -36,7 +36,6 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import SingularityError
-from .kernels import operational_space
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -69,6 +68,13 @@ def check_conditioning(jac: FloatArray, cond_bound: float, max_condition: float)
             f"Jacobian near-singular: condition number {cond:.3g} > {max_condition:g}", condition_number=cond)
 
 
+def check_jacobian(jac: FloatArray, max_condition: float) -> None:
+    """The singularity guard alone: :class:`SingularityError` when cond(J) > ``max_condition``."""
+    from .kernels import condition_bound
+
+    check_conditioning(jac, condition_bound(jac), max_condition)
+
+
 def operational_space_matrices(mass: FloatArray, coriolis: FloatArray, gravity: FloatArray, jac: FloatArray,
                                jac_dot: FloatArray, max_condition: float) -> OperationalSpace:
     """The module docstring's Λ_x, μ_x, p_x and J̄ from D, C (n×n), G (n,), J, J̇ (3×n).
@@ -76,6 +82,8 @@ def operational_space_matrices(mass: FloatArray, coriolis: FloatArray, gravity: 
     Raises:
         SingularityError: cond(J) > ``max_condition``, or J D⁻¹ Jᵀ is singular.
     """
+    from .kernels import operational_space  # numba loads with the first use, not with the package
+
     n = mass.shape[0]
     lam, mu, p, jbar = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((n, 3))
     cond_bound = operational_space(mass, coriolis, gravity, jac, jac_dot, lam, mu, p, jbar)

@@ -31,7 +31,6 @@ from ..validate import finite_array
 from .dh import DHTable
 from .loaders import example_robot_data_urdf, reduce
 from .operational import OperationalSpace, operational_space_matrices
-from .urdf import dh_to_urdf
 from .urdf_check import check_urdf
 
 FloatArray = npt.NDArray[np.float64]
@@ -116,10 +115,13 @@ class Robot:
 
     @classmethod
     def from_dh(cls, table: DHTable, *, max_condition: float = MAX_CONDITION) -> Robot:
-        """From a DH table, through its generated URDF; gravity from the table."""
+        """From a DH table, through its generated URDF (cached: :mod:`rbfcontrol.model.urdf_cache`); gravity
+        from the table."""
+        from .urdf_cache import cached_dh_urdf
+
         with warnings.catch_warnings():  # the table has warned already when it was loaded
             warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
-            robot = cls(dh_to_urdf(table), "ee", source=f"DH table '{table.name}'", max_condition=max_condition)
+            robot = cls(cached_dh_urdf(table), "ee", source=f"DH table '{table.name}'", max_condition=max_condition)
         robot.set_gravity(table.gravity_m_s2)
         return robot
 

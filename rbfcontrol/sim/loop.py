@@ -33,9 +33,9 @@ import pinocchio as pin
 from ..control.controllers import Controller, ExactController, Measurement, RBFAdaptiveController
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
-from ..control.kernels import impedance_advance, impedance_outputs
 from ..control.posture import PostureTask
 from ..errors import SingularityError
+from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, add_payload
@@ -128,12 +128,18 @@ class ClosedLoop:
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True) -> None:
+        from ..control import kernels  # numba loads with the first loop, not with the package
+
+        self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         self.robot = robot
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.ctrl, self.kind = controller, controller.name
         self.wall = wall
-        self.need_true = log_true_matrices or isinstance(controller, ExactController)
+        self.log_true = log_true_matrices
+        #: the true matrices inside the loop only where the control law needs them (exact, or the posture task's
+        #: projector); the learned-vs-true log gets them after the run, in one pass (:meth:`finish`)
+        self.true_in_loop = isinstance(controller, ExactController) or (posture is not None and robot.n > 3)
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant = plant
         self.sensor = sensor
@@ -183,12 +189,14 @@ class ClosedLoop:
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
         # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
-        x_d, dx_d, ddx_d = impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
+        x_d, dx_d, ddx_d = self._impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
                                              self.inv_m, self.b_m, self.k_m)
         true = ops = None
-        if self.need_true or self.posture is not None:
+        if self.true_in_loop:
             ops = robot.operational_space_unchecked(q, dq, jac)
-            true = (ops.lam, ops.mu, ops.p) if self.need_true else None
+            true = (ops.lam, ops.mu, ops.p)
+        else:
+            check_jacobian(jac, robot.max_condition)  # the singularity guard, without the dynamics
         ctrl = self.ctrl
         f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                      true_matrices=true), x_d, dx_d, ddx_d)
@@ -197,9 +205,10 @@ class ClosedLoop:
             tau = self.posture.joint_torque(jac, tau, q, dq, ops)
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
         log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
-        if true is not None:
+        if self.log_true:
             mats = self.mats
-            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
+            if true is not None:
+                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
             if (learned := ctrl.learned_matrices()) is not None:
                 mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
         if self.is_rbf:
@@ -216,7 +225,7 @@ class ClosedLoop:
         for _ in range(self.substeps):
             q, dq = step(q, dq, tau, h)
         self.q, self.dq = q, dq
-        self.eps = impedance_advance(self.phi, self.gam, self.eps, self.f_e)
+        self.eps = self._impedance_advance(self.phi, self.gam, self.eps, self.f_e)
         self.ctrl.advance(self.dt)
 
     def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,
@@ -266,11 +275,27 @@ class ClosedLoop:
         out.snapshots = snapshots
         return out
 
+    def _true_after_run(self, q_log: FloatArray, dq_log: FloatArray, mats: dict[str, FloatArray]) -> None:
+        """Pinocchio's D_x, C_x, G_x at every logged state, as the loop would have computed them (the same
+        calls at the same states: the same numbers)."""
+        robot = self.robot
+        model, data, fid = robot.model, robot.data, robot.ee_id
+        for k, (q, dq) in enumerate(zip(q_log, dq_log, strict=True)):
+            pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
+            jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+            try:
+                ops = robot.operational_space_unchecked(q, dq, jac)
+            except SingularityError:
+                continue
+            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ops.lam, ops.mu, ops.p
+
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
         """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
         ``err_*`` = ‖learned − true‖_F and ``rel_err_*`` = that / ‖true‖_F (NaN where nothing is learned)."""
         log = {key: val[:done] for key, val in self.log.items()}
         mats = {key: val[:done] for key, val in self.mats.items()}
+        if self.log_true and not self.true_in_loop:
+            self._true_after_run(log["q"], log["dq"], mats)
         for name in ("Dx", "Cx", "Gx"):
             axes = (1, 2) if name != "Gx" else (1,)
             log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))

@@ -17,7 +17,6 @@ import pinocchio as pin
 
 from ..control.environment import Wall
 from ..model.robot import Robot
-from .kernels import rk4_combine
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -57,6 +56,8 @@ class Payload:
 def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: FloatArray, dq: FloatArray,
              tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
     """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held."""
+    from .kernels import rk4_combine  # numba loads with the first step, not with the package
+
     half = 0.5 * h
     a1 = accel(q, dq, tau)
     v2 = dq + half * a1

@@ -1,6 +1,6 @@
 """The meshcat viewer of a run: a recorded, self-contained page and a live viewer on 127.0.0.1.
 
-- :mod:`.scene`: what is drawn, shared by both: the arm (Pinocchio's ``MeshcatVisualizer``), the wall,
+- :mod:`.scene`: what is drawn, shared by both: the arm (its URDF geometry, :mod:`.arm`), the wall,
   the x_c, x_d, x paths [m], the contact force F_e as an arrow of ``FORCE_SCALE_N_PER_M = 250`` N per
   metre (:func:`force_scale_n_per_m` picks a coarser 1-2-5 scale when the peak would be longer than
   ``MAX_ARROW_M`` = 1 m), the camera, and the logged rows subsampled to ``FRAME_RATE_HZ = 25`` frames

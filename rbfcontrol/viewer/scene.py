@@ -2,8 +2,7 @@
 
 What is drawn (meshcat paths under ``/meshcat/rbfcontrol``):
 
-- the arm, from the visuals of its URDF (``pin.buildGeomFromUrdfString``) loaded by Pinocchio's
-  ``MeshcatVisualizer``;
+- the arm, from the geometry of its URDF (``Robot.geometry``), drawn by :mod:`.arm`;
 - the wall (eq. 25) as a translucent slab 1 cm thick, its face on the wall surface, sized to the paths;
 - the reference x_c (grey), impedance x_d (blue) and actual x (red) paths as lines [m], one point per
   ``PATH_STEP_S`` = 10 ms of simulated time, in the colours of the figures, with a marker at each one's
@@ -137,15 +136,12 @@ class Scene:
 
     def __init__(self, vis: meshcat.Visualizer, robot: Robot, wall: Wall | None, paths: Mapping[str, FloatArray],
                  force_scale: float, seen: FloatArray, meshes: str = "visual") -> None:
-        from pinocchio.visualize import MeshcatVisualizer
+        from .arm import ArmGeometry
 
         self.vis, self.force_scale, self.robot = vis, force_scale, robot
         self.root = vis[ROOT]
         self.fallback_axis = wall.normal_array if wall is not None else np.array([1.0, 0.0, 0.0])
-        visual_model = _geometry(robot, meshes)
-        self.arm = MeshcatVisualizer(robot.model, None, visual_model)
-        self.arm.initViewer(viewer=vis)
-        self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
+        self.arm = ArmGeometry(vis, f"{ROOT}/arm", robot, _geometry(robot, meshes))
         points = np.vstack([p for p in paths.values() if len(p)] or [np.zeros((1, 3))])
         if wall is not None:
             self._wall(wall, points)
@@ -215,11 +211,7 @@ class Scene:
         """Place the arm at q [rad], the markers at x, x_d, x_c [m] and the arrow of F_e [N]."""
         vis = self.vis if target is None else target
         root = vis[ROOT]
-        self.arm.viewer = vis  # MeshcatVisualizer.display writes through .viewer
-        try:
-            self.arm.display(self.robot.config(np.asarray(q, dtype=float)))
-        finally:
-            self.arm.viewer = self.vis
+        self.arm.pose(vis, q)
         for key, p in (("ref", x_c), ("imp", x_d), ("act", x)):
             root[f"{key}_point"].set_transform(_translation(p))
         magnitude = float(np.linalg.norm(f_e))
