@@ -278,6 +278,6 @@ def test_a_cached_preset_arm_loads_without_the_urdf_writer(tmp_path: Path) -> No
     code = ("import sys; from rbfcontrol.model.dh import DHTable; from rbfcontrol.model.robot import Robot; "
             "Robot.from_dh(DHTable.from_preset('paper-3r')); print('yourdfpy' in sys.modules)")
     env = {**__import__("os").environ, "RBFCONTROL_CACHE_DIR": str(tmp_path)}
-    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env, check=True)
-    second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env, check=True)
-    assert (first.stdout.strip(), second.stdout.strip()) == ("True", "False")
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env,
+                           check=True).stdout.strip() for _ in range(2)]
+    assert runs == ["True", "False"]  # the first run writes the cache, the second reads it
