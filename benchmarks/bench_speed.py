@@ -3,11 +3,17 @@
 Measured in one run on one machine (the machines are shared and noisy: compare the ratios, not the
 absolute times across runs):
 
+0. whole processes, start-up included (benchmarks/process_timing.py): `rbfcontrol simulate` with and without
+   figures and viewer page against the same scenario as a plain NumPy + Pinocchio script
+   (benchmarks/plain_loop.py), median of 5 with peak memory; and the import of the simulator against
+   `import numpy, pinocchio`;
 1. latency of one control period's halves, after a warm-up, with perf_counter_ns: `control` (measure x, J,
    F_e; impedance model; control law; τ = Jᵀ F_x; log row) and `advance` (RK4 plant on ABA, impedance
    state, adaptive weights); p50 / p95 / p99 in µs, for pd, rbf and exact. The rbf row without the
    true-matrix logging is the controller proper;
-2. the real-time factor of the whole 10 s paper scenario (`simulate`, planning included), best of 3;
+2. the real-time factor of the whole 10 s paper scenario (`simulate`, planning included), best of 3, and of
+   its loop alone (`loop_seconds`: the control periods, without planning and the pass after the run), for
+   the paper's 3 joints, the UR5's 6 (`ur5-wall`) and the Panda's 7 (`panda-wall`);
 3. the control-step cost against the number of RBF nodes (paper-tuned networks);
 4. the same closed loop with the plant integrated on Robotics Toolbox for Python's `DHRobot.accel`
    (benchmarks/rtb_plant.py, same DH table, same RK4), and the per-step dynamics quantities (FK, J, J̇, D,
@@ -82,6 +88,12 @@ def main() -> int:
     simulate(paper.with_overrides(duration_s=0.1), "rbf")  # compile the kernels, warm the caches
     payload: dict[str, object] = {}
 
+    # 0. whole processes
+    from process_timing import whole_process
+
+    processes, import_times = whole_process()
+    payload["processes"], payload["imports"] = processes, import_times
+
     # 1. latency
     lat_rows = []
     for label, sc, kind, log_true in (("pd", paper, "pd", True), ("rbf (paper)", paper, "rbf", True),
@@ -109,6 +121,18 @@ def main() -> int:
         print(f"{label}: {sc.duration_s:g} s simulated in {best:.3f} s (×{sc.duration_s / best:.1f} real time)",
               flush=True)
 
+    # 2b. the loop alone, against the number of joints
+    joint_rows = []
+    for label, name in (("paper (3 joints)", "paper"), ("ur5-wall (6 joints)", "ur5-wall"),
+                        ("panda-wall (7 joints)", "panda-wall")):
+        sc = Scenario.load(name)
+        loops = [simulate(sc).metrics["loop_seconds"] for _ in range(3)]
+        best = min(loops)
+        periods = round(sc.duration_s / sc.dt_s)
+        joint_rows.append((label, sc.duration_s, best, sc.duration_s / best, 1e6 * best / periods))
+        payload[f"loop {name}"] = {"loop_s": loops, "real_time_factor": sc.duration_s / best}
+        print(f"{label}: loop {best:.3f} s (×{sc.duration_s / best:.1f})", flush=True)
+
     # 3. cost against nodes
     node_rows = []
     short = tuned.with_overrides(duration_s=2.0)
@@ -132,6 +156,15 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     save_json("speed", payload, args.out)
     text = header("Speed of the closed loop")
+    base = processes["plain NumPy + Pinocchio script (baseline)"]["wall_s"]
+    text += "## 0. Whole processes (median of 5 after a warm-up; GNU time)\n\n"
+    text += table(("command", "wall [s]", "÷ plain script", "peak memory [MiB]"),
+                  [(k, v["wall_s"], v["wall_s"] / base, v["peak_mib"]) for k, v in processes.items()])
+    imp = list(import_times.values())
+    text += "\n" + table(("import", "wall [s]", "peak memory [MiB]"),
+                         [(k, v["wall_s"], v["peak_mib"]) for k, v in import_times.items()])
+    text += (f"\nThe simulator's import costs {imp[1]['wall_s'] - imp[0]['wall_s']:.2f} s beyond "
+             "`import numpy, pinocchio` (numba, yourdfpy, scipy and matplotlib load only when a run needs them).\n\n")
     text += "## 1. One control period, split in its halves (µs)\n\n"
     text += table(("loop", "control p50", "p95", "p99", "advance p50", "p95", "p99", "period p50", "period p99"),
                   lat_rows)
@@ -140,6 +173,8 @@ def main() -> int:
              "(4 × ABA with the wall's reaction), impedance state, adaptive weights.\n\n")
     text += "## 2. Whole paper scenario (10 s at 1 kHz, RK4, planning included), best of 3\n\n"
     text += table(("scenario", "simulated [s]", "best wall [s]", "median wall [s]", "real-time factor"), rtf_rows)
+    text += "\nThe loop alone (`loop_seconds`: the control periods, best of 3), against the number of joints:\n\n"
+    text += table(("scenario", "simulated [s]", "loop [s]", "real-time factor", "per period [µs]"), joint_rows)
     text += "\n## 3. Control-step cost against RBF nodes (paper-tuned networks, no true-matrix logging, µs)\n\n"
     text += table(("nodes", "p50", "p95", "p99"), node_rows)
     text += rtb_text

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
@@ -39,11 +40,57 @@ def machine() -> str:
             f"numpy {numpy.__version__}")
 
 
+#: What each report measures: its script and the code it times (folders: every file under them). A report
+#: records the SHA-256 of these files; `bash benchmarks/run_all.sh --check` lists the reports whose sources
+#: changed since (benchmarks/check_reports.py).
+SOURCES = {
+    "approximation": ("benchmarks/bench_approximation.py", "rbfcontrol/control", "rbfcontrol/model", "rbfcontrol/sim",
+                      "rbfcontrol/scenario"),
+    "controllers": ("benchmarks/bench_controllers.py", "rbfcontrol/control", "rbfcontrol/model", "rbfcontrol/sim",
+                    "rbfcontrol/scenario"),
+    "faults": ("benchmarks/bench_faults.py", "rbfcontrol/control", "rbfcontrol/model", "rbfcontrol/sim",
+               "rbfcontrol/scenario"),
+    "learning": ("benchmarks/bench_learning.py", "rbfcontrol/control", "rbfcontrol/model", "rbfcontrol/sim",
+                 "rbfcontrol/scenario"),
+    "speed": ("benchmarks/bench_speed.py", "benchmarks/process_timing.py", "benchmarks/plain_loop.py",
+              "benchmarks/rtb_plant.py", "rbfcontrol"),
+    "sweep": ("benchmarks/bench_sweep.py", "rbfcontrol"),
+    "fuzz": ("benchmarks/bench_fuzz.py", "rbfcontrol"),
+}
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def source_files(name: str) -> list[Path]:
+    """The files report ``name`` measures (:data:`SOURCES`), sorted."""
+    files: list[Path] = []
+    for entry in SOURCES[name]:
+        path = ROOT / entry
+        files += sorted(p for p in path.rglob("*") if p.is_file() and "__pycache__" not in p.parts) \
+            if path.is_dir() else [path]
+    return files
+
+
+def sources_hash(name: str) -> str:
+    """SHA-256 of the report's source files (their paths and contents)."""
+    digest = hashlib.sha256()
+    for path in source_files(name):
+        digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def report_name() -> str:
+    """The report the running script writes: ``bench_speed.py`` -> ``speed``."""
+    return Path(sys.argv[0]).stem.removeprefix("bench_")
+
+
 def header(title: str) -> str:
-    """The provenance block every report starts with."""
+    """The provenance block every report starts with: command, machine (with the commit), date, and the
+    hash of the sources it measured."""
     command = "python " + " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]])
     when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    return f"# {title}\n\n- command: `{command}`\n- machine: {machine()}\n- date: {when}\n\n"
+    name = report_name()
+    sources = f"- sources: sha256 {sources_hash(name)} of {', '.join(SOURCES[name])}\n" if name in SOURCES else ""
+    return f"# {title}\n\n- command: `{command}`\n- machine: {machine()}\n- date: {when}\n{sources}\n"
 
 
 def table(columns: Sequence[str], rows: Sequence[Sequence[object]]) -> str:

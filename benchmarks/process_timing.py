@@ -1,0 +1,77 @@
+"""Whole-process timings for benchmarks/bench_speed.py: what a user waits for, start-up included.
+
+Each command runs as its own process, after one warm-up run (numba's cache and the URDF cache written, the
+files in the page cache), ``REPEATS`` times; its wall time and peak resident memory come from GNU time
+(``/usr/bin/time -f "%e %M"``), and the table gives the median of the repeats. The baseline is
+benchmarks/plain_loop.py, the same scenario as a plain NumPy + Pinocchio script, run in the same session:
+the ratios to it, not the absolute times, are what the machine's load leaves comparable.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+REPEATS = 5
+TIME = "/usr/bin/time"
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _cli() -> list[str]:
+    found = shutil.which("rbfcontrol", path=str(Path(sys.executable).parent))
+    return [found] if found else [sys.executable, "-m", "rbfcontrol.app.cli"]
+
+
+def commands(folder: Path) -> dict[str, list[str]]:
+    """label: command line, in the order of the table."""
+    cli = _cli()
+    return {
+        "plain NumPy + Pinocchio script (baseline)": [sys.executable, str(ROOT / "benchmarks" / "plain_loop.py"),
+                                                      "--out", str(folder / "plain.npz")],
+        "rbfcontrol simulate --no-figures --no-viewer": [*cli, "simulate", "--out", str(folder / "bare"),
+                                                          "--no-figures", "--no-viewer", "--quiet", "--force"],
+        "rbfcontrol simulate (figures and viewer page)": [*cli, "simulate", "--out", str(folder / "full"), "--quiet",
+                                                           "--force"],
+    }
+
+
+def imports() -> dict[str, list[str]]:
+    return {"python -c 'import numpy, pinocchio'": [sys.executable, "-c", "import numpy, pinocchio"],
+            "python -c 'import rbfcontrol; rbfcontrol.simulate'": [sys.executable, "-c",
+                                                                   "import rbfcontrol; rbfcontrol.simulate"]}
+
+
+def _once(cmd: list[str]) -> tuple[float, float]:
+    """(wall [s], peak memory [MiB]) of one run of ``cmd``."""
+    with tempfile.NamedTemporaryFile("r", suffix=".time") as out:
+        done = subprocess.run([TIME, "-f", "%e %M", "-o", out.name, *cmd], capture_output=True, text=True,
+                              check=False, cwd=ROOT)
+        if done.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr[-400:]}")
+        wall, kib = out.read().split()[-2:]
+    return float(wall), float(kib) / 1024.0
+
+
+def measure(cmds: dict[str, list[str]]) -> dict[str, dict[str, float]]:
+    """Median wall [s] and peak memory [MiB] of each command (module docstring), warm-up first."""
+    out = {}
+    for label, cmd in cmds.items():
+        _once(cmd)
+        runs = [_once(cmd) for _ in range(REPEATS)]
+        walls, peaks = [w for w, _ in runs], [m for _, m in runs]
+        out[label] = {"wall_s": float(np.median(walls)), "peak_mib": float(np.median(peaks)), "walls_s": walls}
+        print(f"{label}: {out[label]['wall_s']:.2f} s, {out[label]['peak_mib']:.0f} MiB", flush=True)
+    return out
+
+
+def whole_process(folder: Path | None = None) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
+    """The command table and the import table (module docstring)."""
+    folder = folder or Path(tempfile.mkdtemp(prefix="rbf-speed-"))
+    os.environ.setdefault("PYTHONDONTWRITEBYTECODE", "0")
+    return measure(commands(folder)), measure(imports())
