@@ -19,7 +19,7 @@ from rbfcontrol.control.networks import RBFNetworks
 from rbfcontrol.model.robot import Robot
 from rbfcontrol.scenario.build import Parts, build, make_controller, make_robot, plan_run
 from rbfcontrol.scenario.scenario import Scenario
-from rbfcontrol.sim.loop import ClosedLoop
+from rbfcontrol.sim.loop import LoopRun
 from rbfcontrol.sim.planning import Plan
 from rbfcontrol.sim.sampling import tube_samples
 
@@ -179,7 +179,7 @@ def test_fit_starts_from_nothing_it_overwrites_every_weight(
     np.testing.assert_array_equal(from_zero.flat, from_noise.flat)
 
 
-def _warm_start_loop(tmp_path: Path, initial: str) -> tuple[Parts, ClosedLoop]:
+def _warm_start_loop(tmp_path: Path, initial: str) -> tuple[Parts, LoopRun]:
     text = scenario_text("paper-tuned")
     if initial == "fit":
         text = edited(text, "width_factor = 2.0", 'width_factor = 2.0\ninitial = "fit"  #')
@@ -190,7 +190,8 @@ def _warm_start_loop(tmp_path: Path, initial: str) -> tuple[Parts, ClosedLoop]:
     parts = build(scenario)
     loop = parts.loop()
     loop.control(0)  # the first control step: learned and true matrices at the start state, before any update
-    return parts, loop
+    assert np.array_equal(loop.log["q"][0], loop.q)  # row 0 is the start state
+    return parts, loop.finish(1, None, 0.0)  # the true matrices of step 0, as the run would log them
 
 
 def _offline_matrices_at(networks: RBFNetworks, q: np.ndarray, dq: np.ndarray) -> dict[str, np.ndarray]:
@@ -201,7 +202,7 @@ def _offline_matrices_at(networks: RBFNetworks, q: np.ndarray, dq: np.ndarray) -
 
 
 @pytest.fixture(scope="module")
-def warm_start(tmp_path_factory: pytest.TempPathFactory) -> tuple[Parts, ClosedLoop]:
+def warm_start(tmp_path_factory: pytest.TempPathFactory) -> tuple[Parts, LoopRun]:
     return _warm_start_loop(tmp_path_factory.mktemp("warm"), "fit")
 
 
@@ -215,21 +216,20 @@ def _offline_fit(parts: Parts, seed: int) -> RBFNetworks:
 
 
 def test_warm_start_fit_is_the_offline_fit_and_as_close_to_pinocchio_as_its_held_out_states(
-        warm_start: tuple[Parts, ClosedLoop], samples: tuple[fitting.Samples, fitting.Samples]) -> None:
+        warm_start: tuple[Parts, LoopRun], samples: tuple[fitting.Samples, fitting.Samples]) -> None:
     parts, loop = warm_start
-    np.testing.assert_allclose(loop.log["q"][0], loop.q)  # row 0 is the start state
     offline = _offline_fit(parts, parts.scenario.seed)
     at_start = _offline_matrices_at(offline, loop.log["q"][0], loop.log["dq"][0])
     held_out = fitting.relative_errors(offline, samples[1])
     for name, matrix in at_start.items():
-        true, learned = loop.mats[name][0], loop.mats[f"{name}_hat"][0]
+        true, learned = loop.matrices[name][0], loop.matrices[f"{name}_hat"][0]
         np.testing.assert_allclose(learned, matrix, rtol=WARM_START_TOL, atol=WARM_START_TOL * np.abs(true).max(),
                                    err_msg=name)
         rel = float(np.linalg.norm(learned - true) / np.linalg.norm(true))
         assert rel < np.percentile(held_out[name], WARM_START_PERCENTILE), (name, rel)
 
 
-def test_a_warm_start_fitted_to_another_draw_of_the_tube_is_not_the_runs(warm_start: tuple[Parts, ClosedLoop]
+def test_a_warm_start_fitted_to_another_draw_of_the_tube_is_not_the_runs(warm_start: tuple[Parts, LoopRun]
                                                                           ) -> None:
     """Fitted on the tube drawn with another seed, the networks are as close to Pinocchio at the start state
     (what the old check looked at: under 5 %, 10 %, 5 %) but are not the run's warm start."""
@@ -237,7 +237,7 @@ def test_a_warm_start_fitted_to_another_draw_of_the_tube_is_not_the_runs(warm_st
     other = _offline_matrices_at(_offline_fit(parts, parts.scenario.seed + 1), loop.log["q"][0], loop.log["dq"][0])
     differs = []
     for name, matrix in other.items():
-        true, learned = loop.mats[name][0], loop.mats[f"{name}_hat"][0]
+        true, learned = loop.matrices[name][0], loop.matrices[f"{name}_hat"][0]
         assert np.linalg.norm(matrix - true) / np.linalg.norm(true) < {"Dx": 0.05, "Cx": 0.10, "Gx": 0.05}[name]
         differs.append(not np.allclose(learned, matrix, rtol=WARM_START_TOL, atol=WARM_START_TOL * np.abs(true).max()))
     assert all(differs)
@@ -246,4 +246,4 @@ def test_a_warm_start_fitted_to_another_draw_of_the_tube_is_not_the_runs(warm_st
 def test_zero_start_learns_nothing_before_the_first_update(tmp_path: Path) -> None:
     _, loop = _warm_start_loop(tmp_path, "zero")
     for name in ("Dx", "Cx", "Gx"):
-        np.testing.assert_array_equal(loop.mats[f"{name}_hat"][0], 0.0)
+        np.testing.assert_array_equal(loop.matrices[f"{name}_hat"][0], 0.0)

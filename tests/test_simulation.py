@@ -199,6 +199,7 @@ class SpringToTarget(Controller):
     ``K_p (x_t - x) = K_e (x - x_e)``, which only a wall pushing back (τ_ext = -Jᵀ F_e) produces."""
 
     name = "spring"
+    needs_true_matrices = True  # it reads G_x
 
     def __init__(self, target_m: np.ndarray, k_p_n_m: float, k_v_n_s_m: float) -> None:
         super().__init__(Gains())

@@ -37,7 +37,8 @@ class Measurement:
         q_rad, dq_rad_s: joint angles [rad] and rates [rad/s] (n,).
         x_m, dx_m_s: end-effector position [m] and velocity [m/s] (3,).
         f_e_n: measured contact force F_e [N] (3,), robot on environment.
-        true_matrices: Pinocchio's (D_x, C_x, G_x) at (q, q̇) when the simulator computed them.
+        true_matrices: Pinocchio's (D_x, C_x, G_x) at (q, q̇) when the simulator computed them (always for a
+            controller whose ``needs_true_matrices`` is True, otherwise None).
     """
 
     t_s: float
@@ -95,6 +96,9 @@ class Controller:
 
     name = "pd"
     learns = False
+    #: the closed loop hands this controller Pinocchio's (D_x, C_x, G_x) in ``Measurement.true_matrices``
+    #: every period (a cost in the 1 kHz loop: only controllers that read them ask)
+    needs_true_matrices = False
 
     def __init__(self, gains: Gains) -> None:
         self.gains = gains
@@ -123,10 +127,12 @@ class ExactController(Controller):
     """Eq. (21) with Pinocchio's true D_x, C_x, G_x (the simulator supplies them)."""
 
     name = "exact"
+    needs_true_matrices = True
 
     def model_terms(self, meas: Measurement, err: _Errors) -> FloatArray:
         if meas.true_matrices is None:
-            raise RuntimeError("the exact controller needs the true workspace matrices in the measurement")
+            raise RuntimeError("the exact controller needs the true workspace matrices in the measurement "
+                           "(needs_true_matrices = True)")
         dx, cx, gx = meas.true_matrices
         return dx @ err.ddx_r + cx @ err.dx_r + gx
 

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..control.controllers import Controller, ExactController, Measurement, RBFAdaptiveController
+from ..control.controllers import Controller, Measurement, RBFAdaptiveController
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.posture import PostureTask
@@ -137,14 +137,16 @@ class ClosedLoop:
         self.ctrl, self.kind = controller, controller.name
         self.wall = wall
         self.log_true = log_true_matrices
-        #: the true matrices inside the loop only where the control law needs them (exact, or the posture task's
-        #: projector); the learned-vs-true log gets them after the run, in one pass (:meth:`finish`)
-        self.true_in_loop = isinstance(controller, ExactController) or (posture is not None and robot.n > 3)
+        #: the true matrices inside the loop only where the control law needs them (a controller whose
+        #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true
+        #: log gets them after the run, in one pass (:meth:`finish`)
+        self.true_in_loop = controller.needs_true_matrices or self.posture is not None
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant = plant
         self.sensor = sensor
         self.payload = payload
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
+        self._inertia_before_payload: pin.Inertia | None = None  # the carrying body's, kept for _true_after_run
         self.timing = timing
         self.dt = dt = timing.dt_s
         self.steps = steps = timing.steps
@@ -180,6 +182,8 @@ class ClosedLoop:
         model, data, fid = robot.model, robot.data, robot.ee_id
         t = k * self.dt
         if k == self.payload_step and self.payload is not None:
+            joint = robot.model.frames[fid].parentJoint
+            self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
         pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
         x = pin.updateFramePlacement(model, data, fid).translation.copy()
@@ -280,7 +284,11 @@ class ClosedLoop:
         calls at the same states: the same numbers)."""
         robot = self.robot
         model, data, fid = robot.model, robot.data, robot.ee_id
+        joint = model.frames[fid].parentJoint
+        before, after = self._inertia_before_payload, model.inertias[joint].copy()
         for k, (q, dq) in enumerate(zip(q_log, dq_log, strict=True)):
+            if before is not None and k in (0, self.payload_step):  # the plant as it was at step k
+                model.inertias[joint] = before if k < self.payload_step else after
             pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
             jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
             try:
@@ -288,6 +296,7 @@ class ClosedLoop:
             except SingularityError:
                 continue
             mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ops.lam, ops.mu, ops.p
+        model.inertias[joint] = after
 
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
         """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:

@@ -10,6 +10,7 @@ from functools import cache
 import numpy as np
 
 from ..scenario.overrides import key_unit
+from ..sim.heldout import summary
 from ..sim.metrics import compute_metrics
 
 #: Statuses of a run: completed; stopped midway (diverged, near-singular, interrupted: ``error`` says where);
@@ -19,8 +20,10 @@ STATUSES = ("ok", "stopped", "refused", "failed")
 RUN_ID, STATUS, ERROR, WALL = "run_id", "status", "error", "wall_time_s"
 #: Only for a search: True when the run is ok and meets every constraint.
 FEASIBLE = "feasible"
-#: Metrics added to ``compute_metrics``'s by :func:`rbfcontrol.scenario.simulation.simulate`.
-EXTRA_METRICS = ("loop_seconds",)
+#: Metrics added to ``compute_metrics``'s by :func:`rbfcontrol.scenario.simulation.simulate`: the loop's own
+#: time, and for a learning controller the held-out learning errors (medians and 90th percentiles) and the
+#: number of held-out states they were taken at.
+EXTRA_METRICS = ("loop_seconds", *summary({}, "heldout"), "heldout_states")
 #: Unit of a metric by the end of its name (the metrics carry their units in their names).
 _SUFFIX_UNITS = (("_N_per_s", "N/s"), ("_seconds", "s"), ("_m", "m"), ("_N", "N"), ("_err_Dx", "kg"),
                  ("_err_Cx", "kg/s"), ("_err_Gx", "N"))
