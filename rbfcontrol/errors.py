@@ -41,6 +41,14 @@ class ScenarioError(InputError):
     """A scenario file or its values are malformed."""
 
 
+class ModelFileError(InputError):
+    """A learned model file (``model.npz``) that is missing, unreadable, or of another arm or network shape."""
+
+
+class SweepSpecError(InputError):
+    """A sweep spec file (``rbfcontrol sweep SPEC.toml``) or its values are malformed."""
+
+
 class UnknownNameError(InputError, KeyError):
     """A name (preset, scenario, frame, controller...) that does not exist; the message lists the ones
     that do, nearest first."""
@@ -67,8 +75,9 @@ class SingularityError(RbfControlError):
         super().__init__(message)
 
 
-class NotSquareError(RbfControlError):
-    """A workspace quantity needs a square (3×3) position Jacobian, i.e. a 3-joint arm."""
+class TooFewJointsError(InputError):
+    """An arm with fewer than 3 moving joints: the 3-D position task of the workspace controllers needs at
+    least 3."""
 
 
 class UnreachableTrajectoryError(RbfControlError):

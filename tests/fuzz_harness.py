@@ -232,6 +232,81 @@ register(Reader("log", "log.npz", lambda: [log_seed()], fuzzing.npz_mutation, _r
                 cli=lambda path: ["view", str(path.parent), "--once"]))
 
 
+def _read_model(path: Path) -> object:
+    from rbfcontrol.control.learned_model import LearnedModel
+
+    scenario = path.parent / "learned.toml"  # named as the scenario that warm-starts from it names it
+    model = LearnedModel.load(path, source=f"{scenario}: controller.rbf.weights ({path})")
+    model.check_fits("paper_3r", 3, "ee", source=f"{scenario}: controller.rbf.weights")  # the paper's arm
+    return model
+
+
+def _model_parses(path: Path) -> bool:
+    from rbfcontrol import files
+    from rbfcontrol.errors import InputError
+
+    try:
+        files.read_npz(path, error=InputError)
+    except InputError:
+        return False
+    return True
+
+
+def _model_companions() -> dict[str, bytes]:
+    """A 10 ms scenario warm-started from the mutant, as a user's own scenario would name a model file."""
+    return {"learned.toml": b'extends = "paper-learned"\n\n[controller.rbf]\nweights = "model.npz"\n\n'
+                            b'[simulation]\nduration = 0.01\n'}
+
+
+def _read_sweep_spec(path: Path) -> object:
+    from rbfcontrol.sweep.spec import load_spec
+
+    return load_spec(path)
+
+
+def _sweep_seeds() -> list[bytes]:
+    return _files(REPO / "examples", "*.toml")
+
+
+@functools.cache
+def _real_arm(name: str) -> tuple[bytes, str, dict[str, float], bytes]:
+    """example-robot-data's URDF of ``name``, its end-effector frame and locked joints (as its built-in
+    scenario has them), and that scenario with ``[robot] urdf = "arm.urdf"``."""
+    from rbfcontrol.model.loaders import example_robot_data_urdf
+
+    data = tomllib.loads((PACKAGE / "scenario" / "scenarios" / f"{name}-wall.toml").read_text(encoding="utf-8"))
+    robot = data["robot"]
+    locked = dict(robot.get("locked_joints", {}))
+    data["robot"] = {"urdf": "arm.urdf", **{k: robot[k] for k in robot if k != "example_robot_data"}}
+    return (example_robot_data_urdf(name).path.read_bytes(), str(robot["ee_frame"]), locked,
+            fuzzing.dump_toml(data).encode("utf-8"))
+
+
+def _read_real_urdf(path: Path) -> object:
+    from rbfcontrol.model.robot import Robot
+
+    arm = "panda" if b"panda" in path.read_bytes()[:4096] else "ur5"  # the seed it was mutated from
+    _, ee_frame, locked, _ = _real_arm(arm)
+    return Robot.from_urdf(path, ee_frame, locked_joints=locked)
+
+
+def _simulate_real_urdf(path: Path) -> list[str]:
+    arm = "panda" if b"panda" in path.read_bytes()[:4096] else "ur5"
+    scenario = path.parent / "scenario.toml"
+    scenario.write_bytes(_real_arm(arm)[3])
+    return _simulate(scenario)
+
+
+register(Reader("model", "model.npz", lambda: [(PACKAGE / "scenario" / "scenarios" / "excite-model.npz").read_bytes()],
+                fuzzing.npz_mutation, _read_model, _model_parses,
+                cli=lambda path: _simulate(path.parent / "learned.toml"), companions=_model_companions))
+register(Reader("sweep", "spec.toml", _sweep_seeds,
+                lambda draw, data: fuzzing.toml_mutation(draw, data, self_name="spec.toml"), _read_sweep_spec,
+                _toml_parses, cli=lambda path: ["sweep", str(path), "--out", str(path.parent / "sweep-out")]))
+register(Reader("real-urdf", "arm.urdf", lambda: [_real_arm("ur5")[0], _real_arm("panda")[0]],
+                fuzzing.urdf_mutation, _read_real_urdf, _xml_parses, cli=_simulate_real_urdf))
+
+
 # --- one case ---------------------------------------------------------------------------------------
 def run_cli(argv: list[str]) -> dict[str, Any]:
     """``rbfcontrol.app.cli.main(argv)`` with its output captured: exit status, stdout head, stderr."""

@@ -387,14 +387,15 @@ def _header_lie(draw: Draw) -> bytes:
 
 
 def npz_mutation(draw: Draw, seed: bytes) -> bytes:
-    """One or two structured mutations of the npz ``seed`` (a run log), or a file that is an npz only in name."""
+    """One or two structured mutations of the npz ``seed`` (a run log or a model file), or a file that is an
+    npz only in name."""
     arrays: dict[str, Any] = dict(np.load(io.BytesIO(seed), allow_pickle=False))
     whole = draw(st.integers(0, 9))
     if whole == 0:
         kind = draw(st.sampled_from(("npy", "pickle", "empty zip", "extra member", "junk member", "header lie")))
         if kind == "npy":
             buf = io.BytesIO()
-            np.save(buf, arrays["t"])
+            np.save(buf, arrays[sorted(arrays)[0]])
             return buf.getvalue()
         if kind == "pickle":
             return pickle.dumps(arrays)

@@ -13,9 +13,10 @@ array ``W`` of shape (rows, cols, l) and ``M̂ = W · φ(u)``.
 Centre rules (:func:`centres`): ``line`` puts the l centres on the diagonal of a box, each input
 taking the same l equally spaced values (the textbook code's ``c = [-1.5 ... 1.5]`` for every input);
 ``grid`` is the full tensor grid of ``nodes`` values per input (l = nodes^m); ``path`` takes l of the
-samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``given`` takes
-them from the scenario. Width rules: ``fixed`` b, or ``spacing``: b = factor × the median distance
-from a centre to its nearest neighbour.
+samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``path_grid`` is the
+tensor grid of ``nodes`` values per input over the bounding box of those samples, widened by ``margin`` (the
+region the run visits, as an identification grid); ``given`` takes them from the scenario. Width rules:
+``fixed`` b, or ``spacing``: b = factor × the median distance from a centre to its nearest neighbour.
 """
 
 from __future__ import annotations
@@ -50,7 +51,11 @@ class GaussianLayer:
             raise InputError("RBF centres and widths must be finite", key="controller.rbf")
         if np.any(self.widths <= 0):
             raise InputError(f"RBF widths must be > 0, got min {self.widths.min():g}", key="controller.rbf")
-        self.neg_half_inv_b2 = -0.5 / self.widths**2
+        with np.errstate(over="ignore", divide="ignore", under="ignore"):  # b² beyond a float's range: checked next
+            self.neg_half_inv_b2 = -0.5 / self.widths**2
+        if not np.all(np.isfinite(self.neg_half_inv_b2)):
+            raise InputError(f"RBF widths must be > 0 with a finite 1/b², got min {self.widths.min():g}",
+                             key="controller.rbf")
 
     @property
     def size(self) -> int:
@@ -69,7 +74,7 @@ class GaussianLayer:
 
 
 def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: FloatArray | None = None,
-            samples: FloatArray | None = None, given: FloatArray | None = None) -> FloatArray:
+            samples: FloatArray | None = None, given: FloatArray | None = None, margin: float = 0.0) -> FloatArray:
     """Node centres (l, m) by ``rule`` (module docstring)."""
     if rule in ("line", "grid"):
         if low is None or high is None:
@@ -82,6 +87,13 @@ def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: Float
         if samples is None:
             raise InputError("centre rule 'path' needs samples of the path", key="controller.rbf")
         return farthest_points(np.asarray(samples, dtype=float), nodes)
+    if rule == "path_grid":
+        if samples is None:
+            raise InputError("centre rule 'path_grid' needs samples of the path", key="controller.rbf")
+        points = np.asarray(samples, dtype=float)
+        axes = [np.linspace(lo - margin, hi + margin, nodes) for lo, hi in zip(points.min(axis=0), points.max(axis=0),
+                                                                              strict=True)]
+        return np.array(list(itertools.product(*axes)))
     if rule == "given":
         if given is None:
             raise InputError("centre rule 'given' needs the centres", key="controller.rbf.given_centres")

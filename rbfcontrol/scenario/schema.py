@@ -7,7 +7,6 @@ nearest valid name). ``tomllib`` accepts ``nan`` and ``inf``: they stop here.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,51 +19,15 @@ from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
-from ..errors import ScenarioError, UnknownNameError
-from ..model.presets import preset_names
+from ..control.networks import C_FORMS
+from ..errors import ScenarioError
 from ..sim.planning import START_MODES
 from ..sim.plant import INTEGRATORS, Payload, SensorFaults
-from ..sim.trajectories import Spiral
+from .keys import SCHEMA
 
 CONTROLLERS = ("rbf", "pd", "exact")
 _E = ScenarioError
 
-# key: description with its unit -- the schema, printed by `rbfcontrol scenarios --keys`
-SCHEMA: dict[str, dict[str, str]] = {
-    "robot": {"preset": "built-in arm name", "dh": "DH table file (relative to the scenario file)",
-              "urdf": "URDF file", "ee_frame": "end-effector frame of the URDF (default 'ee')",
-              "ik_seed_deg": "[deg] IK seed of the start configuration (default: best-conditioned)",
-              "max_condition": "[-] bound on cond(J) (default 1e3)"},
-    "trajectory": {"kind": "'spiral' (eq. 24)", "center": "[m]", "radius": "[m]", "omega": "[rad/s]",
-                   "z_rate": "[m/s]"},
-    "environment": {"kind": "'wall' (eq. 25) or 'none'", "position": "[m] along the normal",
-                    "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
-    "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
-    "controller": {"kind": "rbf | pd | exact", "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
-                   "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "[kg s²/m²] Γ of D̂_x",
-                   "m": "[kg/m²] M of Ĉ_x", "n": "[N/m] N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",
-                   "projection": "[-] bound on each network's weight norm; 0 = off",
-                   "dead_zone": "[m/s] no adaptation while |r| is below it; 0 = off",
-                   "rbf": "table of network options"},
-    "controller.rbf": {"centres": "line | grid | path | given", "nodes": "[-] nodes (per input for grid)",
-                       "q_box": "[rad] [low, high] of every joint (line, grid)",
-                       "dq_box": "[rad/s] [low, high] of every joint rate (line, grid)",
-                       "width_rule": "fixed | spacing", "width": "[rad or rad/s] b for 'fixed'",
-                       "width_factor": "[-] b = factor × centre spacing for 'spacing'",
-                       "centres_q": "[rad] (l, n) given centres on q",
-                       "centres_z": "[rad, rad/s] (l, 2n) given centres on z",
-                       "initial": "zero | fit: initial weights, or a least-squares fit to Pinocchio's matrices "
-                                  "in a tube around the path (rbfcontrol.control.fitting)",
-                       "fit_samples": "[-] states sampled for initial = 'fit' (default 2000)"},
-    "simulation": {"duration": "[s]", "dt": "[s] control period", "integrator": "rk4 | euler",
-                   "substeps": "[-] plant steps per control period, or 'auto' (default: enough for the wall)",
-                   "start": "equilibrium | reference", "seed": "[-] random seed (noise)"},
-    "sensor": {"noise_std": "[N] standard deviation of white noise on each axis of the measured F_e",
-               "dropout": "[s] [start, end] window in which the force sensor fails",
-               "dropout_mode": "zero | hold: what the failed sensor reads (0 N, or its last value)"},
-    "payload": {"mass": "[kg] point mass added at the tip, unknown to the rbf and pd controllers (exact sees it)",
-                "time": "[s] when it is added", "offset": "[m] its position in the ee frame"},
-}
 TOP_KEYS = ("extends", *(k for k in SCHEMA if k != "controller.rbf"))
 #: Bound on the nodes of a grid layer (l = nodes^inputs): memory and the 1 kHz budget.
 MAX_GRID_NODES = 5000
@@ -88,6 +51,10 @@ class RBFOptions:
     centres_z: np.ndarray | None = None
     initial: str = "zero"
     fit_samples: int = 2000
+    c_form: str = "z"
+    c_nodes: int = 2
+    box_margin: float = 0.1
+    weights: str | None = None
 
 
 @dataclass(frozen=True)
@@ -135,43 +102,6 @@ def check_steps(duration_s: float, dt_s: float, source: str, key: str) -> None:
                  f"(e.g. {MAX_STEPS * 0.001:g} s at 1 kHz)", source=source, key=key or None)
 
 
-def robot_spec(tab: Mapping[str, Any], s: str, base_dir: Path | None) -> dict[str, Any]:
-    """The ``[robot]`` table, checked: exactly one of preset, dh, urdf; files resolved against
-    ``base_dir`` (the scenario file's folder)."""
-    robot = dict(tab)
-    given = [k for k in ("preset", "dh", "urdf") if k in robot]
-    if len(given) != 1:
-        raise _E("give exactly one of 'preset', 'dh', 'urdf'", source=s, key="robot")
-    for k in ("preset", "dh", "urdf", "ee_frame"):
-        if k in robot and not isinstance(robot[k], str):
-            raise _E(f"must be a string, got {robot[k]!r}", source=s, key=f"robot.{k}")
-    if "ee_frame" in robot and "urdf" not in robot:
-        raise _E("goes with 'urdf' only (a preset or DH table ends at frame 'ee')", source=s, key="robot.ee_frame")
-    if "preset" in robot and robot["preset"] not in preset_names():
-        raise UnknownNameError("preset", robot["preset"], preset_names(), source=f"{s}: robot.preset")
-    for k in ("dh", "urdf"):
-        if k in robot:
-            path = Path(robot[k]) if base_dir is None else files.resolved(base_dir / robot[k])
-            if files.kind(path) != "file":
-                raise _E(f"file not found: {files.describe(path)}", source=s, key=f"robot.{k}")
-            robot[k] = str(path)
-    if "ik_seed_deg" in robot:
-        robot["ik_seed_deg"] = v.vector(robot["ik_seed_deg"], None, source=s, key="robot.ik_seed_deg", error=_E)
-    if "max_condition" in robot:
-        robot["max_condition"] = v.real(robot["max_condition"], source=s, key="robot.max_condition", error=_E,
-                                        minimum=1.0, strict_minimum=True)
-    return robot
-
-
-def trajectory(tr: Mapping[str, Any], s: str) -> Spiral:
-    """The ``[trajectory]`` table: the spiral of eq. (24)."""
-    v.choice(tr.get("kind", "spiral"), ("spiral",), source=s, key="trajectory.kind", error=_E)
-    return Spiral(
-        center_m=tuple(v.vector(tr.get("center", [1.0, 1.0, 0.0]), 3, source=s, key="trajectory.center", error=_E)),
-        radius_m=number(tr, "radius", 0.3, s, "trajectory", minimum=0.0),
-        omega_rad_s=number(tr, "omega", math.pi, s, "trajectory"),
-        z_rate_m_s=number(tr, "z_rate", 0.05, s, "trajectory"),
-    )
 
 
 def environment(env: Mapping[str, Any], s: str) -> Wall | None:
@@ -196,7 +126,8 @@ def impedance(imp: Mapping[str, Any], s: str) -> ImpedanceModel:
                           stiffness_n_m=number(imp, "stiffness", 900.0, s, "impedance", minimum=0.0))
 
 
-def controller(ctl: Mapping[str, Any], s: str) -> tuple[str, Gains, AdaptationGains, RBFOptions]:
+def controller(ctl: Mapping[str, Any], s: str, base_dir: Path | None = None
+               ) -> tuple[str, Gains, AdaptationGains, RBFOptions]:
     """The ``[controller]`` table: its kind, the gains of eqs. (19)-(21), those of the adaptive law (23)
     and the networks' options."""
     kind = v.choice(ctl.get("kind", "rbf"), CONTROLLERS, source=s, key="controller.kind", error=_E)
@@ -210,17 +141,19 @@ def controller(ctl: Mapping[str, Any], s: str) -> tuple[str, Gains, AdaptationGa
                                  sigma_1_s=number(ctl, "sigma", 0.0, s, "controller", minimum=0.0),
                                  projection=number(ctl, "projection", 0.0, s, "controller", minimum=0.0),
                                  dead_zone_m_s=number(ctl, "dead_zone", 0.0, s, "controller", minimum=0.0))
-    return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s)
+    return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s, base_dir)
 
 
-def rbf_options(tab: Any, s: str) -> RBFOptions:
+CENTRE_RULES = ("line", "grid", "path", "path_grid", "given")
+
+
+def rbf_options(tab: Any, s: str, base_dir: Path | None = None) -> RBFOptions:
     """The ``[controller.rbf]`` table."""
     prefix = "controller.rbf"
     if not isinstance(tab, Mapping):
         raise _E("must be a table", source=s, key=prefix)
     v.check_keys(tab, SCHEMA[prefix], source=s, prefix=f"{prefix}.", error=_E)
-    rule = v.choice(tab.get("centres", "line"), ("line", "grid", "path", "given"), source=s,
-                    key=f"{prefix}.centres", error=_E)
+    rule = v.choice(tab.get("centres", "line"), CENTRE_RULES, source=s, key=f"{prefix}.centres", error=_E)
     nodes = whole(tab.get("nodes", 7), 1, 2000, s, f"{prefix}.nodes")
     boxes = []
     for key, default in (("q_box", (-1.5, 1.5)), ("dq_box", (-1.5, 1.5))):
@@ -239,9 +172,21 @@ def rbf_options(tab: Any, s: str) -> RBFOptions:
         raise _E("centres = 'given' needs both centres_q and centres_z", source=s, key=f"{prefix}.centres")
     if rule != "given" and (given["centres_q"] is not None or given["centres_z"] is not None):
         raise _E(f"given centres go with centres = 'given', not {rule!r}", source=s, key=f"{prefix}.centres")
-    if rule == "grid" and nodes**6 > MAX_GRID_NODES:  # z = [q; q̇] has 6 inputs on a 3-joint arm
+    if rule == "grid" and nodes**6 > MAX_GRID_NODES:  # z = [q; q̇] has 6 inputs on 3 joints (more on more)
         raise _E(f"a grid of {nodes} per input is {nodes}^6 = {nodes**6:,} nodes on z = [q; q̇]; at most "
                  f"{MAX_GRID_NODES:,} (nodes <= {int(MAX_GRID_NODES ** (1 / 6))})", source=s, key=f"{prefix}.nodes")
+    initial = v.choice(tab.get("initial", "zero"), ("zero", "fit", "file"), source=s, key=f"{prefix}.initial", error=_E)
+    weights = tab.get("weights")
+    if (initial == "file") != (weights is not None):
+        raise _E("initial = 'file' and weights = 'FILE' go together", source=s,
+                 key=f"{prefix}.{'weights' if initial == 'file' else 'initial'}")
+    if weights is not None:
+        if not isinstance(weights, str) or not weights:
+            raise _E(f"must be a file name, got {weights!r}", source=s, key=f"{prefix}.weights")
+        path = Path(weights) if base_dir is None else files.resolved(base_dir / weights)
+        if files.kind(path) != "file":
+            raise _E(f"file not found: {files.describe(path)}", source=s, key=f"{prefix}.weights")
+        weights = str(path)
     return RBFOptions(
         centres=rule, nodes=nodes, q_box_rad=boxes[0], dq_box_rad_s=boxes[1],
         width_rule=v.choice(tab.get("width_rule", "fixed"), ("fixed", "spacing"), source=s,
@@ -251,8 +196,11 @@ def rbf_options(tab: Any, s: str) -> RBFOptions:
         width_factor=v.real(tab.get("width_factor", 1.0), source=s, key=f"{prefix}.width_factor", error=_E,
                             minimum=0.0, strict_minimum=True),
         centres_q=given["centres_q"], centres_z=given["centres_z"],
-        initial=v.choice(tab.get("initial", "zero"), ("zero", "fit"), source=s, key=f"{prefix}.initial", error=_E),
-        fit_samples=whole(tab.get("fit_samples", 2000), 10, 100_000, s, f"{prefix}.fit_samples"))
+        initial=initial, fit_samples=whole(tab.get("fit_samples", 2000), 10, 100_000, s, f"{prefix}.fit_samples"),
+        c_form=v.choice(tab.get("c_form", "z"), C_FORMS, source=s, key=f"{prefix}.c_form", error=_E),
+        c_nodes=whole(tab.get("c_nodes", 2), 1, 2000, s, f"{prefix}.c_nodes"),
+        box_margin=v.real(tab.get("box_margin", 0.1), source=s, key=f"{prefix}.box_margin", error=_E, minimum=0.0),
+        weights=weights)
 
 
 def sensor(tab: Mapping[str, Any], s: str) -> SensorFaults:

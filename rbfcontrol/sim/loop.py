@@ -5,7 +5,9 @@ Per control period dt (1 kHz by default), at t_k = k dt (:class:`ClosedLoop`):
 
 1. measure q, q̇ → x, ẋ = J q̇ (eq. 2), the contact force F_e (eq. 25) through the sensor model;
 2. impedance model (eq. 16): x_d, ẋ_d and ẍ_d from x_c(t_k) and the measured F_e;
-3. controller (eq. 21) → F_x, joint torque τ = Jᵀ F_x (eq. 4), held over the period (zero-order hold);
+3. controller (eq. 21) → F_x, joint torque τ = Jᵀ F_x (eq. 4), plus on a redundant arm the posture task
+   through the null space, τ = Jᵀ F_x + Nᵀ τ₀ (:mod:`rbfcontrol.control.posture`), held over the period
+   (zero-order hold);
 4. log the row (and Pinocchio's true D_x, C_x, G_x beside the learned ones);
 5. plant (:mod:`rbfcontrol.sim.plant`): RK4 or Euler on Pinocchio's ABA with the wall's reaction, in
    ``timing.substeps`` steps;
@@ -19,34 +21,28 @@ scenario schema: :func:`rbfcontrol.scenario.build.build` assembles a loop from a
 
 from __future__ import annotations
 
-import math
-import signal
-import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Protocol
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..control.controllers import Controller, ExactController, Measurement, RBFAdaptiveController
+from ..control.controllers import Controller, Measurement, RBFAdaptiveController
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
-from ..control.kernels import impedance_advance, impedance_outputs
+from ..control.posture import PostureTask
 from ..errors import SingularityError
+from ..model.operational import check_jacobian
 from ..model.robot import Robot
+from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, add_payload
-from .trajectories import Spiral
+from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: A run stops when the joint rates' norm exceeds this [rad/s], the tracking error exceeds MAX_ERROR_M
-#: [m] or the adaptive weights' norm exceeds MAX_WEIGHT_NORM [-] (a drifting or diverging adaptive law).
-MAX_JOINT_RATE_RAD_S = 100.0
-MAX_ERROR_M = 1.0
-MAX_WEIGHT_NORM = 1.0e6
 PROGRESS_EVERY = 200  # steps between progress callbacks
 
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
@@ -79,7 +75,7 @@ class SampledReference:
     ddx_m_s2: FloatArray
 
     @classmethod
-    def of(cls, reference: Spiral, timing: Timing) -> SampledReference:
+    def of(cls, reference: Reference, timing: Timing) -> SampledReference:
         """Sample ``reference`` (anything with ``evaluate_many(t_s)``) at every control instant."""
         return cls(*reference.evaluate_many(np.arange(timing.steps + 1, dtype=float) * timing.dt_s))
 
@@ -104,33 +100,7 @@ class LoopRun:
     stopped: str | None
     steps_done: int
     loop_seconds: float
-
-
-class _Diverged(Exception):
-    pass
-
-
-class _InterruptFlag:
-    """Ctrl-C (SIGINT) during the loop sets a flag that the loop reads between steps, instead of raising
-    KeyboardInterrupt wherever the signal lands: inside a compiled kernel's call back into Python that
-    would surface as a SystemError with a half-written step. Off the main thread (where signal handlers
-    cannot be set) Ctrl-C raises KeyboardInterrupt as usual."""
-
-    def __init__(self) -> None:
-        self.raised = False
-        self._previous: Any = None
-
-    def _handler(self, signum: int, frame: Any) -> None:
-        self.raised = True
-
-    def __enter__(self) -> _InterruptFlag:
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+    snapshots: list[tuple[float, FloatArray]] = field(default_factory=list)  # (t [s], the networks' weights)
 
 
 class ClosedLoop:
@@ -149,22 +119,34 @@ class ClosedLoop:
         timing: control period, number of periods, plant steps per period.
         start: the state at t = 0.
         payload: a point mass attached at the tip mid-run, or None.
+        posture: the posture task of a redundant arm (n > 3), or None.
         log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for the learned-vs-true log (the
             ``exact`` controller needs them anyway).
     """
 
     def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
-                 start: StartState, *, payload: Payload | None = None, log_true_matrices: bool = True) -> None:
+                 start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
+                 log_true_matrices: bool = True) -> None:
+        from ..control import kernels  # numba loads with the first loop, not with the package
+
+        self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         self.robot = robot
+        self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
+        self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.ctrl, self.kind = controller, controller.name
         self.wall = wall
-        self.need_true = log_true_matrices or isinstance(controller, ExactController)
+        self.log_true = log_true_matrices
+        #: the true matrices inside the loop only where the control law needs them (a controller whose
+        #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true
+        #: log gets them after the run, in one pass (:meth:`finish`)
+        self.true_in_loop = controller.needs_true_matrices or self.posture is not None
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant = plant
         self.sensor = sensor
         self.payload = payload
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
+        self._inertia_before_payload: pin.Inertia | None = None  # the carrying body's, kept for _true_after_run
         self.timing = timing
         self.dt = dt = timing.dt_s
         self.steps = steps = timing.steps
@@ -200,8 +182,10 @@ class ClosedLoop:
         model, data, fid = robot.model, robot.data, robot.ee_id
         t = k * self.dt
         if k == self.payload_step and self.payload is not None:
+            joint = robot.model.frames[fid].parentJoint
+            self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
-        pin.computeJointJacobians(model, data, q)
+        pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
         x = pin.updateFramePlacement(model, data, fid).translation.copy()
         jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
         dx = jac @ dq
@@ -209,27 +193,33 @@ class ClosedLoop:
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
         # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
-        x_d, dx_d, ddx_d = impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
+        x_d, dx_d, ddx_d = self._impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
                                              self.inv_m, self.b_m, self.k_m)
-        true = None
-        if self.need_true:
-            true = robot.workspace_dynamics_unchecked(q, dq, jac)
+        true = ops = None
+        if self.true_in_loop:
+            ops = robot.operational_space_unchecked(q, dq, jac)
+            true = (ops.lam, ops.mu, ops.p)
+        else:
+            check_jacobian(jac, robot.max_condition)  # the singularity guard, without the dynamics
         ctrl = self.ctrl
         f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                      true_matrices=true), x_d, dx_d, ddx_d)
         tau = jac.T @ f_x
+        if self.posture is not None and ops is not None:
+            tau = self.posture.joint_torque(jac, tau, q, dq, ops)
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
         log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
-        if true is not None:
+        if self.log_true:
             mats = self.mats
-            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
+            if true is not None:
+                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
             if (learned := ctrl.learned_matrices()) is not None:
                 mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
         if self.is_rbf:
             log["weight_norm"][k] = wnorm = ctrl.weight_norm()  # type: ignore[attr-defined]
             if not wnorm < MAX_WEIGHT_NORM:
-                raise _Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
-        _guard(q, dq, x, x_d, f_x)
+                raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
+        guard(q, dq, x, x_d, f_x)
         self.f_e, self.x, self.x_d = f_e, x, x_d
         return tau
 
@@ -239,29 +229,36 @@ class ClosedLoop:
         for _ in range(self.substeps):
             q, dq = step(q, dq, tau, h)
         self.q, self.dq = q, dq
-        self.eps = impedance_advance(self.phi, self.gam, self.eps, self.f_e)
+        self.eps = self._impedance_advance(self.phi, self.gam, self.eps, self.f_e)
         self.ctrl.advance(self.dt)
 
     def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,
-            observer_period_s: float = 0.04) -> LoopRun:
+            observer_period_s: float = 0.04, snapshot_period_s: float | None = None) -> LoopRun:
         """Step the loop to the end, or until it stops (module docstring).
 
         Args:
             progress: called as ``progress(steps_done, steps_total)`` every ``PROGRESS_EVERY`` steps.
             observer: called as ``observer(t_s, q_rad, x_m, x_d_m, f_e_n)`` every ``observer_period_s`` [s]
                 of simulated time, with the state at t_k (e.g. a live viewer).
+            snapshot_period_s: keep a copy of a learning controller's weights (its ``networks.flat``) every so
+                many seconds [s] of simulated time, and at the end (for learning curves); None: none.
         """
         steps, dt = self.steps, self.dt
         observer_every = max(1, round(observer_period_s / dt))
+        flat = getattr(getattr(self.ctrl, "networks", None), "flat", None)
+        snapshot_every = max(1, round(snapshot_period_s / dt)) if snapshot_period_s and flat is not None else 0
+        snapshots: list[tuple[float, FloatArray]] = []
         control, advance = self.control, self.advance
         stopped: str | None = None
         k = 0
-        with _InterruptFlag() as interrupt:
+        with InterruptFlag() as interrupt:
             loop_start = time.perf_counter()
             try:
                 for k in range(steps):
                     if interrupt.raised:
                         raise KeyboardInterrupt
+                    if snapshot_every and k % snapshot_every == 0:
+                        snapshots.append((k * dt, flat.copy()))  # type: ignore[union-attr]
                     tau = control(k)
                     if observer is not None and k % observer_every == 0:  # the state at t_k, before the step
                         observer(k * dt, self.q, self.x, self.x_d, self.f_e)
@@ -269,40 +266,48 @@ class ClosedLoop:
                     if progress is not None and k % PROGRESS_EVERY == 0:
                         progress(k, steps)
                 k = steps
-            except (SingularityError, _Diverged) as err:
+            except (SingularityError, Diverged) as err:
                 stopped = f"stopped at t = {k * dt:.3f} s: {err}"
             except KeyboardInterrupt:
                 stopped = f"interrupted at t = {k * dt:.3f} s"
         if progress is not None:
             progress(k, steps)
         done = k if stopped else steps
-        return self.finish(done, stopped, time.perf_counter() - loop_start)
+        if snapshot_every:
+            snapshots.append((done * dt, flat.copy()))  # type: ignore[union-attr]
+        out = self.finish(done, stopped, time.perf_counter() - loop_start)
+        out.snapshots = snapshots
+        return out
+
+    def _true_after_run(self, q_log: FloatArray, dq_log: FloatArray, mats: dict[str, FloatArray]) -> None:
+        """Pinocchio's D_x, C_x, G_x at every logged state, as the loop would have computed them (the same
+        calls at the same states: the same numbers)."""
+        robot = self.robot
+        model, data, fid = robot.model, robot.data, robot.ee_id
+        joint = model.frames[fid].parentJoint
+        before, after = self._inertia_before_payload, model.inertias[joint].copy()
+        for k, (q, dq) in enumerate(zip(q_log, dq_log, strict=True)):
+            if before is not None and k in (0, self.payload_step):  # the plant as it was at step k
+                model.inertias[joint] = before if k < self.payload_step else after
+            pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
+            jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+            try:
+                ops = robot.operational_space_unchecked(q, dq, jac)
+            except SingularityError:
+                continue
+            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ops.lam, ops.mu, ops.p
+        model.inertias[joint] = after
 
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
         """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
         ``err_*`` = ‖learned − true‖_F and ``rel_err_*`` = that / ‖true‖_F (NaN where nothing is learned)."""
         log = {key: val[:done] for key, val in self.log.items()}
         mats = {key: val[:done] for key, val in self.mats.items()}
+        if self.log_true and not self.true_in_loop:
+            self._true_after_run(log["q"], log["dq"], mats)
         for name in ("Dx", "Cx", "Gx"):
             axes = (1, 2) if name != "Gx" else (1,)
             log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))
             log[f"rel_err_{name}"] = log[f"err_{name}"] / np.maximum(np.sqrt(np.sum(mats[name] ** 2, axis=axes)),
                                                                        1e-12)
         return LoopRun(log=log, matrices=mats, stopped=stopped, steps_done=done, loop_seconds=loop_seconds)
-
-
-def _guard(q: FloatArray, dq: FloatArray, x: FloatArray, x_d: FloatArray, f_x: FloatArray) -> None:
-    """Stop on a non-finite or runaway state or command, naming the quantity. One cheap test per
-    step (NaN fails every comparison); the diagnosis only when it fails."""
-    err = x_d - x
-    if (dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2 and err.dot(err) < MAX_ERROR_M**2
-            and math.isfinite(q.dot(q) + f_x.dot(f_x))):
-        return
-    for name, value in (("joint angles q", q), ("joint rates dq", dq), ("command F_x", f_x),
-                        ("impedance trajectory x_d", x_d)):
-        if not np.all(np.isfinite(value)):
-            raise _Diverged(f"{name} became non-finite")
-    if not dq.dot(dq) < MAX_JOINT_RATE_RAD_S**2:
-        raise _Diverged(f"the joint rates' norm |dq| exceeded {MAX_JOINT_RATE_RAD_S:g} rad/s "
-                        f"(dq = {np.round(dq, 2).tolist()} rad/s)")
-    raise _Diverged(f"the tracking error |x_d - x| = {np.linalg.norm(err):.3g} m exceeded {MAX_ERROR_M:g} m")

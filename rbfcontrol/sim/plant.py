@@ -17,7 +17,6 @@ import pinocchio as pin
 
 from ..control.environment import Wall
 from ..model.robot import Robot
-from .kernels import rk4_combine
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -57,6 +56,8 @@ class Payload:
 def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: FloatArray, dq: FloatArray,
              tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
     """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held."""
+    from .kernels import rk4_combine  # numba loads with the first step, not with the package
+
     half = 0.5 * h
     a1 = accel(q, dq, tau)
     v2 = dq + half * a1
@@ -78,6 +79,7 @@ class Plant:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
+        self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.has_wall = wall is not None and wall.stiffness_n_m > 0
         self.normal = wall.normal_array if wall is not None else np.zeros(3)
         self.wall_pos = wall.position_m if wall is not None else 0.0
@@ -85,8 +87,11 @@ class Plant:
         self.rk4 = integrator == "rk4"
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall."""
+        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
+        joint angles [rad], mapped to Pinocchio's configuration for continuous joints)."""
         model, data = self.model, self.data
+        if self.config is not None:
+            q = self.config(q)
         if self.has_wall:
             pin.forwardKinematics(model, data, q)
             depth = self.normal.dot(pin.updateFramePlacement(model, data, self.fid).translation) - self.wall_pos
@@ -126,7 +131,7 @@ def contact_step(robot: Robot, wall: Wall | None, q_path: FloatArray) -> Contact
     masses = []
     for q in q_path[:: max(1, len(q_path) // 200)]:
         jac = robot.jacobian_unchecked(q)
-        mass = pin.crba(robot.model, robot.data, q)
+        mass = pin.crba(robot.model, robot.data, robot.config(q))
         masses.append(1.0 / float(n @ jac @ np.linalg.solve(mass, jac.T @ n)))
     m_n = min(masses)
     omega = math.sqrt(wall.stiffness_n_m / m_n)

@@ -2,8 +2,7 @@
 
 What is drawn (meshcat paths under ``/meshcat/rbfcontrol``):
 
-- the arm, from the visuals of its URDF (``pin.buildGeomFromUrdfString``) loaded by Pinocchio's
-  ``MeshcatVisualizer``;
+- the arm, from the geometry of its URDF (``Robot.geometry``), drawn by :mod:`.arm`;
 - the wall (eq. 25) as a translucent slab 1 cm thick, its face on the wall surface, sized to the paths;
 - the reference x_c (grey), impedance x_d (blue) and actual x (red) paths as lines [m], one point per
   ``PATH_STEP_S`` = 10 ms of simulated time, in the colours of the figures, with a marker at each one's
@@ -60,6 +59,7 @@ _GRID_STEP_M = 0.25  # [m] spacing of the floor grid
 _CAMERA_DIRECTION = np.array([1.0, -1.0, 0.7])  # from the scene centre, world axes: front right, above
 _CAMERA_BACKOFF = 0.8  # [-] distance / (radius / sin(fov/2)): the scene's bounding sphere fills the view
 _CAMERA_DROP = 0.2  # [-] of the scene's radius: aim below its centre, clear of the page's caption
+_CAMERA_MARGIN_M = 0.25  # [m] added to the radius of the joints' and paths' bounding sphere: the links' bodies
 _CAMERA_FOV_DEG = 75.0  # meshcat's default camera
 #: What a log must hold to be drawn (a run's log always does): times [s] rising by at least MIN_LOG_STEP_S,
 #: positions [m] within MAX_SCENE_M of the origin, forces [N] below MAX_FORCE_N, all finite.
@@ -162,17 +162,13 @@ class Scene:
     """
 
     def __init__(self, vis: meshcat.Visualizer, robot: Robot, wall: Wall | None, paths: Mapping[str, FloatArray],
-                 force_scale: float, seen: FloatArray) -> None:
-        import pinocchio as pin
-        from pinocchio.visualize import MeshcatVisualizer
+                 force_scale: float, seen: FloatArray, meshes: str = "visual") -> None:
+        from .arm import ArmGeometry
 
-        self.vis, self.force_scale = vis, force_scale
+        self.vis, self.force_scale, self.robot = vis, force_scale, robot
         self.root = vis[ROOT]
         self.fallback_axis = wall.normal_array if wall is not None else np.array([1.0, 0.0, 0.0])
-        visual_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf_xml, pin.GeometryType.VISUAL)
-        self.arm = MeshcatVisualizer(robot.model, None, visual_model)
-        self.arm.initViewer(viewer=vis)
-        self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
+        self.arm = ArmGeometry(vis, f"{ROOT}/arm", robot, _geometry(robot, meshes))
         points = np.vstack([p for p in paths.values() if len(p)] or [np.zeros((1, 3))])
         if wall is not None:
             self._wall(wall, points)
@@ -209,7 +205,7 @@ class Scene:
         meshcat 0.3's orbit controls turn about the world origin, so the scene (and meshcat's axes
         with it) is shifted to put its centre there."""
         low, high = points.min(axis=0), points.max(axis=0)
-        radius = max(0.5 * float(np.linalg.norm(high - low)), 0.5)
+        radius = max(0.5 * float(np.linalg.norm(high - low)), 0.5) + _CAMERA_MARGIN_M
         centre = 0.5 * (low + high) - np.array([0.0, 0.0, _CAMERA_DROP * radius])
         for node in (ROOT, "/Axes"):
             self.vis[node].set_transform(_translation(-centre))
@@ -242,11 +238,7 @@ class Scene:
         """Place the arm at q [rad], the markers at x, x_d, x_c [m] and the arrow of F_e [N]."""
         vis = self.vis if target is None else target
         root = vis[ROOT]
-        self.arm.viewer = vis  # MeshcatVisualizer.display writes through .viewer
-        try:
-            self.arm.display(np.asarray(q, dtype=float))
-        finally:
-            self.arm.viewer = self.vis
+        self.arm.pose(vis, q)
         for key, p in (("ref", x_c), ("imp", x_d), ("act", x)):
             root[f"{key}_point"].set_transform(_translation(p))
         magnitude = float(np.linalg.norm(f_e))
@@ -266,6 +258,17 @@ class Scene:
         root["force/head"].set_transform(_translation([0.0, length + 0.5 * _HEAD_LENGTH_M, 0.0]))
 
 
+def _geometry(robot: Robot, meshes: str) -> Any:
+    """The arm's geometry to draw: ``visual``, or ``compact``: the URDF's collision meshes where its visuals
+    are mesh files (a real arm's visual meshes weigh megabytes in a self-contained page; its collision
+    meshes a few hundred kB) and it has collision geometry, else the visuals."""
+    visual = robot.geometry("visual")
+    if meshes != "compact" or not any(g.meshPath for g in visual.geometryObjects):
+        return visual
+    collision = robot.geometry("collision")
+    return collision if len(collision.geometryObjects) else visual
+
+
 def frame_rows(t_s: FloatArray) -> tuple[npt.NDArray[np.intp], float]:
     """Indices of the logged rows (times ``t_s`` [s]) shown as frames, and the frame rate [1/s] they give:
     every ``step``-th row, ``step`` the whole number of log steps nearest to 1 / ``FRAME_RATE_HZ``."""
@@ -280,13 +283,14 @@ def joint_positions(robot: Robot, q_rad: FloatArray) -> FloatArray:
 
     model, data, out = robot.model, robot.model.createData(), [np.zeros((1, 3))]
     for q in q_rad:
-        pin.forwardKinematics(model, data, q)
+        pin.forwardKinematics(model, data, robot.config(np.asarray(q, dtype=float)))
         out.append(np.array([m.translation for m in data.oMi[1:]]))
         out.append(pin.updateFramePlacement(model, data, robot.ee_id).translation[None, :].copy())
     return np.vstack(out)
 
 
-def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool) -> tuple[Scene, float]:
+def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool, meshes: str = "visual"
+                ) -> tuple[Scene, float]:
     """Draw ``run`` on ``vis`` (static parts, first pose, and the animation if ``animate``).
 
     Returns the scene and the arrow scale [N/m]."""
@@ -298,7 +302,7 @@ def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool) -> tu
     rows, fps = frame_rows(t)
     arrow_tips = log["x"][rows] + log["F_e"][rows] / scale
     scene = Scene(vis, run.robot, run.wall, paths, scale,
-                  np.vstack((joint_positions(run.robot, log["q"][rows]), arrow_tips)))
+                  np.vstack((joint_positions(run.robot, log["q"][rows]), arrow_tips)), meshes)
     scene.pose(log["q"][0], log["x"][0], log["x_d"][0], log["x_c"][0], log["F_e"][0])
     if animate:
         anim = Animation(default_framerate=fps)
