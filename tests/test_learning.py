@@ -173,7 +173,7 @@ def test_a_warm_start_from_a_model_file_starts_from_its_weights(short_rbf_run: R
 
 @pytest.mark.parametrize(("content", "message"), [
     (None, "file not found"),
-    (b"not a zip at all", "is not an npz model file"),
+    (b"not a zip at all", "is not an npz file"),
     ("arm", "is a model of 'other_arm'"),
     ("shape", "do not fit layers"),
 ])
