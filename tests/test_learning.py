@@ -173,7 +173,7 @@ def test_a_warm_start_from_a_model_file_starts_from_its_weights(short_rbf_run: R
 
 @pytest.mark.parametrize(("content", "message"), [
     (None, "file not found"),
-    (b"not a zip at all", "is not an npz model file"),
+    (b"not a zip at all", "is not an npz file"),
     ("arm", "is a model of 'other_arm'"),
     ("shape", "do not fit layers"),
 ])
@@ -204,7 +204,7 @@ def test_multisine_velocity_and_acceleration_are_its_derivatives(rng: np.random.
     ref = MultiSine((1.0, 1.0, 0.2), 0.7, (1, 2, 5), tuple(map(tuple, rng.uniform(0, 0.1, (3, 3)))),
                     tuple(map(tuple, rng.uniform(0, 6, (3, 3)))))
     for t in rng.uniform(0, 20, 10):
-        _pos, vel, acc = ref.evaluate(float(t))
+        _, vel, acc = ref.evaluate(float(t))
         fd_v = (ref.evaluate(t + FD_STEP_S)[0] - ref.evaluate(t - FD_STEP_S)[0]) / (2 * FD_STEP_S)
         fd_a = (ref.evaluate(t + FD_STEP_S)[1] - ref.evaluate(t - FD_STEP_S)[1]) / (2 * FD_STEP_S)
         np.testing.assert_allclose(vel, fd_v, atol=1e-8)

@@ -25,9 +25,11 @@ from typing import Any
 
 from .._version import __version__
 from ..errors import InputError
-from ..files import read_run_log
+from ..files import read_run_log, read_text
 
 MANIFEST = "run.json"
+#: Size bound [bytes] of a manifest: a run's dozen file names take a few hundred bytes.
+MAX_MANIFEST_BYTES = 2**20
 #: Every file a run may write, relative to its folder (``figures/*.png`` as a pattern).
 OUTPUT_NAMES = ("scenario.toml", "robot.urdf", "robot_dh.toml", "initial_model.npz", "log.npz", "metrics.json",
                 "model.npz", "viewer.html", "figures/*.png")
@@ -78,11 +80,12 @@ def _previous_run(folder: Path, where: str) -> tuple[str | None, str | None, lis
     manifest = folder / MANIFEST
     if manifest.exists():
         try:
-            data: Any = json.loads(manifest.read_text())
+            data: Any = json.loads(read_text(manifest, error=InputError, max_bytes=MAX_MANIFEST_BYTES,
+                                             what="run manifest"))
             # an interrupted write (``complete`` false) is cleaned by the names a run writes
             files = [str(f) for f in data["files"]] if data.get("complete", True) else _expected(folder)
             return str(data["scenario"]), str(data["controller"]), [*files, MANIFEST]
-        except (OSError, ValueError, KeyError, TypeError) as err:
+        except (ValueError, KeyError, TypeError, RecursionError) as err:  # InputError is a ValueError
             raise InputError(f"its {MANIFEST} is unreadable ({err}); nothing was written", source=where) from err
     if (folder / "log.npz").is_file():  # written before manifests: the log's meta names the run
         try:

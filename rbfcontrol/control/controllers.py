@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from .kernels import rbf_control_step
 from .laws import Law, PeriodSample, PredictionGains
 from .networks import RBFNetworks
 
@@ -38,7 +37,8 @@ class Measurement:
         q_rad, dq_rad_s: joint angles [rad] and rates [rad/s] (n,).
         x_m, dx_m_s: end-effector position [m] and velocity [m/s] (3,).
         f_e_n: measured contact force F_e [N] (3,), robot on environment.
-        true_matrices: Pinocchio's (D_x, C_x, G_x) at (q, q̇) when the simulator computed them.
+        true_matrices: Pinocchio's (D_x, C_x, G_x) at (q, q̇) when the simulator computed them (always for a
+            controller whose ``needs_true_matrices`` is True, otherwise None).
     """
 
     t_s: float
@@ -96,6 +96,9 @@ class Controller:
 
     name = "pd"
     learns = False
+    #: the closed loop hands this controller Pinocchio's (D_x, C_x, G_x) in ``Measurement.true_matrices``
+    #: every period (a cost in the 1 kHz loop: only controllers that read them ask)
+    needs_true_matrices = False
 
     def __init__(self, gains: Gains) -> None:
         self.gains = gains
@@ -124,10 +127,12 @@ class ExactController(Controller):
     """Eq. (21) with Pinocchio's true D_x, C_x, G_x (the simulator supplies them)."""
 
     name = "exact"
+    needs_true_matrices = True
 
     def model_terms(self, meas: Measurement, err: _Errors) -> FloatArray:
         if meas.true_matrices is None:
-            raise RuntimeError("the exact controller needs the true workspace matrices in the measurement")
+            raise RuntimeError("the exact controller needs the true workspace matrices in the measurement "
+                           "(needs_true_matrices = True)")
         dx, cx, gx = meas.true_matrices
         return dx @ err.ddx_r + cx @ err.dx_r + gx
 
@@ -177,6 +182,9 @@ class RBFAdaptiveController(Controller):
     def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks, law: Law | None = None
                  ) -> None:
         super().__init__(gains)
+        from .kernels import rbf_control_step  # numba loads with the first controller, not with the package
+
+        self._step = rbf_control_step
         self.adaptation = adaptation
         self.networks = networks
         self.law = law if law is not None else Law(networks, PredictionGains())
@@ -201,7 +209,7 @@ class RBFAdaptiveController(Controller):
             self.law.observe(PeriodSample.between(last.q_rad, last.dq_rad_s, last.dx_m_s, last.f_e_n, meas.q_rad,
                                                   meas.dq_rad_s, meas.dx_m_s, meas.f_e_n, f_x, dt), dt)
         rd, rc, rg = self._rate_views
-        rbf_control_step(meas.q_rad, meas.dq_rad_s, meas.x_m, meas.dx_m_s, x_d, dx_d, ddx_d, meas.f_e_n,
+        self._step(meas.q_rad, meas.dq_rad_s, meas.x_m, meas.dx_m_s, x_d, dx_d, ddx_d, meas.f_e_n,
                          g.lambda_1_s, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s,
                          net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
                          net.c.layer.neg_half_inv_b2, net.d.weights, net.c.weights, net.g.weights,

@@ -14,7 +14,6 @@ form of Ĉ_x). With ξ_l(u) = exp(-‖u - c_l‖² / (2 b_l²)):
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .. import files
 from ..errors import InputError, ModelFileError
 from .networks import C_FORMS, RBFNetworks
 from .rbf import GaussianLayer
@@ -77,7 +77,7 @@ class LearnedModel:
         arrays = _read(path, where)
         try:
             meta = json.loads(str(arrays.pop("meta")))
-        except (KeyError, ValueError) as err:
+        except (KeyError, ValueError, RecursionError) as err:  # RecursionError: JSON nested too deeply
             raise ModelFileError("has no JSON 'meta' (not a model.npz of rbfcontrol?)", source=where) from err
         if not isinstance(meta, dict) or meta.get("format") != FORMAT or meta.get("c_form") not in C_FORMS:
             raise ModelFileError(f"'meta' does not name the format {FORMAT!r} and a Ĉ_x form", source=where)
@@ -122,12 +122,5 @@ class LearnedModel:
 
 
 def _read(path: Path, where: str) -> dict[str, np.ndarray]:
-    if not path.is_file():
-        raise ModelFileError("file not found" if not path.exists() else "is not a file", source=where)
-    if path.stat().st_size > MAX_FILE_BYTES:
-        raise ModelFileError(f"is larger than {MAX_FILE_BYTES // 2**20} MiB", source=where)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: np.asarray(data[k]) for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as err:
-        raise ModelFileError(f"is not an npz model file ({type(err).__name__}: {err})", source=where) from err
+    """The arrays of a model file, through the package's one way in for files (no pickles, bounded size)."""
+    return files.read_npz(path, error=ModelFileError, what="model file", max_bytes=MAX_FILE_BYTES, source=where)

@@ -18,21 +18,25 @@ is raised instead of huge numbers.
 
 from __future__ import annotations
 
-import math
+import contextlib
+import os
+import sys
+import tempfile
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from .. import files
 from ..errors import PhysicallyImplausibleInertia, TooFewJointsError, UnknownNameError, URDFError
 from ..validate import finite_array
+from . import joint_limits
 from .dh import DHTable
 from .loaders import example_robot_data_urdf, reduce
 from .operational import OperationalSpace, operational_space_matrices
-from .urdf import UNLIMITED_RANGE_RAD, dh_to_urdf
 from .urdf_check import check_urdf
 
 FloatArray = npt.NDArray[np.float64]
@@ -60,12 +64,24 @@ class Robot:
     def __init__(self, urdf_xml: str, ee_frame: str = "ee", *, locked_joints: Mapping[str, float] | None = None,
                  package_dirs: tuple[str, ...] = (), max_condition: float = MAX_CONDITION,
                  source: str = "<URDF>") -> None:
+        files.check_text(urdf_xml, source=source, error=URDFError, max_bytes=files.MAX_URDF_BYTES)
         locked = dict(locked_joints or {})
         check_urdf(urdf_xml, source=source, locked=locked)
-        try:
-            full = pin.buildModelFromXML(urdf_xml)
-        except (RuntimeError, ValueError) as err:
-            raise URDFError(f"Pinocchio refused it ({err})", source=source) from err
+        with _native_stderr() as parser_said:
+            try:
+                full = pin.buildModelFromXML(urdf_xml)
+            except (RuntimeError, ValueError) as err:
+                failure: Exception | None = err
+            else:
+                failure = None
+        said = [line.strip().removeprefix("Error:").strip() for line in parser_said[0].splitlines()
+                if line.strip() and not line.strip().startswith("at line")]  # urdfdom's messages, not its source
+        if failure is not None:  # its last messages say why it stopped
+            raise URDFError(f"Pinocchio refused it ({'; '.join([str(failure), *said[-3:]])})", source=source) \
+                from failure
+        if said:  # urdfdom went on past an element it could not parse (e.g. a visual's empty <geometry>)
+            warnings.warn(f"{source}: the URDF parser skipped what it could not read: {'; '.join(said[:2])}",
+                          UserWarning, stacklevel=2)
         self.model, self.locked_ids, self.locked_q_full = reduce(full, locked, source=source)
         self.full_model = full
         names = [f.name for f in self.model.frames]
@@ -76,7 +92,9 @@ class Robot:
         self.locked_joints = locked
         self.name: str = self.model.name
         self.ee_frame = ee_frame
-        self.ee_id: int = self.model.getFrameId(ee_frame)
+        # a link and a joint may share the name (getFrameId then raises): the link's (body) frame is meant
+        same = [i for i, f in enumerate(self.model.frames) if f.name == ee_frame]
+        self.ee_id: int = next((i for i in same if self.model.frames[i].type == pin.FrameType.BODY), same[0])
         self.max_condition = float(max_condition)
         self.data: pin.Data = self.model.createData()
         self.n: int = self.model.nv
@@ -86,7 +104,7 @@ class Robot:
         self.config_is_angles = bool(self.model.nq == self.n and not np.any(self._neutral))
         self.q_lower_rad, self.q_upper_rad = self._angle_limits()
         #: per degree of freedom, what set its limits (a URDF joint; a DH table's key: :meth:`from_dh`)
-        self.limit_sources: list[str] = [f"{source}: joint {name!r} <limit>" for name in self._dof_joint_names()]
+        self.limit_sources: list[str] = joint_limits.urdf_limit_sources(self.model, source)
         self.gravity_m_s2 = np.array(self.model.gravity.linear, dtype=float)
         self._check_mass_matrix(source)
 
@@ -96,14 +114,14 @@ class Robot:
                   locked_joints: Mapping[str, float] | None = None, package_dirs: tuple[str, ...] = (),
                   max_condition: float = MAX_CONDITION) -> Robot:
         """From a URDF file path or URDF text (``package_dirs`` default to the file's folder)."""
-        text = str(path_or_xml)
+        text = str(path_or_xml).lstrip("\ufeff")  # a byte-order mark left by a reader that kept it
         if text.lstrip().startswith("<"):
             return cls(text, ee_frame, locked_joints=locked_joints, package_dirs=package_dirs,
                        max_condition=max_condition, source="<URDF text>")
         path = Path(path_or_xml)
         return cls(_read(path), ee_frame, locked_joints=locked_joints,
-                   package_dirs=package_dirs or (str(path.resolve().parent),), max_condition=max_condition,
-                   source=str(path))
+                   package_dirs=package_dirs or (str(files.resolved(path).parent),), max_condition=max_condition,
+                   source=files.describe(path))
 
     @classmethod
     def from_example_robot_data(cls, name: str, ee_frame: str, *, locked_joints: Mapping[str, float] | None = None,
@@ -119,34 +137,21 @@ class Robot:
 
     @classmethod
     def from_dh(cls, table: DHTable, *, max_condition: float = MAX_CONDITION) -> Robot:
-        """From a DH table, through its generated URDF; gravity from the table."""
+        """From a DH table, through its generated URDF (cached: :mod:`rbfcontrol.model.urdf_cache`); gravity
+        from the table."""
+        from .urdf_cache import cached_dh_urdf
+
         with warnings.catch_warnings():  # the table has warned already when it was loaded
             warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
-            robot = cls(dh_to_urdf(table), "ee", source=f"DH table '{table.name}'", max_condition=max_condition)
+            robot = cls(cached_dh_urdf(table), "ee", source=f"DH table '{table.name}'", max_condition=max_condition)
         robot.set_gravity(table.gravity_m_s2)
-        lo, hi = (round(math.degrees(x)) for x in UNLIMITED_RANGE_RAD)
-        robot.limit_sources = [f"{table.source}: link[{i + 1}].{link.qlim_key}" if link.qlim_key else
-                               f"{table.source}: link[{i + 1}] gives no qlim_deg, so the URDF's [{lo}, {hi}]°"
-                               for i, link in enumerate(table.links)]
+        robot.limit_sources = joint_limits.dh_limit_sources(table)
         return robot
 
-    def _dof_joint_names(self) -> list[str]:
-        """The joint name of each degree of freedom."""
-        out = []
-        for joint, name in zip(self.model.joints[1:], list(self.model.names)[1:], strict=True):
-            out += [name] * joint.nv
-        return out
-
     def limit_violations(self, q_rad: FloatArray, tol_rad: float = 1e-9) -> list[str]:
-        """One line per joint of ``q_rad`` outside its limits: the joint, its value and limits [deg], and
-        what set them (:attr:`limit_sources`)."""
-        out = []
-        names = self._dof_joint_names()
-        for i, (q, lo, hi) in enumerate(zip(q_rad, self.q_lower_rad, self.q_upper_rad, strict=True)):
-            if q < lo - tol_rad or q > hi + tol_rad:
-                out.append(f"joint {i + 1} ({names[i]}) at {math.degrees(q):.1f}°, outside "
-                           f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}]° (set by {self.limit_sources[i]})")
-        return out
+        """One line per joint of ``q_rad`` outside its limits (:mod:`.joint_limits`, :attr:`limit_sources`)."""
+        return joint_limits.limit_violations(q_rad, self.q_lower_rad, self.q_upper_rad,
+                                             joint_limits.dof_joint_names(self.model), self.limit_sources, tol_rad)
 
     def require_task_joints(self) -> None:
         """Refuse an arm with fewer than 3 joints for the workspace (3-D position) task."""
@@ -284,9 +289,26 @@ class Robot:
         return operational_space_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
 
 
-def _read(path: Path) -> str:
-    """The text of a URDF file."""
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """Keep what compiled code writes on file descriptor 2 meanwhile out of the user's terminal (urdfdom
+    prints an "Error: ..." line for each element it cannot parse): the text is in the yielded list after."""
+    said: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
     try:
-        return path.read_text()
-    except OSError as err:
-        raise URDFError(f"cannot read ({err.strerror})", source=str(path)) from err
+        with tempfile.TemporaryFile() as capture:
+            os.dup2(capture.fileno(), 2)
+            try:
+                yield said
+            finally:
+                os.dup2(saved, 2)
+                capture.seek(0)
+                said.append(capture.read(4096).decode("utf-8", errors="replace"))
+    finally:
+        os.close(saved)
+
+
+def _read(path: Path) -> str:
+    """The text of a URDF file (through the package's one way in for files)."""
+    return files.read_text(path, error=URDFError, max_bytes=files.MAX_URDF_BYTES, what="URDF file")

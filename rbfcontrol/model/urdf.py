@@ -14,7 +14,6 @@ the slender-rod model along their DH segments, which are also drawn as cylinders
 
 from __future__ import annotations
 
-import math
 import warnings
 from pathlib import Path
 
@@ -23,11 +22,8 @@ import yourdfpy
 from lxml import etree
 
 from ..errors import PhysicallyImplausibleInertia
-from .dh import ROD_RADIUS_M, DHTable, FloatArray, rod_inertial, rot_x, rot_z, trans
+from .dh import ROD_RADIUS_M, UNLIMITED_RANGE_RAD, DHTable, FloatArray, rod_inertial, rot_x, rot_z, trans
 
-#: Joint range [rad] written for a joint the table gives no limits for. URDF "continuous" joints would
-#: become 2-coordinate (cos, sin) joints in Pinocchio, so every joint is "revolute" with a wide range.
-UNLIMITED_RANGE_RAD = (-2 * math.pi, 2 * math.pi)
 #: Effort [N m] and velocity [rad/s] limits written to satisfy the URDF schema; not used by the simulator.
 NOMINAL_EFFORT_NM, NOMINAL_VELOCITY_RAD_S = 1000.0, 10.0
 VISUAL_RADIUS_M = 0.03  # [m] radius of the cylinders drawn along the DH segments
@@ -156,11 +152,11 @@ def write_preset_urdfs(folder: str | Path, *, check: bool = False) -> list[str]:
             warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
             text = dh_to_urdf(DHTable.from_preset(name))
         path = folder / f"{name}.urdf"
-        if not path.exists() or path.read_text() != text:
+        if not path.exists() or path.read_bytes() != text.encode("utf-8"):  # bytes: any file compares
             changed.append(path.name)
             if not check:
                 folder.mkdir(parents=True, exist_ok=True)
-                path.write_text(text)
+                path.write_text(text, encoding="utf-8")
     return changed
 
 

@@ -15,6 +15,7 @@ mobile base) are refused. Every failure is a :class:`URDFError` naming the eleme
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from xml.etree import ElementTree
@@ -58,7 +59,10 @@ def _numbers(text: str | None, count: int, *, source: str, key: str, default: st
 def _origin(element: ElementTree.Element, source: str, key: str) -> None:
     origin = element.find("origin")
     if origin is not None:
-        _numbers(origin.get("xyz"), 3, source=source, key=f"{key}/origin@xyz", default="0 0 0")
+        xyz = _numbers(origin.get("xyz"), 3, source=source, key=f"{key}/origin@xyz", default="0 0 0")
+        if np.any(np.abs(xyz) > validate.MAX_LENGTH_M):
+            raise URDFError(f"must be within ±{validate.MAX_LENGTH_M:g} m, got {xyz.tolist()}", source=source,
+                            key=f"{key}/origin@xyz")
         _numbers(origin.get("rpy"), 3, source=source, key=f"{key}/origin@rpy", default="0 0 0")
 
 
@@ -159,7 +163,7 @@ def _joint(joint: ElementTree.Element, source: str, link_names: set[str], parent
         axis_el = joint.find("axis")
         axis = _numbers(axis_el.get("xyz") if axis_el is not None else None, 3, source=source,
                         key=f"{key}/axis@xyz", default="1 0 0")
-        if abs(float(np.linalg.norm(axis)) - 1.0) > AXIS_UNIT_TOLERANCE:
+        if abs(math.hypot(*axis) - 1.0) > AXIS_UNIT_TOLERANCE:  # hypot: no overflow warning at 1e300
             raise URDFError(f"axis must be a unit vector, got {axis.tolist()}", source=source, key=f"{key}/axis@xyz")
         limit = joint.find("limit")
         if limit is not None and jtype != "continuous":

@@ -42,8 +42,9 @@ def trajectory(tr: Mapping[str, Any], s: str) -> Reference:
             raise ScenarioError("required key is missing (kind = 'multisine')", source=s, key=f"trajectory.{key}")
     omega = _num(tr, "omega", 0.0, s, minimum=0.0, strict=True)
     harmonics = tr["harmonics"]
-    if (not isinstance(harmonics, list) or not harmonics or len(set(harmonics)) != len(harmonics)
-            or not all(isinstance(h, int) and not isinstance(h, bool) and 1 <= h <= MAX_HARMONIC for h in harmonics)):
+    if (not isinstance(harmonics, list) or not harmonics
+            or not all(isinstance(h, int) and not isinstance(h, bool) and 1 <= h <= MAX_HARMONIC for h in harmonics)
+            or len(set(harmonics)) != len(harmonics)):  # whole numbers first: a list in the list is unhashable
         raise ScenarioError(f"must be distinct whole numbers from 1 to {MAX_HARMONIC}, got {harmonics!r}", source=s,
                             key="trajectory.harmonics")
     amplitudes = _rows(tr["amplitudes"], len(harmonics), s, "amplitudes")

@@ -30,12 +30,12 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..control.controllers import Controller, ExactController, Measurement, RBFAdaptiveController
+from ..control.controllers import Controller, Measurement, RBFAdaptiveController
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
-from ..control.kernels import impedance_advance, impedance_outputs
 from ..control.posture import PostureTask
 from ..errors import SingularityError
+from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, add_payload
@@ -128,17 +128,25 @@ class ClosedLoop:
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True) -> None:
+        from ..control import kernels  # numba loads with the first loop, not with the package
+
+        self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         self.robot = robot
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.ctrl, self.kind = controller, controller.name
         self.wall = wall
-        self.need_true = log_true_matrices or isinstance(controller, ExactController)
+        self.log_true = log_true_matrices
+        #: the true matrices inside the loop only where the control law needs them (a controller whose
+        #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true
+        #: log gets them after the run, in one pass (:meth:`finish`)
+        self.true_in_loop = controller.needs_true_matrices or self.posture is not None
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant = plant
         self.sensor = sensor
         self.payload = payload
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
+        self._inertia_before_payload: pin.Inertia | None = None  # the carrying body's, kept for _true_after_run
         self.timing = timing
         self.dt = dt = timing.dt_s
         self.steps = steps = timing.steps
@@ -174,6 +182,8 @@ class ClosedLoop:
         model, data, fid = robot.model, robot.data, robot.ee_id
         t = k * self.dt
         if k == self.payload_step and self.payload is not None:
+            joint = robot.model.frames[fid].parentJoint
+            self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
         pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
         x = pin.updateFramePlacement(model, data, fid).translation.copy()
@@ -183,12 +193,14 @@ class ClosedLoop:
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
         # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
-        x_d, dx_d, ddx_d = impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
+        x_d, dx_d, ddx_d = self._impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
                                              self.inv_m, self.b_m, self.k_m)
         true = ops = None
-        if self.need_true or self.posture is not None:
+        if self.true_in_loop:
             ops = robot.operational_space_unchecked(q, dq, jac)
-            true = (ops.lam, ops.mu, ops.p) if self.need_true else None
+            true = (ops.lam, ops.mu, ops.p)
+        else:
+            check_jacobian(jac, robot.max_condition)  # the singularity guard, without the dynamics
         ctrl = self.ctrl
         f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                      true_matrices=true), x_d, dx_d, ddx_d)
@@ -197,9 +209,10 @@ class ClosedLoop:
             tau = self.posture.joint_torque(jac, tau, q, dq, ops)
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
         log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
-        if true is not None:
+        if self.log_true:
             mats = self.mats
-            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
+            if true is not None:
+                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
             if (learned := ctrl.learned_matrices()) is not None:
                 mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
         if self.is_rbf:
@@ -216,7 +229,7 @@ class ClosedLoop:
         for _ in range(self.substeps):
             q, dq = step(q, dq, tau, h)
         self.q, self.dq = q, dq
-        self.eps = impedance_advance(self.phi, self.gam, self.eps, self.f_e)
+        self.eps = self._impedance_advance(self.phi, self.gam, self.eps, self.f_e)
         self.ctrl.advance(self.dt)
 
     def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,
@@ -266,11 +279,32 @@ class ClosedLoop:
         out.snapshots = snapshots
         return out
 
+    def _true_after_run(self, q_log: FloatArray, dq_log: FloatArray, mats: dict[str, FloatArray]) -> None:
+        """Pinocchio's D_x, C_x, G_x at every logged state, as the loop would have computed them (the same
+        calls at the same states: the same numbers)."""
+        robot = self.robot
+        model, data, fid = robot.model, robot.data, robot.ee_id
+        joint = model.frames[fid].parentJoint
+        before, after = self._inertia_before_payload, model.inertias[joint].copy()
+        for k, (q, dq) in enumerate(zip(q_log, dq_log, strict=True)):
+            if before is not None and k in (0, self.payload_step):  # the plant as it was at step k
+                model.inertias[joint] = before if k < self.payload_step else after
+            pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
+            jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+            try:
+                ops = robot.operational_space_unchecked(q, dq, jac)
+            except SingularityError:
+                continue
+            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ops.lam, ops.mu, ops.p
+        model.inertias[joint] = after
+
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
         """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
         ``err_*`` = ‖learned − true‖_F and ``rel_err_*`` = that / ‖true‖_F (NaN where nothing is learned)."""
         log = {key: val[:done] for key, val in self.log.items()}
         mats = {key: val[:done] for key, val in self.mats.items()}
+        if self.log_true and not self.true_in_loop:
+            self._true_after_run(log["q"], log["dq"], mats)
         for name in ("Dx", "Cx", "Gx"):
             axes = (1, 2) if name != "Gx" else (1,)
             log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .. import files
 from .. import validate as v
 from ..errors import SweepSpecError, suggest_key
 from ..scenario.extends import scenario_names
@@ -113,7 +114,7 @@ class SweepSpec:
 def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a sweep spec file (module docstring), its scenario and every swept value."""
     path = Path(path)
-    data = v.load_toml(path, _E)
+    data = files.read_toml(path, _E)
     s = str(path)
     v.check_keys(data, SPEC_KEYS, source=s, prefix="", error=_E, required=("scenario",))
     given = [k for k in KINDS if k in data]
@@ -153,8 +154,8 @@ def _scenario_ref(value: Any, path: Path) -> str:
                  key="scenario")
     if value in scenario_names():
         return value
-    file = path.parent / value
-    if not file.is_file():
+    file = files.resolved(path.parent / value)
+    if files.kind(file) != "file":
         hint = suggest_key(value, scenario_names())
         raise _E(f"no built-in scenario or file {value!r}{hint} (a file is relative to the spec); built-in: "
                  f"{', '.join(scenario_names())}", source=str(path), key="scenario")

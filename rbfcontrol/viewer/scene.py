@@ -2,8 +2,7 @@
 
 What is drawn (meshcat paths under ``/meshcat/rbfcontrol``):
 
-- the arm, from the visuals of its URDF (``pin.buildGeomFromUrdfString``) loaded by Pinocchio's
-  ``MeshcatVisualizer``;
+- the arm, from the geometry of its URDF (``Robot.geometry``), drawn by :mod:`.arm`;
 - the wall (eq. 25) as a translucent slab 1 cm thick, its face on the wall surface, sized to the paths;
 - the reference x_c (grey), impedance x_d (blue) and actual x (red) paths as lines [m], one point per
   ``PATH_STEP_S`` = 10 ms of simulated time, in the colours of the figures, with a marker at each one's
@@ -62,6 +61,9 @@ _CAMERA_BACKOFF = 0.8  # [-] distance / (radius / sin(fov/2)): the scene's bound
 _CAMERA_DROP = 0.2  # [-] of the scene's radius: aim below its centre, clear of the page's caption
 _CAMERA_MARGIN_M = 0.25  # [m] added to the radius of the joints' and paths' bounding sphere: the links' bodies
 _CAMERA_FOV_DEG = 75.0  # meshcat's default camera
+#: What a log must hold to be drawn (a run's log always does): times [s] rising by at least MIN_LOG_STEP_S,
+#: positions [m] within MAX_SCENE_M of the origin, forces [N] below MAX_FORCE_N, all finite.
+MIN_LOG_STEP_S, MAX_SCENE_M, MAX_FORCE_N = 1e-9, 1e3, 1e9
 
 
 @dataclass(frozen=True)
@@ -89,20 +91,44 @@ class ViewedRun:
 
         log, meta = read_run_log(out_dir)
         missing = [k for k in ("t", "x_c", "x_d", "x", "F_e", "q") if k not in log]
-        if missing or not len(log.get("t", ())):
+        if missing or not log["t"].size:
             raise InputError(f"log.npz has no {', '.join(missing) or 'rows'} to show", source=str(out_dir))
         resolved = Path(out_dir) / "scenario.toml"
         scenario = Scenario.load(resolved) if resolved.is_file() else None
         for name in () if scenario is not None else (meta.get("scenario_source"), meta.get("scenario")):
-            if name:
+            if name and isinstance(name, str):
                 with contextlib.suppress(RbfControlError, OSError):
                     scenario = Scenario.load(name)
                     break
         if scenario is None:
             raise InputError(f"cannot find the run's scenario {meta.get('scenario_source')!r} to rebuild its arm",
                              source=str(out_dir))
-        return cls(make_robot(scenario), scenario.wall, log,
+        robot = make_robot(scenario)
+        log = drawable(log, robot.model.nq, str(out_dir))
+        return cls(robot, scenario.wall, log,
                    f"{meta.get('scenario', scenario.name)} · controller {meta.get('controller', '?')}")
+
+
+def drawable(log: Mapping[str, np.ndarray], nq: int, source: str) -> dict[str, FloatArray]:
+    """The log with its drawn arrays as float64, or refused if they are not what a run writes: ``t`` (N,)
+    rising, ``x_c``, ``x_d``, ``x``, ``F_e`` (N, 3) and ``q`` (N, nq), real, finite, within the bounds above."""
+    rows = log["t"].shape[0] if log["t"].ndim == 1 else -1
+    out = dict(log)
+    for key, columns, bound in (("t", None, None), ("x_c", 3, MAX_SCENE_M), ("x_d", 3, MAX_SCENE_M),
+                                ("x", 3, MAX_SCENE_M), ("F_e", 3, MAX_FORCE_N), ("q", nq, None)):
+        arr = log[key]
+        shape = (rows,) if columns is None else (rows, columns)
+        if arr.shape != shape or arr.dtype.kind not in "iuf":
+            want = "(N,)" if columns is None else f"(N, {columns})"
+            raise InputError(f"log.npz: {key} must be real numbers of shape {want} with N rows as in t, got "
+                             f"{arr.dtype} {arr.shape}", source=source)
+        out[key] = arr = arr.astype(np.float64)  # before the bounds: 1e9 does not fit in a float16
+        if not np.all(np.isfinite(arr)) or (bound is not None and np.any(np.abs(arr) > bound)):
+            limit = f" of at most {bound:g} in size" if bound is not None else ""
+            raise InputError(f"log.npz: {key} must hold finite numbers{limit}", source=source)
+    if rows > 1 and not np.all(np.diff(out["t"]) >= MIN_LOG_STEP_S):
+        raise InputError(f"log.npz: t must rise by at least {MIN_LOG_STEP_S:g} s a row", source=source)
+    return out
 
 
 def force_scale_n_per_m(peak_force_n: float) -> float:
@@ -140,15 +166,12 @@ class Scene:
 
     def __init__(self, vis: meshcat.Visualizer, robot: Robot, wall: Wall | None, paths: Mapping[str, FloatArray],
                  force_scale: float, seen: FloatArray, meshes: str = "visual") -> None:
-        from pinocchio.visualize import MeshcatVisualizer
+        from .arm import ArmGeometry
 
         self.vis, self.force_scale, self.robot = vis, force_scale, robot
         self.root = vis[ROOT]
         self.fallback_axis = wall.normal_array if wall is not None else np.array([1.0, 0.0, 0.0])
-        visual_model = _geometry(robot, meshes)
-        self.arm = MeshcatVisualizer(robot.model, None, visual_model)
-        self.arm.initViewer(viewer=vis)
-        self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
+        self.arm = ArmGeometry(vis, f"{ROOT}/arm", robot, _geometry(robot, meshes))
         points = np.vstack([p for p in paths.values() if len(p)] or [np.zeros((1, 3))])
         if wall is not None:
             self._wall(wall, points)
@@ -218,11 +241,7 @@ class Scene:
         """Place the arm at q [rad], the markers at x, x_d, x_c [m] and the arrow of F_e [N]."""
         vis = self.vis if target is None else target
         root = vis[ROOT]
-        self.arm.viewer = vis  # MeshcatVisualizer.display writes through .viewer
-        try:
-            self.arm.display(self.robot.config(np.asarray(q, dtype=float)))
-        finally:
-            self.arm.viewer = self.vis
+        self.arm.pose(vis, q)
         for key, p in (("ref", x_c), ("imp", x_d), ("act", x)):
             root[f"{key}_point"].set_transform(_translation(p))
         magnitude = float(np.linalg.norm(f_e))
