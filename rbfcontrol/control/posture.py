@@ -37,7 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from ..model.operational import OperationalSpace
+from ..model.operational import OperationalSpace, model_kernels
 
 FloatArray = npt.NDArray[np.float64]
 #: Share [-] of the mean joint inertia added to every joint of D(q_rest) in the stiffness metric W ...
@@ -103,10 +103,8 @@ class PostureTask:
     def joint_torque(self, jac: FloatArray, tau_task: FloatArray, q_rad: FloatArray, dq_rad_s: FloatArray,
                      ops: OperationalSpace) -> FloatArray:
         """``τ_task + Nᵀ τ₀`` [N m] (n,), with ``Nᵀ = I − Jᵀ J̄ᵀ`` from J (3×n) and ``ops``' J̄ (n×3)."""
-        from ..model.kernels import null_space_torque  # numba loads with the first use
-
         out = np.empty_like(tau_task)
-        null_space_torque(jac, ops.jbar, tau_task, self.torque(q_rad, dq_rad_s, ops), out)
+        model_kernels().null_space_torque(jac, ops.jbar, tau_task, self.torque(q_rad, dq_rad_s, ops), out)
         return out
 
 

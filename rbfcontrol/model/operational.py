@@ -30,7 +30,9 @@ and treats the rest as a disturbance for its K r and robust terms (eq. 21), as f
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -68,11 +70,18 @@ def check_conditioning(jac: FloatArray, cond_bound: float, max_condition: float)
             f"Jacobian near-singular: condition number {cond:.3g} > {max_condition:g}", condition_number=cond)
 
 
+@functools.cache
+def model_kernels() -> Any:
+    """The compiled kernels (:mod:`rbfcontrol.model.kernels`): numba loads with their first use, not with the
+    package, and a call in the 1 kHz loop pays a cache lookup, not an import statement."""
+    from . import kernels
+
+    return kernels
+
+
 def check_jacobian(jac: FloatArray, max_condition: float) -> None:
     """The singularity guard alone: :class:`SingularityError` when cond(J) > ``max_condition``."""
-    from .kernels import condition_bound
-
-    check_conditioning(jac, condition_bound(jac), max_condition)
+    check_conditioning(jac, model_kernels().condition_bound(jac), max_condition)
 
 
 def operational_space_matrices(mass: FloatArray, coriolis: FloatArray, gravity: FloatArray, jac: FloatArray,
@@ -82,11 +91,9 @@ def operational_space_matrices(mass: FloatArray, coriolis: FloatArray, gravity: 
     Raises:
         SingularityError: cond(J) > ``max_condition``, or J D⁻¹ Jᵀ is singular.
     """
-    from .kernels import operational_space  # numba loads with the first use, not with the package
-
     n = mass.shape[0]
     lam, mu, p, jbar = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((n, 3))
-    cond_bound = operational_space(mass, coriolis, gravity, jac, jac_dot, lam, mu, p, jbar)
+    cond_bound = model_kernels().operational_space(mass, coriolis, gravity, jac, jac_dot, lam, mu, p, jbar)
     check_conditioning(jac, cond_bound, max_condition)
     if not np.isfinite(cond_bound):  # J well conditioned, yet J D⁻¹ Jᵀ singular: D is not positive definite
         raise SingularityError("J D⁻¹ Jᵀ is singular (the joint-space inertia D is not positive definite)",

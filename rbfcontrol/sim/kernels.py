@@ -1,10 +1,14 @@
-"""Compiled kernel (numba) of the plant's RK4 combination of stage rates (the 1 kHz path).
+"""Compiled kernels (numba) of the plant's RK4: the stage states and the combination of stage rates (the 1 kHz
+path).
 
 An explicit signature: compiled, or loaded from numba's cache, when this module is imported.
 """
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 from numba import njit
 
 
@@ -13,3 +17,42 @@ def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
     """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a)."""
     s = h / 6.0
     return q + s * (dq + 2.0 * v2 + 2.0 * v3 + v4), dq + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+
+@njit("UniTuple(f8[:], 2)(f8[:], f8[:], f8[:], f8[:], f8)", cache=True)
+def rk4_stage(q, dq, v, a, c):
+    """An RK4 stage's state (q + c v, q̇ + c a) from the step's start (q, q̇) and the last stage's rates."""
+    return q + c * v, dq + c * a
+
+
+@njit("f8[:](f8[:], f8[:, :], f8[:], f8[:], f8, f8)", cache=True)
+def wall_reaction(tau, jac, tip, normal, wall_pos, stiffness):
+    """τ − Jᵀ F_e with F_e = K_e δ n where the tip is δ = nᵀ x − p > 0 inside the wall (eq. 25); τ itself
+    outside. ``jac``: the tip's J (its first 3 rows: the linear part), ``tip``: x [m]."""
+    depth = normal[0] * tip[0] + normal[1] * tip[1] + normal[2] * tip[2] - wall_pos
+    if not depth > 0.0:
+        return tau
+    push = stiffness * depth
+    out = np.empty_like(tau)
+    for j in range(tau.size):
+        out[j] = tau[j] - push * (normal[0] * jac[0, j] + normal[1] * jac[1, j] + normal[2] * jac[2, j])
+    return out
+
+
+@njit("b1(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8)", cache=True)
+def state_ok(q, dq, x, x_d, f_x, max_rate_sq, max_error_sq):
+    """The fast check of :func:`rbfcontrol.sim.guards.guard`: |q̇|² < ``max_rate_sq``, |x_d − x|² <
+    ``max_error_sq`` and q, F_x finite (NaN fails every comparison)."""
+    rate = 0.0
+    for v in dq:
+        rate += v * v
+    error = 0.0
+    for i in range(3):
+        e = x_d[i] - x[i]
+        error += e * e
+    total = 0.0
+    for v in q:
+        total += v * v
+    for v in f_x:
+        total += v * v
+    return rate < max_rate_sq and error < max_error_sq and math.isfinite(total)

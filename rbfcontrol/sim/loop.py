@@ -35,9 +35,9 @@ from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.posture import PostureTask
 from ..errors import SingularityError
-from ..model.operational import check_jacobian
+from ..model.operational import check_conditioning
 from ..model.robot import Robot
-from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
+from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, add_payload
 from .trajectories import Reference
 
@@ -129,8 +129,12 @@ class ClosedLoop:
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True) -> None:
         from ..control import kernels  # numba loads with the first loop, not with the package
+        from ..model.kernels import condition_bound
 
         self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
+        from .kernels import state_ok
+
+        self._condition_bound, self._state_ok = condition_bound, state_ok
         self.robot = robot
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
@@ -185,9 +189,9 @@ class ClosedLoop:
             joint = robot.model.frames[fid].parentJoint
             self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
-        pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
-        x = pin.updateFramePlacement(model, data, fid).translation.copy()
-        jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+        # one call: the kinematics, the frame's placement (data.oMf) and its J
+        jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
+        x = data.oMf[fid].translation.copy()
         dx = jac @ dq
         wall = self.wall
         f_true = wall.force(x) if wall is not None else np.zeros(3)
@@ -200,7 +204,7 @@ class ClosedLoop:
             ops = robot.operational_space_unchecked(q, dq, jac)
             true = (ops.lam, ops.mu, ops.p)
         else:
-            check_jacobian(jac, robot.max_condition)  # the singularity guard, without the dynamics
+            check_conditioning(jac, self._condition_bound(jac), robot.max_condition)  # the guard alone
         ctrl = self.ctrl
         f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                      true_matrices=true), x_d, dx_d, ddx_d)
@@ -219,7 +223,8 @@ class ClosedLoop:
             log["weight_norm"][k] = wnorm = ctrl.weight_norm()  # type: ignore[attr-defined]
             if not wnorm < MAX_WEIGHT_NORM:
                 raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
-        guard(q, dq, x, x_d, f_x)
+        if not self._state_ok(q, dq, x, x_d, f_x, MAX_JOINT_RATE_RAD_S**2, MAX_ERROR_M**2):
+            guard(q, dq, x, x_d, f_x)  # says which quantity ran away, and stops the run
         self.f_e, self.x, self.x_d = f_e, x, x_d
         return tau
 
@@ -289,8 +294,7 @@ class ClosedLoop:
         for k, (q, dq) in enumerate(zip(q_log, dq_log, strict=True)):
             if before is not None and k in (0, self.payload_step):  # the plant as it was at step k
                 model.inertias[joint] = before if k < self.payload_step else after
-            pin.computeJointJacobians(model, data, q if self.config is None else self.config(q))
-            jac = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+            jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
             try:
                 ops = robot.operational_space_unchecked(q, dq, jac)
             except SingularityError:

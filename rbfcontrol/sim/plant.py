@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -56,17 +57,24 @@ class Payload:
 def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: FloatArray, dq: FloatArray,
              tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
     """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held."""
-    from .kernels import rk4_combine  # numba loads with the first step, not with the package
+    from .kernels import rk4_combine, rk4_stage  # numba loads with the first step, not with the package
 
+    return _rk4(accel, rk4_stage, rk4_combine, q, dq, tau, h)
+
+
+def _rk4(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], stage: Callable[..., Any],
+         combine: Callable[..., Any], q: FloatArray, dq: FloatArray, tau: FloatArray, h: float
+         ) -> tuple[FloatArray, FloatArray]:
+    """:func:`rk4_step` with its kernels given (the plant binds them once)."""
     half = 0.5 * h
     a1 = accel(q, dq, tau)
-    v2 = dq + half * a1
-    a2 = accel(q + half * dq, v2, tau)
-    v3 = dq + half * a2
-    a3 = accel(q + half * v2, v3, tau)
-    v4 = dq + h * a3
-    a4 = accel(q + h * v3, v4, tau)
-    return rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
+    q2, v2 = stage(q, dq, dq, a1, half)
+    a2 = accel(q2, v2, tau)
+    q3, v3 = stage(q, dq, v2, a2, half)
+    a3 = accel(q3, v3, tau)
+    q4, v4 = stage(q, dq, v3, a3, h)
+    a4 = accel(q4, v4, tau)
+    return combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
 
 
 class Plant:
@@ -85,6 +93,10 @@ class Plant:
         self.wall_pos = wall.position_m if wall is not None else 0.0
         self.wall_k = wall.stiffness_n_m if wall is not None else 0.0
         self.rk4 = integrator == "rk4"
+        from .kernels import rk4_combine, rk4_stage, wall_reaction  # numba loads with the first plant
+
+        self._stage, self._combine, self._wall_reaction = rk4_stage, rk4_combine, wall_reaction
+        self._frames = self.data.oMf  # the frames' placements, updated by computeFrameJacobian
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
         """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
@@ -92,12 +104,10 @@ class Plant:
         model, data = self.model, self.data
         if self.config is not None:
             q = self.config(q)
-        if self.has_wall:
-            pin.forwardKinematics(model, data, q)
-            depth = self.normal.dot(pin.updateFramePlacement(model, data, self.fid).translation) - self.wall_pos
-            if depth > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
-                jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)[:3]
-                tau = tau - (self.wall_k * depth) * self.normal.dot(jac)
+        if self.has_wall:  # one call: the kinematics, the frame's placement (data.oMf) and its J
+            jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)
+            tau = self._wall_reaction(tau, jac, self._frames[self.fid].translation, self.normal, self.wall_pos,
+                                      self.wall_k)
         return pin.aba(model, data, q, dq, tau)
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
@@ -105,7 +115,7 @@ class Plant:
         if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
             return q + h * dq_new, dq_new
-        return rk4_step(self.accel, q, dq, tau, h)
+        return _rk4(self.accel, self._stage, self._combine, q, dq, tau, h)
 
 
 @dataclass(frozen=True)
