@@ -11,7 +11,7 @@ dynamics, and so the data, reveal); summarised by the median and the 90th percen
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,17 +50,10 @@ class States:
 def heldout_states(robot: Robot, q_log: FloatArray, dq_log: FloatArray, *, seed: int,
                    count: int = HELDOUT_COUNT) -> States:
     """The protocol's states (module docstring) around a run's logged joint states (N, n)."""
-    rng = np.random.default_rng(seed)
-    first = int(len(q_log) * SKIPPED_FRACTION)
     rows: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
-    if len(q_log) - first < 1:
-        return _stack(rows, robot.n)
-    for _ in range(MAX_DRAWS * count):
+    for q, dq in heldout_candidates(q_log, dq_log, robot.n, seed=seed, count=count):
         if len(rows) == count:
             break
-        k = int(rng.integers(first, len(q_log)))
-        q = q_log[k] + rng.uniform(-Q_SPREAD_RAD, Q_SPREAD_RAD, robot.n)
-        dq = dq_log[k] + rng.uniform(-DQ_SPREAD_RAD_S, DQ_SPREAD_RAD_S, robot.n)
         jac = robot.jacobian_unchecked(q)
         if not float(np.linalg.cond(jac)) <= MAX_CONDITION:
             continue
@@ -70,6 +63,20 @@ def heldout_states(robot: Robot, q_log: FloatArray, dq_log: FloatArray, *, seed:
             continue
         rows.append((q, dq, ops.lam, ops.mu, ops.p, jac @ dq))
     return _stack(rows, robot.n)
+
+
+def heldout_candidates(q_log: FloatArray, dq_log: FloatArray, n: int, *, seed: int, count: int = HELDOUT_COUNT
+                       ) -> Iterator[tuple[FloatArray, FloatArray]]:
+    """The protocol's draws (module docstring), in order, before any is kept or refused: at most
+    ``MAX_DRAWS × count`` states (q, q̇) moved off the logged states, none if the log is too short."""
+    rng = np.random.default_rng(seed)
+    first = int(len(q_log) * SKIPPED_FRACTION)
+    if len(q_log) - first < 1:
+        return
+    for _ in range(MAX_DRAWS * count):
+        k = int(rng.integers(first, len(q_log)))
+        q = q_log[k] + rng.uniform(-Q_SPREAD_RAD, Q_SPREAD_RAD, n)
+        yield q, dq_log[k] + rng.uniform(-DQ_SPREAD_RAD_S, DQ_SPREAD_RAD_S, n)
 
 
 def _stack(rows: Sequence[tuple[FloatArray, ...]], n: int) -> States:

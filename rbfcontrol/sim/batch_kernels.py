@@ -1,0 +1,248 @@
+"""Compiled kernels (numba) of the batched closed loop (:mod:`rbfcontrol.sim.batch`): one control period of B
+episodes in a few calls, each the arithmetic of the single loop (:class:`rbfcontrol.sim.loop.ClosedLoop`, the
+controllers of :mod:`rbfcontrol.control.controllers`, the plant of :mod:`rbfcontrol.sim.plant`) done per
+episode in the same order, so that an episode of a batch and its single run agree to round-off.
+
+Per-episode gains, wall, impedance model and sensor noise are the columns of one parameter table (the
+constants below). Episodes whose run stopped (``active[b] = 0``) are skipped by the control and adaptation
+kernels. Explicit signatures: compiled, or loaded from numba's cache, at import.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..control.kernels import rbf_control_step
+from ..model.chain import chain_one
+from ..model.kernels import inverse_3x3
+from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM
+
+# columns of the parameter table: Λ [1/s], K [N s/m], k_s [N], φ [m/s]; Γ, M, N, σ [1/s], projection, dead zone
+# [m/s]; the wall's K_e [N/m] (0: none), position [m] and normal (3); 1/M_m [1/kg], B_m [N s/m], K_m [N/m];
+# the impedance model's Φ (2×2, row-major) and Γ (2,) over dt; the sensor's σ [N]; the bound on cond(J) [-]
+LAMBDA, K_GAIN, K_S, BOUNDARY, GAMMA, M_GAIN, N_GAIN, SIGMA, PROJECTION, DEAD_ZONE = range(10)
+WALL_K, WALL_P, WALL_N, INV_M, B_M, K_M, PHI, GAM, NOISE_STD, MAX_COND = 10, 11, 12, 15, 16, 17, 18, 22, 24, 25
+N_PARAMS = 26
+PD, EXACT, RBF = 0, 1, 2  # controller kinds
+# what stopped an episode at a control instant (flags, checked in this order as the single loop does)
+SINGULAR, WEIGHTS, GUARD = 1, 2, 4
+# rows of the vector log (V, B, steps, 3) and of the matrix log (M, B, steps, 3, 3)
+X_D, X, F_E, F_E_MEASURED, F_X, Q, DQ, TAU, G_TRUE, G_HAT = range(10)
+D_TRUE, C_TRUE, D_HAT, C_HAT = range(4)
+
+@njit("f8(f8[::1])", cache=True)
+def _squares(values):
+    """Σ vᵢ²."""
+    acc = 0.0
+    for i in range(values.shape[0]):
+        acc += values[i] * values[i]
+    return acc
+
+
+_CONTROL = ("i8(i8, i8, f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], i8[:], "
+            "f8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :], i8, f8[:, :, :], f8[:, :, :], f8[:, :], f8[:], "
+            "f8[:, :, :], f8[:, :], f8[:, :, :], f8[:, :], f8[:, :, :, ::1], f8[:, :, :, ::1], f8[:, :, ::1], "
+            "f8[:, :, :, ::1], f8[:, :, :, ::1], f8[:, :, ::1], i8, f8[:, :], f8[:, :], f8[:, :, :], f8[:], "
+            "f8[:, :], f8[:, :, :, :], f8[:, :, :, :, :], f8[:, :], i8[:])")
+
+
+@njit(_CONTROL, cache=True)
+def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref_a, par, active, q, dq, eps,
+                  noise, noise_row, lam, mu, p, true_bound, cq, nbq, cz, nbz, wd, wc, wg, rd, rc, rg, c_form,
+                  f_e_out, r_out, jac, bound_out, tau_out, vec_log, mat_log, wnorm_log, flags):
+    """Steps 1-4 of the loop (:mod:`rbfcontrol.sim.loop`) at t_k for every active episode: x, J (chain), ẋ = J q̇,
+    the wall's F_e (eq. 25) and the sensor's reading, the impedance model's x_d, ẋ_d, ẍ_d (eq. 16), the
+    controller's F_x (eq. 21: ``pd``, ``exact`` with the true matrices ``lam, mu, p``, or ``rbf`` with its rates
+    of eq. 23), τ = Jᵀ F_x (eq. 4, into ``tau_out``; 0 for a stopped episode), the log row, and the stop flags.
+    Returns how many episodes are flagged."""
+    count = q.shape[0]
+    n = q.shape[1]
+    work = np.empty((2 * n, 3))
+    x, dx, f_true, f_e = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    x_d, dx_d, ddx_d = np.empty(3), np.empty(3), np.empty(3)
+    e, r, dx_r, ddx_r, f_x = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    lq, lz = cq.shape[1], wc.shape[3]
+    phi_q, phi_z, z, phi_cq = np.empty(lq), np.empty(lz), np.empty(2 * n), np.empty(cz.shape[1])
+    jjt, jjt_inv = np.empty((3, 3)), np.empty((3, 3))
+    flagged = 0
+    for b in range(count):
+        flags[b] = 0
+        if active[b] == 0:
+            tau_out[b, :] = 0.0
+            continue
+        pb = par[b]
+        chain_one(place_rot, place_pos, axes, ee_pos, q[b], q[b], x, jac[b], jac[b], work, 1)
+        jb = jac[b]
+        for i in range(3):
+            dx[i] = jb[i, 0] * dq[b, 0] + jb[i, 1] * dq[b, 1] + jb[i, 2] * dq[b, 2]
+        depth = pb[WALL_N] * x[0] + pb[WALL_N + 1] * x[1] + pb[WALL_N + 2] * x[2] - pb[WALL_P]
+        for i in range(3):  # eq. (25), then the sensor
+            f_true[i] = (pb[WALL_K] * depth) * pb[WALL_N + i] if depth > 0.0 else 0.0
+            f_e[i] = f_true[i] + noise[b, noise_row, i] if pb[NOISE_STD] > 0.0 else f_true[i]
+        for i in range(3):  # eq. (16) in the offset ε = x_c - x_d
+            x_d[i] = ref_x[k, i] - eps[b, 0, i]
+            dx_d[i] = ref_v[k, i] - eps[b, 1, i]
+            ddx_d[i] = ref_a[k, i] - pb[INV_M] * (f_e[i] - pb[B_M] * eps[b, 1, i] - pb[K_M] * eps[b, 0, i])
+        if kind == EXACT:
+            bound_out[b] = true_bound[b]
+        else:  # the bound of cond(J) the operational-space kernel returns, from J Jᵀ alone
+            for i in range(3):
+                for j in range(3):
+                    jjt[i, j] = jb[i, 0] * jb[j, 0] + jb[i, 1] * jb[j, 1] + jb[i, 2] * jb[j, 2]
+            if inverse_3x3(jjt, jjt_inv) == 0.0:
+                bound_out[b] = np.inf
+            else:
+                norm, norm_inv = 0.0, 0.0
+                for i in range(3):
+                    for j in range(3):
+                        norm += jjt[i, j] * jjt[i, j]
+                        norm_inv += jjt_inv[i, j] * jjt_inv[i, j]
+                bound_out[b] = math.sqrt(math.sqrt(norm * norm_inv))
+        if kind == RBF:
+            rbf_control_step(q[b], dq[b], x, dx, x_d, dx_d, ddx_d, f_e, pb[LAMBDA], pb[K_GAIN], pb[K_S], pb[BOUNDARY],
+                             cq[b], nbq[b], cz[b], nbz[b], wd[b], wc[b], wg[b], pb[GAMMA], pb[M_GAIN], pb[N_GAIN],
+                             phi_q, phi_z, z, f_x, r_out[b], mat_log[D_HAT, b, k], mat_log[C_HAT, b, k],
+                             vec_log[G_HAT, b, k], rd[b], rc[b], rg[b], c_form, phi_cq)
+        else:
+            lam_1 = pb[LAMBDA]
+            for i in range(3):  # eqs. (18)-(20)
+                e[i] = x_d[i] - x[i]
+                de = dx_d[i] - dx[i]
+                dx_r[i] = dx_d[i] + lam_1 * e[i]
+                r[i] = de + lam_1 * e[i]
+                ddx_r[i] = ddx_d[i] + lam_1 * de
+            for i in range(3):  # eq. (21)
+                model = 0.0
+                if kind == EXACT:
+                    model = (lam[b, i, 0] * ddx_r[0] + lam[b, i, 1] * ddx_r[1] + lam[b, i, 2] * ddx_r[2]) + (
+                        mu[b, i, 0] * dx_r[0] + mu[b, i, 1] * dx_r[1] + mu[b, i, 2] * dx_r[2]) + p[b, i]
+                if pb[BOUNDARY] > 0.0:
+                    robust = pb[K_S] * min(1.0, max(-1.0, r[i] / pb[BOUNDARY]))
+                else:
+                    robust = pb[K_S] * (1.0 if r[i] > 0.0 else (-1.0 if r[i] < 0.0 else 0.0))
+                f_x[i] = ((model + f_e[i]) + pb[K_GAIN] * r[i]) + robust
+                r_out[b, i] = r[i]
+        if kind == EXACT:
+            for i in range(3):
+                vec_log[G_TRUE, b, k, i] = p[b, i]
+                for j in range(3):
+                    mat_log[D_TRUE, b, k, i, j] = lam[b, i, j]
+                    mat_log[C_TRUE, b, k, i, j] = mu[b, i, j]
+        for i in range(3):  # τ = Jᵀ F_x (eq. 4) and the row of the log
+            tau_out[b, i] = jb[0, i] * f_x[0] + jb[1, i] * f_x[1] + jb[2, i] * f_x[2]
+            vec_log[TAU, b, k, i] = tau_out[b, i]
+            vec_log[X_D, b, k, i], vec_log[X, b, k, i], vec_log[F_X, b, k, i] = x_d[i], x[i], f_x[i]
+            vec_log[F_E, b, k, i], vec_log[F_E_MEASURED, b, k, i] = f_true[i], f_e[i]
+            vec_log[Q, b, k, i], vec_log[DQ, b, k, i] = q[b, i], dq[b, i]
+            f_e_out[b, i] = f_e[i]
+        if not bound_out[b] <= pb[MAX_COND]:
+            flags[b] |= SINGULAR
+        if kind == RBF:
+            wnorm_log[b, k] = math.sqrt(_squares(wd[b].ravel()) + _squares(wc[b].ravel()) + _squares(wg[b].ravel()))
+            if not wnorm_log[b, k] < MAX_WEIGHT_NORM:
+                flags[b] |= WEIGHTS
+        rates = dq[b, 0] ** 2 + dq[b, 1] ** 2 + dq[b, 2] ** 2
+        err = (x_d[0] - x[0]) ** 2 + (x_d[1] - x[1]) ** 2 + (x_d[2] - x[2]) ** 2
+        size = q[b, 0] ** 2 + q[b, 1] ** 2 + q[b, 2] ** 2 + f_x[0] ** 2 + f_x[1] ** 2 + f_x[2] ** 2
+        if not (rates < MAX_JOINT_RATE_RAD_S**2 and err < MAX_ERROR_M**2 and math.isfinite(size)):
+            flags[b] |= GUARD
+        if flags[b]:
+            flagged += 1
+    return flagged
+
+
+_STAGE = ("void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], i8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], "
+          "f8, i8, f8[:, :], f8[:, :], f8[:, :], f8[:, :])")
+
+
+@njit(_STAGE, cache=True)
+def plant_stage(place_rot, place_pos, axes, ee_pos, par, active, q, dq, v_prev, a_prev, c, first, tau, qs, vs,
+                taus):
+    """The inputs of one integration stage of every episode: ``qs = q + c v_prev``, ``vs = q̇ + c a_prev`` (the
+    state itself when ``first``) and ``taus = τ − Jᵀ F_e`` with the wall's reaction at ``qs`` (:mod:`.plant`)."""
+    n = q.shape[1]
+    work = np.empty((2 * n, 3))
+    x, jac = np.empty(3), np.empty((3, n))
+    for b in range(q.shape[0]):
+        for i in range(n):
+            qs[b, i] = q[b, i] if first else q[b, i] + c * v_prev[b, i]
+            vs[b, i] = dq[b, i] if first else dq[b, i] + c * a_prev[b, i]
+            taus[b, i] = tau[b, i]
+        stiffness = par[b, WALL_K]
+        if active[b] == 0 or not stiffness > 0.0:
+            continue
+        chain_one(place_rot, place_pos, axes, ee_pos, qs[b], qs[b], x, jac, jac, work, 0)
+        normal = par[b, WALL_N:WALL_N + 3]
+        depth = normal[0] * x[0] + normal[1] * x[1] + normal[2] * x[2] - par[b, WALL_P]
+        if depth > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
+            chain_one(place_rot, place_pos, axes, ee_pos, qs[b], qs[b], x, jac, jac, work, 1)
+            push = stiffness * depth
+            for i in range(n):
+                taus[b, i] = tau[b, i] - push * (normal[0] * jac[0, i] + normal[1] * jac[1, i] + normal[2] * jac[2, i])
+
+
+@njit("void(f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8)",
+      cache=True)
+def rk4_finish(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
+    """The RK4 update of every episode's (q, q̇) in place (:func:`rbfcontrol.sim.kernels.rk4_combine`)."""
+    s = h / 6.0
+    for b in range(q.shape[0]):
+        for i in range(q.shape[1]):
+            q[b, i] = q[b, i] + s * (dq[b, i] + 2.0 * v2[b, i] + 2.0 * v3[b, i] + v4[b, i])
+            dq[b, i] = dq[b, i] + s * (a1[b, i] + 2.0 * a2[b, i] + 2.0 * a3[b, i] + a4[b, i])
+
+
+@njit("void(f8[:, :], f8[:, :], f8[:, :], f8)", cache=True)
+def euler_finish(q, dq, a, h):
+    """Semi-implicit Euler: ``q̇ += h q̈``, then ``q += h q̇`` (:meth:`rbfcontrol.sim.plant.Plant.step`)."""
+    for b in range(q.shape[0]):
+        for i in range(q.shape[1]):
+            dq[b, i] = dq[b, i] + h * a[b, i]
+            q[b, i] = q[b, i] + h * dq[b, i]
+
+
+@njit("void(f8[::1], f8[::1], f8, f8, f8)", cache=True)
+def _adapt(weights, rates, sigma, projection, dt):
+    """One network: ``W ← (1 − σ dt) W + dt Ẇ``, then back onto the ball of radius ``projection`` (if > 0)."""
+    if sigma > 0.0:
+        leak = 1.0 - sigma * dt
+        for i in range(weights.shape[0]):
+            weights[i] *= leak
+    for i in range(weights.shape[0]):
+        weights[i] += dt * rates[i]
+    if projection > 0.0:
+        norm = math.sqrt(_squares(weights))
+        if norm > projection:
+            scale = projection / norm
+            for i in range(weights.shape[0]):
+                weights[i] *= scale
+
+
+_ADVANCE = ("void(i8, f8[:, :], i8[:], f8[:, :, :], f8[:, :], f8[:, :], f8[:, :, :, ::1], f8[:, :, :, ::1], "
+            "f8[:, :, ::1], f8[:, :, :, ::1], f8[:, :, :, ::1], f8[:, :, ::1], f8)")
+
+
+@njit(_ADVANCE, cache=True)
+def batch_advance(kind, par, active, eps, f_e, r, wd, wc, wg, rd, rc, rg, dt):
+    """Step 6 for every active episode: the impedance offset ``[ε, ε̇] ← Φ [ε, ε̇] + Γ F_e`` and, for ``rbf``,
+    the weights by ``dt ×`` the rates of eq. (23) with σ-modification, dead zone and projection
+    (:meth:`rbfcontrol.control.controllers.RBFAdaptiveController.advance`)."""
+    for b in range(eps.shape[0]):
+        if active[b] == 0:
+            continue
+        pb = par[b]
+        for i in range(3):
+            e0, e1 = eps[b, 0, i], eps[b, 1, i]
+            eps[b, 0, i] = pb[PHI] * e0 + pb[PHI + 1] * e1 + pb[GAM] * f_e[b, i]
+            eps[b, 1, i] = pb[PHI + 2] * e0 + pb[PHI + 3] * e1 + pb[GAM + 1] * f_e[b, i]
+        if kind != RBF:
+            continue
+        dead = pb[DEAD_ZONE]
+        if dead > 0.0 and r[b, 0] * r[b, 0] + r[b, 1] * r[b, 1] + r[b, 2] * r[b, 2] < dead * dead:
+            continue
+        _adapt(wd[b].ravel(), rd[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)
+        _adapt(wc[b].ravel(), rc[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)
+        _adapt(wg[b].ravel(), rg[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)
