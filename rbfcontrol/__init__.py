@@ -1,7 +1,7 @@
 """rbfcontrol: adaptive RBF neural-network impedance control of robot arms in the workspace.
 
-The public names (``DHTable``, ``Robot``, ``Scenario``, ``simulate``, ``Result``, ``dh_to_urdf``,
-``RbfControlError``) are importable from here. Heavy parts (Pinocchio, the simulator) load on first
+The public names (``DHTable``, ``Robot``, ``Scenario``, ``simulate``, ``simulate_batch``, ``Result``,
+``dh_to_urdf``, ``RbfControlError``) are importable from here. Heavy parts (Pinocchio, the simulator) load on first
 use, and the meshcat viewer only from :mod:`rbfcontrol.viewer`, so ``import rbfcontrol`` is cheap. The
 package is laid out by concept (``docs/architecture.md``): ``model`` (arms and their dynamics),
 ``control`` (networks, laws, controllers, impedance model, wall), ``sim`` (reference, plant, closed
@@ -24,13 +24,16 @@ _LAZY = {
     "Scenario": "scenario.scenario",
     "simulate": "scenario.simulation",
     "Result": "scenario.simulation",
+    "simulate_batch": "scenario.batch",
 }
-__all__ = ["DHTable", "RbfControlError", "Result", "Robot", "Scenario", "__version__", "dh_to_urdf", "simulate"]
+__all__ = ["DHTable", "RbfControlError", "Result", "Robot", "Scenario", "__version__", "dh_to_urdf", "simulate",
+           "simulate_batch"]
 
 if TYPE_CHECKING:
     from .model.dh import DHTable
     from .model.robot import Robot
     from .model.urdf import dh_to_urdf
+    from .scenario.batch import simulate_batch
     from .scenario.scenario import Scenario
     from .scenario.simulation import Result, simulate
 

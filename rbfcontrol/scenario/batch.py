@@ -21,7 +21,7 @@ from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.laws import make_law
 from ..control.learned_model import LearnedModel
 from ..control.networks import RBFNetworks
-from ..errors import RbfControlError, SimulationError
+from ..errors import InputError, RbfControlError, SimulationError
 from ..model.robot import Robot
 from ..sim.batch import BatchLoop, Episode, batch_problem
 from ..sim.batch_truth import heldout_states_many
@@ -34,9 +34,10 @@ from .build import make_controller, make_networks, make_robot, plan_run, plant_s
 from .scenario import Scenario
 from .simulation import Result, _meta, simulate
 
-#: Episodes per batch, at most; and control periods of all its episodes together (its logs hold ~540 B a period).
+#: Episodes per batch, at most; and control periods of all its episodes together (its logs hold ~540 B a period:
+#: 400 000 periods are ~220 MB, e.g. 40 runs of 10 s at 1 kHz).
 MAX_BATCH = 256
-MAX_EPISODE_STEPS = 1_000_000
+MAX_EPISODE_STEPS = 400_000
 Outcome = Result | RbfControlError
 
 
@@ -44,15 +45,31 @@ def simulate_batch(scenarios: Iterable[Scenario], controller: str | None = None)
     """Run every scenario (module docstring) and return their Results in the input order.
 
     Args:
-        scenarios: validated :class:`Scenario` s.
+        scenarios: validated :class:`Scenario` s, at least one.
         controller: ``"rbf"``, ``"pd"`` or ``"exact"`` for every run, or None for each scenario's own.
 
     Raises:
+        InputError: no scenario, or an item that is not a :class:`Scenario`.
         RbfControlError: the first scenario (in the input order) refused before it steps (an infeasible path, a
             value the controller cannot take), before any run steps.
     """
+    scenarios = checked(scenarios)
     outcomes = batch_outcomes(scenarios, controller, fail_fast=True)
     return [o for o in outcomes if isinstance(o, Result)]
+
+
+def checked(scenarios: Iterable[Scenario]) -> list[Scenario]:
+    """The scenarios as a list, refused (:class:`InputError`) if empty or if one is not a :class:`Scenario`."""
+    if isinstance(scenarios, Scenario | str) or not isinstance(scenarios, Iterable):
+        raise InputError(f"expects a list of Scenario, got a {type(scenarios).__name__}", source="simulate_batch")
+    items = list(scenarios)
+    if not items:
+        raise InputError("needs at least one scenario, got none", source="simulate_batch")
+    for i, sc in enumerate(items):
+        if not isinstance(sc, Scenario):
+            raise InputError(f"is a {type(sc).__name__}, not a Scenario (Scenario.load(name_or_path) makes one)",
+                             source="simulate_batch", key=f"scenarios[{i}]")
+    return items
 
 
 def batch_outcomes(scenarios: Iterable[Scenario], controller: str | None = None, *, fail_fast: bool = False,

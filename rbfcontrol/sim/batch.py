@@ -27,6 +27,7 @@ from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..errors import SingularityError
 from ..model.chain import Chain
+from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from . import batch_kernels as kern
 from .batch_truth import TrueMatrices
@@ -131,17 +132,20 @@ class BatchLoop:
             self.true_bound, n.cq, n.nbq, n.cz, n.nbz, n.wd, n.wc, n.wg, n.rd, n.rc, n.rg, n.c_form, self.f_e, self.r,
             self.jac, self.bound, self.tau, self.vec_log, self.mat_log, self.wnorm_log, self.flags)
         if flagged:
-            for b in np.flatnonzero(self.flags):
-                why = self._why(int(b), k)
+            for flagged_b in np.flatnonzero(self.flags):
+                why = self._why(int(flagged_b), k)
                 if why is not None:
-                    self._stop(int(b), k, f"stopped at t = {k * self.timing.dt_s:.3f} s: {why}")
+                    self._stop(int(flagged_b), k, f"stopped at t = {k * self.timing.dt_s:.3f} s: {why}")
 
     def _why(self, b: int, k: int) -> str | None:
         """The single loop's reason to stop episode b at step k, in its order of checks (None: none holds)."""
         flags, q, dq = int(self.flags[b]), self.q[b].copy(), self.dq[b].copy()
-        if flags & kern.SINGULAR:
+        if flags & kern.SINGULAR:  # the single loop's check: the dynamics' for exact, cond(J) alone otherwise
             try:
-                self.robot.operational_space_unchecked(q, dq, self.jac[b].copy())
+                if self.code == kern.EXACT:
+                    self.robot.operational_space_unchecked(q, dq, self.jac[b].copy())
+                else:
+                    check_jacobian(self.jac[b].copy(), self.robot.max_condition)
             except SingularityError as err:
                 return str(err)
         if flags & kern.WEIGHTS:

@@ -112,7 +112,7 @@ def heldout_states_many(truth: TrueMatrices, max_condition: float, q_log: FloatA
     draws: Iterator[tuple[FloatArray, FloatArray]] = heldout_candidates(q_log, dq_log, n, seed=seed, count=count)
     kept: list[tuple[FloatArray, ...]] = []
     while len(kept) < count:
-        block = [d for _, d in zip(range(2 * (count - len(kept)) + 8), draws, strict=False)]
+        block = [d for _, d in zip(range((count - len(kept)) * 5 // 4 + 8), draws, strict=False)]  # most are kept
         if not block:
             break
         q, dq = np.array([b[0] for b in block]), np.array([b[1] for b in block])
