@@ -60,9 +60,12 @@ def test_runs_that_share_arm_reference_period_duration_and_networks_are_grouped(
     tasks = [RunTask(i, p, spec.run_scenario(p)) for i, p in enumerate(grid_points(spec.grid))]
     other = {"simulation.duration": 0.2}  # another duration: another group
     tasks.append(RunTask(4, other, spec.run_scenario(other)))
-    assert [len(g.tasks) for g in plan_groups(tasks)] == [1, 1, 1, 1, 1]  # singly until a batch runner exists
+    assert [len(g.tasks) for g in plan_groups(tasks)] == [1, 1, 1, 1, 1]  # max_batch = 1: each run alone
     groups = plan_groups(tasks, max_batch=3)
     assert [[t.run_id for t in g.tasks] for g in groups] == [[0, 1, 2], [3], [4]]
+    assert [g.runner for g in groups] == ["batch", "single", "single"]
+    spread = plan_groups(tasks, max_batch=3, workers=2)  # four runs of one key over two workers: two each
+    assert [[t.run_id for t in g.tasks] for g in spread] == [[0, 1], [2, 3], [4]]
     assert groups[0].key == groups[1].key != groups[2].key
     assert groups[0].key is not None and groups[0].key.duration_s == 0.3 and groups[2].key is not None \
         and groups[2].key.duration_s == 0.2

@@ -31,6 +31,9 @@ duration = 0.5
 [grid]
 "controller.gamma" = {[0.4 * 2**i for i in range(RUNS)]}
 """
+#: Runs stepped together per worker call: rows come back in pairs, so that a strike still lands midway (a batch in
+#: flight is lost with its process, and rerun on --resume).
+BATCH = 2
 WAIT_S = 240.0  # bound on any wait for the sweep (worker start-up is slow on a busy machine)
 POLL_S = 0.05
 
@@ -73,7 +76,7 @@ def _kept_lines(out: Path) -> list[str]:
 
 def test_a_killed_sweep_resumed_reruns_no_finished_row(tmp_path: Path) -> None:
     spec, out = write_spec(tmp_path, SPEC), tmp_path / "out"
-    proc = _start(spec, out, "--workers", "1")
+    proc = _start(spec, out, "--workers", "1", "--batch", str(BATCH))
     _wait_rows(out, proc, 2)
     workers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(signal.SIGKILL)
@@ -87,7 +90,7 @@ def test_a_killed_sweep_resumed_reruns_no_finished_row(tmp_path: Path) -> None:
 
 def test_an_interrupted_sweep_says_so_keeps_its_rows_and_resumes(tmp_path: Path) -> None:
     spec, out = write_spec(tmp_path, SPEC), tmp_path / "out"
-    proc = _start(spec, out, "--workers", "1")
+    proc = _start(spec, out, "--workers", "1", "--batch", str(BATCH))
     _wait_rows(out, proc, 2)
     workers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(signal.SIGINT)  # Ctrl-C
@@ -105,7 +108,7 @@ def test_an_interrupted_sweep_says_so_keeps_its_rows_and_resumes(tmp_path: Path)
 
 def test_a_killed_worker_loses_nothing_but_time(tmp_path: Path) -> None:
     spec, out = write_spec(tmp_path, SPEC), tmp_path / "out"
-    proc = _start(spec, out, "--workers", "2")
+    proc = _start(spec, out, "--workers", "2", "--batch", str(BATCH))
     _wait_rows(out, proc, 1)
     victims = [p for p in psutil.Process(proc.pid).children() if "spawn_main" in " ".join(p.cmdline())]
     assert len(victims) == 2, "the sweep has its two worker processes"

@@ -66,7 +66,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep_run import sweep_command
 
     return sweep_command(args.spec, out=args.out, resume=args.resume, keep_logs=args.keep_logs,
-                         scheduler=args.scheduler, dask_local=args.dask_local, workers=args.workers, quiet=args.quiet)
+                         scheduler=args.scheduler, dask_local=args.dask_local, workers=args.workers, quiet=args.quiet,
+                         batch=args.batch)
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -136,6 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="run on a local Dask cluster of N workers (on 127.0.0.1)")
     sweep.add_argument("--workers", type=int, metavar="N",
                        help="local worker processes (default: one per core; 0: in this process)")
+    sweep.add_argument("--batch", type=int, metavar="B",
+                       help="runs of one arm, reference, period and duration stepped together, at most B per "
+                            "worker call (default: 64; 1: every run alone; the same rows either way)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     sweep.set_defaults(func=_cmd_sweep)
 

@@ -16,6 +16,7 @@ from ..scenario.overrides import key_unit
 from ..scenario.simulation import Result
 from ..sweep.columns import metric_unit
 from ..sweep.engines import Engine, InlineEngine, LocalEngine
+from ..sweep.groups import MAX_BATCH
 from ..sweep.journal import Journal
 from ..sweep.run import SweepOutcome, run_sweep
 from ..sweep.runner import Writer
@@ -57,8 +58,11 @@ def engine_factory(*, scheduler: str | None, dask_local: int | None, workers: in
 
 def sweep_command(spec_path: str, *, out: str | None = None, resume: bool = False, keep_logs: bool = False,
                   scheduler: str | None = None, dask_local: int | None = None, workers: int | None = None,
-                  quiet: bool = False) -> int:
+                  quiet: bool = False, batch: int | None = None) -> int:
     """The ``sweep`` command: returns the exit status (raises RbfControlError on bad input)."""
+    batch = MAX_BATCH if batch is None else batch
+    if batch < 1:
+        raise InputError(f"must be >= 1 (1: every run alone), got {batch}", source="--batch")
     spec = load_spec(spec_path)
     out_dir = Path(out) if out else DEFAULT_RESULTS / f"sweep-{spec.path.stem}"
     _check_out_dir(out_dir)
@@ -66,7 +70,7 @@ def sweep_command(spec_path: str, *, out: str | None = None, resume: bool = Fals
     try:
         outcome = run_sweep(spec, out_dir, resume=resume, make_engine=make_engine,
                             writer=write_run_files if keep_logs else None,
-                            progress=not quiet and sys.stderr.isatty())
+                            progress=not quiet and sys.stderr.isatty(), max_batch=batch)
     except KeyboardInterrupt:
         kept = len({row.run_id for row in Journal(out_dir).rows()}) if out_dir.exists() else 0
         print(f"rbfcontrol: interrupted: {kept} of {spec.count} runs are in {out_dir}/; the same command with "

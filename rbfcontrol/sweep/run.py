@@ -3,7 +3,8 @@
 1. the folder is checked (:mod:`.outdir`: another sweep's results are never mixed in) and the journal of a
    resumed sweep read: its runs are not run again;
 2. the engine starts (local worker processes, Dask), and the remaining runs go to it in groups
-   (:func:`.groups.plan_groups`); a search asks Optuna for each trial instead (:mod:`.search`);
+   (:func:`.groups.plan_groups`): the runs that can share a batch, stepped together by the batch simulator;
+   a search asks Optuna for each trial instead (:mod:`.search`), and runs each alone;
 3. each finished run's row is appended to the journal at once, and the progress bar moves;
 4. at the end, or when interrupted, ``results.parquet``, ``results.csv``, ``summary.md`` and ``summary.png``
    are rebuilt from the journal.
@@ -19,7 +20,7 @@ from ..errors import InputError
 from .driver import drive
 from .engines import Engine, LocalEngine
 from .figure import write_figure
-from .groups import RunGroup, plan_groups
+from .groups import MAX_BATCH, RunGroup, plan_groups
 from .journal import Journal, Row
 from .outdir import prepare_out
 from .points import run_key, sweep_points
@@ -55,7 +56,7 @@ def local_engine(writer: Writer | None) -> Engine:
 
 def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
               make_engine: Callable[[Writer | None], Engine] = local_engine, writer: Writer | None = None,
-              progress: bool = False) -> SweepOutcome:
+              progress: bool = False, max_batch: int = MAX_BATCH) -> SweepOutcome:
     """Run the sweep (module docstring).
 
     Args:
@@ -65,6 +66,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
         make_engine: builds the engine, given ``writer``; started after the folder is checked.
         writer: writes each run's ``log.npz`` and ``metrics.json`` into ``out/runs/<id>/`` (``--keep-logs``).
         progress: show the progress bar on stderr.
+        max_batch: runs stepped together in one batch at most (1: every run alone); the same rows either way.
 
     Raises:
         InputError: ``out`` holds another sweep's results, or this one's without ``resume``.
@@ -94,7 +96,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
         if spec.kind == "search":
             run_search(spec, out, engine, done, on_rows, log_dir=log_dir, on_tick=bar.refresh)
         else:
-            groups = _groups(spec, done, on_rows, log_dir)
+            groups = _groups(spec, done, on_rows, log_dir, max_batch=max_batch, workers=engine.slots)
             drive(engine, lambda: next(groups, None), on_rows, on_tick=bar.refresh)
     except KeyboardInterrupt:
         interrupted = True
@@ -111,10 +113,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
 
 
 def _groups(spec: SweepSpec, done: list[Row], on_rows: Callable[[list[Row]], None],
-            log_dir: Callable[[int], str | None]) -> Iterator[RunGroup]:
+            log_dir: Callable[[int], str | None], *, max_batch: int, workers: int) -> Iterator[RunGroup]:
     """The groups of the runs still to do, planned :data:`PLAN_CHUNK` runs at a time as the engine asks
-    (a large grid's scenarios are not all held at once). A point whose scenario the schema refuses is a
-    ``refused`` row when its turn comes."""
+    (a large grid's scenarios are not all held at once), each chunk's batches spread over ``workers``. A point
+    whose scenario the schema refuses is a ``refused`` row when its turn comes."""
     finished = {run_key(row.params) for row in done}
     chunk: list[RunTask] = []
     for run_id, params in enumerate(sweep_points(spec)):
@@ -127,9 +129,9 @@ def _groups(spec: SweepSpec, done: list[Row], on_rows: Callable[[list[Row]], Non
             continue
         chunk.append(RunTask(run_id, params, scenario, log_dir(run_id)))
         if len(chunk) == PLAN_CHUNK:
-            yield from plan_groups(chunk)
+            yield from plan_groups(chunk, max_batch=max_batch, workers=workers)
             chunk = []
-    yield from plan_groups(chunk)
+    yield from plan_groups(chunk, max_batch=max_batch, workers=workers)
 
 
 def in_plan(spec: SweepSpec, rows: list[Row]) -> list[Row]:

@@ -42,18 +42,29 @@ def run_task(task: RunTask, writer: Writer | None = None) -> Row:
     """Simulate one run and return its row (module docstring); with ``writer`` and ``task.log_dir`` its
     files are written, a stopped run's too."""
     start = time.perf_counter()
-    result: Result | None = None
+    outcome: Result | BaseException
     try:
-        result = simulate(task.scenario)
-        status, error = "ok", ""
-    except SimulationError as err:
-        result = err.result if isinstance(err.result, Result) else None
-        status, error = "stopped", str(err)
-    except RbfControlError as err:
-        status, error = "refused", str(err)
+        outcome = simulate(task.scenario)
     except Exception as err:  # one run's unexpected error is its row: the other runs go on
-        status, error = "failed", f"{type(err).__name__}: {err}"
-    wall_s = time.perf_counter() - start
+        outcome = err
+    return outcome_row(task, outcome, time.perf_counter() - start, writer)
+
+
+def outcome_row(task: RunTask, outcome: Result | BaseException, wall_s: float, writer: Writer | None = None) -> Row:
+    """The row of a run that gave ``outcome`` in ``wall_s`` [s]: its Result (``ok``, or ``stopped`` when the
+    Result says so), or the error it raised (module docstring); the same row whether the run ran alone or in
+    a batch (:func:`rbfcontrol.scenario.batch.batch_outcomes`)."""
+    result: Result | None = None
+    if isinstance(outcome, Result):
+        result = outcome
+        status, error = ("stopped", outcome.stopped) if outcome.stopped else ("ok", "")
+    elif isinstance(outcome, SimulationError):
+        result = outcome.result if isinstance(outcome.result, Result) else None
+        status, error = "stopped", str(outcome)
+    elif isinstance(outcome, RbfControlError):
+        status, error = "refused", str(outcome)
+    else:
+        status, error = "failed", f"{type(outcome).__name__}: {outcome}"
     if writer is not None and task.log_dir is not None and result is not None:
         try:
             writer(result, Path(task.log_dir))
