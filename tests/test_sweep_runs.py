@@ -36,14 +36,17 @@ from rbfcontrol.sweep.spec import load_spec
 TIMINGS = ("wall_seconds", "loop_seconds")
 #: Same scenario, same code, another process or engine: the metrics agree to this (the issue's 1e-12).
 SAME_RTOL = 1e-12
+#: A run of a batch (the grid's runs are batched) against its own ``simulate`` call: round-off apart
+#: (``tests/test_batch.py``).
+BATCH_RTOL = 1e-9
 
 
-def _close(a: dict[str, object], b: dict[str, object]) -> bool:
+def _close(a: dict[str, object], b: dict[str, object], rtol: float = SAME_RTOL) -> bool:
     keys = set(a) | set(b)
     for key in keys - set(TIMINGS):
         x, y = a.get(key), b.get(key)
         if isinstance(x, float) and isinstance(y, float):
-            if not math.isclose(x, y, rel_tol=SAME_RTOL, abs_tol=1e-300):
+            if not math.isclose(x, y, rel_tol=rtol, abs_tol=1e-300):
                 return False
         elif x != y:
             return False
@@ -77,7 +80,7 @@ def test_each_row_holds_the_metrics_of_its_own_simulate_call(grid_runs: dict[str
     row = grid_runs["local"].rows[3]
     scenario = apply_overrides(Scenario.load("paper"), {"simulation.duration": 0.3, **row.params})
     assert scenario.adaptation.gamma == 40.0 and scenario.gains.k_n_s_m == 250.0
-    assert _close(row.metrics, simulate(scenario).metrics)
+    assert _close(row.metrics, simulate(scenario).metrics, BATCH_RTOL)
     assert set(row.metrics) == set(metric_names())
 
 
