@@ -55,6 +55,7 @@ SOURCES = {
     "speed": ("benchmarks/bench_speed.py", "benchmarks/process_timing.py", "benchmarks/plain_loop.py",
               "benchmarks/rtb_plant.py", "rbfcontrol"),
     "sweep": ("benchmarks/bench_sweep.py", "rbfcontrol"),
+    "batch": ("benchmarks/bench_batch.py", "rbfcontrol"),
     "fuzz": ("benchmarks/bench_fuzz.py", "rbfcontrol"),
 }
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,7 +9,7 @@ PY=${PYTHON:-.venv/bin/python}
 if [ "${1:-}" = "--check" ]; then
     exec "$PY" benchmarks/check_reports.py
 fi
-for bench in approximation controllers faults learning speed sweep fuzz; do
+for bench in approximation controllers faults learning speed sweep batch fuzz; do
     if [ -f "benchmarks/bench_${bench}.py" ]; then
         "$PY" "benchmarks/bench_${bench}.py" --out benchmarks/results
     fi
