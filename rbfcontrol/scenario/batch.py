@@ -25,7 +25,7 @@ from ..errors import InputError, RbfControlError, SimulationError
 from ..model.robot import Robot
 from ..sim.batch import BatchLoop, Episode, batch_problem
 from ..sim.batch_truth import heldout_states_many
-from ..sim.heldout import relative_errors, summary
+from ..sim.heldout import HELDOUT_COUNT, relative_errors, summary
 from ..sim.loop import SampledReference, StartState, Timing
 from ..sim.metrics import compute_metrics
 from ..sim.planning import Plan
@@ -50,8 +50,9 @@ def simulate_batch(scenarios: Iterable[Scenario], controller: str | None = None)
 
     Raises:
         InputError: no scenario, or an item that is not a :class:`Scenario`.
-        RbfControlError: the first scenario (in the input order) refused before it steps (an infeasible path, a
-            value the controller cannot take), before any run steps.
+        RbfControlError: a scenario refused before it steps (an infeasible path, a value the controller cannot
+            take): the runs that share batches are all prepared before any of them steps, so such an error
+            comes before any batch runs (a run alone may have run by then).
     """
     scenarios = checked(scenarios)
     outcomes = batch_outcomes(scenarios, controller, fail_fast=True)
@@ -221,7 +222,7 @@ def _run_batch(runs: list[_Run]) -> list[Result]:
         if isinstance(ctrl, RBFAdaptiveController):
             model = LearnedModel(ctrl.networks, robot.name, robot.n, robot.ee_frame)
             held = heldout_states_many(loop.truth, robot.max_condition, out.log["q"], out.log["dq"], seed=sc.seed,
-                                       count=_heldout_count())
+                                       count=HELDOUT_COUNT)
             metrics.update(summary(relative_errors(ctrl.networks, held), "heldout"))
             metrics["heldout_states"] = len(held)
         meta = _meta(sc, loop.kind, robot, run.timing.substeps)
@@ -229,9 +230,3 @@ def _run_batch(runs: list[_Run]) -> list[Result]:
         results.append(Result(scenario=sc, controller=loop.kind, log=out.log, matrices=out.matrices, robot=robot,
                               stopped=out.stopped, metrics=metrics, meta=meta, model=model, heldout=held))
     return results
-
-
-def _heldout_count() -> int:
-    from ..sim.heldout import HELDOUT_COUNT
-
-    return HELDOUT_COUNT

@@ -220,14 +220,15 @@ class BatchLoop:
 
     def _finish(self, b: int, loop_seconds: float) -> LoopRun:
         """Episode b's :class:`LoopRun`, as :meth:`rbfcontrol.sim.loop.ClosedLoop.finish` makes it."""
-        done = int(self.done[b])
+        done = int(self.done[b])  # copies: an episode's Result does not hold its whole batch's logs
         log = {"x_c": self.ref_x[:done].copy()}
-        log.update({key: self.vec_log[row, b, :done] for key, row in _VECTOR_ROWS.items()})
-        log["weight_norm"] = self.wnorm_log[b, :done]
+        log.update({key: self.vec_log[row, b, :done].copy() for key, row in _VECTOR_ROWS.items()})
+        log["weight_norm"] = self.wnorm_log[b, :done].copy()
         log["t"] = np.arange(self.timing.steps, dtype=float)[:done] * self.timing.dt_s
-        mats = {"Dx": self.mat_log[kern.D_TRUE, b, :done], "Cx": self.mat_log[kern.C_TRUE, b, :done],
-                "Dx_hat": self.mat_log[kern.D_HAT, b, :done], "Cx_hat": self.mat_log[kern.C_HAT, b, :done],
-                "Gx": self.vec_log[kern.G_TRUE, b, :done], "Gx_hat": self.vec_log[kern.G_HAT, b, :done]}
+        mat, vec = self.mat_log, self.vec_log
+        mats = {"Dx": mat[kern.D_TRUE, b, :done].copy(), "Cx": mat[kern.C_TRUE, b, :done].copy(),
+                "Dx_hat": mat[kern.D_HAT, b, :done].copy(), "Cx_hat": mat[kern.C_HAT, b, :done].copy(),
+                "Gx": vec[kern.G_TRUE, b, :done].copy(), "Gx_hat": vec[kern.G_HAT, b, :done].copy()}
         for name in ("Dx", "Cx", "Gx"):
             axes = (1, 2) if name != "Gx" else (1,)
             log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))
