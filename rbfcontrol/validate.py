@@ -8,7 +8,6 @@ subclass with a message naming the key. ``tomllib`` accepts ``nan`` and ``inf``:
 from __future__ import annotations
 
 import math
-import tomllib
 import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -17,21 +16,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from . import files
 from .errors import InputError, PhysicallyImplausibleInertia, suggest_key
 
 
 def load_toml(path: str | Path, error: type[InputError]) -> dict[str, Any]:
-    """Read a TOML file; a missing file or a syntax error becomes ``error`` naming the file."""
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError as err:
-        raise error("file not found", source=str(path)) from err
-    except tomllib.TOMLDecodeError as err:
-        raise error(f"not valid TOML ({err})", source=str(path)) from err
-    except OSError as err:
-        raise error(f"cannot read ({err.strerror})", source=str(path)) from err
+    """A TOML file's tables, or ``error`` naming the file: :func:`rbfcontrol.files.read_toml`, the one way in
+    for files (kept here for the readers that call it by this name)."""
+    return files.read_toml(path, error)
 
 
 def check_keys(
@@ -71,7 +63,11 @@ def real(
     """A finite real number, optionally bounded below (``> minimum`` if ``strict_minimum``)."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
         raise error(f"must be a number, got {value!r}", source=source, key=key)
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError as err:  # TOML integers have no bound
+        raise error(f"must be a finite number, got an integer of {len(str(abs(value)))} digits", source=source,
+                    key=key) from err
     unit_text = f" {unit}" if unit else ""
     if not math.isfinite(number):
         raise error(f"must be a finite number, got {number}", source=source, key=key)
@@ -93,10 +89,13 @@ def vector(
     key: str,
     error: type[InputError],
     minimum: float | None = None,
+    maximum: float | None = None,
 ) -> npt.NDArray[np.float64]:
-    """A finite float vector of the given length (any length if ``None``)."""
+    """A finite float vector of the given length (any length if ``None``), optionally bounded."""
     try:
         arr = np.asarray(value, dtype=float)
+    except OverflowError as err:  # TOML integers have no bound
+        raise error("must hold finite numbers, got an integer too large for a float", source=source, key=key) from err
     except (TypeError, ValueError) as err:
         raise error(f"must be a list of numbers, got {value!r}", source=source, key=key) from err
     if arr.ndim != 1 or (length is not None and arr.shape[0] != length):
@@ -106,6 +105,8 @@ def vector(
         raise error(f"must hold finite numbers, got {arr.tolist()}", source=source, key=key)
     if minimum is not None and np.any(arr < minimum):
         raise error(f"entries must be >= {minimum:g}, got {arr.tolist()}", source=source, key=key)
+    if maximum is not None and np.any(arr > maximum):
+        raise error(f"entries must be <= {maximum:g}, got {arr.tolist()}", source=source, key=key)
     return arr
 
 
@@ -122,6 +123,9 @@ def choice(value: Any, options: Iterable[str], *, source: str, key: str, error: 
     return value
 
 
+#: Bound [m] on every length read from a file (DH a and d, base, tool and origin offsets, centres of mass):
+#: far beyond any arm, and small enough that products of lengths and masses in the dynamics stay finite.
+MAX_LENGTH_M = 1.0e3
 #: Relative slack [-] of the positive-semi-definiteness and triangle-inequality tests on an inertia.
 INERTIA_RTOL = 1e-9
 

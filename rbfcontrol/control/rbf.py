@@ -51,7 +51,11 @@ class GaussianLayer:
             raise InputError("RBF centres and widths must be finite", key="controller.rbf")
         if np.any(self.widths <= 0):
             raise InputError(f"RBF widths must be > 0, got min {self.widths.min():g}", key="controller.rbf")
-        self.neg_half_inv_b2 = -0.5 / self.widths**2
+        with np.errstate(over="ignore", divide="ignore", under="ignore"):  # b² beyond a float's range: checked next
+            self.neg_half_inv_b2 = -0.5 / self.widths**2
+        if not np.all(np.isfinite(self.neg_half_inv_b2)):
+            raise InputError(f"RBF widths must be > 0 with a finite 1/b², got min {self.widths.min():g}",
+                             key="controller.rbf")
 
     @property
     def size(self) -> int:

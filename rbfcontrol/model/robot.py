@@ -18,14 +18,19 @@ is raised instead of huge numbers.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from .. import files
 from ..errors import PhysicallyImplausibleInertia, TooFewJointsError, UnknownNameError, URDFError
 from ..validate import finite_array
 from .dh import DHTable
@@ -58,12 +63,24 @@ class Robot:
     def __init__(self, urdf_xml: str, ee_frame: str = "ee", *, locked_joints: Mapping[str, float] | None = None,
                  package_dirs: tuple[str, ...] = (), max_condition: float = MAX_CONDITION,
                  source: str = "<URDF>") -> None:
+        files.check_text(urdf_xml, source=source, error=URDFError, max_bytes=files.MAX_URDF_BYTES)
         locked = dict(locked_joints or {})
         check_urdf(urdf_xml, source=source, locked=locked)
-        try:
-            full = pin.buildModelFromXML(urdf_xml)
-        except (RuntimeError, ValueError) as err:
-            raise URDFError(f"Pinocchio refused it ({err})", source=source) from err
+        with _native_stderr() as parser_said:
+            try:
+                full = pin.buildModelFromXML(urdf_xml)
+            except (RuntimeError, ValueError) as err:
+                failure: Exception | None = err
+            else:
+                failure = None
+        said = [line.strip().removeprefix("Error:").strip() for line in parser_said[0].splitlines()
+                if line.strip() and not line.strip().startswith("at line")]  # urdfdom's messages, not its source
+        if failure is not None:  # its last messages say why it stopped
+            raise URDFError(f"Pinocchio refused it ({'; '.join([str(failure), *said[-3:]])})", source=source) \
+                from failure
+        if said:  # urdfdom went on past an element it could not parse (e.g. a visual's empty <geometry>)
+            warnings.warn(f"{source}: the URDF parser skipped what it could not read: {'; '.join(said[:2])}",
+                          UserWarning, stacklevel=2)
         self.model, self.locked_ids, self.locked_q_full = reduce(full, locked, source=source)
         self.full_model = full
         names = [f.name for f in self.model.frames]
@@ -74,7 +91,9 @@ class Robot:
         self.locked_joints = locked
         self.name: str = self.model.name
         self.ee_frame = ee_frame
-        self.ee_id: int = self.model.getFrameId(ee_frame)
+        # a link and a joint may share the name (getFrameId then raises): the link's (body) frame is meant
+        same = [i for i, f in enumerate(self.model.frames) if f.name == ee_frame]
+        self.ee_id: int = next((i for i in same if self.model.frames[i].type == pin.FrameType.BODY), same[0])
         self.max_condition = float(max_condition)
         self.data: pin.Data = self.model.createData()
         self.n: int = self.model.nv
@@ -92,14 +111,14 @@ class Robot:
                   locked_joints: Mapping[str, float] | None = None, package_dirs: tuple[str, ...] = (),
                   max_condition: float = MAX_CONDITION) -> Robot:
         """From a URDF file path or URDF text (``package_dirs`` default to the file's folder)."""
-        text = str(path_or_xml)
+        text = str(path_or_xml).lstrip("\ufeff")  # a byte-order mark left by a reader that kept it
         if text.lstrip().startswith("<"):
             return cls(text, ee_frame, locked_joints=locked_joints, package_dirs=package_dirs,
                        max_condition=max_condition, source="<URDF text>")
         path = Path(path_or_xml)
         return cls(_read(path), ee_frame, locked_joints=locked_joints,
-                   package_dirs=package_dirs or (str(path.resolve().parent),), max_condition=max_condition,
-                   source=str(path))
+                   package_dirs=package_dirs or (str(files.resolved(path).parent),), max_condition=max_condition,
+                   source=files.describe(path))
 
     @classmethod
     def from_example_robot_data(cls, name: str, ee_frame: str, *, locked_joints: Mapping[str, float] | None = None,
@@ -261,9 +280,26 @@ class Robot:
         return operational_space_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
 
 
-def _read(path: Path) -> str:
-    """The text of a URDF file."""
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """Keep what compiled code writes on file descriptor 2 meanwhile out of the user's terminal (urdfdom
+    prints an "Error: ..." line for each element it cannot parse): the text is in the yielded list after."""
+    said: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
     try:
-        return path.read_text()
-    except OSError as err:
-        raise URDFError(f"cannot read ({err.strerror})", source=str(path)) from err
+        with tempfile.TemporaryFile() as capture:
+            os.dup2(capture.fileno(), 2)
+            try:
+                yield said
+            finally:
+                os.dup2(saved, 2)
+                capture.seek(0)
+                said.append(capture.read(4096).decode("utf-8", errors="replace"))
+    finally:
+        os.close(saved)
+
+
+def _read(path: Path) -> str:
+    """The text of a URDF file (through the package's one way in for files)."""
+    return files.read_text(path, error=URDFError, max_bytes=files.MAX_URDF_BYTES, what="URDF file")

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .. import validate as v
+from .. import files
 from ..errors import ScenarioError, UnknownNameError
 from .law_table import LAW_KEYS
 
@@ -23,7 +23,8 @@ def scenario_names() -> list[str]:
 
 def scenario_summary(name: str) -> str:
     """The first line of a built-in scenario's header comment."""
-    for line in (SCENARIO_DIR / f"{name}.toml").read_text().splitlines():
+    text = files.read_text(SCENARIO_DIR / f"{name}.toml", error=ScenarioError, max_bytes=files.MAX_TOML_BYTES)
+    for line in text.splitlines():
         if line.startswith("#"):
             return line.lstrip("# ").strip()
     return ""
@@ -34,7 +35,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
     text = str(name_or_path)
     if text in scenario_names():
         return SCENARIO_DIR / f"{text}.toml"
-    if text.endswith(".toml") or Path(text).exists():
+    if text.endswith(".toml") or files.kind(text) is not None:
         return Path(text)
     raise UnknownNameError("scenario", text, scenario_names())
 
@@ -56,14 +57,15 @@ def resolve_extends(data: dict[str, Any], path: Path, *, seen: tuple[Path, ...])
         base_path = path.parent / base_name
     else:
         raise UnknownNameError("scenario", base_name, scenario_names(), source=f"{path}: extends")
-    if base_path.resolve() in seen:
+    resolved = files.resolved(base_path)
+    if resolved in seen:
         raise ScenarioError(f"extends itself through {base_name!r}", source=str(path), key="extends")
-    base = resolve_extends(v.load_toml(base_path, ScenarioError), base_path, seen=(*seen, base_path.resolve()))
+    base = resolve_extends(files.read_toml(base_path, ScenarioError), base_path, seen=(*seen, resolved))
     robot = base.get("robot")
     if isinstance(robot, dict):  # the base's files are relative to the base's folder, not to this file's
         for key in ("dh", "urdf"):
             if isinstance(robot.get(key), str):
-                robot[key] = str((base_path.parent / robot[key]).resolve())
+                robot[key] = str(files.resolved(base_path.parent / robot[key]))
     over_robot = data.get("robot")
     if isinstance(over_robot, Mapping) and any(k in over_robot for k in ARM_KEYS):
         base.pop("robot", None)  # a key that chooses the arm replaces the base's whole [robot] table

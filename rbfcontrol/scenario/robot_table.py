@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import files
 from .. import validate as v
 from ..control.posture import DEFAULT_DAMPING_1_S, DEFAULT_STIFFNESS_1_S2
 from ..errors import ScenarioError, UnknownNameError
@@ -42,9 +43,9 @@ def robot_spec(tab: Mapping[str, Any], s: str, base_dir: Path | None) -> dict[st
         raise UnknownNameError("preset", robot["preset"], preset_names(), source=f"{s}: robot.preset")
     for k in ("dh", "urdf"):
         if k in robot:
-            path = Path(robot[k]) if base_dir is None else (base_dir / robot[k]).resolve()
-            if not path.is_file():
-                raise _E(f"file not found: {path}", source=s, key=f"robot.{k}")
+            path = Path(robot[k]) if base_dir is None else files.resolved(base_dir / robot[k])
+            if files.kind(path) != "file":
+                raise _E(f"file not found: {files.describe(path)}", source=s, key=f"robot.{k}")
             robot[k] = str(path)
     if "locked_joints" in robot:
         locked = robot["locked_joints"]

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import files
 from .. import validate as v
 from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
@@ -109,10 +110,12 @@ def environment(env: Mapping[str, Any], s: str) -> Wall | None:
     if kind == "none":
         return None
     normal = v.vector(env.get("normal", [1.0, 0.0, 0.0]), 3, source=s, key="environment.normal", error=_E)
-    norm = float(np.linalg.norm(normal))
-    if norm < 1e-9:
+    peak = float(np.max(np.abs(normal)))  # scaled first: the norm of [1e300, 0, 0] would overflow
+    if peak < 1e-9:
         raise _E("must be a non-zero vector", source=s, key="environment.normal")
-    return Wall(position_m=number(env, "position", 1.0, s, "environment"), normal=tuple(normal / norm),
+    direction = normal / peak
+    return Wall(position_m=number(env, "position", 1.0, s, "environment"),
+                normal=tuple(direction / np.linalg.norm(direction)),
                 stiffness_n_m=number(env, "stiffness", 800.0, s, "environment", minimum=0.0))
 
 
@@ -180,9 +183,9 @@ def rbf_options(tab: Any, s: str, base_dir: Path | None = None) -> RBFOptions:
     if weights is not None:
         if not isinstance(weights, str) or not weights:
             raise _E(f"must be a file name, got {weights!r}", source=s, key=f"{prefix}.weights")
-        path = Path(weights) if base_dir is None else (base_dir / weights).resolve()
-        if not path.is_file():
-            raise _E(f"file not found: {path}", source=s, key=f"{prefix}.weights")
+        path = Path(weights) if base_dir is None else files.resolved(base_dir / weights)
+        if files.kind(path) != "file":
+            raise _E(f"file not found: {files.describe(path)}", source=s, key=f"{prefix}.weights")
         weights = str(path)
     return RBFOptions(
         centres=rule, nodes=nodes, q_box_rad=boxes[0], dq_box_rad_s=boxes[1],
