@@ -76,14 +76,17 @@ def main() -> int:
             print(f"{rule[0]:<32s} {nodes:4d} nodes: " + ", ".join(
                 f"{k} {v[0]:.2%}" for k, v in results[rule[0]][nodes].items()), flush=True)
 
-    online = {}
+    online, refs = {}, {}
     for name in ("paper", "paper-tuned"):
         sc = Scenario.load(name)
         rob = make_robot(sc)
         ctrl = make_controller(sc, "rbf", rob, plan_run(sc, rob))
-        simulate(sc, ctrl)
+        result = simulate(sc, ctrl, references=True)  # + capacity and least-squares ceiling of the run's data
         online[name] = summary(fitting.relative_errors(ctrl.networks, test))
-        print(f"online, {name}: " + ", ".join(f"{k} {v[0]:.2%}" for k, v in online[name].items()), flush=True)
+        refs[name] = {f"{what}_{q}": result.metrics[f"{what}_rel_err_{q}"]
+                      for what in ("heldout", "capacity", "ceiling") for q in ("Dx", "Cx_dx", "Gx")}
+        print(f"online, {name}: " + ", ".join(f"{k} {v[0]:.2%}" for k, v in online[name].items()), refs[name],
+              flush=True)
 
     # the smallest node count that reaches the bar on D_x and G_x, per rule
     reach = {}
@@ -93,7 +96,8 @@ def main() -> int:
 
     args.out.mkdir(parents=True, exist_ok=True)
     offline = {k: {str(n): s for n, s in v.items()} for k, v in results.items()}
-    save_json("approximation", {"offline": offline, "online": online, "nodes_to_5pct": reach}, args.out)
+    save_json("approximation", {"offline": offline, "online": online, "identification": refs,
+                                "nodes_to_5pct": reach}, args.out)
     plot(results, online, args.out / "approximation.png")
     rows = [(label, nodes, *(f"{s[k][0]:.2%} / {s[k][1]:.2%}" for k in ("Dx", "Cx", "Gx")))
             for label, per_nodes in results.items() for nodes, s in per_nodes.items()]
@@ -110,14 +114,28 @@ def main() -> int:
         f"{label}: {n if n is not None else 'not reached'}" for label, n in reach.items()) + ".\n\n"
     text += "## Online (the paper's adaptive law, eq. 23), scored on the same held-out states\n\n"
     text += table(("run", "D_x", "C_x", "G_x"), online_rows)
+    text += "\n## Can the run's own data identify the matrices?\n\n"
+    text += ("The same networks fitted by least squares to each run's own input-output data (every logged period: "
+             "the dynamics D_x ẍ + C_x ẋ + G_x = F_x − F_e with ẍ by finite differences; `ceiling`), and to exact "
+             "matrices at states drawn around the visited region (`capacity`), scored on the run's held-out states "
+             "(median relative error; `rbfcontrol simulate --capacity` gives the same numbers):\n\n")
+    id_rows = [(f"`{name}`", *(f"{r[f'{what}_{q}']:.1%}" for q in ("Dx", "Cx_dx", "Gx")
+                                for what in ("heldout", "ceiling", "capacity")))
+               for name, r in refs.items()]
+    text += table(("run", "D_x online", "ceiling", "capacity", "C_x ẋ online", "ceiling", "capacity",
+                   "G_x online", "ceiling", "capacity"), id_rows)
+    tuned = refs["paper-tuned"]
     text += (
         "\n**What the online networks learn, and what they do not.** The networks *can* represent the workspace "
-        "matrices well (the offline rows). The adaptive law does not find those weights: it only needs the "
-        "combination D̂_x ẍ_r + Ĉ_x ẋ_r + Ĝ_x to make r small along the one path it sees, and on a periodic "
-        "path D̂_x, Ĉ_x and Ĝ_x are not separately identifiable (the regressors ξ(q) ẍ_r, ξ(z) ẋ_r and η(q) "
-        "repeat together each turn). With the paper's gains and b = 10 (every Gaussian ≈ 1) each network is "
-        "an adaptive constant and stays near zero after 10 s. With `paper-tuned` Ĝ_x gets closest, since "
-        "gravity is the large, slowly varying part of the force; D̂_x and Ĉ_x stay far from the truth.\n")
+        "matrices (the offline rows, and `capacity`). The adaptive law (23) does not find those weights: it only "
+        "needs the combination D̂_x ẍ_r + Ĉ_x ẋ_r + Ĝ_x to make r small along the one path it sees. How much of "
+        "D_x and G_x that one periodic path determines at all is the `ceiling` column: on `paper-tuned`, least "
+        f"squares on all of the run's data reaches {tuned['ceiling_Dx']:.0%} on D_x and {tuned['ceiling_Gx']:.0%} on "
+        f"G_x, against a capacity of {tuned['capacity_Dx']:.1%} and {tuned['capacity_Gx']:.1%}: "
+        + ("the path's data do not separate D_x from G_x, whatever the law. "
+           if max(tuned["ceiling_Dx"], tuned["ceiling_Gx"]) > 5 * max(tuned["capacity_Dx"], tuned["capacity_Gx"])
+           else "the data would allow far more than the law extracts. ")
+        + "An exciting reference and a least-squares law do identify them: `benchmarks/results/learning.md`.\n")
     text += f"\n![error against nodes](approximation.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
     (args.out / "approximation.md").write_text(text)
     print(f"wrote {args.out / 'approximation.md'}")

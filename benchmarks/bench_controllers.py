@@ -91,6 +91,16 @@ def main() -> int:
         sc = dataclasses.replace(Scenario.load("paper").with_overrides(duration_s=4.0), dt_s=dt_s)
         floor[dt_s] = simulate(sc, "exact").metrics["rms_impedance_error_m"] * 1e3
     payload["exact_rms_mm_by_dt_s"] = {str(k): v for k, v in floor.items()}
+    # where the chattering comes from: the tuned rbf and exact with the switching term off, or smoothed
+    tuned = Scenario.load("paper-tuned").with_overrides(duration_s=args.duration)
+    switching = {}
+    for label, gains in (("k_s = 1 N (the scenario)", tuned.gains),
+                         ("k_s = 0", dataclasses.replace(tuned.gains, k_s_n=0.0)),
+                         ("boundary layer 0.01 m/s", dataclasses.replace(tuned.gains, boundary_layer_m_s=0.01))):
+        for kind in ("rbf", "exact"):
+            m = simulate(dataclasses.replace(tuned, gains=gains), kind).metrics
+            switching[(label, kind)] = (m["chattering_N_per_s"], m["rms_impedance_error_m"] * 1e3)
+    payload["chattering_by_switching_term"] = {f"{k[1]}, {k[0]}": v for k, v in switching.items()}
     args.out.mkdir(parents=True, exist_ok=True)
     save_json("controllers", payload, args.out)
     plot(runs, args.out / "controllers.png")
@@ -100,13 +110,26 @@ def main() -> int:
              "is 127.06 N. Learned-matrix errors: ‖M̂ − M‖/‖M‖ at the end (mean over the last 2 s).\n\n")
     text += table(("controller", "RMS |x_d−x| [mm]", "max [mm]", "RMS last 2 s [mm]", "RMS force error [N]",
                    "peak F_e [N]", "chattering [N/s]", "D̂_x", "Ĉ_x", "Ĝ_x"), rows)
+    rms = {label: e["rms_impedance_error_mm"] for label, e in payload.items() if isinstance(e, dict)
+           and "rms_impedance_error_mm" in e}
+    warm, tuned_rms, exact_rms = (rms["rbf, tuned, warm start (LS fit)"], rms["rbf, tuned (paper-tuned)"],
+                                  rms["exact model"])
     text += ("\nReading: with the paper's gains the networks hardly learn in 10 s (b = 10 makes each an adaptive "
-             "constant, Γ = 0.4 is slow): `rbf` is a PD with a slowly adapting bias. Tuned, `rbf` tracks like the "
-             "exact model; warm-started from the offline fit it tracks better than `exact`. The exact model's "
-             "error is set by the sampling, not by the model: over 4 s it is "
+             "constant, Γ = 0.4 is slow): `rbf` is a PD with a slowly adapting bias. Tuned, `rbf` tracks to "
+             f"{tuned_rms:.3f} mm against the exact model's {exact_rms:.3f} mm; warm-started from the offline fit, "
+             f"{warm:.3f} mm. The exact model's error is set by the sampling, not by the model: over 4 s it is "
              f"{floor[0.001]:.3f} mm at dt = 1 ms and {floor[0.0005]:.3f} mm at 0.5 ms, and the adaptive terms "
-             "can absorb part of that lag, which the exact model cannot. The chattering comes from k_s sgn(r): "
-             "the better the model, the more r sits near 0 and flips sign.\n")
+             "can absorb part of that lag, which the exact model cannot.\n\n")
+    text += "## Where the chattering comes from: the switching term k_s sgn(r)\n\n"
+    text += table(("paper-tuned, switching term", "rbf chattering [N/s]", "rbf RMS [mm]", "exact chattering [N/s]",
+                   "exact RMS [mm]"),
+                  [(label, *switching[(label, "rbf")], *switching[(label, "exact")])
+                   for label in dict.fromkeys(k[0] for k in switching)])
+    base, off = switching[("k_s = 1 N (the scenario)", "rbf")][0], switching[("k_s = 0", "rbf")][0]
+    text += (f"\nWith k_s = 0 the tuned rbf's chattering goes from {base:.0f} to {off:.0f} N/s "
+             f"({off / base:.0%} of it): " + ("most of it is the switching term's. " if off < 0.5 * base else
+                                              "the switching term is not where most of it comes from. ")
+             + "A boundary layer (sat(r/φ) instead of sgn(r)) keeps the term and smooths it.\n")
     text += f"\n![controllers](controllers.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
     (args.out / "controllers.md").write_text(text)
     print(f"wrote {args.out / 'controllers.md'}")

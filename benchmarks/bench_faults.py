@@ -84,10 +84,15 @@ def main() -> int:
         result, status = run(Scenario.load(name), "rbf")
         w, t = result.log["weight_norm"], result.log["t"]
         values = [float(w[min(len(w) - 1, round(s / result.scenario.dt_s))]) for s in DRIFT_TIMES_S]
-        drift_rows.append((name, status, *values, _mm(result.metrics["rms_impedance_error_last_2s_m"])))
+        net = result.model.networks  # type: ignore[union-attr]
+        parts = [float(np.linalg.norm(layer.weights)) for layer in (net.d, net.c, net.g)]  # ‖W_D‖, ‖W_C‖, ‖W_G‖
+        share_g = parts[2] ** 2 / sum(p**2 for p in parts)  # Ĝ_x's share of ‖W‖², at the end
+        drift_rows.append((name, status, *values, _mm(result.metrics["rms_impedance_error_last_2s_m"]), *parts,
+                           f"{share_g:.0%}"))
         drift_logs[name] = (t, w)
         payload[name] = {"status": status, "weight_norm_at_s": dict(zip(map(str, DRIFT_TIMES_S), values,
-                                                                         strict=True))}
+                                                                         strict=True)),
+                         "end_norms": dict(zip(("W_D", "W_C", "W_G"), parts, strict=True)), "share_W_G": share_g}
         print(f"{name}: weight norm {values[1]:.2f} (10 s) -> {values[-1]:.2f} (60 s)", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     save_json("faults", payload, args.out)
@@ -110,15 +115,16 @@ def main() -> int:
                  f"{next(r[5] for r in rows if r[0] == 'fault-stiff-wall-1e5' and r[1] == 'pd'):.0f} N).")
     text += "\n\n"
     text += "## Weight drift over 60 s on a flat circle (2 N sensor noise)\n\n"
-    text += table(("scenario", "status", *(f"‖W‖ at {s:g} s" for s in DRIFT_TIMES_S), "RMS last 2 s [mm]"),
-                  drift_rows)
+    text += table(("scenario", "status", *(f"‖W‖ at {s:g} s" for s in DRIFT_TIMES_S), "RMS last 2 s [mm]",
+                   "‖W_D‖ at the end", "‖W_C‖", "‖W_G‖", "Ĝ_x's share of ‖W‖²"), drift_rows)
     first, second = drift_rows
+    k_last = 2 + len(DRIFT_TIMES_S) - 1  # the column of ‖W‖ at the last time
     text += (f"\n`{first[0]}` runs the adaptive law without leakage or projection (paper-robust's gains and "
              f"boundary layer otherwise); `{second[0]}` adds σ = 0.05 1/s. From 10 s to 60 s the weight norm goes "
-             f"{first[3]:.2f} → {first[-2]:.2f} ({(first[-2] / first[3] - 1):+.1%}) without σ and "
-             f"{second[3]:.2f} → {second[-2]:.2f} ({(second[-2] / second[3] - 1):+.1%}) with it. The drift on "
-             "this task is slow: the path repeats, the noise is zero-mean and Ĝ_x, which the path excites "
-             "well, holds most of the weight.\n")
+             f"{first[3]:.2f} → {first[k_last]:.2f} ({(first[k_last] / first[3] - 1):+.1%}) without σ and "
+             f"{second[3]:.2f} → {second[k_last]:.2f} ({(second[k_last] / second[3] - 1):+.1%}) with it. The "
+             "drift on this task is slow: the path repeats and the noise is zero-mean. At the end Ĝ_x's weights "
+             f"hold {first[-1]} of ‖W‖² without σ and {second[-1]} with it (last column).\n")
     text += f"\n![weight norm](faults.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
     (args.out / "faults.md").write_text(text)
     print(f"wrote {args.out / 'faults.md'}")
