@@ -144,3 +144,15 @@ def test_a_gain_that_makes_the_period_unstable_is_refused_before_the_run() -> No
     with pytest.raises(ScenarioError, match=r"simulation\.dt: 0\.01 s cannot be stable.*K = 1e\+07 N s/m") as info:
         simulate(scenario, progress=never)
     assert _largest_s(str(info.value)) == pytest.approx(2 * 0.248 / 1e7, rel=0.01)
+
+
+def test_a_batch_refuses_the_period_a_single_run_refuses_and_runs_the_others() -> None:
+    from rbfcontrol.scenario.batch import batch_outcomes
+
+    good = Scenario.load("paper").with_overrides(duration_s=0.05)
+    bad = Scenario.from_dict({"extends": "paper", "controller": {"k": 1e5}}).with_overrides(duration_s=0.05)
+    with pytest.raises(ScenarioError) as single:
+        simulate(bad)
+    outcomes = batch_outcomes([good, bad, good])
+    assert isinstance(outcomes[1], ScenarioError) and str(outcomes[1]) == str(single.value)
+    assert all(o.stopped is None for o in (outcomes[0], outcomes[2]))  # type: ignore[union-attr]

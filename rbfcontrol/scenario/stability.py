@@ -86,11 +86,13 @@ def smallest_task_inertia(robot: Robot, q_path_rad: FloatArray) -> float:
     return 1.0 / largest_mobility if largest_mobility > 0 else float("inf")
 
 
-def check_control_period(scenario: Scenario, robot: Robot, q_path_rad: FloatArray) -> None:
+def check_control_period(scenario: Scenario, robot: Robot, q_path_rad: FloatArray, *,
+                         lam_min_kg: float | None = None) -> None:
     """Refuse ``simulation.dt`` if it breaks criterion (a) or (b) (module docstring) on the planned path
-    ``q_path_rad`` (m, n) [rad], naming the largest period that keeps both."""
+    ``q_path_rad`` (m, n) [rad], naming the largest period that keeps both; warn if (b) is close.
+    ``lam_min_kg``: Λ_min of that path when known (:func:`smallest_task_inertia`; runs sharing a path)."""
     dt, wall, imp, k = scenario.dt_s, scenario.wall, scenario.impedance, scenario.gains.k_n_s_m
-    lam_min = smallest_task_inertia(robot, q_path_rad)
+    lam_min = smallest_task_inertia(robot, q_path_rad) if lam_min_kg is None else lam_min_kg
     reasons: list[str] = []
     in_contact = wall is not None and wall.stiffness_n_m > 0.0
     if in_contact and wall is not None:
