@@ -5,9 +5,10 @@ the lines of its ```bash blocks and the concrete ``rbfcontrol ...`` commands quo
 README's order, in one temporary folder that holds a link to the repository's ``examples/``.
 
 What is changed to run them in the suite: a ``simulate`` gets ``--duration COMMAND_S`` (or keeps a
-shorter one), a ``--live`` run ``--once``, a ``view`` ``--once --speed VIEW_SPEED``, and a ``sweep`` runs
-a shortened copy of its spec (``duration = COMMAND_S``, the first ``SWEEP_POINTS`` values of each grid key,
-``SWEEP_POINTS`` samples or trials). A quoted command with a placeholder (``DIR``, ``FILE.toml``,
+shorter one) and, after the first, ``--no-figures``, a ``--live`` run ``--once``, a ``view`` ``--once
+--speed VIEW_SPEED``, and a ``sweep`` runs a shortened copy of its spec (``duration = COMMAND_S``, the
+first ``SWEEP_POINTS`` values of each grid key, ``SWEEP_POINTS`` samples or trials).
+A quoted command with a placeholder (``DIR``, ``FILE.toml``,
 ``[--once]``, ``a|b``) is a syntax line, not a command, and so is a quoted command's bare name whose
 command needs an argument (``rbfcontrol sweep`` in prose). A block that genuinely cannot run here (a Dask
 cluster's address, say) opts out with a first line ``# readme-test: skip (why)``, one line of a block with
@@ -118,8 +119,9 @@ def shortened_spec(path: Path, folder: Path) -> Path:
     return copy
 
 
-def shortened(args: list[str], cwd: Path | None = None) -> list[str]:
-    """A command's arguments as run in the suite (module docstring); ``cwd`` is where a sweep's spec is."""
+def shortened(args: list[str], cwd: Path | None = None, *, figures: bool = True) -> list[str]:
+    """A command's arguments as run in the suite (module docstring); ``cwd`` is where a sweep's spec is;
+    ``figures`` false: a ``simulate`` draws none (``--no-figures``)."""
     args = list(args)
     if args and args[0].endswith("/rbfcontrol"):  # .venv/bin/rbfcontrol
         args[0] = "rbfcontrol"
@@ -127,6 +129,8 @@ def shortened(args: list[str], cwd: Path | None = None) -> list[str]:
         spec = next(k for k, a in enumerate(args) if k > 1 and not a.startswith("-"))
         args[spec] = str(shortened_spec(cwd / args[spec], cwd / "_readme_specs"))
     if args[:2] == ["rbfcontrol", "simulate"]:
+        if not figures and "--no-figures" not in args:
+            args.append("--no-figures")
         if "--duration" in args:
             k = args.index("--duration") + 1
             args[k] = str(min(float(args[k]), COMMAND_S))
@@ -217,8 +221,11 @@ def test_every_python_block_of_the_readme_runs(block: Block, tmp_path: Path) -> 
 
 def test_every_command_line_of_the_readme_runs_in_order(tmp_path: Path) -> None:
     (tmp_path / "examples").symlink_to(README.parent / "examples", target_is_directory=True)
+    drawn = False  # the first simulate draws the figures; the others skip them (4 s each; test_outputs.py)
     for number, line in commands(TEXT):
-        _run(shortened(shlex.split(line, comments=True), tmp_path), tmp_path, f"README.md:{number}")
+        args = shortened(shlex.split(line, comments=True), tmp_path, figures=not drawn)
+        drawn = drawn or args[:2] == ["rbfcontrol", "simulate"]
+        _run(args, tmp_path, f"README.md:{number}")
 
 
 # --- the harness itself ------------------------------------------------------------------------------
