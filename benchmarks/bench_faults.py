@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RESULTS, header, save_json, table
 
-from rbfcontrol.errors import SimulationError
+from rbfcontrol.errors import ScenarioError, SimulationError
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import Result, simulate
 
@@ -40,14 +40,18 @@ def paper_law(scenario: Scenario) -> Scenario:
     return dataclasses.replace(scenario, adaptation=tuned.adaptation, gains=tuned.gains, rbf=tuned.rbf)
 
 
-def run(scenario: Scenario, kind: str) -> tuple[Result, str]:
+def run(scenario: Scenario, kind: str) -> tuple[Result | None, str]:
     try:
         return simulate(scenario, kind), "completed"
     except SimulationError as err:
         return err.result, str(err)  # type: ignore[return-value]
+    except ScenarioError as err:  # refused before it ran (e.g. a control period that cannot be stable)
+        return None, "refused before the run: " + str(err).split(": ", 2)[-1]
 
 
-def row(label: str, fault: str, result: Result, status: str) -> tuple[object, ...]:
+def row(label: str, fault: str, result: Result | None, status: str) -> tuple[object, ...]:
+    if result is None:
+        return (fault, label, status, None, None, None, None, None)
     m = result.metrics
     w = result.log["weight_norm"]
     wmax = float(np.nanmax(w)) if np.any(np.isfinite(w)) else None

@@ -44,12 +44,17 @@ def _warn(source: str, key: str, text: str) -> None:
 
 
 def _values(value: Any) -> np.ndarray:
-    return np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    """The numbers of ``value`` as floats; none for what is not a (list of) number(s) a float can hold (the
+    tables' own validation names that value; a warning is no place to fail)."""
+    try:
+        return np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    except (TypeError, ValueError, OverflowError):
+        return np.zeros(0)
 
 
 def _show(value: Any) -> str:
-    arr = np.asarray(value, dtype=float)
-    return f"{float(arr):g}" if arr.ndim == 0 else "[" + ", ".join(f"{x:g}" for x in arr.ravel()) + "]"
+    arr = _values(value)
+    return f"{float(arr[0]):g}" if np.ndim(value) == 0 and arr.size else "[" + ", ".join(f"{x:g}" for x in arr) + "]"
 
 
 def angle_rad(value: Any, *, source: str, key: str) -> None:
@@ -57,7 +62,7 @@ def angle_rad(value: Any, *, source: str, key: str) -> None:
     arr = _values(value)
     if arr.size and float(np.max(np.abs(arr))) > TWO_PI:
         _warn(source, key, f"{_show(value)} rad is more than 2π (360°) in magnitude: degrees? "
-                           f"({_show(value)}° = {_show(np.radians(value))} rad)")
+                           f"({_show(value)}° = {_show(np.radians(arr))} rad)")
 
 
 def range_deg(value: Any, *, source: str, key: str) -> None:

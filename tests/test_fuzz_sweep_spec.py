@@ -3,13 +3,16 @@ swept value checked) or refused with the package's own error; ``rbfcontrol sweep
 with one error line.
 
 The mutations are :mod:`fuzzing`'s, the property and the worker process :mod:`fuzz_harness`'s. A failure the
-fuzzer finds would be kept as a file in ``tests/fuzz_cases/sweep/``, replayed with the message it must
+fuzzer finds is kept as a file in ``tests/fuzz_cases/sweep/``, replayed below with the message it must
 get; ``benchmarks/bench_fuzz.py`` runs the same property at 10,000 mutants.
 """
 
 from __future__ import annotations
 
-from fuzz_harness import MIN_PAST_FORMAT_SHARE, fuzz, unlisted_case_files
+import re
+
+import pytest
+from fuzz_harness import MIN_PAST_FORMAT_SHARE, Case, fuzz, regression_cases, replay, unlisted_case_files
 
 EXAMPLES = 200  # [-] mutants in the suite's budget
 
@@ -25,5 +28,11 @@ def test_every_sweep_spec_case_file_is_listed_with_its_expected_message() -> Non
     assert unlisted_case_files("sweep") == []
 
 
-# No failing input found yet (150-300 mutants here, 10,000 in bench_fuzz.py): when one is, it is kept in
-# tests/fuzz_cases/ and replayed here as in test_fuzz_model.py.
+
+@pytest.mark.parametrize("case", regression_cases("sweep"), ids=lambda case: case.file)
+def test_sweep_spec_regression_case_is_read_or_refused_as_listed(fuzz_worker: object, case: Case) -> None:
+    outcome = replay(fuzz_worker, "sweep", case.path.read_bytes())
+    if not case.message:  # listed as read
+        assert outcome["status"] == "ok", (case.broke, outcome)
+    else:
+        assert outcome["status"] == "own" and re.search(case.message, outcome["message"]), (case.broke, outcome)

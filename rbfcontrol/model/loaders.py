@@ -83,4 +83,9 @@ def reduce(model: pin.Model, locked: Mapping[str, float], *, source: str
         ids.append(jid)
     if not ids:
         return model, [], q_full
-    return pin.buildReducedModel(model, sorted(ids), q_full), sorted(ids), q_full
+    try:
+        reduced = pin.buildReducedModel(model, sorted(ids), q_full)
+    except (ValueError, RuntimeError) as err:  # e.g. a link and a joint of the same name: frames must be unique
+        raise URDFError(f"cannot lock {', '.join(locked)} (Pinocchio's reduced model refused it: {err})",
+                        source=source) from err
+    return reduced, sorted(ids), q_full

@@ -7,6 +7,7 @@ objects a scenario describes are built by :func:`rbfcontrol.scenario.build.build
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -98,9 +99,11 @@ class Scenario:
         posture = robot_table.posture(tables["posture"], s)
         run = schema.run_settings(tables["simulation"], s)
         units.check_tables(data, source=s)  # values in a plausible wrong unit: warnings (rbfcontrol.units)
-        _, velocity, _ = trajectory.evaluate_many(np.arange(0.0, run.duration_s, _SPEED_SAMPLE_S))
-        units.reference_speed(float(np.max(np.linalg.norm(velocity, axis=1), initial=0.0)),
-                              getattr(trajectory, "omega_rad_s", None), source=s)
+        with np.errstate(all="ignore"):  # a reference that overflows is the planner's to refuse, not a warning's
+            _, velocity, _ = trajectory.evaluate_many(np.arange(0.0, run.duration_s, _SPEED_SAMPLE_S))
+            speed = float(np.max(np.linalg.norm(velocity, axis=1), initial=0.0))
+        if math.isfinite(speed):
+            units.reference_speed(speed, getattr(trajectory, "omega_rad_s", None), source=s)
         return cls(name=name, source=s, robot=robot, trajectory=trajectory, wall=wall, impedance=impedance,
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,

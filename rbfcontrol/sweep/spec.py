@@ -234,7 +234,7 @@ def _values(value: Any, s: str, key: str) -> tuple[Any, ...]:
         raise _E("is an empty list: give at least one value", source=s, key=key)
     seen: set[str] = set()
     for item in value:
-        text = json.dumps(item, sort_keys=True)
+        text = json.dumps(item, sort_keys=True, default=str)  # TOML dates and times: checked by their key later
         if text in seen:
             raise _E(f"holds {item!r} twice", source=s, key=key)
         seen.add(text)
