@@ -26,6 +26,7 @@ import hashlib
 import io
 import os
 import pickle
+import re
 import select
 import signal
 import struct
@@ -569,6 +570,26 @@ def replay(worker: Worker, name: str, data: bytes) -> dict[str, Any]:
     found = problems(reader, outcome)
     assert not found, "\n".join(found)
     return outcome
+
+
+def check_property(worker: Worker, name: str, examples: int) -> Stats:
+    """The property over ``examples`` mutants of reader ``name``, and what makes the run meaningful: every
+    mutant run, some through the command line, some accepted and some refused, and at least
+    :data:`MIN_PAST_FORMAT_SHARE` of them past the file format (each ``tests/test_fuzz_<reader>.py`` asks)."""
+    stats = fuzz(worker, name, examples)
+    assert stats.count >= examples and stats.cli_runs > 0, stats.summary()
+    assert stats.accepted > 0 and stats.refused > 0, stats.summary()
+    assert stats.past_format_share >= MIN_PAST_FORMAT_SHARE, stats.summary()
+    return stats
+
+
+def check_case(worker: Worker, case: Case) -> None:
+    """A kept failing input of ``case.reader``: now read (an empty message), or refused with its message."""
+    outcome = replay(worker, case.reader, case.path.read_bytes())
+    if not case.message:  # listed as read
+        assert outcome["status"] == "ok", (case.broke, outcome)
+    else:
+        assert outcome["status"] == "own" and re.search(case.message, outcome["message"]), (case.broke, outcome)
 
 
 if __name__ == "__main__" and sys.argv[1:] == ["--worker"]:

@@ -9,19 +9,14 @@ must now get; ``benchmarks/bench_fuzz.py`` runs the same property at 10,000 muta
 
 from __future__ import annotations
 
-import re
-
 import pytest
-from fuzz_harness import MIN_PAST_FORMAT_SHARE, Case, fuzz, regression_cases, replay, unlisted_case_files
+from fuzz_harness import Case, Worker, check_case, check_property, regression_cases, unlisted_case_files
 
 EXAMPLES = 300  # [-] mutants in the suite's budget
 
 
-def test_mutated_urdf_files_are_read_or_refused_with_our_error(fuzz_worker: object) -> None:
-    stats = fuzz(fuzz_worker, "urdf", EXAMPLES)
-    assert stats.count >= EXAMPLES and stats.cli_runs > 0, stats.summary()
-    assert stats.accepted > 0 and stats.refused > 0, stats.summary()
-    assert stats.past_format_share >= MIN_PAST_FORMAT_SHARE, stats.summary()
+def test_mutated_urdf_files_are_read_or_refused_with_our_error(fuzz_worker: Worker) -> None:
+    check_property(fuzz_worker, "urdf", EXAMPLES)
 
 
 def test_every_urdf_case_file_is_listed_with_its_expected_message() -> None:
@@ -29,12 +24,8 @@ def test_every_urdf_case_file_is_listed_with_its_expected_message() -> None:
 
 
 @pytest.mark.parametrize("case", regression_cases("urdf"), ids=lambda case: case.file)
-def test_urdf_regression_case_is_read_or_refused_as_listed(fuzz_worker: object, case: Case) -> None:
-    outcome = replay(fuzz_worker, "urdf", case.path.read_bytes())
-    if not case.message:  # listed as read
-        assert outcome["status"] == "ok", (case.broke, outcome)
-    else:
-        assert outcome["status"] == "own" and re.search(case.message, outcome["message"]), (case.broke, outcome)
+def test_urdf_regression_case_is_read_or_refused_as_listed(fuzz_worker: Worker, case: Case) -> None:
+    check_case(fuzz_worker, case)
 
 
 def test_what_the_urdf_parser_prints_becomes_a_warning_not_terminal_output(capfd: pytest.CaptureFixture[str]) -> None:
