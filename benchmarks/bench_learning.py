@@ -51,8 +51,10 @@ LAWS = {
 CIRCLE = ('[trajectory]\nkind = "spiral"\ncenter = [1.0, 1.0, 0.25]\nradius = 0.3\nomega = 3.141592653589793\n'
           'z_rate = 0.0\n')
 FAULTS = ("fault-noise", "fault-payload")  # paper-robust with 5 N of sensor noise; with a 0.5 kg payload at 5 s
+# rls under noise: P(0) = 0.3 I and ρ = 0.2 (a small prior covariance: 5 N of sensor noise moves the weights less;
+# with P(0) = I the weight norm grew 2.15× under the noise, past the issue's bound of 2)
 ROBUST_LAWS = {"composite": 'law = "composite"\ncomposite = 50.0',
-               "rls": 'law = "rls"\ninitial_covariance = 1.0\nrls_gain = 0.2'}
+               "rls": 'law = "rls"\ninitial_covariance = 0.3\nrls_gain = 0.2'}
 QUANTITIES = (("Dx", "D_x"), ("Gx", "G_x"), ("Cx_dx", "C_x ẋ"))
 
 
@@ -112,6 +114,10 @@ def main() -> int:
     zero_nets = RBFNetworks(warm_nets.d.layer, warm_nets.c.layer, c_form=warm_nets.c_form)
     zero_ctrl = RBFAdaptiveController(learned.gains, learned.adaptation, zero_nets,
                                       make_law(learned.law, zero_nets, learned.prediction))
+    # the loop's speed with each law beside the paper's own run, measured in this run (a shared machine's speed
+    # varies from hour to hour: the ratio is what compares)
+    paper_loop = simulate(Scenario.load("paper")).metrics
+    paper_rt = paper_loop["sim_seconds"] / paper_loop["loop_seconds"]
     warm = {"paper-learned (warm start)": rms_first(simulate(learned), FIRST_S),
             "the same from zero weights": rms_first(simulate(learned, zero_ctrl), FIRST_S),
             "exact": rms_first(simulate(learned, "exact"), FIRST_S)}
@@ -125,33 +131,38 @@ def main() -> int:
                 float(np.nanmax(res.log["weight_norm"])) / float(np.nanmax(clean.log["weight_norm"])),
                 res.metrics["rms_impedance_error_m"] / clean.metrics["rms_impedance_error_m"])
     elapsed = time.perf_counter() - start
-    write(args.out, runs, warm, faults, args.duration, elapsed)
+    write(args.out, runs, warm, faults, args.duration, elapsed, paper_rt)
     return 0
 
 
 def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float],
-          faults: dict[str, tuple[float, float]], duration_s: float, elapsed_s: float) -> None:
+          faults: dict[str, tuple[float, float]], duration_s: float, elapsed_s: float, paper_rt: float) -> None:
     rows, payload = [], {}
     for (trajectory, law), result in runs.items():
         m = result.metrics
-        cells: list[object] = [trajectory, law, m["rms_impedance_error_m"] * 1e3]
+        real_time = m["sim_seconds"] / m["loop_seconds"]
+        cells: list[object] = [trajectory, law, m["rms_impedance_error_m"] * 1e3, f"{real_time:.1f}×",
+                               f"{real_time / paper_rt:.2f}"]
         for key, _ in QUANTITIES:
             med, p90 = m[f"heldout_rel_err_{key}"], m[f"heldout_rel_err_{key}_p90"]
             cap, ceil = m[f"capacity_rel_err_{key}"], m[f"ceiling_rel_err_{key}"]
             cells += [f"{med:.2%} / {p90:.2%}", f"{cap:.2%}", f"{ceil:.2%}", f"{med / ceil:.2f}"]
         rows.append(cells)
         payload[f"{trajectory}/{law}"] = {"metrics": m, "curve": curve(result)}
-    columns = ["reference", "law", "RMS \\|x_d − x\\| [mm]"]
+    columns = ["reference", "law", "RMS \\|x_d − x\\| [mm]", "loop × real time", "÷ paper's loop"]
     for _, label in QUANTITIES:
         columns += [f"{label} held-out median / p90", f"{label} capacity", f"{label} ceiling", f"{label} ÷ ceiling"]
-    save_json("learning", {"runs": payload, "warm_start_rms_first_2s_m": warm, "faults": faults}, out)
+    save_json("learning", {"runs": payload, "warm_start_rms_first_2s_m": warm, "faults": faults,
+                           "paper_loop_real_time": paper_rt}, out)
     plot(payload, out / "learning.png")
     exc = runs[("excite", "rls")].metrics
     text = header("What the adaptive laws learn") + (
         f"Each run {duration_s:g} s at 1 kHz with `excite`'s networks; held-out errors on 1000 states around the "
         f"last five sixths of each run (`rbfcontrol/sim/heldout.py`); capacity = those networks fitted to "
         f"Pinocchio's matrices; ceiling = least squares on the run's own input-output data "
-        f"(`rbfcontrol/sim/identification.py`). Total {elapsed_s:.0f} s.\n\n"
+        f"(`rbfcontrol/sim/identification.py`); loop × real time = simulated seconds ÷ the control periods' "
+        f"wall time, beside the same for the paper's own run measured in this bench ({paper_rt:.1f}× real "
+        f"time: the ratio is what compares on a shared machine). Total {elapsed_s:.0f} s.\n\n"
         + table(columns, rows) + "\n"
         f"**`excite` (rls) against the issue's targets:** D_x {exc['heldout_rel_err_Dx']:.2%} (target 2 %, floor 5 %), "
         f"G_x {exc['heldout_rel_err_Gx']:.2%} (target 1 %, floor 3 %); ratios to the run's own least-squares "

@@ -8,8 +8,10 @@
   networks' own matrices;
 - the learned model file round-trips, refuses another arm or shape, and a warm start from it starts from it;
 - the multisine reference against its derivatives by finite differences, and its reach is checked;
-- ``excite`` learns D_x and G_x on held-out states to within the issue's floors (5 %, 3 %), and the shipped
-  model file equals a rerun of ``excite``.
+- ``excite`` learns D_x and G_x on held-out states to the issue's targets (2 %, 1 %), and the shipped
+  model file equals a rerun of ``excite``;
+- ``paper-learned`` (warm-started from that file) tracks over its first 2 s within 1.2× the exact model and
+  at most half of the same networks and law from zero weights.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 import pytest
 
 from rbfcontrol.control.controllers import AdaptationGains, Gains, Measurement, RBFAdaptiveController
-from rbfcontrol.control.laws import PeriodSample, PredictionGains, RLSLaw, make_law
+from rbfcontrol.control.laws import CompositeLaw, PeriodSample, PredictionGains, RLSLaw, make_law
 from rbfcontrol.control.learned_model import LearnedModel
 from rbfcontrol.control.networks import RBFNetworks, regressor
 from rbfcontrol.control.rbf import GaussianLayer
@@ -33,7 +35,9 @@ from rbfcontrol.scenario.simulation import Result, simulate
 from rbfcontrol.sim.trajectories import MultiSine
 
 SHORT_S = 1.0  # [s] of the short runs
-EXCITE_DX_FLOOR, EXCITE_GX_FLOOR = 0.05, 0.03  # [-] held-out medians after 60 s (the issue's floors)
+EXCITE_DX_TARGET, EXCITE_GX_TARGET = 0.02, 0.01  # [-] held-out medians after 60 s (the issue's targets)
+WARM_WINDOW_S = 2.0  # [s] the first seconds of paper-learned compared
+WARM_VS_EXACT, WARM_VS_ZERO = 1.2, 0.5  # [-] the issue's bounds on paper-learned's RMS tracking error
 PAIRING_RTOL = 1e-3  # [-] model mismatch of the mid-period pairing, relative to the inertial force
 FD_STEP_S = 1e-6  # [s]
 MODEL_FILE_RTOL = 1e-9  # [-] the shipped model against a rerun
@@ -102,6 +106,23 @@ def test_recursive_least_squares_equals_batch_least_squares_on_the_same_samples(
     targets = np.array([s.force_n for s in samples])
     batch = np.linalg.solve(psi.T @ psi + np.eye(psi.shape[1]) / 100.0, psi.T @ targets).T
     np.testing.assert_allclose(networks.rows(), batch, rtol=1e-7, atol=1e-8)
+
+
+@pytest.mark.parametrize("c_form", ["z", "linear_dq"])
+def test_the_compiled_composite_step_is_the_normalised_gradient_of_the_networks_own_error(
+        rng: np.random.Generator, c_form: str) -> None:
+    """ε from the networks' matrices (D̂_x ẍ + Ĉ_x ẋ + Ĝ_x − y) and the step of eq. (23)'s composite term by
+    NumPy's regressor, against the compiled kernels the law runs."""
+    networks = _networks(rng, c_form)
+    before = networks.rows()
+    sample = _sample(rng)
+    d_hat, c_hat, g_hat = networks.matrices(sample.q_rad, sample.dq_rad_s)
+    err = d_hat @ sample.ddx_m_s2 + c_hat @ sample.dx_m_s + g_hat - sample.force_n
+    phi_q, phi_c = networks.activations(sample.q_rad, sample.dq_rad_s)
+    psi = regressor(phi_q, phi_c, sample.dx_m_s, sample.ddx_m_s2)[0]
+    CompositeLaw(networks, PredictionGains(composite_1_s=50.0)).observe(sample, 0.001)
+    want = before - (0.001 * 50.0 / (1.0 + psi @ psi)) * np.outer(err, psi)
+    np.testing.assert_allclose(networks.rows(), want, rtol=1e-12, atol=1e-12)
 
 
 def test_rls_covariance_is_bounded_without_excitation(rng: np.random.Generator) -> None:
@@ -213,9 +234,9 @@ def test_multisine_velocity_and_acceleration_are_its_derivatives(rng: np.random.
 
 def test_a_multisine_that_leaves_the_reach_is_refused_with_the_time(tmp_path: Path) -> None:
     path = tmp_path / "far.toml"
-    path.write_text((SCENARIO_DIR / "excite.toml").read_text().replace("center = [1.0, 1.0, 0.25]",
-                                                                        "center = [1.26, 1.0, 0.25]"))
-    with pytest.raises(UnreachableTrajectoryError, match=r"at t = 0\.11 s the path point"):
+    path.write_text((SCENARIO_DIR / "excite.toml").read_text().replace("center = [0.87607, 1.0, 0.05]",
+                                                                        "center = [1.4, 1.0, 0.05]"))
+    with pytest.raises(UnreachableTrajectoryError, match=r"at t = 0\.82 s the path point"):
         simulate(Scenario.load(path).with_overrides(duration_s=SHORT_S))
 
 
@@ -253,7 +274,7 @@ def test_excite_covers_the_region_the_issue_asks(excite_run: Result) -> None:
 def test_excite_learns_dx_and_gx_on_held_out_states(excite_run: Result) -> None:
     m = excite_run.metrics
     assert m["heldout_states"] == 1000
-    assert m["heldout_rel_err_Dx"] < EXCITE_DX_FLOOR and m["heldout_rel_err_Gx"] < EXCITE_GX_FLOOR
+    assert m["heldout_rel_err_Dx"] <= EXCITE_DX_TARGET and m["heldout_rel_err_Gx"] <= EXCITE_GX_TARGET, m
 
 
 def test_the_shipped_excite_model_equals_a_rerun(excite_run: Result) -> None:
@@ -263,3 +284,21 @@ def test_the_shipped_excite_model_equals_a_rerun(excite_run: Result) -> None:
     np.testing.assert_allclose(shipped.networks.flat, rerun.networks.flat, rtol=MODEL_FILE_RTOL,
                                atol=MODEL_FILE_RTOL * np.abs(rerun.networks.flat).max())
     np.testing.assert_array_equal(shipped.networks.d.layer.centres, rerun.networks.d.layer.centres)
+
+
+# --- paper-learned, the first 2 s ----------------------------------------------------------------------------
+def _rms_first(result: Result) -> float:
+    err = np.linalg.norm(result.log["x_d"] - result.log["x"], axis=1)[result.log["t"] < WARM_WINDOW_S]
+    return float(np.sqrt(np.mean(err**2)))
+
+
+def test_paper_learned_tracks_near_the_exact_model_and_far_better_than_from_zero() -> None:
+    learned = Scenario.load("paper-learned").with_overrides(duration_s=WARM_WINDOW_S)
+    warm_nets = build(learned).controller.networks  # type: ignore[attr-defined]
+    zero_nets = RBFNetworks(warm_nets.d.layer, warm_nets.c.layer, c_form=warm_nets.c_form)
+    from_zero = RBFAdaptiveController(learned.gains, learned.adaptation, zero_nets,
+                                      make_law(learned.law, zero_nets, learned.prediction))
+    warm = _rms_first(simulate(learned))
+    zero = _rms_first(simulate(learned, from_zero))
+    exact = _rms_first(simulate(learned, "exact"))
+    assert warm <= WARM_VS_EXACT * exact and warm <= WARM_VS_ZERO * zero, (warm, zero, exact)

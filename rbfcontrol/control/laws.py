@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError
-from .networks import RBFNetworks, regressor
+from .networks import RBFNetworks
 
 FloatArray = npt.NDArray[np.float64]
 LAWS = ("tracking", "composite", "rls")
@@ -93,17 +93,26 @@ class Law:
     name = "tracking"
 
     def __init__(self, networks: RBFNetworks, gains: PredictionGains) -> None:
+        from .kernels import composite_update, prediction_error  # numba loads with the first law, not the package
+
         self.networks, self.gains = networks, gains
+        self._prediction_error, self._composite_update = prediction_error, composite_update
+        self._c_form = 0 if networks.c_form == "z" else 1
+        self._phi_q, self._phi_c = np.empty(networks.d.layer.size), np.empty(networks.c_size)
+        self._psi, self._err = np.empty(networks.flat.size // 3), np.empty(3)
 
     def observe(self, sample: PeriodSample, dt_s: float) -> None:
         """Learn from one period (nothing: eq. 23 alone)."""
 
-    def _error(self, sample: PeriodSample) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(rows W (3, p), regressor Ψ (p,), prediction error ε (3,) [N]) of a period."""
-        phi_q, phi_c = self.networks.activations(sample.q_rad, sample.dq_rad_s)
-        psi = regressor(phi_q, phi_c, sample.dx_m_s, sample.ddx_m_s2)[0]
-        rows = self.networks.rows()
-        return rows, psi, rows @ psi - sample.force_n
+    def _error(self, sample: PeriodSample) -> tuple[FloatArray, FloatArray]:
+        """(regressor Ψ (p,), prediction error ε (3,) [N]) of a period (compiled: kernels.prediction_error; the
+        arrays are the law's own buffers, overwritten by the next call)."""
+        net = self.networks
+        self._prediction_error(sample.q_rad, sample.dq_rad_s, sample.dx_m_s, sample.ddx_m_s2, sample.force_n,
+                               net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
+                               net.c.layer.neg_half_inv_b2, self._c_form, net.d.weights, net.c.weights,
+                               net.g.weights, self._phi_q, self._phi_c, self._psi, self._err)
+        return self._psi, self._err
 
 
 class CompositeLaw(Law):
@@ -114,8 +123,9 @@ class CompositeLaw(Law):
     def observe(self, sample: PeriodSample, dt_s: float) -> None:
         if self.gains.composite_1_s == 0:
             return
-        rows, psi, err = self._error(sample)
-        self.networks.set_rows(rows - (dt_s * self.gains.composite_1_s / (1.0 + psi @ psi)) * np.outer(err, psi))
+        psi, err = self._error(sample)
+        net = self.networks
+        self._composite_update(net.d.weights, net.c.weights, net.g.weights, psi, err, dt_s * self.gains.composite_1_s)
 
 
 class RLSLaw(Law):
@@ -134,7 +144,8 @@ class RLSLaw(Law):
         self._count += 1
         if self.gains.rls_gain == 0 or self._count % self.gains.every:
             return
-        rows, psi, err = self._error(sample)
+        psi, err = self._error(sample)
+        rows = self.networks.rows()
         lam, cov = self.gains.forgetting, self.covariance
         p_psi = cov @ psi
         gain = p_psi / (lam + psi @ p_psi)
