@@ -93,16 +93,23 @@ class Law:
     name = "tracking"
 
     def __init__(self, networks: RBFNetworks, gains: PredictionGains) -> None:
-        from .kernels import composite_update, prediction_error  # numba loads with the first law, not the package
-
         self.networks, self.gains = networks, gains
+
+    def observe(self, sample: PeriodSample, dt_s: float) -> None:
+        """Learn from one period (nothing: eq. 23 alone)."""
+
+
+class _PredictionLaw(Law):
+    """A law with a term on the prediction error ε of each period (its compiled kernels and buffers)."""
+
+    def __init__(self, networks: RBFNetworks, gains: PredictionGains) -> None:
+        from .law_kernels import composite_update, prediction_error  # loaded with the first such law
+
+        super().__init__(networks, gains)
         self._prediction_error, self._composite_update = prediction_error, composite_update
         self._c_form = 0 if networks.c_form == "z" else 1
         self._phi_q, self._phi_c = np.empty(networks.d.layer.size), np.empty(networks.c_size)
         self._psi, self._err = np.empty(networks.flat.size // 3), np.empty(3)
-
-    def observe(self, sample: PeriodSample, dt_s: float) -> None:
-        """Learn from one period (nothing: eq. 23 alone)."""
 
     def _error(self, sample: PeriodSample) -> tuple[FloatArray, FloatArray]:
         """(regressor Ψ (p,), prediction error ε (3,) [N]) of a period (compiled: kernels.prediction_error; the
@@ -115,7 +122,7 @@ class Law:
         return self._psi, self._err
 
 
-class CompositeLaw(Law):
+class CompositeLaw(_PredictionLaw):
     """``composite``: eq. (23) plus ``Ẇ = −γ_p ε Ψᵀ / (1 + ΨᵀΨ)`` (module docstring)."""
 
     name = "composite"
@@ -128,7 +135,7 @@ class CompositeLaw(Law):
         self._composite_update(net.d.weights, net.c.weights, net.g.weights, psi, err, dt_s * self.gains.composite_1_s)
 
 
-class RLSLaw(Law):
+class RLSLaw(_PredictionLaw):
     """``rls``: eq. (23) plus recursive least squares with forgetting and a bounded covariance (module
     docstring), one update every ``every`` periods."""
 
