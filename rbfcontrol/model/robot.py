@@ -231,6 +231,11 @@ class Robot:
     def jacobian_unchecked(self, q: FloatArray) -> FloatArray:
         return np.array(pin.computeFrameJacobian(self.model, self.data, self.config(q), self.ee_id, _LWA)[:3])
 
+    def position_and_jacobian_unchecked(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """x [m] (3,) and J [m/rad] (3×n) from one Pinocchio call (its kinematics also place the frame)."""
+        jac = np.array(pin.computeFrameJacobian(self.model, self.data, self.config(q), self.ee_id, _LWA)[:3])
+        return self.data.oMf[self.ee_id].translation.copy(), jac
+
     def condition_number(self, q: npt.ArrayLike) -> float:
         """Condition number [-] of J(q) (ratio of its largest to smallest singular value)."""
         return float(np.linalg.cond(self.jacobian(q)))

@@ -9,6 +9,7 @@ at which it leaves the reachable workspace, breaks a joint limit or nears a sing
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -23,6 +24,7 @@ FloatArray = npt.NDArray[np.float64]
 IK_TOLERANCE_M = 1e-10  # [m] position residual accepted as solved
 IK_DAMPING = 1e-6  # [m²] damping λ² of the least-squares step (J Jᵀ + λ² I)
 IK_ITERATIONS = 100
+_DAMPING_3 = IK_DAMPING * np.eye(3)  # [m²] λ² I of the step
 IK_POSTURE_ITERATIONS = 200  # Gauss-Newton steps of a redundant arm's posture-optimal IK
 IK_POSTURE_TOLERANCE_RAD = 1e-8  # [rad] null-space step accepted as converged
 REDUNDANT_SEEDS = 32  # seeded random seeds (within the limits) for a redundant arm's start configuration
@@ -52,21 +54,21 @@ def inverse_kinematics(robot: Robot, x_m: FloatArray, seed_rad: FloatArray, rest
     posture = rest_rad is not None and robot.n > 3
     w_inv = np.linalg.inv(weight) if posture and weight is not None else np.eye(robot.n)
     for _ in range(IK_POSTURE_ITERATIONS if posture else IK_ITERATIONS):
-        err = x_m - robot.position_unchecked(q)
-        residual = float(np.linalg.norm(err))
-        jac = robot.jacobian_unchecked(q)
+        x, jac = robot.position_and_jacobian_unchecked(q)
+        err = x_m - x
+        residual = math.sqrt(float(err @ err))  # = np.linalg.norm(err), without its per-call cost
         if posture:  # the position step (damped), plus the W-orthogonal null-space step to the optimum
             d = q - np.asarray(rest_rad)
             wj = w_inv @ jac.T
             a = jac @ wj
-            step = wj @ np.linalg.solve(a + IK_DAMPING * np.eye(3), err) - (d - wj @ np.linalg.solve(a, jac @ d))
+            step = wj @ np.linalg.solve(a + _DAMPING_3, err) - (d - wj @ np.linalg.solve(a, jac @ d))
             if residual < IK_TOLERANCE_M and float(np.linalg.norm(step)) < IK_POSTURE_TOLERANCE_RAD:
                 break
         else:
             if residual < IK_TOLERANCE_M:
                 break
-            step = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING * np.eye(3), err)
-        norm = float(np.linalg.norm(step))
+            step = jac.T @ np.linalg.solve(jac @ jac.T + _DAMPING_3, err)
+        norm = math.sqrt(float(step @ step))
         q = q + (step * (0.5 / norm) if norm > 0.5 else step)
     return q, residual
 
