@@ -118,9 +118,19 @@ def main() -> int:
     # varies from hour to hour: the ratio is what compares)
     paper_loop = simulate(Scenario.load("paper")).metrics
     paper_rt = paper_loop["sim_seconds"] / paper_loop["loop_seconds"]
+    alone_path = folder / "paper-learned-model-alone.toml"  # excite's model with no adaptation at all
+    alone_path.write_text('extends = "paper-learned"\n\n[controller]\ngamma = 0.0\nm = 0.0\nn = 0.0\n')
+    alone = simulate(Scenario.load(alone_path).with_overrides(duration_s=FIRST_S))
     warm = {"paper-learned (warm start)": rms_first(simulate(learned), FIRST_S),
             "the same from zero weights": rms_first(simulate(learned, zero_ctrl), FIRST_S),
+            "excite's model alone (Γ = M = N = 0)": rms_first(alone, FIRST_S),
             "exact": rms_first(simulate(learned, "exact"), FIRST_S)}
+    # how far the models are from the true matrices on the paper's states: excite's as shipped (the run
+    # without adaptation), and where eq. (23) takes it over paper-learned's whole run
+    drift = simulate(Scenario.load("paper-learned")).metrics
+    model_errors = {"excite's model, first 2 s": {k: alone.metrics[f"heldout_rel_err_{k}"] for k in ("Dx", "Gx")},
+                    f"paper-learned after {drift['sim_seconds']:g} s": {k: drift[f"heldout_rel_err_{k}"]
+                                                                         for k in ("Dx", "Gx")}}
     # the new laws with paper-robust's options, under its faults
     faults = {}
     for law in ("composite", "rls"):
@@ -131,28 +141,31 @@ def main() -> int:
                 float(np.nanmax(res.log["weight_norm"])) / float(np.nanmax(clean.log["weight_norm"])),
                 res.metrics["rms_impedance_error_m"] / clean.metrics["rms_impedance_error_m"])
     elapsed = time.perf_counter() - start
-    write(args.out, runs, warm, faults, args.duration, elapsed, paper_rt)
+    write(args.out, runs, warm, model_errors, faults, args.duration, elapsed, paper_rt)
     return 0
 
 
 def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float],
-          faults: dict[str, tuple[float, float]], duration_s: float, elapsed_s: float, paper_rt: float) -> None:
+          model_errors: dict[str, dict[str, float]], faults: dict[str, tuple[float, float]], duration_s: float,
+          elapsed_s: float, paper_rt: float) -> None:
     rows, payload = [], {}
     for (trajectory, law), result in runs.items():
         m = result.metrics
         real_time = m["sim_seconds"] / m["loop_seconds"]
-        cells: list[object] = [trajectory, law, m["rms_impedance_error_m"] * 1e3, f"{real_time:.1f}×",
-                               f"{real_time / paper_rt:.2f}"]
+        base = runs[(trajectory, "tracking")].metrics
+        cost = m["loop_seconds"] / base["loop_seconds"]  # a period's cost against eq. (23)'s on the same reference
+        cells: list[object] = [trajectory, law, m["rms_impedance_error_m"] * 1e3, f"{real_time:.1f}×", f"{cost:.2f}"]
         for key, _ in QUANTITIES:
             med, p90 = m[f"heldout_rel_err_{key}"], m[f"heldout_rel_err_{key}_p90"]
             cap, ceil = m[f"capacity_rel_err_{key}"], m[f"ceiling_rel_err_{key}"]
             cells += [f"{med:.2%} / {p90:.2%}", f"{cap:.2%}", f"{ceil:.2%}", f"{med / ceil:.2f}"]
         rows.append(cells)
         payload[f"{trajectory}/{law}"] = {"metrics": m, "curve": curve(result)}
-    columns = ["reference", "law", "RMS \\|x_d − x\\| [mm]", "loop × real time", "÷ paper's loop"]
+    columns = ["reference", "law", "RMS \\|x_d − x\\| [mm]", "loop × real time", "loop time ÷ tracking's"]
     for _, label in QUANTITIES:
         columns += [f"{label} held-out median / p90", f"{label} capacity", f"{label} ceiling", f"{label} ÷ ceiling"]
-    save_json("learning", {"runs": payload, "warm_start_rms_first_2s_m": warm, "faults": faults,
+    save_json("learning", {"runs": payload, "warm_start_rms_first_2s_m": warm, "paper_states_model_errors":
+                           model_errors, "faults": faults,
                            "paper_loop_real_time": paper_rt}, out)
     plot(payload, out / "learning.png")
     exc = runs[("excite", "rls")].metrics
@@ -161,8 +174,9 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
         f"last five sixths of each run (`rbfcontrol/sim/heldout.py`); capacity = those networks fitted to "
         f"Pinocchio's matrices; ceiling = least squares on the run's own input-output data "
         f"(`rbfcontrol/sim/identification.py`); loop × real time = simulated seconds ÷ the control periods' "
-        f"wall time, beside the same for the paper's own run measured in this bench ({paper_rt:.1f}× real "
-        f"time: the ratio is what compares on a shared machine). Total {elapsed_s:.0f} s.\n\n"
+        f"wall time (one run each, on a shared machine: ±15 % is noise), and a law's loop time against eq. "
+        f"(23)'s on the same reference; the paper's own run (wall contact, its 7-node networks) ran at "
+        f"{paper_rt:.1f}× real time in this bench. Total {elapsed_s:.0f} s.\n\n"
         + table(columns, rows) + "\n"
         f"**`excite` (rls) against the issue's targets:** D_x {exc['heldout_rel_err_Dx']:.2%} (target 2 %, floor 5 %), "
         f"G_x {exc['heldout_rel_err_Gx']:.2%} (target 1 %, floor 3 %); ratios to the run's own least-squares "
@@ -170,6 +184,9 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
         f"{exc['heldout_rel_err_Gx'] / exc['ceiling_rel_err_Gx']:.2f} (target at most 2).\n\n"
         "**Warm start on the paper's task** (RMS |x_d − x| over the first 2 s):\n\n"
         + table(["run", "RMS [mm]", "÷ exact"], [(k, v * 1e3, v / warm["exact"]) for k, v in warm.items()]) + "\n"
+        "Held-out median errors on the paper's own states (the same protocol, on each run's states):\n\n"
+        + table(["model", "D_x", "G_x"], [(k, f"{v['Dx']:.2%}", f"{v['Gx']:.2%}") for k, v in model_errors.items()])
+        + "\n"
         "**The new laws with paper-robust's options (projection, σ, boundary layer) under its faults** (10 s of "
         "the paper's task; ratios to the same law without the fault; the issue's bound is 2):\n\n"
         + table(["law, fault", "max weight norm ÷ fault-free", "RMS \\|x_d − x\\| ÷ fault-free"],

@@ -109,13 +109,15 @@ def test_recursive_least_squares_equals_batch_least_squares_on_the_same_samples(
 
 
 @pytest.mark.parametrize("c_form", ["z", "linear_dq"])
+@pytest.mark.parametrize("joints", [3, 2, 6])
 def test_the_compiled_composite_step_is_the_normalised_gradient_of_the_networks_own_error(
-        rng: np.random.Generator, c_form: str) -> None:
+        rng: np.random.Generator, c_form: str, joints: int) -> None:
     """ε from the networks' matrices (D̂_x ẍ + Ĉ_x ẋ + Ĝ_x − y) and the step of eq. (23)'s composite term by
-    NumPy's regressor, against the compiled kernels the law runs."""
-    networks = _networks(rng, c_form)
+    NumPy's regressor, against the compiled kernels the law runs, on arms of 3 and other numbers of joints."""
+    networks = _networks(rng, c_form, joints)
     before = networks.rows()
-    sample = _sample(rng)
+    sample = PeriodSample(rng.uniform(-1, 1, joints), rng.uniform(-1, 1, joints), rng.uniform(-0.5, 0.5, 3),
+                          rng.uniform(-3, 3, 3), rng.uniform(-20, 20, 3))
     d_hat, c_hat, g_hat = networks.matrices(sample.q_rad, sample.dq_rad_s)
     err = d_hat @ sample.ddx_m_s2 + c_hat @ sample.dx_m_s + g_hat - sample.force_n
     phi_q, phi_c = networks.activations(sample.q_rad, sample.dq_rad_s)

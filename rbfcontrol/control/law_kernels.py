@@ -6,30 +6,30 @@ each). ``tests/test_learning.py`` checks them against the networks' own matrices
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from .kernels import gaussian_activations
 
 
 @njit("void(" + ", ".join(["f8[:]"] * 5 + ["f8[:, :]", "f8[:]"] * 2 + ["i8", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]
-                          + ["f8[:]"] * 4) + ")", cache=True)
-def prediction_error(q, dq, dx, ddx, force, cq, nbq, cc, nbc, c_form, wd, wc, wg, phi_q, phi_c, psi, err):
+                          + ["f8[:]"] * 5) + ")", cache=True)
+def prediction_error(q, dq, dx, ddx, force, cq, nbq, cc, nbc, c_form, wd, wc, wg, phi_q, phi_c, psi, err, scratch):
     """The regressor ψ (p,) and the prediction error ε = W ψ − y (3,) [N] of one period (control/laws.py):
     ``ψ = [ẍ_j ξ_l(q); ẋ_j φ_c,m; ξ_l(q)]`` laid out like ``RBFNetworks.rows()`` (networks.regressor), at the
     mid-period state q, q̇ with the mean ẍ and the force to explain y = F_x − F_e. Ĉ_x's activations as in
-    :func:`rbf_control_step` (``c_form`` 0: on z = [q; q̇], 1: ``q̇_i ξ_l(q)``)."""
+    :func:`rbf_control_step` (``c_form`` 0: on z = [q; q̇], 1: ``q̇_i ξ_l(q)``); ``scratch`` holds z (2n) or the
+    ξ_l(q) (l_c) of the Ĉ_x layer: at least the larger of the two."""
     n = q.shape[0]
     gaussian_activations(cq, nbq, q, phi_q)
     if c_form == 0:
-        z = np.empty(2 * n)
+        z = scratch[:2 * n]
         for i in range(n):
             z[i] = q[i]
             z[n + i] = dq[i]
         gaussian_activations(cc, nbc, z, phi_c)
     else:
         lc = cc.shape[0]
-        xi = np.empty(lc)
+        xi = scratch[:lc]
         gaussian_activations(cc, nbc, q, xi)
         for i in range(n):
             for node in range(lc):
@@ -58,7 +58,10 @@ def prediction_error(q, dq, dx, ddx, force, cq, nbq, cc, nbc, c_form, wd, wc, wg
 def composite_update(wd, wc, wg, psi, err, gain_dt):
     """``W −= γ_p dt ε ψᵀ / (1 + ψᵀψ)`` in place on the weights' views (control/laws.py, CompositeLaw)."""
     lq, ls = wd.shape[2], wc.shape[2]
-    step = gain_dt / (1.0 + np.dot(psi, psi))
+    norm2 = 0.0
+    for i in range(psi.shape[0]):  # ψᵀψ by a loop: numba's np.dot on a strided array goes through scipy's BLAS
+        norm2 += psi[i] * psi[i]
+    step = gain_dt / (1.0 + norm2)
     for a in range(3):
         s = step * err[a]
         for j in range(3):

@@ -110,15 +110,16 @@ class _PredictionLaw(Law):
         self._c_form = 0 if networks.c_form == "z" else 1
         self._phi_q, self._phi_c = np.empty(networks.d.layer.size), np.empty(networks.c_size)
         self._psi, self._err = np.empty(networks.flat.size // 3), np.empty(3)
+        self._scratch = np.empty(max(2 * networks.n, networks.c.layer.size))
 
     def _error(self, sample: PeriodSample) -> tuple[FloatArray, FloatArray]:
-        """(regressor Ψ (p,), prediction error ε (3,) [N]) of a period (compiled: kernels.prediction_error; the
+        """(regressor Ψ (p,), prediction error ε (3,) [N]) of a period (compiled: law_kernels.prediction_error; the
         arrays are the law's own buffers, overwritten by the next call)."""
         net = self.networks
         self._prediction_error(sample.q_rad, sample.dq_rad_s, sample.dx_m_s, sample.ddx_m_s2, sample.force_n,
                                net.d.layer.centres, net.d.layer.neg_half_inv_b2, net.c.layer.centres,
                                net.c.layer.neg_half_inv_b2, self._c_form, net.d.weights, net.c.weights,
-                               net.g.weights, self._phi_q, self._phi_c, self._psi, self._err)
+                               net.g.weights, self._phi_q, self._phi_c, self._psi, self._err, self._scratch)
         return self._psi, self._err
 
 
