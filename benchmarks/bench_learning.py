@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -118,9 +119,10 @@ def main() -> int:
     # varies from hour to hour: the ratio is what compares)
     paper_loop = simulate(Scenario.load("paper")).metrics
     paper_rt = paper_loop["sim_seconds"] / paper_loop["loop_seconds"]
-    alone_path = folder / "paper-learned-model-alone.toml"  # excite's model with no adaptation at all
-    alone_path.write_text('extends = "paper-learned"\n\n[controller]\ngamma = 0.0\nm = 0.0\nn = 0.0\n')
-    alone = simulate(Scenario.load(alone_path).with_overrides(duration_s=FIRST_S))
+    alone_nets = LearnedModel.load(learned.rbf.weights or "").networks  # excite's model, no adaptation at all
+    alone_ctrl = RBFAdaptiveController(learned.gains, replace(learned.adaptation, gamma=0.0, m=0.0, n=0.0),
+                                       alone_nets, make_law(learned.law, alone_nets, learned.prediction))
+    alone = simulate(learned, alone_ctrl)
     warm = {"paper-learned (warm start)": rms_first(simulate(learned), FIRST_S),
             "the same from zero weights": rms_first(simulate(learned, zero_ctrl), FIRST_S),
             "excite's model alone (Γ = M = N = 0)": rms_first(alone, FIRST_S),
