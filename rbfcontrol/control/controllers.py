@@ -203,7 +203,7 @@ class RBFAdaptiveController(Controller):
 
     def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
         g, a, net = self.gains, self.adaptation, self.networks
-        if self._last is not None and self.law.name != "tracking":  # the period that just ended
+        if self._last is not None and self.law.due():  # the period that just ended, if the law learns from it
             last, f_x = self._last
             dt = meas.t_s - last.t_s
             self.law.observe(PeriodSample.between(last.q_rad, last.dq_rad_s, last.dx_m_s, last.f_e_n, meas.q_rad,

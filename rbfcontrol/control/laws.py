@@ -95,6 +95,11 @@ class Law:
     def __init__(self, networks: RBFNetworks, gains: PredictionGains) -> None:
         self.networks, self.gains = networks, gains
 
+    def due(self) -> bool:
+        """Count the period that just ended, and say whether the law learns from it: the controller builds
+        the period's sample and calls :meth:`observe` only then (eq. 23 alone: never)."""
+        return False
+
     def observe(self, sample: PeriodSample, dt_s: float) -> None:
         """Learn from one period (nothing: eq. 23 alone)."""
 
@@ -128,6 +133,9 @@ class CompositeLaw(_PredictionLaw):
 
     name = "composite"
 
+    def due(self) -> bool:
+        return self.gains.composite_1_s != 0
+
     def observe(self, sample: PeriodSample, dt_s: float) -> None:
         if self.gains.composite_1_s == 0:
             return
@@ -148,10 +156,13 @@ class RLSLaw(_PredictionLaw):
         self.covariance = gains.initial_covariance * np.eye(self.size)
         self._count = 0
 
-    def observe(self, sample: PeriodSample, dt_s: float) -> None:
+    def due(self) -> bool:
         self._count += 1
-        if self.gains.rls_gain == 0 or self._count % self.gains.every:
-            return
+        return self.gains.rls_gain != 0 and self._count % self.gains.every == 0
+
+    def observe(self, sample: PeriodSample, dt_s: float) -> None:
+        """One least-squares update from the period's sample (the controller calls it every ``every``
+        periods, when :meth:`due` says so)."""
         psi, err = self._error(sample)
         rows = self.networks.rows()
         lam, cov = self.gains.forgetting, self.covariance
