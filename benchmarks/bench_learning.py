@@ -44,6 +44,7 @@ from rbfcontrol.sim.heldout import relative_errors
 
 SNAPSHOT_S = 5.0  # [s] between two weight snapshots of the learning curves
 FIRST_S = 2.0  # [s] the window of the warm-start comparison
+TIMING_S, TIMING_ROUNDS = 3.0, 3  # [s], [-] the loop-speed runs of each law (loop_timing)
 LAWS = {
     "tracking": 'law = "tracking"\ngamma = 100.0\nm = 100.0\nn = 4000.0',
     "composite": 'law = "composite"\ngamma = 100.0\nm = 100.0\nn = 4000.0\ncomposite = 50.0',
@@ -87,6 +88,21 @@ def curve(result: Result) -> list[tuple[float, dict[str, float]]]:
     return out
 
 
+def loop_timing(folder: Path) -> dict[str, float]:
+    """The control periods' wall time [s] of a TIMING_S run of each law on each reference, and of the paper's own
+    run: the best of TIMING_ROUNDS rounds, the runs of a round interleaved (a shared machine's speed drifts
+    within minutes; the 60 s runs above are timed once each, at different moments)."""
+    names = {f"{trajectory}-{law}": folder / f"{trajectory}-{law}.toml" for trajectory in ("circle", "excite")
+             for law in LAWS}
+    scenarios = {key: Scenario.load(path).with_overrides(duration_s=TIMING_S) for key, path in names.items()}
+    scenarios["paper"] = Scenario.load("paper").with_overrides(duration_s=TIMING_S)
+    best = dict.fromkeys(scenarios, float("inf"))
+    for _ in range(TIMING_ROUNDS):
+        for key, sc in scenarios.items():
+            best[key] = min(best[key], simulate(sc).metrics["loop_seconds"])
+    return best
+
+
 def rms_first(result: Result, window_s: float) -> float:
     err = np.linalg.norm(result.log["x_d"] - result.log["x"], axis=1)[result.log["t"] < window_s]
     return float(np.sqrt(np.mean(err**2)))
@@ -115,10 +131,7 @@ def main() -> int:
     zero_nets = RBFNetworks(warm_nets.d.layer, warm_nets.c.layer, c_form=warm_nets.c_form)
     zero_ctrl = RBFAdaptiveController(learned.gains, learned.adaptation, zero_nets,
                                       make_law(learned.law, zero_nets, learned.prediction))
-    # the loop's speed with each law beside the paper's own run, measured in this run (a shared machine's speed
-    # varies from hour to hour: the ratio is what compares)
-    paper_loop = simulate(Scenario.load("paper")).metrics
-    paper_rt = paper_loop["sim_seconds"] / paper_loop["loop_seconds"]
+    loops = loop_timing(folder)
     alone_nets = LearnedModel.load(learned.rbf.weights or "").networks  # excite's model, no adaptation at all
     alone_ctrl = RBFAdaptiveController(learned.gains, replace(learned.adaptation, gamma=0.0, m=0.0, n=0.0),
                                        alone_nets, make_law(learned.law, alone_nets, learned.prediction))
@@ -143,19 +156,19 @@ def main() -> int:
                 float(np.nanmax(res.log["weight_norm"])) / float(np.nanmax(clean.log["weight_norm"])),
                 res.metrics["rms_impedance_error_m"] / clean.metrics["rms_impedance_error_m"])
     elapsed = time.perf_counter() - start
-    write(args.out, runs, warm, model_errors, faults, args.duration, elapsed, paper_rt)
+    write(args.out, runs, warm, model_errors, faults, args.duration, elapsed, loops)
     return 0
 
 
 def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float],
           model_errors: dict[str, dict[str, float]], faults: dict[str, tuple[float, float]], duration_s: float,
-          elapsed_s: float, paper_rt: float) -> None:
+          elapsed_s: float, loops: dict[str, float]) -> None:
     rows, payload = [], {}
+    paper_rt = TIMING_S / loops["paper"]
     for (trajectory, law), result in runs.items():
         m = result.metrics
-        real_time = m["sim_seconds"] / m["loop_seconds"]
-        base = runs[(trajectory, "tracking")].metrics
-        cost = m["loop_seconds"] / base["loop_seconds"]  # a period's cost against eq. (23)'s on the same reference
+        real_time = TIMING_S / loops[f"{trajectory}-{law}"]
+        cost = loops[f"{trajectory}-{law}"] / loops[f"{trajectory}-tracking"]  # against eq. (23) on the same path
         cells: list[object] = [trajectory, law, m["rms_impedance_error_m"] * 1e3, f"{real_time:.1f}×", f"{cost:.2f}"]
         for key, _ in QUANTITIES:
             med, p90 = m[f"heldout_rel_err_{key}"], m[f"heldout_rel_err_{key}_p90"]
@@ -168,7 +181,7 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
         columns += [f"{label} held-out median / p90", f"{label} capacity", f"{label} ceiling", f"{label} ÷ ceiling"]
     save_json("learning", {"runs": payload, "warm_start_rms_first_2s_m": warm, "paper_states_model_errors":
                            model_errors, "faults": faults,
-                           "paper_loop_real_time": paper_rt}, out)
+                           "loop_seconds": loops, "loop_timing_s": TIMING_S}, out)
     plot(payload, out / "learning.png")
     exc = runs[("excite", "rls")].metrics
     text = header("What the adaptive laws learn") + (
@@ -176,9 +189,9 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
         f"last five sixths of each run (`rbfcontrol/sim/heldout.py`); capacity = those networks fitted to "
         f"Pinocchio's matrices; ceiling = least squares on the run's own input-output data "
         f"(`rbfcontrol/sim/identification.py`); loop × real time = simulated seconds ÷ the control periods' "
-        f"wall time (one run each, on a shared machine: ±15 % is noise), and a law's loop time against eq. "
-        f"(23)'s on the same reference; the paper's own run (wall contact, its 7-node networks) ran at "
-        f"{paper_rt:.1f}× real time in this bench. Total {elapsed_s:.0f} s.\n\n"
+        f"wall time, and a law's loop time against eq. (23)'s on the same reference, from {TIMING_S:g} s runs "
+        f"of each, best of {TIMING_ROUNDS} interleaved rounds; the paper's own run (wall contact, its 7-node "
+        f"networks) ran at {paper_rt:.1f}× real time in the same rounds. Total {elapsed_s:.0f} s.\n\n"
         + table(columns, rows) + "\n"
         f"**`excite` (rls) against the issue's targets:** D_x {exc['heldout_rel_err_Dx']:.2%} (target 2 %, floor 5 %), "
         f"G_x {exc['heldout_rel_err_Gx']:.2%} (target 1 %, floor 3 %); ratios to the run's own least-squares "
