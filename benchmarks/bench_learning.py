@@ -132,9 +132,9 @@ def main() -> int:
     zero_ctrl = RBFAdaptiveController(learned.gains, learned.adaptation, zero_nets,
                                       make_law(learned.law, zero_nets, learned.prediction))
     loops = loop_timing(folder)
-    alone_nets = LearnedModel.load(learned.rbf.weights or "").networks  # excite's model, no adaptation at all
+    # excite's model with no adaptation at all (warm_nets itself: zero_nets shares only its layers)
     alone_ctrl = RBFAdaptiveController(learned.gains, replace(learned.adaptation, gamma=0.0, m=0.0, n=0.0),
-                                       alone_nets, make_law(learned.law, alone_nets, learned.prediction))
+                                       warm_nets, make_law(learned.law, warm_nets, learned.prediction))
     alone = simulate(learned, alone_ctrl)
     warm = {"paper-learned (warm start)": rms_first(simulate(learned), FIRST_S),
             "the same from zero weights": rms_first(simulate(learned, zero_ctrl), FIRST_S),
