@@ -105,6 +105,13 @@ FREE_END_M = 1e-9  # [m] what is left of the centimetre offset after FREE_DECAY_
 FREE_DECAY_TOL_M = 1e-12  # [m] round-off of 1000 steps of a 2×2 recurrence on offsets of centimetres
 
 
+def _advance(phi: np.ndarray, gam: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """One step of the loop's kernel with F_e = 0, into a new array."""
+    out = np.empty((2, 3))
+    impedance_advance(phi, gam, eps, np.zeros(3), out)
+    return out
+
+
 def free_decay_deviation_m(phi: np.ndarray, gam: np.ndarray, dt_s: float) -> float:
     """The largest |ε_k - ε(k dt)| [m] over FREE_DECAY_S of steps of ``[ε, ε̇] <- Φ [ε, ε̇] + Γ F_e`` with
     F_e = 0 (the loop's kernel, control.kernels.impedance_advance) from the offset start, against the
@@ -113,7 +120,7 @@ def free_decay_deviation_m(phi: np.ndarray, gam: np.ndarray, dt_s: float) -> flo
     eps = np.vstack((FREE_OFFSET_M, FREE_OFFSET_RATE_M_S))
     stepped = [eps[0]]
     for _ in range(steps):
-        eps = impedance_advance(phi, gam, eps, np.zeros(3))
+        eps = _advance(phi, gam, eps)
         stepped.append(eps[0])
     closed = free_decay_m(PAPER_MODEL, FREE_OFFSET_M, FREE_OFFSET_RATE_M_S, np.arange(steps + 1) * dt_s)
     return float(np.abs(np.array(stepped) - closed).max())
@@ -150,7 +157,7 @@ def test_a_wrong_discretization_fails_the_free_decay_check(name: str) -> None:
     phi, gam = _wrong_discretization(name, dt_s)
     eps = np.zeros((2, 3))
     for _ in range(100):
-        eps = impedance_advance(phi, gam, eps, np.zeros(3))
+        eps = _advance(phi, gam, eps)
     assert np.all(eps == 0.0)  # the old check: passed
     assert free_decay_deviation_m(phi, gam, dt_s) > FREE_DECAY_TOL_M
 

@@ -107,25 +107,19 @@ def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
         r_out[a] = r[a]
 
 
-@njit("UniTuple(f8[:], 3)(f8[:], f8[:], f8[:], f8[:, :], f8[:], f8, f8, f8)", cache=True)
-def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m):
-    """x_d, ẋ_d, ẍ_d from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and eq. (16):
-    ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
-    x_d = np.empty(3)
-    dx_d = np.empty(3)
-    ddx_d = np.empty(3)
+@njit("void(f8[:], f8[:], f8[:], f8[:, :], f8[:], f8, f8, f8, f8[:], f8[:], f8[:])", cache=True)
+def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m, x_d, dx_d, ddx_d):
+    """x_d, ẋ_d, ẍ_d (into the last three arrays) from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and
+    eq. (16): ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
     for i in range(3):
         x_d[i] = x_c[i] - eps[0, i]
         dx_d[i] = dx_c[i] - eps[1, i]
         ddx_d[i] = ddx_c[i] - inv_m * (f_e[i] - b_m * eps[1, i] - k_m * eps[0, i])
-    return x_d, dx_d, ddx_d
 
 
-@njit("f8[:, :](f8[:, :], f8[:], f8[:, :], f8[:])", cache=True)
-def impedance_advance(phi, gam, eps, f_e):
-    """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize)."""
-    out = np.empty((2, 3))
+@njit("void(f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :])", cache=True)
+def impedance_advance(phi, gam, eps, f_e, out):
+    """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize), into ``out`` (2, 3)."""
     for i in range(3):
         out[0, i] = phi[0, 0] * eps[0, i] + phi[0, 1] * eps[1, i] + gam[0] * f_e[i]
         out[1, i] = phi[1, 0] * eps[0, i] + phi[1, 1] * eps[1, i] + gam[1] * f_e[i]
-    return out

@@ -1,42 +1,47 @@
 """Compiled kernels (numba) of the plant's RK4: the stage states and the combination of stage rates (the 1 kHz
 path).
 
-An explicit signature: compiled, or loaded from numba's cache, when this module is imported.
+An explicit signature: compiled, or loaded from numba's cache, when this module is imported. The kernels write
+into arrays the caller gives and return nothing: a compiled function that returns arrays pays numba's boxing
+of each (about 1 µs a call from Python), more than its arithmetic.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 
-@njit("UniTuple(f8[:], 2)(" + ", ".join(["f8[:]"] * 9) + ", f8)", cache=True)
-def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
-    """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a)."""
+@njit("void(" + ", ".join(["f8[:]"] * 9) + ", f8, f8[:], f8[:])", cache=True)
+def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q_out, dq_out):
+    """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a) into ``q_out``, ``dq_out``."""
     s = h / 6.0
-    return q + s * (dq + 2.0 * v2 + 2.0 * v3 + v4), dq + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    for i in range(q.size):
+        q_out[i] = q[i] + s * (dq[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+        dq_out[i] = dq[i] + s * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
 
 
-@njit("UniTuple(f8[:], 2)(f8[:], f8[:], f8[:], f8[:], f8)", cache=True)
-def rk4_stage(q, dq, v, a, c):
-    """An RK4 stage's state (q + c v, q̇ + c a) from the step's start (q, q̇) and the last stage's rates."""
-    return q + c * v, dq + c * a
+@njit("void(f8[:], f8[:], f8[:], f8[:], f8, f8[:], f8[:])", cache=True)
+def rk4_stage(q, dq, v, a, c, q_out, v_out):
+    """An RK4 stage's state (q + c v, q̇ + c a) from the step's start (q, q̇) and the last stage's rates, into
+    ``q_out``, ``v_out``."""
+    for i in range(q.size):
+        q_out[i] = q[i] + c * v[i]
+        v_out[i] = dq[i] + c * a[i]
 
 
-@njit("f8[:](f8[:], f8[:, :], f8[:], f8[:], f8, f8)", cache=True)
-def wall_reaction(tau, jac, tip, normal, wall_pos, stiffness):
-    """τ − Jᵀ F_e with F_e = K_e δ n where the tip is δ = nᵀ x − p > 0 inside the wall (eq. 25); τ itself
-    outside. ``jac``: the tip's J (its first 3 rows: the linear part), ``tip``: x [m]."""
+@njit("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8, f8[:])", cache=True)
+def wall_reaction(tau, jac, tip, normal, wall_pos, stiffness, out):
+    """``out`` = τ − Jᵀ F_e with F_e = K_e δ n where the tip is δ = nᵀ x − p > 0 inside the wall (eq. 25); τ
+    itself outside. ``jac``: the tip's J (its first 3 rows: the linear part), ``tip``: x [m]."""
     depth = normal[0] * tip[0] + normal[1] * tip[1] + normal[2] * tip[2] - wall_pos
     if not depth > 0.0:
-        return tau
+        out[:] = tau
+        return
     push = stiffness * depth
-    out = np.empty_like(tau)
     for j in range(tau.size):
         out[j] = tau[j] - push * (normal[0] * jac[0, j] + normal[1] * jac[1, j] + normal[2] * jac[2, j])
-    return out
 
 
 @njit("b1(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8)", cache=True)

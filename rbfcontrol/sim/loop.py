@@ -136,6 +136,8 @@ class ClosedLoop:
 
         self._condition_bound, self._state_ok = condition_bound, state_ok
         self.robot = robot
+        # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
+        self._tip = robot.data.oMf[robot.ee_id].translation
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.ctrl, self.kind = controller, controller.name
@@ -174,6 +176,7 @@ class ClosedLoop:
         # impedance model: exact discretization in the offset ε = x_c - x_d (ImpedanceModel.discretize)
         self.phi, self.gam = impedance.discretize(dt)
         self.eps = np.vstack((self.ref_x[0] - x_d, self.ref_v[0] - dx_d))  # (2, 3): ε and ε̇ per axis
+        self._eps_next = np.empty((2, 3))  # the next period's, swapped with eps in advance()
         self.inv_m, self.b_m, self.k_m = 1.0 / impedance.mass_kg, impedance.damping_n_s_m, impedance.stiffness_n_m
         self.f_e = np.zeros(3)
         self.x = np.zeros(3)
@@ -191,14 +194,15 @@ class ClosedLoop:
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
         # one call: the kinematics, the frame's placement (data.oMf) and its J
         jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
-        x = data.oMf[fid].translation.copy()
+        x = self._tip.copy()  # data.oMf[fid].translation, as computeFrameJacobian just updated it
         dx = jac @ dq
         wall = self.wall
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
         # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
-        x_d, dx_d, ddx_d = self._impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e,
-                                             self.inv_m, self.b_m, self.k_m)
+        x_d, dx_d, ddx_d = np.empty(3), np.empty(3), np.empty(3)
+        self._impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e, self.inv_m, self.b_m,
+                                self.k_m, x_d, dx_d, ddx_d)
         true = ops = None
         if self.true_in_loop:
             ops = robot.operational_space_unchecked(q, dq, jac)
@@ -234,7 +238,8 @@ class ClosedLoop:
         for _ in range(self.substeps):
             q, dq = step(q, dq, tau, h)
         self.q, self.dq = q, dq
-        self.eps = self._impedance_advance(self.phi, self.gam, self.eps, self.f_e)
+        self._impedance_advance(self.phi, self.gam, self.eps, self.f_e, self._eps_next)
+        self.eps, self._eps_next = self._eps_next, self.eps
         self.ctrl.advance(self.dt)
 
     def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,

@@ -59,22 +59,33 @@ def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], 
     """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held."""
     from .kernels import rk4_combine, rk4_stage  # numba loads with the first step, not with the package
 
-    return _rk4(accel, rk4_stage, rk4_combine, q, dq, tau, h)
+    return _rk4(accel, rk4_stage, rk4_combine, q, dq, tau, h, _Stages(q.size))
+
+
+class _Stages:
+    """Scratch of one RK4 step of n joints: the stage angles (each stage's, overwritten by the next) and the
+    stage rates v₂, v₃, v₄ (kept for the combination)."""
+
+    def __init__(self, n: int) -> None:
+        self.q, self.v2, self.v3, self.v4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
 
 
 def _rk4(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], stage: Callable[..., Any],
-         combine: Callable[..., Any], q: FloatArray, dq: FloatArray, tau: FloatArray, h: float
+         combine: Callable[..., Any], q: FloatArray, dq: FloatArray, tau: FloatArray, h: float, work: _Stages
          ) -> tuple[FloatArray, FloatArray]:
-    """:func:`rk4_step` with its kernels given (the plant binds them once)."""
+    """:func:`rk4_step` with its kernels and scratch given (the plant binds them once); returns new arrays."""
     half = 0.5 * h
+    qs, v2, v3, v4 = work.q, work.v2, work.v3, work.v4
     a1 = accel(q, dq, tau)
-    q2, v2 = stage(q, dq, dq, a1, half)
-    a2 = accel(q2, v2, tau)
-    q3, v3 = stage(q, dq, v2, a2, half)
-    a3 = accel(q3, v3, tau)
-    q4, v4 = stage(q, dq, v3, a3, h)
-    a4 = accel(q4, v4, tau)
-    return combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
+    stage(q, dq, dq, a1, half, qs, v2)
+    a2 = accel(qs, v2, tau)
+    stage(q, dq, v2, a2, half, qs, v3)
+    a3 = accel(qs, v3, tau)
+    stage(q, dq, v3, a3, h, qs, v4)
+    a4 = accel(qs, v4, tau)
+    q_new, dq_new = np.empty_like(q), np.empty_like(dq)
+    combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q_new, dq_new)
+    return q_new, dq_new
 
 
 class Plant:
@@ -96,7 +107,10 @@ class Plant:
         from .kernels import rk4_combine, rk4_stage, wall_reaction  # numba loads with the first plant
 
         self._stage, self._combine, self._wall_reaction = rk4_stage, rk4_combine, wall_reaction
-        self._frames = self.data.oMf  # the frames' placements, updated by computeFrameJacobian
+        # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
+        self._tip = self.data.oMf[self.fid].translation
+        self._tau = np.empty(robot.model.nv)  # τ − Jᵀ F_e of the stage
+        self._work = _Stages(robot.model.nv)
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
         """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
@@ -106,8 +120,8 @@ class Plant:
             q = self.config(q)
         if self.has_wall:  # one call: the kinematics, the frame's placement (data.oMf) and its J
             jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)
-            tau = self._wall_reaction(tau, jac, self._frames[self.fid].translation, self.normal, self.wall_pos,
-                                      self.wall_k)
+            self._wall_reaction(tau, jac, self._tip, self.normal, self.wall_pos, self.wall_k, self._tau)
+            tau = self._tau
         return pin.aba(model, data, q, dq, tau)
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
@@ -115,7 +129,7 @@ class Plant:
         if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
             return q + h * dq_new, dq_new
-        return _rk4(self.accel, self._stage, self._combine, q, dq, tau, h)
+        return _rk4(self.accel, self._stage, self._combine, q, dq, tau, h, self._work)
 
 
 @dataclass(frozen=True)
