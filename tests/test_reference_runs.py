@@ -43,3 +43,23 @@ def test_short_run_reproduces_the_stored_log(stored: dict[str, np.ndarray], scen
     for key in KEYS:  # NaN (nothing learned) must stay NaN
         np.testing.assert_allclose(log[key], stored[f"{scenario}/{controller}/{key}"], rtol=0.0,
                                    atol=TOLERANCE[key], err_msg=key)
+
+
+@pytest.mark.parametrize(("scenario", "duration_s"), [("paper-tuned", 0.5), ("excite", 0.5)])
+def test_the_true_matrices_in_blocks_after_the_run_equal_pinocchios_state_by_state_calls(
+        monkeypatch: pytest.MonkeyPatch, scenario: str, duration_s: float) -> None:
+    """The learned-vs-true log's true D_x, C_x, G_x come, after the run, from RNEA columns in blocks
+    (:class:`rbfcontrol.sim.batch_truth.TrueMatrices`; C by polarization); without a chain they come from
+    crba, computeCoriolisMatrix and computeGeneralizedGravity state by state. Both must give the same matrices
+    to round-off, with NaN at the same steps."""
+    from rbfcontrol.model.chain import Chain
+
+    sc = Scenario.load(scenario).with_overrides(duration_s=duration_s)
+    fast = simulate(sc).matrices
+    monkeypatch.setattr(Chain, "of", classmethod(lambda cls, model, frame_id: None))
+    slow = simulate(sc).matrices
+    for key in ("Dx", "Cx", "Gx"):
+        assert np.array_equal(np.isnan(fast[key]), np.isnan(slow[key])), key
+        scale = np.nanmax(np.abs(slow[key]))
+        np.testing.assert_allclose(fast[key], slow[key], rtol=0.0, atol=1e-12 * scale, err_msg=key)
+        assert not np.array_equal(fast[key], slow[key]) or key == "Gx"  # two computations, not one twice

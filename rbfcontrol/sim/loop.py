@@ -24,7 +24,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -290,9 +290,18 @@ class ClosedLoop:
         return out
 
     def _true_after_run(self, q_log: FloatArray, dq_log: FloatArray, mats: dict[str, FloatArray]) -> None:
-        """Pinocchio's D_x, C_x, G_x at every logged state, as the loop would have computed them (the same
-        calls at the same states: the same numbers)."""
+        """Pinocchio's D_x, C_x, G_x at every logged state (NaN where J is too ill-conditioned for them). On a
+        serial chain of revolute joints whose model the run did not change (no payload attached), in blocks
+        of states (:class:`rbfcontrol.sim.batch_truth.TrueMatrices`: the same matrices to round-off, about 10×
+        faster); otherwise state by state, the calls the loop would have made."""
         robot = self.robot
+        if self._inertia_before_payload is None and self.config is None:
+            from ..model.chain import Chain  # compiled kernels: loaded by the run that uses them
+
+            chain = Chain.of(robot.model, robot.ee_id)
+            if chain is not None:
+                self._true_in_blocks(chain, q_log, dq_log, mats)
+                return
         model, data, fid = robot.model, robot.data, robot.ee_id
         joint = model.frames[fid].parentJoint
         before, after = self._inertia_before_payload, model.inertias[joint].copy()
@@ -306,6 +315,24 @@ class ClosedLoop:
                 continue
             mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ops.lam, ops.mu, ops.p
         model.inertias[joint] = after
+
+    def _true_in_blocks(self, chain: Any, q_log: FloatArray, dq_log: FloatArray,
+                        mats: dict[str, FloatArray]) -> None:
+        """:meth:`_true_after_run` by :class:`TrueMatrices`, with the loop's singularity rule: a state is kept
+        when the kernel's bound proves cond(J) within ``robot.max_condition``, or else the SVD does."""
+        from .batch_truth import TrueMatrices
+
+        robot = self.robot
+        lam, mu, p, bound = TrueMatrices(robot, chain).workspace(q_log, dq_log)
+        keep = bound <= robot.max_condition
+        for k in np.flatnonzero(~keep & np.isfinite(bound)):  # the bound does not prove it: ask the SVD
+            _, jac, _ = chain.kinematics(q_log[k:k + 1])
+            try:
+                check_conditioning(jac[0], float(bound[k]), robot.max_condition)
+            except SingularityError:
+                continue
+            keep[k] = True
+        mats["Dx"][keep], mats["Cx"][keep], mats["Gx"][keep] = lam[keep], mu[keep], p[keep]
 
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
         """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
