@@ -253,17 +253,16 @@ def test_keyboard_interrupt_in_the_loop_on_the_command_line_writes_the_log(
     assert arrays["t"].shape == (STOP_STEP,) and meta["stopped"] == f"interrupted at t = {STOP_STEP * DT_S:.3f} s"
 
 
-# --- Ctrl-C inside a compiled kernel's call back into Python ------------------------------------------
-#: Run in a fresh child (numba's C helper caches _numba_unpickle at its first use): send SIGINT to the
-#: process from the first call compiled code makes back into Python once the loop is at step
-#: WATCH_MIN_K -- the kernels call numba_unpickle several times per step to box their results. Python's
-#: own handler would raise KeyboardInterrupt right there (a SystemError out of the kernel: traceback,
-#: exit 1, no log); simulate()'s handler only sets a flag that the loop reads before the next step.
+# --- Ctrl-C in the middle of a plant step, and no compiled kernel calling back into Python -------------
+#: Run in a fresh child: send SIGINT to the process from inside the plant's second RK4 stage once the loop
+#: is at step WATCH_MIN_K (half-way through a step). Python's own handler would raise KeyboardInterrupt
+#: right there (a half-integrated step, a traceback); simulate()'s handler only sets a flag that the loop
+#: reads before the next step.
 INJECT = """\
 import os, signal, sys
-import numba.core.serialize as serialize
+from rbfcontrol.sim import plant
 
-real, min_k, fired = serialize._numba_unpickle, int(os.environ["WATCH_MIN_K"]), []
+real, min_k, fired, calls = plant.Plant.accel, int(os.environ["WATCH_MIN_K"]), [], []
 
 
 def _step():
@@ -275,23 +274,24 @@ def _step():
     return None
 
 
-def interrupted(*args):
-    if not fired:
+def interrupted(self, q, dq, tau):
+    calls.append(None)
+    if not fired and len(calls) % 4 == 2:  # the second of the step's four stages
         k = _step()
         if isinstance(k, int) and k >= min_k:
             fired.append(k)
             os.kill(os.getpid(), signal.SIGINT)
-    return real(*args)
+    return real(self, q, dq, tau)
 
 
-serialize._numba_unpickle = interrupted
+plant.Plant.accel = interrupted
 from rbfcontrol.app.cli import main
 
 sys.exit(main(sys.argv[1:]))
 """
 
 
-def test_ctrl_c_landing_in_a_numba_callback_still_stops_the_run_cleanly(tmp_path: Path) -> None:
+def test_ctrl_c_landing_inside_a_plant_step_still_stops_the_run_cleanly(tmp_path: Path) -> None:
     out = tmp_path / "out"
     env = dict(os.environ, WATCH_MIN_K=str(MIN_STEP))
     proc = subprocess.run([sys.executable, "-c", INJECT, *_command(out)[3:]], capture_output=True, text=True,
@@ -301,3 +301,40 @@ def test_ctrl_c_landing_in_a_numba_callback_still_stops_the_run_cleanly(tmp_path
     # the step in which the signal lands completes; the loop stops before the next one
     assert proc.stderr.startswith(f"rbfcontrol: error: interrupted at t = {(MIN_STEP + 1) * DT_S:.3f} s")
     assert read_log(out)[0]["t"].shape == (MIN_STEP + 1,)
+
+
+#: A fresh child counts the loop's calls from compiled code back into Python: numba calls
+#: serialize._numba_unpickle (its C helper keeps the first reference it sees, hence the child) to box each
+#: array a kernel returns. The loop's kernels write into arrays they are given instead: none is made, so no
+#: Ctrl-C can land inside one, and no period pays their ~1 µs each.
+COUNT_CALLBACKS = """\
+import sys
+import numba.core.serialize as serialize
+
+real, calls = serialize._numba_unpickle, []
+
+
+def counted(*args):
+    calls.append(None)
+    return real(*args)
+
+
+serialize._numba_unpickle = counted
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
+
+for name in sys.argv[1:]:
+    sc = Scenario.load(name).with_overrides(duration_s=0.2)
+    simulate(sc)  # the first run loads the kernels (their cache's own unpickling is not the loop's)
+    del calls[:]
+    simulate(sc)
+    print(name, len(calls))
+"""
+
+
+def test_the_loops_compiled_kernels_make_no_call_back_into_python() -> None:
+    names = ("paper", "excite", "paper-robust", "ur5-wall")
+    proc = subprocess.run([sys.executable, "-c", COUNT_CALLBACKS, *names], capture_output=True, text=True,
+                          timeout=CHILD_TIMEOUT_S)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == [word for name in names for word in (name, "0")]

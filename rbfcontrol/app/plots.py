@@ -6,7 +6,7 @@ be redrawn from a saved run. Matplotlib's non-interactive Agg backend is used: n
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -158,15 +158,26 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
     return _save(fig, path)
 
 
+#: The figures by name: their file and how each is drawn from (log, matrices, meta, wall x [m], ideal peak [N]).
+FIGURES: dict[str, tuple[str, Callable[..., Path]]] = {
+    "fig2": ("fig2_impedance_trajectory.png",
+             lambda log, mats, meta, path, wall, peak: fig2_impedance_trajectory(log, meta, path, wall)),
+    "fig3": ("fig3_impedance_vs_actual.png",
+             lambda log, mats, meta, path, wall, peak: fig3_impedance_vs_actual(log, meta, path)),
+    "fig4": ("fig4_reference_vs_actual.png",
+             lambda log, mats, meta, path, wall, peak: fig4_reference_vs_actual(log, meta, path)),
+    "fig5": ("fig5_contact_force.png",
+             lambda log, mats, meta, path, wall, peak: fig5_contact_force(log, meta, path, peak)),
+    "fig6": ("fig6_learned_vs_true.png",
+             lambda log, mats, meta, path, wall, peak: fig_learned_vs_true(log, mats, meta, path)),
+}
+
+
 def write_figures(log: Mapping[str, np.ndarray], matrices: Mapping[str, np.ndarray], meta: Mapping[str, object],
-                  out_dir: Path, *, wall_position_m: float | None = None, ideal_peak_n: float | None = None
-                  ) -> list[Path]:
-    """All figures into ``out_dir`` (created); returns their paths."""
+                  out_dir: Path, *, wall_position_m: float | None = None, ideal_peak_n: float | None = None,
+                  only: Sequence[str] | None = None) -> list[Path]:
+    """All figures (or those named in ``only``, keys of :data:`FIGURES`) into ``out_dir`` (created); returns
+    their paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [
-        fig2_impedance_trajectory(log, meta, out_dir / "fig2_impedance_trajectory.png", wall_position_m),
-        fig3_impedance_vs_actual(log, meta, out_dir / "fig3_impedance_vs_actual.png"),
-        fig4_reference_vs_actual(log, meta, out_dir / "fig4_reference_vs_actual.png"),
-        fig5_contact_force(log, meta, out_dir / "fig5_contact_force.png", ideal_peak_n),
-        fig_learned_vs_true(log, matrices, meta, out_dir / "fig6_learned_vs_true.png"),
-    ]
+    return [draw(log, matrices, meta, out_dir / name, wall_position_m, ideal_peak_n)
+            for key, (name, draw) in FIGURES.items() if only is None or key in only]

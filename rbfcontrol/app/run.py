@@ -18,13 +18,13 @@ from ..errors import InputError, SimulationError
 from ..scenario.build import make_robot
 from ..scenario.scenario import Scenario
 from ..scenario.simulation import Result, simulate
-from .manifest import claim
+from .figure_workers import FigureJob, FigureWorkers
+from .manifest import Claim, claim
 from .outputs import write_log, write_metrics
 from .run_folder import input_files, write_run_files
 
 DEFAULT_RESULTS = Path("results")
 LAST_WINDOW_S = 2.0  #: [s] the window of the "last 2 s" metrics
-FIGURE_TIMEOUT_S = 300.0  # [s] for the forked process drawing the figures
 
 
 def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int], None] | None]:
@@ -42,76 +42,49 @@ def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int]
     return bar, update
 
 
-def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bool = True) -> list[Path]:
+def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bool = True,
+                  workers: FigureWorkers | None = None) -> list[Path]:
     """Write the run's files into ``out``; returns their paths. What it ran first (``scenario.toml``,
-    ``robot.urdf``: :mod:`.run_folder`), then the log: whatever happens after, the run is on disk. With
-    both figures and the viewer page, the figures are drawn in a forked process while this one writes the
-    page (two cores, half the wait); where fork is not available, or the child fails, they are drawn here."""
+    ``robot.urdf``: :mod:`.run_folder`), then the log: whatever happens after, the run is on disk. The
+    figures are drawn by forked processes (``workers``, started before the run so that they imported
+    matplotlib meanwhile; started here if not given) while this one writes the viewer page; where fork is not
+    available, or a worker fails, they are drawn here."""
     paths, run_files = write_run_files(result.scenario, result.robot, out)
     result.meta["run_files"] = run_files
     paths += [write_log(result, out), write_metrics(result, out)]
     if result.model is not None:  # the learned model at the end of the run (an rbf controller)
         paths.append(result.model.save(out / "model.npz"))
     rows = len(result.log["t"])
-    job = _start_figures(result, out) if figures and viewer and rows else None
-    if viewer and rows:
-        try:
-            from ..viewer import record
-        except ImportError as err:  # meshcat missing or broken: say so, the rest of the run is written
-            print(f"rbfcontrol: warning: viewer.html not written: the viewer is unavailable ({err})",
-                  file=sys.stderr)
-        else:
-            paths.append(record(result, out / "viewer.html"))
-    if figures and rows:
-        drawn = _finish_figures(job)
-        paths += drawn if drawn is not None else _figures(result, out)
+    job = _figure_job(result, out) if figures and rows else None
+    own = workers is None and job is not None
+    if own:
+        workers = FigureWorkers()
+    try:
+        drawing = job is not None and workers is not None and workers.start(job)
+        if viewer and rows:
+            try:
+                from ..viewer import record
+            except ImportError as err:  # meshcat missing or broken: say so, the rest of the run is written
+                print(f"rbfcontrol: warning: viewer.html not written: the viewer is unavailable ({err})",
+                      file=sys.stderr)
+            else:
+                paths.append(record(result, out / "viewer.html"))
+        if job is not None:
+            drawn = workers.collect() if drawing and workers is not None else None
+            paths += sorted(drawn) if drawn is not None else job.draw()
+    finally:
+        if own and workers is not None:
+            workers.close()
     return paths
 
 
-def _figures(result: Result, out: Path) -> list[Path]:
-    """Draw the paper's figures and the learned-vs-true one into ``out/figures``."""
-    from . import plots  # matplotlib takes a second to import
-
+def _figure_job(result: Result, out: Path) -> FigureJob:
+    """What the paper's figures and the learned-vs-true one are drawn from, into ``out/figures``."""
     wall = result.scenario.wall
     peak = float(quasi_static_force(result.log["x_c"], result.scenario.impedance, wall).max()) \
         if wall is not None else None
-    meta = dict(result.meta, stopped=result.stopped, sim_seconds=result.metrics.get("sim_seconds"))
-    return plots.write_figures(result.log, result.matrices, meta, out / "figures",
-                               wall_position_m=_x_wall(wall), ideal_peak_n=peak)
-
-
-def _start_figures(result: Result, out: Path) -> tuple[Any, Any] | None:
-    """A forked process drawing the figures, and the pipe it answers on; None where fork is not available."""
-    import multiprocessing
-
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return None
-    ctx = multiprocessing.get_context("fork")
-    receiver, sender = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_figures_child, args=(result, out, sender), daemon=True)
-    proc.start()
-    sender.close()
-    return proc, receiver
-
-
-def _figures_child(result: Result, out: Path, sender: Any) -> None:
-    sender.send([str(p) for p in _figures(result, out)])
-    sender.close()
-
-
-def _finish_figures(job: tuple[Any, Any] | None) -> list[Path] | None:
-    """The paths the child drew, or None when there was no child or it failed (then they are drawn here)."""
-    if job is None:
-        return None
-    proc, receiver = job
-    try:
-        drawn = receiver.recv() if receiver.poll(FIGURE_TIMEOUT_S) else None
-    except (EOFError, OSError):
-        drawn = None
-    proc.join(timeout=FIGURE_TIMEOUT_S)
-    if proc.is_alive():
-        proc.kill()
-    return [Path(p) for p in drawn] if drawn is not None and proc.exitcode == 0 else None
+    meta = dict(result.meta, stopped=result.stopped)
+    return FigureJob(result.log, result.matrices, meta, out / "figures", _x_wall(wall), peak)
 
 
 def _check_out_dir(path: Path) -> None:
@@ -184,6 +157,18 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
     _check_out_dir(out_dir)  # before the run, not after it: a bad --out must not cost the simulation
     folder = claim(out_dir, sc.name, sc.controller, force=force, where=f"--out {out_dir}" if out else str(out_dir))
     live_options = dict(live_options or {})
+    workers = FigureWorkers() if figures else None  # forked now: they import matplotlib while the loop runs
+    try:
+        return _run_and_write(sc, out_dir, folder, workers, figures=figures, viewer=viewer, quiet=quiet,
+                              live=live, capacity=capacity, live_options=live_options)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def _run_and_write(sc: Scenario, out_dir: Path, folder: Claim, workers: FigureWorkers | None, *, figures: bool,
+                   viewer: bool, quiet: bool, live: bool, capacity: bool, live_options: Mapping[str, Any]) -> int:
+    """:func:`run_and_write` once the output folder is claimed and the figure workers started."""
     bar, update = _progress_bar(sc.duration_s, quiet or not sys.stderr.isatty())
     live_viewer = None
     if live:
@@ -209,7 +194,7 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
     try:
         folder.clear_previous(keep=input_files(sc))  # the replaced run's files, only those, just before the new
         folder.write_manifest([], complete=False)
-        paths = write_outputs(result, out_dir, figures=figures, viewer=viewer)
+        paths = write_outputs(result, out_dir, figures=figures, viewer=viewer, workers=workers)
         paths.append(folder.write_manifest(paths))
         if failure is not None:
             raise SimulationError(f"{failure}; the log of the {failure.time_s:.3f} s simulated is in {out_dir}/",
