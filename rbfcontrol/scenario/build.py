@@ -22,6 +22,7 @@ from ..errors import ScenarioError, UnknownNameError
 from ..model.dh import DHTable
 from ..model.robot import MAX_CONDITION, Robot
 from ..sim.loop import ClosedLoop, PlantLike, SampledReference, StartState, Timing
+from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
 from ..sim.plant import ForceSensor, Plant, contact_step
 from ..sim.sampling import tube_samples
@@ -63,6 +64,17 @@ def plan_run(scenario: Scenario, robot: Robot) -> Plan:
                             source=scenario.source, key="posture.rest_deg")
     return plan(robot, scenario.trajectory, scenario.wall, scenario.impedance, scenario.duration_s,
                 start=scenario.start, ik_seed_rad=seed, rest_rad=rest)
+
+
+def _plan_beside_kernels(scenario: Scenario, robot: Robot) -> Plan:
+    """:func:`plan_run`; in a process that has not loaded the loop's kernels yet, in a forked child while this
+    process loads them (:mod:`rbfcontrol.sim.overlap`: the same plan, in the time of the longer of the two)."""
+    if kernels_loaded():
+        return plan_run(scenario, robot)
+    with Forked(lambda: plan_run(scenario, robot)) as aside:
+        load_loop_kernels()
+        answer = aside.result()
+    return answer[0] if answer is not None else plan_run(scenario, robot)
 
 
 def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan) -> Controller:
@@ -165,7 +177,7 @@ def build(scenario: Scenario, controller: str | Controller | None = None, *, pla
     controller (``controller`` overrides the scenario's: a name or an instance), the plant (RK4 or Euler on
     the arm, or the given stand-in), the force sensor and the timing."""
     robot = make_robot(scenario)
-    run_plan = plan_run(scenario, robot)
+    run_plan = _plan_beside_kernels(scenario, robot)
     substeps = plant_substeps(scenario, robot, run_plan.q_path_rad)
     check_control_period(scenario, robot, run_plan.q_path_rad)  # a period that cannot be stable is refused here
     if isinstance(controller, Controller):

@@ -24,7 +24,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -40,6 +40,7 @@ from ..model.robot import Robot
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, add_payload
 from .trajectories import Reference
+from .true_log import true_after_run
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -152,7 +153,7 @@ class ClosedLoop:
         self.sensor = sensor
         self.payload = payload
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
-        self._inertia_before_payload: pin.Inertia | None = None  # the carrying body's, kept for _true_after_run
+        self._inertia_before_payload: pin.Inertia | None = None  # the carrying body's, kept for true_after_run
         self.timing = timing
         self.dt = dt = timing.dt_s
         self.steps = steps = timing.steps
@@ -289,58 +290,14 @@ class ClosedLoop:
         out.snapshots = snapshots
         return out
 
-    def _true_after_run(self, q_log: FloatArray, dq_log: FloatArray, mats: dict[str, FloatArray]) -> None:
-        """Pinocchio's D_x, C_x, G_x at every logged state (NaN where J is too ill-conditioned for them). On a
-        serial chain of revolute joints whose model the run did not change (no payload attached), in blocks
-        of states (:class:`rbfcontrol.sim.batch_truth.TrueMatrices`: the same matrices to round-off, about 10×
-        faster); otherwise state by state, the calls the loop would have made."""
-        robot = self.robot
-        if self._inertia_before_payload is None and self.config is None:
-            from ..model.chain import Chain  # compiled kernels: loaded by the run that uses them
-
-            chain = Chain.of(robot.model, robot.ee_id)
-            if chain is not None:
-                self._true_in_blocks(chain, q_log, dq_log, mats)
-                return
-        model, data, fid = robot.model, robot.data, robot.ee_id
-        joint = model.frames[fid].parentJoint
-        before, after = self._inertia_before_payload, model.inertias[joint].copy()
-        for k, (q, dq) in enumerate(zip(q_log, dq_log, strict=True)):
-            if before is not None and k in (0, self.payload_step):  # the plant as it was at step k
-                model.inertias[joint] = before if k < self.payload_step else after
-            jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
-            try:
-                ops = robot.operational_space_unchecked(q, dq, jac)
-            except SingularityError:
-                continue
-            mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ops.lam, ops.mu, ops.p
-        model.inertias[joint] = after
-
-    def _true_in_blocks(self, chain: Any, q_log: FloatArray, dq_log: FloatArray,
-                        mats: dict[str, FloatArray]) -> None:
-        """:meth:`_true_after_run` by :class:`TrueMatrices`, with the loop's singularity rule: a state is kept
-        when the kernel's bound proves cond(J) within ``robot.max_condition``, or else the SVD does."""
-        from .batch_truth import TrueMatrices
-
-        robot = self.robot
-        lam, mu, p, bound = TrueMatrices(robot, chain).workspace(q_log, dq_log)
-        keep = bound <= robot.max_condition
-        for k in np.flatnonzero(~keep & np.isfinite(bound)):  # the bound does not prove it: ask the SVD
-            _, jac, _ = chain.kinematics(q_log[k:k + 1])
-            try:
-                check_conditioning(jac[0], float(bound[k]), robot.max_condition)
-            except SingularityError:
-                continue
-            keep[k] = True
-        mats["Dx"][keep], mats["Cx"][keep], mats["Gx"][keep] = lam[keep], mu[keep], p[keep]
-
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
         """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
         ``err_*`` = ‖learned − true‖_F and ``rel_err_*`` = that / ‖true‖_F (NaN where nothing is learned)."""
         log = {key: val[:done] for key, val in self.log.items()}
         mats = {key: val[:done] for key, val in self.mats.items()}
         if self.log_true and not self.true_in_loop:
-            self._true_after_run(log["q"], log["dq"], mats)
+            true_after_run(self.robot, self.config, log["q"], log["dq"], mats,
+                           inertia_before_payload=self._inertia_before_payload, payload_step=self.payload_step)
         for name in ("Dx", "Cx", "Gx"):
             axes = (1, 2) if name != "Gx" else (1,)
             log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))

@@ -1,0 +1,70 @@
+"""The true D_x, C_x, G_x of the learned-vs-true log, computed after the run at every logged state
+(:func:`true_after_run`): the loop computes them itself only where its control law needs them
+(:class:`rbfcontrol.sim.loop.ClosedLoop`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from ..errors import SingularityError
+from ..model.operational import check_conditioning
+from ..model.robot import Robot
+
+FloatArray = npt.NDArray[np.float64]
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def true_after_run(robot: Robot, config: Callable[[FloatArray], FloatArray] | None, q_log: FloatArray,
+                   dq_log: FloatArray, mats: dict[str, FloatArray], *, inertia_before_payload: Any = None,
+                   payload_step: int = -1) -> None:
+    """Pinocchio's D_x, C_x, G_x at every logged state into ``mats["Dx"]``, ``["Cx"]``, ``["Gx"]`` (left NaN
+    where J is too ill-conditioned for them). ``config`` maps joint angles to Pinocchio's configuration (None:
+    the same); ``inertia_before_payload``: the carrying body's inertia before a payload attached at
+    ``payload_step``, if one was (the plant as it was at each step).
+
+    On a serial chain of revolute joints whose model the run did not change, in blocks of states
+    (:class:`rbfcontrol.sim.batch_truth.TrueMatrices`: the same matrices to round-off, 2-3× faster); otherwise
+    state by state, the calls the loop would have made."""
+    if inertia_before_payload is None and config is None:
+        from ..model.chain import Chain  # compiled kernels: loaded by the run that uses them
+
+        chain = Chain.of(robot.model, robot.ee_id)
+        if chain is not None:
+            _in_blocks(robot, chain, q_log, dq_log, mats)
+            return
+    model, data, fid = robot.model, robot.data, robot.ee_id
+    joint = model.frames[fid].parentJoint
+    before, after = inertia_before_payload, model.inertias[joint].copy()
+    for k, (q, dq) in enumerate(zip(q_log, dq_log, strict=True)):
+        if before is not None and k in (0, payload_step):  # the plant as it was at step k
+            model.inertias[joint] = before if k < payload_step else after
+        jac = pin.computeFrameJacobian(model, data, q if config is None else config(q), fid, _LWA)[:3]
+        try:
+            ops = robot.operational_space_unchecked(q, dq, jac)
+        except SingularityError:
+            continue
+        mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ops.lam, ops.mu, ops.p
+    model.inertias[joint] = after
+
+
+def _in_blocks(robot: Robot, chain: Any, q_log: FloatArray, dq_log: FloatArray, mats: dict[str, FloatArray]) -> None:
+    """:func:`true_after_run` by :class:`TrueMatrices`, with the loop's singularity rule: a state is kept when
+    the kernel's bound proves cond(J) within ``robot.max_condition``, or else the SVD does."""
+    from .batch_truth import TrueMatrices
+
+    lam, mu, p, bound = TrueMatrices(robot, chain).workspace(q_log, dq_log)
+    keep = bound <= robot.max_condition
+    for k in np.flatnonzero(~keep & np.isfinite(bound)):  # the bound does not prove it: ask the SVD
+        _, jac, _ = chain.kinematics(q_log[k:k + 1])
+        try:
+            check_conditioning(jac[0], float(bound[k]), robot.max_condition)
+        except SingularityError:
+            continue
+        keep[k] = True
+    mats["Dx"][keep], mats["Cx"][keep], mats["Gx"][keep] = lam[keep], mu[keep], p[keep]
