@@ -9,7 +9,6 @@ fails or times out, :func:`rbfcontrol.app.run.write_outputs` draws the figures i
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import signal
 from collections.abc import Mapping, Sequence
@@ -66,6 +65,8 @@ class FigureWorkers:
 
     def __init__(self, shares: Sequence[tuple[str, ...]] = SHARES) -> None:
         self._workers: list[tuple[Any, Any]] = []
+        import multiprocessing  # with its sockets and pickling: loaded when a process is forked, not on import
+
         if "fork" not in multiprocessing.get_all_start_methods():
             return
         ctx = multiprocessing.get_context("fork")

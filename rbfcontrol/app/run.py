@@ -18,13 +18,13 @@ from ..errors import InputError, SimulationError
 from ..scenario.build import make_robot
 from ..scenario.scenario import Scenario
 from ..scenario.simulation import Result, simulate
+from ..sim.metrics import LAST_WINDOW_S
 from .figure_workers import FigureJob, FigureWorkers
 from .manifest import Claim, claim
 from .outputs import write_log, write_metrics
 from .run_folder import input_files, write_run_files
 
 DEFAULT_RESULTS = Path("results")
-LAST_WINDOW_S = 2.0  #: [s] the window of the "last 2 s" metrics
 
 
 def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int], None] | None]:

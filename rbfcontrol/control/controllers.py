@@ -16,6 +16,7 @@ beyond the paper, against chattering).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -246,4 +247,4 @@ class RBFAdaptiveController(Controller):
     def weight_norm(self) -> float:
         """Frobenius norm of all weights together (for drift monitoring)."""
         flat = self.networks.flat
-        return float(np.sqrt(flat @ flat))
+        return math.sqrt(flat.dot(flat))  # (the 1 kHz loop logs it: math.sqrt and .dot cost half of np's)

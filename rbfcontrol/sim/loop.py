@@ -35,7 +35,7 @@ from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.posture import PostureTask
 from ..errors import SingularityError
-from ..model.operational import check_conditioning
+from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, add_payload
@@ -130,12 +130,11 @@ class ClosedLoop:
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True) -> None:
         from ..control import kernels  # numba loads with the first loop, not with the package
-        from ..model.kernels import condition_bound
 
         self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         from .kernels import state_ok
 
-        self._condition_bound, self._state_ok = condition_bound, state_ok
+        self._state_ok = state_ok
         self.robot = robot
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
         self._tip = robot.data.oMf[robot.ee_id].translation
@@ -209,7 +208,7 @@ class ClosedLoop:
             ops = robot.operational_space_unchecked(q, dq, jac)
             true = (ops.lam, ops.mu, ops.p)
         else:
-            check_conditioning(jac, self._condition_bound(jac), robot.max_condition)  # the guard alone
+            check_jacobian(jac, robot.max_condition)  # the singularity guard alone
         ctrl = self.ctrl
         f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                      true_matrices=true), x_d, dx_d, ddx_d)

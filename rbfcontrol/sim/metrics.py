@@ -11,6 +11,7 @@ import numpy.typing as npt
 from ..control.environment import Wall
 
 FloatArray = npt.NDArray[np.float64]
+LAST_WINDOW_S = 2.0  #: [s] the window of the "last 2 s" metrics
 
 
 def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float, wall: Wall | None = None
@@ -23,7 +24,7 @@ def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float
     imp_err = np.linalg.norm(log["x_d"] - log["x"], axis=1) if steps else np.zeros(0)
     ref_err = np.linalg.norm(log["x_c"] - log["x"], axis=1) if steps else np.zeros(0)
     force = np.linalg.norm(log["F_e"], axis=1) if steps else np.zeros(0)
-    last = log["t"] >= (log["t"][-1] - 2.0) if steps else np.zeros(0, dtype=bool)
+    last = log["t"] >= (log["t"][-1] - LAST_WINDOW_S) if steps else np.zeros(0, dtype=bool)
 
     def rms(a: FloatArray) -> float:
         return float(np.sqrt(np.mean(a**2))) if a.size else math.nan

@@ -12,7 +12,6 @@ plans itself, and raises what the plan raises.
 
 from __future__ import annotations
 
-import multiprocessing
 import signal
 import sys
 from collections.abc import Callable
@@ -55,6 +54,8 @@ class Forked(Generic[T]):
     def __init__(self, fn: Callable[[], T]) -> None:
         self._proc: Any = None
         self._conn: Any = None
+        import multiprocessing  # with its sockets and pickling: loaded when a process is forked, not on import
+
         if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon:
             return
         ctx = multiprocessing.get_context("fork")
