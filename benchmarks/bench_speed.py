@@ -13,7 +13,8 @@ absolute times across runs):
    true-matrix logging is the controller proper;
 2. the real-time factor of the whole 10 s paper scenario (`simulate`, planning included), best of 3, and of
    its loop alone (`loop_seconds`: the control periods, without planning and the pass after the run), for
-   the paper's 3 joints, the UR5's 6 (`ur5-wall`) and the Panda's 7 (`panda-wall`);
+   the paper's 3 joints, the UR5's 6 (`ur5-wall`) and the Panda's 7 (`panda-wall`); and one run's phases
+   (build with planning, loop, the learned-vs-true log's true matrices after the run);
 3. the control-step cost against the number of RBF nodes (paper-tuned networks);
 4. the same closed loop with the plant integrated on Robotics Toolbox for Python's `DHRobot.accel`
    (benchmarks/rtb_plant.py, same DH table, same RK4), and the per-step dynamics quantities (FK, J, J̇, D,
@@ -77,6 +78,17 @@ def stepping_seconds(scenario: Scenario, plant: object | None) -> tuple[float, i
     return time.perf_counter() - t0, loop.steps
 
 
+def run_phases(scenario: Scenario) -> dict[str, float]:
+    """Wall time [s] of one run's phases (the section 2c text says which) and its steps without true D_x."""
+    t0 = time.perf_counter()
+    loop = build(scenario, "rbf").loop()
+    build_s = time.perf_counter() - t0
+    run = loop.run()
+    run_s = time.perf_counter() - t0 - build_s
+    return {"build_s": build_s, "loop_s": run.loop_seconds, "after_s": run_s - run.loop_seconds,
+            "nan_rows": float(np.count_nonzero(np.isnan(run.log["err_Dx"])))}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rtb-duration", type=float, default=2.0, help="simulated seconds for part 4 (default 2)")
@@ -133,6 +145,16 @@ def main() -> int:
         payload[f"loop {name}"] = {"loop_s": loops, "real_time_factor": sc.duration_s / best}
         print(f"{label}: loop {best:.3f} s (×{sc.duration_s / best:.1f})", flush=True)
 
+    # 2c. where one run's time goes, in this process (the kernels loaded: planning is not overlapped here)
+    phase_rows = []
+    for label, sc in (("paper (rbf)", paper), ("paper-tuned (rbf)", tuned)):
+        runs = [run_phases(sc) for _ in range(3)]
+        best = {key: min(r[key] for r in runs) for key in runs[0]}
+        phase_rows.append((label, best["build_s"], best["loop_s"], best["after_s"], int(best["nan_rows"])))
+        payload[f"phases {label}"] = best
+        print(f"{label}: build {best['build_s']:.3f} s, loop {best['loop_s']:.3f} s, after {best['after_s']:.3f} s",
+              flush=True)
+
     # 3. cost against nodes
     node_rows = []
     short = tuned.with_overrides(duration_s=2.0)
@@ -168,13 +190,21 @@ def main() -> int:
     text += "## 1. One control period, split in its halves (µs)\n\n"
     text += table(("loop", "control p50", "p95", "p99", "advance p50", "p95", "p99", "period p50", "period p99"),
                   lat_rows)
-    text += ("\n`control` = measure (FK, J), contact force, impedance model, control law, τ = Jᵀ F_x, the log row and "
-             "(unless said) Pinocchio's true D_x, C_x, G_x for the learned-vs-true log; `advance` = RK4 plant "
-             "(4 × ABA with the wall's reaction), impedance state, adaptive weights.\n\n")
+    text += ("\n`control` = measure (FK, J), contact force, impedance model, control law, τ = Jᵀ F_x, the log row "
+             "(`exact` also Pinocchio's true D_x, C_x, G_x, which its law needs; for the others the learned-vs-true "
+             "log's are computed after the run, section 2c, and \"no true-matrix logging\" skips that too); "
+             "`advance` = RK4 plant (4 × ABA with the wall's reaction), impedance state, adaptive weights.\n\n")
     text += "## 2. Whole paper scenario (10 s at 1 kHz, RK4, planning included), best of 3\n\n"
     text += table(("scenario", "simulated [s]", "best wall [s]", "median wall [s]", "real-time factor"), rtf_rows)
     text += "\nThe loop alone (`loop_seconds`: the control periods, best of 3), against the number of joints:\n\n"
     text += table(("scenario", "simulated [s]", "loop [s]", "real-time factor", "per period [µs]"), joint_rows)
+    text += ("\nOne run's time by phase (best of 3 each, in this process with the kernels loaded): `build` = "
+             "the arm, planning (inverse kinematics and feasibility along the path), the networks and the plant; "
+             "`loop` = the control periods (`loop_seconds`); `after the run` = the learned-vs-true log's true "
+             "D_x, C_x, G_x at every logged state, computed in blocks of RNEA columns. The last column counts "
+             "the logged steps whose true matrices are missing (0: the log is complete).\n\n")
+    text += table(("scenario", "build [s]", "loop [s]", "after the run [s]", "steps without true D_x"),
+                  phase_rows)
     text += "\n## 3. Control-step cost against RBF nodes (paper-tuned networks, no true-matrix logging, µs)\n\n"
     text += table(("nodes", "p50", "p95", "p99"), node_rows)
     text += rtb_text

@@ -188,8 +188,10 @@ def test_ctrl_c_in_the_loop_writes_metrics_naming_the_interruption(
 def test_ctrl_c_during_planning_exits_130_with_one_line_and_writes_nothing(tmp_path: Path) -> None:
     """The loop's handler is not yet in place: KeyboardInterrupt reaches the command line, which prints
     ``rbfcontrol: interrupted`` and exits with the shell's 128 + SIGINT; no step was simulated, nothing is
-    written."""
-    proc, out, _ = _interrupt_when(tmp_path, "plan", "planning.py")
+    written. (The command's first run plans in a forked child while this process loads the kernels,
+    ``scenario/build.py`` ``_plan_beside_kernels``: the signal lands here meanwhile; the child ignores it and
+    is ended.)"""
+    proc, out, _ = _interrupt_when(tmp_path, "_plan_beside_kernels", "build.py")
     assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
     assert proc.stderr == "rbfcontrol: interrupted\n" and proc.stdout == ""
     assert not out.exists()
