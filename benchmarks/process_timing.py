@@ -1,10 +1,14 @@
 """Whole-process timings for benchmarks/bench_speed.py: what a user waits for, start-up included.
 
-Each command runs as its own process, after one warm-up run (numba's cache and the URDF cache written, the
-files in the page cache), ``REPEATS`` times; its wall time and peak resident memory come from GNU time
-(``/usr/bin/time -f "%e %M"``), and the table gives the median of the repeats. The baseline is
+Each command runs as its own process, after one warm-up run (numba's cache, the URDF cache and Python's
+bytecode written, the files in the page cache), ``REPEATS`` times; its wall time and peak resident memory come
+from GNU time (``/usr/bin/time -f "%e %M"``), and the table gives the median of the repeats. The baseline is
 benchmarks/plain_loop.py, the same scenario as a plain NumPy + Pinocchio script, run in the same session:
 the ratios to it, not the absolute times, are what the machine's load leaves comparable.
+
+The processes run without PYTHONDONTWRITEBYTECODE (a sandbox may set it): a user's Python keeps the modules'
+bytecode after their first import, and a run that recompiles every module of the package (and the few of its
+dependencies that pip left uncompiled) each time measures the environment, not the command.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numpy as np
 REPEATS = 5
 TIME = "/usr/bin/time"
 ROOT = Path(__file__).resolve().parent.parent
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # module docstring
 
 
 def _cli() -> list[str]:
@@ -51,7 +56,7 @@ def _once(cmd: list[str]) -> tuple[float, float]:
     """(wall [s], peak memory [MiB]) of one run of ``cmd``."""
     with tempfile.NamedTemporaryFile("r", suffix=".time") as out:
         done = subprocess.run([TIME, "-f", "%e %M", "-o", out.name, *cmd], capture_output=True, text=True,
-                              check=False, cwd=ROOT)
+                              check=False, cwd=ROOT, env=ENV)
         if done.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr[-400:]}")
         wall, kib = out.read().split()[-2:]
@@ -73,5 +78,4 @@ def measure(cmds: dict[str, list[str]]) -> dict[str, dict[str, float]]:
 def whole_process(folder: Path | None = None) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
     """The command table and the import table (module docstring)."""
     folder = folder or Path(tempfile.mkdtemp(prefix="rbf-speed-"))
-    os.environ.setdefault("PYTHONDONTWRITEBYTECODE", "0")
     return measure(commands(folder)), measure(imports())
