@@ -5,13 +5,14 @@ numba's first kernel module costs a process about a second (its import, its CPU 
 for), and planning a run costs about as much again (inverse kinematics along the path, in Python); both are
 single-threaded Python, so on two cores they take the time of the longer instead of the sum. The child runs
 the same code on a copy of the same objects (fork), so its plan is the one this process would compute, bit
-for bit. It is only an accelerator: where fork is not available, in a daemonic process (a sweep's worker,
+for bit. It is only an accelerator: off Linux, on one core, in a daemonic process (a sweep's worker,
 which may not have children), when the child fails (bad input included) or is not done in time, the caller
 plans itself, and raises what the plan raises.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from collections.abc import Callable
@@ -56,8 +57,9 @@ class Forked(Generic[T]):
         self._conn: Any = None
         import multiprocessing  # with its sockets and pickling: loaded when a process is forked, not on import
 
-        if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon:
-            return
+        if (not sys.platform.startswith("linux") or multiprocessing.current_process().daemon
+                or len(os.sched_getaffinity(0)) < 2):
+            return  # (macOS lists fork, but a forked child that calls the system's BLAS may crash; one core: no gain)
         ctx = multiprocessing.get_context("fork")
         self._conn, theirs = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_child, args=(fn, theirs), daemon=True)
