@@ -44,7 +44,7 @@ from rbfcontrol.sim.heldout import relative_errors
 
 SNAPSHOT_S = 5.0  # [s] between two weight snapshots of the learning curves
 FIRST_S = 2.0  # [s] the window of the warm-start comparison
-TIMING_S, TIMING_ROUNDS = 3.0, 3  # [s], [-] the loop-speed runs of each law (loop_timing)
+TIMING_S, TIMING_ROUNDS = 3.0, 5  # [s], [-] the loop-speed runs of each law (loop_timing)
 LAWS = {
     "tracking": 'law = "tracking"\ngamma = 100.0\nm = 100.0\nn = 4000.0',
     "composite": 'law = "composite"\ngamma = 100.0\nm = 100.0\nn = 4000.0\ncomposite = 50.0',

@@ -185,6 +185,9 @@ def main() -> int:
     imp = list(import_times.values())
     text += "\n" + table(("import", "wall [s]", "peak memory [MiB]"),
                          [(k, v["wall_s"], v["peak_mib"]) for k, v in import_times.items()])
+    text += ("\nPeak memory is GNU time's `%M`: the largest resident set of one process. The command's helpers (the "
+             "first run's planning child, the two figure workers) are processes of their own beside it, each "
+             "smaller, forked from it and sharing most of its pages.\n")
     text += (f"\nThe simulator's import costs {imp[1]['wall_s'] - imp[0]['wall_s']:.2f} s beyond "
              "`import numpy, pinocchio` (numba, yourdfpy, scipy and matplotlib load only when a run needs them).\n\n")
     text += "## 1. One control period, split in its halves (µs)\n\n"

@@ -6,7 +6,8 @@ nothing (nothing was simulated).
 The real-signal tests run ``python -m rbfcontrol.app.cli simulate ...`` in a subprocess and send SIGINT.
 When depends on where the child is, not on a guess of its speed: a ``sitecustomize`` module on the
 child's PYTHONPATH starts a watcher thread that reads the main thread's stack and writes a marker file
-once the child is inside the function of interest (``simulate``'s loop past step 500, or ``plan``).
+once the child is inside the function of interest (``simulate``'s loop past step 500, or the kernels'
+loading during which its forked child plans).
 The watcher only reads; the command and its code path are unchanged. The interrupted run is 30 s of a
 flat circle (``drift-circle-60s --duration 30``): after the marker at step 500, 29 500 control periods
 remain, 0.6 s even at 50× real time, while the signal follows the marker within milliseconds (measured:
@@ -189,9 +190,8 @@ def test_ctrl_c_during_planning_exits_130_with_one_line_and_writes_nothing(tmp_p
     """The loop's handler is not yet in place: KeyboardInterrupt reaches the command line, which prints
     ``rbfcontrol: interrupted`` and exits with the shell's 128 + SIGINT; no step was simulated, nothing is
     written. (The command's first run plans in a forked child while this process loads the kernels,
-    ``scenario/build.py`` ``_plan_beside_kernels``: the signal lands here meanwhile; the child ignores it and
-    is ended.)"""
-    proc, out, _ = _interrupt_when(tmp_path, "_plan_beside_kernels", "build.py")
+    ``sim/overlap.py``: the signal lands here while it loads them; the child ignores it and is ended.)"""
+    proc, out, _ = _interrupt_when(tmp_path, "load_loop_kernels", "overlap.py")
     assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
     assert proc.stderr == "rbfcontrol: interrupted\n" and proc.stdout == ""
     assert not out.exists()

@@ -264,7 +264,8 @@ def test_an_optional_dependency_imported_by_the_simulator_is_named(tmp_path: Pat
 
 #: Heavy modules the simulator loads only when it needs them: numba with the first loop (its kernels), yourdfpy
 #: (and trimesh, networkx, scipy with it) only where a URDF is written, not for a cached preset.
-HEAVY = ("numba", "yourdfpy", "trimesh", "networkx", "scipy", "matplotlib", "meshcat", "pinocchio.visualize")
+HEAVY = ("numba", "yourdfpy", "trimesh", "networkx", "scipy", "matplotlib", "meshcat", "pinocchio.visualize",
+         "multiprocessing")
 
 
 def test_importing_the_simulator_loads_no_heavy_module() -> None:

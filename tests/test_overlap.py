@@ -1,7 +1,8 @@
 """Planning in a forked child beside numba's start (:mod:`rbfcontrol.sim.overlap`): the child's plan is the
 one this process computes, bit for bit; a plan that fails in the child fails here with the same message; a
-daemonic process (a sweep's worker) plans itself. Each case runs in a fresh interpreter, where the kernels are
-not loaded yet (the only case in which build() forks)."""
+daemonic process plans itself. The cases of ``build`` run in a fresh interpreter, where the kernels are not
+loaded yet (the only case in which it forks). Where helpers may not be forked (off Linux, one core) there is
+nothing to test."""
 
 from __future__ import annotations
 
@@ -10,20 +11,22 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scenario_text import edited, scenario_text
 
 from rbfcontrol.errors import UnreachableTrajectoryError
 from rbfcontrol.scenario.build import make_robot, plan_run
 from rbfcontrol.scenario.scenario import Scenario
-from rbfcontrol.sim.overlap import Forked
+from rbfcontrol.sim.overlap import Forked, can_fork
 
 TIMEOUT_S = 300.0
+pytestmark = pytest.mark.skipif(not can_fork(), reason="helpers are forked only on Linux with 2 cores or more")
 
 
 def test_a_forked_plan_is_the_plan_computed_here_bit_for_bit() -> None:
     sc = Scenario.load("paper").with_overrides(duration_s=2.0)
     robot = make_robot(sc)
-    with Forked(lambda: plan_run(sc, robot)) as aside:
+    with Forked(lambda: plan_run(sc, robot), TIMEOUT_S) as aside:
         answer = aside.result()
     assert answer is not None  # fork exists here (Linux): the child answered
     here = plan_run(sc, robot)
@@ -35,15 +38,15 @@ def test_a_child_that_raises_gives_no_answer_and_one_that_succeeds_its_value() -
     def failing() -> None:
         raise UnreachableTrajectoryError("at t = 0.00 s no joint configuration reaches the start point", time_s=0.0)
 
-    with Forked(failing) as aside:
+    with Forked(failing, TIMEOUT_S) as aside:
         assert aside.result() is None  # the caller computes it itself, and raises
-    with Forked(lambda: {"value": np.arange(3.0)}) as aside:
+    with Forked(lambda: {"value": np.arange(3.0)}, TIMEOUT_S) as aside:
         answer = aside.result()
     assert answer is not None and np.array_equal(answer[0]["value"], [0.0, 1.0, 2.0])
 
 
 FIRST_RUN = """\
-import sys, time
+import sys
 import multiprocessing
 from rbfcontrol.scenario.build import build
 from rbfcontrol.scenario.scenario import Scenario
@@ -51,12 +54,14 @@ from rbfcontrol.sim import overlap
 
 if sys.argv[2] == "daemon":
     multiprocessing.current_process().daemon = True
-forks = []
-original = overlap.Forked.__init__
-def counted(self, fn):
-    original(self, fn)
-    forks.append(self._proc is not None)
-overlap.Forked.__init__ = counted
+answers = []  # per build: None (no child), or whether the child's answer was a plan
+original = overlap.Forked.result
+def recorded(self):
+    forked = self._proc is not None
+    answer = original(self)
+    answers.append(None if not forked else answer is not None)
+    return answer
+overlap.Forked.result = recorded
 sc = Scenario.load(sys.argv[1])
 try:
     parts = build(sc)
@@ -65,7 +70,7 @@ except Exception as err:
 else:
     print("q0", *parts.plan.q0_rad.tolist(), "path", float(parts.plan.q_path_rad.sum()))
 build(sc) if sys.argv[1] == "paper" else None  # the second build: kernels loaded, nothing forked
-print("forks", *forks)
+print("children", *answers)
 """
 
 
@@ -73,13 +78,14 @@ def _first_run(scenario: str, mode: str) -> list[str]:
     proc = subprocess.run([sys.executable, "-c", FIRST_RUN, scenario, mode], capture_output=True, text=True,
                           timeout=TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr, proc.stderr  # nothing from a child either
     return proc.stdout.splitlines()
 
 
 def test_the_first_build_of_a_process_plans_in_a_child_and_gets_the_same_plan_as_a_daemon_planning_itself() -> None:
     forked, daemon = _first_run("paper", "normal"), _first_run("paper", "daemon")
-    assert forked[-1] == "forks True"  # one child for the first build, none for the second
-    assert daemon[-1] == "forks False"  # a daemonic process may not have children: it plans itself
+    assert forked[-1] == "children True"  # the first build's child answered with a plan; the second forked none
+    assert daemon[-1] == "children None"  # a daemonic process may not have children: it plans itself
     assert forked[0] == daemon[0] and forked[0].startswith("q0 ")
 
 
@@ -89,4 +95,4 @@ def test_an_unreachable_scenario_planned_in_a_child_fails_with_the_message_plann
     path.write_text(edited(scenario_text("paper"), "z_rate = ", "z_rate = 0.3  #"))  # rises out of reach
     forked, daemon = _first_run(str(path), "normal"), _first_run(str(path), "daemon")
     assert forked[0].startswith("error UnreachableTrajectoryError at t = ") and "out of reach" in forked[0]
-    assert forked == [forked[0], "forks True"] and daemon == [forked[0], "forks False"]
+    assert forked == [forked[0], "children False"] and daemon == [forked[0], "children None"]

@@ -63,3 +63,30 @@ def test_the_true_matrices_in_blocks_after_the_run_equal_pinocchios_state_by_sta
         scale = np.nanmax(np.abs(slow[key]))
         np.testing.assert_allclose(fast[key], slow[key], rtol=0.0, atol=1e-12 * scale, err_msg=key)
         assert not np.array_equal(fast[key], slow[key]) or key == "Gx"  # two computations, not one twice
+
+
+def test_after_the_run_states_whose_jacobian_is_too_ill_conditioned_are_left_out_by_both_paths(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the bound on cond(J) lowered to 7.8 after a run whose J ranged over cond 4.8-8.0, some logged states
+    exceed it: both paths must leave exactly those without true matrices (the SVD decides where the kernel's
+    upper bound, up to 9.0 on this log, does not prove a state within it) and agree on all the others."""
+    from rbfcontrol.model.chain import Chain
+    from rbfcontrol.sim.true_log import true_after_run
+
+    result = simulate(Scenario.load("paper-tuned").with_overrides(duration_s=0.5))
+    robot, q, dq = result.robot, result.log["q"], result.log["dq"]
+    robot.max_condition = 7.8
+    cond = np.array([np.linalg.cond(robot.jacobian(row)) for row in q])
+    paths = {}
+    for name in ("blocks", "state by state"):
+        if name == "state by state":
+            monkeypatch.setattr(Chain, "of", classmethod(lambda cls, model, frame_id: None))
+        mats = {key: np.full((len(q), 3, 3) if key != "Gx" else (len(q), 3), np.nan) for key in ("Dx", "Cx", "Gx")}
+        true_after_run(robot, None, q, dq, mats)
+        paths[name] = mats
+    left_out = np.isnan(paths["blocks"]["Dx"][:, 0, 0])
+    assert 0 < left_out.sum() < len(q) and np.array_equal(left_out, cond > 7.8)
+    for key in ("Dx", "Cx", "Gx"):
+        fast, slow = paths["blocks"][key], paths["state by state"][key]
+        assert np.array_equal(np.isnan(fast), np.isnan(slow)), key
+        np.testing.assert_allclose(fast, slow, rtol=0.0, atol=1e-12 * np.nanmax(np.abs(slow)), err_msg=key)

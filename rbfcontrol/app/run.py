@@ -32,6 +32,7 @@ def _progress_bar(total_s: float, quiet: bool) -> tuple[Any, Callable[[int, int]
         return None, None
     from tqdm import tqdm
 
+    tqdm.monitor_interval = 0  # no monitor thread: the run's first plan is made in a forked child (sim/overlap.py)
     bar = tqdm(total=round(total_s, 3), unit="sim s", desc="simulating", file=sys.stderr, leave=False,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} sim s [{elapsed}<{remaining}]")
 

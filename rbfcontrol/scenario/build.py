@@ -31,6 +31,9 @@ from .schema import CONTROLLERS, MAX_GRID_NODES
 from .stability import check_control_period
 
 FloatArray = npt.NDArray[np.float64]
+#: How long [s] a run waits for its plan from the forked child before planning itself: a base, and per
+#: simulated second (planning costs 0.07-0.2 s per simulated second on the built-in scenarios: a margin of 10×).
+PLAN_WAIT_S, PLAN_WAIT_PER_SIM_S = 60.0, 2.0
 
 
 def make_robot(scenario: Scenario) -> Robot:
@@ -71,7 +74,8 @@ def _plan_beside_kernels(scenario: Scenario, robot: Robot) -> Plan:
     process loads them (:mod:`rbfcontrol.sim.overlap`: the same plan, in the time of the longer of the two)."""
     if kernels_loaded():
         return plan_run(scenario, robot)
-    with Forked(lambda: plan_run(scenario, robot)) as aside:
+    timeout_s = PLAN_WAIT_S + PLAN_WAIT_PER_SIM_S * scenario.duration_s
+    with Forked(lambda: plan_run(scenario, robot), timeout_s) as aside:
         load_loop_kernels()
         answer = aside.result()
     return answer[0] if answer is not None else plan_run(scenario, robot)

@@ -5,9 +5,8 @@ numba's first kernel module costs a process about a second (its import, its CPU 
 for), and planning a run costs about as much again (inverse kinematics along the path, in Python); both are
 single-threaded Python, so on two cores they take the time of the longer instead of the sum. The child runs
 the same code on a copy of the same objects (fork), so its plan is the one this process would compute, bit
-for bit. It is only an accelerator: off Linux, on one core, in a daemonic process (a sweep's worker,
-which may not have children), when the child fails (bad input included) or is not done in time, the caller
-plans itself, and raises what the plan raises.
+for bit. It is only an accelerator: where :func:`can_fork` says no, when the fork or the child fails (bad
+input included) or is not done in time, the caller plans itself, and raises what the plan raises.
 """
 
 from __future__ import annotations
@@ -15,13 +14,26 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
-TIMEOUT_S = 600.0  # [s] for the child's answer: longer than any plan of a valid scenario
 #: The loop's compiled kernels (numba): loaded while the child plans.
 LOOP_KERNELS = ("rbfcontrol.control.kernels", "rbfcontrol.model.kernels", "rbfcontrol.sim.kernels")
+
+
+def can_fork() -> bool:
+    """Whether helper processes may be forked here: on Linux (macOS lists fork, but a forked child that calls
+    the system's BLAS may crash), with two cores or more (on one there is nothing to overlap), and not from a
+    process that multiprocessing started itself (a sweep's worker, a daemonic process: they run one per core
+    already, and a daemonic one may not have children), nor from one with other threads running (a live
+    viewer's server: a lock one of them holds would stay held in the child)."""
+    import multiprocessing  # with its sockets and pickling: loaded when a process may fork, not on import
+
+    return (sys.platform.startswith("linux") and len(os.sched_getaffinity(0)) >= 2
+            and multiprocessing.parent_process() is None and not multiprocessing.current_process().daemon
+            and threading.active_count() == 1)
 
 
 def kernels_loaded() -> bool:
@@ -40,52 +52,58 @@ def load_loop_kernels() -> None:
 def _child(fn: Callable[[], Any], conn: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it ends the child
     try:
-        value = fn()
+        answer = (fn(),)
     except BaseException:  # the parent computes it again and raises the error itself
-        conn.send(None)
-    else:
-        conn.send((value,))
-    conn.close()
+        answer = None
+    try:
+        conn.send(answer)
+        conn.close()
+    except Exception:  # the parent is gone or stopped listening: nothing to tell
+        pass
 
 
 class Forked(Generic[T]):
     """``fn()`` computed in a forked child while this process goes on (module docstring). A context manager:
-    leaving it ends the child if it is still running."""
+    leaving it ends the child if it is still running. ``timeout_s`` [s]: how long :meth:`result` waits."""
 
-    def __init__(self, fn: Callable[[], T]) -> None:
+    def __init__(self, fn: Callable[[], T], timeout_s: float) -> None:
         self._proc: Any = None
         self._conn: Any = None
-        import multiprocessing  # with its sockets and pickling: loaded when a process is forked, not on import
+        self.timeout_s = timeout_s
+        if not can_fork():
+            return
+        import multiprocessing
 
-        if (not sys.platform.startswith("linux") or multiprocessing.current_process().daemon
-                or len(os.sched_getaffinity(0)) < 2):
-            return  # (macOS lists fork, but a forked child that calls the system's BLAS may crash; one core: no gain)
         ctx = multiprocessing.get_context("fork")
-        self._conn, theirs = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child, args=(fn, theirs), daemon=True)
-        self._proc.start()
-        theirs.close()
+        try:
+            self._conn, theirs = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_child, args=(fn, theirs), daemon=True)
+            self._proc.start()
+        except OSError:  # no process or pipe to be had (a pids limit, no memory, no descriptors)
+            self.close()
+            return
+        theirs.close()  # the child's end: a child that dies is then an end of file here
 
     def result(self) -> tuple[T] | None:
         """``(fn(),)`` from the child, or None when there is none to give (compute it here)."""
         if self._proc is None:
             return None
         try:
-            answer = self._conn.recv() if self._conn.poll(TIMEOUT_S) else None
-        except (EOFError, OSError):
+            answer = self._conn.recv() if self._conn.poll(self.timeout_s) else None
+        except Exception:  # an end of file (the child died), or what came cannot be read
             answer = None
         self.close()
         return answer
 
     def close(self) -> None:
-        if self._proc is None:
-            return
-        self._proc.join(timeout=0.5)
-        if self._proc.is_alive():
-            self._proc.kill()
+        """End the child (it has answered, or its answer is no longer wanted)."""
+        if self._proc is not None and self._proc.pid is not None:
+            if self._proc.is_alive():
+                self._proc.kill()
             self._proc.join()
-        self._conn.close()
-        self._proc = None
+        if self._conn is not None:
+            self._conn.close()
+        self._proc = self._conn = None
 
     def __enter__(self) -> Forked[T]:
         return self

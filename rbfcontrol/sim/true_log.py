@@ -18,6 +18,7 @@ from ..model.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+BLOCK_STATES = 65536  # states whose matrices are computed together (bounds the scratch, ~20 MB on 3 joints)
 
 
 def true_after_run(robot: Robot, config: Callable[[FloatArray], FloatArray] | None, q_log: FloatArray,
@@ -54,17 +55,22 @@ def true_after_run(robot: Robot, config: Callable[[FloatArray], FloatArray] | No
 
 
 def _in_blocks(robot: Robot, chain: Any, q_log: FloatArray, dq_log: FloatArray, mats: dict[str, FloatArray]) -> None:
-    """:func:`true_after_run` by :class:`TrueMatrices`, with the loop's singularity rule: a state is kept when
-    the kernel's bound proves cond(J) within ``robot.max_condition``, or else the SVD does."""
+    """:func:`true_after_run` by :class:`TrueMatrices`, BLOCK_STATES states at a time, with the loop's singularity
+    rule: a state is kept when the kernel's bound proves cond(J) within ``robot.max_condition``, or else the
+    SVD does."""
     from .batch_truth import TrueMatrices
 
-    lam, mu, p, bound = TrueMatrices(robot, chain).workspace(q_log, dq_log)
-    keep = bound <= robot.max_condition
-    for k in np.flatnonzero(~keep & np.isfinite(bound)):  # the bound does not prove it: ask the SVD
-        _, jac, _ = chain.kinematics(q_log[k:k + 1])
-        try:
-            check_conditioning(jac[0], float(bound[k]), robot.max_condition)
-        except SingularityError:
-            continue
-        keep[k] = True
-    mats["Dx"][keep], mats["Cx"][keep], mats["Gx"][keep] = lam[keep], mu[keep], p[keep]
+    truth = TrueMatrices(robot, chain)
+    for start in range(0, len(q_log), BLOCK_STATES):
+        part = slice(start, start + BLOCK_STATES)
+        lam, mu, p, bound = truth.workspace(q_log[part], dq_log[part])
+        keep = bound <= robot.max_condition
+        for k in np.flatnonzero(~keep & np.isfinite(bound)):  # the bound does not prove it: ask the SVD
+            _, jac, _ = chain.kinematics(q_log[start + k:start + k + 1])
+            try:
+                check_conditioning(jac[0], float(bound[k]), robot.max_condition)
+            except SingularityError:
+                continue
+            keep[k] = True
+        for name, values in (("Dx", lam), ("Cx", mu), ("Gx", p)):
+            mats[name][part][keep] = values[keep]
