@@ -6,43 +6,55 @@ nothing to test."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 from scenario_text import edited, scenario_text
 
+TIMEOUT_S = 300.0
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2,
+                                reason="helpers are forked only on Linux with 2 cores or more")
+
+
+#: In a fresh interpreter (pytest's own process may run threads, and then nothing is forked): a child's plan
+#: against this process's, array by array; a child that raises, and one that returns a value.
+FORKED = """\
+import sys
+import numpy as np
 from rbfcontrol.errors import UnreachableTrajectoryError
 from rbfcontrol.scenario.build import make_robot, plan_run
 from rbfcontrol.scenario.scenario import Scenario
-from rbfcontrol.sim.overlap import Forked, can_fork
+from rbfcontrol.sim.overlap import Forked
 
-TIMEOUT_S = 300.0
-pytestmark = pytest.mark.skipif(not can_fork(), reason="helpers are forked only on Linux with 2 cores or more")
-
-
-def test_a_forked_plan_is_the_plan_computed_here_bit_for_bit() -> None:
-    sc = Scenario.load("paper").with_overrides(duration_s=2.0)
-    robot = make_robot(sc)
-    with Forked(lambda: plan_run(sc, robot), TIMEOUT_S) as aside:
-        answer = aside.result()
-    assert answer is not None  # fork exists here (Linux): the child answered
-    here = plan_run(sc, robot)
-    for name in ("q0_rad", "dq0_rad_s", "x_d0_m", "dx_d0_m_s", "q_path_rad", "dq_path_rad_s"):
-        assert np.array_equal(getattr(answer[0], name), getattr(here, name)), name
+sc = Scenario.load("paper").with_overrides(duration_s=2.0)
+robot = make_robot(sc)
+with Forked(lambda: plan_run(sc, robot), 300.0) as aside:
+    answer = aside.result()
+here = plan_run(sc, robot)
+names = ("q0_rad", "dq0_rad_s", "x_d0_m", "dx_d0_m_s", "q_path_rad", "dq_path_rad_s")
+print("plan", answer is not None and all(np.array_equal(getattr(answer[0], n), getattr(here, n)) for n in names))
 
 
-def test_a_child_that_raises_gives_no_answer_and_one_that_succeeds_its_value() -> None:
-    def failing() -> None:
-        raise UnreachableTrajectoryError("at t = 0.00 s no joint configuration reaches the start point", time_s=0.0)
+def failing():
+    raise UnreachableTrajectoryError("at t = 0.00 s no joint configuration reaches the start point", time_s=0.0)
 
-    with Forked(failing, TIMEOUT_S) as aside:
-        assert aside.result() is None  # the caller computes it itself, and raises
-    with Forked(lambda: {"value": np.arange(3.0)}, TIMEOUT_S) as aside:
-        answer = aside.result()
-    assert answer is not None and np.array_equal(answer[0]["value"], [0.0, 1.0, 2.0])
+
+with Forked(failing, 300.0) as aside:
+    print("raises", aside.result())
+with Forked(lambda: {"value": np.arange(3.0)}, 300.0) as aside:
+    answer = aside.result()
+print("value", answer is not None and answer[0]["value"].tolist() == [0.0, 1.0, 2.0])
+"""
+
+
+def test_a_forked_plan_is_the_plan_computed_here_and_a_child_that_raises_gives_no_answer() -> None:
+    proc = subprocess.run([sys.executable, "-c", FORKED], capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    # the plan bit for bit; a child that raises: no answer (the caller plans, and raises, itself); a value
+    assert proc.stdout.splitlines() == ["plan True", "raises None", "value True"]
 
 
 FIRST_RUN = """\
