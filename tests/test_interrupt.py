@@ -340,3 +340,46 @@ def test_the_loops_compiled_kernels_make_no_call_back_into_python() -> None:
                           timeout=CHILD_TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == [word for name in names for word in (name, "0")]
+
+
+# --- Ctrl-C while a forked child plans ---------------------------------------------------------------
+#: Run in a fresh child without a watcher thread (a process with threads forks no helper): the command's
+#: first build forks its planning child, then this process sends itself SIGINT as it starts loading the
+#: kernels. It prints the child's pid at exit, so the test can check the child is gone.
+INTERRUPT_WHILE_CHILD_PLANS = """\\
+import atexit, os, signal, sys
+from rbfcontrol.scenario import build
+
+children = []
+real_forked, real_load = build.Forked, build.load_loop_kernels
+
+
+class Recorded(real_forked):
+    def __init__(self, fn, timeout_s):
+        super().__init__(fn, timeout_s)
+        children.append(self._proc.pid if self._proc is not None else None)
+
+
+def interrupted():
+    os.kill(os.getpid(), signal.SIGINT)
+    real_load()
+
+
+build.Forked, build.load_loop_kernels = Recorded, interrupted
+atexit.register(lambda: print("children", *children))
+from rbfcontrol.app.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_while_the_forked_child_plans_exits_130_and_ends_the_child(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-c", INTERRUPT_WHILE_CHILD_PLANS, *_command(out)[3:]],
+                          capture_output=True, text=True, timeout=CHILD_TIMEOUT_S, preexec_fn=_default_sigint)
+    assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
+    assert proc.stderr == "rbfcontrol: interrupted\n" and not out.exists()
+    words = proc.stdout.split()
+    assert words[0] == "children" and len(words) == 2 and words[1] != "None"  # a child was forked
+    with pytest.raises(ProcessLookupError):  # and ended (killed and reaped) before the command exited
+        os.kill(int(words[1]), 0)
