@@ -45,6 +45,21 @@ def test_short_run_reproduces_the_stored_log(stored: dict[str, np.ndarray], scen
                                    atol=TOLERANCE[key], err_msg=key)
 
 
+def _without_chain(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No arm has a :class:`~rbfcontrol.model.chain.Chain` from now on: the after-run pass goes state by state."""
+    from rbfcontrol.model.chain import Chain
+
+    monkeypatch.setattr(Chain, "of", classmethod(lambda cls, model, frame_id: None))
+
+
+def _assert_same_matrices(fast: dict[str, np.ndarray], slow: dict[str, np.ndarray]) -> None:
+    """The same true D_x, C_x, G_x to round-off (1e-12 of the largest entry), NaN at the same steps."""
+    for key in ("Dx", "Cx", "Gx"):
+        assert np.array_equal(np.isnan(fast[key]), np.isnan(slow[key])), key
+        np.testing.assert_allclose(fast[key], slow[key], rtol=0.0, atol=1e-12 * np.nanmax(np.abs(slow[key])),
+                                   err_msg=key)
+
+
 @pytest.mark.parametrize(("scenario", "duration_s"), [("paper-tuned", 0.5), ("excite", 0.5)])
 def test_the_true_matrices_in_blocks_after_the_run_equal_pinocchios_state_by_state_calls(
         monkeypatch: pytest.MonkeyPatch, scenario: str, duration_s: float) -> None:
@@ -52,17 +67,13 @@ def test_the_true_matrices_in_blocks_after_the_run_equal_pinocchios_state_by_sta
     (:class:`rbfcontrol.sim.batch_truth.TrueMatrices`; C by polarization); without a chain they come from
     crba, computeCoriolisMatrix and computeGeneralizedGravity state by state. Both must give the same matrices
     to round-off, with NaN at the same steps."""
-    from rbfcontrol.model.chain import Chain
-
     sc = Scenario.load(scenario).with_overrides(duration_s=duration_s)
     fast = simulate(sc).matrices
-    monkeypatch.setattr(Chain, "of", classmethod(lambda cls, model, frame_id: None))
+    _without_chain(monkeypatch)
     slow = simulate(sc).matrices
-    for key in ("Dx", "Cx", "Gx"):
-        assert np.array_equal(np.isnan(fast[key]), np.isnan(slow[key])), key
-        scale = np.nanmax(np.abs(slow[key]))
-        np.testing.assert_allclose(fast[key], slow[key], rtol=0.0, atol=1e-12 * scale, err_msg=key)
-        assert not np.array_equal(fast[key], slow[key]) or key == "Gx"  # two computations, not one twice
+    _assert_same_matrices(fast, slow)
+    for key in ("Dx", "Cx"):
+        assert not np.array_equal(fast[key], slow[key]), key  # two computations, not one twice
 
 
 def test_after_the_run_states_whose_jacobian_is_too_ill_conditioned_are_left_out_by_both_paths(
@@ -70,7 +81,6 @@ def test_after_the_run_states_whose_jacobian_is_too_ill_conditioned_are_left_out
     """With the bound on cond(J) lowered to 7.8 after a run whose J ranged over cond 4.8-8.0, some logged states
     exceed it: both paths must leave exactly those without true matrices (the SVD decides where the kernel's
     upper bound, up to 9.0 on this log, does not prove a state within it) and agree on all the others."""
-    from rbfcontrol.model.chain import Chain
     from rbfcontrol.sim.true_log import true_after_run
 
     result = simulate(Scenario.load("paper-tuned").with_overrides(duration_s=0.5))
@@ -80,13 +90,10 @@ def test_after_the_run_states_whose_jacobian_is_too_ill_conditioned_are_left_out
     paths = {}
     for name in ("blocks", "state by state"):
         if name == "state by state":
-            monkeypatch.setattr(Chain, "of", classmethod(lambda cls, model, frame_id: None))
+            _without_chain(monkeypatch)
         mats = {key: np.full((len(q), 3, 3) if key != "Gx" else (len(q), 3), np.nan) for key in ("Dx", "Cx", "Gx")}
         true_after_run(robot, None, q, dq, mats)
         paths[name] = mats
     left_out = np.isnan(paths["blocks"]["Dx"][:, 0, 0])
     assert 0 < left_out.sum() < len(q) and np.array_equal(left_out, cond > 7.8)
-    for key in ("Dx", "Cx", "Gx"):
-        fast, slow = paths["blocks"][key], paths["state by state"][key]
-        assert np.array_equal(np.isnan(fast), np.isnan(slow)), key
-        np.testing.assert_allclose(fast, slow, rtol=0.0, atol=1e-12 * np.nanmax(np.abs(slow)), err_msg=key)
+    _assert_same_matrices(paths["blocks"], paths["state by state"])
