@@ -97,7 +97,7 @@ def main() -> int:
     start = time.perf_counter()
     paper = Scenario.load("paper")
     tuned = Scenario.load("paper-tuned")
-    simulate(paper.with_overrides(duration_s=0.1), "rbf")  # compile the kernels, warm the caches
+    simulate(paper.with_overrides(duration_s=0.1), "rbf")  # build or load the kernels, warm the caches
     payload: dict[str, object] = {}
 
     # 0. whole processes
@@ -186,10 +186,14 @@ def main() -> int:
     text += "\n" + table(("import", "wall [s]", "peak memory [MiB]"),
                          [(k, v["wall_s"], v["peak_mib"]) for k, v in import_times.items()])
     text += ("\nPeak memory is GNU time's `%M`: the largest resident set of one process. The command's helpers (the "
-             "first run's planning child, the two figure workers) are processes of their own beside it, each "
-             "smaller, forked from it and sharing most of its pages.\n")
+             "two figure workers; with numba's kernels also the first run's planning child) are processes of their "
+             "own beside it, forked from it and sharing most of its pages. The kernels come from the library "
+             "compiled ahead of time (rbfcontrol/compiled.py: loaded in about a millisecond, without numba or "
+             "LLVM); the `RBFCONTROL_KERNELS=jit` rows are the same commands with numba's just-in-time kernels "
+             "loaded from its cache, as before the library.\n")
     text += (f"\nThe simulator's import costs {imp[1]['wall_s'] - imp[0]['wall_s']:.2f} s beyond "
-             "`import numpy, pinocchio` (numba, yourdfpy, scipy and matplotlib load only when a run needs them).\n\n")
+             "`import numpy, pinocchio` (yourdfpy, scipy and matplotlib load only when a run needs them, numba "
+             "only without the compiled library).\n\n")
     text += "## 1. One control period, split in its halves (µs)\n\n"
     text += table(("loop", "control p50", "p95", "p99", "advance p50", "p95", "p99", "period p50", "period p99"),
                   lat_rows)

@@ -1,10 +1,10 @@
 """Whole-process timings for benchmarks/bench_speed.py: what a user waits for, start-up included.
 
-Each command runs as its own process, after one warm-up run (numba's cache, the URDF cache and Python's
-bytecode written, the files in the page cache), ``REPEATS`` times; its wall time and peak resident memory come
-from GNU time (``/usr/bin/time -f "%e %M"``), and the table gives the median of the repeats. The baseline is
-benchmarks/plain_loop.py, the same scenario as a plain NumPy + Pinocchio script, run in the same session:
-the ratios to it, not the absolute times, are what the machine's load leaves comparable.
+Each command runs as its own process, after one warm-up run (the compiled kernels' library or numba's cache,
+the URDF cache and Python's bytecode written, the files in the page cache), ``REPEATS`` times; its wall time and
+peak resident memory come from GNU time (``/usr/bin/time -f "%e %M"``), and the table gives the median of the
+repeats. The baseline is benchmarks/plain_loop.py, the same scenario as a plain NumPy + Pinocchio script, run
+in the same session: the ratios to it, not the absolute times, are what the machine's load leaves comparable.
 
 The processes run without PYTHONDONTWRITEBYTECODE (a sandbox may set it): a user's Python keeps the modules'
 bytecode after their first import, and a run that recompiles every module of the package (and the few of its
@@ -43,6 +43,13 @@ def commands(folder: Path) -> dict[str, list[str]]:
                                                           "--no-figures", "--no-viewer", "--quiet", "--force"],
         "rbfcontrol simulate (figures and viewer page)": [*cli, "simulate", "--out", str(folder / "full"), "--quiet",
                                                            "--force"],
+        # the same two with numba's just-in-time kernels instead of the compiled library (rbfcontrol/compiled.py)
+        "RBFCONTROL_KERNELS=jit rbfcontrol simulate --no-figures --no-viewer": [
+            "env", "RBFCONTROL_KERNELS=jit", *cli, "simulate", "--out", str(folder / "bare-jit"), "--no-figures",
+            "--no-viewer", "--quiet", "--force"],
+        "RBFCONTROL_KERNELS=jit rbfcontrol simulate (figures and viewer page)": [
+            "env", "RBFCONTROL_KERNELS=jit", *cli, "simulate", "--out", str(folder / "full-jit"), "--quiet",
+            "--force"],
     }
 
 

@@ -1,7 +1,8 @@
-"""Shared fixtures: seeded randomness and temporary TOML files."""
+"""Shared fixtures: seeded randomness and temporary TOML files; the kernels' mode of the whole session."""
 
 from __future__ import annotations
 
+import os
 import textwrap
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -9,6 +10,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 from tables import SEED
+
+#: The compiled kernels' library with every call's argument types checked (rbfcontrol/compiled.py), in every test
+#: and every process a test starts, unless the caller chose a mode.
+os.environ.setdefault("RBFCONTROL_KERNELS", "checked")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Build the kernels' library, if this source has none yet, before pytest-xdist starts its workers: one
+    build (about a minute), not one test waiting for it while others time out."""
+    if not hasattr(config, "workerinput"):
+        from rbfcontrol.compiled import using_library
+
+        using_library()
 
 
 @pytest.fixture

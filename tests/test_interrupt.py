@@ -6,8 +6,7 @@ nothing (nothing was simulated).
 The real-signal tests run ``python -m rbfcontrol.app.cli simulate ...`` in a subprocess and send SIGINT.
 When depends on where the child is, not on a guess of its speed: a ``sitecustomize`` module on the
 child's PYTHONPATH starts a watcher thread that reads the main thread's stack and writes a marker file
-once the child is inside the function of interest (``simulate``'s loop past step 500, or the kernels'
-loading during which its forked child plans).
+once the child is inside the function of interest (``simulate``'s loop past step 500, or planning).
 The watcher only reads; the command and its code path are unchanged. The interrupted run is 30 s of a
 flat circle (``drift-circle-60s --duration 30``): after the marker at step 500, 29 500 control periods
 remain, 0.6 s even at 50× real time, while the signal follows the marker within milliseconds (measured:
@@ -37,6 +36,7 @@ from rbfcontrol.scenario.simulation import Result, simulate
 from rbfcontrol.sim.loop import PROGRESS_EVERY
 
 EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
+JIT_ENV = {**os.environ, "RBFCONTROL_KERNELS": "jit"}  # numba's kernels (rbfcontrol/compiled.py), for its cases
 DT_S = 0.001  # [s] the control period of both scenarios
 DURATION_S = 10.0  # [s] of the paper scenario (its spiral leaves the reach after about 15 s)
 #: the run interrupted in its loop: a flat circle that stays in reach, long enough that the loop cannot
@@ -189,9 +189,9 @@ def test_ctrl_c_in_the_loop_writes_metrics_naming_the_interruption(
 def test_ctrl_c_during_planning_exits_130_with_one_line_and_writes_nothing(tmp_path: Path) -> None:
     """The loop's handler is not yet in place: KeyboardInterrupt reaches the command line, which prints
     ``rbfcontrol: interrupted`` and exits with the shell's 128 + SIGINT; no step was simulated, nothing is
-    written. (The command's first run plans in a forked child while this process loads the kernels,
-    ``sim/overlap.py``: the signal lands here while it loads them; the child ignores it and is ended.)"""
-    proc, out, _ = _interrupt_when(tmp_path, "load_loop_kernels", "overlap.py")
+    written. (The watcher's thread means no forked helper: the signal lands in this process's planning;
+    the case of a forked planning child is the test after next.)"""
+    proc, out, _ = _interrupt_when(tmp_path, "plan", "planning.py")
     assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
     assert proc.stderr == "rbfcontrol: interrupted\n" and proc.stdout == ""
     assert not out.exists()
@@ -305,7 +305,8 @@ def test_ctrl_c_landing_inside_a_plant_step_still_stops_the_run_cleanly(tmp_path
     assert read_log(out)[0]["t"].shape == (MIN_STEP + 1,)
 
 
-#: A fresh child counts the loop's calls from compiled code back into Python: numba calls
+#: A fresh child, with numba's just-in-time kernels (the compiled library has no such callback), counts the
+#: loop's calls from compiled code back into Python: numba calls
 #: serialize._numba_unpickle (its C helper keeps the first reference it sees, hence the child) to box each
 #: array a kernel returns. The loop's kernels write into arrays they are given instead: none is made, so no
 #: Ctrl-C can land inside one, and no period pays their ~1 µs each.
@@ -337,13 +338,14 @@ for name in sys.argv[1:]:
 def test_the_loops_compiled_kernels_make_no_call_back_into_python() -> None:
     names = ("paper", "excite", "paper-robust", "ur5-wall")
     proc = subprocess.run([sys.executable, "-c", COUNT_CALLBACKS, *names], capture_output=True, text=True,
-                          timeout=CHILD_TIMEOUT_S)
+                          timeout=CHILD_TIMEOUT_S, env=JIT_ENV)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == [word for name in names for word in (name, "0")]
 
 
 # --- Ctrl-C while a forked child plans ---------------------------------------------------------------
-#: Run in a fresh child without a watcher thread (a process with threads forks no helper): the command's
+#: Run in a fresh child without a watcher thread (a process with threads forks no helper), with numba's
+#: just-in-time kernels (the compiled library loads in a millisecond: nothing to plan beside): the command's
 #: first build forks its planning child, then this process sends itself SIGINT as it starts loading the
 #: kernels. It prints the child's pid at exit, so the test can check the child is gone.
 INTERRUPT_WHILE_CHILD_PLANS = """\\
@@ -376,7 +378,8 @@ sys.exit(main(sys.argv[1:]))
 def test_ctrl_c_while_the_forked_child_plans_exits_130_and_ends_the_child(tmp_path: Path) -> None:
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", INTERRUPT_WHILE_CHILD_PLANS, *_command(out)[3:]],
-                          capture_output=True, text=True, timeout=CHILD_TIMEOUT_S, preexec_fn=_default_sigint)
+                          capture_output=True, text=True, timeout=CHILD_TIMEOUT_S, preexec_fn=_default_sigint,
+                          env=JIT_ENV)
     assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
     assert proc.stderr == "rbfcontrol: interrupted\n" and not out.exists()
     words = proc.stdout.split()

@@ -3,7 +3,8 @@ read with :mod:`ast` (nothing is imported to check them), against the rules of t
 
 - the folders in data-flow order: ``model`` < ``control`` < ``sim`` < ``scenario`` < ``sweep`` < the faces
   ``viewer`` < ``app`` (the command line opens the viewer); a module imports only its own folder, the
-  bottom modules (``errors``, ``validate``, ``units``, ``files``, ``_version``) and folders earlier in that order;
+  bottom modules (``errors``, ``validate``, ``units``, ``files``, ``_version``, ``compiled``) and folders
+  earlier in that order;
 - nothing outside ``app`` imports ``app``; no module imports the package's ``__init__``;
 - no import cycle between modules;
 - optional dependencies (matplotlib, meshcat, Dask, Optuna, pyarrow) are imported only by the modules that need
@@ -28,7 +29,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "rbfcontrol"
 #: The folders in data-flow order: each may import the ones before it (docs/architecture.md, top to bottom).
 ORDER = ("model", "control", "sim", "scenario", "sweep", "viewer", "app")
-BOTTOM = ("errors", "validate", "units", "files", "_version")  # modules at the bottom, importable by every folder
+#: Modules at the bottom, importable by every folder.
+BOTTOM = ("errors", "validate", "units", "files", "_version", "compiled")
 #: Optional dependencies and the folders whose modules may import them.
 OPTIONAL = {"matplotlib": ("app", "sweep"), "meshcat": ("viewer",), "dask": ("sweep",), "distributed": ("sweep",),
             "optuna": ("sweep",), "pyarrow": ("sweep",)}
@@ -262,8 +264,9 @@ def test_an_optional_dependency_imported_by_the_simulator_is_named(tmp_path: Pat
         "rbfcontrol/sim/loop.py:1 imports matplotlib.pyplot: matplotlib is optional: only app, sweep may import it"]
 
 
-#: Heavy modules the simulator loads only when it needs them: numba with the first loop (its kernels), yourdfpy
-#: (and trimesh, networkx, scipy with it) only where a URDF is written, not for a cached preset.
+#: Heavy modules the simulator loads only when it needs them: numba with the first loop (and only without the
+#: compiled library), yourdfpy (and trimesh, networkx, scipy with it) only where a URDF is written, not for a
+#: cached preset.
 HEAVY = ("numba", "yourdfpy", "trimesh", "networkx", "scipy", "matplotlib", "meshcat", "pinocchio.visualize",
          "multiprocessing")
 

@@ -1,8 +1,9 @@
 """Planning in a forked child beside numba's start (:mod:`rbfcontrol.sim.overlap`): the child's plan is the
 one this process computes, bit for bit; a plan that fails in the child fails here with the same message; a
-daemonic process plans itself. The cases of ``build`` run in a fresh interpreter, where the kernels are not
-loaded yet (the only case in which it forks). Where helpers may not be forked (off Linux, one core) there is
-nothing to test."""
+daemonic process plans itself; with the compiled library (nothing to overlap) the process plans itself. The
+cases of ``build`` run in a fresh interpreter, where the kernels are not loaded yet (the only case in which it
+forks), with numba's just-in-time kernels (``$RBFCONTROL_KERNELS=jit``) unless a test says otherwise. Where
+helpers may not be forked (off Linux, one core) there is nothing to test."""
 
 from __future__ import annotations
 
@@ -86,9 +87,9 @@ print("children", *answers)
 """
 
 
-def _first_run(scenario: str, mode: str) -> list[str]:
+def _first_run(scenario: str, mode: str, kernels: str = "jit") -> list[str]:
     proc = subprocess.run([sys.executable, "-c", FIRST_RUN, scenario, mode], capture_output=True, text=True,
-                          timeout=TIMEOUT_S)
+                          timeout=TIMEOUT_S, env={**os.environ, "RBFCONTROL_KERNELS": kernels})
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr, proc.stderr  # nothing from a child either
     return proc.stdout.splitlines()
@@ -99,6 +100,12 @@ def test_the_first_build_of_a_process_plans_in_a_child_and_gets_the_same_plan_as
     assert forked[-1] == "children True"  # the first build's child answered with a plan; the second forked none
     assert daemon[-1] == "children None"  # a daemonic process may not have children: it plans itself
     assert forked[0] == daemon[0] and forked[0].startswith("q0 ")
+
+
+def test_with_the_compiled_library_the_first_build_plans_here_and_gets_the_same_plan() -> None:
+    here, forked = _first_run("paper", "normal", kernels="aot"), _first_run("paper", "normal")
+    assert here[-1] == "children"  # the library loads in a millisecond: neither build forks a child
+    assert here[0] == forked[0]
 
 
 def test_an_unreachable_scenario_planned_in_a_child_fails_with_the_message_planning_here_gives(

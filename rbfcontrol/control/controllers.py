@@ -183,7 +183,7 @@ class RBFAdaptiveController(Controller):
     def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks, law: Law | None = None
                  ) -> None:
         super().__init__(gains)
-        from .kernels import rbf_control_step  # numba loads with the first controller, not with the package
+        from .kernels import rbf_control_step  # the kernels load with the first controller, not with the package
 
         self._step = rbf_control_step
         self.adaptation = adaptation

@@ -1,13 +1,13 @@
-"""Compiled kernels (numba) of the 1 kHz control step: Gaussian activations, the RBF control law and
+"""Compiled kernels of the 1 kHz control step: Gaussian activations, the RBF control law and
 its adaptive rates (eqs. 18-23), and the exactly discretized impedance model (eq. 16).
 
 The profile of the pure-NumPy loop showed NumPy's per-call overhead (0.5-2 µs on 3-vectors) as the
 cost, not arithmetic: the RBF controller alone took about 35 µs a step in some 30 small array calls.
 These kernels do the same arithmetic in compiled loops, a few hundred nanoseconds each. They take
 preallocated outputs where they can, so the loop allocates little. Their signatures are explicit
-(float64 arrays of any layout), so they are compiled, or loaded from numba's cache, when this module is
-imported, not in the first control period. ``tests/test_controllers.py`` checks them against a NumPy
-transcription of eqs. (18)-(23).
+(float64 arrays of any layout), so they come from the compiled library, or numba's cache
+(:mod:`rbfcontrol.compiled`), when this module is imported, not in the first control period.
+``tests/test_controllers.py`` checks them against a NumPy transcription of eqs. (18)-(23).
 """
 
 from __future__ import annotations
@@ -15,10 +15,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ..compiled import kernel
 
 
-@njit("void(f8[:, :], f8[:], f8[:], f8[:])", cache=True)
+@kernel("void(f8[:, :], f8[:], f8[:], f8[:])")
 def gaussian_activations(centres, neg_half_inv_b2, u, out):
     """``out[i] = exp(-‖u - c_i‖² / (2 b_i²))`` (rbf.py)."""
     for i in range(centres.shape[0]):
@@ -39,7 +40,7 @@ _RBF_STEP_SIGNATURE = "void(" + ", ".join(
     + ["i8", "f8[:]"]) + ")"  # c_form (0: on z, 1: linear in q̇), the q-activations of the Ĉ_x layer (form 1)
 
 
-@njit(_RBF_STEP_SIGNATURE, cache=True)
+@kernel(_RBF_STEP_SIGNATURE)
 def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
                      lam, k_gain, k_s, boundary,
                      cq, nbq, cz, nbz, wd, wc, wg, gamma, m_gain, n_gain,
@@ -107,7 +108,7 @@ def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
         r_out[a] = r[a]
 
 
-@njit("void(f8[:], f8[:], f8[:], f8[:, :], f8[:], f8, f8, f8, f8[:], f8[:], f8[:])", cache=True)
+@kernel("void(f8[:], f8[:], f8[:], f8[:, :], f8[:], f8, f8, f8, f8[:], f8[:], f8[:])")
 def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m, x_d, dx_d, ddx_d):
     """x_d, ẋ_d, ẍ_d (into the last three arrays) from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and
     eq. (16): ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
@@ -117,7 +118,7 @@ def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m, x_d, dx_d, dd
         ddx_d[i] = ddx_c[i] - inv_m * (f_e[i] - b_m * eps[1, i] - k_m * eps[0, i])
 
 
-@njit("void(f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :])", cache=True)
+@kernel("void(f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :])")
 def impedance_advance(phi, gam, eps, f_e, out):
     """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize), into ``out`` (2, 3)."""
     for i in range(3):

@@ -1,18 +1,17 @@
-"""Compiled kernels (numba) of the laws with a prediction-error term (:mod:`rbfcontrol.control.laws`): the
+"""Compiled kernels of the laws with a prediction-error term (:mod:`rbfcontrol.control.laws`): the
 regressor and the prediction error of one period, and the composite law's step. A module of their own, loaded
-by the first such law, so that a run of eq. (23) alone does not load them from numba's cache (about 70 ms
-each). ``tests/test_learning.py`` checks them against the networks' own matrices and NumPy's regressor.
+by the first such law, so that a run of eq. (23) alone does not load them from numba's cache in ``jit`` mode (about
+70 ms each). ``tests/test_learning.py`` checks them against the networks' own matrices and NumPy's regressor.
 """
 
 from __future__ import annotations
 
-from numba import njit
-
+from ..compiled import kernel
 from .kernels import gaussian_activations
 
 
-@njit("void(" + ", ".join(["f8[:]"] * 5 + ["f8[:, :]", "f8[:]"] * 2 + ["i8", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]
-                          + ["f8[:]"] * 5) + ")", cache=True)
+@kernel("void(" + ", ".join(["f8[:]"] * 5 + ["f8[:, :]", "f8[:]"] * 2 + ["i8", "f8[:, :, :]", "f8[:, :, :]", "f8[:, :]"]
+                          + ["f8[:]"] * 5) + ")")
 def prediction_error(q, dq, dx, ddx, force, cq, nbq, cc, nbc, c_form, wd, wc, wg, phi_q, phi_c, psi, err, scratch):
     """The regressor ψ (p,) and the prediction error ε = W ψ − y (3,) [N] of one period (control/laws.py):
     ``ψ = [ẍ_j ξ_l(q); ẋ_j φ_c,m; ξ_l(q)]`` laid out like ``RBFNetworks.rows()`` (networks.regressor), at the
@@ -54,7 +53,7 @@ def prediction_error(q, dq, dx, ddx, force, cq, nbq, cc, nbc, c_form, wd, wc, wg
         err[a] = acc - force[a]
 
 
-@njit("void(f8[:, :, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8)", cache=True)
+@kernel("void(f8[:, :, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8)")
 def composite_update(wd, wc, wg, psi, err, gain_dt):
     """``W −= γ_p dt ε ψᵀ / (1 + ψᵀψ)`` in place on the weights' views (control/laws.py, CompositeLaw)."""
     lq, ls = wd.shape[2], wc.shape[2]

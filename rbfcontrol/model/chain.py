@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
-from numba import njit
+
+from ..compiled import kernel
 
 FloatArray = npt.NDArray[np.float64]
 _AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
@@ -87,7 +88,7 @@ class Chain:
 _ONE = "void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:], f8[:], f8[:], f8[:, :], f8[:, :], f8[:, :], i8)"
 
 
-@njit(_ONE, cache=True)
+@kernel(_ONE)
 def chain_one(place_rot, place_pos, axes, ee_pos, q, dq, x_out, jac_out, jdot_out, work, mode):
     """One state: x into ``x_out``; with ``mode`` >= 1 also J into ``jac_out`` (3, n); with ``mode`` = 2 also
     J̇ (3, n) for the rates ``dq`` into ``jdot_out``. ``work`` (2n, 3) is scratch (joint origins, world axes)."""
@@ -161,8 +162,7 @@ def chain_one(place_rot, place_pos, axes, ee_pos, q, dq, x_out, jac_out, jdot_ou
         s0, s1, s2 = s0 + w0 * dq[i], s1 + w1 * dq[i], s2 + w2 * dq[i]
 
 
-@njit("void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :])",
-      cache=True)
+@kernel("void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :])")
 def chain_batch(place_rot, place_pos, axes, ee_pos, q, dq, x_out, jac_out, jdot_out):
     """:func:`chain_one` for every row of ``q`` (B, n): x (B, 3), J (B, 3, n) and, when ``dq`` has B rows, J̇."""
     n = q.shape[1]

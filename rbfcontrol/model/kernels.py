@@ -1,9 +1,9 @@
-"""Compiled kernels (numba) of the operational-space (workspace) dynamics for a 3-D position task on an
+"""Compiled kernels of the operational-space (workspace) dynamics for a 3-D position task on an
 arm of n >= 3 joints (:mod:`rbfcontrol.model.operational` gives the formulas and their sources).
 
-numba's explicit signatures (float64 arrays of any layout: Pinocchio returns column-major and strided
-views) compile them, or load them from numba's cache, when this module is imported. They replace some
-30-60 NumPy calls of 0.5-2 µs each on 3×n matrices with about a microsecond of compiled loops.
+Explicit signatures (float64 arrays of any layout: Pinocchio returns column-major and strided views): they
+come from the compiled library, or numba's cache (:mod:`rbfcontrol.compiled`), when this module is imported.
+They replace some 30-60 NumPy calls of 0.5-2 µs each on 3×n matrices with about a microsecond of compiled loops.
 """
 
 from __future__ import annotations
@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ..compiled import kernel
 
 
-@njit("f8(f8[:, :], f8[:, :])", cache=True)
+@kernel("f8(f8[:, :], f8[:, :])")
 def inverse_3x3(a, out):
     """``out = a⁻¹`` for a 3×3 ``a`` by cofactors; returns det(a) (``out`` untouched when it is 0)."""
     c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
@@ -37,7 +38,7 @@ def inverse_3x3(a, out):
 _OSD_SIGNATURE = "f8(f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:], f8[:, :])"
 
 
-@njit(_OSD_SIGNATURE, cache=True)
+@kernel(_OSD_SIGNATURE)
 def operational_space(mass, coriolis, gravity, jac, jac_dot, lam_out, mu_out, p_out, jbar_out):
     """Λ_x = (J D⁻¹ Jᵀ)⁻¹, J̄ = D⁻¹ Jᵀ Λ_x, μ_x = J̄ᵀ C J̄ − Λ_x J̇ J̄, p_x = J̄ᵀ G (J: 3×n, D: n×n).
 
@@ -125,7 +126,7 @@ def operational_space(mass, coriolis, gravity, jac, jac_dot, lam_out, mu_out, p_
     return math.sqrt(math.sqrt(norm * norm_inv))
 
 
-@njit("void(f8[:, :], f8[:, :], f8[:], f8[:], f8[:])", cache=True)
+@kernel("void(f8[:, :], f8[:, :], f8[:], f8[:], f8[:])")
 def null_space_torque(jac, jbar, tau_task, tau_posture, tau_out):
     """``τ = τ_task + Nᵀ τ₀`` with the dynamically consistent ``Nᵀ = I − Jᵀ J̄ᵀ`` (n×n), without forming
     Nᵀ: ``Nᵀ τ₀ = τ₀ − Jᵀ (J̄ᵀ τ₀)``."""
@@ -143,7 +144,7 @@ def null_space_torque(jac, jbar, tau_task, tau_posture, tau_out):
         tau_out[i] = acc
 
 
-@njit("f8(f8[:, :])", cache=True)
+@kernel("f8(f8[:, :])")
 def condition_bound(jac):
     """``sqrt(‖J Jᵀ‖_F ‖(J Jᵀ)⁻¹‖_F)`` for a 3×n J: an upper bound of its 2-norm condition number (inf when
     J Jᵀ is singular); the singularity guard's cheap first test."""

@@ -72,7 +72,7 @@ def check_conditioning(jac: FloatArray, cond_bound: float, max_condition: float)
 
 @functools.cache
 def model_kernels() -> Any:
-    """The compiled kernels (:mod:`rbfcontrol.model.kernels`): numba loads with their first use, not with the
+    """The compiled kernels (:mod:`rbfcontrol.model.kernels`): they load with their first use, not with the
     package, and a call in the 1 kHz loop pays a cache lookup, not an import statement."""
     from . import kernels
 

@@ -1,11 +1,11 @@
-"""Compiled kernels (numba) of the batched closed loop (:mod:`rbfcontrol.sim.batch`): one control period of B
+"""Compiled kernels of the batched closed loop (:mod:`rbfcontrol.sim.batch`): one control period of B
 episodes in a few calls, each the arithmetic of the single loop (:class:`rbfcontrol.sim.loop.ClosedLoop`, the
 controllers of :mod:`rbfcontrol.control.controllers`, the plant of :mod:`rbfcontrol.sim.plant`) done per
 episode in the same order, so that an episode of a batch and its single run agree to round-off.
 
 Per-episode gains, wall, impedance model and sensor noise are the columns of one parameter table (the
 constants below). Episodes whose run stopped (``active[b] = 0``) are skipped by the control and adaptation
-kernels. Explicit signatures: compiled, or loaded from numba's cache, at import.
+kernels. Explicit signatures: from the compiled library, or numba's cache, at import (:mod:`rbfcontrol.compiled`).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ..compiled import kernel
 from ..control.kernels import rbf_control_step
 from ..model.chain import chain_one
 from ..model.kernels import inverse_3x3
@@ -33,7 +33,7 @@ SINGULAR, WEIGHTS, GUARD = 1, 2, 4
 X_D, X, F_E, F_E_MEASURED, F_X, Q, DQ, TAU, G_TRUE, G_HAT = range(10)
 D_TRUE, C_TRUE, D_HAT, C_HAT = range(4)
 
-@njit("f8(f8[::1])", cache=True)
+@kernel("f8(f8[::1])")
 def _squares(values):
     """Σ vᵢ²."""
     acc = 0.0
@@ -49,7 +49,7 @@ _CONTROL = ("i8(i8, i8, f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, 
             "f8[:, :], f8[:, :, :, :], f8[:, :, :, :, :], f8[:, :], i8[:])")
 
 
-@njit(_CONTROL, cache=True)
+@kernel(_CONTROL)
 def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref_a, par, active, q, dq, eps,
                   noise, noise_row, lam, mu, p, true_bound, cq, nbq, cz, nbz, wd, wc, wg, rd, rc, rg, c_form,
                   f_e_out, r_out, jac, bound_out, tau_out, vec_log, mat_log, wnorm_log, flags):
@@ -158,7 +158,7 @@ _STAGE = ("void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], i8[:], f8[:, :
           "f8, i8, f8[:, :], f8[:, :], f8[:, :], f8[:, :])")
 
 
-@njit(_STAGE, cache=True)
+@kernel(_STAGE)
 def plant_stage(place_rot, place_pos, axes, ee_pos, par, active, q, dq, v_prev, a_prev, c, first, tau, qs, vs,
                 taus):
     """The inputs of one integration stage of every episode: ``qs = q + c v_prev``, ``vs = q̇ + c a_prev`` (the
@@ -184,8 +184,7 @@ def plant_stage(place_rot, place_pos, axes, ee_pos, par, active, q, dq, v_prev, 
                 taus[b, i] = tau[b, i] - push * (normal[0] * jac[0, i] + normal[1] * jac[1, i] + normal[2] * jac[2, i])
 
 
-@njit("void(f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8)",
-      cache=True)
+@kernel("void(f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8)")
 def rk4_finish(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
     """The RK4 update of every episode's (q, q̇) in place (:func:`rbfcontrol.sim.kernels.rk4_combine`)."""
     s = h / 6.0
@@ -195,7 +194,7 @@ def rk4_finish(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
             dq[b, i] = dq[b, i] + s * (a1[b, i] + 2.0 * a2[b, i] + 2.0 * a3[b, i] + a4[b, i])
 
 
-@njit("void(f8[:, :], f8[:, :], f8[:, :], f8)", cache=True)
+@kernel("void(f8[:, :], f8[:, :], f8[:, :], f8)")
 def euler_finish(q, dq, a, h):
     """Semi-implicit Euler: ``q̇ += h q̈``, then ``q += h q̇`` (:meth:`rbfcontrol.sim.plant.Plant.step`)."""
     for b in range(q.shape[0]):
@@ -204,7 +203,7 @@ def euler_finish(q, dq, a, h):
             q[b, i] = q[b, i] + h * dq[b, i]
 
 
-@njit("void(f8[::1], f8[::1], f8, f8, f8)", cache=True)
+@kernel("void(f8[::1], f8[::1], f8, f8, f8)")
 def _adapt(weights, rates, sigma, projection, dt):
     """One network: ``W ← (1 − σ dt) W + dt Ẇ``, then back onto the ball of radius ``projection`` (if > 0)."""
     if sigma > 0.0:
@@ -225,7 +224,7 @@ _ADVANCE = ("void(i8, f8[:, :], i8[:], f8[:, :, :], f8[:, :], f8[:, :], f8[:, :,
             "f8[:, :, ::1], f8[:, :, :, ::1], f8[:, :, :, ::1], f8[:, :, ::1], f8)")
 
 
-@njit(_ADVANCE, cache=True)
+@kernel(_ADVANCE)
 def batch_advance(kind, par, active, eps, f_e, r, wd, wc, wg, rd, rc, rg, dt):
     """Step 6 for every active episode: the impedance offset ``[ε, ε̇] ← Φ [ε, ε̇] + Γ F_e`` and, for ``rbf``,
     the weights by ``dt ×`` the rates of eq. (23) with σ-modification, dead zone and projection

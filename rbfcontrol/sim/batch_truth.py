@@ -22,8 +22,8 @@ from collections.abc import Iterator
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
-from numba import njit
 
+from ..compiled import kernel
 from ..model.chain import Chain
 from ..model.kernels import operational_space
 from ..model.robot import Robot
@@ -34,7 +34,7 @@ FloatArray = npt.NDArray[np.float64]
 CHUNK_STATES = 1024  # states per rneaInParallel call after a run (bounds the scratch arrays)
 
 
-@njit("void(f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :])", cache=True)
+@kernel("void(f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :])")
 def rnea_columns(q, dq, q_cols, v_cols, a_cols):
     """The 1 + 3n RNEA inputs of each state (module docstring), state s in rows s (1 + 3n) onwards."""
     n = q.shape[1]
@@ -55,7 +55,7 @@ def rnea_columns(q, dq, q_cols, v_cols, a_cols):
             v_cols[base + 1 + 2 * n + k, k] -= 1.0
 
 
-@njit("void(f8[:, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :], f8[:])", cache=True)
+@kernel("void(f8[:, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :], f8[:])")
 def workspace_from_rnea(tau_cols, jac, jdot, lam_out, mu_out, p_out, bound_out):
     """D, C, G of each state from its RNEA columns, then Λ_x, μ_x, p_x and the conditioning bound of J
     (:func:`rbfcontrol.model.kernels.operational_space`)."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +20,9 @@ from ..control.impedance import ImpedanceModel, contact_equilibrium
 from ..errors import UnreachableTrajectoryError
 from ..model.robot import Robot
 from .trajectories import Reference
+
+if TYPE_CHECKING:
+    from ..model.chain import Chain
 
 FloatArray = npt.NDArray[np.float64]
 IK_TOLERANCE_M = 1e-10  # [m] position residual accepted as solved
@@ -137,6 +141,10 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
                weight: FloatArray | None = None) -> FloatArray:
     """Solve IK along ``path_m`` (continuation from ``q0_rad``); return the joint path (N, n).
 
+    The path is solved first, sample after sample, up to the first sample it cannot take; then the margin
+    is checked at every ``MARGIN_EVERY``-th sample before that one, all at once (:func:`_margin_failures`).
+    The refusal is the earliest in time, as if each sample were checked in turn.
+
     Raises:
         UnreachableTrajectoryError: naming the first time [s] at which the path is out of reach,
             outside the joint limits, at a Jacobian condition number above ``robot.max_condition``, or
@@ -144,37 +152,95 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
     """
     q = np.array(q0_rad, dtype=float)
     out = np.empty((len(times_s), robot.n))
+    refused, reached = None, len(times_s)
     for i, (t, x) in enumerate(zip(times_s, path_m, strict=True)):
         q, residual = inverse_kinematics(robot, x, q, rest_rad, weight)
-        where = f"at t = {t:.2f} s the path point {np.round(x, 4).tolist()} m"
-        if residual > 1e-6:
-            raise UnreachableTrajectoryError(f"{where} is out of reach (IK residual {residual:.3g} m)",
-                                             time_s=float(t))
-        if not _within_limits(robot, q):
-            raise UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad outside "
-                                             f"the joint limits: {'; '.join(robot.limit_violations(q))}",
-                                             time_s=float(t))
-        sigma = np.linalg.svd(robot.jacobian_unchecked(q), compute_uv=False)
-        cond = float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else float("inf")
-        if not cond <= robot.max_condition:
-            raise UnreachableTrajectoryError(
-                f"{where} is near a singularity (Jacobian condition number {cond:.3g} > "
-                f"{robot.max_condition:g})", time_s=float(t))
+        refused = _refusal(robot, float(t), x, q, residual)
+        if refused is not None:
+            reached = i
+            break
         out[i] = q
-        if i % MARGIN_EVERY == 0 or i == len(times_s) - 1:
-            failed = _margin_failure(robot, x, q, margin_m)
-            if failed:  # the samples skipped since the last check: report the first that fails
-                first = i
-                for j in range(max(0, i - MARGIN_EVERY + 1), i):
-                    if earlier := _margin_failure(robot, path_m[j], out[j], margin_m):
-                        first, failed = j, earlier
-                        break
-                raise UnreachableTrajectoryError(
-                    f"at t = {times_s[first]:.2f} s the path point {np.round(path_m[first], 4).tolist()} m is "
-                    f"within {margin_m * 100:g} cm of the edge of the workspace (a point that far along J's "
-                    f"weakest direction is {failed}): tracking errors would take the arm into a singularity",
-                    time_s=float(times_s[first]))
+    checks = [i for i in range(reached) if i % MARGIN_EVERY == 0 or i == len(times_s) - 1]
+    for i, failed in zip(checks, _margin_failures(robot, path_m[checks], out[checks], margin_m), strict=True):
+        if failed:  # the samples skipped since the last check: report the first that fails
+            first = i
+            for j in range(max(0, i - MARGIN_EVERY + 1), i):
+                if earlier := _margin_failure(robot, path_m[j], out[j], margin_m):
+                    first, failed = j, earlier
+                    break
+            raise UnreachableTrajectoryError(
+                f"at t = {times_s[first]:.2f} s the path point {np.round(path_m[first], 4).tolist()} m is "
+                f"within {margin_m * 100:g} cm of the edge of the workspace (a point that far along J's "
+                f"weakest direction is {failed}): tracking errors would take the arm into a singularity",
+                time_s=float(times_s[first]))
+    if refused is not None:
+        raise refused
     return out
+
+
+def _refusal(robot: Robot, t_s: float, x: FloatArray, q: FloatArray, residual: float
+             ) -> UnreachableTrajectoryError | None:
+    """Why the path point ``x`` [m] at ``t_s`` [s], solved as ``q`` with ``residual`` [m], cannot be taken."""
+    where = f"at t = {t_s:.2f} s the path point {np.round(x, 4).tolist()} m"
+    if residual > 1e-6:
+        return UnreachableTrajectoryError(f"{where} is out of reach (IK residual {residual:.3g} m)", time_s=t_s)
+    if not _within_limits(robot, q):
+        return UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad outside "
+                                          f"the joint limits: {'; '.join(robot.limit_violations(q))}", time_s=t_s)
+    sigma = np.linalg.svd(robot.jacobian_unchecked(q), compute_uv=False)
+    cond = float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else float("inf")
+    if not cond <= robot.max_condition:
+        return UnreachableTrajectoryError(f"{where} is near a singularity (Jacobian condition number {cond:.3g} > "
+                                          f"{robot.max_condition:g})", time_s=t_s)
+    return None
+
+
+def _margin_failures(robot: Robot, xs_m: FloatArray, qs_rad: FloatArray, margin_m: float) -> list[str]:
+    """:func:`_margin_failure` at each point ``xs_m`` (B, 3) [m] solved as ``qs_rad`` (B, n): on a serial chain
+    of revolute joints all at once, by :func:`_inverse_kinematics_many` on the chain's compiled kinematics (the
+    same damped steps as :func:`inverse_kinematics`, so the same verdicts; ~20× faster than one by one)."""
+    from ..model.chain import Chain  # compiled kernels: loaded by the plan that uses them
+
+    chain = Chain.of(robot.model, robot.ee_id) if len(qs_rad) else None
+    if chain is None:
+        return [_margin_failure(robot, x, q, margin_m) for x, q in zip(xs_m, qs_rad, strict=True)]
+    weakest = np.linalg.svd(chain.kinematics(qs_rad)[1])[0][:, :, -1]
+    count = len(qs_rad)
+    targets = np.concatenate((xs_m + margin_m * weakest, xs_m - margin_m * weakest))
+    q_near, residual = _inverse_kinematics_many(chain, targets, np.concatenate((qs_rad, qs_rad)))
+    singular = ~(np.linalg.cond(chain.kinematics(q_near)[1]) <= robot.max_condition)
+    failures = []
+    for b in range(count):
+        verdict = ""
+        for k in (b, b + count):  # the point along +weakest first, as _margin_failure
+            if residual[k] > 1e-6 or singular[k]:
+                verdict = "out of reach" if residual[k] > 1e-6 else "near-singular"
+                break
+        failures.append(verdict)
+    return failures
+
+
+def _inverse_kinematics_many(chain: Chain, targets_m: FloatArray, seeds_rad: FloatArray
+                             ) -> tuple[FloatArray, FloatArray]:
+    """:func:`inverse_kinematics` (no posture) of B targets (B, 3) [m] from B seeds (B, n) [rad] at once: each
+    problem stops at its own tolerance, as it would alone. Returns the angles (B, n) and the residuals (B,) [m]."""
+    q = np.array(seeds_rad, dtype=float)
+    residual = np.full(len(q), np.inf)
+    active = np.arange(len(q))
+    for _ in range(IK_ITERATIONS):
+        x, jac, _ = chain.kinematics(q[active])
+        err = targets_m[active] - x
+        res = np.sqrt(np.einsum("bi,bi->b", err, err))
+        residual[active] = res
+        going = ~(res < IK_TOLERANCE_M)
+        active, jac, err = active[going], jac[going], err[going]
+        if not len(active):
+            break
+        step = np.einsum("bji,bj->bi", jac, np.linalg.solve(jac @ jac.transpose(0, 2, 1) + _DAMPING_3,
+                                                             err[:, :, None])[:, :, 0])
+        norm = np.sqrt(np.einsum("bi,bi->b", step, step))
+        q[active] += step * np.where(norm > 0.5, 0.5 / np.maximum(norm, 0.5), 1.0)[:, None]
+    return q, residual
 
 
 def _margin_failure(robot: Robot, x: FloatArray, q: FloatArray, margin_m: float) -> str:

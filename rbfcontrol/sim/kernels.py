@@ -1,19 +1,19 @@
-"""Compiled kernels (numba) of the plant's RK4: the stage states and the combination of stage rates (the 1 kHz
+"""Compiled kernels of the plant's RK4: the stage states and the combination of stage rates (the 1 kHz
 path).
 
-An explicit signature: compiled, or loaded from numba's cache, when this module is imported. The kernels write
-into arrays the caller gives and return nothing: a compiled function that returns arrays pays numba's boxing
-of each (about 1 µs a call from Python), more than its arithmetic.
+An explicit signature: from the compiled library, or numba's cache (:mod:`rbfcontrol.compiled`), when this
+module is imported. The kernels write into arrays the caller gives and return nothing: a compiled function that
+returns arrays pays the boxing of each (about 1 µs a call from Python), more than its arithmetic.
 """
 
 from __future__ import annotations
 
 import math
 
-from numba import njit
+from ..compiled import kernel
 
 
-@njit("void(" + ", ".join(["f8[:]"] * 9) + ", f8, f8[:], f8[:])", cache=True)
+@kernel("void(" + ", ".join(["f8[:]"] * 9) + ", f8, f8[:], f8[:])")
 def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q_out, dq_out):
     """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a) into ``q_out``, ``dq_out``."""
     s = h / 6.0
@@ -22,7 +22,7 @@ def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q_out, dq_out):
         dq_out[i] = dq[i] + s * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
 
 
-@njit("void(f8[:], f8[:], f8[:], f8[:], f8, f8[:], f8[:])", cache=True)
+@kernel("void(f8[:], f8[:], f8[:], f8[:], f8, f8[:], f8[:])")
 def rk4_stage(q, dq, v, a, c, q_out, v_out):
     """An RK4 stage's state (q + c v, q̇ + c a) from the step's start (q, q̇) and the last stage's rates, into
     ``q_out``, ``v_out``."""
@@ -31,7 +31,7 @@ def rk4_stage(q, dq, v, a, c, q_out, v_out):
         v_out[i] = dq[i] + c * a[i]
 
 
-@njit("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8, f8[:])", cache=True)
+@kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8, f8[:])")
 def wall_reaction(tau, jac, tip, normal, wall_pos, stiffness, out):
     """``out`` = τ − Jᵀ F_e with F_e = K_e δ n where the tip is δ = nᵀ x − p > 0 inside the wall (eq. 25); τ
     itself outside. ``jac``: the tip's J (its first 3 rows: the linear part), ``tip``: x [m]."""
@@ -44,7 +44,7 @@ def wall_reaction(tau, jac, tip, normal, wall_pos, stiffness, out):
         out[j] = tau[j] - push * (normal[0] * jac[0, j] + normal[1] * jac[1, j] + normal[2] * jac[2, j])
 
 
-@njit("b1(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8)", cache=True)
+@kernel("b1(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8)")
 def state_ok(q, dq, x, x_d, f_x, max_rate_sq, max_error_sq):
     """The fast check of :func:`rbfcontrol.sim.guards.guard`: |q̇|² < ``max_rate_sq``, |x_d − x|² <
     ``max_error_sq`` and q, F_x finite (NaN fails every comparison)."""

@@ -129,7 +129,7 @@ class ClosedLoop:
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True) -> None:
-        from ..control import kernels  # numba loads with the first loop, not with the package
+        from ..control import kernels  # the kernels load with the first loop, not with the package
 
         self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         from .kernels import state_ok

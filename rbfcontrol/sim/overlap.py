@@ -1,13 +1,14 @@
-"""Planning beside numba's start: the first run of a process computes its plan in a forked child while this
-process loads the loop's compiled kernels (:class:`Forked`, :func:`load_loop_kernels`).
+"""Planning beside numba's start: where the kernels come from numba's just-in-time compiler
+(:mod:`rbfcontrol.compiled`, ``jit`` mode or no compiled library), the first run of a process computes its plan
+in a forked child while this process loads the loop's kernels (:class:`Forked`, :func:`load_loop_kernels`).
 
 numba's first kernel module costs a process about a second (its import, its CPU target, the SciPy it checks
 for), and planning a run costs about as much again (inverse kinematics along the path, in Python); both are
 single-threaded Python, so on two cores they take the time of the longer instead of the sum. The child runs
 the same code on a copy of the same objects (fork), so its plan is the one this process would compute, bit
 for bit. It is only an accelerator: where :func:`can_fork` says no, when the fork or the child fails (bad
-input included) or is not done in time, the caller plans itself, and raises what the plan raises.
-"""
+input included) or is not done in time, the caller plans itself, and raises what the plan raises. The compiled
+library loads in about a millisecond: with it there is nothing to overlap."""
 
 from __future__ import annotations
 
@@ -18,8 +19,10 @@ import threading
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
+from ..compiled import using_library
+
 T = TypeVar("T")
-#: The loop's compiled kernels (numba): loaded while the child plans.
+#: The loop's kernel modules: loaded while the child plans (numba's just-in-time compiler).
 LOOP_KERNELS = ("rbfcontrol.control.kernels", "rbfcontrol.model.kernels", "rbfcontrol.sim.kernels")
 
 
@@ -37,8 +40,9 @@ def can_fork() -> bool:
 
 
 def kernels_loaded() -> bool:
-    """Whether this process has the loop's kernels already (then there is nothing to overlap)."""
-    return all(name in sys.modules for name in LOOP_KERNELS)
+    """Whether the loop's kernels cost this process nothing worth overlapping: they come from the compiled
+    library, or their modules are loaded already."""
+    return using_library() or all(name in sys.modules for name in LOOP_KERNELS)
 
 
 def load_loop_kernels() -> None:

@@ -57,7 +57,7 @@ class Payload:
 def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: FloatArray, dq: FloatArray,
              tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
     """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held."""
-    from .kernels import rk4_combine, rk4_stage  # numba loads with the first step, not with the package
+    from .kernels import rk4_combine, rk4_stage  # the kernels load with the first step, not with the package
 
     return _rk4(accel, rk4_stage, rk4_combine, q, dq, tau, h, _Stages(q.size))
 
@@ -104,7 +104,7 @@ class Plant:
         self.wall_pos = wall.position_m if wall is not None else 0.0
         self.wall_k = wall.stiffness_n_m if wall is not None else 0.0
         self.rk4 = integrator == "rk4"
-        from .kernels import rk4_combine, rk4_stage, wall_reaction  # numba loads with the first plant
+        from .kernels import rk4_combine, rk4_stage, wall_reaction  # the kernels load with the first plant
 
         self._stage, self._combine, self._wall_reaction = rk4_stage, rk4_combine, wall_reaction
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place

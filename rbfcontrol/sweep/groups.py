@@ -94,7 +94,7 @@ def run_batched(group: RunGroup, writer: Writer | None) -> list[Row]:
     """The group's runs through the batch simulator (:func:`rbfcontrol.scenario.batch.batch_outcomes`: those that
     can share a batch stepped together, the others alone); each row's wall time is its share of the group's.
     Should the batch itself fail unexpectedly, each run is run again alone and gets its own row."""
-    from ..scenario.batch import batch_outcomes  # numba loads in the worker, with its first batch
+    from ..scenario.batch import batch_outcomes  # the kernels load in the worker, with its first batch
 
     start = time.perf_counter()
     try:

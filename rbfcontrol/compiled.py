@@ -1,0 +1,286 @@
+"""The package's compiled kernels: one library compiled ahead of time, or numba's just-in-time compiler.
+
+Every function decorated with :func:`kernel` (in the modules of ``KERNEL_MODULES``) carries an explicit
+signature of float64 arrays and scalars. Measured at the speed issue: numba's start cost each process about a
+second (its import 0.4 s, its CPU target 0.35 s, the SciPy BLAS it checks 0.2 s, the kernels' caches 0.1 s)
+and ~130 MiB of its 230 MiB peak. So the kernels are compiled once, by numba's ``pycc``, into one extension
+module kept in a cache folder; loading it takes about a millisecond and loads neither numba nor LLVM. The
+same numba compiler makes both, from the same source: the loop's logs are the same to the last bit.
+
+``$RBFCONTROL_KERNELS`` chooses:
+
+- ``aot`` (the default): the library, built by the first process that needs it (about a minute, once for
+  each change of the kernels' source, numba, NumPy or Python), in ``$RBFCONTROL_KERNEL_DIR``, else
+  ``$XDG_CACHE_HOME/rbfcontrol/kernels``, else ``~/.cache/rbfcontrol/kernels``. Where it cannot be built (no C
+  compiler, a folder that cannot be written) the process says so in one line and uses ``jit``; the
+  compiler's log stays beside the library's folder, and later processes use ``jit`` without trying again.
+- ``checked``: the library, each call checking its arguments against the signature first. The library's
+  functions do not check (an int64 or 2-D array where a float64 vector is due is read as one, or crashes),
+  which numba's dispatcher does: the kernels are internal and their callers pass arrays they made, and the
+  test suite runs in this mode, so that a call of the wrong type fails there with a TypeError.
+- ``jit``: numba's dispatcher, compiled or loaded from numba's cache at import (the code before the
+  library; it checks every call's types).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from .errors import UnknownNameError
+
+ENV_MODE, ENV_DIR = "RBFCONTROL_KERNELS", "RBFCONTROL_KERNEL_DIR"
+MODES = ("aot", "checked", "jit")
+#: The modules whose kernels the library holds (a test checks that it names every module using ``kernel``).
+KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "model.chain", "sim.kernels",
+                  "sim.batch_kernels", "sim.batch_truth")
+LIBRARY = "_rbfcontrol_kernels"
+BUILD_TIMEOUT_S = 900.0  # [s] a 2-core machine builds the library in about a minute
+_PACKAGE = Path(__file__).resolve().parent
+_BUILDING = "build"  # the mode of the builder's own process (python -m rbfcontrol.compiled FOLDER)
+_BUILT: list[tuple[str, str, Any]] = []  # (export name, signature, numba dispatcher) in the builder
+
+
+def mode() -> str:
+    """The kernels' mode (module docstring), from ``$RBFCONTROL_KERNELS``; an unknown value is refused."""
+    value = os.environ.get(ENV_MODE, "aot") or "aot"
+    if value not in (*MODES, _BUILDING):
+        raise UnknownNameError(f"${ENV_MODE} value", value, MODES)
+    return value
+
+
+def kernel_dir() -> Path:
+    """The folder of the compiled libraries (module docstring)."""
+    if os.environ.get(ENV_DIR):
+        return Path(os.environ[ENV_DIR])
+    base = Path(os.environ["XDG_CACHE_HOME"]) if os.environ.get("XDG_CACHE_HOME") else Path.home() / ".cache"
+    return base / "rbfcontrol" / "kernels"
+
+
+def source_key() -> str:
+    """The SHA-256 (16 hex digits) of what the library is made from: this module and the kernel modules'
+    source, the versions of numba, llvmlite, NumPy and Python, and the machine's architecture."""
+    digest = hashlib.sha256()
+    for path in [Path(__file__), *(_PACKAGE / f"{name.replace('.', '/')}.py" for name in KERNEL_MODULES)]:
+        digest.update(path.read_bytes())
+    for dist in ("numba", "llvmlite"):  # their versioneer files (importlib.metadata takes ~30 ms a package)
+        spec = importlib.util.find_spec(dist)
+        if spec is not None and spec.origin is not None:
+            origin = Path(spec.origin)
+            stamp = origin.with_name("_version.py")
+            digest.update(stamp.read_bytes() if stamp.is_file() else str(origin.stat()).encode())
+    digest.update(f"{np.__version__} {sys.version} {sys.platform} {platform.machine()}".encode())
+    return digest.hexdigest()[:16]
+
+
+def kernel(signature: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Decorate a kernel with its numba signature (``"void(f8[:, :], f8[:], f8)"``): the function of the
+    library, checked or not, or numba's dispatcher, by :func:`mode`."""
+
+    def decorate(func: Callable[..., Any]) -> Callable[..., Any]:
+        name = export_name(func)
+        library = _library()
+        if library is not None:
+            compiled = getattr(library, name)
+            return _checked(compiled, signature, name) if mode() == "checked" else compiled
+        from numba import njit
+
+        if mode() == _BUILDING:  # compiled by pycc from the signature, not here
+            dispatcher = njit(func)
+            _BUILT.append((name, signature, dispatcher))
+            return dispatcher
+        return njit(signature, cache=True)(func)
+
+    return decorate
+
+
+def export_name(func: Callable[..., Any]) -> str:
+    """The library's name of a kernel: ``control_kernels__gaussian_activations``."""
+    return f"{func.__module__.removeprefix('rbfcontrol.').replace('.', '_')}__{func.__name__}"
+
+
+def using_library() -> bool:
+    """Whether this process's kernels come from the library (loading them costs no numba start)."""
+    return _library() is not None
+
+
+@cache
+def _library() -> ModuleType | None:
+    """The library for this source (built first if it is missing), or None in ``jit`` mode or when it cannot
+    be built."""
+    if mode() in ("jit", _BUILDING):
+        return None
+    folder = kernel_dir() / source_key()
+    found = _find(folder)
+    if found is None:
+        try:
+            found = _build(folder)
+        except OSError as err:
+            print(f"rbfcontrol: the compiled kernels cannot be kept in {folder} ({err.strerror}); using numba's "
+                  f"just-in-time compiler", file=sys.stderr)
+            return None
+    if found is None:
+        return None
+    try:
+        loader = importlib.machinery.ExtensionFileLoader(LIBRARY, str(found))
+        module = importlib.util.module_from_spec(importlib.machinery.ModuleSpec(LIBRARY, loader, origin=str(found)))
+        loader.exec_module(module)
+    except ImportError as err:  # a damaged file: the next build replaces it once it is removed
+        print(f"rbfcontrol: the compiled kernels in {found} do not load ({err}); using numba's just-in-time "
+              f"compiler", file=sys.stderr)
+        return None
+    return module
+
+
+def _find(folder: Path) -> Path | None:
+    """The library's file in ``folder``, if there is one."""
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        if (folder / f"{LIBRARY}{suffix}").is_file():
+            return folder / f"{LIBRARY}{suffix}"
+    return None
+
+
+def _build(folder: Path) -> Path | None:
+    """Build the library into ``folder`` (one process at a time; the others wait for it). None when it
+    failed, now or before (the log is ``folder``.failed.log)."""
+    failed = folder.with_name(folder.name + ".failed.log")
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with _locked(folder.parent / ".lock"):
+        found = _find(folder)
+        if found is not None or failed.exists():
+            return found
+        print(f"rbfcontrol: compiling the kernels, once for this version (about a minute), into {folder}/",
+              file=sys.stderr, flush=True)
+        start = time.perf_counter()
+        scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=folder.parent))
+        try:
+            env = {**os.environ, ENV_MODE: _BUILDING,
+                   "PYTHONPATH": os.pathsep.join(filter(None, [str(_PACKAGE.parent), os.environ.get("PYTHONPATH")]))}
+            try:
+                proc = subprocess.run([sys.executable, "-m", "rbfcontrol.compiled", str(scratch)], env=env,
+                                      capture_output=True, text=True, timeout=BUILD_TIMEOUT_S, check=False)
+                log, ok = proc.stdout + proc.stderr, proc.returncode == 0 and _find(scratch) is not None
+            except subprocess.TimeoutExpired:
+                log, ok = f"the build took more than {BUILD_TIMEOUT_S:.0f} s", False
+            if not ok:
+                failed.write_text(log, encoding="utf-8")
+                print(f"rbfcontrol: the kernels could not be compiled ahead of time (log: {failed}); using numba's "
+                      f"just-in-time compiler", file=sys.stderr)
+                return None
+            scratch.chmod(0o755)  # mkdtemp's folder is the owner's alone
+            os.replace(scratch, folder)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+        print(f"rbfcontrol: kernels compiled in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+        return _find(folder)
+
+
+@contextlib.contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    """An exclusive lock on ``path`` (fcntl; no lock where there is none)."""
+    try:
+        import fcntl
+    except ImportError:  # not a POSIX system
+        yield
+        return
+    with open(path, "a+b") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+_ARG = re.compile(r"(f8|i8|b1)(\[[:, 1]*\])?$")
+
+
+def parse_signature(signature: str) -> list[tuple[str, int, bool]]:
+    """A signature's arguments as (scalar type, number of dimensions (0: a scalar), C-contiguous)."""
+    inner = signature[signature.index("(") + 1: signature.rindex(")")]
+    args, depth, start = [], 0, 0
+    for i, char in enumerate(inner + ","):
+        depth += char == "["
+        depth -= char == "]"
+        if char == "," and depth == 0:
+            text = inner[start:i].strip()
+            start = i + 1
+            match = _ARG.match(text)
+            if match is None:
+                raise ValueError(f"argument {text!r} of kernel signature {signature!r}")
+            dims = match.group(2) or ""
+            args.append((match.group(1), dims.count(",") + 1 if dims else 0, dims.endswith("::1]")))
+    return args
+
+
+_DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "b1": np.dtype(np.bool_)}
+_SCALARS: dict[str, tuple[type, ...]] = {"f8": (int, float, np.integer, np.floating), "i8": (int, np.integer),
+                                         "b1": (bool, np.bool_)}
+
+
+def _checked(compiled: Callable[..., Any], signature: str, name: str) -> Callable[..., Any]:
+    """``compiled`` behind a check of its arguments against ``signature`` (numba's dispatcher's TypeError)."""
+    spec = [(kind, ndim, contiguous, f"{kind}[{', '.join([':'] * ndim)}]" if ndim else kind)
+            for kind, ndim, contiguous in parse_signature(signature)]
+
+    def call(*args: Any) -> Any:
+        if len(args) != len(spec):
+            raise TypeError(f"{name} takes {len(spec)} arguments, got {len(args)}")
+        for position, (value, (kind, ndim, contiguous, wanted)) in enumerate(zip(args, spec, strict=True)):
+            if ndim:
+                ok = (isinstance(value, np.ndarray) and value.dtype == _DTYPES[kind] and value.ndim == ndim
+                      and value.flags.writeable and (value.flags.c_contiguous or not contiguous))
+            else:
+                ok = isinstance(value, _SCALARS[kind])
+            if not ok:
+                got = f"{type(value).__name__} {getattr(value, 'dtype', '')} {getattr(value, 'shape', '')}"
+                raise TypeError(f"{name}: argument {position} must be {wanted}, got {got.rstrip()}")
+        return compiled(*args)
+
+    call.__name__ = call.__qualname__ = name
+    return call
+
+
+def _build_library(out: Path) -> None:
+    """The builder's body: import the kernel modules (each kernel a lazy numba dispatcher), export each under
+    :func:`export_name` with its signature, and compile them into one extension in ``out``."""
+    import importlib
+    import shlex
+    import sysconfig
+    import warnings
+
+    compiler = os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc"  # as setuptools picks it
+    if not compiler.split() or shutil.which(shlex.split(compiler)[0]) is None:
+        raise SystemExit(f"no C compiler: {compiler!r} is not on PATH")  # at once, not after LLVM's minute
+    warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
+    from numba.pycc import CC
+
+    for name in KERNEL_MODULES:
+        importlib.import_module(f"rbfcontrol.{name}")
+    library = CC(LIBRARY)
+    library.output_dir = str(out)
+    for name, signature, dispatcher in _BUILT:
+        library.export(name, signature)(dispatcher.py_func)
+    library.compile()
+
+
+if __name__ == "__main__":  # the kernel modules register with the imported module, not with __main__
+    from rbfcontrol.compiled import _build_library as build_library
+
+    build_library(Path(sys.argv[1]))
