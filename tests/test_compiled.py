@@ -1,6 +1,6 @@
 """The kernels' library compiled ahead of time (:mod:`rbfcontrol.compiled`): the paper's run logs the same
-arrays to the last bit with it as with numba's just-in-time kernels; a run with it loads neither numba nor
-LLVM; its ``checked`` mode refuses a call that numba's dispatcher would refuse; a library that cannot be built
+arrays to the last bit with it as with numba's just-in-time kernels; a run with it loads neither numba, LLVM
+nor SciPy; its ``checked`` mode refuses a call that numba's dispatcher would refuse; a library that cannot be built
 or kept falls back to numba with one line, once; an unknown mode is refused by name."""
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from rbfcontrol.control import kernels
 TIMEOUT_S = 300.0
 PACKAGE = Path(compiled.__file__).parent
 
-#: A paper run of 0.5 s in a fresh process, its log saved to argv[1]; prints which compiler's modules it loaded.
+#: A paper run of 0.5 s in a fresh process, its log saved to argv[1]; prints which of numba, LLVM and SciPy (numba
+#: imports it for its BLAS) it loaded.
 RUN = """\
 import sys
 import numpy as np
@@ -30,7 +31,7 @@ from rbfcontrol.scenario.simulation import simulate
 result = simulate(Scenario.load("paper").with_overrides(duration_s=0.5))
 arrays = {**result.log, **{f"true_{k}": v for k, v in result.matrices.items()}}
 np.savez(sys.argv[1], **{k: v for k, v in arrays.items() if isinstance(v, np.ndarray) and v.dtype.kind == "f"})
-print(*sorted(m for m in ("numba", "llvmlite") if m in sys.modules))
+print(*sorted(m for m in ("numba", "llvmlite", "scipy") if m in sys.modules))
 """
 
 
@@ -44,8 +45,8 @@ def _run(tmp_path: Path, kernels_mode: str, **env: str) -> tuple[subprocess.Comp
 
 def test_the_paper_run_logs_the_same_bits_with_the_library_as_with_numbas_kernels(tmp_path: Path) -> None:
     (aot, aot_log), (jit, jit_log) = _run(tmp_path, "aot"), _run(tmp_path, "jit")
-    assert aot.stdout.split() == []  # the library's run loaded neither numba nor LLVM
-    assert jit.stdout.split() == ["llvmlite", "numba"]
+    assert aot.stdout.split() == []  # the library's run loaded neither numba, LLVM nor SciPy
+    assert jit.stdout.split() == ["llvmlite", "numba", "scipy"]
     with np.load(aot_log) as a, np.load(jit_log) as b:
         assert sorted(a.files) == sorted(b.files) and {"q", "x", "F_e", "tau", "weight_norm", "true_Dx"} <= set(a.files)
         for name in a.files:
@@ -87,21 +88,21 @@ def test_a_checked_kernel_refuses_what_numbas_dispatcher_refuses_and_computes_th
 def test_without_a_c_compiler_a_run_says_so_once_and_uses_numba(tmp_path: Path) -> None:
     env = {"RBFCONTROL_KERNEL_DIR": str(tmp_path / "kernels"), "CC": str(tmp_path / "no-such-cc")}
     first, _ = _run(tmp_path, "aot", **env)
-    assert first.stdout.split() == ["llvmlite", "numba"]
+    assert first.stdout.split() == ["llvmlite", "numba", "scipy"]
     lines = first.stderr.splitlines()
     assert lines[0].startswith("rbfcontrol: compiling the kernels") and len(lines) == 2
     assert lines[1].startswith("rbfcontrol: the kernels could not be compiled ahead of time (log: ")
     log = Path(lines[1].split("(log: ")[1].split(")")[0])
     assert "no C compiler" in log.read_text(encoding="utf-8")
     again, _ = _run(tmp_path, "aot", **env)  # not tried again for this source: silent, numba's kernels
-    assert again.stderr == "" and again.stdout.split() == ["llvmlite", "numba"]
+    assert again.stderr == "" and again.stdout.split() == ["llvmlite", "numba", "scipy"]
 
 
 def test_a_kernel_folder_that_cannot_be_made_falls_back_to_numba_with_one_line(tmp_path: Path) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     proc, _ = _run(tmp_path, "aot", RBFCONTROL_KERNEL_DIR=str(blocker / "kernels"))
-    assert proc.stdout.split() == ["llvmlite", "numba"]
+    assert proc.stdout.split() == ["llvmlite", "numba", "scipy"]
     assert proc.stderr.startswith("rbfcontrol: the compiled kernels cannot be kept in ")
     assert len(proc.stderr.splitlines()) == 1
 

@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from rbfcontrol.control.environment import Wall
-from rbfcontrol.control.impedance import ImpedanceModel, contact_equilibrium, quasi_static_force
+from rbfcontrol.control.impedance import ImpedanceModel, contact_equilibrium, matrix_exponential, quasi_static_force
 from rbfcontrol.control.kernels import impedance_advance
 from rbfcontrol.sim.trajectories import Spiral
 
@@ -225,6 +225,27 @@ def test_discretize_is_the_matrix_exponential_of_the_offset_dynamics() -> None:
     gam_ref = np.array([(1.0 - phi_ref[0, 0]) / k, phi_ref[0, 1] / m])  # step response to a unit F
     np.testing.assert_allclose(phi, phi_ref, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(gam, gam_ref, rtol=1e-10, atol=1e-17)
+
+
+def test_the_matrix_exponential_is_scipys_to_round_off_on_the_models_a_control_period_gives(
+        rng: np.random.Generator) -> None:
+    """The [13/13] Padé approximant (‖A dt‖₁ ≤ θ₁₃) against SciPy's expm on random impedance models and periods,
+    and SciPy's own result beyond θ₁₃."""
+    from scipy.linalg import expm
+
+    below = beyond = 0
+    for _ in range(400):
+        m, b, k = rng.uniform(0.1, 10.0), rng.uniform(0.0, 500.0), rng.uniform(0.0, 1e5)
+        dt_s = 10.0 ** rng.uniform(-4.0, -1.0)
+        aug = np.array([[0.0, 1.0, 0.0], [-k / m, -b / m, 1.0 / m], [0.0, 0.0, 0.0]]) * dt_s
+        small = np.abs(aug).sum(axis=0).max() <= 5.371920351148152
+        below, beyond = below + small, beyond + (not small)
+        exact = expm(aug)
+        np.testing.assert_allclose(matrix_exponential(aug), exact, rtol=1e-11 if small else 0.0,
+                                   atol=1e-15 * np.abs(exact).max() if small else 0.0)
+    assert below > 50 and beyond > 50  # both branches taken
+    paper = np.array([[0.0, 1.0, 0.0], [-900.0, -40.0, 1.0], [0.0, 0.0, 0.0]]) * 1e-3
+    np.testing.assert_allclose(matrix_exponential(paper), expm(paper), rtol=0.0, atol=1e-15)
 
 
 def test_impedance_acceleration_is_eq16_solved_for_the_impedance_acceleration(

@@ -47,15 +47,40 @@ class ImpedanceModel:
         the exponential of the augmented matrix), exact for any x_c(t): no integration error at all.
         Returns Φ (2×2) and Γ (2,).
         """
-        from scipy.linalg import expm  # the standard matrix exponential (Padé, scaling and squaring)
-
         aug = np.zeros((3, 3))
         aug[0, 1] = 1.0
         aug[1, 0] = -self.stiffness_n_m / self.mass_kg
         aug[1, 1] = -self.damping_n_s_m / self.mass_kg
         aug[1, 2] = 1.0 / self.mass_kg
-        exp = expm(aug * dt_s)
+        exp = matrix_exponential(aug * dt_s)
         return exp[:2, :2], exp[:2, 2]
+
+
+#: The [13/13] Padé approximant of exp (Higham 2005, "The scaling and squaring method for the matrix exponential
+#: revisited", SIAM J. Matrix Anal. Appl. 26(4): its coefficients b_0..b_13 and θ_13, the 1-norm up to which
+#: it is exp to double precision without scaling).
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0, 129060195264000.0,
+           10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+def matrix_exponential(a: FloatArray) -> FloatArray:
+    """exp(``a``) of a small square matrix: the [13/13] Padé approximant where ‖a‖₁ ≤ θ₁₃ (every control period
+    the stability check admits: the paper's is 0.94), else SciPy's ``expm`` (scaling and squaring). The
+    approximant is exp to double precision there, as ``expm``'s is (both within 1e-15 of each other on the
+    paper's model, ``tests/test_impedance.py``), without SciPy's import (0.4 s, most of a run's start-up)."""
+    if float(np.abs(a).sum(axis=0).max()) > _THETA13:
+        from scipy.linalg import expm
+
+        return np.asarray(expm(a), dtype=float)
+    b = _PADE13
+    ident = np.eye(len(a))
+    a2 = a @ a
+    a4 = a2 @ a2
+    a6 = a4 @ a2
+    u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2) + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * ident)
+    v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 + b[0] * ident
+    return np.asarray(np.linalg.solve(v - u, v + u), dtype=float)
 
 
 def contact_equilibrium(x_c: FloatArray, dx_c: FloatArray, model: ImpedanceModel, wall: Wall
