@@ -164,6 +164,12 @@ def browser() -> str:
     return find_chromium()
 
 
+#: Chromium dumps the DOM when its virtual time budget is spent, which it spends at once while nothing loads: on a
+#: busy machine the websocket's first messages may come after the dump. A page that never shows the caption fails
+#: every attempt.
+DUMP_ATTEMPTS = 3
+
+
 def test_the_live_page_shows_the_caption_and_the_time_in_chromium(browser: str, tmp_path: Path) -> None:
     """The page's script takes the caption and the clock out of meshcat's stream and shows them."""
     from test_viewer import VIRTUAL_TIME_MS, _chromium, _console
@@ -174,8 +180,11 @@ def test_the_live_page_shows_the_caption_and_the_time_in_chromium(browser: str, 
     clock = FakeClock()
     with LiveViewer(make_robot(scenario), scenario, pacer=Pacer(1.0, clock=clock, sleep=clock.sleep)) as viewer:
         viewer.update(1.24, np.zeros(3), np.array([1.0, 1.0, 0.0]), np.array([1.0, 1.0, 0.0]), np.zeros(3))
-        proc = _chromium(browser, ["--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",  # the live server only
-                                   f"--virtual-time-budget={VIRTUAL_TIME_MS}", "--dump-dom", viewer.url], tmp_path)
+        for _ in range(DUMP_ATTEMPTS):
+            proc = _chromium(browser, ["--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",  # the server only
+                                       f"--virtual-time-budget={VIRTUAL_TIME_MS}", "--dump-dom", viewer.url], tmp_path)
+            if "paper · controller rbf" in proc.stdout:
+                break
     dom = proc.stdout
     assert 'data-ready="1"' in dom, f"the live page's script did not finish:\n{_console(proc.stderr)}"
     assert "paper · controller rbf" in dom and "contact force F<sub>e</sub>" in dom, _console(proc.stderr)

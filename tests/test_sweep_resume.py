@@ -23,10 +23,11 @@ from rbfcontrol.sweep.journal import Journal
 from rbfcontrol.sweep.points import run_key
 
 RUNS = 8
-#: 8 runs of 0.5 s on one worker: several seconds of work, so the strike lands midway.
+#: 8 runs of 2 s on one worker: several seconds of work, so the strike lands midway (runs of 0.5 s took a worker
+#: about 0.3 s each once the kernels loaded in a millisecond: a busy machine's strike could land after the last).
 SPEC = f"""\
 scenario = "paper"
-duration = 0.5
+duration = 2.0
 
 [grid]
 "controller.gamma" = {[0.4 * 2**i for i in range(RUNS)]}

@@ -6,6 +6,7 @@ and the viewer. A run that stops early still writes everything it has, then repo
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from collections.abc import Callable, Mapping
@@ -158,13 +159,10 @@ def run_and_write(*, scenario: str, controller: str | None, duration_s: float | 
     _check_out_dir(out_dir)  # before the run, not after it: a bad --out must not cost the simulation
     folder = claim(out_dir, sc.name, sc.controller, force=force, where=f"--out {out_dir}" if out else str(out_dir))
     live_options = dict(live_options or {})
-    workers = FigureWorkers() if figures else None  # forked now: they import matplotlib while the loop runs
-    try:
+    # the figure workers are forked now: they import matplotlib while the loop runs
+    with FigureWorkers() if figures else contextlib.nullcontext() as workers:
         return _run_and_write(sc, out_dir, folder, workers, figures=figures, viewer=viewer, quiet=quiet,
                               live=live, capacity=capacity, live_options=live_options)
-    finally:
-        if workers is not None:
-            workers.close()
 
 
 def _run_and_write(sc: Scenario, out_dir: Path, folder: Claim, workers: FigureWorkers | None, *, figures: bool,
