@@ -179,7 +179,7 @@ def main() -> int:
     save_json("speed", payload, args.out)
     text = header("Speed of the closed loop")
     base = processes["plain NumPy + Pinocchio script (baseline)"]["wall_s"]
-    text += "## 0. Whole processes (median of 5 after a warm-up; GNU time)\n\n"
+    text += "## 0. Whole processes (median of 5 after a warm-up, the commands taking turns; GNU time)\n\n"
     text += table(("command", "wall [s]", "÷ plain script", "peak memory [MiB]"),
                   [(k, v["wall_s"], v["wall_s"] / base, v["peak_mib"]) for k, v in processes.items()])
     imp = list(import_times.values())

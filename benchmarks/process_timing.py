@@ -1,10 +1,11 @@
 """Whole-process timings for benchmarks/bench_speed.py: what a user waits for, start-up included.
 
 Each command runs as its own process, after one warm-up run (the compiled kernels' library or numba's cache,
-the URDF cache and Python's bytecode written, the files in the page cache), ``REPEATS`` times; its wall time and
-peak resident memory come from GNU time (``/usr/bin/time -f "%e %M"``), and the table gives the median of the
-repeats. The baseline is benchmarks/plain_loop.py, the same scenario as a plain NumPy + Pinocchio script, run
-in the same session: the ratios to it, not the absolute times, are what the machine's load leaves comparable.
+the URDF cache and Python's bytecode written, the files in the page cache), ``REPEATS`` times, the commands
+taking turns; its wall time and peak resident memory come from GNU time (``/usr/bin/time -f "%e %M"``), and
+the table gives the median of the repeats. The baseline is benchmarks/plain_loop.py, the same scenario as a
+plain NumPy + Pinocchio script, run in the same session: the ratios to it, not the absolute times, are what
+the machine's load leaves comparable.
 
 The processes run without PYTHONDONTWRITEBYTECODE (a sandbox may set it): a user's Python keeps the modules'
 bytecode after their first import, and a run that recompiles every module of the package (and the few of its
@@ -71,12 +72,18 @@ def _once(cmd: list[str]) -> tuple[float, float]:
 
 
 def measure(cmds: dict[str, list[str]]) -> dict[str, dict[str, float]]:
-    """Median wall [s] and peak memory [MiB] of each command (module docstring), warm-up first."""
-    out = {}
-    for label, cmd in cmds.items():
+    """Median wall [s] and peak memory [MiB] of each command (module docstring), warm-up first. The repeats are
+    interleaved (round r runs every command once): a spell of load on a shared machine then slows every command
+    alike instead of the one that happened to be running, and the ratios stay comparable."""
+    for cmd in cmds.values():
         _once(cmd)
-        runs = [_once(cmd) for _ in range(REPEATS)]
-        walls, peaks = [w for w, _ in runs], [m for _, m in runs]
+    runs: dict[str, list[tuple[float, float]]] = {label: [] for label in cmds}
+    for _ in range(REPEATS):
+        for label, cmd in cmds.items():
+            runs[label].append(_once(cmd))
+    out = {}
+    for label, done in runs.items():
+        walls, peaks = [w for w, _ in done], [m for _, m in done]
         out[label] = {"wall_s": float(np.median(walls)), "peak_mib": float(np.median(peaks)), "walls_s": walls}
         print(f"{label}: {out[label]['wall_s']:.2f} s, {out[label]['peak_mib']:.0f} MiB", flush=True)
     return out
