@@ -51,6 +51,9 @@ MODES = ("aot", "checked", "jit")
 #: The modules whose kernels the library holds (a test checks that it names every module using ``kernel``).
 KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "model.chain", "sim.kernels",
                   "sim.batch_kernels", "sim.batch_truth")
+#: The package's modules the kernel modules import from (numba compiles the constants they take from them into
+#: the library, so their source is part of its key too; a test checks the list against the imports).
+KERNEL_IMPORTS = ("model.robot", "sim.guards", "sim.heldout")
 LIBRARY = "_rbfcontrol_kernels"
 BUILD_TIMEOUT_S = 900.0  # [s] a 2-core machine builds the library in about a minute
 _PACKAGE = Path(__file__).resolve().parent
@@ -75,17 +78,19 @@ def kernel_dir() -> Path:
 
 
 def source_key() -> str:
-    """The SHA-256 (16 hex digits) of what the library is made from: this module and the kernel modules'
-    source, the versions of numba, llvmlite, NumPy and Python, and the machine's architecture."""
+    """The SHA-256 (16 hex digits) of what the library is made from: the source of this module, of the kernel
+    modules and of the modules they import from, the versions of numba, llvmlite, NumPy and Python, and the
+    machine's architecture."""
     digest = hashlib.sha256()
-    for path in [Path(__file__), *(_PACKAGE / f"{name.replace('.', '/')}.py" for name in KERNEL_MODULES)]:
-        digest.update(path.read_bytes())
+    for name in ("compiled", *KERNEL_MODULES, *KERNEL_IMPORTS):
+        digest.update((_PACKAGE / f"{name.replace('.', '/')}.py").read_bytes())
     for dist in ("numba", "llvmlite"):  # their versioneer files (importlib.metadata takes ~30 ms a package)
         spec = importlib.util.find_spec(dist)
         if spec is not None and spec.origin is not None:
             origin = Path(spec.origin)
             stamp = origin.with_name("_version.py")
-            digest.update(stamp.read_bytes() if stamp.is_file() else str(origin.stat()).encode())
+            info = origin.stat()
+            digest.update(stamp.read_bytes() if stamp.is_file() else f"{info.st_size} {info.st_mtime_ns}".encode())
     digest.update(f"{np.__version__} {sys.version} {sys.platform} {platform.machine()}".encode())
     return digest.hexdigest()[:16]
 
@@ -96,13 +101,13 @@ def kernel(signature: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]
 
     def decorate(func: Callable[..., Any]) -> Callable[..., Any]:
         name = export_name(func)
-        library = _library()
+        kind, library = _state()
         if library is not None:
             compiled = getattr(library, name)
-            return _checked(compiled, signature, name) if mode() == "checked" else compiled
+            return _checked(compiled, signature, name) if kind == "checked" else compiled
         from numba import njit
 
-        if mode() == _BUILDING:  # compiled by pycc from the signature, not here
+        if kind == _BUILDING:  # compiled by pycc from the signature, not here
             dispatcher = njit(func)
             _BUILT.append((name, signature, dispatcher))
             return dispatcher
@@ -118,35 +123,32 @@ def export_name(func: Callable[..., Any]) -> str:
 
 def using_library() -> bool:
     """Whether this process's kernels come from the library (loading them costs no numba start)."""
-    return _library() is not None
+    return _state()[1] is not None
 
 
 @cache
-def _library() -> ModuleType | None:
-    """The library for this source (built first if it is missing), or None in ``jit`` mode or when it cannot
-    be built."""
-    if mode() in ("jit", _BUILDING):
-        return None
-    folder = kernel_dir() / source_key()
-    found = _find(folder)
-    if found is None:
-        try:
-            found = _build(folder)
-        except OSError as err:
-            print(f"rbfcontrol: the compiled kernels cannot be kept in {folder} ({err.strerror}); using numba's "
-                  f"just-in-time compiler", file=sys.stderr)
-            return None
-    if found is None:
-        return None
+def _state() -> tuple[str, ModuleType | None]:
+    """This process's mode (read once: every kernel of a process comes from the same place) and its library
+    (built first if it is missing), or None in ``jit`` mode or where it cannot be built or loaded: then one
+    line says why, and numba's kernels are used."""
+    kind = mode()
+    if kind in ("jit", _BUILDING):
+        return kind, None
+    folder: Path | str = "the cache folder"
     try:
+        folder = kernel_dir() / source_key()
+        found = _find(folder) or _build(folder)
+        if found is None:
+            return kind, None
         loader = importlib.machinery.ExtensionFileLoader(LIBRARY, str(found))
         module = importlib.util.module_from_spec(importlib.machinery.ModuleSpec(LIBRARY, loader, origin=str(found)))
         loader.exec_module(module)
-    except ImportError as err:  # a damaged file: the next build replaces it once it is removed
-        print(f"rbfcontrol: the compiled kernels in {found} do not load ({err}); using numba's just-in-time "
+    except (OSError, ImportError, RuntimeError) as err:  # no home, a folder that cannot be written, a bad file
+        why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        print(f"rbfcontrol: the compiled kernels cannot be used from {folder} ({why}); using numba's just-in-time "
               f"compiler", file=sys.stderr)
-        return None
-    return module
+        return kind, None
+    return kind, module
 
 
 def _find(folder: Path) -> Path | None:
@@ -159,7 +161,8 @@ def _find(folder: Path) -> Path | None:
 
 def _build(folder: Path) -> Path | None:
     """Build the library into ``folder`` (one process at a time; the others wait for it). None when it
-    failed, now or before (the log is ``folder``.failed.log)."""
+    failed: a failure of the builder itself (no compiler, a compiler error) is kept in ``folder``.failed.log
+    and not tried again for this source; a build that was killed or timed out is tried again next time."""
     failed = folder.with_name(folder.name + ".failed.log")
     folder.parent.mkdir(parents=True, exist_ok=True)
     with _locked(folder.parent / ".lock"):
@@ -173,15 +176,19 @@ def _build(folder: Path) -> Path | None:
         try:
             env = {**os.environ, ENV_MODE: _BUILDING,
                    "PYTHONPATH": os.pathsep.join(filter(None, [str(_PACKAGE.parent), os.environ.get("PYTHONPATH")]))}
-            try:
+            try:  # from the package's own folder: `-m` looks in the working folder first
                 proc = subprocess.run([sys.executable, "-m", "rbfcontrol.compiled", str(scratch)], env=env,
-                                      capture_output=True, text=True, timeout=BUILD_TIMEOUT_S, check=False)
-                log, ok = proc.stdout + proc.stderr, proc.returncode == 0 and _find(scratch) is not None
+                                      cwd=_PACKAGE.parent, capture_output=True, text=True, errors="replace",
+                                      timeout=BUILD_TIMEOUT_S, check=False)
+                log, lasting = proc.stdout + proc.stderr, proc.returncode > 0
             except subprocess.TimeoutExpired:
-                log, ok = f"the build took more than {BUILD_TIMEOUT_S:.0f} s", False
-            if not ok:
-                failed.write_text(log, encoding="utf-8")
-                print(f"rbfcontrol: the kernels could not be compiled ahead of time (log: {failed}); using numba's "
+                log, lasting = f"the build took more than {BUILD_TIMEOUT_S:.0f} s", False
+            built = (scratch / "key").read_text(encoding="utf-8") if (scratch / "key").is_file() else None
+            if built != folder.name or _find(scratch) is None:  # failed, or built from a source edited meanwhile
+                if lasting:
+                    failed.write_text(log, encoding="utf-8")
+                where = f"log: {failed}" if lasting else "it will be tried again"
+                print(f"rbfcontrol: the kernels could not be compiled ahead of time ({where}); using numba's "
                       f"just-in-time compiler", file=sys.stderr)
                 return None
             scratch.chmod(0o755)  # mkdtemp's folder is the owner's alone
@@ -271,6 +278,7 @@ def _build_library(out: Path) -> None:
     warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
     from numba.pycc import CC
 
+    key = source_key()  # of the source this process compiles, before it reads it
     for name in KERNEL_MODULES:
         importlib.import_module(f"rbfcontrol.{name}")
     library = CC(LIBRARY)
@@ -278,6 +286,8 @@ def _build_library(out: Path) -> None:
     for name, signature, dispatcher in _BUILT:
         library.export(name, signature)(dispatcher.py_func)
     library.compile()
+    if source_key() == key:  # not edited while it compiled: the parent installs it under this key only
+        (out / "key").write_text(key, encoding="utf-8")
 
 
 if __name__ == "__main__":  # the kernel modules register with the imported module, not with __main__

@@ -62,6 +62,37 @@ def test_every_module_that_declares_a_kernel_is_in_the_library() -> None:
     assert declaring == set(compiled.KERNEL_MODULES)
 
 
+def test_the_librarys_key_covers_every_package_module_the_kernel_modules_import_from() -> None:
+    """numba compiles the constants a kernel takes from another module into the library: that module's source
+    must be part of the key, or an edited threshold would keep loading the old library."""
+    imported = set()
+    for name in compiled.KERNEL_MODULES:
+        path = PACKAGE / f"{name.replace('.', '/')}.py"
+        package = name.rsplit(".", 1)[0].split(".")
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = package[: len(package) - node.level + 1]
+                target = ".".join([*base, *(node.module.split(".") if node.module else [])])
+                imported |= {target} if (PACKAGE / f"{target.replace('.', '/')}.py").is_file() else set()
+    assert imported - {"compiled"} - set(compiled.KERNEL_MODULES) == set(compiled.KERNEL_IMPORTS)
+
+
+def test_the_librarys_key_changes_with_a_kernel_imports_source(tmp_path: Path) -> None:
+    """A copy of the package whose guards module differs by one threshold gets another key."""
+    import shutil
+
+    copy = tmp_path / "rbfcontrol"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    code = "import rbfcontrol.compiled as c; print(c.source_key())"
+    keys = []
+    for edit in ("", "\nMAX_ERROR_M = 2.0 * MAX_ERROR_M\n"):
+        (copy / "sim" / "guards.py").write_text((PACKAGE / "sim" / "guards.py").read_text(encoding="utf-8") + edit,
+                                                encoding="utf-8")
+        keys.append(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                                   cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(tmp_path)}).stdout.strip())
+    assert keys[0] == compiled.source_key() and keys[1] != keys[0]
+
+
 def test_a_signature_parses_into_kinds_dimensions_and_contiguity() -> None:
     assert compiled.parse_signature("void(f8[:, :], f8[:], f8, i8, f8[::1], f8[:, :, :])") == [
         ("f8", 2, False), ("f8", 1, False), ("f8", 0, False), ("i8", 0, False), ("f8", 1, True), ("f8", 3, False)]
@@ -103,7 +134,7 @@ def test_a_kernel_folder_that_cannot_be_made_falls_back_to_numba_with_one_line(t
     blocker.write_text("not a folder")
     proc, _ = _run(tmp_path, "aot", RBFCONTROL_KERNEL_DIR=str(blocker / "kernels"))
     assert proc.stdout.split() == ["llvmlite", "numba", "scipy"]
-    assert proc.stderr.startswith("rbfcontrol: the compiled kernels cannot be kept in ")
+    assert proc.stderr.startswith("rbfcontrol: the compiled kernels cannot be used from ")
     assert len(proc.stderr.splitlines()) == 1
 
 

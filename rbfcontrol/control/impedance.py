@@ -65,11 +65,12 @@ _THETA13 = 5.371920351148152
 
 
 def matrix_exponential(a: FloatArray) -> FloatArray:
-    """exp(``a``) of a small square matrix: the [13/13] Padé approximant where ‖a‖₁ ≤ θ₁₃ (every control period
-    the stability check admits: the paper's is 0.94), else SciPy's ``expm`` (scaling and squaring). The
-    approximant is exp to double precision there, as ``expm``'s is (both within 1e-15 of each other on the
-    paper's model, ``tests/test_impedance.py``), without SciPy's import (0.4 s, most of a run's start-up)."""
-    if float(np.abs(a).sum(axis=0).max()) > _THETA13:
+    """exp(``a``) of a small square matrix: the [13/13] Padé approximant where ‖a‖₁ ≤ θ₁₃ (the paper's model
+    over its period: 0.94), else SciPy's ``expm`` (scaling and squaring; a much stiffer model or a longer
+    period). The approximant is exp to double precision there, as ``expm``'s is (both within 1e-15 of each
+    other on the paper's model, ``tests/test_impedance.py``), without SciPy's import (0.4 s of a run's
+    start-up)."""
+    if not float(np.abs(a).sum(axis=0).max()) <= _THETA13:  # NaN too: SciPy says what is wrong with it
         from scipy.linalg import expm
 
         return np.asarray(expm(a), dtype=float)
