@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from signals import default_sigint
 
 from rbfcontrol.app.cli import main
 from rbfcontrol.errors import SimulationError
@@ -84,12 +85,6 @@ def _command(out: Path, scenario: str = "paper", duration_s: float = DURATION_S)
             str(duration_s), "--out", str(out), "--no-figures", "--no-viewer", "--quiet"]
 
 
-def _default_sigint() -> None:
-    """In the child before exec: SIGINT's default action, which makes Python install its KeyboardInterrupt
-    handler (a child of a shell's background job would otherwise inherit SIGINT ignored)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def _interrupt_when(tmp_path: Path, function: str, file: str, min_k: int | None = None, scenario: str = "paper",
                     duration_s: float = DURATION_S) -> tuple[subprocess.CompletedProcess[str], Path, int | None]:
     """Run the command; send SIGINT as soon as the child is in ``function`` (at a step k >= ``min_k``).
@@ -103,7 +98,7 @@ def _interrupt_when(tmp_path: Path, function: str, file: str, min_k: int | None 
         env["WATCH_MIN_K"] = str(min_k)
     start = time.monotonic()
     proc = subprocess.Popen(_command(out, scenario, duration_s), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, preexec_fn=_default_sigint)
+                            text=True, env=env, preexec_fn=default_sigint)
     try:
         while not marker.exists():
             if proc.poll() is not None:
@@ -378,7 +373,7 @@ sys.exit(main(sys.argv[1:]))
 def test_ctrl_c_while_the_forked_child_plans_exits_130_and_ends_the_child(tmp_path: Path) -> None:
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-c", INTERRUPT_WHILE_CHILD_PLANS, *_command(out)[3:]],
-                          capture_output=True, text=True, timeout=CHILD_TIMEOUT_S, preexec_fn=_default_sigint,
+                          capture_output=True, text=True, timeout=CHILD_TIMEOUT_S, preexec_fn=default_sigint,
                           env=JIT_ENV)
     assert proc.returncode == EXIT_INTERRUPTED, proc.stderr
     assert proc.stderr == "rbfcontrol: interrupted\n" and not out.exists()

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from signals import default_sigint
 
 from rbfcontrol.scenario.build import make_robot
 from rbfcontrol.scenario.scenario import Scenario
@@ -129,7 +130,8 @@ def _read_until(proc: subprocess.Popen[str], pattern: str) -> str:
 def test_the_live_viewer_stays_up_after_the_run_until_ctrl_c(tmp_path: Path) -> None:
     proc = subprocess.Popen([sys.executable, "-m", "rbfcontrol.app.cli", "simulate", "--live", "--duration", "0.2",
                              "--speed", "4", "--no-figures", "--no-viewer", "--quiet", "--out", str(tmp_path / "run")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+                            preexec_fn=default_sigint)
     try:
         seen = _read_until(proc, r"stays up at (http://127\.0\.0\.1:\d+/rbfcontrol/)")
         url = re.search(r"stays up at (http://127\.0\.0\.1:\d+/rbfcontrol/)", seen).group(1)  # type: ignore[union-attr]

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import psutil
 import pytest
+from signals import default_sigint
 from sweep_text import write_spec
 
 from rbfcontrol.sweep.journal import Journal
@@ -41,7 +42,8 @@ POLL_S = 0.05
 
 def _start(spec: Path, out: Path, *flags: str) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, "-m", "rbfcontrol.app.cli", "sweep", str(spec), "--out", str(out),
-                             "--quiet", *flags], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--quiet", *flags], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)
 
 
 def _wait_rows(out: Path, proc: subprocess.Popen[str], at_least: int) -> int:

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
+from signals import default_sigint
 
 from rbfcontrol.app.cli import main
 from rbfcontrol.scenario.build import make_robot
@@ -208,7 +209,7 @@ def _wait_gone(pids: list[int], timeout_s: float = 5.0) -> list[int]:
 def _view(args: list[str]) -> Iterator[tuple[subprocess.Popen[str], str]]:
     """Start ``rbfcontrol view ARGS``; yield it and the address it prints; kill it if still running."""
     proc = subprocess.Popen([sys.executable, "-m", "rbfcontrol.app.cli", "view", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, preexec_fn=default_sigint)
     try:
         assert proc.stdout is not None
         deadline, seen = time.monotonic() + PROCESS_TIMEOUT_S, ""
