@@ -1,4 +1,4 @@
-"""DH tables the tests share: two made-up arms (one per convention) and loaders."""
+"""DH tables the tests share: two made-up arms (one per convention) and loaders (tables and arms)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from pathlib import Path
 
 from rbfcontrol.model.dh import DHTable, PhysicallyImplausibleInertia
 from rbfcontrol.model.presets import preset_names, preset_path
+from rbfcontrol.model.robot import Robot
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SEED = 20240611  # fixed seed of every random test configuration
@@ -119,6 +120,11 @@ def load_table(path: Path) -> DHTable:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
         return DHTable.from_toml(path)
+
+
+def robot_of(name: str, folder: Path) -> Robot:
+    """The arm of a preset or made-up table (:func:`table_path`, :func:`load_table`)."""
+    return Robot.from_dh(load_table(table_path(name, folder)))
 
 
 ALL_TABLES = [*preset_names(), *MADE_UP_TOMLS]

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tables import ALL_TABLES, load_table, table_path, truncated_table
+from tables import ALL_TABLES, robot_of, truncated_table
 
 from rbfcontrol.model.chain import Chain
 from rbfcontrol.model.robot import Robot
@@ -20,13 +20,9 @@ DYNAMICS_RTOL = 1e-9  # [-] of the largest entry: RNEA by columns against CRBA a
 STATES = 40  # random states per arm
 
 
-def _robot(name: str, folder: Path) -> Robot:
-    return Robot.from_dh(load_table(table_path(name, folder)))
-
-
 @pytest.mark.parametrize("name", ALL_TABLES)
 def test_chain_kinematics_equal_pinocchio_on_every_arm(name: str, tmp_path: Path, rng: np.random.Generator) -> None:
-    robot = _robot(name, tmp_path)
+    robot = robot_of(name, tmp_path)
     chain = Chain.of(robot.model, robot.ee_id)
     assert chain is not None and chain.n == robot.n
     q, dq = rng.uniform(-np.pi, np.pi, (STATES, robot.n)), rng.uniform(-2.0, 2.0, (STATES, robot.n))
@@ -39,7 +35,7 @@ def test_chain_kinematics_equal_pinocchio_on_every_arm(name: str, tmp_path: Path
 
 
 def test_chain_without_rates_gives_no_jacobian_derivative(tmp_path: Path, rng: np.random.Generator) -> None:
-    robot = _robot("paper-3r", tmp_path)
+    robot = robot_of("paper-3r", tmp_path)
     chain = Chain.of(robot.model, robot.ee_id)
     assert chain is not None
     q = rng.uniform(-np.pi, np.pi, (5, 3))
@@ -49,7 +45,7 @@ def test_chain_without_rates_gives_no_jacobian_derivative(tmp_path: Path, rng: n
 
 
 def test_a_frame_off_the_last_joint_has_no_chain(tmp_path: Path) -> None:
-    robot = _robot("paper-3r", tmp_path)
+    robot = robot_of("paper-3r", tmp_path)
     link1 = robot.model.getFrameId("link1")
     assert Chain.of(robot.model, link1) is None
 
@@ -57,7 +53,7 @@ def test_a_frame_off_the_last_joint_has_no_chain(tmp_path: Path) -> None:
 @pytest.mark.parametrize("name", ["paper-3r", "made_up_standard", "made_up_modified", "ur5", "panda"])
 def test_true_matrices_from_rnea_equal_the_operational_space_ones(name: str, tmp_path: Path,
                                                                   rng: np.random.Generator) -> None:
-    robot = Robot.from_dh(truncated_table(name, 3, tmp_path)) if name == "ur5" else _robot(name, tmp_path)
+    robot = Robot.from_dh(truncated_table(name, 3, tmp_path)) if name == "ur5" else robot_of(name, tmp_path)
     chain = Chain.of(robot.model, robot.ee_id)
     assert chain is not None
     truth = TrueMatrices(robot, chain)
@@ -76,7 +72,7 @@ def test_true_matrices_from_rnea_equal_the_operational_space_ones(name: str, tmp
 
 
 def test_heldout_states_in_blocks_equal_the_single_protocol(tmp_path: Path, rng: np.random.Generator) -> None:
-    robot = _robot("paper-3r", tmp_path)
+    robot = robot_of("paper-3r", tmp_path)
     chain = Chain.of(robot.model, robot.ee_id)
     assert chain is not None
     q_log = np.radians([45.0, 30.0, -90.0]) + 0.4 * np.sin(np.linspace(0, 6, 600))[:, None] * [1.0, -0.5, 0.8]

@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tables import load_table, table_path
+from tables import robot_of
 
 from rbfcontrol.model.chain import Chain
-from rbfcontrol.model.robot import Robot
 from rbfcontrol.sim.feasibility import (
     IK_TOLERANCE_M,
     _inverse_kinematics_many,
@@ -25,10 +24,6 @@ POINTS = 120  # random configurations per arm
 SOLUTION_TOL_RAD = 1e-9  # [rad] the same damped steps on two kinematics that agree to ~1e-15 m
 
 
-def _robot(name: str, folder: Path) -> Robot:
-    return Robot.from_dh(load_table(table_path(name, folder)))
-
-
 #: (arm, margin [m], bound on cond(J) [-] (None: the arm's own), the verdicts that must occur)
 CASES = [("paper-3r", 0.02, None, {"", "out of reach"}), ("paper-3r", 0.25, None, {"", "out of reach"}),
          ("paper-3r", 0.02, 4.0, {"", "out of reach", "near-singular"}), ("ur5", 0.3, None, {"", "out of reach"}),
@@ -39,7 +34,7 @@ CASES = [("paper-3r", 0.02, None, {"", "out of reach"}), ("paper-3r", 0.25, None
 def test_the_batched_margin_check_gives_every_point_the_verdict_of_the_one_by_one_check(
         name: str, margin_m: float, max_condition: float | None, verdicts: set[str], tmp_path: Path,
         rng: np.random.Generator) -> None:
-    robot = _robot(name, tmp_path)
+    robot = robot_of(name, tmp_path)
     if max_condition is not None:  # a lower bound: near-singular verdicts among ordinary configurations
         robot.max_condition = max_condition
     qs = rng.uniform(-np.pi, np.pi, (POINTS, robot.n))
@@ -51,7 +46,7 @@ def test_the_batched_margin_check_gives_every_point_the_verdict_of_the_one_by_on
 
 
 def test_the_batched_inverse_kinematics_is_the_one_by_one_solution(tmp_path: Path, rng: np.random.Generator) -> None:
-    robot = _robot("paper-3r", tmp_path)
+    robot = robot_of("paper-3r", tmp_path)
     chain = Chain.of(robot.model, robot.ee_id)
     assert chain is not None
     seeds = rng.uniform(-2.0, 2.0, (50, 3))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tables import ALL_TABLES, load_table, table_path, truncated_table
+from tables import ALL_TABLES, load_table, robot_of, table_path, truncated_table
 
 from rbfcontrol.model.dh import DHTable
 from rbfcontrol.model.robot import Robot
@@ -28,7 +28,7 @@ WORKSPACE_TABLES = ["paper-3r", "paper-3r-printed", "made_up_modified[:3]", "mad
 def _robot(name: str, folder: Path) -> Robot:
     if name.endswith("[:3]"):
         return Robot.from_dh(truncated_table(name.removesuffix("[:3]"), 3, folder))
-    return Robot.from_dh(load_table(table_path(name, folder)))
+    return robot_of(name, folder)
 
 
 def _rel(err: np.ndarray, scale: np.ndarray) -> float:
