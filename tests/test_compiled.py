@@ -73,7 +73,9 @@ def test_the_librarys_key_covers_every_package_module_the_kernel_modules_import_
             if isinstance(node, ast.ImportFrom) and node.level:
                 base = package[: len(package) - node.level + 1]
                 target = ".".join([*base, *(node.module.split(".") if node.module else [])])
-                imported |= {target} if (PACKAGE / f"{target.replace('.', '/')}.py").is_file() else set()
+                # `from .x import y` imports from x; `from . import x` imports the module x itself
+                for module in [target] if node.module else [f"{target}.{alias.name}" for alias in node.names]:
+                    imported |= {module} if (PACKAGE / f"{module.replace('.', '/')}.py").is_file() else set()
     assert imported - {"compiled"} - set(compiled.KERNEL_MODULES) == set(compiled.KERNEL_IMPORTS)
 
 

@@ -21,10 +21,10 @@ from ..control.rbf import GaussianLayer, centres, widths
 from ..errors import ScenarioError, UnknownNameError
 from ..model.dh import DHTable
 from ..model.robot import MAX_CONDITION, Robot
-from ..sim.loop import ClosedLoop, PlantLike, SampledReference, StartState, Timing
+from ..sim.loop import ClosedLoop, SampledReference, StartState, Timing
 from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
-from ..sim.plant import ForceSensor, Plant, contact_step
+from ..sim.plant import ForceSensor, Plant, PlantLike, contact_step
 from ..sim.sampling import tube_samples
 from .scenario import Scenario
 from .schema import CONTROLLERS, MAX_GRID_NODES
@@ -167,12 +167,12 @@ class Parts:
     reference: SampledReference
     posture: PostureTask | None = None
 
-    def loop(self, *, log_true_matrices: bool = True) -> ClosedLoop:
-        """The :class:`~rbfcontrol.sim.loop.ClosedLoop` of these parts."""
+    def loop(self, *, log_true_matrices: bool = True, fused: bool = True) -> ClosedLoop:
+        """The :class:`~rbfcontrol.sim.loop.ClosedLoop` of these parts (``fused``: :mod:`rbfcontrol.sim.fused`)."""
         sc, p = self.scenario, self.plan
         return ClosedLoop(self.robot, self.controller, sc.impedance, sc.wall, self.reference, self.plant,
                           self.sensor, self.timing, StartState(p.q0_rad, p.dq0_rad_s, p.x_d0_m, p.dx_d0_m_s),
-                          payload=sc.payload, posture=self.posture, log_true_matrices=log_true_matrices)
+                          payload=sc.payload, posture=self.posture, log_true_matrices=log_true_matrices, fused=fused)
 
 
 def build(scenario: Scenario, controller: str | Controller | None = None, *, plant: PlantLike | None = None

@@ -22,9 +22,10 @@ from ..errors import SimulationError
 from ..model.robot import Robot
 from ..sim.heldout import States, heldout_states, relative_errors, summary
 from ..sim.identification import capacity, ceiling
-from ..sim.loop import Observer, PlantLike
+from ..sim.loop import Observer
 from ..sim.metrics import compute_metrics
 from ..sim.planning import posture_errors
+from ..sim.plant import PlantLike
 from .build import build
 from .scenario import Scenario
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -37,10 +36,12 @@ from ..control.posture import PostureTask
 from ..errors import SingularityError
 from ..model.operational import check_jacobian
 from ..model.robot import Robot
+from .fused import FusedPeriod
+from .fused import applies as fused_applies
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
-from .plant import ForceSensor, Payload, add_payload
+from .plant import ForceSensor, Payload, PlantLike, add_payload
 from .trajectories import Reference
-from .true_log import true_after_run
+from .true_log import learned_errors, true_after_run
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -49,12 +50,6 @@ PROGRESS_EVERY = 200  # steps between progress callbacks
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
 LOG_JOINT_KEYS = ("q", "dq", "tau")
 Observer = Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None]
-
-
-class PlantLike(Protocol):
-    """What the loop needs of a plant (:class:`rbfcontrol.sim.plant.Plant`, or a stand-in)."""
-
-    def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]: ...
 
 
 @dataclass(frozen=True)
@@ -123,17 +118,18 @@ class ClosedLoop:
         posture: the posture task of a redundant arm (n > 3), or None.
         log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for the learned-vs-true log (the
             ``exact`` controller needs them anyway).
+        fused: run a period's control half in one compiled call where it applies (:mod:`rbfcontrol.sim.fused`:
+            the paper's RBF controller without the options that need the general path); the same log either way.
     """
 
     def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
-                 log_true_matrices: bool = True) -> None:
+                 log_true_matrices: bool = True, fused: bool = True) -> None:
         from ..control import kernels  # the kernels load with the first loop, not with the package
-
-        self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         from .kernels import state_ok
 
+        self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         self._state_ok = state_ok
         self.robot = robot
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
@@ -141,16 +137,13 @@ class ClosedLoop:
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.ctrl, self.kind = controller, controller.name
-        self.wall = wall
-        self.log_true = log_true_matrices
+        self.wall, self.log_true = wall, log_true_matrices
         #: the true matrices inside the loop only where the control law needs them (a controller whose
         #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true
         #: log gets them after the run, in one pass (:meth:`finish`)
         self.true_in_loop = controller.needs_true_matrices or self.posture is not None
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
-        self.plant = plant
-        self.sensor = sensor
-        self.payload = payload
+        self.plant, self.sensor, self.payload = plant, sensor, payload
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
         self._inertia_before_payload: pin.Inertia | None = None  # the carrying body's, kept for true_after_run
         self.timing = timing
@@ -178,12 +171,16 @@ class ClosedLoop:
         self.eps = np.vstack((self.ref_x[0] - x_d, self.ref_v[0] - dx_d))  # (2, 3): ε and ε̇ per axis
         self._eps_next = np.empty((2, 3))  # the next period's, swapped with eps in advance()
         self.inv_m, self.b_m, self.k_m = 1.0 / impedance.mass_kg, impedance.damping_n_s_m, impedance.stiffness_n_m
-        self.f_e = np.zeros(3)
-        self.x = np.zeros(3)
-        self.x_d = x_d
+        self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), x_d
+        self._fused = FusedPeriod(self) if fused and fused_applies(self) else None
+        if self._fused is not None:  # the state at t_k lives in the fused period's buffer
+            self.x, self.x_d, self.f_e = self._fused.x, self._fused.x_d, self._fused.f_e
 
     def control(self, k: int) -> FloatArray:
-        """Steps 1-4 of the module docstring at t_k = k dt; returns τ [N m] to hold over the period."""
+        """Steps 1-4 of the module docstring at t_k = k dt (and, on the fused path, step 6); returns τ [N m] to
+        hold over the period."""
+        if self._fused is not None:
+            return self._fused.control(k, self.q, self.dq)
         q, dq, log = self.q, self.dq, self.log
         robot = self.robot
         model, data, fid = robot.model, robot.data, robot.ee_id
@@ -238,6 +235,8 @@ class ClosedLoop:
         for _ in range(self.substeps):
             q, dq = step(q, dq, tau, h)
         self.q, self.dq = q, dq
+        if self._fused is not None:  # its control() advanced the impedance state and the weights
+            return
         self._impedance_advance(self.phi, self.gam, self.eps, self.f_e, self._eps_next)
         self.eps, self._eps_next = self._eps_next, self.eps
         self.ctrl.advance(self.dt)
@@ -271,7 +270,7 @@ class ClosedLoop:
                         snapshots.append((k * dt, flat.copy()))  # type: ignore[union-attr]
                     tau = control(k)
                     if observer is not None and k % observer_every == 0:  # the state at t_k, before the step
-                        observer(k * dt, self.q, self.x, self.x_d, self.f_e)
+                        observer(k * dt, self.q, self.x.copy(), self.x_d.copy(), self.f_e.copy())
                     advance(tau)
                     if progress is not None and k % PROGRESS_EVERY == 0:
                         progress(k, steps)
@@ -290,16 +289,15 @@ class ClosedLoop:
         return out
 
     def finish(self, done: int, stopped: str | None, loop_seconds: float) -> LoopRun:
-        """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step:
-        ``err_*`` = ‖learned − true‖_F and ``rel_err_*`` = that / ‖true‖_F (NaN where nothing is learned)."""
+        """The :class:`LoopRun` of the first ``done`` steps, with the learned-vs-true errors per step
+        (:func:`rbfcontrol.sim.true_log.learned_errors`)."""
         log = {key: val[:done] for key, val in self.log.items()}
         mats = {key: val[:done] for key, val in self.mats.items()}
+        if self._fused is not None:
+            log.update(self._fused.log(done))
+            mats.update(self._fused.learned_log(done) if self.log_true else {})
         if self.log_true and not self.true_in_loop:
             true_after_run(self.robot, self.config, log["q"], log["dq"], mats,
                            inertia_before_payload=self._inertia_before_payload, payload_step=self.payload_step)
-        for name in ("Dx", "Cx", "Gx"):
-            axes = (1, 2) if name != "Gx" else (1,)
-            log[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))
-            log[f"rel_err_{name}"] = log[f"err_{name}"] / np.maximum(np.sqrt(np.sum(mats[name] ** 2, axis=axes)),
-                                                                       1e-12)
+        log.update(learned_errors(mats))
         return LoopRun(log=log, matrices=mats, stopped=stopped, steps_done=done, loop_seconds=loop_seconds)

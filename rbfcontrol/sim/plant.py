@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -52,6 +52,12 @@ class Payload:
     mass_kg: float = 0.0
     time_s: float = 0.0
     offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class PlantLike(Protocol):
+    """What the loop needs of a plant (:class:`rbfcontrol.sim.plant.Plant`, or a stand-in)."""
+
+    def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]: ...
 
 
 def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: FloatArray, dq: FloatArray,

@@ -21,6 +21,17 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 BLOCK_STATES = 65536  # states whose matrices are computed together (bounds the scratch, ~20 MB on 3 joints)
 
 
+def learned_errors(mats: dict[str, FloatArray]) -> dict[str, FloatArray]:
+    """Per step, ``err_*`` = ‖learned − true‖_F and ``rel_err_*`` = that / ‖true‖_F of D_x, C_x, G_x (NaN where
+    nothing is learned), from the learned (``Dx_hat`` ...) and true (``Dx`` ...) matrices of each step."""
+    out = {}
+    for name in ("Dx", "Cx", "Gx"):
+        axes = (1, 2) if name != "Gx" else (1,)
+        out[f"err_{name}"] = np.sqrt(np.sum((mats[f"{name}_hat"] - mats[name]) ** 2, axis=axes))
+        out[f"rel_err_{name}"] = out[f"err_{name}"] / np.maximum(np.sqrt(np.sum(mats[name] ** 2, axis=axes)), 1e-12)
+    return out
+
+
 def true_after_run(robot: Robot, config: Callable[[FloatArray], FloatArray] | None, q_log: FloatArray,
                    dq_log: FloatArray, mats: dict[str, FloatArray], *, inertia_before_payload: Any = None,
                    payload_step: int = -1) -> None:

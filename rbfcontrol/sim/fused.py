@@ -1,0 +1,169 @@
+"""The paper's RBF period in one compiled call where nothing else is asked of it (:mod:`.period_kernels`).
+
+:class:`rbfcontrol.sim.loop.ClosedLoop` takes this path when its controller is
+:class:`~rbfcontrol.control.controllers.RBFAdaptiveController` with eq. (23) alone (no prediction law, no
+σ-modification, dead zone or projection), without a payload, a posture task, a sensor model or a controller that
+needs the true matrices in the loop: the paper's scenario and the sweeps over its gains. Any of those takes
+the general path, one Python call per step. Both run the same kernels in the same order, so both give the same
+log (``tests/test_fused.py`` checks every logged array, and that each excluded feature takes the general path).
+The plant (Pinocchio's ABA, from Python) is the same object on both paths.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from ..control.controllers import Controller, RBFAdaptiveController
+from ..control.environment import Wall
+from ..model.operational import check_jacobian
+from ..model.robot import Robot
+from . import period_layout as pk
+from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
+from .plant import ForceSensor, Payload
+
+FloatArray = npt.NDArray[np.float64]
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: the logged vectors of a row in :data:`.period_kernels` column order, and their widths (n: joints)
+_VECTOR_SLOTS = ("phi", "gam", "normal", "eps", "eps_next", "x", "dx", "f_true", "x_d", "dx_d", "ddx_d", "f_x", "r",
+                 "tau", "phi_q", "phi_z", "z", "phi_cq")
+_ROW_COLUMNS = ("x_d", "x", "F_e", "F_e_measured", "F_x", "q", "dq", "tau", "weight_norm")
+
+
+class LoopParts(Protocol):
+    """What the fused period reads of its :class:`rbfcontrol.sim.loop.ClosedLoop` (when it is built)."""
+
+    robot: Robot
+    ctrl: Controller
+    wall: Wall | None
+    sensor: ForceSensor
+    payload: Payload | None
+    true_in_loop: bool
+    log_true: bool
+
+    @property
+    def config(self) -> Callable[[FloatArray], FloatArray] | None: ...  # angles -> Pinocchio's configuration
+
+    dt: float  # [s]
+    steps: int
+    inv_m: float  # 1 / M [1/kg], and B [N s/m], K [N/m] of eq. (16)
+    b_m: float
+    k_m: float
+    phi: FloatArray  # the impedance model's exact discretization over dt (ImpedanceModel.discretize)
+    gam: FloatArray
+    eps: FloatArray  # (2, 3): ε = x_c − x_d and ε̇ at t = 0
+    ref_x: FloatArray  # (steps + 1, 3) x_c [m], ẋ_c [m/s], ẍ_c [m/s²]
+    ref_v: FloatArray
+    ref_a: FloatArray
+
+
+def applies(loop: LoopParts) -> bool:
+    """Whether ``loop`` can take the fused path (module docstring)."""
+    ctrl = loop.ctrl
+    if type(ctrl) is not RBFAdaptiveController or ctrl.law.name != "tracking":
+        return False
+    a = ctrl.adaptation
+    return (a.sigma_1_s == 0 and a.dead_zone_m_s == 0 and a.projection == 0 and not loop.true_in_loop
+            and loop.payload is None and not loop.sensor.active)
+
+
+class FusedPeriod:
+    """The buffers of one loop's fused period, and the period itself (:meth:`control`)."""
+
+    def __init__(self, loop: LoopParts) -> None:
+        ctrl = loop.ctrl
+        assert isinstance(ctrl, RBFAdaptiveController)
+        from .period_kernels import period_advance, rbf_period  # loaded with the first loop, not the package
+
+        self._period, self._advance = rbf_period, period_advance
+        net, g, a, n = ctrl.networks, ctrl.gains, ctrl.adaptation, loop.robot.n
+        sizes = {"phi": 4, "gam": 2, "normal": 3, "eps": 6, "eps_next": 6, "tau": n, "phi_q": net.d.layer.size,
+                 "phi_z": net.c_size, "z": 2 * n, "phi_cq": net.c.layer.size}
+        ix = np.zeros(pk.SLOTS, dtype=np.int64)
+        offset = pk.SCALARS
+        for slot, name in enumerate(_VECTOR_SLOTS):
+            ix[slot] = offset
+            offset += sizes.get(name, 3)
+        ix[pk.S_END] = offset
+        widths = {"q": n, "dq": n, "tau": n, "weight_norm": 1}
+        column = 0
+        for slot, name in enumerate(_ROW_COLUMNS, start=pk.C_X_D):
+            ix[slot] = column
+            column += widths.get(name, 3)
+        ix[pk.C_END] = column
+        self.ix, self.buf = ix, np.zeros(offset)
+        wall = loop.wall
+        scalars = {pk.P_DT: loop.dt, pk.P_INV_M: loop.inv_m, pk.P_B_M: loop.b_m, pk.P_K_M: loop.k_m,
+                   pk.P_LAM: g.lambda_1_s, pk.P_K: g.k_n_s_m, pk.P_KS: g.k_s_n, pk.P_BOUNDARY: g.boundary_layer_m_s,
+                   pk.P_GAMMA: a.gamma, pk.P_M: a.m, pk.P_N: a.n,
+                   pk.P_WALL_K: wall.stiffness_n_m if wall is not None else 0.0,
+                   pk.P_WALL_POS: wall.position_m if wall is not None else 0.0,
+                   pk.P_MAX_COND: loop.robot.max_condition, pk.P_MAX_WEIGHT: MAX_WEIGHT_NORM,
+                   pk.P_MAX_RATE_SQ: MAX_JOINT_RATE_RAD_S**2, pk.P_MAX_ERROR_SQ: MAX_ERROR_M**2}
+        for index, value in scalars.items():
+            self.buf[index] = value
+        self.phi, self.gam = self._view("phi").reshape(2, 2), self._view("gam")
+        self.phi[:], self.gam[:] = loop.phi, loop.gam
+        if wall is not None:
+            self._view("normal")[:] = wall.normal_array
+        self.eps = self._view("eps").reshape(2, 3)
+        self.eps[:] = loop.eps
+        #: the state at t_k after control(k), as ClosedLoop keeps it (the observer's x, x_d, F_e)
+        self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_true")
+        self.tau = self._view("tau")
+        self.rows = np.full((loop.steps, int(ix[pk.C_END])), np.nan)
+        self.mats = np.full((loop.steps, 21), np.nan)
+        self.rates = np.zeros_like(net.flat)
+        learned = ctrl.learned_matrices()
+        assert learned is not None
+        self.net, self.ctrl, self.learned = net, ctrl, learned
+        self.c_form, self.log_true = 0 if net.c_form == "z" else 1, int(loop.log_true)
+        self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
+        self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
+        self.ref = np.ascontiguousarray(np.hstack((loop.ref_x, loop.ref_v, loop.ref_a)))
+        self.max_condition = loop.robot.max_condition
+
+    def _view(self, name: str) -> FloatArray:
+        slot = _VECTOR_SLOTS.index(name)
+        return self.buf[self.ix[slot]:self.ix[slot + 1]]
+
+    def control(self, k: int, q: FloatArray, dq: FloatArray) -> FloatArray:
+        """Period ``k`` at (q [rad], q̇ [rad/s]) up to the plant: returns τ [N m] (a view, overwritten by the next
+        period). Raises SingularityError or Diverged as :meth:`ClosedLoop.control` does."""
+        jac = pin.computeFrameJacobian(self.model, self.data, q if self.config is None else self.config(q), self.fid,
+                                       _LWA)
+        net, (d_hat, c_hat, g_hat) = self.net, self.learned
+        layer_q, layer_c = net.d.layer, net.c.layer
+        args = (self.buf, self.ix, q, dq, jac, self.tip, self.ref, layer_q.centres, layer_q.neg_half_inv_b2,
+                layer_c.centres, layer_c.neg_half_inv_b2, net.flat, self.rates, d_hat, c_hat, g_hat, self.rows,
+                self.mats, self.c_form, self.log_true)
+        status = self._period(k, 0, *args)
+        if status == pk.SINGULAR_BOUND:  # the cheap bound failed: the SVD decides, as check_jacobian does
+            check_jacobian(jac[:3], self.max_condition)
+            status = self._period(k, 1, *args)
+        if status == pk.WEIGHTS_RAN_AWAY:
+            wnorm = self.buf[pk.P_WEIGHT_NORM]
+            raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
+        if status == pk.STATE_RAN_AWAY:  # guard names the quantity; where it finds none, the period goes on
+            guard(q, dq, self.x, self.x_d, self._view("f_x"))
+            self._advance(self.buf, self.ix, net.flat, self.rates)
+        return self.tau
+
+    def log(self, done: int) -> dict[str, FloatArray]:
+        """The logged rows of the first ``done`` periods, by name (as ClosedLoop's log)."""
+        out = {}
+        for slot, name in enumerate(_ROW_COLUMNS, start=pk.C_X_D):
+            start, stop = int(self.ix[slot]), int(self.ix[slot + 1])
+            block = self.rows[:done, start:stop]
+            out[name] = block[:, 0].copy() if name == "weight_norm" else np.ascontiguousarray(block)
+        return out
+
+    def learned_log(self, done: int) -> dict[str, FloatArray]:
+        """The learned D̂_x, Ĉ_x (done, 3, 3) and Ĝ_x (done, 3) of the first ``done`` periods."""
+        mats = self.mats[:done]
+        return {"Dx_hat": mats[:, :9].reshape(done, 3, 3), "Cx_hat": mats[:, 9:18].reshape(done, 3, 3),
+                "Gx_hat": np.ascontiguousarray(mats[:, 18:])}
