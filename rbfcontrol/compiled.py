@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from . import native
 from .errors import UnknownNameError
 
 ENV_MODE, ENV_DIR = "RBFCONTROL_KERNELS", "RBFCONTROL_KERNEL_DIR"
@@ -92,6 +93,7 @@ def source_key() -> str:
             info = origin.stat()
             digest.update(stamp.read_bytes() if stamp.is_file() else f"{info.st_size} {info.st_mtime_ns}".encode())
     digest.update(f"{np.__version__} {sys.version} {sys.platform} {platform.machine()}".encode())
+    digest.update(native.stamp())  # the C++ built beside the kernels
     return digest.hexdigest()[:16]
 
 
@@ -119,6 +121,16 @@ def kernel(signature: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]
 def export_name(func: Callable[..., Any]) -> str:
     """The library's name of a kernel: ``control_kernels__gaussian_activations``."""
     return f"{func.__module__.removeprefix('rbfcontrol.').replace('.', '_')}__{func.__name__}"
+
+
+def native_library(name: str) -> Path | None:
+    """The C++ library ``name`` (:mod:`rbfcontrol.native`) built beside this process's kernels' library, or
+    None (``jit`` mode, or it was not built)."""
+    library = _state()[1]
+    if library is None or library.__file__ is None:
+        return None
+    path = Path(library.__file__).with_name(f"{name}.so")
+    return path if path.is_file() else None
 
 
 def using_library() -> bool:
@@ -196,6 +208,9 @@ def _build(folder: Path) -> Path | None:
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
         print(f"rbfcontrol: kernels compiled in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+        if (plant_log := native.failure_log(folder)) is not None:
+            print(f"rbfcontrol: the compiled plant could not be built ({plant_log}); the plant steps through "
+                  f"Pinocchio's Python API", file=sys.stderr)
         return _find(folder)
 
 
@@ -285,7 +300,9 @@ def _build_library(out: Path) -> None:
     library.output_dir = str(out)
     for name, signature, dispatcher in _BUILT:
         library.export(name, signature)(dispatcher.py_func)
+    started = native.start_build(out)  # the C++ compiler on the other core, while numba compiles
     library.compile()
+    native.finish_build(started, out)
     if source_key() == key:  # not edited while it compiled: the parent installs it under this key only
         (out / "key").write_text(key, encoding="utf-8")
 

@@ -62,8 +62,8 @@ def _assert_same(fused: LoopRun, general: LoopRun, loosen: float = 1.0, tail: in
     for key, theirs in general.matrices.items():
         theirs = theirs[:len(theirs) - tail]
         scale = max(float(np.nanmax(np.abs(theirs), initial=0.0)), 1.0)
-        np.testing.assert_allclose(fused.matrices[key][:len(theirs)], theirs, rtol=0.0, atol=loosen * RELATIVE_TOL * scale,
-                                   err_msg=key)
+        np.testing.assert_allclose(fused.matrices[key][:len(theirs)], theirs, rtol=0.0,
+                                   atol=loosen * RELATIVE_TOL * scale, err_msg=key)
     assert [t for t, _ in fused.snapshots] == [t for t, _ in general.snapshots]
     for (_, mine), (_, theirs) in zip(fused.snapshots[:-1] if tail else fused.snapshots,
                                       general.snapshots[:-1] if tail else general.snapshots, strict=True):

@@ -30,7 +30,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "rbfcontrol"
 #: The folders in data-flow order: each may import the ones before it (docs/architecture.md, top to bottom).
 ORDER = ("model", "control", "sim", "scenario", "sweep", "viewer", "app")
 #: Modules at the bottom, importable by every folder.
-BOTTOM = ("errors", "validate", "units", "files", "_version", "compiled")
+BOTTOM = ("errors", "validate", "units", "files", "_version", "compiled", "native")
 #: Optional dependencies and the folders whose modules may import them.
 OPTIONAL = {"matplotlib": ("app", "sweep"), "meshcat": ("viewer",), "dask": ("sweep",), "distributed": ("sweep",),
             "optuna": ("sweep",), "pyarrow": ("sweep",)}

@@ -189,6 +189,7 @@ class ClosedLoop:
             joint = robot.model.frames[fid].parentJoint
             self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
+            getattr(self.plant, "model_changed", lambda: None)()  # a plant that copied the model reads it again
         # one call: the kinematics, the frame's placement (data.oMf) and its J
         jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
         x = self._tip.copy()  # data.oMf[fid].translation, as computeFrameJacobian just updated it

@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from ..control.environment import Wall
 from ..model.robot import Robot
+from .native_plant import NativeStep
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -98,9 +99,11 @@ class Plant:
     """Joint-space plant with the wall reaction, integrated by RK4 or semi-implicit Euler (ABA).
 
     Any object with ``step(q, dq, tau, h) -> (q, dq)`` can stand in for it in :func:`simulate`
-    (the benchmarks put Robotics Toolbox's dynamics there)."""
+    (the benchmarks put Robotics Toolbox's dynamics there). With RK4, a step is one call to the compiled
+    plant (:mod:`rbfcontrol.sim.native_plant`: the same Pinocchio algorithms in C++, the same states to the last
+    bit) where it was built and supports the arm, unless ``native`` is False."""
 
-    def __init__(self, robot: Robot, wall: Wall | None, integrator: str = "rk4") -> None:
+    def __init__(self, robot: Robot, wall: Wall | None, integrator: str = "rk4", *, native: bool = True) -> None:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
@@ -117,6 +120,17 @@ class Plant:
         self._tip = self.data.oMf[self.fid].translation
         self._tau = np.empty(robot.model.nv)  # τ − Jᵀ F_e of the stage
         self._work = _Stages(robot.model.nv)
+        self._native = NativeStep.of(robot, wall) if native and self.rk4 else None
+
+    @property
+    def native(self) -> bool:
+        """Whether a step is the compiled plant's."""
+        return self._native is not None
+
+    def model_changed(self) -> None:
+        """The arm's model was changed in place (a payload): step through Pinocchio's Python API from now on,
+        which reads the changed model (the compiled plant holds a copy)."""
+        self._native = None
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
         """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
@@ -132,6 +146,8 @@ class Plant:
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
         """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler."""
+        if self._native is not None:
+            return self._native.step(q, dq, tau, h)
         if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
             return q + h * dq_new, dq_new

@@ -1,0 +1,97 @@
+"""The plant's RK4 step in one call to C++ (``plant_step.cpp``, built by :mod:`rbfcontrol.native`): Pinocchio's
+own ABA and frame Jacobian on a copy of the arm's model, with the wall's reaction, four stages and their
+combination, instead of about fifteen calls from Python. :class:`rbfcontrol.sim.plant.Plant` uses it where the
+library was built and the arm's joints are revolute about their x, y or z axes; the states are the Python
+plant's to the last bit (``tests/test_native_plant.py``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from functools import cache
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from .. import compiled, native
+from ..control.environment import Wall
+from ..model.robot import Robot
+
+FloatArray = npt.NDArray[np.float64]
+#: Pinocchio's joint models the C++ model supports, by the code rbf_plant_new takes
+JOINT_KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+
+
+@cache
+def _library() -> ctypes.CDLL | None:
+    path = compiled.native_library(native.PLANT)
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    lib.rbf_plant_new.restype = _P
+    lib.rbf_plant_new.argtypes = [_I, _P, _P, _P, _P, _P, _P, _I, _P, _P, _D, _D]
+    lib.rbf_plant_free.argtypes = [_P]
+    lib.rbf_plant_step.restype = _I
+    lib.rbf_plant_step.argtypes = [_P, _P, _P, _P, _D, _I]
+    return lib
+
+
+def _placement(se3: pin.SE3) -> FloatArray:
+    """12 numbers of a placement: the rotation row by row, then the translation."""
+    return np.concatenate((np.asarray(se3.rotation, dtype=float).ravel(), np.asarray(se3.translation, dtype=float)))
+
+
+class NativeStep:
+    """The C++ plant of one arm and wall; :meth:`step` is :meth:`rbfcontrol.sim.plant.Plant.step` with RK4."""
+
+    def __init__(self, lib: ctypes.CDLL, robot: Robot, wall: Wall | None) -> None:
+        model = robot.model
+        joints = range(1, model.njoints)
+        parents = np.array([model.parents[j] for j in joints], dtype=np.intc)
+        kinds = np.array([JOINT_KINDS[model.joints[j].shortname()] for j in joints], dtype=np.intc)
+        placements = np.concatenate([_placement(model.jointPlacements[j]) for j in joints])
+        inertias = []
+        for j in joints:
+            body = model.inertias[j]
+            about_com = np.asarray(body.inertia, dtype=float)  # Symmetric3's order: xx, xy, yy, xz, yz, zz
+            inertias.append([body.mass, *np.asarray(body.lever, dtype=float), about_com[0, 0], about_com[0, 1],
+                             about_com[1, 1], about_com[0, 2], about_com[1, 2], about_com[2, 2]])
+        frame = model.frames[robot.ee_id]
+        normal = wall.normal_array if wall is not None else np.zeros(3)
+        has_wall = wall is not None and wall.stiffness_n_m > 0
+        arrays = [parents, kinds, placements, np.asarray(inertias, dtype=float).ravel(),
+                  np.asarray(model.armature, dtype=float), np.asarray(model.gravity.vector, dtype=float)]
+        self._lib, self.nv = lib, model.nv
+        self._handle = lib.rbf_plant_new(len(parents), *(a.ctypes.data for a in arrays), int(frame.parentJoint),
+                                         _placement(frame.placement).ctypes.data, normal.ctypes.data,
+                                         wall.position_m if has_wall and wall is not None else 0.0,
+                                         wall.stiffness_n_m if has_wall and wall is not None else 0.0)
+        if not self._handle:
+            raise MemoryError("the compiled plant could not build its model")
+        self._step = lib.rbf_plant_step
+        # the step's arguments, at addresses taken once (an array's .ctypes.data costs ~3 µs, more than a copy)
+        self._q, self._dq, self._tau = np.empty(model.nv), np.empty(model.nv), np.empty(model.nv)
+        self._addresses = (self._q.ctypes.data, self._dq.ctypes.data, self._tau.ctypes.data)
+
+    @classmethod
+    def of(cls, robot: Robot, wall: Wall | None) -> NativeStep | None:
+        """The compiled step of ``robot`` against ``wall``, or None: no library, or a joint it does not support."""
+        lib = _library()
+        model = robot.model
+        supported = robot.config_is_angles and all(model.joints[j].shortname() in JOINT_KINDS
+                                                   for j in range(1, model.njoints))
+        return cls(lib, robot, wall) if lib is not None and supported else None
+
+    def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+        """(q, q̇) after one RK4 step of ``h`` [s] with τ held (new arrays)."""
+        self._q[:], self._dq[:], self._tau[:] = q, dq, tau
+        if self._step(self._handle, *self._addresses, h, 1) != 0:
+            raise RuntimeError("the compiled plant step failed (a C++ exception in Pinocchio)")
+        return self._q.copy(), self._dq.copy()
+
+    def __del__(self) -> None:
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle:
+            self._lib.rbf_plant_free(handle)

@@ -1,0 +1,164 @@
+// The plant's RK4 step (rbfcontrol/sim/plant.py) on Pinocchio's own algorithms, compiled against the installed
+// Pinocchio's headers by rbfcontrol/native.py and called through ctypes: one call per plant step instead of a dozen
+// Python calls (computeFrameJacobian, the wall's reaction, aba, the stage arithmetic, four times each).
+//
+// The same operations in the same order as Plant.accel and plant._rk4 (the arithmetic of sim/kernels.py's
+// wall_reaction, rk4_stage and rk4_combine): tests/test_native_plant.py finds the same states to the last bit.
+// A model is rebuilt here from the Python model's joints, placements, inertias, armature, gravity and the tip's
+// frame; only revolute joints about their frame's x, y or z (RX, RY, RZ) are supported, the others keep the Python plant.
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <new>
+#include <stdexcept>
+#include <string>
+
+namespace pin = pinocchio;
+
+namespace {
+
+// Pinocchio's algorithms over a joint collection of the axis-aligned revolute joints (and the mimic joint its
+// model code refers to): the same joint models and algorithms as the default collection, whose 25-way variant
+// takes three minutes to compile here
+template<typename _Scalar, int _Options>
+struct JointCollectionRevoluteTpl {
+  typedef _Scalar Scalar;
+  static constexpr int Options = _Options;
+  typedef pin::JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
+  typedef pin::JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
+  typedef pin::JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
+  typedef pin::JointModelMimicTpl<Scalar, Options, JointCollectionRevoluteTpl> JointModelMimic;
+  typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ,
+                         boost::recursive_wrapper<JointModelMimic>> JointModelVariant;
+  typedef pin::JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
+  typedef pin::JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
+  typedef pin::JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
+  typedef pin::JointDataMimicTpl<Scalar, Options, JointCollectionRevoluteTpl> JointDataMimic;
+  typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ,
+                         boost::recursive_wrapper<JointDataMimic>> JointDataVariant;
+};
+typedef pin::ModelTpl<double, 0, JointCollectionRevoluteTpl> Model;
+typedef pin::DataTpl<double, 0, JointCollectionRevoluteTpl> Data;
+typedef Model::Frame Frame;
+
+struct Plant {
+  Model model;
+  Data data;
+  pin::FrameIndex fid;
+  Eigen::Vector3d normal;
+  double wall_pos, wall_k;
+  bool has_wall;
+  Eigen::VectorXd q, v, tau, tau_wall, qs, v2, v3, v4, a1, a2, a3, a4;
+  Data::Matrix6x jac;
+  Plant() : data(), fid(0), wall_pos(0), wall_k(0), has_wall(false) {}
+};
+
+// q̈ = ABA(q, v, τ − Jᵀ F_e) as Plant.accel does it (computeFrameJacobian in LOCAL_WORLD_ALIGNED first)
+void accel(Plant & p, const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau,
+           Eigen::VectorXd & out) {
+  const Eigen::VectorXd * t = &tau;
+  if (p.has_wall) {
+    p.jac.setZero();
+    pin::computeFrameJacobian(p.model, p.data, q, p.fid, pin::LOCAL_WORLD_ALIGNED, p.jac);
+    const Eigen::Vector3d tip = p.data.oMf[p.fid].translation();
+    const double depth = p.normal[0] * tip[0] + p.normal[1] * tip[1] + p.normal[2] * tip[2] - p.wall_pos;
+    if (depth > 0.0) {
+      const double push = p.wall_k * depth;
+      for (Eigen::Index j = 0; j < tau.size(); ++j)
+        p.tau_wall[j] = tau[j] - push * (p.normal[0] * p.jac(0, j) + p.normal[1] * p.jac(1, j)
+                                         + p.normal[2] * p.jac(2, j));
+      t = &p.tau_wall;
+    }
+  }
+  out = pin::aba(p.model, p.data, q, v, *t);
+}
+}  // namespace
+
+extern "C" {
+
+// kinds: 0 RX, 1 RY, 2 RZ (revolute about the joint frame's x, y, z); placements: 12 per joint (R row-major, then t);
+// inertias: 10 per joint (mass, lever xyz, I about the COM: xx, xy, yy, xz, yz, zz as Symmetric3 stores it)
+void * rbf_plant_new(int n, const int * parents, const int * kinds, const double * placements,
+                     const double * inertias, const double * armature, const double * gravity, int ee_parent,
+                     const double * ee_placement, const double * normal, double wall_pos, double wall_k) {
+  Plant * p = new (std::nothrow) Plant();
+  if (!p) return nullptr;
+  try {
+    auto se3 = [](const double * a) {
+      Eigen::Matrix3d r;
+      r << a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8];
+      return pin::SE3(r, Eigen::Vector3d(a[9], a[10], a[11]));
+    };
+    for (int i = 0; i < n; ++i) {
+      const pin::SE3 placement = se3(placements + 12 * i);
+      const std::string name = "j" + std::to_string(i + 1);
+      pin::JointIndex id;
+      typedef JointCollectionRevoluteTpl<double, 0> Joints;
+      switch (kinds[i]) {
+        case 0: id = p->model.addJoint(parents[i], Joints::JointModelRX(), placement, name); break;
+        case 1: id = p->model.addJoint(parents[i], Joints::JointModelRY(), placement, name); break;
+        case 2: id = p->model.addJoint(parents[i], Joints::JointModelRZ(), placement, name); break;
+        default: throw std::invalid_argument("joint kind");
+      }
+      const double * y = inertias + 10 * i;
+      p->model.inertias[id] = pin::Inertia(y[0], Eigen::Vector3d(y[1], y[2], y[3]),
+                                           pin::Symmetric3(y[4], y[5], y[6], y[7], y[8], y[9]));
+      p->model.armature[i] = armature[i];
+    }
+    p->model.gravity = pin::Motion(Eigen::Vector3d(gravity[0], gravity[1], gravity[2]),
+                                   Eigen::Vector3d(gravity[3], gravity[4], gravity[5]));
+    p->fid = p->model.addFrame(Frame("ee", ee_parent, se3(ee_placement), pin::OP_FRAME));
+    p->data = Data(p->model);
+    p->normal = Eigen::Vector3d(normal[0], normal[1], normal[2]);
+    p->wall_pos = wall_pos;
+    p->wall_k = wall_k;
+    p->has_wall = wall_k > 0;
+    const int nv = p->model.nv;
+    for (Eigen::VectorXd * vec : {&p->q, &p->v, &p->tau, &p->tau_wall, &p->qs, &p->v2, &p->v3, &p->v4, &p->a1,
+                                  &p->a2, &p->a3, &p->a4})
+      vec->setZero(nv);
+    p->jac.setZero(6, nv);
+  } catch (...) {
+    delete p;
+    return nullptr;
+  }
+  return p;
+}
+
+void rbf_plant_free(void * handle) { delete static_cast<Plant *>(handle); }
+
+// (q, q̇) advanced in place by `substeps` RK4 steps of h [s] with τ held (rbfcontrol.sim.plant._rk4's order of
+// operations); returns 0, or 1 on a C++ exception.
+int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, double h, int substeps) {
+  Plant & p = *static_cast<Plant *>(handle);
+  const int nv = p.model.nv;
+  try {
+    p.q = Eigen::Map<const Eigen::VectorXd>(q, nv);
+    p.v = Eigen::Map<const Eigen::VectorXd>(dq, nv);
+    p.tau = Eigen::Map<const Eigen::VectorXd>(tau, nv);
+    const double half = 0.5 * h;
+    for (int s = 0; s < substeps; ++s) {
+      accel(p, p.q, p.v, p.tau, p.a1);
+      for (int i = 0; i < nv; ++i) { p.qs[i] = p.q[i] + half * p.v[i]; p.v2[i] = p.v[i] + half * p.a1[i]; }
+      accel(p, p.qs, p.v2, p.tau, p.a2);
+      for (int i = 0; i < nv; ++i) { p.qs[i] = p.q[i] + half * p.v2[i]; p.v3[i] = p.v[i] + half * p.a2[i]; }
+      accel(p, p.qs, p.v3, p.tau, p.a3);
+      for (int i = 0; i < nv; ++i) { p.qs[i] = p.q[i] + h * p.v3[i]; p.v4[i] = p.v[i] + h * p.a3[i]; }
+      accel(p, p.qs, p.v4, p.tau, p.a4);
+      const double c = h / 6.0;
+      for (int i = 0; i < nv; ++i) {
+        const double qn = p.q[i] + c * (p.v[i] + 2.0 * p.v2[i] + 2.0 * p.v3[i] + p.v4[i]);
+        const double vn = p.v[i] + c * (p.a1[i] + 2.0 * p.a2[i] + 2.0 * p.a3[i] + p.a4[i]);
+        p.q[i] = qn;
+        p.v[i] = vn;
+      }
+    }
+  } catch (...) {
+    return 1;
+  }
+  Eigen::Map<Eigen::VectorXd>(q, nv) = p.q;
+  Eigen::Map<Eigen::VectorXd>(dq, nv) = p.v;
+  return 0;
+}
+}

@@ -1,0 +1,94 @@
+"""The compiled plant (rbfcontrol/sim/native_plant.py, sim/plant_step.cpp) against the plant on Pinocchio's
+Python API as the second implementation: the same RK4 steps, against the wall and in free space, to the last bit
+on the paper's arm and the UR5, and to 1e-13 of the rates on the Panda (measured: up to 2.9e-15 rad/s, in 9 of
+10 states, with the wall and without it, so in ABA itself; the joints, placements and inertias are copied
+exactly, and the cause was not found); the same paper run to the last bit; a payload (which changes the model in
+place) hands the plant back to Python; an arm or a build it does not support keeps the Python plant."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rbfcontrol import native
+from rbfcontrol.control.environment import Wall
+from rbfcontrol.scenario.build import build, make_robot
+from rbfcontrol.scenario.overrides import apply_overrides
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.sim import native_plant
+from rbfcontrol.sim.plant import Plant
+
+pytestmark = pytest.mark.skipif(native_plant._library() is None, reason="the compiled plant was not built here")
+STATES = 200
+BIT_EXACT = ("paper", "ur5-wall")
+RATE_RTOL = 1e-13  # [-] of the largest rate, elsewhere
+
+
+@pytest.mark.parametrize("name", ["paper", "ur5-wall", "panda-wall"])
+@pytest.mark.parametrize("with_wall", [True, False])
+def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wall: bool) -> None:
+    scenario = Scenario.load(name)
+    robot = make_robot(scenario)
+    wall = scenario.wall if with_wall else None
+    compiled, python = Plant(robot, wall), Plant(make_robot(scenario), wall, native=False)
+    assert compiled.native and not python.native
+    rng = np.random.default_rng(7)
+    parts = build(apply_overrides(scenario, {"simulation.duration": 0.01}))
+    q_path = parts.plan.q_path_rad
+    touching = 0
+    for s in range(STATES):  # states near the planned path (half of them pressing into the wall) and far from it
+        q = q_path[rng.integers(len(q_path))] + rng.normal(0.0, 0.02 if s % 2 else 0.5, robot.n)
+        dq, tau = rng.normal(0.0, 1.0, robot.n), rng.normal(0.0, 20.0, robot.n)
+        h = float(rng.choice([1e-3, 2.5e-4]))
+        mine, theirs = compiled.step(q, dq, tau, h), python.step(q, dq, tau, h)
+        if name in BIT_EXACT:
+            assert np.array_equal(mine[0], theirs[0]) and np.array_equal(mine[1], theirs[1]), (s, mine, theirs)
+        else:
+            scale = max(1.0, float(np.abs(theirs[1]).max()))
+            np.testing.assert_allclose(mine[0], theirs[0], rtol=0.0, atol=RATE_RTOL * scale)
+            np.testing.assert_allclose(mine[1], theirs[1], rtol=0.0, atol=RATE_RTOL * scale)
+        if wall is not None:
+            touching += wall.penetration_m(robot.position(q)) > 0
+    assert wall is None or 10 < touching < STATES  # both sides of the wall were stepped
+
+
+def test_the_paper_run_is_the_same_bits_with_either_plant() -> None:
+    scenario = apply_overrides(Scenario.load("paper"), {"simulation.duration": 2.0})
+    runs = []
+    for use_native in (True, False):
+        parts = build(scenario)
+        parts.plant = Plant(parts.robot, scenario.wall, native=use_native)
+        assert parts.plant.native == use_native
+        runs.append(parts.loop().run())
+    for key, theirs in runs[1].log.items():
+        assert np.array_equal(runs[0].log[key], theirs, equal_nan=True), key
+
+
+def test_a_payload_hands_the_plant_back_to_pinocchios_python_api_at_its_time() -> None:
+    scenario = apply_overrides(Scenario.load("fault-payload"), {"simulation.duration": 5.5})
+    runs, plants = [], []
+    for use_native in (True, False):
+        parts = build(scenario)
+        parts.plant = Plant(parts.robot, scenario.wall, native=use_native)
+        plants.append(parts.plant)
+        runs.append(parts.loop().run())
+    assert scenario.payload is not None and scenario.payload.time_s < 5.5
+    assert not plants[0].native  # since the payload's time
+    for key, theirs in runs[1].log.items():
+        assert np.array_equal(runs[0].log[key], theirs, equal_nan=True), key
+
+
+def test_an_arm_with_a_joint_it_does_not_support_keeps_the_python_plant(monkeypatch: pytest.MonkeyPatch) -> None:
+    robot = make_robot(Scenario.load("paper"))
+    monkeypatch.setattr(native_plant, "JOINT_KINDS", {"JointModelRX": 0, "JointModelRY": 1})  # the paper's are RZ
+    assert not Plant(robot, Wall(normal=(1.0, 0.0, 0.0), position_m=1.0, stiffness_n_m=800.0)).native
+
+
+def test_without_a_cpp_compiler_the_build_leaves_a_log_naming_it(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CXX", str(tmp_path / "no-such-c++"))
+    assert native.start_build(tmp_path) == []
+    log = native.failure_log(tmp_path)
+    assert log is not None and "no C++ compiler" in log.read_text(encoding="utf-8")
