@@ -54,7 +54,7 @@ KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "mo
                   "sim.batch_kernels", "sim.batch_truth", "sim.period_kernels")
 #: The package's modules the kernel modules import from (numba compiles the constants they take from them into
 #: the library, so their source is part of its key too; a test checks the list against the imports).
-KERNEL_IMPORTS = ("model.robot", "sim.guards", "sim.heldout", "sim.period_layout")
+KERNEL_IMPORTS = ("model.robot", "sim.guards", "sim.heldout", "sim.native_call", "sim.period_layout")
 LIBRARY = "_rbfcontrol_kernels"
 BUILD_TIMEOUT_S = 900.0  # [s] a 2-core machine builds the library in about a minute
 _PACKAGE = Path(__file__).resolve().parent

@@ -190,8 +190,9 @@ def _warm_start_loop(tmp_path: Path, initial: str) -> tuple[Parts, LoopRun]:
     parts = build(scenario)
     loop = parts.loop()
     loop.control(0)  # the first control step: learned and true matrices at the start state, before any update
-    assert np.array_equal(loop.log["q"][0], loop.q)  # row 0 is the start state
-    return parts, loop.finish(1, None, 0.0)  # the true matrices of step 0, as the run would log them
+    run = loop.finish(1, None, 0.0)  # the true matrices of step 0, as the run would log them
+    assert np.array_equal(run.log["q"][0], loop.q)  # row 0 is the start state
+    return parts, run
 
 
 def _offline_matrices_at(networks: RBFNetworks, q: np.ndarray, dq: np.ndarray) -> dict[str, np.ndarray]:

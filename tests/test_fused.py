@@ -1,6 +1,8 @@
 """The fused period (rbfcontrol/sim/fused.py) against the general path, one Python call per step, as the
-second implementation: the same log, learned matrices, stops and messages, on the scenarios that take it; and
-every option the fused kernel does not implement takes the general path.
+second implementation: the same log, learned matrices, snapshots, progress calls, stops and messages, on the
+scenarios that take it, both with the compiled plant (whole stretches of periods in one compiled call) and
+with the plant on Pinocchio's Python API (one fused call a period); and every option the fused kernel does not
+implement takes the general path.
 
 The two paths differ by rounding only: ẋ = J q̇ and τ = Jᵀ F_x are NumPy's matrix products (BLAS, with fused
 multiply-adds) on the general path and plain sums in the kernel. Measured over the paper's 10 s: 4.4e-16 m in x,
@@ -18,7 +20,10 @@ import pytest
 from rbfcontrol.scenario.build import build
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
-from rbfcontrol.sim.loop import LoopRun
+from rbfcontrol.sim.fused import stretch_end
+from rbfcontrol.sim.loop import PROGRESS_EVERY, LoopRun
+from rbfcontrol.sim.native_plant import _library
+from rbfcontrol.sim.plant import Plant
 
 DURATION_S = 1.0
 POSITION_TOL_M = 1e-12  # x_c, x_d, x [m], and q [rad]
@@ -32,13 +37,24 @@ def _scenario(name: str, overrides: dict[str, Any] | None = None, duration_s: fl
     return apply_overrides(Scenario.load(name), {"simulation.duration": duration_s, **(overrides or {})})
 
 
-def _both(scenario: Scenario, controller: str | None = None) -> tuple[LoopRun, LoopRun]:
+#: the fused path on the compiled plant (stretches of periods in one call) where it was built, and on the plant
+#: of Pinocchio's Python API (a fused call a period)
+PLANTS = ["compiled", "python"] if _library() is not None else ["python"]
+
+
+def _both(scenario: Scenario, plant: str = "python", controller: str | None = None) -> tuple[LoopRun, LoopRun]:
     parts = build(scenario, controller)
+    if plant == "python":
+        parts.plant = Plant(parts.robot, scenario.wall, native=False)
     fused = parts.loop(fused=True)
     assert fused._fused is not None, "this scenario should take the fused path"
     general = build(scenario, controller).loop(fused=False)
     assert general._fused is None
-    return fused.run(snapshot_period_s=0.25), general.run(snapshot_period_s=0.25)
+    calls: dict[str, list[int]] = {"fused": [], "general": []}
+    runs = [loop.run(snapshot_period_s=0.25, progress=lambda done, total, out=calls[name]: out.append(done))
+            for name, loop in (("fused", fused), ("general", general))]
+    assert calls["fused"] == calls["general"]
+    return runs[0], runs[1]
 
 
 def _assert_same(fused: LoopRun, general: LoopRun, loosen: float = 1.0, tail: int = 0) -> None:
@@ -71,9 +87,10 @@ def _assert_same(fused: LoopRun, general: LoopRun, loosen: float = 1.0, tail: in
                                    atol=loosen * RELATIVE_TOL * max(np.abs(theirs).max(), 1.0))
 
 
+@pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("name", ["paper", "paper-tuned", "paper-learned"])
-def test_the_fused_period_logs_what_the_general_path_logs(name: str) -> None:
-    fused, general = _both(_scenario(name))
+def test_the_fused_period_logs_what_the_general_path_logs(name: str, plant: str) -> None:
+    fused, general = _both(_scenario(name), plant)
     assert fused.stopped is None
     assert not np.any(np.isnan(fused.log["weight_norm"])) and fused.log["weight_norm"][-1] > 0.0  # it learned
     assert np.any(fused.log["F_e"][:, 0] > 0.0)  # and touched the wall
@@ -86,26 +103,31 @@ def test_the_fused_period_logs_what_the_general_path_logs(name: str) -> None:
 DIVERGING_LOOSEN, DIVERGING_TAIL = 1000.0, 10
 
 
-def test_a_run_whose_weights_run_away_stops_at_the_same_step_with_the_same_message() -> None:
+@pytest.mark.parametrize("plant", PLANTS)
+def test_a_run_whose_weights_run_away_stops_at_the_same_step_with_the_same_message(plant: str) -> None:
     scenario = _scenario("paper", {"controller.gamma": 4000.0, "controller.lambda": 8.0}, duration_s=2.0)
-    fused, general = _both(scenario)
+    fused, general = _both(scenario, plant)
     assert general.stopped is not None and 0 < general.steps_done < 2000
     _assert_same(fused, general, loosen=DIVERGING_LOOSEN, tail=DIVERGING_TAIL)
 
 
-def test_a_run_that_leaves_the_tracking_bounds_stops_alike() -> None:
+@pytest.mark.parametrize("plant", PLANTS)
+def test_a_run_that_leaves_the_tracking_bounds_stops_alike(plant: str) -> None:
     scenario = _scenario("paper", {"controller.k_s": 1e4}, duration_s=2.0)
-    fused, general = _both(scenario)
+    fused, general = _both(scenario, plant)
     assert general.stopped is not None
     _assert_same(fused, general, loosen=DIVERGING_LOOSEN, tail=DIVERGING_TAIL)
 
 
-def test_the_conditioning_guard_decides_as_on_the_general_path() -> None:
+@pytest.mark.parametrize("plant", PLANTS)
+def test_the_conditioning_guard_decides_as_on_the_general_path(plant: str) -> None:
     """A limit on cond(J) that the cheap bound exceeds at some steps: the SVD decides there, on both paths (the
     run stops where cond(J) itself exceeds it, at the same step, with the same message)."""
     runs = []
     for fused in (True, False):
         parts = build(_scenario("paper"))
+        if plant == "python":
+            parts.plant = Plant(parts.robot, parts.scenario.wall, native=False)
         q = parts.plan.q_path_rad
         conds = [np.linalg.cond(parts.robot.jacobian_unchecked(qi)) for qi in q[:: max(1, len(q) // 50)]]
         parts.robot.max_condition = float(np.percentile(conds, 50))  # passed at the start, exceeded later
@@ -146,3 +168,17 @@ def test_the_observer_sees_the_same_states_on_both_paths() -> None:
         for a, b in zip(mine[1:], theirs[1:], strict=True):
             np.testing.assert_allclose(a, b, rtol=0.0, atol=FORCE_TOL_N)
     assert len({id(x) for _, _, x, _, _ in seen[True]}) == 20  # each call its own arrays, not the buffer's views
+
+
+@pytest.mark.parametrize(("steps", "snapshot_every"), [(1, 0), (10_000, 0), (10_000, 250), (1_234, 7), (401, 200)])
+def test_the_stretches_end_after_each_progress_period_and_before_each_snapshot(steps: int,
+                                                                            snapshot_every: int) -> None:
+    """Against the loop it stands for: progress after period k with k ≡ 0 (mod PROGRESS_EVERY), a snapshot
+    before period k with k ≡ 0 (mod snapshot_every)."""
+    ends, k = [], 0
+    while k < steps:
+        k = stretch_end(k, steps, PROGRESS_EVERY, snapshot_every)
+        ends.append(k)
+    wanted = sorted({steps} | {k + 1 for k in range(0, steps, PROGRESS_EVERY)}
+                    | ({k for k in range(snapshot_every, steps, snapshot_every)} if snapshot_every else set()))
+    assert ends == wanted

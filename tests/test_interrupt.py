@@ -240,6 +240,8 @@ def test_keyboard_interrupt_in_the_loop_on_the_command_line_writes_the_log(
         return real_step(self, q, dq, tau, h)
 
     monkeypatch.setattr(simulation.Plant, "step", step)
+    # every plant step through Plant.step (stretches of the compiled loop call the compiled plant themselves)
+    monkeypatch.setattr(simulation.Plant, "compiled_step", property(lambda self: None))
     out = tmp_path / "out"
     status = main(["simulate", "--duration", "2", "--out", str(out), "--no-figures", "--no-viewer", "--quiet"])
     _, stderr = capsys.readouterr()
@@ -290,7 +292,8 @@ sys.exit(main(sys.argv[1:]))
 
 def test_ctrl_c_landing_inside_a_plant_step_still_stops_the_run_cleanly(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    env = dict(os.environ, WATCH_MIN_K=str(MIN_STEP))
+    # numba's kernels: no compiled plant, so the steps run through Plant.accel, where the signal is sent
+    env = dict(os.environ, WATCH_MIN_K=str(MIN_STEP), RBFCONTROL_KERNELS="jit")
     proc = subprocess.run([sys.executable, "-c", INJECT, *_command(out)[3:]], capture_output=True, text=True,
                           env=env, timeout=CHILD_TIMEOUT_S)
     assert "Traceback" not in proc.stderr, proc.stderr

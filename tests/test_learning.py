@@ -52,7 +52,9 @@ def _paper_tuned(tmp_path: Path, extra: str) -> Scenario:
 
 @pytest.mark.parametrize("extra", ['law = "composite"\ncomposite = 0.0', 'law = "rls"\nrls_gain = 0.0'])
 def test_a_new_law_with_its_own_gain_at_zero_is_eq_23_bit_for_bit(tmp_path: Path, extra: str) -> None:
-    plain = simulate(Scenario.load("paper-tuned").with_overrides(duration_s=SHORT_S))
+    # eq. (23) alone on the general path, one Python call per step, as the laws run (the fused period rounds
+    # J q̇ and Jᵀ F_x differently: tests/test_fused.py)
+    plain = build(Scenario.load("paper-tuned").with_overrides(duration_s=SHORT_S)).loop(fused=False).run()
     variant = simulate(_paper_tuned(tmp_path, extra))
     for key in ("x", "F_x", "tau", "err_Dx", "err_Gx"):
         np.testing.assert_array_equal(variant.log[key], plain.log[key], err_msg=key)

@@ -24,6 +24,7 @@ from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from . import period_layout as pk
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
+from .native_plant import NativeStep
 from .plant import ForceSensor, Payload
 
 FloatArray = npt.NDArray[np.float64]
@@ -61,6 +62,14 @@ class LoopParts(Protocol):
     ref_a: FloatArray
 
 
+def stretch_end(k: int, steps: int, progress_every: int, snapshot_every: int) -> int:
+    """The end of the stretch of periods from ``k`` that :meth:`FusedPeriod.periods` runs in one call: before the
+    next period after which the loop reports progress (k ≡ 0 mod ``progress_every``) is done, before the next
+    weight snapshot (at k ≡ 0 mod ``snapshot_every``, 0: none), at the end."""
+    end = min(steps, k + 1 + (-k) % progress_every)
+    return min(end, k + snapshot_every - k % snapshot_every) if snapshot_every else end
+
+
 def applies(loop: LoopParts) -> bool:
     """Whether ``loop`` can take the fused path (module docstring)."""
     ctrl = loop.ctrl
@@ -77,9 +86,9 @@ class FusedPeriod:
     def __init__(self, loop: LoopParts) -> None:
         ctrl = loop.ctrl
         assert isinstance(ctrl, RBFAdaptiveController)
-        from .period_kernels import period_advance, rbf_period  # loaded with the first loop, not the package
+        from .period_kernels import period_advance, rbf_period, rbf_periods  # with the first loop, not the package
 
-        self._period, self._advance = rbf_period, period_advance
+        self._period, self._advance, self._periods = rbf_period, period_advance, rbf_periods
         net, g, a, n = ctrl.networks, ctrl.gains, ctrl.adaptation, loop.robot.n
         sizes = {"phi": 4, "gam": 2, "normal": 3, "eps": 6, "eps_next": 6, "tau": n, "phi_q": net.d.layer.size,
                  "phi_z": net.c_size, "z": 2 * n, "phi_cq": net.c.layer.size}
@@ -126,6 +135,24 @@ class FusedPeriod:
         self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
         self.ref = np.ascontiguousarray(np.hstack((loop.ref_x, loop.ref_v, loop.ref_a)))
         self.max_condition = loop.robot.max_condition
+        self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
+
+    def periods(self, k0: int, k1: int, q: FloatArray, dq: FloatArray, plant: NativeStep, h: float,
+                substeps: int) -> int:
+        """Periods k0 .. k1 − 1 whole in one compiled call, the compiled plant's steps included (``q``, ``dq``
+        updated in place): returns k1, or the period where one stopped, nothing of it advanced (the caller runs
+        it again through :meth:`control`, which says why). Raises RuntimeError if the compiled plant failed."""
+        plant.kinematics(q, self.jac_f, self.tip_c)
+        net, (d_hat, c_hat, g_hat) = self.net, self.learned
+        layer_q, layer_c = net.d.layer, net.c.layer
+        step_fn, kinematics_fn, handle = plant.addresses
+        k = self._periods(k0, k1, step_fn, kinematics_fn, handle, h, substeps, self.buf, self.ix, q, dq,
+                          self.jac_f, self.tip_c, self.ref, layer_q.centres, layer_q.neg_half_inv_b2,
+                          layer_c.centres, layer_c.neg_half_inv_b2, net.flat, self.rates, d_hat, c_hat, g_hat,
+                          self.rows, self.mats, self.c_form, self.log_true)
+        if self.buf[pk.P_STATUS] == pk.PLANT_FAILED:
+            raise RuntimeError(f"the compiled plant failed at t = {k * self.buf[pk.P_DT]:.3f} s (a C++ exception)")
+        return int(k)
 
     def _view(self, name: str) -> FloatArray:
         slot = _VECTOR_SLOTS.index(name)

@@ -36,7 +36,7 @@ from ..control.posture import PostureTask
 from ..errors import SingularityError
 from ..model.operational import check_jacobian
 from ..model.robot import Robot
-from .fused import FusedPeriod
+from .fused import FusedPeriod, stretch_end
 from .fused import applies as fused_applies
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, PlantLike, add_payload
@@ -259,23 +259,35 @@ class ClosedLoop:
         snapshot_every = max(1, round(snapshot_period_s / dt)) if snapshot_period_s and flat is not None else 0
         snapshots: list[tuple[float, FloatArray]] = []
         control, advance = self.control, self.advance
+        # whole stretches of periods in one compiled call: the fused period on the compiled plant, no observer
+        native = getattr(self.plant, "compiled_step", None) if self._fused is not None and observer is None else None
         stopped: str | None = None
         k = 0
         with InterruptFlag() as interrupt:
             loop_start = time.perf_counter()
             try:
-                for k in range(steps):
+                while k < steps:
                     if interrupt.raised:
                         raise KeyboardInterrupt
                     if snapshot_every and k % snapshot_every == 0:
                         snapshots.append((k * dt, flat.copy()))  # type: ignore[union-attr]
+                    if native is not None and self._fused is not None:
+                        end = stretch_end(k, steps, PROGRESS_EVERY, snapshot_every)
+                        reached = self._fused.periods(k, end, self.q, self.dq, native, self.h, self.substeps)
+                        if reached == end:
+                            k = end - 1  # as below: progress after period k; an interrupt there stops at t_k
+                            if progress is not None and k % PROGRESS_EVERY == 0:
+                                progress(k, steps)
+                            k = end
+                            continue
+                        k = reached  # that period once more on its own: it says why it stopped, or goes on
                     tau = control(k)
                     if observer is not None and k % observer_every == 0:  # the state at t_k, before the step
                         observer(k * dt, self.q, self.x.copy(), self.x_d.copy(), self.f_e.copy())
                     advance(tau)
                     if progress is not None and k % PROGRESS_EVERY == 0:
                         progress(k, steps)
-                k = steps
+                    k += 1
             except (SingularityError, Diverged) as err:
                 stopped = f"stopped at t = {k * dt:.3f} s: {err}"
             except KeyboardInterrupt:

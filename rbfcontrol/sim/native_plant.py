@@ -35,6 +35,8 @@ def _library() -> ctypes.CDLL | None:
     lib.rbf_plant_free.argtypes = [_P]
     lib.rbf_plant_step.restype = _I
     lib.rbf_plant_step.argtypes = [_P, _P, _P, _P, _D, _I]
+    lib.rbf_plant_kinematics.restype = _I
+    lib.rbf_plant_kinematics.argtypes = [_P, _P, _P, _P]
     return lib
 
 
@@ -71,6 +73,9 @@ class NativeStep:
         if not self._handle:
             raise MemoryError("the compiled plant could not build its model")
         self._step = lib.rbf_plant_step
+        #: what a compiled kernel needs to call the step and the kinematics itself (sim/native_call.py)
+        self.addresses = (ctypes.cast(lib.rbf_plant_step, _P).value or 0,
+                          ctypes.cast(lib.rbf_plant_kinematics, _P).value or 0, int(self._handle))
         # the step's arguments, at addresses taken once (an array's .ctypes.data costs ~3 µs, more than a copy)
         self._q, self._dq, self._tau = np.empty(model.nv), np.empty(model.nv), np.empty(model.nv)
         self._addresses = (self._q.ctypes.data, self._dq.ctypes.data, self._tau.ctypes.data)
@@ -90,6 +95,13 @@ class NativeStep:
         if self._step(self._handle, *self._addresses, h, 1) != 0:
             raise RuntimeError("the compiled plant step failed (a C++ exception in Pinocchio)")
         return self._q.copy(), self._dq.copy()
+
+    def kinematics(self, q: FloatArray, jac: FloatArray, tip: FloatArray) -> None:
+        """The tip's J into ``jac`` (6×n, Fortran order) and its position [m] into ``tip`` at q [rad]."""
+        assert jac.flags.f_contiguous and jac.shape == (6, self.nv) and tip.flags.c_contiguous and tip.size == 3
+        self._q[:] = q
+        if self._lib.rbf_plant_kinematics(self._handle, self._q.ctypes.data, jac.ctypes.data, tip.ctypes.data):
+            raise RuntimeError("the compiled plant's kinematics failed (a C++ exception in Pinocchio)")
 
     def __del__(self) -> None:
         handle, self._handle = getattr(self, "_handle", None), None

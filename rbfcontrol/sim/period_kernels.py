@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import math
 
-from ..compiled import kernel
+from ..compiled import kernel, using_library
 from ..control.kernels import impedance_advance, impedance_outputs, rbf_control_step
 from ..model.kernels import condition_bound
 from . import period_layout as at
 from .kernels import state_ok
+
+if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
+    from .native_call import call_kinematics, call_step
 
 
 @kernel("void(f8[::1], i8[::1], f8[::1], f8[::1])")
@@ -113,3 +116,30 @@ def rbf_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz
         return at.STATE_RAN_AWAY
     period_advance(buf, ix, flat, rates)
     return at.OK
+
+
+@kernel("i8(i8, i8, i8, i8, i8, f8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], f8[:, :], f8[:, :], "
+        "f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], f8[:, ::1], f8[:, ::1], i8, i8)")
+def rbf_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz,
+                nbz, flat, rates, d_hat, c_hat, g_hat, rows, mats, c_form, log_true):
+    """Periods k0 .. k1 − 1 whole, plant included: :func:`rbf_period`, then ``substeps`` RK4 steps of ``h`` [s]
+    and the tip's J and position at the new state, both by the compiled plant ``plant`` through its functions'
+    addresses (``plant_step.cpp``: rbf_plant_step, rbf_plant_kinematics). ``q``, ``q̇``, ``jac`` (6×n,
+    column-major) and ``tip`` are updated in place, and must hold the state at k0 and its J and tip.
+
+    Returns k1, or the period k where one stopped, its status in ``buf[P_STATUS]`` (:func:`rbf_period`'s, with
+    nothing of period k advanced; or PLANT_FAILED, with period k's control half done)."""
+    o_tau = ix[at.S_TAU]
+    tau = buf[o_tau:o_tau + q.shape[0]]
+    for k in range(k0, k1):
+        status = rbf_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
+                            rows, mats, c_form, log_true)
+        if status != at.OK:
+            buf[at.P_STATUS] = status
+            return k
+        if (call_step(step_fn, plant, q, dq, tau, h, substeps) != 0
+                or call_kinematics(kinematics_fn, plant, q, jac, tip) != 0):
+            buf[at.P_STATUS] = at.PLANT_FAILED
+            return k
+    buf[at.P_STATUS] = at.OK
+    return k1

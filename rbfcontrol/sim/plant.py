@@ -127,6 +127,12 @@ class Plant:
         """Whether a step is the compiled plant's."""
         return self._native is not None
 
+    @property
+    def compiled_step(self) -> NativeStep | None:
+        """The compiled plant, which a compiled loop calls itself (:meth:`rbfcontrol.sim.fused.FusedPeriod.periods`),
+        or None."""
+        return self._native
+
     def model_changed(self) -> None:
         """The arm's model was changed in place (a payload): step through Pinocchio's Python API from now on,
         which reads the changed model (the compiled plant holds a copy)."""

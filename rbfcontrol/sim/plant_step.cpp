@@ -49,7 +49,7 @@ struct Plant {
   Eigen::Vector3d normal;
   double wall_pos, wall_k;
   bool has_wall;
-  Eigen::VectorXd q, v, tau, tau_wall, qs, v2, v3, v4, a1, a2, a3, a4;
+  Eigen::VectorXd q, v, tau, tau_wall, qs, v2, v3, v4, a1, a2, a3, a4, qk;
   Data::Matrix6x jac;
   Plant() : data(), fid(0), wall_pos(0), wall_k(0), has_wall(false) {}
 };
@@ -116,7 +116,7 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
     p->has_wall = wall_k > 0;
     const int nv = p->model.nv;
     for (Eigen::VectorXd * vec : {&p->q, &p->v, &p->tau, &p->tau_wall, &p->qs, &p->v2, &p->v3, &p->v4, &p->a1,
-                                  &p->a2, &p->a3, &p->a4})
+                                  &p->a2, &p->a3, &p->a4, &p->qk})
       vec->setZero(nv);
     p->jac.setZero(6, nv);
   } catch (...) {
@@ -159,6 +159,24 @@ int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, d
   }
   Eigen::Map<Eigen::VectorXd>(q, nv) = p.q;
   Eigen::Map<Eigen::VectorXd>(dq, nv) = p.v;
+  return 0;
+}
+
+// The tip's J (6×n, column-major, LOCAL_WORLD_ALIGNED) and position [m] at q, as pin.computeFrameJacobian gives
+// them (the loop's measurement after a step); returns 0, or 1 on a C++ exception.
+int rbf_plant_kinematics(void * handle, const double * q, double * jac, double * tip) {
+  Plant & p = *static_cast<Plant *>(handle);
+  const int nv = p.model.nv;
+  try {
+    p.qk = Eigen::Map<const Eigen::VectorXd>(q, nv);
+    p.jac.setZero();
+    pin::computeFrameJacobian(p.model, p.data, p.qk, p.fid, pin::LOCAL_WORLD_ALIGNED, p.jac);
+    Eigen::Map<Eigen::MatrixXd>(jac, 6, nv) = p.jac;
+    Eigen::Map<Eigen::Vector3d> tip_out(tip);
+    tip_out = p.data.oMf[p.fid].translation();
+  } catch (...) {
+    return 1;
+  }
   return 0;
 }
 }

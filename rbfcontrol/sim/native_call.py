@@ -1,0 +1,52 @@
+"""Calls from a compiled kernel into the compiled plant (``plant_step.cpp``) through the addresses of its C
+functions, passed to the kernel as integers at run time (numba's ctypes support bakes an address into the code,
+which a library compiled ahead of time for another process cannot use). Imported only where numba compiles
+(the library's builder, ``jit`` mode): the library itself holds the lowered calls."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+_F8P = ir.DoubleType().as_pointer()
+_VOIDP = ir.IntType(8).as_pointer()
+
+
+def _data(context: Any, builder: Any, array_type: Any, value: Any) -> Any:
+    return context.make_array(array_type)(context, builder, value=value).data
+
+
+@intrinsic
+def call_step(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, tau: Any, h: Any, substeps: Any) -> Any:
+    """``rbf_plant_step(handle, q, dq, tau, h, substeps)`` at the address ``fn``: its status (0 = done)."""
+    sig = types.int32(fn, handle, q, dq, tau, h, substeps)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fn_v, handle_v, q_v, dq_v, tau_v, h_v, substeps_v = args
+        fnty = ir.FunctionType(ir.IntType(32), [_VOIDP, _F8P, _F8P, _F8P, ir.DoubleType(), ir.IntType(32)])
+        a = signature.args
+        return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
+                            [builder.inttoptr(handle_v, _VOIDP), _data(context, builder, a[2], q_v),
+                             _data(context, builder, a[3], dq_v), _data(context, builder, a[4], tau_v), h_v,
+                             builder.trunc(substeps_v, ir.IntType(32))])
+
+    return sig, codegen
+
+
+@intrinsic
+def call_kinematics(typingctx: Any, fn: Any, handle: Any, q: Any, jac: Any, tip: Any) -> Any:
+    """``rbf_plant_kinematics(handle, q, jac, tip)`` at the address ``fn``: its status (0 = done)."""
+    sig = types.int32(fn, handle, q, jac, tip)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fn_v, handle_v, q_v, jac_v, tip_v = args
+        fnty = ir.FunctionType(ir.IntType(32), [_VOIDP, _F8P, _F8P, _F8P])
+        a = signature.args
+        return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
+                            [builder.inttoptr(handle_v, _VOIDP), _data(context, builder, a[2], q_v),
+                             _data(context, builder, a[3], jac_v), _data(context, builder, a[4], tip_v)])
+
+    return sig, codegen
