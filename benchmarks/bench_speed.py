@@ -7,10 +7,12 @@ absolute times across runs):
    figures and viewer page against the same scenario as a plain NumPy + Pinocchio script
    (benchmarks/plain_loop.py), median of 5 with peak memory; and the import of the simulator against
    `import numpy, pinocchio`;
-1. latency of one control period's halves, after a warm-up, with perf_counter_ns: `control` (measure x, J,
-   F_e; impedance model; control law; τ = Jᵀ F_x; log row) and `advance` (RK4 plant on ABA, impedance
-   state, adaptive weights); p50 / p95 / p99 in µs, for pd, rbf and exact. The rbf row without the
-   true-matrix logging is the controller proper;
+1. latency of one control period's halves, one Python call each, after a warm-up, with perf_counter_ns:
+   `control` (measure x, J, F_e; impedance model; control law; τ = Jᵀ F_x; log row) and `advance` (RK4 plant on
+   ABA, impedance state, adaptive weights); p50 / p95 / p99 in µs, for pd, rbf and exact. The rbf row without
+   the true-matrix logging is the controller proper; then the paper's loop as it runs (stretches of periods in
+   one compiled call, rbfcontrol/sim/fused.py): the time per period within each stretch between two progress
+   calls, p50 / p99;
 2. the real-time factor of the whole 10 s paper scenario (`simulate`, planning included), best of 3, and of
    its loop alone (`loop_seconds`: the control periods, without planning and the pass after the run), for
    the paper's 3 joints, the UR5's 6 (`ur5-wall`) and the Panda's 7 (`panda-wall`); and one run's phases
@@ -43,6 +45,7 @@ from common import RESULTS, header, save_json, table
 from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
+from rbfcontrol.sim.loop import PROGRESS_EVERY
 
 WARMUP_STEPS = 500
 NODE_COUNTS = (10, 20, 40, 80, 160, 320)
@@ -67,6 +70,16 @@ def halves(scenario: Scenario, kind: str, log_true: bool) -> tuple[np.ndarray, n
         t2 = clock()
         ctl[k], adv[k] = t1 - t0, t2 - t1
     return ctl[WARMUP_STEPS:], adv[WARMUP_STEPS:]
+
+
+def stretch_periods(scenario: Scenario) -> tuple[np.ndarray, bool]:
+    """µs per period within each stretch of PROGRESS_EVERY periods of one run (between two progress calls), and
+    whether the run took the stretches (the fused period on the compiled plant)."""
+    loop = build(scenario, "rbf").loop()
+    stretches = loop._fused is not None and getattr(loop.plant, "compiled_step", None) is not None
+    stamps: list[float] = []
+    loop.run(progress=lambda done, total: stamps.append(time.perf_counter()))
+    return np.diff(np.array(stamps[:-1])) / PROGRESS_EVERY * 1e6, stretches  # the last call is the run's end
 
 
 def stepping_seconds(scenario: Scenario, plant: object | None) -> tuple[float, int]:
@@ -117,6 +130,11 @@ def main() -> int:
         payload[f"latency {label}"] = {"control_us": c, "advance_us": a, "period_us": total}
         lat_rows.append((label, *c, *a, total[0], total[2]))
         print(f"{label:<44s} control p50 {c[0]:.1f} µs, p99 {c[2]:.1f} µs; advance p50 {a[0]:.1f} µs", flush=True)
+    stretch_us, stretched = stretch_periods(paper)
+    stretch = (float(np.percentile(stretch_us, 50)), float(np.percentile(stretch_us, 99)), len(stretch_us))
+    payload["stretches rbf (paper)"] = {"period_us_p50": stretch[0], "period_us_p99": stretch[1],
+                                        "stretches": stretch[2], "compiled": stretched}
+    print(f"rbf (paper) as it runs: {stretch[0]:.1f} µs a period (p50), p99 {stretch[1]:.1f} µs", flush=True)
 
     # 2. real-time factor of the whole paper scenario
     rtf_rows = []
@@ -200,7 +218,17 @@ def main() -> int:
     text += ("\n`control` = measure (FK, J), contact force, impedance model, control law, τ = Jᵀ F_x, the log row "
              "(`exact` also Pinocchio's true D_x, C_x, G_x, which its law needs; for the others the learned-vs-true "
              "log's are computed after the run, section 2c, and \"no true-matrix logging\" skips that too); "
-             "`advance` = RK4 plant (4 × ABA with the wall's reaction), impedance state, adaptive weights.\n\n")
+             "`advance` = RK4 plant (4 × ABA with the wall's reaction), impedance state, adaptive weights. The rbf "
+             "rows take the fused period (rbfcontrol/sim/fused.py: the control half in one compiled call, the "
+             "impedance state and the weights with it) and, where it was built, the compiled plant "
+             "(rbfcontrol/sim/native_plant.py: Pinocchio's ABA in C++, one call a step); pd and exact the general "
+             "path, one Python call per step of each.\n\n")
+    how = ("in stretches of periods, each one compiled call with the plant's steps (the fused period on the "
+           "compiled plant)" if stretch_us.size and stretched else "one fused call a period (no compiled plant)")
+    text += (f"The paper's rbf loop as `simulate` runs it, {how}: {stretch[0]:.1f} µs a period at the median and "
+             f"{stretch[1]:.1f} µs at p99, over the {stretch[2]} stretches of {PROGRESS_EVERY} periods between two "
+             "progress calls of one 10 s run (a period inside a stretch cannot be timed from Python; these are "
+             "each stretch's mean).\n\n")
     text += "## 2. Whole paper scenario (10 s at 1 kHz, RK4, planning included), best of 3\n\n"
     text += table(("scenario", "simulated [s]", "best wall [s]", "median wall [s]", "real-time factor"), rtf_rows)
     text += "\nThe loop alone (`loop_seconds`: the control periods, best of 3), against the number of joints:\n\n"
