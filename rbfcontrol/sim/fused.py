@@ -4,9 +4,14 @@
 :class:`~rbfcontrol.control.controllers.RBFAdaptiveController` with eq. (23) alone (no prediction law, no
 σ-modification, dead zone or projection), without a payload, a posture task, a sensor model or a controller that
 needs the true matrices in the loop: the paper's scenario and the sweeps over its gains. Any of those takes
-the general path, one Python call per step. Both run the same kernels in the same order, so both give the same
-log (``tests/test_fused.py`` checks every logged array, and that each excluded feature takes the general path).
-The plant (Pinocchio's ABA, from Python) is the same object on both paths.
+the general path, one Python call per step. Both run the same kernels in the same order and give the same log
+to rounding (J q̇ and Jᵀ F_x are BLAS products on the general path, plain sums here: 4.4e-16 m in x over the
+paper's 10 s; ``tests/test_fused.py`` checks every logged array, and that each excluded option takes the
+general path).
+
+With the compiled plant (:mod:`.native_plant`) and no observer, :meth:`FusedPeriod.periods` runs whole
+stretches of periods, the plant's steps included, in one compiled call (:func:`stretch_end` says where a stretch
+ends); otherwise :meth:`FusedPeriod.control` runs one period's control half and the loop steps the plant.
 """
 
 from __future__ import annotations
@@ -29,9 +34,10 @@ from .plant import ForceSensor, Payload
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: the logged vectors of a row in :data:`.period_kernels` column order, and their widths (n: joints)
+#: the vectors of the buffer ``buf``, in the order of :mod:`.period_layout`'s S_* slots (sizes in __init__)
 _VECTOR_SLOTS = ("phi", "gam", "normal", "eps", "eps_next", "x", "dx", "f_true", "x_d", "dx_d", "ddx_d", "f_x", "r",
                  "tau", "phi_q", "phi_z", "z", "phi_cq")
+#: the logged quantities of a row of ``rows``, in the order of the C_* slots (3 columns each, n for joints)
 _ROW_COLUMNS = ("x_d", "x", "F_e", "F_e_measured", "F_x", "q", "dq", "tau", "weight_norm")
 
 
