@@ -9,7 +9,7 @@ same numba compiler makes both, from the same source: the loop's logs are the sa
 
 ``$RBFCONTROL_KERNELS`` chooses:
 
-- ``aot`` (the default): the library, built by the first process that needs it (about a minute, once for
+- ``aot`` (the default): the library, built by the first process that needs it (one to three minutes, once for
   each change of the kernels' source, numba, NumPy or Python), in ``$RBFCONTROL_KERNEL_DIR``, else
   ``$XDG_CACHE_HOME/rbfcontrol/kernels``, else ``~/.cache/rbfcontrol/kernels``. Where it cannot be built (no C
   compiler, a folder that cannot be written) the process says so in one line and uses ``jit``; the
@@ -56,7 +56,7 @@ KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "mo
 #: the library, so their source is part of its key too; a test checks the list against the imports).
 KERNEL_IMPORTS = ("model.robot", "sim.guards", "sim.heldout", "sim.native_call", "sim.period_layout")
 LIBRARY = "_rbfcontrol_kernels"
-BUILD_TIMEOUT_S = 900.0  # [s] a 2-core machine builds the library in about a minute
+BUILD_TIMEOUT_S = 900.0  # [s] a 2-core machine builds the library and the C++ plant in 1-3 minutes
 _PACKAGE = Path(__file__).resolve().parent
 _BUILDING = "build"  # the mode of the builder's own process (python -m rbfcontrol.compiled FOLDER)
 _BUILT: list[tuple[str, str, Any]] = []  # (export name, signature, numba dispatcher) in the builder
@@ -181,7 +181,8 @@ def _build(folder: Path) -> Path | None:
         found = _find(folder)
         if found is not None or failed.exists():
             return found
-        print(f"rbfcontrol: compiling the kernels, once for this version (about a minute), into {folder}/",
+        print(f"rbfcontrol: compiling the kernels and the plant, once for this version (one to three minutes), "
+              f"into {folder}/",
               file=sys.stderr, flush=True)
         start = time.perf_counter()
         scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=folder.parent))

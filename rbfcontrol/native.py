@@ -1,15 +1,16 @@
 """C++ built against the installed Pinocchio's headers: the plant's RK4 step (``sim/plant_step.cpp``).
 
 Built by the same builder as the kernels' library (:mod:`rbfcontrol.compiled`), beside it in its folder and in
-parallel with it (the two take about a minute each on a 2-core machine), and covered by its key: this
+parallel with it (each takes one to three minutes on a 2-core machine), and covered by its key: this
 module's and the C++ source, and the Pinocchio and Eigen headers it compiles against (their version files).
 Pinocchio's headers and the Boost headers come with the ``pin`` wheel (its ``cmeel.prefix``), Eigen's with
 ``cmeel-eigen``. Where there is no C++ compiler, or no headers, or the compiler fails, the library is not
 built, its log stays in the folder and the plant stays on Pinocchio's Python API
 (:class:`rbfcontrol.sim.plant.Plant`); the process that built it says so in one line.
 
-The C++ is compiled without ``-march=native`` and without ``-ffast-math``: no fused multiply-add that the
-installed Pinocchio does not do, so the compiled step gives the Python plant's states to the last bit.
+The C++ is compiled with ``-ffp-contract=off`` (clang contracts ``a + b * c`` by default on some targets),
+without ``-march=native`` or ``-ffast-math``: no fused multiply-add that the installed Pinocchio does not do,
+so the compiled step gives the Python plant's states to the last bit.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ _PACKAGE = Path(__file__).resolve().parent
 #: Pinocchio 4's compile definitions (its CMake package's INTERFACE_COMPILE_DEFINITIONS)
 DEFINES = ("BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30", "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
            "BOOST_FUSION_INVOKE_MAX_ARITY=12", "NDEBUG")
-FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-w")
+FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-w", "-ffp-contract=off")
 
 
 def prefix() -> Path | None:

@@ -48,7 +48,10 @@ def _both(scenario: Scenario, plant: str = "python", controller: str | None = No
         parts.plant = Plant(parts.robot, scenario.wall, native=False)
     fused = parts.loop(fused=True)
     assert fused._fused is not None, "this scenario should take the fused path"
-    general = build(scenario, controller).loop(fused=False)
+    general_parts = build(scenario, controller)
+    if plant == "python":  # the general path as before the fused one: Pinocchio's Python API throughout
+        general_parts.plant = Plant(general_parts.robot, scenario.wall, native=False)
+    general = general_parts.loop(fused=False)
     assert general._fused is None
     calls: dict[str, list[int]] = {"fused": [], "general": []}
     runs = [loop.run(snapshot_period_s=0.25, progress=lambda done, total, out=calls[name]: out.append(done))
@@ -88,9 +91,10 @@ def _assert_same(fused: LoopRun, general: LoopRun, loosen: float = 1.0, tail: in
 
 
 @pytest.mark.parametrize("plant", PLANTS)
-@pytest.mark.parametrize("name", ["paper", "paper-tuned", "paper-learned"])
-def test_the_fused_period_logs_what_the_general_path_logs(name: str, plant: str) -> None:
-    fused, general = _both(_scenario(name), plant)
+@pytest.mark.parametrize(("name", "overrides"), [("paper", {}), ("paper-tuned", {}), ("paper-learned", {}),
+                                                 ("paper", {"simulation.substeps": 4})])
+def test_the_fused_period_logs_what_the_general_path_logs(name: str, overrides: dict[str, Any], plant: str) -> None:
+    fused, general = _both(_scenario(name, overrides), plant)
     assert fused.stopped is None
     assert not np.any(np.isnan(fused.log["weight_norm"])) and fused.log["weight_norm"][-1] > 0.0  # it learned
     assert np.any(fused.log["F_e"][:, 0] > 0.0)  # and touched the wall

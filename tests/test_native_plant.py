@@ -1,9 +1,8 @@
 """The compiled plant (rbfcontrol/sim/native_plant.py, sim/plant_step.cpp) against the plant on Pinocchio's
-Python API as the second implementation: the same RK4 steps, against the wall and in free space, to the last bit
-on the paper's arm and the UR5, and to 1e-13 of the rates on the Panda (measured: up to 2.9e-15 rad/s, in 9 of
-10 states, with the wall and without it, so in ABA itself; the joints, placements and inertias are copied
-exactly, and the cause was not found); the same paper run to the last bit; a payload (which changes the model in
-place) hands the plant back to Python; an arm or a build it does not support keeps the Python plant."""
+Python API as the second implementation: the same RK4 steps to the last bit, against the wall and in free
+space, on the paper's arm, the UR5 and the Panda; the same paper run bit for bit; a payload (which changes the
+model in place) hands the plant back to Python, in the loop or outside it; an arm, a subclass or a build it does
+not support keeps the Python plant."""
 
 from __future__ import annotations
 
@@ -18,12 +17,10 @@ from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.sim import native_plant
-from rbfcontrol.sim.plant import Plant
+from rbfcontrol.sim.plant import Plant, add_payload
 
 pytestmark = pytest.mark.skipif(native_plant._library() is None, reason="the compiled plant was not built here")
 STATES = 200
-BIT_EXACT = ("paper", "ur5-wall")
-RATE_RTOL = 1e-13  # [-] of the largest rate, elsewhere
 
 
 @pytest.mark.parametrize("name", ["paper", "ur5-wall", "panda-wall"])
@@ -43,12 +40,7 @@ def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wa
         dq, tau = rng.normal(0.0, 1.0, robot.n), rng.normal(0.0, 20.0, robot.n)
         h = float(rng.choice([1e-3, 2.5e-4]))
         mine, theirs = compiled.step(q, dq, tau, h), python.step(q, dq, tau, h)
-        if name in BIT_EXACT:
-            assert np.array_equal(mine[0], theirs[0]) and np.array_equal(mine[1], theirs[1]), (s, mine, theirs)
-        else:
-            scale = max(1.0, float(np.abs(theirs[1]).max()))
-            np.testing.assert_allclose(mine[0], theirs[0], rtol=0.0, atol=RATE_RTOL * scale)
-            np.testing.assert_allclose(mine[1], theirs[1], rtol=0.0, atol=RATE_RTOL * scale)
+        assert np.array_equal(mine[0], theirs[0]) and np.array_equal(mine[1], theirs[1]), (s, mine, theirs)
         if wall is not None:
             touching += wall.penetration_m(robot.position(q)) > 0
     assert wall is None or 10 < touching < STATES  # both sides of the wall were stepped
@@ -72,12 +64,40 @@ def test_a_payload_hands_the_plant_back_to_pinocchios_python_api_at_its_time() -
     for use_native in (True, False):
         parts = build(scenario)
         parts.plant = Plant(parts.robot, scenario.wall, native=use_native)
+        assert parts.plant.native == use_native  # before the payload
         plants.append(parts.plant)
         runs.append(parts.loop().run())
     assert scenario.payload is not None and scenario.payload.time_s < 5.5
     assert not plants[0].native  # since the payload's time
     for key, theirs in runs[1].log.items():
         assert np.array_equal(runs[0].log[key], theirs, equal_nan=True), key
+
+
+def test_a_payload_added_outside_the_loop_reaches_the_next_step() -> None:
+    scenario = Scenario.load("paper")
+    robot, twin = make_robot(scenario), make_robot(scenario)
+    compiled, python = Plant(robot, scenario.wall), Plant(twin, scenario.wall, native=False)
+    q, dq, tau = np.array([0.3, 0.8, -0.6]), np.array([0.2, -0.1, 0.4]), np.array([5.0, -3.0, 1.0])
+    assert compiled.native
+    for arm in (robot, twin):
+        add_payload(arm, 0.5, np.zeros(3))
+    mine, theirs = compiled.step(q, dq, tau, 1e-3), python.step(q, dq, tau, 1e-3)
+    assert not compiled.native
+    assert np.array_equal(mine[1], theirs[1])
+    before = Plant(make_robot(scenario), scenario.wall, native=False).step(q, dq, tau, 1e-3)
+    assert np.abs(mine[1] - before[1]).max() > 1e-3  # [rad/s] the payload moved the step
+
+
+class _Damped(Plant):
+    """A plant with a joint damping of its own, on top of Plant.accel."""
+
+    def accel(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return super().accel(q, dq, tau - 2.0 * dq)
+
+
+def test_a_subclass_that_overrides_the_dynamics_keeps_them() -> None:
+    robot = make_robot(Scenario.load("paper"))
+    assert not _Damped(robot, None).native and _Damped(robot, None).compiled_step is None
 
 
 def test_an_arm_with_a_joint_it_does_not_support_keeps_the_python_plant(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -140,7 +140,7 @@ class FusedPeriod:
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
         self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
         self.ref = np.ascontiguousarray(np.hstack((loop.ref_x, loop.ref_v, loop.ref_a)))
-        self.max_condition = loop.robot.max_condition
+        self.robot = loop.robot
         self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
 
     def periods(self, k0: int, k1: int, q: FloatArray, dq: FloatArray, plant: NativeStep, h: float,
@@ -149,6 +149,7 @@ class FusedPeriod:
         updated in place): returns k1, or the period where one stopped, nothing of it advanced (the caller runs
         it again through :meth:`control`, which says why). Raises RuntimeError if the compiled plant failed."""
         plant.kinematics(q, self.jac_f, self.tip_c)
+        self.buf[pk.P_MAX_COND] = self.robot.max_condition  # at each stretch (the general path: each period)
         net, (d_hat, c_hat, g_hat) = self.net, self.learned
         layer_q, layer_c = net.d.layer, net.c.layer
         step_fn, kinematics_fn, handle = plant.addresses
@@ -171,12 +172,13 @@ class FusedPeriod:
                                        _LWA)
         net, (d_hat, c_hat, g_hat) = self.net, self.learned
         layer_q, layer_c = net.d.layer, net.c.layer
+        self.buf[pk.P_MAX_COND] = self.robot.max_condition  # read at each period, as the general path does
         args = (self.buf, self.ix, q, dq, jac, self.tip, self.ref, layer_q.centres, layer_q.neg_half_inv_b2,
                 layer_c.centres, layer_c.neg_half_inv_b2, net.flat, self.rates, d_hat, c_hat, g_hat, self.rows,
                 self.mats, self.c_form, self.log_true)
         status = self._period(k, 0, *args)
         if status == pk.SINGULAR_BOUND:  # the cheap bound failed: the SVD decides, as check_jacobian does
-            check_jacobian(jac[:3], self.max_condition)
+            check_jacobian(jac[:3], self.robot.max_condition)
             status = self._period(k, 1, *args)
         if status == pk.WEIGHTS_RAN_AWAY:
             wnorm = self.buf[pk.P_WEIGHT_NORM]

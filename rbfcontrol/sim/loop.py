@@ -189,7 +189,6 @@ class ClosedLoop:
             joint = robot.model.frames[fid].parentJoint
             self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
-            getattr(self.plant, "model_changed", lambda: None)()  # a plant that copied the model reads it again
         # one call: the kinematics, the frame's placement (data.oMf) and its J
         jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
         x = self._tip.copy()  # data.oMf[fid].translation, as computeFrameJacobian just updated it
@@ -260,7 +259,8 @@ class ClosedLoop:
         snapshots: list[tuple[float, FloatArray]] = []
         control, advance = self.control, self.advance
         # whole stretches of periods in one compiled call: the fused period on the compiled plant, no observer
-        native = getattr(self.plant, "compiled_step", None) if self._fused is not None and observer is None else None
+        native = (getattr(self.plant, "compiled_step", None) if self._fused is not None and observer is None
+                  and getattr(self.plant, "robot", None) is self.robot else None)  # it measures on its own model
         stopped: str | None = None
         k = 0
         with InterruptFlag() as interrupt:

@@ -8,6 +8,7 @@ plant's to the last bit (``tests/test_native_plant.py``).
 from __future__ import annotations
 
 import ctypes
+import sys
 from functools import cache
 
 import numpy as np
@@ -29,7 +30,12 @@ def _library() -> ctypes.CDLL | None:
     path = compiled.native_library(native.PLANT)
     if path is None:
         return None
-    lib = ctypes.CDLL(str(path))
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError as err:  # a damaged file, a C++ runtime that does not match
+        print(f"rbfcontrol: the compiled plant {path} cannot be loaded ({err}); the plant steps through "
+              f"Pinocchio's Python API", file=sys.stderr)
+        return None
     lib.rbf_plant_new.restype = _P
     lib.rbf_plant_new.argtypes = [_I, _P, _P, _P, _P, _P, _P, _I, _P, _P, _D, _D]
     lib.rbf_plant_free.argtypes = [_P]
@@ -63,11 +69,14 @@ class NativeStep:
         frame = model.frames[robot.ee_id]
         normal = wall.normal_array if wall is not None else np.zeros(3)
         has_wall = wall is not None and wall.stiffness_n_m > 0
+        # kept in locals until rbf_plant_new has copied them (an address does not keep its array alive)
         arrays = [parents, kinds, placements, np.asarray(inertias, dtype=float).ravel(),
-                  np.asarray(model.armature, dtype=float), np.asarray(model.gravity.vector, dtype=float)]
+                  np.asarray(model.armature, dtype=float), np.asarray(model.gravity.vector, dtype=float),
+                  _placement(frame.placement), np.ascontiguousarray(normal, dtype=float)]
         self._lib, self.nv = lib, model.nv
-        self._handle = lib.rbf_plant_new(len(parents), *(a.ctypes.data for a in arrays), int(frame.parentJoint),
-                                         _placement(frame.placement).ctypes.data, normal.ctypes.data,
+        *model_arrays, tip_placement, normal = arrays
+        self._handle = lib.rbf_plant_new(len(parents), *(a.ctypes.data for a in model_arrays), int(frame.parentJoint),
+                                         tip_placement.ctypes.data, normal.ctypes.data,
                                          wall.position_m if has_wall and wall is not None else 0.0,
                                          wall.stiffness_n_m if has_wall and wall is not None else 0.0)
         if not self._handle:

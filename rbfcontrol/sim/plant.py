@@ -120,23 +120,25 @@ class Plant:
         self._tip = self.data.oMf[self.fid].translation
         self._tau = np.empty(robot.model.nv)  # τ − Jᵀ F_e of the stage
         self._work = _Stages(robot.model.nv)
-        self._native = NativeStep.of(robot, wall) if native and self.rk4 else None
+        # the compiled step is this class's accel and RK4 (a subclass that overrides them keeps its own), on a copy
+        # of the model as it is now (robot.model_revision says when it changes in place: a payload)
+        own = type(self).accel is Plant.accel and type(self).step is Plant.step
+        self.robot, self._revision = robot, robot.model_revision
+        self._native = NativeStep.of(robot, wall) if native and self.rk4 and own else None
 
     @property
     def native(self) -> bool:
-        """Whether a step is the compiled plant's."""
+        """Whether a step is the compiled plant's (not after an in-place change of the model: the compiled plant
+        holds a copy, Pinocchio's Python API reads the changed model)."""
+        if self._native is not None and self.robot.model_revision != self._revision:
+            self._native = None
         return self._native is not None
 
     @property
     def compiled_step(self) -> NativeStep | None:
         """The compiled plant, which a compiled loop calls itself (:meth:`rbfcontrol.sim.fused.FusedPeriod.periods`),
         or None."""
-        return self._native
-
-    def model_changed(self) -> None:
-        """The arm's model was changed in place (a payload): step through Pinocchio's Python API from now on,
-        which reads the changed model (the compiled plant holds a copy)."""
-        self._native = None
+        return self._native if self.native else None
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
         """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
@@ -152,7 +154,7 @@ class Plant:
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
         """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler."""
-        if self._native is not None:
+        if self._native is not None and self.native:
             return self._native.step(q, dq, tau, h)
         if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
@@ -213,8 +215,10 @@ class ForceSensor:
 
 def add_payload(robot: Robot, mass_kg: float, offset_m: FloatArray) -> None:
     """Attach a point mass [kg] at ``offset_m`` [m] in the end-effector frame to the body that carries it
-    (the plant's model is changed in place: from now on D, C, G and ABA include it)."""
+    (the plant's model is changed in place: from now on D, C, G and ABA include it, and a compiled plant, which
+    holds a copy of the model, hands its steps back to Pinocchio's Python API)."""
     frame = robot.model.frames[robot.ee_id]
     lever = frame.placement.act(np.asarray(offset_m, dtype=float))
     joint = frame.parentJoint
     robot.model.inertias[joint] = robot.model.inertias[joint] + pin.Inertia(mass_kg, lever, np.zeros((3, 3)))
+    robot.model_revision += 1

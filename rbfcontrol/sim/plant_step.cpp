@@ -108,7 +108,9 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
     }
     p->model.gravity = pin::Motion(Eigen::Vector3d(gravity[0], gravity[1], gravity[2]),
                                    Eigen::Vector3d(gravity[3], gravity[4], gravity[5]));
-    p->fid = p->model.addFrame(Frame("ee", ee_parent, se3(ee_placement), pin::OP_FRAME));
+    // append_inertia = false: the frame carries no inertia, and adding its zero inertia to the body would move
+    // the body's lever by a rounding (m · (1/m) ≠ 1 for some masses), unlike the Python model's frame
+    p->fid = p->model.addFrame(Frame("ee", ee_parent, se3(ee_placement), pin::OP_FRAME), false);
     p->data = Data(p->model);
     p->normal = Eigen::Vector3d(normal[0], normal[1], normal[2]);
     p->wall_pos = wall_pos;
