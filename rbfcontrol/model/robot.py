@@ -97,8 +97,7 @@ class Robot:
         self.ee_id: int = next((i for i in same if self.model.frames[i].type == pin.FrameType.BODY), same[0])
         self.max_condition = float(max_condition)
         self.data: pin.Data = self.model.createData()
-        #: counts the in-place changes of the model (:func:`rbfcontrol.sim.plant.add_payload`), for copies of it
-        self.model_revision = 0
+        self.model_revision = 0  # counts the model's in-place changes (sim.plant.add_payload), for its copies
         self.n: int = self.model.nv
         self.joint_names: list[str] = list(self.model.names)[1:]
         self._neutral = pin.neutral(self.model)
