@@ -92,7 +92,7 @@ def figures(monkeypatch: pytest.MonkeyPatch) -> list[plt.Figure]:
     kept: list[plt.Figure] = []
 
     def keep(fig: plt.Figure, path: Path) -> Path:
-        fig.tight_layout()
+        fig.set_dpi(plots.DPI)  # as savefig draws it
         fig.canvas.draw()
         kept.append(fig)
         return path
@@ -124,6 +124,34 @@ def test_legends_of_figs_3_and_5_stand_outside_the_curves(draw, figures: list[pl
         if legend is not None:
             box, area = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
             assert box.y0 >= area.y1 - 1.0, "the legend overlaps the plotting area"
+
+
+def test_the_fixed_margins_hold_every_text_of_every_figure(figures: list[plt.Figure], tmp_path: Path) -> None:
+    """The figures' margins are fixed (no tight_layout): with the longest title a run has (a stopped run's), no
+    axes' labels, ticks, title or legend (its tight box, as tight_layout measures it) leave the figure or lie
+    over another axes' plotting area, and the figure's title stays inside."""
+    meta = {"scenario": "a-scenario-with-a-long-name", "controller": "rbf",
+            "stopped": "stopped at t = 1.530 s: |dq| exceeded 100 rad/s in joint 2 (the weights ran away)"}
+    log = _log()
+    matrices = {"Dx": np.ones((len(log["t"]), 3, 3)), "Dx_hat": np.ones((len(log["t"]), 3, 3)),
+                "Gx": np.ones((len(log["t"]), 3)), "Gx_hat": np.ones((len(log["t"]), 3))}
+    plots.write_figures(log, matrices, meta, tmp_path, wall_position_m=1.1, ideal_peak_n=80.0)
+    assert len(figures) == 5
+    for fig in figures:
+        renderer = fig.canvas.get_renderer()
+        width, height = fig.canvas.get_width_height()
+        name = fig._suptitle.get_text().splitlines()[0] if fig._suptitle else "?"
+        boxes = [(f"axes {i}", ax, ax.get_tightbbox(renderer)) for i, ax in enumerate(fig.axes)]
+        boxes.append(("the title", None, fig._suptitle.get_window_extent(renderer)))
+        for what, owner, box in boxes:
+            assert box.x0 >= -1 and box.y0 >= -1 and box.x1 <= width + 1 and box.y1 <= height + 1, \
+                f"{name}: {what} leaves the figure ({box.bounds} in {width}×{height} px)"
+            for other in fig.axes:
+                if other is owner or other.name == "3d" or (owner is not None and owner.name == "3d"):
+                    continue
+                area = other.get_window_extent(renderer)
+                overlap = min(box.x1, area.x1) - max(box.x0, area.x0), min(box.y1, area.y1) - max(box.y0, area.y0)
+                assert min(overlap) <= 1.0, f"{name}: {what} lies over another axes ({box.bounds}, {area.bounds})"
 
 
 def test_a_stopped_runs_figures_say_it_stopped(figures: list[plt.Figure], tmp_path: Path) -> None:

@@ -6,6 +6,7 @@ be redrawn from a saved run. Matplotlib's non-interactive Agg backend is used: n
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -21,10 +22,27 @@ DPI = 120
 #: zlib's level for the PNGs: 1 instead of Pillow's 6 takes a fifth off each figure's savefig (measured: 0.52 s
 #: instead of 0.66 s for a 4-axes figure of 10 000-point lines) for files about 15 % larger; the pixels are the same.
 PNG_COMPRESSION = 1
+TITLE_CHARS = 100  # characters of a title line: the 9-inch figures' width at the title's 10 pt
+TITLE_LINE_IN = 0.18  # [in] the height of one more title line, added to the top margin
+
+
+def _layout(fig: plt.Figure, *, left_in: float = 0.85, right_in: float = 0.25, top_in: float = 0.55,
+            bottom_in: float = 0.55, hspace_in: float = 0.35, wspace_in: float = 0.0) -> None:
+    """Margins [in] fixed per figure instead of ``tight_layout``, which measures every text by drawing the figure
+    once more (a third of each figure's time on the paper's run). ``top_in`` is the margin below the figure's
+    title, whose lines add :data:`TITLE_LINE_IN` each; the margins hold the labels drawn here at their font
+    sizes (``tests/test_user_messages.py`` checks that none leaves the figure or lies over another axes)."""
+    width, height = fig.get_size_inches()
+    if fig._suptitle is not None:  # its lines (a stopped run's title has more) above the top margin
+        top_in += TITLE_LINE_IN * (fig._suptitle.get_text().count("\n") + 1)
+    rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry() if fig.axes else (1, 1)
+    panel_h = (height - top_in - bottom_in - hspace_in * (rows - 1)) / rows
+    panel_w = (width - left_in - right_in - wspace_in * (cols - 1)) / cols
+    fig.subplots_adjust(left=left_in / width, right=1.0 - right_in / width, bottom=bottom_in / height,
+                        top=1.0 - top_in / height, hspace=hspace_in / panel_h, wspace=wspace_in / panel_w)
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
     plt.close(fig)
     return path
@@ -33,16 +51,17 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 def _title(meta: Mapping[str, object]) -> str:
     """The run's name, and for a run that stopped early, where and why (``meta["stopped"]``)."""
     title = f"{meta.get('scenario', '?')} · controller {meta.get('controller', '?')}"
-    if meta.get("stopped"):
-        return f"{title} · STOPPED: {meta['stopped']}"
+    if meta.get("stopped"):  # on lines of their own: a figure's title is not wrapped to its width
+        return "\n".join([title, *textwrap.wrap(f"STOPPED: {meta['stopped']}", TITLE_CHARS)])
     return title
 
 
-def _legend_above(ax: plt.Axes, **kwargs: object) -> None:
-    """The legend in a row above the axes: it never covers a curve (near the contact, say)."""
+def _legend_above(ax: plt.Axes, *, size: float = 8, columns: int | None = None) -> None:
+    """The legend in a row (or ``columns`` to a row) above the axes: it never covers a curve (near the contact,
+    say), and its place costs nothing to find ("best" counts the curves' points under each candidate box)."""
     handles, _ = ax.get_legend_handles_labels()
-    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=len(handles), frameon=False, fontsize=8,
-              borderaxespad=0.2, **kwargs)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=columns or len(handles), frameon=False,
+              fontsize=size, borderaxespad=0.2)
 
 
 def _log_ticks(ax: plt.Axes) -> None:
@@ -76,8 +95,9 @@ def fig2_impedance_trajectory(log: Mapping[str, np.ndarray], meta: Mapping[str, 
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title("seen from above")
-    ax.legend(fontsize=8)
+    ax.legend(loc="upper right", fontsize=8)  # a fixed corner: "best" counts the curves' points under each box
     fig.suptitle(_title(meta), fontsize=9)
+    _layout(fig, left_in=0.25, top_in=0.42, wspace_in=1.2)
     return _save(fig, path)
 
 
@@ -101,6 +121,7 @@ def _tracking(log: Mapping[str, np.ndarray], target: str, target_label: str, tit
     axes[3].set_title(f"RMS {rms:.3g} mm, max {err_mm.max() if err_mm.size else float('nan'):.3g} mm",
                       fontsize=9)
     fig.suptitle(f"{title}\n{_title(meta)}", fontsize=10)
+    _layout(fig, hspace_in=0.4)
     return _save(fig, path)
 
 
@@ -129,6 +150,7 @@ def fig5_contact_force(log: Mapping[str, np.ndarray], meta: Mapping[str, object]
     _legend_above(ax)
     fig.suptitle(f"Fig. 5 · contact force (robot on wall); peak {np.abs(log['F_e']).max():.2f} N\n{_title(meta)}",
                  fontsize=10)
+    _layout(fig, top_in=0.65)
     return _save(fig, path)
 
 
@@ -143,12 +165,12 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
             axes[0].semilogy(t, log[f"rel_err_{name}"], color=colour, lw=1.2,
                              label=f"{name}: ‖learned − true‖/‖true‖")
         _log_ticks(axes[0])
-        axes[0].legend(fontsize=8)
+        _legend_above(axes[0])
         for i, style in enumerate(("-", "--", ":")):
             axes[1].plot(t, matrices["Gx"][:, i], color=f"C{i}", ls=style, lw=1.5, label=f"true $G_{{x,{AXES[i]}}}$")
             axes[1].plot(t, matrices["Gx_hat"][:, i], color=f"C{i}", ls=style, lw=0.8, alpha=0.7,
                          label=f"learned $\\hat G_{{x,{AXES[i]}}}$")
-        axes[1].legend(fontsize=7, ncol=3)
+        _legend_above(axes[1], size=7, columns=3)
     else:
         axes[0].text(0.5, 0.5, f"controller '{meta.get('controller')}' learns no matrices", ha="center",
                      va="center", transform=axes[0].transAxes)
@@ -158,6 +180,7 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
     axes[1].set_xlabel("t [s]")
     axes[1].grid(alpha=0.3)
     fig.suptitle(f"Learned vs true workspace matrices (Pinocchio)\n{_title(meta)}", fontsize=10)
+    _layout(fig, hspace_in=0.65)
     return _save(fig, path)
 
 
