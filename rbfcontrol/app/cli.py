@@ -7,6 +7,7 @@ status 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import sys
@@ -66,12 +67,18 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .run import run_and_write
+    workers = None
+    if not args.no_figures:  # the figures' worker first: it imports matplotlib while this process imports Pinocchio
+        from .figure_workers import FigureWorkers
 
-    return run_and_write(scenario=args.scenario, controller=args.controller, duration_s=args.duration,
-                         out=args.out, figures=not args.no_figures, viewer=not args.no_viewer,
-                         quiet=args.quiet, live=args.live, capacity=args.capacity, force=args.force,
-                         live_options={"speed": args.speed, "once": args.once})
+        workers = FigureWorkers()
+    with workers if workers is not None else contextlib.nullcontext():
+        from .run import run_and_write
+
+        return run_and_write(scenario=args.scenario, controller=args.controller, duration_s=args.duration,
+                             out=args.out, figures=not args.no_figures, viewer=not args.no_viewer,
+                             quiet=args.quiet, live=args.live, capacity=args.capacity, force=args.force,
+                             live_options={"speed": args.speed, "once": args.once}, workers=workers)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

@@ -1,18 +1,24 @@
-"""Processes that draw the figures beside the run (:class:`FigureWorkers`).
+"""A process that draws the figures beside the run (:class:`FigureWorkers`).
 
-Forked before the closed loop starts, each imports matplotlib while the loop runs (the loop keeps one core
-busy; on a machine of two or more the other is idle meanwhile), then waits. When the run is done, each draws
-its share of the figures while this process writes the viewer page: the figures cost the command about
-half their drawing time instead of their import and all of it. Where helpers may not be forked
+Forked when the ``simulate`` command starts (before this process imports Pinocchio and builds the run), it
+imports matplotlib and draws a small figure (fonts, mathtext's parser, the PNG writer loaded) while this process
+plans and runs the loop, then waits. The job is sent as soon as the loop's log is complete (before the held-out
+errors and the metrics); the worker then forks one child per further share of :data:`SHARES`, which shares
+matplotlib and the job with it (imported and received once), and each draws its share while this process
+finishes the run and writes the viewer page. Where helpers may not be forked
 (:func:`rbfcontrol.sim.overlap.can_fork`), for a log too long to send through a pipe cheaply, or when a
-worker fails or is not done in time, every worker is ended and :func:`rbfcontrol.app.run.write_outputs` draws
+worker fails or is not done in time, the worker is ended and :func:`rbfcontrol.app.run.write_outputs` draws
 the figures itself.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import pickle
+import shutil
 import signal
+import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,14 +28,15 @@ import numpy as np
 
 from ..sim.overlap import can_fork
 
-#: The figures of each worker (:data:`rbfcontrol.app.plots.FIGURES`), balanced by their drawing times: on the
-#: paper's run fig2 0.8 s, fig3 0.6 s, fig4 0.7 s, fig5 0.4 s, fig6 1.0 s (one core of the 2-core machine).
+#: The figures of each drawing process (:data:`rbfcontrol.app.plots.FIGURES`), balanced by their drawing times: on
+#: the paper's run fig2 0.4 s, fig3 0.45 s, fig4 0.4 s, fig5 0.2 s, fig6 0.5 s (one core of the 2-core machine).
 SHARES: tuple[tuple[str, ...], ...] = (("fig2", "fig3", "fig5"), ("fig4", "fig6"))
-TIMEOUT_S = 300.0  # [s] for the workers to answer once the run is done
-NICENESS = 10  # the workers' scheduling priority below this process's (os.nice)
+TIMEOUT_S = 300.0  # [s] for the worker to answer once the job is sent
+NICENESS = 10  # the worker's scheduling priority below this process's (os.nice)
 #: Logs longer than this [steps] are drawn here: the job (log and matrices, ~600 B a step on 3 joints) would
-#: be pickled once per worker, where drawing here shares the arrays.
+#: be pickled through the pipe, where drawing here shares the arrays.
 MAX_SENT_STEPS = 200_000
+PR_SET_PDEATHSIG = 1  # prctl(2)'s option: the signal a process gets when its parent ends
 
 
 @dataclass(frozen=True)
@@ -51,16 +58,19 @@ class FigureJob:
                                    wall_position_m=self.wall_position_m, ideal_peak_n=self.ideal_peak_n, only=only)
 
 
-def _serve(conn: Any, share: tuple[str, ...]) -> None:
-    """A worker: import matplotlib, wait for the job (None: nothing to draw), draw ``share``, send the paths
-    (None if drawing failed: this process draws them again and reports the error itself)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it ends the workers
-    os.nice(NICENESS)  # the loop first: the import and the drawing take the cores it leaves
+def _serve(conn: Any, shares: tuple[tuple[str, ...], ...]) -> None:
+    """The worker: import matplotlib and warm it up, wait for the job (None: nothing to draw), draw it
+    (:func:`_draw_shares`), send the paths (None if drawing failed: this process draws them again and reports
+    the error itself)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it ends the worker
+    _die_with_parent()
+    os.nice(NICENESS)  # the run first: the import and the drawing take the cores it leaves
     try:
-        from . import plots  # noqa: F401  (the import is the work done while the loop runs)
+        from . import plots  # the import is the work done while the run goes on
 
+        plots.warm_up()
         job = conn.recv()
-        answer = [str(p) for p in job.draw(share)] if job is not None else None
+        answer = _draw_shares(job, shares) if job is not None else None
     except Exception:
         answer = None
     try:
@@ -70,66 +80,125 @@ def _serve(conn: Any, share: tuple[str, ...]) -> None:
         pass
 
 
+def _draw_shares(job: FigureJob, shares: Sequence[tuple[str, ...]]) -> list[str] | None:
+    """Draw ``shares[0]`` here and each further share in a child forked now (it has matplotlib and the job
+    already); the paths of all, or None if a child failed."""
+    children = []
+    for share in shares[1:]:
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: draw, send the paths, leave without the parent's clean-up
+            status = 1
+            try:
+                _die_with_parent()  # the worker ended (timeout, Ctrl-C): this one too, before it writes a file
+                os.close(read)
+                with os.fdopen(write, "wb") as out:
+                    pickle.dump([str(p) for p in job.draw(share)], out)
+                status = 0
+            finally:
+                os._exit(status)
+        os.close(write)
+        children.append((pid, read))
+    drawn: list[str] | None = [str(p) for p in job.draw(shares[0])] if shares else []
+    for pid, read in children:
+        with os.fdopen(read, "rb") as answer:
+            data = answer.read()
+        _, status = os.waitpid(pid, 0)
+        if drawn is not None:
+            drawn = drawn + pickle.loads(data) if status == 0 and data else None
+    return drawn
+
+
+def _die_with_parent() -> None:
+    """Ask Linux (the only system :func:`can_fork` allows) to kill this process when its parent ends, however it
+    ends: a drawing process outliving the command would write figures behind its back."""
+    import ctypes
+
+    parent = os.getppid()
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the parent ended before the request: end now
+        os._exit(1)
+
+
 class FigureWorkers:
-    """One forked process per share of :data:`SHARES` (none where :func:`can_fork` says no). A context manager:
-    leaving it ends the workers still running."""
+    """The drawing worker (none where :func:`can_fork` says no). A context manager: leaving it ends the worker
+    if it is still running."""
 
     def __init__(self, shares: Sequence[tuple[str, ...]] = SHARES) -> None:
-        self._workers: list[tuple[Any, Any]] = []
+        self._worker: tuple[Any, Any] | None = None
+        self.started = False  #: the job was sent (:meth:`start`)
+        #: (the folder the worker draws into, the job's own): a scratch folder of the system's, moved into the job's
+        #: folder by :meth:`collect`; the job may be sent before the output folder has been cleared of the run
+        #: it replaces (``Claim.clear_previous``), which would delete figures drawn there meanwhile.
+        self._folders: tuple[Path, Path] | None = None
         if not can_fork():
             return
         import multiprocessing
 
         ctx = multiprocessing.get_context("fork")
         try:
-            for share in shares:
-                mine, theirs = ctx.Pipe()
-                proc = ctx.Process(target=_serve, args=(theirs, share), daemon=True)
-                self._workers.append((proc, mine))
-                proc.start()
-                theirs.close()
-        except OSError:  # no process or pipe to be had: none at all, the figures are drawn here
+            mine, theirs = ctx.Pipe()
+            proc = ctx.Process(target=_serve, args=(theirs, tuple(shares)), daemon=True)
+            self._worker = (proc, mine)
+            proc.start()
+            theirs.close()
+        except OSError:  # no process or pipe to be had: the figures are drawn here
             self.close()
 
     def start(self, job: FigureJob) -> bool:
-        """Send ``job`` to every worker; False (and no worker left) if there are none, the log is longer than
-        :data:`MAX_SENT_STEPS` or one cannot be reached: draw the figures here."""
-        if not self._workers or len(job.log.get("t", ())) > MAX_SENT_STEPS:
+        """Send ``job`` to the worker (once: a second call only says whether it went); False (and the worker
+        ended) if there is none, the log is longer than :data:`MAX_SENT_STEPS` or it cannot be reached: draw the
+        figures here."""
+        if self.started:
+            return self._worker is not None
+        self.started = True
+        if self._worker is None or len(job.log.get("t", ())) > MAX_SENT_STEPS:
             self.close()
             return False
         try:
-            for _, conn in self._workers:
-                conn.send(job)
+            scratch = Path(tempfile.mkdtemp(prefix="rbfcontrol-figures-"))
+            self._folders = (scratch, job.out_dir)
+            self._worker[1].send(dataclasses.replace(job, out_dir=scratch))
         except Exception:
             self.close()
             return False
         return True
 
     def collect(self) -> list[Path] | None:
-        """The paths the workers drew, in :data:`SHARES` order; None, with every worker ended, when one failed or
-        did not answer in :data:`TIMEOUT_S`."""
-        drawn: list[Path] = []
-        for _, conn in self._workers:
+        """The paths the worker and its children drew, in :data:`SHARES` order; None, with the worker ended, when
+        it failed or did not answer in :data:`TIMEOUT_S`."""
+        if self._worker is None:
+            return None
+        conn = self._worker[1]
+        try:
+            paths = conn.recv() if conn.poll(TIMEOUT_S) else None
+        except Exception:  # an end of file: the worker died
+            paths = None
+        drawn = None
+        if paths is not None and self._folders is not None:
             try:
-                paths = conn.recv() if conn.poll(TIMEOUT_S) else None
-            except Exception:  # an end of file: the worker died
-                paths = None
-            if paths is None:
-                self.close()  # before this process draws the same files
-                return None
-            drawn += [Path(p) for p in paths]
-        self.close()
+                target = self._folders[1]
+                target.mkdir(parents=True, exist_ok=True)
+                drawn = [Path(shutil.move(p, target / Path(p).name)) for p in paths]
+            except OSError:  # this process draws them, and says why it cannot write them if it cannot
+                drawn = None
+        self.close()  # before this process draws the same files, if it must
         return drawn
 
     def close(self) -> None:
-        """End the workers (they have answered, or their work is no longer wanted: nothing of theirs to keep)."""
-        for proc, conn in self._workers:
+        """End the worker (it has answered, or its work is no longer wanted: nothing of its to keep). Its
+        children end with it: they write to its pipes, and each is waited for by it."""
+        if self._worker is not None:
+            proc, conn = self._worker
             if proc.pid is not None:
                 if proc.is_alive():
                     proc.kill()
                 proc.join()
             conn.close()
-        self._workers = []
+        self._worker = None
+        if self._folders is not None:
+            shutil.rmtree(self._folders[0], ignore_errors=True)
+            self._folders = None
 
     def __enter__(self) -> FigureWorkers:
         return self

@@ -33,9 +33,11 @@ def _layout(fig: plt.Figure, *, left_in: float = 0.85, right_in: float = 0.25, t
     title, whose lines add :data:`TITLE_LINE_IN` each; the margins hold the labels drawn here at their font
     sizes (``tests/test_user_messages.py`` checks that none leaves the figure or lies over another axes)."""
     width, height = fig.get_size_inches()
-    if fig._suptitle is not None:  # its lines (a stopped run's title has more) above the top margin
-        top_in += TITLE_LINE_IN * (fig._suptitle.get_text().count("\n") + 1)
-    rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry() if fig.axes else (1, 1)
+    title = fig.get_suptitle()
+    if title:  # its lines (a stopped run's title has more) above the top margin
+        top_in += TITLE_LINE_IN * (title.count("\n") + 1)
+    grid = fig.axes[0].get_gridspec() if fig.axes else None
+    rows, cols = grid.get_geometry() if grid is not None else (1, 1)
     panel_h = (height - top_in - bottom_in - hspace_in * (rows - 1)) / rows
     panel_w = (width - left_in - right_in - wspace_in * (cols - 1)) / cols
     fig.subplots_adjust(left=left_in / width, right=1.0 - right_in / width, bottom=bottom_in / height,
@@ -182,6 +184,21 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
     fig.suptitle(f"Learned vs true workspace matrices (Pinocchio)\n{_title(meta)}", fontsize=10)
     _layout(fig, hspace_in=0.65)
     return _save(fig, path)
+
+
+def warm_up() -> None:
+    """Draw and encode a small figure with the fonts, a mathtext label and a legend of the figures here: the
+    first figure of a process otherwise also pays for loading the fonts, building mathtext's parser and
+    Pillow's PNG writer (the drawing worker does this while the run goes on)."""
+    import io
+
+    fig, ax = plt.subplots(figsize=(2, 2))
+    ax.plot([0.0, 1.0], [0.0, 1.0], label="impedance $x_d$")
+    ax.set_xlabel("t [s]")
+    _legend_above(ax)
+    fig.suptitle("warm-up", fontsize=10)
+    fig.savefig(io.BytesIO(), format="png", dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    plt.close(fig)
 
 
 #: The figures by name: their file and how each is drawn from (log, matrices, meta, wall x [m], ideal peak [N]).

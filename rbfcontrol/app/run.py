@@ -57,11 +57,12 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
     if result.model is not None:  # the learned model at the end of the run (an rbf controller)
         paths.append(result.model.save(out / "model.npz"))
     rows = len(result.log["t"])
-    job = _figure_job(result, out) if figures and rows else None
+    job = figure_job(result.scenario, out, result.log, result.matrices, dict(result.meta, stopped=result.stopped)) \
+        if figures and rows else None
     own = workers is None and job is not None
     if own:
         workers = FigureWorkers()
-    try:
+    try:  # (a job sent when the loop was done, by run_and_write, is the same one)
         drawing = job is not None and workers is not None and workers.start(job)
         if viewer and rows:
             try:
@@ -80,13 +81,25 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
     return paths
 
 
-def _figure_job(result: Result, out: Path) -> FigureJob:
-    """What the paper's figures and the learned-vs-true one are drawn from, into ``out/figures``."""
-    wall = result.scenario.wall
-    peak = float(quasi_static_force(result.log["x_c"], result.scenario.impedance, wall).max()) \
-        if wall is not None else None
-    meta = dict(result.meta, stopped=result.stopped)
-    return FigureJob(result.log, result.matrices, meta, out / "figures", _x_wall(wall), peak)
+def figure_job(sc: Scenario, out: Path, log: Mapping[str, Any], matrices: Mapping[str, Any],
+               meta: Mapping[str, Any]) -> FigureJob:
+    """What the paper's figures and the learned-vs-true one are drawn from, into ``out/figures``: a run's log,
+    matrices and meta (with ``stopped``)."""
+    wall = sc.wall
+    peak = float(quasi_static_force(log["x_c"], sc.impedance, wall).max()) if wall is not None else None
+    return FigureJob(log, matrices, meta, out / "figures", _x_wall(wall), peak)
+
+
+def _send_figures(sc: Scenario, out_dir: Path, workers: FigureWorkers | None) -> Callable[..., None] | None:
+    """``simulate``'s ``logged``: send the figures' job to the worker as soon as the loop is done."""
+    if workers is None:
+        return None
+
+    def send(log: Mapping[str, Any], matrices: Mapping[str, Any], meta: Mapping[str, Any]) -> None:
+        if len(log["t"]):
+            workers.start(figure_job(sc, out_dir, log, matrices, meta))
+
+    return send
 
 
 def _check_out_dir(path: Path) -> None:
@@ -149,18 +162,20 @@ def default_out_dir(scenario: Scenario, controller: str | None) -> Path:
 
 def run_and_write(*, scenario: str, controller: str | None, duration_s: float | None, out: str | None,
                   figures: bool, viewer: bool, quiet: bool, live: bool = False, capacity: bool = False,
-                  force: bool = False, live_options: Mapping[str, Any] | None = None) -> int:
+                  force: bool = False, live_options: Mapping[str, Any] | None = None,
+                  workers: FigureWorkers | None = None) -> int:
     """The ``simulate`` command: returns the exit status (raises RbfControlError on bad input).
     ``live_options``: ``speed`` (simulated seconds per second) and ``once`` (close the live viewer with
-    the run instead of at Ctrl-C)."""
+    the run instead of at Ctrl-C). ``workers``: the figures' worker, forked by the caller as early as it could
+    (the command line's first step); else it is forked here, when the output folder is claimed."""
     loaded = Scenario.load(scenario)
     sc = loaded.with_overrides(controller=controller, duration_s=duration_s)
     out_dir = Path(out) if out else default_out_dir(loaded, controller)
     _check_out_dir(out_dir)  # before the run, not after it: a bad --out must not cost the simulation
     folder = claim(out_dir, sc.name, sc.controller, force=force, where=f"--out {out_dir}" if out else str(out_dir))
     live_options = dict(live_options or {})
-    # the figure workers are forked now: they import matplotlib while the loop runs
-    with FigureWorkers() if figures else contextlib.nullcontext() as workers:
+    # the figures' worker is forked now if not before: it imports matplotlib while the loop runs
+    with contextlib.nullcontext(workers) if workers is not None or not figures else FigureWorkers() as workers:
         return _run_and_write(sc, out_dir, folder, workers, figures=figures, viewer=viewer, quiet=quiet,
                               live=live, capacity=capacity, live_options=live_options)
 
@@ -178,7 +193,7 @@ def _run_and_write(sc: Scenario, out_dir: Path, folder: Claim, workers: FigureWo
     failure: SimulationError | None = None
     try:
         result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None,
-                          references=capacity)
+                          references=capacity, logged=_send_figures(sc, out_dir, workers) if figures else None)
     except SimulationError as err:
         if not isinstance(err.result, Result):
             raise

@@ -30,6 +30,7 @@ from .build import build
 from .scenario import Scenario
 
 FloatArray = npt.NDArray[np.float64]
+Logged = Callable[[dict[str, FloatArray], dict[str, FloatArray], dict[str, Any]], None]
 
 
 @dataclass
@@ -61,7 +62,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
              progress: Callable[[int, int], None] | None = None, log_true_matrices: bool = True,
              observer: Observer | None = None, observer_period_s: float = 0.04,
              plant: PlantLike | None = None, references: bool = False,
-             snapshot_period_s: float | None = None) -> Result:
+             snapshot_period_s: float | None = None, logged: Logged | None = None) -> Result:
     """Run the closed loop of ``scenario`` and return its :class:`Result`.
 
     Args:
@@ -78,6 +79,9 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             ceiling of the run's own data on the held-out states (:mod:`rbfcontrol.sim.identification`;
             seconds of work); the held-out errors themselves are always computed.
         snapshot_period_s: keep the rbf controller's weights every so many seconds [s] (``Result.snapshots``).
+        logged: called as ``logged(log, matrices, meta)`` (``Result``'s, ``meta`` with ``stopped``) as soon as the
+            loop is done and its log complete, before the held-out errors and the metrics (the command starts
+            drawing its figures then).
 
     Raises:
         SimulationError: the run stopped early; ``err.result`` holds the log so far.
@@ -89,6 +93,9 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
                    snapshot_period_s=snapshot_period_s)
     if parts.posture is not None:  # a redundant arm: how far the null space is from where the posture task holds it
         run.log["posture_error_rad"] = posture_errors(parts.robot, parts.plan, run.log["t"], run.log["q"])
+    meta = _meta(scenario, loop.kind, parts.robot, parts.timing.substeps)
+    if logged is not None:
+        logged(run.log, run.matrices, dict(meta, stopped=run.stopped))
     metrics = compute_metrics(run.log, scenario.dt_s, time.perf_counter() - wall_start, scenario.wall)
     metrics["loop_seconds"] = run.loop_seconds  # the stepping alone, without set-up and planning
     model = held = None
@@ -103,8 +110,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
                                    "capacity"))
             metrics.update(summary(ceiling(networks, robot, run.log, scenario.dt_s, held), "ceiling"))
     result = Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,
-                    stopped=run.stopped, metrics=metrics, meta=_meta(scenario, loop.kind, parts.robot,
-                                                                      parts.timing.substeps),
+                    stopped=run.stopped, metrics=metrics, meta=meta,
                     model=model, heldout=held, snapshots=run.snapshots)
     if run.stopped:
         raise SimulationError(run.stopped, time_s=run.steps_done * scenario.dt_s, result=result)
