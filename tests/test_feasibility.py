@@ -11,12 +11,15 @@ import numpy as np
 import pytest
 from tables import robot_of
 
+from rbfcontrol.errors import UnreachableTrajectoryError
 from rbfcontrol.model.chain import Chain
+from rbfcontrol.model.robot import Robot
 from rbfcontrol.sim.feasibility import (
     IK_TOLERANCE_M,
     _inverse_kinematics_many,
     _margin_failure,
     _margin_failures,
+    check_path,
     inverse_kinematics,
 )
 
@@ -56,3 +59,51 @@ def test_the_batched_inverse_kinematics_is_the_one_by_one_solution(tmp_path: Pat
         q_one, r_one = inverse_kinematics(robot, x, q_seed)
         assert r_b < IK_TOLERANCE_M and r_one < IK_TOLERANCE_M
         np.testing.assert_allclose(q_b, q_one, rtol=0, atol=SOLUTION_TOL_RAD)
+
+
+def _line(robot: Robot, q_start: np.ndarray, direction: np.ndarray, length_m: float, samples: int = 200
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Times [s] and a straight path [m] from the tip at ``q_start`` along ``direction`` for ``length_m``."""
+    start = robot.position(q_start)
+    unit = direction / np.linalg.norm(direction)
+    return np.arange(samples) * 0.01, start + np.linspace(0.0, length_m, samples)[:, None] * unit
+
+
+@pytest.mark.parametrize("case", ["inside", "out of reach", "joint limit", "singularity", "margin"])
+def test_the_compiled_path_solve_refuses_where_and_why_the_one_by_one_solve_does(
+        case: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """check_path solves a 3-joint arm's path in one compiled call (Chain.ik_path) and tests its samples at once;
+    second implementation: every sample solved and tested in turn on Pinocchio's kinematics (no Chain)."""
+    robot = robot_of("paper-3r", tmp_path)
+    q0 = np.array([0.3, 0.5, -0.8])
+    reach = float(np.linalg.norm(robot.position(q0)))
+    outward = robot.position(q0)  # from the base: out of the arm's reach
+    length, margin = {"inside": (0.1, 0.0), "out of reach": (2.0 * reach, 0.0), "joint limit": (0.3, 0.0),
+                      "singularity": (0.3, 0.0), "margin": (0.3, 0.02)}[case]
+    if case == "joint limit":
+        robot.q_upper_rad = np.array([0.45, np.pi, np.pi])
+    if case == "singularity":
+        robot.max_condition = 4.0
+    direction = outward if case in ("out of reach", "singularity") else np.array([0.0, 1.0, 0.2])
+    times, path = _line(robot, q0, direction, length)
+    if case == "margin":
+        robot.max_condition = 8.0
+    compiled = check_path(robot, times, path, q0, margin_m=margin) if case == "inside" else \
+        _check_margin(robot, times, path, q0, margin)
+    monkeypatch.setattr(Chain, "of", classmethod(lambda cls, model, frame_id: None))
+    one_by_one = check_path(robot, times, path, q0, margin_m=margin) if case == "inside" else \
+        _check_margin(robot, times, path, q0, margin)
+    if case == "inside":
+        assert isinstance(compiled, np.ndarray) and compiled.shape == (len(times), 3)
+        np.testing.assert_allclose(compiled, one_by_one, rtol=0, atol=SOLUTION_TOL_RAD)
+    else:
+        assert isinstance(compiled, str) and compiled == one_by_one
+        expected = {"out of reach": "out of reach", "joint limit": "outside the joint limits",
+                    "singularity": "near a singularity", "margin": "of the edge of the workspace"}[case]
+        assert expected in compiled, compiled
+
+
+def _check_margin(robot: Robot, times: np.ndarray, path: np.ndarray, q0: np.ndarray, margin: float) -> str:
+    with pytest.raises(UnreachableTrajectoryError) as err:
+        check_path(robot, times, path, q0, margin_m=margin)
+    return str(err.value)

@@ -28,6 +28,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from ..compiled import kernel
+from .kernels import inverse_3x3
 
 FloatArray = npt.NDArray[np.float64]
 _AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
@@ -83,6 +84,18 @@ class Chain:
         dq = np.ascontiguousarray(dq_rad_s, dtype=float) if dq_rad_s is not None else np.empty((0, self.n))
         chain_batch(self.place_rot, self.place_pos, self.axes, self.ee_pos, q, dq, x, jac, jdot)
         return x, jac, (jdot if dq_rad_s is not None else None)
+
+
+    def ik_path(self, targets_m: FloatArray, q0_rad: FloatArray, *, tolerance_m: float, damping_m2: float,
+                iterations: int, give_up_m: float) -> tuple[FloatArray, FloatArray]:
+        """:func:`chain_ik_path`: the angles [rad] (k, n) and residuals [m] (k,) of the targets (N, 3) [m] solved
+        in turn from ``q0_rad``, k ≤ N (the last of them the first whose residual exceeds ``give_up_m``)."""
+        targets = np.ascontiguousarray(targets_m, dtype=float)
+        q_out, residual = np.empty((len(targets), self.n)), np.empty(len(targets))
+        solved = chain_ik_path(self.place_rot, self.place_pos, self.axes, self.ee_pos, targets,
+                               np.array(q0_rad, dtype=float), tolerance_m, damping_m2, iterations, give_up_m,
+                               q_out, residual)
+        return q_out[:solved], residual[:solved]
 
 
 _ONE = "void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:], f8[:], f8[:], f8[:, :], f8[:, :], f8[:, :], i8)"
@@ -173,3 +186,52 @@ def chain_batch(place_rot, place_pos, axes, ee_pos, q, dq, x_out, jac_out, jdot_
             chain_one(place_rot, place_pos, axes, ee_pos, q[b], dq[b], x_out[b], jac_out[b], jdot_out[b], work, 2)
         else:
             chain_one(place_rot, place_pos, axes, ee_pos, q[b], q[b], x_out[b], jac_out[b], jac_out[b], work, 1)
+
+
+_IK_PATH = "i8(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8, f8, i8, f8, f8[:, :], f8[:])"
+
+
+@kernel(_IK_PATH)
+def chain_ik_path(place_rot, place_pos, axes, ee_pos, targets, q0, tolerance, damping, iterations, give_up,
+                  q_out, residual_out):
+    """Damped least squares (:func:`rbfcontrol.sim.feasibility.inverse_kinematics` without a posture, step for
+    step: ``δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e`` capped at 0.5 rad, stopping below ``tolerance`` [m] or after
+    ``iterations``) at each target (N, 3) [m] in turn, each from the previous solution (the first from ``q0``):
+    angles into ``q_out`` (N, n), residuals [m] into ``residual_out``. Stops after the first target whose
+    residual exceeds ``give_up`` [m]; returns how many targets it solved (the rows written)."""
+    n = q0.shape[0]
+    q = q0.copy()
+    x, jac, work = np.empty(3), np.empty((3, n)), np.empty((2 * n, 3))
+    a, a_inv = np.empty((3, 3)), np.empty((3, 3))
+    for i in range(targets.shape[0]):
+        residual = np.inf
+        for _ in range(iterations):
+            chain_one(place_rot, place_pos, axes, ee_pos, q, q, x, jac, jac, work, 1)
+            e0, e1, e2 = targets[i, 0] - x[0], targets[i, 1] - x[1], targets[i, 2] - x[2]
+            residual = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+            if residual < tolerance:
+                break
+            for r in range(3):  # J Jᵀ + λ² I
+                for c in range(3):
+                    acc = damping if r == c else 0.0
+                    for k in range(n):
+                        acc += jac[r, k] * jac[c, k]
+                    a[r, c] = acc
+            inverse_3x3(a, a_inv)  # positive definite: λ² > 0
+            y0 = a_inv[0, 0] * e0 + a_inv[0, 1] * e1 + a_inv[0, 2] * e2
+            y1 = a_inv[1, 0] * e0 + a_inv[1, 1] * e1 + a_inv[1, 2] * e2
+            y2 = a_inv[2, 0] * e0 + a_inv[2, 1] * e1 + a_inv[2, 2] * e2
+            norm2 = 0.0
+            for k in range(n):
+                step = jac[0, k] * y0 + jac[1, k] * y1 + jac[2, k] * y2
+                work[k, 0] = step
+                norm2 += step * step
+            scale = 0.5 / math.sqrt(norm2) if math.sqrt(norm2) > 0.5 else 1.0
+            for k in range(n):
+                q[k] += work[k, 0] * scale
+        q_out[i] = q
+        residual_out[i] = residual
+        if residual > give_up:
+            return i + 1
+    return targets.shape[0]
+

@@ -28,6 +28,7 @@ FloatArray = npt.NDArray[np.float64]
 IK_TOLERANCE_M = 1e-10  # [m] position residual accepted as solved
 IK_DAMPING = 1e-6  # [m²] damping λ² of the least-squares step (J Jᵀ + λ² I)
 IK_ITERATIONS = 100
+REACH_M = 1e-6  # [m] a larger residual: the path point is out of reach
 _DAMPING_3 = IK_DAMPING * np.eye(3)  # [m²] λ² I of the step
 IK_POSTURE_ITERATIONS = 200  # Gauss-Newton steps of a redundant arm's posture-optimal IK
 IK_POSTURE_TOLERANCE_RAD = 1e-8  # [rad] null-space step accepted as converged
@@ -150,16 +151,25 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
             outside the joint limits, at a Jacobian condition number above ``robot.max_condition``, or
             closer than ``margin_m`` [m] to such a point along J's weakest direction.
     """
-    q = np.array(q0_rad, dtype=float)
+    from ..model.chain import Chain  # compiled kernels: loaded by the plan that uses them
+
     out = np.empty((len(times_s), robot.n))
-    refused, reached = None, len(times_s)
-    for i, (t, x) in enumerate(zip(times_s, path_m, strict=True)):
-        q, residual = inverse_kinematics(robot, x, q, rest_rad, weight)
-        refused = _refusal(robot, float(t), x, q, residual)
-        if refused is not None:
-            reached = i
-            break
-        out[i] = q
+    chain = Chain.of(robot.model, robot.ee_id) if rest_rad is None or robot.n <= 3 else None
+    if chain is not None and len(times_s):  # the same damped steps, compiled (~30× faster than one by one)
+        solved, residuals = chain.ik_path(path_m, q0_rad, tolerance_m=IK_TOLERANCE_M, damping_m2=IK_DAMPING,
+                                          iterations=IK_ITERATIONS, give_up_m=REACH_M)
+        reached, refused = _first_refusal(robot, chain, times_s, path_m, solved, residuals)
+        out[:reached] = solved[:reached]
+    else:
+        q = np.array(q0_rad, dtype=float)
+        refused, reached = None, len(times_s)
+        for i, (t, x) in enumerate(zip(times_s, path_m, strict=True)):
+            q, residual = inverse_kinematics(robot, x, q, rest_rad, weight)
+            refused = _refusal(robot, float(t), x, q, residual)
+            if refused is not None:
+                reached = i
+                break
+            out[i] = q
     checks = [i for i in range(reached) if i % MARGIN_EVERY == 0 or i == len(times_s) - 1]
     for i, failed in zip(checks, _margin_failures(robot, path_m[checks], out[checks], margin_m), strict=True):
         if failed:  # the samples skipped since the last check: report the first that fails
@@ -178,11 +188,27 @@ def check_path(robot: Robot, times_s: FloatArray, path_m: FloatArray, q0_rad: Fl
     return out
 
 
+def _first_refusal(robot: Robot, chain: Chain, times_s: FloatArray, path_m: FloatArray, q_rad: FloatArray,
+                   residuals_m: FloatArray) -> tuple[int, UnreachableTrajectoryError | None]:
+    """The first of the solved samples ``q_rad`` (k, n) that :func:`_refusal` refuses, and why (k and None if
+    none): all of them tested at once, with a hair's margin, and the candidates, in order, by :func:`_refusal`."""
+    sigma = np.linalg.svd(chain.kinematics(q_rad)[1], compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        near_singular = ~(sigma[:, 0] < sigma[:, -1] * robot.max_condition * (1.0 - 1e-9))
+    slack = 1e-9 - 1e-12  # [rad] _within_limits' tolerance, less a hair
+    outside = np.any((q_rad < robot.q_lower_rad - slack) | (q_rad > robot.q_upper_rad + slack), axis=1)
+    for i in np.flatnonzero((residuals_m > REACH_M) | outside | near_singular):
+        refused = _refusal(robot, float(times_s[i]), path_m[i], q_rad[i], float(residuals_m[i]))
+        if refused is not None:
+            return int(i), refused
+    return len(q_rad), None
+
+
 def _refusal(robot: Robot, t_s: float, x: FloatArray, q: FloatArray, residual: float
              ) -> UnreachableTrajectoryError | None:
     """Why the path point ``x`` [m] at ``t_s`` [s], solved as ``q`` with ``residual`` [m], cannot be taken."""
     where = f"at t = {t_s:.2f} s the path point {np.round(x, 4).tolist()} m"
-    if residual > 1e-6:
+    if residual > REACH_M:
         return UnreachableTrajectoryError(f"{where} is out of reach (IK residual {residual:.3g} m)", time_s=t_s)
     if not _within_limits(robot, q):
         return UnreachableTrajectoryError(f"{where} needs joint angles {np.round(q, 3).tolist()} rad outside "
@@ -199,7 +225,7 @@ def _margin_failures(robot: Robot, xs_m: FloatArray, qs_rad: FloatArray, margin_
     """:func:`_margin_failure` at each point ``xs_m`` (B, 3) [m] solved as ``qs_rad`` (B, n): on a serial chain
     of revolute joints all at once, by :func:`_inverse_kinematics_many` on the chain's compiled kinematics (the
     same damped steps as :func:`inverse_kinematics`, so the same verdicts; ~20× faster than one by one)."""
-    from ..model.chain import Chain  # compiled kernels: loaded by the plan that uses them
+    from ..model.chain import Chain
 
     chain = Chain.of(robot.model, robot.ee_id) if len(qs_rad) else None
     if chain is None:
@@ -213,8 +239,8 @@ def _margin_failures(robot: Robot, xs_m: FloatArray, qs_rad: FloatArray, margin_
     for b in range(count):
         verdict = ""
         for k in (b, b + count):  # the point along +weakest first, as _margin_failure
-            if residual[k] > 1e-6 or singular[k]:
-                verdict = "out of reach" if residual[k] > 1e-6 else "near-singular"
+            if residual[k] > REACH_M or singular[k]:
+                verdict = "out of reach" if residual[k] > REACH_M else "near-singular"
                 break
         failures.append(verdict)
     return failures
@@ -249,7 +275,7 @@ def _margin_failure(robot: Robot, x: FloatArray, q: FloatArray, margin_m: float)
     weakest = np.linalg.svd(robot.jacobian_unchecked(q))[0][:, -1]
     for sign in (1.0, -1.0):
         q_near, residual = inverse_kinematics(robot, x + sign * margin_m * weakest, q)
-        if residual > 1e-6:
+        if residual > REACH_M:
             return "out of reach"
         if not float(np.linalg.cond(robot.jacobian_unchecked(q_near))) <= robot.max_condition:
             return "near-singular"
