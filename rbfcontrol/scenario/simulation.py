@@ -20,7 +20,7 @@ from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.learned_model import LearnedModel
 from ..errors import SimulationError
 from ..model.robot import Robot
-from ..sim.heldout import States, heldout_states, relative_errors, summary
+from ..sim.heldout import HELDOUT_COUNT, States, heldout_states, relative_errors, summary
 from ..sim.identification import capacity, ceiling
 from ..sim.loop import Observer
 from ..sim.metrics import compute_metrics
@@ -102,7 +102,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     if isinstance(parts.controller, RBFAdaptiveController):  # what the networks learned, on held-out states
         robot, networks = parts.robot, parts.controller.networks
         model = LearnedModel(networks, robot.name, robot.n, robot.ee_frame)
-        held = heldout_states(robot, run.log["q"], run.log["dq"], seed=scenario.seed)
+        held = _heldout(robot, run.log["q"], run.log["dq"], seed=scenario.seed)
         metrics.update(summary(relative_errors(networks, held), "heldout"))
         metrics["heldout_states"] = len(held)
         if references:
@@ -115,6 +115,20 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     if run.stopped:
         raise SimulationError(run.stopped, time_s=run.steps_done * scenario.dt_s, result=result)
     return result
+
+
+def _heldout(robot: Robot, q_log: FloatArray, dq_log: FloatArray, *, seed: int) -> States:
+    """The held-out states (:func:`rbfcontrol.sim.heldout.heldout_states`); on a serial chain of revolute joints
+    in blocks (:func:`rbfcontrol.sim.batch_truth.heldout_states_many`: the same states, their true matrices to
+    round-off, in a tenth of the time)."""
+    from ..model.chain import Chain
+    from ..sim.batch_truth import TrueMatrices, heldout_states_many
+
+    chain = Chain.of(robot.model, robot.ee_id)
+    if chain is None:
+        return heldout_states(robot, q_log, dq_log, seed=seed)
+    return heldout_states_many(TrueMatrices(robot, chain), robot.max_condition, q_log, dq_log, seed=seed,
+                               count=HELDOUT_COUNT)
 
 
 def _meta(scenario: Scenario, controller: str, robot: Robot, substeps: int) -> dict[str, Any]:

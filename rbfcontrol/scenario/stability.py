@@ -78,11 +78,13 @@ def smallest_task_inertia(robot: Robot, q_path_rad: FloatArray) -> float:
     (at most :data:`MAX_PATH_SAMPLES` of them, evenly spaced, the first and the last included)."""
     q_path = np.asarray(q_path_rad, dtype=float)
     rows = np.unique(np.linspace(0, len(q_path) - 1, min(len(q_path), MAX_PATH_SAMPLES)).round().astype(int))
-    largest_mobility = 0.0  # [1/kg] the largest eigenvalue of J D⁻¹ Jᵀ is 1 / Λ_min
-    for q in q_path[rows]:
-        jac = robot.jacobian_unchecked(q)
-        mobility = jac @ np.linalg.solve(robot.mass_matrix_unchecked(q), jac.T)
-        largest_mobility = max(largest_mobility, float(np.linalg.eigvalsh(0.5 * (mobility + mobility.T))[-1]))
+    if not len(rows):
+        return float("inf")
+    jac = np.array([robot.jacobian_unchecked(q) for q in q_path[rows]])  # (m, 3, n) [m/rad]
+    mass = np.array([robot.mass_matrix_unchecked(q) for q in q_path[rows]])  # (m, n, n) [kg m²]
+    mobility = jac @ np.linalg.solve(mass, jac.transpose(0, 2, 1))  # J D⁻¹ Jᵀ [1/kg], all at once
+    # [1/kg] its largest eigenvalue over the path is 1 / Λ_min
+    largest_mobility = max(0.0, float(np.linalg.eigvalsh(0.5 * (mobility + mobility.transpose(0, 2, 1)))[:, -1].max()))
     return 1.0 / largest_mobility if largest_mobility > 0 else float("inf")
 
 

@@ -105,7 +105,7 @@ def plan(robot: Robot, reference: Reference, wall: Wall | None, impedance: Imped
     path = task_path(reference, wall, impedance, duration_s)
     q_path = check_path(robot, path.times_s, path.x_m, q0, rest_rad=rest,
                         weight=None if inertia is None else posture_metric(inertia))
-    dq_path = np.array([joint_velocity(robot, q, v) for q, v in zip(q_path, path.dx_m_s, strict=True)], dtype=float)
+    dq_path = joint_velocities(robot, q_path, path.dx_m_s)
     dq0 = joint_velocity(robot, q0, dx_d0)
     return Plan(q0, dq0, x_d0, dx_d0, path, q_path, dq_path, rest, inertia)
 
@@ -119,6 +119,19 @@ def posture_errors(robot: Robot, run_plan: Plan, t_s: FloatArray, q_rad: FloatAr
     planned = np.column_stack([np.interp(t_s, times, column) for column in run_plan.q_path_rad.T])
     return np.array([float(np.linalg.norm(null_space_part(robot.jacobian_unchecked(q), q - q_star)))
                      for q, q_star in zip(q_rad, planned, strict=True)])
+
+
+def joint_velocities(robot: Robot, q_rad: FloatArray, dx_m_s: FloatArray) -> FloatArray:
+    """:func:`joint_velocity` at each of the states ``q_rad`` (N, n) [rad] for the rates ``dx_m_s`` (N, 3) [m/s],
+    the solves all at once: (N, n) [rad/s]."""
+    if not len(q_rad):
+        return np.zeros((0, robot.n))
+    jac = np.array([robot.jacobian_unchecked(q) for q in q_rad])  # (N, 3, n)
+    dx = np.asarray(dx_m_s, dtype=float)[:, :, None]
+    if robot.n == 3:
+        return np.asarray(np.linalg.solve(jac, dx)[:, :, 0], dtype=float)
+    jac_t = jac.transpose(0, 2, 1)
+    return np.asarray((jac_t @ np.linalg.solve(jac @ jac_t, dx))[:, :, 0], dtype=float)
 
 
 def joint_velocity(robot: Robot, q_rad: FloatArray, dx_m_s: FloatArray) -> FloatArray:
