@@ -22,11 +22,12 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from ..sim.overlap import can_fork
+
+if TYPE_CHECKING:  # NumPy is imported after the worker is forked (it imports it itself, with matplotlib)
+    import numpy as np
 
 #: The figures of each drawing process (:data:`rbfcontrol.app.plots.FIGURES`), balanced by their drawing times: on
 #: the paper's run fig2 0.4 s, fig3 0.45 s, fig4 0.4 s, fig5 0.2 s, fig6 0.5 s (one core of the 2-core machine).
@@ -36,6 +37,7 @@ NICENESS = 10  # the worker's scheduling priority below this process's (os.nice)
 #: Logs longer than this [steps] are drawn here: the job (log and matrices, ~600 B a step on 3 joints) would
 #: be pickled through the pipe, where drawing here shares the arrays.
 MAX_SENT_STEPS = 200_000
+JOB_FILE = "job.pickle"  # in the scratch folder
 PR_SET_PDEATHSIG = 1  # prctl(2)'s option: the signal a process gets when its parent ends
 
 
@@ -69,8 +71,13 @@ def _serve(conn: Any, shares: tuple[tuple[str, ...], ...]) -> None:
         from . import plots  # the import is the work done while the run goes on
 
         plots.warm_up()
-        job = conn.recv()
-        answer = _draw_shares(job, shares) if job is not None else None
+        job_file = conn.recv()
+        answer = None
+        if job_file is not None:
+            with open(job_file, "rb") as job_in:
+                job = pickle.load(job_in)
+            os.unlink(job_file)
+            answer = _draw_shares(job, shares)
     except Exception:
         answer = None
     try:
@@ -155,10 +162,12 @@ class FigureWorkers:
         if self._worker is None or len(job.log.get("t", ())) > MAX_SENT_STEPS:
             self.close()
             return False
-        try:
-            scratch = Path(tempfile.mkdtemp(prefix="rbfcontrol-figures-"))
+        try:  # the job through a file, its name through the pipe: the pipe's buffer would hold this process
+            scratch = Path(tempfile.mkdtemp(prefix="rbfcontrol-figures-"))  # until the worker reads the job
             self._folders = (scratch, job.out_dir)
-            self._worker[1].send(dataclasses.replace(job, out_dir=scratch))
+            with open(scratch / JOB_FILE, "wb") as out:
+                pickle.dump(dataclasses.replace(job, out_dir=scratch), out, protocol=pickle.HIGHEST_PROTOCOL)
+            self._worker[1].send(str(scratch / JOB_FILE))
         except Exception:
             self.close()
             return False

@@ -16,12 +16,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .png import png_bytes, write_png
+
 AXES = ("x", "y", "z")
 COLOURS = {"ref": "#7f7f7f", "imp": "#1f77b4", "act": "#d62728"}
 DPI = 120
-#: zlib's level for the PNGs: 1 instead of Pillow's 6 takes a fifth off each figure's savefig (measured: 0.52 s
-#: instead of 0.66 s for a 4-axes figure of 10 000-point lines) for files about 15 % larger; the pixels are the same.
-PNG_COMPRESSION = 1
 TITLE_CHARS = 100  # characters of a title line: the 9-inch figures' width at the title's 10 pt
 TITLE_LINE_IN = 0.18  # [in] the height of one more title line, added to the top margin
 
@@ -44,8 +43,15 @@ def _layout(fig: plt.Figure, *, left_in: float = 0.85, right_in: float = 0.25, t
                         top=1.0 - top_in / height, hspace=hspace_in / panel_h, wspace=wspace_in / panel_w)
 
 
+def _pixels(fig: plt.Figure) -> np.ndarray:
+    """The figure drawn at :data:`DPI`: its RGB pixels (height, width, 3), as ``savefig`` would write them."""
+    fig.set_dpi(DPI)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[:, :, :3]
+
+
 def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    write_png(path, _pixels(fig), DPI)  # not savefig: Pillow's PNG filters cost 3× the encoding (app/png.py)
     plt.close(fig)
     return path
 
@@ -188,16 +194,14 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
 
 def warm_up() -> None:
     """Draw and encode a small figure with the fonts, a mathtext label and a legend of the figures here: the
-    first figure of a process otherwise also pays for loading the fonts, building mathtext's parser and
-    Pillow's PNG writer (the drawing worker does this while the run goes on)."""
-    import io
-
+    first figure of a process otherwise also pays for loading the fonts and building mathtext's parser (the
+    drawing worker does this while the run goes on)."""
     fig, ax = plt.subplots(figsize=(2, 2))
     ax.plot([0.0, 1.0], [0.0, 1.0], label="impedance $x_d$")
     ax.set_xlabel("t [s]")
     _legend_above(ax)
     fig.suptitle("warm-up", fontsize=10)
-    fig.savefig(io.BytesIO(), format="png", dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    png_bytes(_pixels(fig), DPI)
     plt.close(fig)
 
 

@@ -19,8 +19,6 @@ import threading
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
-from ..compiled import using_library
-
 T = TypeVar("T")
 #: The loop's kernel modules: loaded while the child plans (numba's just-in-time compiler).
 LOOP_KERNELS = ("rbfcontrol.control.kernels", "rbfcontrol.model.kernels", "rbfcontrol.sim.kernels")
@@ -42,6 +40,8 @@ def can_fork() -> bool:
 def kernels_loaded() -> bool:
     """Whether the loop's kernels cost this process nothing worth overlapping: they come from the compiled
     library, or their modules are loaded already."""
+    from ..compiled import using_library  # (NumPy with it: this module is imported before, by the figures' worker)
+
     return using_library() or all(name in sys.modules for name in LOOP_KERNELS)
 
 
