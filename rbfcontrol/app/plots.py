@@ -15,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from .png import png_bytes, write_png
 
@@ -46,8 +47,10 @@ def _layout(fig: plt.Figure, *, left_in: float = 0.85, right_in: float = 0.25, t
 def _pixels(fig: plt.Figure) -> np.ndarray:
     """The figure drawn at :data:`DPI`: its RGB pixels (height, width, 3), as ``savefig`` would write them."""
     fig.set_dpi(DPI)
-    fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba())[:, :, :3]
+    canvas = fig.canvas
+    assert isinstance(canvas, FigureCanvasAgg)  # matplotlib.use("Agg") above
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[:, :, :3]
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
