@@ -331,6 +331,40 @@ def test_recorded_animation_has_a_frame_every_40_ms_of_simulated_time(paper_run:
     assert sum("/arm/visuals/" in p for p in paths) == 6  # the paper arm's six URDF visuals
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # meshcat's import of pyzmq's ioloop
+@pytest.mark.parametrize("arm", ["paper", "ur5-wall"])
+def test_the_animation_built_at_once_is_the_frame_by_frame_one_to_the_byte(arm: str) -> None:
+    """viewer/animation.py against what Scene.pose writes into each animation frame (meshcat's own
+    AnimationFrameVisualizer and quaternion_from_matrix): the same set_animation command, byte for byte."""
+    import math
+
+    import meshcat
+    import umsgpack
+    from meshcat.animation import Animation
+    from meshcat.commands import SetAnimation
+
+    from rbfcontrol.viewer.animation import animation
+    from rbfcontrol.viewer.page import _RecordingWindow
+    from rbfcontrol.viewer.scene import ViewedRun, build_scene, frame_rows
+
+    result = simulate(Scenario.load(arm).with_overrides(duration_s=1.0))
+    run = ViewedRun.of(result)
+    scene, _ = build_scene(meshcat.Visualizer(window=_RecordingWindow()), run, animate=False, meshes="compact")
+    log = run.log
+    rows, fps = frame_rows(np.asarray(log["t"], dtype=float))
+    by_frame = Animation(default_framerate=fps)
+    for frame, k in enumerate(rows):
+        with by_frame.at_frame(scene.vis, frame) as target:
+            scene.pose(log["q"][k], log["x"][k], log["x_d"][k], log["x_c"][k], log["F_e"][k], target)
+    at_once = animation(scene, log, rows, fps)
+    assert len(rows) == 25
+    if arm == "paper":  # it starts on the wall and leaves it: the arrow is shown, then hidden
+        force = np.linalg.norm(log["F_e"][rows], axis=1)
+        assert force.max() > 1e-3 and force.min() < 1e-3
+    packed = [umsgpack.packb(SetAnimation(a, play=True, repetitions=math.inf).lower()) for a in (by_frame, at_once)]
+    assert packed[0] == packed[1]
+
+
 def test_recorded_page_requests_nothing_over_the_network_in_chromium(
         browser: str, paper_run: tuple[Result, Path], tmp_path: Path) -> None:
     """Chromium's net log of the page holds no request it made (checked to see one that a page makes)."""

@@ -80,6 +80,18 @@ class ArmGeometry:
             vis[path].set_object(shape[0], material)
             self.drawn.append((gid, path, shape[1]))
 
+    def placements(self, q_rad: FloatArray) -> list[tuple[str, FloatArray]]:
+        """The meshcat path and the world transforms (m, 4, 4) of every drawn object at the joint angles ``q_rad``
+        (m, n) [rad]: what :meth:`pose` sends at each of them, computed as it does."""
+        out = [np.empty((len(q_rad), 4, 4)) for _ in self.drawn]
+        for frame, q in enumerate(q_rad):
+            pin.forwardKinematics(self.model, self.data, self.robot.config(np.asarray(q, dtype=float)))
+            pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
+            placements = self.geometry_data.oMg
+            for matrices, (gid, _, intrinsic) in zip(out, self.drawn, strict=True):
+                matrices[frame] = placements[gid].homogeneous @ intrinsic
+        return [(path, matrices) for matrices, (_, path, _) in zip(out, self.drawn, strict=True)]
+
     def pose(self, target: Any, q_rad: FloatArray) -> None:
         """Place every drawn object at the joint angles ``q_rad`` [rad], writing through ``target`` (a
         visualizer or an animation frame)."""

@@ -36,7 +36,6 @@ with warnings.catch_warnings():  # meshcat's server module imports pyzmq's depre
     warnings.simplefilter("ignore", DeprecationWarning)
     import meshcat
     import meshcat.geometry as mg
-    from meshcat.animation import Animation
 
 if TYPE_CHECKING:
     from ..control.environment import Wall
@@ -308,10 +307,8 @@ def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool, meshe
     scene = Scene(vis, run.robot, run.wall, paths, scale,
                   np.vstack((joint_positions(run.robot, log["q"][rows]), arrow_tips)), meshes)
     scene.pose(log["q"][0], log["x"][0], log["x_d"][0], log["x_c"][0], log["F_e"][0])
-    if animate:
-        anim = Animation(default_framerate=fps * speed)
-        for frame, k in enumerate(rows):
-            with anim.at_frame(vis, frame) as target:
-                scene.pose(log["q"][k], log["x"][k], log["x_d"][k], log["x_c"][k], log["F_e"][k], target)
-        vis.set_animation(anim, play=True, repetitions=math.inf)
+    if animate:  # every frame's pose at once (what scene.pose writes into each frame: viewer/animation.py)
+        from .animation import animation
+
+        vis.set_animation(animation(scene, log, rows, fps * speed), play=True, repetitions=math.inf)
     return scene, scale
