@@ -54,3 +54,18 @@ def test_a_figure_has_the_pixels_savefig_writes(tmp_path: Path) -> None:
     with Image.open(ours) as a, Image.open(tmp_path / "theirs.png") as b:
         assert a.size == b.size
         np.testing.assert_array_equal(np.asarray(a.convert("RGB")), np.asarray(b.convert("RGB")))
+
+
+def test_figs_3_and_4_drawn_on_one_figure_have_the_pixels_of_figures_of_their_own(tmp_path: Path) -> None:
+    t = np.arange(0.0, 4.0, 1e-3)
+    x_c = np.c_[1.0 + 0.2 * np.cos(np.pi * t), 1.0 + 0.2 * np.sin(np.pi * t), 0.05 * t]
+    x_d = x_c.copy()
+    x_d[:, 0] = np.minimum(x_c[:, 0], 1.1)  # the wall holds x_d where x_c goes through it
+    log = {"t": t, "x_c": x_c, "x_d": x_d, "x": x_d + 2e-3 * np.sin(7.0 * t)[:, None]}
+    meta = {"scenario": "s", "controller": "rbf"}
+    pair = plots.figs3_and_4(log, meta, tmp_path / "pair3.png", tmp_path / "pair4.png")
+    alone = [plots.fig3_impedance_vs_actual(log, meta, tmp_path / "alone3.png"),
+             plots.fig4_reference_vs_actual(log, meta, tmp_path / "alone4.png")]
+    for mine, theirs in zip(pair, alone, strict=True):
+        with Image.open(mine) as a, Image.open(theirs) as b:
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=mine.name)

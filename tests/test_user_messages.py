@@ -4,6 +4,7 @@ set its limits, whole scenario descriptions, figures that say what they show, an
 from __future__ import annotations
 
 import math
+import pickle
 import re
 import shutil
 from pathlib import Path
@@ -92,12 +93,13 @@ def figures(monkeypatch: pytest.MonkeyPatch) -> list[plt.Figure]:
     kept: list[plt.Figure] = []
 
     def keep(fig: plt.Figure, path: Path) -> Path:
-        fig.set_dpi(plots.DPI)  # as savefig draws it
-        fig.canvas.draw()
-        kept.append(fig)
+        copy = pickle.loads(pickle.dumps(fig))  # Figs. 3 and 4 are drawn in turn on one figure
+        copy.set_dpi(plots.DPI)  # as the PNG is drawn
+        copy.canvas.draw()
+        kept.append(copy)
         return path
 
-    monkeypatch.setattr(plots, "_save", keep)
+    monkeypatch.setattr(plots, "_write", keep)
     yield kept
     for fig in kept:
         plt.close(fig)

@@ -30,10 +30,11 @@ if TYPE_CHECKING:  # NumPy is imported after the worker is forked (it imports it
     import numpy as np
 
 #: The figures of each drawing process (:data:`rbfcontrol.app.plots.FIGURES`), balanced by their drawing times: on
-#: the paper's run fig2 0.4 s, fig3 0.45 s, fig4 0.4 s, fig5 0.2 s, fig6 0.5 s (one core of the 2-core machine).
-SHARES: tuple[tuple[str, ...], ...] = (("fig2", "fig3", "fig5"), ("fig4", "fig6"))
+#: the paper's run fig2 0.38 s, figs. 3 and 4 on one figure 0.6 s, fig5 0.2 s, fig6 0.38 s (CPU, one core of the
+#: 2-core machine).
+SHARES: tuple[tuple[str, ...], ...] = (("fig3", "fig4", "fig5"), ("fig2", "fig6"))
 TIMEOUT_S = 300.0  # [s] for the worker to answer once the job is sent
-NICENESS = 10  # the worker's scheduling priority below this process's (os.nice)
+NICENESS = 0  # the worker's scheduling priority below this process's (os.nice)
 #: Logs longer than this [steps] are drawn here: the job (log and matrices, ~600 B a step on 3 joints) would
 #: be pickled through the pipe, where drawing here shares the arrays.
 MAX_SENT_STEPS = 200_000
@@ -66,7 +67,7 @@ def _serve(conn: Any, shares: tuple[tuple[str, ...], ...]) -> None:
     the error itself)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it ends the worker
     _die_with_parent()
-    os.nice(NICENESS)  # the run first: the import and the drawing take the cores it leaves
+    os.nice(NICENESS)  # (0: the drawing is the command's longest path once the loop is as fast as it is)
     try:
         from . import plots  # the import is the work done while the run goes on
 

@@ -22,6 +22,15 @@ from .png import png_bytes, write_png
 AXES = ("x", "y", "z")
 COLOURS = {"ref": "#7f7f7f", "imp": "#1f77b4", "act": "#d62728"}
 DPI = 120
+#: The labels written with mathtext (the paths of Figs. 2-4, Fig. 5's forces, Fig. 6's G_x), and their sizes [pt].
+LABELS = {"x_c": "reference $x_c$", "x_d": "impedance $x_d$", "x": "actual $x$"}
+FORCE_LABELS = tuple(f"$F_{{e,{axis}}}$" for axis in AXES)
+G_LABELS = tuple(f"true $G_{{x,{axis}}}$" for axis in AXES)
+G_HAT_LABELS = tuple(f"learned $\\hat G_{{x,{axis}}}$" for axis in AXES)
+G_AXIS_LABEL = "$G_x$ [N]"
+MATH_TEXTS = ((8.0, (*LABELS.values(), *FORCE_LABELS)), (7.0, (*G_LABELS, *G_HAT_LABELS)), (10.0, (G_AXIS_LABEL,)))
+FIG3_TITLE = "Fig. 3 · impedance trajectory vs actual"
+FIG4_TITLE = "Fig. 4 · reference trajectory vs actual"
 TITLE_CHARS = 100  # characters of a title line: the 9-inch figures' width at the title's 10 pt
 TITLE_LINE_IN = 0.18  # [in] the height of one more title line, added to the top margin
 
@@ -53,8 +62,13 @@ def _pixels(fig: plt.Figure) -> np.ndarray:
     return np.asarray(canvas.buffer_rgba())[:, :, :3]
 
 
+def _write(fig: plt.Figure, path: Path) -> Path:
+    """The figure as ``path`` (PNG), the figure kept."""
+    return write_png(path, _pixels(fig), DPI)  # not savefig: Pillow's PNG filters cost 3× the encoding (app/png.py)
+
+
 def _save(fig: plt.Figure, path: Path) -> Path:
-    write_png(path, _pixels(fig), DPI)  # not savefig: Pillow's PNG filters cost 3× the encoding (app/png.py)
+    _write(fig, path)
     plt.close(fig)
     return path
 
@@ -75,12 +89,17 @@ def _legend_above(ax: plt.Axes, *, size: float = 8, columns: int | None = None) 
               fontsize=size, borderaxespad=0.2)
 
 
+def _plain_number(value: float, _position: object) -> str:
+    """A tick label: the number as ``%g`` writes it (a module-level function: the figure stays picklable)."""
+    return f"{value:g}"
+
+
 def _log_ticks(ax: plt.Axes) -> None:
     """Labels at 1, 2 and 5 × 10^k on a log axis, so that a range of one decade or less still has several."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _pos: f"{y:g}"))
+    ax.yaxis.set_major_formatter(FuncFormatter(_plain_number))
     ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(range(1, 10))))
     ax.yaxis.set_minor_formatter(NullFormatter())
 
@@ -90,16 +109,16 @@ def fig2_impedance_trajectory(log: Mapping[str, np.ndarray], meta: Mapping[str, 
     """Fig. 2: the impedance trajectory x_d against the reference x_c, in 3-D and seen from above."""
     fig = plt.figure(figsize=(11, 4.8))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    ax3.plot(*log["x_c"].T, color=COLOURS["ref"], lw=1, ls="--", label="reference $x_c$")
-    ax3.plot(*log["x_d"].T, color=COLOURS["imp"], lw=1.5, label="impedance $x_d$")
+    ax3.plot(*log["x_c"].T, color=COLOURS["ref"], lw=1, ls="--", label=LABELS["x_c"])
+    ax3.plot(*log["x_d"].T, color=COLOURS["imp"], lw=1.5, label=LABELS["x_d"])
     ax3.set_xlabel("x [m]")
     ax3.set_ylabel("y [m]")
     ax3.set_zlabel("z [m]")
     ax3.legend(loc="upper left", fontsize=8)
     ax3.set_title("Fig. 2 · impedance trajectory (3-D)")
     ax = fig.add_subplot(1, 2, 2)
-    ax.plot(log["x_c"][:, 0], log["x_c"][:, 1], color=COLOURS["ref"], ls="--", lw=1, label="reference $x_c$")
-    ax.plot(log["x_d"][:, 0], log["x_d"][:, 1], color=COLOURS["imp"], lw=1.5, label="impedance $x_d$")
+    ax.plot(log["x_c"][:, 0], log["x_c"][:, 1], color=COLOURS["ref"], ls="--", lw=1, label=LABELS["x_c"])
+    ax.plot(log["x_d"][:, 0], log["x_d"][:, 1], color=COLOURS["imp"], lw=1.5, label=LABELS["x_d"])
     if wall_position_m is not None:  # the caller passes it only for a wall facing ±x (a vertical line here)
         ax.axvline(wall_position_m, color="k", lw=2, alpha=0.6, label=f"wall x = {wall_position_m:g} m")
     ax.set_aspect("equal", adjustable="datalim")
@@ -112,38 +131,59 @@ def fig2_impedance_trajectory(log: Mapping[str, np.ndarray], meta: Mapping[str, 
     return _save(fig, path)
 
 
-def _tracking(log: Mapping[str, np.ndarray], target: str, target_label: str, title: str,
-              meta: Mapping[str, object], path: Path) -> Path:
+def _tracking(log: Mapping[str, np.ndarray], target: str, title: str, meta: Mapping[str, object], path: Path, *,
+              then: tuple[str, str, Path] | None = None) -> list[Path]:
+    """Figs. 3 and 4: ``target`` (x_d or x_c) against x per axis, and their distance [mm]. ``then``: the same for
+    another target (its name, title and file), drawn on this figure once it is saved, its lines' data,
+    labels and limits replaced: the same pixels as a figure of its own (``tests/test_png.py``), without building
+    the four axes and their ticks again."""
     t = log["t"]
     fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
     for i, ax in enumerate(axes[:3]):
-        ax.plot(t, log[target][:, i], color=COLOURS["imp" if target == "x_d" else "ref"], lw=1.5,
-                label=f"{target_label} ${target[0]}_{{{target[2:]}}}$" if "_" in target else target_label)
-        ax.plot(t, log["x"][:, i], color=COLOURS["act"], lw=1, ls="--", label="actual $x$")
+        ax.plot(t, log[target][:, i], lw=1.5)
+        ax.plot(t, log["x"][:, i], color=COLOURS["act"], lw=1, ls="--", label=LABELS["x"])
         ax.set_ylabel(f"{AXES[i]} [m]")
         ax.grid(alpha=0.3)
-    _legend_above(axes[0])
-    err_mm = np.linalg.norm(log[target] - log["x"], axis=1) * 1e3
-    axes[3].plot(t, err_mm, color="k", lw=1)
-    axes[3].set_ylabel(f"|{target} - x| [mm]")
+    axes[3].plot(t, np.zeros_like(t), color="k", lw=1)
     axes[3].set_xlabel("t [s]")
     axes[3].grid(alpha=0.3)
-    rms = float(np.sqrt(np.mean(err_mm**2))) if err_mm.size else float("nan")
-    axes[3].set_title(f"RMS {rms:.3g} mm, max {err_mm.max() if err_mm.size else float('nan'):.3g} mm",
-                      fontsize=9)
-    fig.suptitle(f"{title}\n{_title(meta)}", fontsize=10)
-    _layout(fig, hspace_in=0.4)
-    return _save(fig, path)
+    paths = []
+    for name, heading, file in ((target, title, path), *([then] if then else [])):
+        for i, ax in enumerate(axes[:3]):
+            line = ax.lines[0]
+            line.set_ydata(log[name][:, i])
+            line.set_color(COLOURS["imp" if name == "x_d" else "ref"])
+            line.set_label(LABELS[name])
+        _legend_above(axes[0])
+        err_mm = np.linalg.norm(log[name] - log["x"], axis=1) * 1e3
+        axes[3].lines[0].set_ydata(err_mm)
+        axes[3].set_ylabel(f"|{name} - x| [mm]")
+        rms = float(np.sqrt(np.mean(err_mm**2))) if err_mm.size else float("nan")
+        axes[3].set_title(f"RMS {rms:.3g} mm, max {err_mm.max() if err_mm.size else float('nan'):.3g} mm",
+                          fontsize=9)
+        for ax in axes:
+            ax.relim()
+            ax.autoscale_view()
+        fig.suptitle(f"{heading}\n{_title(meta)}", fontsize=10)
+        _layout(fig, hspace_in=0.4)
+        paths.append(_write(fig, file))
+    plt.close(fig)
+    return paths
 
 
 def fig3_impedance_vs_actual(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path) -> Path:
     """Fig. 3: the impedance trajectory x_d and the actual x, per axis, with the error in mm."""
-    return _tracking(log, "x_d", "impedance", "Fig. 3 · impedance trajectory vs actual", meta, path)
+    return _tracking(log, "x_d", FIG3_TITLE, meta, path)[0]
 
 
 def fig4_reference_vs_actual(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path) -> Path:
     """Fig. 4: the reference x_c and the actual x (they part where the wall stops the arm)."""
-    return _tracking(log, "x_c", "reference", "Fig. 4 · reference trajectory vs actual", meta, path)
+    return _tracking(log, "x_c", FIG4_TITLE, meta, path)[0]
+
+
+def figs3_and_4(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path3: Path, path4: Path) -> list[Path]:
+    """Figs. 3 and 4 on one figure, drawn in turn (:func:`_tracking`)."""
+    return _tracking(log, "x_d", FIG3_TITLE, meta, path3, then=("x_c", FIG4_TITLE, path4))
 
 
 def fig5_contact_force(log: Mapping[str, np.ndarray], meta: Mapping[str, object], path: Path,
@@ -152,7 +192,7 @@ def fig5_contact_force(log: Mapping[str, np.ndarray], meta: Mapping[str, object]
     t = log["t"]
     fig, ax = plt.subplots(figsize=(9, 4.3))
     for i, style in enumerate(("-", "--", ":")):
-        ax.plot(t, log["F_e"][:, i], ls=style, lw=1.3, label=f"$F_{{e,{AXES[i]}}}$")
+        ax.plot(t, log["F_e"][:, i], ls=style, lw=1.3, label=FORCE_LABELS[i])
     if ideal_peak_n is not None:
         ax.axhline(ideal_peak_n, color="k", lw=0.8, alpha=0.5, label=f"quasi-static peak {ideal_peak_n:.2f} N")
     ax.set_xlabel("t [s]")
@@ -178,16 +218,16 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
         _log_ticks(axes[0])
         _legend_above(axes[0])
         for i, style in enumerate(("-", "--", ":")):
-            axes[1].plot(t, matrices["Gx"][:, i], color=f"C{i}", ls=style, lw=1.5, label=f"true $G_{{x,{AXES[i]}}}$")
+            axes[1].plot(t, matrices["Gx"][:, i], color=f"C{i}", ls=style, lw=1.5, label=G_LABELS[i])
             axes[1].plot(t, matrices["Gx_hat"][:, i], color=f"C{i}", ls=style, lw=0.8, alpha=0.7,
-                         label=f"learned $\\hat G_{{x,{AXES[i]}}}$")
+                         label=G_HAT_LABELS[i])
         _legend_above(axes[1], size=7, columns=3)
     else:
         axes[0].text(0.5, 0.5, f"controller '{meta.get('controller')}' learns no matrices", ha="center",
                      va="center", transform=axes[0].transAxes)
     axes[0].set_ylabel("relative error [-]")
     axes[0].grid(alpha=0.3, which="both")
-    axes[1].set_ylabel("$G_x$ [N]")
+    axes[1].set_ylabel(G_AXIS_LABEL)
     axes[1].set_xlabel("t [s]")
     axes[1].grid(alpha=0.3)
     fig.suptitle(f"Learned vs true workspace matrices (Pinocchio)\n{_title(meta)}", fontsize=10)
@@ -196,13 +236,20 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
 
 
 def warm_up() -> None:
-    """Draw and encode a small figure with the fonts, a mathtext label and a legend of the figures here: the
-    first figure of a process otherwise also pays for loading the fonts and building mathtext's parser (the
-    drawing worker does this while the run goes on)."""
-    fig, ax = plt.subplots(figsize=(2, 2))
-    ax.plot([0.0, 1.0], [0.0, 1.0], label="impedance $x_d$")
+    """Draw and encode a small figure with the fonts, a mathtext label, a legend, a log axis and a 3-D axes of the
+    figures here: the first figure of a process otherwise also pays for loading the fonts, building mathtext's
+    parser and importing the 3-D toolkit (the drawing worker does this while the run goes on, and its children
+    inherit it)."""
+    fig = plt.figure(figsize=(4, 2))
+    ax = fig.add_subplot(1, 2, 1)
+    ax.semilogy([0.0, 1.0], [1.0, 2.0], label=LABELS["x_d"])
+    _log_ticks(ax)
+    for size, texts in MATH_TEXTS:  # parsed once a process, 10-20 ms each
+        for text in texts:
+            fig.text(0.0, 0.0, text, fontsize=size)
     ax.set_xlabel("t [s]")
     _legend_above(ax)
+    fig.add_subplot(1, 2, 2, projection="3d").plot([0.0, 1.0], [0.0, 1.0], [0.0, 1.0])
     fig.suptitle("warm-up", fontsize=10)
     png_bytes(_pixels(fig), DPI)
     plt.close(fig)
@@ -229,5 +276,14 @@ def write_figures(log: Mapping[str, np.ndarray], matrices: Mapping[str, np.ndarr
     """All figures (or those named in ``only``, keys of :data:`FIGURES`) into ``out_dir`` (created); returns
     their paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [draw(log, matrices, meta, out_dir / name, wall_position_m, ideal_peak_n)
-            for key, (name, draw) in FIGURES.items() if only is None or key in only]
+    keys = [key for key in FIGURES if only is None or key in only]
+    pair = "fig3" in keys and "fig4" in keys  # drawn on one figure, in turn
+    paths: list[Path] = []
+    for key in keys:
+        if pair and key in ("fig3", "fig4"):
+            if key == "fig3":
+                paths += figs3_and_4(log, meta, out_dir / FIGURES["fig3"][0], out_dir / FIGURES["fig4"][0])
+            continue
+        name, draw = FIGURES[key]
+        paths.append(draw(log, matrices, meta, out_dir / name, wall_position_m, ideal_peak_n))
+    return paths
