@@ -12,18 +12,29 @@ in the clips and track order ``pose`` creates, so that the page is the same to t
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 
+FloatArray = npt.NDArray[np.float64]
+
 if TYPE_CHECKING:
     import meshcat
 
-    from .scene import Scene
 
-FloatArray = npt.NDArray[np.float64]
+class Scene(Protocol):
+    """What is read of :class:`rbfcontrol.viewer.scene.Scene` (not imported: it imports this module)."""
+
+    vis: Any
+    root: Any
+    arm: Any
+    force_scale: float  # [N/m]
+    min_force_n: float
+    head_length_m: float
+
+    def force_frame(self, f_e: FloatArray) -> FloatArray: ...
 
 
 def js_quaternions(matrices: FloatArray) -> FloatArray:
@@ -70,8 +81,6 @@ class _Clips:
 
 def animation(scene: Scene, log: Mapping[str, FloatArray], rows: npt.NDArray[np.intp], framerate: float) -> Animation:
     """The animation :meth:`Scene.pose` writes frame by frame for the logged ``rows``, at ``framerate`` [1/s]."""
-    from .scene import _HEAD_LENGTH_M, _MIN_FORCE_N, _arrow_frame
-
     vis, root = scene.vis, scene.root
     clips = _Clips(vis, framerate, len(rows))
     for path, matrices in scene.arm.placements(log["q"][rows]):
@@ -82,13 +91,13 @@ def animation(scene: Scene, log: Mapping[str, FloatArray], rows: npt.NDArray[np.
     magnitudes = [float(np.linalg.norm(f)) for f in forces]  # [N] as pose takes them, one vector at a time
     lengths = np.array([max(m / scene.force_scale, 1e-6) for m in magnitudes])  # [m]
     arrows = _translations(tips)
-    arrows[:, :3, :3] = [_arrow_frame(np.asarray(f, dtype=float), scene.fallback_axis) for f in forces]
+    arrows[:, :3, :3] = [scene.force_frame(f) for f in forces]
     force, shaft = root["force"].path, root["force/shaft"].path
-    clips.track(force, "visible", "boolean", [m > _MIN_FORCE_N for m in magnitudes])
+    clips.track(force, "visible", "boolean", [m > scene.min_force_n for m in magnitudes])
     clips.track(shaft, "position", "vector3", [[0.0, 0.5 * length, 0.0] for length in lengths.tolist()])
     clips.track(shaft, "scale", "vector3", [[1.0, length, 1.0] for length in lengths.tolist()])
     clips.transforms(force, arrows)
     heads = np.zeros((len(rows), 3))
-    heads[:, 1] = lengths + 0.5 * _HEAD_LENGTH_M
+    heads[:, 1] = lengths + 0.5 * scene.head_length_m
     clips.transforms(root["force/head"].path, _translations(heads))
     return clips.anim

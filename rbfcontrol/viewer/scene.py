@@ -160,8 +160,14 @@ class Scene:
     """The scene of one run on a meshcat ``Visualizer``: static objects at construction, then poses.
 
     ``pose`` sends the moving parts at one instant; given an ``AnimationFrameVisualizer`` as ``target``
-    it writes them into an animation frame instead.
+    it writes them into an animation frame instead (:mod:`.animation` writes all frames at once).
     """
+
+    min_force_n, head_length_m = _MIN_FORCE_N, _HEAD_LENGTH_M  # [N] the arrow's threshold, [m] its head
+
+    def force_frame(self, f_e: FloatArray) -> FloatArray:
+        """The arrow's rotation (3×3) for the force ``f_e`` [N], as :meth:`pose` turns it."""
+        return _arrow_frame(np.asarray(f_e, dtype=float), self.fallback_axis)
 
     def __init__(self, vis: meshcat.Visualizer, robot: Robot, wall: Wall | None, paths: Mapping[str, FloatArray],
                  force_scale: float, seen: FloatArray, meshes: str = "visual") -> None:
@@ -246,7 +252,7 @@ class Scene:
         magnitude = float(np.linalg.norm(f_e))
         length = max(magnitude / self.force_scale, 1e-6)
         pose = _translation(x)
-        pose[:3, :3] = _arrow_frame(np.asarray(f_e, dtype=float), self.fallback_axis)
+        pose[:3, :3] = self.force_frame(f_e)
         shaft = _translation([0.0, 0.5 * length, 0.0])
         shaft[1, 1] = length
         if target is None:
