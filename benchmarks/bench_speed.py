@@ -203,12 +203,14 @@ def main() -> int:
     imp = list(import_times.values())
     text += "\n" + table(("import", "wall [s]", "peak memory [MiB]"),
                          [(k, v["wall_s"], v["peak_mib"]) for k, v in import_times.items()])
-    text += ("\nPeak memory is GNU time's `%M`: the largest resident set of one process. The command's helpers (the "
-             "two figure workers; with numba's kernels also the first run's planning child) are processes of their "
-             "own beside it, forked from it and sharing most of its pages. The kernels come from the library "
-             "compiled ahead of time (rbfcontrol/compiled.py: loaded in about a millisecond, without numba or "
-             "LLVM); the `RBFCONTROL_KERNELS=jit` rows are the same commands with numba's just-in-time kernels "
-             "loaded from its cache, as before the library.\n")
+    text += ("\nPeak memory is GNU time's `%M`: the largest resident set of one process. The command's helpers are "
+             "processes of their own beside it: the figures' worker (rbfcontrol/app/figure_workers.py: forked when "
+             "the command starts, before it imports NumPy and Pinocchio; it imports matplotlib and, once the loop's "
+             "log is complete, draws one share of the figures and forks a child for the other) and, with numba's "
+             "kernels, the first run's planning child (forked, sharing most of its pages). The kernels come from "
+             "the library compiled ahead of time (rbfcontrol/compiled.py: loaded in about a millisecond, without "
+             "numba or LLVM); the `RBFCONTROL_KERNELS=jit` rows are the same commands with numba's just-in-time "
+             "kernels loaded from its cache, as before the library.\n")
     text += (f"\nThe simulator's import costs {imp[1]['wall_s'] - imp[0]['wall_s']:.2f} s beyond "
              "`import numpy, pinocchio` (yourdfpy, scipy and matplotlib load only when a run needs them, numba "
              "only without the compiled library).\n\n")
