@@ -1,10 +1,15 @@
 """The figures' worker (rbfcontrol/app/figure_workers.py): forked before the run, it draws the figures with a
-child of its own per share; second implementation: the same figures drawn in this process."""
+child of its own per share; second implementation: the same figures drawn in this process.
+
+Each check runs in a fresh interpreter (:func:`_fresh`): the worker is forked only from a process without other
+threads (:func:`rbfcontrol.sim.overlap.can_fork`), and a test process may have some left by earlier tests."""
 
 from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -14,9 +19,20 @@ from PIL import Image
 
 from rbfcontrol.app import plots
 from rbfcontrol.app.figure_workers import SHARES, FigureJob, FigureWorkers, _die_with_parent
-from rbfcontrol.sim.overlap import can_fork
 
-pytestmark = pytest.mark.skipif(not can_fork(), reason="the worker is forked (Linux, two cores or more)")
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2,
+                                reason="the worker is forked (Linux, two cores or more: sim.overlap.can_fork)")
+TIMEOUT_S = 300.0
+
+
+def _fresh(check: str, tmp_path: Path) -> None:
+    """Run ``check(tmp_path)`` of this module in a new interpreter; its assertion, if any, fails the test."""
+    code = (f"import sys; from pathlib import Path; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+            "from rbfcontrol.sim.overlap import can_fork; assert can_fork(), 'cannot fork here'; "
+            f"import test_figure_workers as m; m.{check}(Path(sys.argv[1]))")
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True,
+                          timeout=TIMEOUT_S)
+    assert proc.returncode == 0, proc.stderr[-3000:]
 
 
 def _job(out: Path, steps: int = 2000) -> FigureJob:
@@ -38,6 +54,10 @@ def _pixels(path: Path) -> np.ndarray:
 
 
 def test_the_worker_and_its_child_draw_every_figure_as_this_process_does(tmp_path: Path) -> None:
+    _fresh("_the_worker_and_its_child_draw_every_figure_as_this_process_does", tmp_path)
+
+
+def _the_worker_and_its_child_draw_every_figure_as_this_process_does(tmp_path: Path) -> None:
     here = sorted(_job(tmp_path / "here").draw())
     with FigureWorkers() as workers:
         assert workers.start(_job(tmp_path / "worker" / "figures"))
@@ -51,6 +71,10 @@ def test_the_worker_and_its_child_draw_every_figure_as_this_process_does(tmp_pat
 
 
 def test_figures_drawn_before_the_folder_is_cleared_are_not_lost(tmp_path: Path) -> None:
+    _fresh("_figures_drawn_before_the_folder_is_cleared_are_not_lost", tmp_path)
+
+
+def _figures_drawn_before_the_folder_is_cleared_are_not_lost(tmp_path: Path) -> None:
     """The job goes out when the loop is done, before the replaced run's files are deleted: the worker draws
     into a scratch folder, moved into place when collected."""
     target = tmp_path / "run" / "figures"
@@ -67,6 +91,10 @@ def test_figures_drawn_before_the_folder_is_cleared_are_not_lost(tmp_path: Path)
 
 
 def test_a_failing_share_hands_the_figures_back_and_leaves_no_scratch_folder(tmp_path: Path) -> None:
+    _fresh("_a_failing_share_hands_the_figures_back_and_leaves_no_scratch_folder", tmp_path)
+
+
+def _a_failing_share_hands_the_figures_back_and_leaves_no_scratch_folder(tmp_path: Path) -> None:
     job = _job(tmp_path / "figures")
     broken = FigureJob({k: v for k, v in job.log.items() if k != "rel_err_Dx"}, job.matrices, job.meta,
                        job.out_dir, job.wall_position_m, job.ideal_peak_n)  # fig6 (the child's share) fails
@@ -79,6 +107,10 @@ def test_a_failing_share_hands_the_figures_back_and_leaves_no_scratch_folder(tmp
 
 
 def test_ending_the_worker_ends_its_children_before_they_write(tmp_path: Path) -> None:
+    _fresh("_ending_the_worker_ends_its_children_before_they_write", tmp_path)
+
+
+def _ending_the_worker_ends_its_children_before_they_write(tmp_path: Path) -> None:
     """Ctrl-C or a timeout ends the worker while its child draws: nothing of theirs may appear later."""
     with FigureWorkers() as workers:
         assert workers.start(_job(tmp_path / "figures", steps=20_000))
