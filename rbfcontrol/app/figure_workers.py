@@ -34,7 +34,6 @@ if TYPE_CHECKING:  # NumPy is imported after the worker is forked (it imports it
 #: 2-core machine).
 SHARES: tuple[tuple[str, ...], ...] = (("fig3", "fig4", "fig5"), ("fig2", "fig6"))
 TIMEOUT_S = 300.0  # [s] for the worker to answer once the job is sent
-NICENESS = 0  # the worker's scheduling priority below this process's (os.nice)
 #: Logs longer than this [steps] are drawn here: the job (log and matrices, ~600 B a step on 3 joints) would
 #: be pickled through the pipe, where drawing here shares the arrays.
 MAX_SENT_STEPS = 200_000
@@ -62,23 +61,18 @@ class FigureJob:
 
 
 def _serve(conn: Any, shares: tuple[tuple[str, ...], ...]) -> None:
-    """The worker: import matplotlib and warm it up, wait for the job (None: nothing to draw), draw it
-    (:func:`_draw_shares`), send the paths (None if drawing failed: this process draws them again and reports
-    the error itself)."""
+    """The worker: import matplotlib and warm it up, wait for the job's file, draw it (:func:`_draw_shares`), send
+    the paths (None if drawing failed: this process draws them again and reports the error itself). It runs at
+    this process's priority: once the loop is as fast as it is, the drawing is the command's longest path."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it ends the worker
     _die_with_parent()
-    os.nice(NICENESS)  # (0: the drawing is the command's longest path once the loop is as fast as it is)
     try:
         from . import plots  # the import is the work done while the run goes on
 
         plots.warm_up()
-        job_file = conn.recv()
-        answer = None
-        if job_file is not None:
-            with open(job_file, "rb") as job_in:
-                job = pickle.load(job_in)
-            os.unlink(job_file)
-            answer = _draw_shares(job, shares)
+        with open(conn.recv(), "rb") as job_in:
+            job = pickle.load(job_in)
+        answer = _draw_shares(job, shares)
     except Exception:
         answer = None
     try:

@@ -123,7 +123,7 @@ def posture_errors(robot: Robot, run_plan: Plan, t_s: FloatArray, q_rad: FloatAr
 
 def joint_velocities(robot: Robot, q_rad: FloatArray, dx_m_s: FloatArray) -> FloatArray:
     """:func:`joint_velocity` at each of the states ``q_rad`` (N, n) [rad] for the rates ``dx_m_s`` (N, 3) [m/s],
-    the solves all at once: (N, n) [rad/s]."""
+    the solves all at once: (N, n) [rad/s] (LAPACK's solve on each, the bits of one call at a time)."""
     if not len(q_rad):
         return np.zeros((0, robot.n))
     jac = np.array([robot.jacobian_unchecked(q) for q in q_rad])  # (N, 3, n)
@@ -137,7 +137,4 @@ def joint_velocities(robot: Robot, q_rad: FloatArray, dx_m_s: FloatArray) -> Flo
 def joint_velocity(robot: Robot, q_rad: FloatArray, dx_m_s: FloatArray) -> FloatArray:
     """q̇ [rad/s] that moves the end effector at ``dx_m_s`` [m/s]: J⁻¹ ẋ on 3 joints, the least-norm J⁺ ẋ
     (no null-space motion) on more."""
-    jac = robot.jacobian_unchecked(q_rad)
-    if robot.n == 3:
-        return np.asarray(np.linalg.solve(jac, dx_m_s), dtype=float)
-    return np.asarray(jac.T @ np.linalg.solve(jac @ jac.T, dx_m_s), dtype=float)
+    return joint_velocities(robot, np.asarray(q_rad, dtype=float)[None], np.asarray(dx_m_s, dtype=float)[None])[0]

@@ -12,16 +12,13 @@ in the clips and track order ``pose`` creates, so that the page is the same to t
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 
 FloatArray = npt.NDArray[np.float64]
-
-if TYPE_CHECKING:
-    import meshcat
 
 
 class Scene(Protocol):
@@ -65,9 +62,9 @@ def _translations(points: FloatArray) -> FloatArray:
 class _Clips:
     """The animation's clips by meshcat path, in the order they are first written to."""
 
-    def __init__(self, vis: meshcat.Visualizer, framerate: float, frames: int) -> None:
+    def __init__(self, framerate: float, frames: int) -> None:
         self.anim = Animation(default_framerate=framerate)
-        self.vis, self.frames = vis, list(range(frames))
+        self.frames = list(range(frames))
 
     def track(self, path: Any, name: str, jstype: str, values: list[Any]) -> None:
         clip = self.anim.clips.setdefault(path, AnimationClip(fps=self.anim.default_framerate))
@@ -82,7 +79,7 @@ class _Clips:
 def animation(scene: Scene, log: Mapping[str, FloatArray], rows: npt.NDArray[np.intp], framerate: float) -> Animation:
     """The animation :meth:`Scene.pose` writes frame by frame for the logged ``rows``, at ``framerate`` [1/s]."""
     vis, root = scene.vis, scene.root
-    clips = _Clips(vis, framerate, len(rows))
+    clips = _Clips(framerate, len(rows))
     for path, matrices in scene.arm.placements(log["q"][rows]):
         clips.transforms(vis[path].path, matrices)
     for key, name in (("ref", "x_c"), ("imp", "x_d"), ("act", "x")):

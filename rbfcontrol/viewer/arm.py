@@ -95,8 +95,5 @@ class ArmGeometry:
     def pose(self, target: Any, q_rad: FloatArray) -> None:
         """Place every drawn object at the joint angles ``q_rad`` [rad], writing through ``target`` (a
         visualizer or an animation frame)."""
-        pin.forwardKinematics(self.model, self.data, self.robot.config(np.asarray(q_rad, dtype=float)))
-        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.geometry_data)
-        placements = self.geometry_data.oMg
-        for gid, path, intrinsic in self.drawn:
-            target[path].set_transform(placements[gid].homogeneous @ intrinsic)
+        for path, matrices in self.placements(np.asarray(q_rad, dtype=float)[None]):
+            target[path].set_transform(matrices[0])
