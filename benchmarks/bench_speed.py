@@ -12,7 +12,8 @@ absolute times across runs):
    ABA, impedance state, adaptive weights); p50 / p95 / p99 in µs, for pd, rbf and exact. The rbf row without
    the true-matrix logging is the controller proper; then the paper's loop as it runs (stretches of periods in
    one compiled call, rbfcontrol/sim/fused.py): the time per period within each stretch between two progress
-   calls, p50 / p99;
+   calls, p50 / p99, in the best of 3 runs (the lowest median, as `loop_seconds` is the best of 3) and the
+   others' medians beside it;
 2. the real-time factor of the whole 10 s paper scenario (`simulate`, planning included), best of 3, and of
    its loop alone (`loop_seconds`: the control periods, without planning and the pass after the run), for
    the paper's 3 joints, the UR5's 6 (`ur5-wall`) and the Panda's 7 (`panda-wall`); and one run's phases
@@ -49,6 +50,7 @@ from rbfcontrol.sim.loop import PROGRESS_EVERY
 
 WARMUP_STEPS = 500
 NODE_COUNTS = (10, 20, 40, 80, 160, 320)
+STRETCH_RUNS = 3  # runs of the paper's loop timed in stretches; the best is reported (section 1's last paragraph)
 
 
 def percentiles(ns: np.ndarray) -> tuple[float, float, float]:
@@ -130,11 +132,14 @@ def main() -> int:
         payload[f"latency {label}"] = {"control_us": c, "advance_us": a, "period_us": total}
         lat_rows.append((label, *c, *a, total[0], total[2]))
         print(f"{label:<44s} control p50 {c[0]:.1f} µs, p99 {c[2]:.1f} µs; advance p50 {a[0]:.1f} µs", flush=True)
-    stretch_us, stretched = stretch_periods(paper)
+    runs = sorted((stretch_periods(paper) for _ in range(STRETCH_RUNS)), key=lambda run: float(np.median(run[0])))
+    stretch_us, stretched = runs[0]  # the best run: the lowest median (the other runs' medians are reported too)
+    medians = [float(np.median(run[0])) for run in runs]
     stretch = (float(np.percentile(stretch_us, 50)), float(np.percentile(stretch_us, 99)), len(stretch_us))
     payload["stretches rbf (paper)"] = {"period_us_p50": stretch[0], "period_us_p99": stretch[1],
-                                        "stretches": stretch[2], "compiled": stretched}
-    print(f"rbf (paper) as it runs: {stretch[0]:.1f} µs a period (p50), p99 {stretch[1]:.1f} µs", flush=True)
+                                        "stretches": stretch[2], "compiled": stretched, "runs_p50": medians}
+    print(f"rbf (paper) as it runs: {stretch[0]:.1f} µs a period (p50), p99 {stretch[1]:.1f} µs; medians of the "
+          f"{STRETCH_RUNS} runs {', '.join(f'{m:.1f}' for m in medians)} µs", flush=True)
 
     # 2. real-time factor of the whole paper scenario
     rtf_rows = []
@@ -229,8 +234,10 @@ def main() -> int:
            "compiled plant)" if stretch_us.size and stretched else "one fused call a period (no compiled plant)")
     text += (f"The paper's rbf loop as `simulate` runs it, {how}: {stretch[0]:.1f} µs a period at the median and "
              f"{stretch[1]:.1f} µs at p99, over the {stretch[2]} stretches of {PROGRESS_EVERY} periods between two "
-             "progress calls of one 10 s run (a period inside a stretch cannot be timed from Python; these are "
-             "each stretch's mean).\n\n")
+             f"progress calls of a 10 s run, the best of {STRETCH_RUNS} (the lowest median, as the loop's time below "
+             f"is the best of 3; the medians of the {STRETCH_RUNS} runs: "
+             f"{', '.join(f'{m:.1f}' for m in medians)} µs). A period inside a stretch cannot be timed from Python; "
+             "these are each stretch's mean.\n\n")
     text += "## 2. Whole paper scenario (10 s at 1 kHz, RK4, planning included), best of 3\n\n"
     text += table(("scenario", "simulated [s]", "best wall [s]", "median wall [s]", "real-time factor"), rtf_rows)
     text += "\nThe loop alone (`loop_seconds`: the control periods, best of 3), against the number of joints:\n\n"

@@ -70,6 +70,37 @@ def _the_worker_and_its_child_draw_every_figure_as_this_process_does(tmp_path: P
                                       err_msg=path.name)
 
 
+def test_the_primed_labels_are_every_label_drawn_and_a_forked_child_starts_without_them(tmp_path: Path) -> None:
+    _fresh("_the_primed_labels_are_every_label_drawn_and_a_forked_child_starts_without_them", tmp_path)
+
+
+def _the_primed_labels_are_every_label_drawn_and_a_forked_child_starts_without_them(tmp_path: Path) -> None:
+    """plots.prime parses what the figures draw (no label is parsed again while they are drawn), stops when told,
+    and a child forked after it has none of the parsed labels, whose fonts read the parent's open files (two
+    processes drawing with them failed half the time with FreeType's "failed to load glyph")."""
+    from matplotlib.mathtext import MathTextParser
+
+    cache = MathTextParser._parse_cached
+    plots.prime(stop=lambda: True)
+    assert cache.cache_info().currsize == 0
+    plots.prime()
+    primed = cache.cache_info()
+    assert primed.currsize == sum(len(texts) for _, texts in plots.MATH_TEXTS) == 13
+    _job(tmp_path).draw()
+    assert cache.cache_info().misses == primed.misses  # every mathtext label drawn was primed
+    assert cache.cache_info().hits > primed.hits
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.write(write, str(cache.cache_info().currsize).encode())
+        os._exit(0)
+    os.close(write)
+    in_child = int(os.read(read, 64))
+    os.waitpid(pid, 0)
+    assert in_child == 0
+    assert cache.cache_info().currsize == primed.currsize  # the parent keeps them
+
+
 def test_figures_drawn_before_the_folder_is_cleared_are_not_lost(tmp_path: Path) -> None:
     _fresh("_figures_drawn_before_the_folder_is_cleared_are_not_lost", tmp_path)
 

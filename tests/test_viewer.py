@@ -365,6 +365,46 @@ def test_the_animation_built_at_once_is_the_frame_by_frame_one_to_the_byte(arm: 
     assert packed[0] == packed[1]
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # meshcat's import of pyzmq's ioloop
+@pytest.mark.parametrize("arm", ["paper", "ur5-wall"])
+def test_the_pages_commands_are_packed_as_meshcats_server_packs_them(arm: str) -> None:
+    """viewer/page.py's msgpack packing against umsgpack's, meshcat's own (its server's and the Visualizer's):
+    every command of the recorded page (the scene, meshes as typed arrays, the animation) to the byte."""
+    import meshcat
+    import umsgpack
+
+    from rbfcontrol.viewer.page import _RecordingWindow, pack
+    from rbfcontrol.viewer.scene import ViewedRun, build_scene
+
+    lowered: list[object] = []
+
+    class Both(_RecordingWindow):
+        def send(self, command: object) -> None:
+            lowered.append(command.lower())  # type: ignore[attr-defined]
+            super().send(command)
+
+    window = Both()
+    run = ViewedRun.of(simulate(Scenario.load(arm).with_overrides(duration_s=0.5)))
+    build_scene(meshcat.Visualizer(window=window), run, animate=True, meshes="compact")
+    kinds = {c["type"] for c in lowered}  # type: ignore[index]
+    assert {"set_object", "set_transform", "set_property", "set_animation"} <= kinds
+    assert any(isinstance(v, umsgpack.Ext) for c in lowered for v in _leaves(c))  # meshes' typed arrays
+    assert window.commands == [umsgpack.packb(c) for c in lowered]
+    with pytest.raises(TypeError, match="cannot pack"):
+        pack({"value": object()})
+
+
+def _leaves(value: object) -> Iterator[object]:
+    if isinstance(value, dict):
+        for item in value.values():
+            yield from _leaves(item)
+    elif isinstance(value, list | tuple):
+        for item in value:
+            yield from _leaves(item)
+    else:
+        yield value
+
+
 def test_recorded_page_requests_nothing_over_the_network_in_chromium(
         browser: str, paper_run: tuple[Result, Path], tmp_path: Path) -> None:
     """Chromium's net log of the page holds no request it made (checked to see one that a page makes)."""

@@ -1,14 +1,16 @@
 """A process that draws the figures beside the run (:class:`FigureWorkers`).
 
 Forked when the ``simulate`` command starts (before this process imports Pinocchio and builds the run), it
-imports matplotlib and draws a small figure (fonts, mathtext's parser, the PNG writer loaded) while this process
-plans and runs the loop, then waits. The job is sent as soon as the loop's log is complete (before the held-out
-errors and the metrics); the worker then forks one child per further share of :data:`SHARES`, which shares
-matplotlib and the job with it (imported and received once), and each draws its share while this process
-finishes the run and writes the viewer page. Where helpers may not be forked
-(:func:`rbfcontrol.sim.overlap.can_fork`), for a log too long to send through a pipe cheaply, or when a
-worker fails or is not done in time, the worker is ended and :func:`rbfcontrol.app.run.write_outputs` draws
-the figures itself.
+imports matplotlib and parses the figures' mathtext labels (:func:`rbfcontrol.app.plots.prime`: mathtext's
+grammar once for the two processes that draw) while this process plans and runs the loop, until the job comes.
+It draws nothing before: a warm-up figure (a log axis, the 3-D toolkit) cost 0.3 s more of CPU and saved the
+figures nothing, and the worker's import takes about as long as this process's path to the job. The job is
+sent as soon as the loop's log is complete (before the held-out errors and the metrics); the worker then forks
+one child per further share of :data:`SHARES`, which shares matplotlib and the job with it (imported and
+received once), and each draws its share while this process finishes the run and writes the viewer page. Where
+helpers may not be forked (:func:`rbfcontrol.sim.overlap.can_fork`), for a log too long to send through a pipe
+cheaply, or when a worker fails or is not done in time, the worker is ended and
+:func:`rbfcontrol.app.run.write_outputs` draws the figures itself.
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ if TYPE_CHECKING:  # NumPy is imported after the worker is forked (it imports it
     import numpy as np
 
 #: The figures of each drawing process (:data:`rbfcontrol.app.plots.FIGURES`), balanced by their drawing times: on
-#: the paper's run fig2 0.38 s, figs. 3 and 4 on one figure 0.6 s, fig5 0.2 s, fig6 0.38 s (CPU, one core of the
-#: 2-core machine).
+#: the paper's run figs. 3, 4 and 5 1.1 s, figs. 2 and 6 1.1-1.2 s (CPU, one core of the 2-core machine, in a
+#: process that has drawn nothing before).
 SHARES: tuple[tuple[str, ...], ...] = (("fig3", "fig4", "fig5"), ("fig2", "fig6"))
 TIMEOUT_S = 300.0  # [s] for the worker to answer once the job is sent
 #: Logs longer than this [steps] are drawn here: the job (log and matrices, ~600 B a step on 3 joints) would
@@ -61,15 +63,15 @@ class FigureJob:
 
 
 def _serve(conn: Any, shares: tuple[tuple[str, ...], ...]) -> None:
-    """The worker: import matplotlib and warm it up, wait for the job's file, draw it (:func:`_draw_shares`), send
-    the paths (None if drawing failed: this process draws them again and reports the error itself). It runs at
-    this process's priority: once the loop is as fast as it is, the drawing is the command's longest path."""
+    """The worker: import matplotlib and parse the labels until the job's file comes, draw it
+    (:func:`_draw_shares`), send the paths (None if drawing failed: this process draws them again and reports the
+    error itself). It runs at this process's priority: the drawing is the command's longest path."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle; it ends the worker
     _die_with_parent()
     try:
         from . import plots  # the import is the work done while the run goes on
 
-        plots.warm_up()
+        plots.prime(stop=conn.poll)  # until the job comes (the rest are parsed where they are drawn)
         with open(conn.recv(), "rb") as job_in:
             job = pickle.load(job_in)
         answer = _draw_shares(job, shares)

@@ -6,6 +6,7 @@ be redrawn from a saved run. Matplotlib's non-interactive Agg backend is used: n
 
 from __future__ import annotations
 
+import os
 import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -16,8 +17,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.font_manager import FontProperties
+from matplotlib.mathtext import MathTextParser
 
-from .png import png_bytes, write_png
+from .png import write_png
 
 AXES = ("x", "y", "z")
 COLOURS = {"ref": "#7f7f7f", "imp": "#1f77b4", "act": "#d62728"}
@@ -28,7 +31,15 @@ FORCE_LABELS = tuple(f"$F_{{e,{axis}}}$" for axis in AXES)
 G_LABELS = tuple(f"true $G_{{x,{axis}}}$" for axis in AXES)
 G_HAT_LABELS = tuple(f"learned $\\hat G_{{x,{axis}}}$" for axis in AXES)
 G_AXIS_LABEL = "$G_x$ [N]"
+#: the mathtext labels at their sizes [pt], which :func:`prime` parses before the figures are drawn
 MATH_TEXTS = ((8.0, (*LABELS.values(), *FORCE_LABELS)), (7.0, (*G_LABELS, *G_HAT_LABELS)), (10.0, (G_AXIS_LABEL,)))
+#: one mathtext parser a process for every figure's renderer: each renderer makes its own, whose cache of the
+#: parsed labels (5-15 ms a label) dies with the figure
+_MATH = MathTextParser("path")
+# A forked child starts with none of its parent's parsed labels: they hold the parent's fonts, which FreeType
+# reads from the parent's open files at a file offset the two processes share ("failed to load glyph" where
+# both draw). matplotlib clears its own font cache in a child for this reason (font_manager._get_font).
+os.register_at_fork(after_in_child=MathTextParser._parse_cached.cache_clear)  # type: ignore[attr-defined]
 FIG3_TITLE = "Fig. 3 · impedance trajectory vs actual"
 FIG4_TITLE = "Fig. 4 · reference trajectory vs actual"
 TITLE_CHARS = 100  # characters of a title line: the 9-inch figures' width at the title's 10 pt
@@ -58,6 +69,7 @@ def _pixels(fig: plt.Figure) -> np.ndarray:
     fig.set_dpi(DPI)
     canvas = fig.canvas
     assert isinstance(canvas, FigureCanvasAgg)  # matplotlib.use("Agg") above
+    canvas.get_renderer().mathtext_parser = _MATH  # the renderer draw() uses (the same size and dpi)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[:, :, :3]
 
@@ -235,24 +247,16 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
     return _save(fig, path)
 
 
-def warm_up() -> None:
-    """Draw and encode a small figure with the fonts, a mathtext label, a legend, a log axis and a 3-D axes of the
-    figures here: the first figure of a process otherwise also pays for loading the fonts, building mathtext's
-    parser and importing the 3-D toolkit (the drawing worker does this while the run goes on, and its children
-    inherit it)."""
-    fig = plt.figure(figsize=(4, 2))
-    ax = fig.add_subplot(1, 2, 1)
-    ax.semilogy([0.0, 1.0], [1.0, 2.0], label=LABELS["x_d"])
-    _log_ticks(ax)
-    for size, texts in MATH_TEXTS:  # parsed once a process, 10-20 ms each
+def prime(stop: Callable[[], bool] = lambda: False) -> None:
+    """Parse the figures' mathtext labels (:data:`MATH_TEXTS`) into the process's parser, building mathtext's
+    grammar with the first (0.1 s, kept by a forked child; the parsed labels are not, see ``_MATH``), until
+    ``stop()`` says the figures are wanted: the drawing worker does it while it waits for the job."""
+    for size, texts in MATH_TEXTS:
+        prop = FontProperties(size=size)
         for text in texts:
-            fig.text(0.0, 0.0, text, fontsize=size)
-    ax.set_xlabel("t [s]")
-    _legend_above(ax)
-    fig.add_subplot(1, 2, 2, projection="3d").plot([0.0, 1.0], [0.0, 1.0], [0.0, 1.0])
-    fig.suptitle("warm-up", fontsize=10)
-    png_bytes(_pixels(fig), DPI)
-    plt.close(fig)
+            if stop():
+                return
+            _MATH.parse(text, dpi=DPI, prop=prop)
 
 
 #: The figures by name: their file and how each is drawn from (log, matrices, meta, wall x [m], ideal peak [N]).
