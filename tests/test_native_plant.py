@@ -46,6 +46,30 @@ def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wa
     assert wall is None or 10 < touching < STATES  # both sides of the wall were stepped
 
 
+def test_the_measurements_jacobian_serves_the_next_step_at_its_own_configuration_alone() -> None:
+    """The compiled plant's first RK4 stage takes the J and tip of the last measurement (rbf_plant_kinematics)
+    where the step starts at the measured configuration, bit for bit, and computes them where it does not."""
+    scenario = Scenario.load("paper")
+    robot, wall = make_robot(scenario), scenario.wall
+    compiled, python = Plant(robot, wall), Plant(make_robot(scenario), wall, native=False)
+    step = compiled.compiled_step
+    assert step is not None
+    rng = np.random.default_rng(11)
+    q_path = build(apply_overrides(scenario, {"simulation.duration": 0.01})).plan.q_path_rad
+    jac, tip = np.zeros((6, robot.n), order="F"), np.zeros(3)
+    touching = 0
+    for s in range(STATES):
+        q = q_path[rng.integers(len(q_path))] + rng.normal(0.0, 0.02 if s % 2 else 0.5, robot.n)
+        dq, tau = rng.normal(0.0, 1.0, robot.n), rng.normal(0.0, 20.0, robot.n)
+        measured = q if s // 2 % 2 else q + rng.normal(0.0, 0.05, robot.n)  # the step's own q, or another one
+        step.kinematics(measured, jac, tip)
+        np.testing.assert_allclose(tip, robot.position(measured), rtol=0.0, atol=1e-12)  # [m]
+        mine, theirs = step.step(q, dq, tau, 1e-3), python.step(q, dq, tau, 1e-3)
+        assert np.array_equal(mine[0], theirs[0]) and np.array_equal(mine[1], theirs[1]), (s, mine, theirs)
+        touching += wall.penetration_m(robot.position(q)) > 0
+    assert 10 < touching < STATES - 10  # both sides of the wall, each with its own and another measurement
+
+
 def test_the_paper_run_is_the_same_bits_with_either_plant() -> None:
     scenario = apply_overrides(Scenario.load("paper"), {"simulation.duration": 2.0})
     runs = []

@@ -5,7 +5,9 @@ The stored arrays are 2 s of ``paper`` (rbf and exact) and ``paper-tuned`` (rbf)
 ``python tests/data/make_reference_runs.py``: first before the package was laid out by concept (the layout
 reproduced them bit for bit), then once more when the workspace matrices became the general
 operational-space formulas, which moved the 3-joint results by at most 4.4e-16 m in position and 8.1e-13 N
-in force. Every logged position must stay within 1e-9 m of them and every force within 1e-6 N.
+in force. The plant's ABA in Pinocchio's WORLD convention (the speed issue; LOCAL before) moved them by at most
+1.3e-15 m in position and 1.5e-12 N in force, the stored arrays kept. Every logged position must stay within 1e-9 m
+of them and every force within 1e-6 N.
 """
 
 from __future__ import annotations
