@@ -271,6 +271,24 @@ def test_cli_main_leaves_the_warning_format_of_its_caller_alone(capsys: pytest.C
         warnings.formatwarning = before
 
 
+def test_the_program_freezes_the_collector_as_it_ends_and_main_leaves_its_callers_alone() -> None:
+    """``command`` (pyproject's script, ``python -m rbfcontrol.app.cli``) is ``main`` with the objects frozen out of
+    the exit's garbage collections, its status kept; a caller of ``main`` keeps its collector."""
+    import gc
+    import tomllib
+
+    with open(Path(__file__).parents[1] / "pyproject.toml", "rb") as f:
+        assert tomllib.load(f)["project"]["scripts"]["rbfcontrol"] == "rbfcontrol.app.cli:command"
+    frozen = gc.get_freeze_count()
+    assert main(["scenarios"]) == 0 and gc.get_freeze_count() == frozen
+    probe = ("import gc, sys; from rbfcontrol.app.cli import command; sys.argv[1:] = {argv!r}; "
+             "code = command(); print('status', code, 'frozen', gc.get_freeze_count() > 0, file=sys.stderr)")
+    for argv, status in ((["scenarios"], 0), (["urdf", "--preset", "paper3r"], EXIT_USAGE)):
+        done = subprocess.run([sys.executable, "-c", probe.format(argv=argv)], capture_output=True, text=True,
+                              timeout=SUBPROCESS_TIMEOUT_S, check=False)
+        assert done.returncode == 0 and f"status {status} frozen True" in done.stderr, done.stderr
+
+
 def test_unknown_preset_is_refused_listing_the_known_ones(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(UnknownNameError, match=r"unknown preset 'paper3r' \(did you mean 'paper-3r'") as info:
         DHTable.from_preset("paper3r")

@@ -69,6 +69,8 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     workers = None
     if not args.no_figures:  # the figures' worker first: it imports matplotlib while this process imports Pinocchio
+        import numpy  # noqa: F401  (both need it: imported once, before the fork, 0.2 s of the worker's path)
+
         from .figure_workers import FigureWorkers
 
         workers = FigureWorkers()
@@ -231,5 +233,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
+def command() -> int:
+    """The ``rbfcontrol`` program (pyproject's script): :func:`main` on ``sys.argv``, then every object frozen out
+    of the garbage collector (``gc.freeze``). The interpreter's exit collects its garbage again and again while it
+    tears the modules down: 0.13-0.15 s of a ``simulate`` command's 3 s, for memory the process gives back as it
+    exits (measured with perf: ~60 % of the exit in the collector). Only the program: a caller of :func:`main` in
+    its own process keeps its collector."""
+    code = main()
+    import gc
+
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(command())

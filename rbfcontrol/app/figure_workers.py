@@ -1,8 +1,9 @@
 """A process that draws the figures beside the run (:class:`FigureWorkers`).
 
-Forked when the ``simulate`` command starts (before this process imports Pinocchio and builds the run), it
-imports matplotlib and parses the figures' mathtext labels (:func:`rbfcontrol.app.plots.prime`: mathtext's
-grammar once for the two processes that draw) while this process plans and runs the loop, until the job comes.
+Forked when the ``simulate`` command starts (after NumPy, which both need, before this process imports
+Pinocchio and builds the run), it imports matplotlib and parses the figures' mathtext labels
+(:func:`rbfcontrol.app.plots.prime`: mathtext's grammar once for the two processes that draw) while this process
+plans and runs the loop, until the job comes.
 It draws nothing before: a warm-up figure (a log axis, the 3-D toolkit) cost 0.3 s more of CPU and saved the
 figures nothing, and the worker's import takes about as long as this process's path to the job. The job is
 sent as soon as the loop's log is complete (before the held-out errors and the metrics); the worker then forks
@@ -28,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..sim.overlap import can_fork
 
-if TYPE_CHECKING:  # NumPy is imported after the worker is forked (it imports it itself, with matplotlib)
+if TYPE_CHECKING:  # (the simulate command imports NumPy before it forks the worker, which inherits it)
     import numpy as np
 
 #: The figures of each drawing process (:data:`rbfcontrol.app.plots.FIGURES`), balanced by their drawing times: on

@@ -30,8 +30,10 @@ def png_bytes(rgb: npt.NDArray[np.uint8], dpi: float) -> bytes:
     height, width, channels = rgb.shape
     if channels != 3 or rgb.dtype != np.uint8:
         raise ValueError(f"an 8-bit RGB image is (height, width, 3) uint8, got {rgb.shape} {rgb.dtype}")
-    rows = np.zeros((height, 1 + 3 * width), dtype=np.uint8)  # filter byte 0 (none), then the row's pixels
-    rows[:, 1:] = rgb.reshape(height, 3 * width)
+    rows = np.empty((height, 1 + 3 * width), dtype=np.uint8)  # filter byte 0 (none), then the row's pixels
+    rows[:, 0] = 0
+    for channel in range(3):  # a channel at a time: rgb views RGBA pixels, and copied in one go it moves 3 bytes a
+        rows[:, 1 + channel::3] = rgb[:, :, channel]  # step (22 ms a figure of 1080×1020 here, the channels 7 ms)
     per_metre = round(dpi / INCH_M)
     return (SIGNATURE
             + _chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))  # 8 bits, RGB, no interlace
