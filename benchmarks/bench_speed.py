@@ -210,7 +210,7 @@ def main() -> int:
                          [(k, v["wall_s"], v["peak_mib"]) for k, v in import_times.items()])
     text += ("\nPeak memory is GNU time's `%M`: the largest resident set of one process. The command's helpers are "
              "processes of their own beside it: the figures' worker (rbfcontrol/app/figure_workers.py: forked when "
-             "the command starts, before it imports NumPy and Pinocchio; it imports matplotlib and, once the loop's "
+             "the command starts, after NumPy and before Pinocchio; it imports matplotlib and, once the loop's "
              "log is complete, draws one share of the figures and forks a child for the other) and, with numba's "
              "kernels, the first run's planning child (forked, sharing most of its pages). The kernels come from "
              "the library compiled ahead of time (rbfcontrol/compiled.py: loaded in about a millisecond, without "
