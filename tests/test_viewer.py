@@ -394,6 +394,66 @@ def test_the_pages_commands_are_packed_as_meshcats_server_packs_them(arm: str) -
         pack({"value": object()})
 
 
+#: meshcat's servers and what they import: the recorded page needs none of them (viewer/meshcat_parts.py)
+SERVER_MODULES = ("tornado", "IPython", "zmq", "PIL")
+
+
+def test_the_page_is_recorded_without_meshcats_servers_and_meshcat_imported_after_it_is_whole() -> None:
+    """In a fresh interpreter: the simulate command's page (write_outputs' import of rbfcontrol.viewer, then
+    record) imports none of meshcat's servers, nor meshcat's package; an ``import meshcat`` after it is meshcat's
+    whole, its Visualizer there, on the same scene modules (one SetObject class)."""
+    code = f"""
+import sys, tempfile
+from pathlib import Path
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
+from rbfcontrol.viewer import record
+page = record(simulate(Scenario.load("paper").with_overrides(duration_s=0.2)), Path(tempfile.mkdtemp()) / "v.html")
+assert page.stat().st_size > 800_000, page.stat().st_size
+servers = sorted(m for m in sys.modules if m.split(".")[0] in {SERVER_MODULES!r})
+assert not servers, servers
+assert "meshcat" not in sys.modules and "meshcat.geometry" in sys.modules
+import meshcat, meshcat.visualizer
+assert meshcat.geometry is sys.modules["meshcat.geometry"] and meshcat.commands is sys.modules["meshcat.commands"]
+assert meshcat.visualizer.SetObject is meshcat.commands.SetObject
+assert meshcat.Visualizer is meshcat.visualizer.Visualizer
+assert "tornado" in sys.modules
+import rbfcontrol.viewer as viewer
+assert viewer.LiveViewer.__module__ == "rbfcontrol.viewer.live" and viewer.BIND_HOST == "127.0.0.1"
+"""
+    proc = subprocess.run([sys.executable, "-W", "ignore::DeprecationWarning", "-c", code], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # meshcat's import of pyzmq's ioloop
+@pytest.mark.parametrize("arm", ["paper", "ur5-wall"])
+def test_the_pages_recorder_sends_meshcats_visualizer_commands_to_the_byte(
+        arm: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """viewer/meshcat_parts.py's Recorder against meshcat's own Visualizer: the same scene (objects, meshes,
+    transforms, properties, the animation) gives the same packed commands, the objects' random ids aside (both
+    draw them from one counter here)."""
+    import itertools
+    import uuid
+
+    import meshcat
+
+    from rbfcontrol.viewer.meshcat_parts import Recorder
+    from rbfcontrol.viewer.page import _RecordingWindow
+    from rbfcontrol.viewer.scene import ViewedRun, build_scene
+
+    run = ViewedRun.of(simulate(Scenario.load(arm).with_overrides(duration_s=0.5)))
+    sent = []
+    for make in (Recorder, lambda window: meshcat.Visualizer(window=window)):
+        ids = itertools.count()
+        monkeypatch.setattr(uuid, "uuid1", lambda *_args, ids=ids, **_kw: uuid.UUID(int=next(ids)))
+        window = _RecordingWindow()
+        build_scene(make(window), run, animate=True, meshes="compact")
+        sent.append(window.commands)
+    assert len(sent[0]) > 20
+    assert sent[0] == sent[1]
+
+
 def _leaves(value: object) -> Iterator[object]:
     if isinstance(value, dict):
         for item in value.values():

@@ -7,7 +7,6 @@ and the viewer. A run that stops early still writes everything it has, then repo
 from __future__ import annotations
 
 import contextlib
-import importlib
 import os
 import sys
 from collections.abc import Callable, Mapping
@@ -191,9 +190,6 @@ def _run_and_write(sc: Scenario, out_dir: Path, folder: Claim, workers: FigureWo
 
         live_viewer = LiveViewer(make_robot(sc), sc, speed=float(live_options.get("speed", 1.0)))
         print(f"live viewer: {live_viewer.url} (at {live_viewer.pacer.speed:g}× real time)", file=sys.stderr)
-    if viewer and workers is not None:  # meshcat's import (~0.25 s) beside the worker's of matplotlib, not its drawing
-        with contextlib.suppress(Exception):  # (write_outputs imports it again and says what went wrong)
-            importlib.import_module("rbfcontrol.viewer")
     failure: SimulationError | None = None
     try:
         result = simulate(sc, progress=update, observer=live_viewer.update if live_viewer else None,

@@ -13,16 +13,36 @@
 - :mod:`.live`: :class:`LiveViewer` (``simulate --live``), :class:`Replay`, :func:`show` and
   :func:`view_command` (``rbfcontrol view``).
 
-meshcat is imported by this package only: ``import rbfcontrol`` does not load it.
+meshcat is imported by this package only: ``import rbfcontrol`` does not load it. The recorded page takes
+meshcat's scene modules alone (:mod:`.meshcat_parts`); the live viewer's names (:data:`LIVE`) are imported when
+first asked for, and with them meshcat whole, its servers too (0.3 s).
 """
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from ..errors import ViewerError
-from .live import LiveViewer, Replay, show, view_command
 from .page import record, recorded_page
 from .scene import FORCE_SCALE_N_PER_M, FRAME_RATE_HZ, MAX_ARROW_M, PATH_STEP_S, force_scale_n_per_m
-from .server import BIND_HOST
+
+if TYPE_CHECKING:
+    from .live import LiveViewer, Replay, show, view_command
+    from .server import BIND_HOST
+
+#: the names of the live viewer and its server, by the module that holds each
+LIVE = {"LiveViewer": "live", "Replay": "live", "show": "live", "view_command": "live", "BIND_HOST": "server"}
+
+
+def __getattr__(name: str) -> Any:
+    """A name of :data:`LIVE`, imported from its module when first asked for (PEP 562)."""
+    if name not in LIVE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{LIVE[name]}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = ["BIND_HOST", "FORCE_SCALE_N_PER_M", "FRAME_RATE_HZ", "MAX_ARROW_M", "PATH_STEP_S", "LiveViewer",
            "Replay", "ViewerError", "force_scale_n_per_m", "record", "recorded_page", "show", "view_command"]

@@ -16,9 +16,12 @@ from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
-from meshcat.animation import Animation, AnimationClip, AnimationTrack
+
+from .meshcat_parts import animation as _meshcat_animation
 
 FloatArray = npt.NDArray[np.float64]
+Animation, AnimationClip, AnimationTrack = (_meshcat_animation.Animation, _meshcat_animation.AnimationClip,
+                                             _meshcat_animation.AnimationTrack)
 
 
 class Scene(Protocol):
@@ -76,8 +79,9 @@ class _Clips:
         self.track(path, "quaternion", "quaternion", [list(q) for q in js_quaternions(matrices)])
 
 
-def animation(scene: Scene, log: Mapping[str, FloatArray], rows: npt.NDArray[np.intp], framerate: float) -> Animation:
-    """The animation :meth:`Scene.pose` writes frame by frame for the logged ``rows``, at ``framerate`` [1/s]."""
+def animation(scene: Scene, log: Mapping[str, FloatArray], rows: npt.NDArray[np.intp], framerate: float) -> Any:
+    """The animation (meshcat's ``Animation``) :meth:`Scene.pose` writes frame by frame for the logged ``rows``, at
+    ``framerate`` [1/s]."""
     vis, root = scene.vis, scene.root
     clips = _Clips(framerate, len(rows))
     for path, matrices in scene.arm.placements(log["q"][rows]):

@@ -11,7 +11,6 @@ geometry's ``meshScale``; colours and opacity from the URDF's materials (``meshC
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -19,9 +18,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-with warnings.catch_warnings():  # meshcat's server module imports pyzmq's deprecated zmq.eventloop.ioloop
-    warnings.simplefilter("ignore", DeprecationWarning)
-    import meshcat.geometry as mg
+from .meshcat_parts import geometry as mg
 
 if TYPE_CHECKING:
     from ..model.robot import Robot

@@ -24,28 +24,25 @@ from __future__ import annotations
 import base64
 import html
 import json
-import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import msgpack
 import numpy as np
+import umsgpack
 
 from ..errors import InputError, ViewerError
 from .caption import CAPTION_CSS, caption_html
+from .meshcat_parts import VIEWER_SCRIPT, Recorder
 from .scene import ViewedRun, build_scene
-
-with warnings.catch_warnings():  # meshcat's server module imports pyzmq's deprecated zmq.eventloop.ioloop
-    warnings.simplefilter("ignore", DeprecationWarning)
-    import meshcat
-    import umsgpack
 
 if TYPE_CHECKING:
     from ..scenario.simulation import Result
 
 
 class _RecordingWindow:
-    """Stands in for meshcat's ``ViewerWindow``: keeps the packed commands instead of sending them."""
+    """Stands in for meshcat's ``ViewerWindow`` (of its ``Visualizer`` or a :class:`Recorder`): keeps the packed
+    commands instead of sending them."""
 
     web_url = ""
 
@@ -120,9 +117,8 @@ def _page(run: ViewedRun) -> str:
     if not len(run.log["t"]):
         raise InputError("the run has no logged step to show")
     window = _RecordingWindow()
-    vis = meshcat.Visualizer(window=window)
-    _, scale = build_scene(vis, run, animate=True, meshes="compact")
-    script = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
+    _, scale = build_scene(Recorder(window), run, animate=True, meshes="compact")
+    script = VIEWER_SCRIPT.read_text(encoding="utf-8")
     if "</script" in script.lower():  # would end the inline script early
         raise ViewerError("meshcat's main.min.js contains '</script': cannot inline it")
     commands = json.dumps([base64.b64encode(c).decode("ascii") for c in window.commands])

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,11 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError, RbfControlError
-
-with warnings.catch_warnings():  # meshcat's server module imports pyzmq's deprecated zmq.eventloop.ioloop
-    warnings.simplefilter("ignore", DeprecationWarning)
-    import meshcat
-    import meshcat.geometry as mg
+from .meshcat_parts import geometry as mg
 
 if TYPE_CHECKING:
     from ..control.environment import Wall
@@ -157,7 +152,8 @@ def _arrow_frame(f_e: FloatArray, fallback_axis: FloatArray) -> FloatArray:
 
 
 class Scene:
-    """The scene of one run on a meshcat ``Visualizer``: static objects at construction, then poses.
+    """The scene of one run on a meshcat ``Visualizer`` (or the page's :class:`.meshcat_parts.Recorder`): static
+    objects at construction, then poses.
 
     ``pose`` sends the moving parts at one instant; given an ``AnimationFrameVisualizer`` as ``target``
     it writes them into an animation frame instead (:mod:`.animation` writes all frames at once).
@@ -169,7 +165,7 @@ class Scene:
         """The arrow's rotation (3×3) for the force ``f_e`` [N], as :meth:`pose` turns it."""
         return _arrow_frame(np.asarray(f_e, dtype=float), self.fallback_axis)
 
-    def __init__(self, vis: meshcat.Visualizer, robot: Robot, wall: Wall | None, paths: Mapping[str, FloatArray],
+    def __init__(self, vis: Any, robot: Robot, wall: Wall | None, paths: Mapping[str, FloatArray],
                  force_scale: float, seen: FloatArray, meshes: str = "visual") -> None:
         from .arm import ArmGeometry
 
@@ -297,7 +293,7 @@ def joint_positions(robot: Robot, q_rad: FloatArray) -> FloatArray:
     return np.vstack(out)
 
 
-def build_scene(vis: meshcat.Visualizer, run: ViewedRun, *, animate: bool, meshes: str = "visual",
+def build_scene(vis: Any, run: ViewedRun, *, animate: bool, meshes: str = "visual",
                 speed: float = 1.0) -> tuple[Scene, float]:
     """Draw ``run`` on ``vis`` (static parts, first pose, and the animation if ``animate``, playing at
     ``speed`` × real time).
