@@ -75,14 +75,17 @@ def test_the_primed_labels_are_every_label_drawn_and_a_forked_child_starts_witho
 
 
 def _the_primed_labels_are_every_label_drawn_and_a_forked_child_starts_without_them(tmp_path: Path) -> None:
-    """plots.prime parses what the figures draw (no label is parsed again while they are drawn), stops when told,
-    and a child forked after it has none of the parsed labels, whose fonts read the parent's open files (two
-    processes drawing with them failed half the time with FreeType's "failed to load glyph")."""
+    """plots.prime parses what the figures draw (no label is parsed again while they are drawn), stops when told
+    after the first label, which builds mathtext's grammar (a child forked then has it), and a child forked after
+    it has none of the parsed labels, whose fonts read the parent's open files (two processes drawing with them
+    failed half the time with FreeType's "failed to load glyph")."""
     from matplotlib.mathtext import MathTextParser
 
     cache = MathTextParser._parse_cached
+    assert MathTextParser._parser is None and cache.cache_info().currsize == 0  # a fresh process
     plots.prime(stop=lambda: True)
-    assert cache.cache_info().currsize == 0
+    assert cache.cache_info().currsize == 1
+    assert MathTextParser._parser is not None
     plots.prime()
     primed = cache.cache_info()
     assert primed.currsize == sum(len(texts) for _, texts in plots.MATH_TEXTS) == 13

@@ -248,15 +248,18 @@ def fig_learned_vs_true(log: Mapping[str, np.ndarray], matrices: Mapping[str, np
 
 
 def prime(stop: Callable[[], bool] = lambda: False) -> None:
-    """Parse the figures' mathtext labels (:data:`MATH_TEXTS`) into the process's parser, building mathtext's
-    grammar with the first (0.1 s, kept by a forked child; the parsed labels are not, see ``_MATH``), until
-    ``stop()`` says the figures are wanted: the drawing worker does it while it waits for the job."""
+    """Parse the figures' mathtext labels (:data:`MATH_TEXTS`) into the process's parser: the first whatever
+    ``stop()`` says, which builds mathtext's grammar (0.1 s, kept by a forked child, which then need not build it
+    again; the parsed labels are not kept, see ``_MATH``), the others until ``stop()`` says the figures are
+    wanted: the drawing worker does it while it waits for the job."""
+    first = True
     for size, texts in MATH_TEXTS:
         prop = FontProperties(size=size)
         for text in texts:
-            if stop():
+            if stop() and not first:
                 return
             _MATH.parse(text, dpi=DPI, prop=prop)
+            first = False
 
 
 #: The figures by name: their file and how each is drawn from (log, matrices, meta, wall x [m], ideal peak [N]).
