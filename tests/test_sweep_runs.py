@@ -199,3 +199,45 @@ def test_a_row_survives_a_round_trip_through_the_journal(tmp_path: Path) -> None
     journal.append(row)
     (back,) = journal.rows()
     assert back.params == row.params and back.metrics == {"rms_impedance_error_m": 1e-5, "final_rel_err_Gx": None}
+
+
+def test_a_group_submitted_to_a_pool_a_dead_worker_broke_goes_back_and_is_rerun_alone() -> None:
+    """The race a killed worker can start (tests/test_sweep_resume.py met it): the pool is broken before the future of
+    the dead worker's group says so, and the driver submits the next group to it. ``LocalEngine.submit`` hands that
+    group back as lost (``WorkerLost``, to be rerun) instead of raising, and the driver reruns it alone: its row is
+    the run's own."""
+    import os
+    import warnings
+    from concurrent.futures.process import BrokenProcessPool
+
+    from rbfcontrol.sweep.driver import drive
+    from rbfcontrol.sweep.engines import WorkerLost
+    from rbfcontrol.sweep.groups import RunGroup
+    from rbfcontrol.sweep.runner import RunTask
+
+    scenario = Scenario.load("paper").with_overrides(duration_s=0.3)
+    group = RunGroup(tasks=(RunTask(run_id=7, params={}, scenario=scenario),))
+    engine = LocalEngine(1)
+
+    def broken() -> None:  # the engine's pool, its one worker dead and the pool told so
+        pool = engine._new_pool(1)
+        with pytest.raises(BrokenProcessPool):
+            pool.submit(os._exit, 1).result(timeout=120)
+        engine._pool = pool
+
+    broken()
+    with pytest.raises(WorkerLost) as lost:
+        engine.rows(engine.submit(group))
+    assert lost.value.retry
+    broken()
+    rows: list[Row] = []
+    groups = iter([group])
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        drive(engine, lambda: next(groups, None), rows.extend)
+    engine.close()
+    assert [str(w.message) for w in said] == [
+        "a worker process died: rerunning the 1 run(s) in flight then, each alone"]
+    assert [(r.run_id, r.status) for r in rows] == [(7, "ok")]
+    own = simulate(scenario).metrics
+    assert _close(rows[0].metrics, {k: own[k] for k in rows[0].metrics}), (rows[0].metrics, own)

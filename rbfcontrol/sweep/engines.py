@@ -120,7 +120,12 @@ class LocalEngine:
     def submit(self, group: RunGroup) -> futures.Future[list[Row]]:
         if self._pool is None:
             self._pool = self._new_pool(self.workers)
-        return self._pool.submit(execute, group, self.writer)
+        try:
+            return self._pool.submit(execute, group, self.writer)
+        except BrokenProcessPool as err:  # a worker died since the last wait, and its group's future does not say
+            lost: futures.Future[list[Row]] = futures.Future()  # so yet: this group goes back with it (rows: lost)
+            lost.set_exception(err)
+            return lost
 
     def wait(self, handles: Collection[Any], timeout_s: float) -> set[Any]:
         done, _ = futures.wait(handles, timeout=timeout_s, return_when=futures.FIRST_COMPLETED)
