@@ -132,10 +132,11 @@ def main() -> int:
         payload[f"latency {label}"] = {"control_us": c, "advance_us": a, "period_us": total}
         lat_rows.append((label, *c, *a, total[0], total[2]))
         print(f"{label:<44s} control p50 {c[0]:.1f} µs, p99 {c[2]:.1f} µs; advance p50 {a[0]:.1f} µs", flush=True)
-    runs = sorted((stretch_periods(paper) for _ in range(STRETCH_RUNS)), key=lambda run: float(np.median(run[0])))
-    stretch_us, stretched = runs[0]  # the best run: the lowest median (the other runs' medians are reported too)
-    medians = [float(np.median(run[0])) for run in runs]
-    stretch = (float(np.percentile(stretch_us, 50)), float(np.percentile(stretch_us, 99)), len(stretch_us))
+    runs = sorted(((float(np.median(us)), us, compiled) for us, compiled in
+                   (stretch_periods(paper) for _ in range(STRETCH_RUNS))), key=lambda run: run[0])
+    medians = [median for median, _, _ in runs]
+    _, stretch_us, stretched = runs[0]  # the best run: the lowest median (the other runs' medians are reported too)
+    stretch = (medians[0], float(np.percentile(stretch_us, 99)), len(stretch_us))
     payload["stretches rbf (paper)"] = {"period_us_p50": stretch[0], "period_us_p99": stretch[1],
                                         "stretches": stretch[2], "compiled": stretched, "runs_p50": medians}
     print(f"rbf (paper) as it runs: {stretch[0]:.1f} µs a period (p50), p99 {stretch[1]:.1f} µs; medians of the "
