@@ -332,6 +332,17 @@ META_VALUES: tuple[Any, ...] = ("", "no-such", "paper-tuned", 5, None, [1, 2], {
                                 "a\0b", "missing.toml")
 
 
+#: The time stamp of the zip members written here: ``ZipFile.writestr`` stamps a member named by a string with the
+#: clock (``np.savez``'s members carry this one already), so a mutant drawn twice (Hypothesis replays the draws of a
+#: case) could differ in those bytes, and a byte mutation that counts the numbers in them draw differently:
+#: Hypothesis then stops the run ("Inconsistent data generation": it ended a fuzz run of 10,000 mutants per reader).
+ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def _member(name: str) -> zipfile.ZipInfo:
+    return zipfile.ZipInfo(name, date_time=ZIP_TIME)
+
+
 def _npz_bytes(arrays: dict[str, Any], compressed: bool) -> bytes:
     buf = io.BytesIO()
     with warnings.catch_warnings():
@@ -382,7 +393,7 @@ def _header_lie(draw: Draw) -> bytes:
     member.write(b"\0" * 64)
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as archive:
-        archive.writestr("t.npy", member.getvalue())
+        archive.writestr(_member("t.npy"), member.getvalue())
     return buf.getvalue()
 
 
@@ -406,9 +417,9 @@ def npz_mutation(draw: Draw, seed: bytes) -> bytes:
             buf.write(_npz_bytes(arrays, draw(st.booleans())))
         with zipfile.ZipFile(buf, "a" if kind != "empty zip" else "w") as archive:
             if kind == "extra member":
-                archive.writestr("notes.txt", b"not an array")
+                archive.writestr(_member("notes.txt"), b"not an array")
             elif kind == "junk member":
-                archive.writestr("junk.npy", draw(st.binary(max_size=64)))
+                archive.writestr(_member("junk.npy"), draw(st.binary(max_size=64)))
         return buf.getvalue()
     for _ in range(draw(st.integers(1, 2))):
         keys = sorted(arrays)

@@ -1,15 +1,22 @@
 """The fuzz harness itself: a crash in the worker fails the case (with the input saved) and the next case
 runs in a new worker; the property fails on a foreign exception, a numerical warning, a traceback or a
-second line on the command line; the TOML writer of the structured mutations writes what tomllib reads.
+second line on the command line; the TOML writer of the structured mutations writes what tomllib reads; the npz
+mutants are the same bytes whenever they are drawn.
 """
 
 from __future__ import annotations
 
+import io
 import math
+import time
 import tomllib
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import fuzz_harness
+import fuzzing
+import numpy as np
 import pytest
 from fuzz_harness import READERS, Stats, Worker, check_mutant, problems
 from fuzzing import dump_toml
@@ -72,3 +79,32 @@ def test_the_toml_writer_keeps_the_awkward_values() -> None:
             "": {"x y": []}}
     back = tomllib.loads(dump_toml(data))
     assert back == data and math.isnan(tomllib.loads(dump_toml({"n": math.nan}))["n"])
+
+
+def test_the_npz_mutants_are_the_same_bytes_whatever_the_clock_says(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Hypothesis replays a case's draws and wants the same mutant from them: the zip members the npz mutations
+    write carry fuzzing.ZIP_TIME, not the clock's time as ``ZipFile.writestr`` stamps a member named by a string
+    (which this test tells apart)."""
+    seed = fuzzing._npz_bytes({"t": np.arange(4.0), "meta": np.array('{"scenario": "paper"}')}, False)
+    answers = ([0, "extra member", False], [0, "junk member", True, b"junk"], [0, "header lie", 10**6])
+    drawn, stamped = [], []
+    for clock_s in (1.0e9, 1.5e9):  # [s] since the epoch: 2001 and 2017
+        monkeypatch.setattr(time, "time", lambda clock_s=clock_s: clock_s)
+        drawn.append([fuzzing.npz_mutation(_scripted(these), seed) for these in answers])
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w") as archive:
+            archive.writestr("notes.txt", b"not an array")
+        stamped.append(buf.getvalue())
+    assert stamped[0] != stamped[1]
+    assert drawn[0] == drawn[1]
+    for mutant, members in zip(drawn[0], (["t.npy", "meta.npy", "notes.txt"], ["t.npy", "meta.npy", "junk.npy"],
+                                          ["t.npy"]), strict=True):
+        with zipfile.ZipFile(io.BytesIO(mutant)) as archive:
+            assert [m.filename for m in archive.infolist()] == members
+            assert {m.date_time for m in archive.infolist()} == {fuzzing.ZIP_TIME}
+
+
+def _scripted(answers: list[object]) -> Callable[[object], object]:
+    """A ``draw`` that gives ``answers`` in turn, whatever it is asked to draw."""
+    given = iter(answers)
+    return lambda _strategy: next(given)
