@@ -3,14 +3,14 @@
 
 meshcat's package ``__init__`` imports its ``visualizer`` module, and with it its ZMQ and web servers (pyzmq,
 tornado), IPython's display and Pillow: 0.26-0.44 s of CPU (``import rbfcontrol.viewer`` after NumPy and
-Pinocchio, 2-core machine), a sixth of the ``simulate`` command's, of which the recorded page needs nothing. Its
+Pinocchio, 2-core machine), 5-8 % of the full ``simulate`` command's 5.3-6.0 s, for nothing the page uses. Its
 scene modules import NumPy, umsgpack and each other only. They are imported here under their own names
 (``meshcat.geometry``, ...) while the package's module stands in ``sys.modules`` made from its spec but not run;
 it is taken out again at once. A later ``import meshcat`` (the live viewer, ``rbfcontrol view``) runs meshcat's
 ``__init__`` as always, which takes these modules from ``sys.modules`` (``from . import geometry``): one
 ``SetObject`` class, one ``Box``, whichever came first (``tests/test_viewer.py``). Where meshcat is imported
-whole already, its own modules are taken. (The stand-in is in ``sys.modules`` only during the import, under
-the import of this module: nothing else imports then.)
+whole already, its own modules are taken. (Another thread importing meshcat while this module imports would
+find the stand-in; nothing in this package imports from two threads.)
 """
 
 from __future__ import annotations
@@ -67,8 +67,8 @@ class Recorder:
     def __getitem__(self, name: str) -> Recorder:
         return Recorder(self.window, self.path.append(name))
 
-    def set_object(self, geometry: Any, material: Any = None) -> None:
-        self.window.send(commands.SetObject(geometry, material, self.path))
+    def set_object(self, shape: Any, material: Any = None) -> None:
+        self.window.send(commands.SetObject(shape, material, self.path))
 
     def set_transform(self, matrix: np.ndarray | None = None) -> None:
         self.window.send(commands.SetTransform(np.eye(4) if matrix is None else matrix, self.path))
@@ -76,8 +76,8 @@ class Recorder:
     def set_property(self, key: str, value: Any) -> None:
         self.window.send(commands.SetProperty(key, value, self.path))
 
-    def set_animation(self, animation: Any, play: bool = True, repetitions: float = 1) -> None:
-        self.window.send(commands.SetAnimation(animation, play=play, repetitions=repetitions))
+    def set_animation(self, clips: Any, play: bool = True, repetitions: float = 1) -> None:
+        self.window.send(commands.SetAnimation(clips, play=play, repetitions=repetitions))
 
     def delete(self) -> None:
         self.window.send(commands.Delete(self.path))
