@@ -23,6 +23,14 @@ pytestmark = pytest.mark.skipif(native_plant._library() is None, reason="the com
 STATES = 200
 
 
+def _state(rng: np.random.Generator, q_path: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """State ``s`` of a test's sample: (q [rad], q̇ [rad/s], τ [N m]), q near the planned path ``q_path`` for odd
+    ``s`` (half of them pressing into the wall) and far from it for even ``s``."""
+    n = q_path.shape[1]
+    q = q_path[rng.integers(len(q_path))] + rng.normal(0.0, 0.02 if s % 2 else 0.5, n)
+    return q, rng.normal(0.0, 1.0, n), rng.normal(0.0, 20.0, n)
+
+
 @pytest.mark.parametrize("name", ["paper", "ur5-wall", "panda-wall"])
 @pytest.mark.parametrize("with_wall", [True, False])
 def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wall: bool) -> None:
@@ -35,9 +43,8 @@ def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wa
     parts = build(apply_overrides(scenario, {"simulation.duration": 0.01}))
     q_path = parts.plan.q_path_rad
     touching = 0
-    for s in range(STATES):  # states near the planned path (half of them pressing into the wall) and far from it
-        q = q_path[rng.integers(len(q_path))] + rng.normal(0.0, 0.02 if s % 2 else 0.5, robot.n)
-        dq, tau = rng.normal(0.0, 1.0, robot.n), rng.normal(0.0, 20.0, robot.n)
+    for s in range(STATES):
+        q, dq, tau = _state(rng, q_path, s)
         h = float(rng.choice([1e-3, 2.5e-4]))
         mine, theirs = compiled.step(q, dq, tau, h), python.step(q, dq, tau, h)
         assert np.array_equal(mine[0], theirs[0]) and np.array_equal(mine[1], theirs[1]), (s, mine, theirs)
@@ -59,8 +66,7 @@ def test_the_measurements_jacobian_serves_the_next_step_at_its_own_configuration
     jac, tip = np.zeros((6, robot.n), order="F"), np.zeros(3)
     touching = 0
     for s in range(STATES):
-        q = q_path[rng.integers(len(q_path))] + rng.normal(0.0, 0.02 if s % 2 else 0.5, robot.n)
-        dq, tau = rng.normal(0.0, 1.0, robot.n), rng.normal(0.0, 20.0, robot.n)
+        q, dq, tau = _state(rng, q_path, s)
         measured = q if s // 2 % 2 else q + rng.normal(0.0, 0.05, robot.n)  # the step's own q, or another one
         step.kinematics(measured, jac, tip)
         np.testing.assert_allclose(tip, robot.position(measured), rtol=0.0, atol=1e-12)  # [m]
