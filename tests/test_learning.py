@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from last_bits import nudged
 
 from rbfcontrol.control.controllers import AdaptationGains, Gains, Measurement, RBFAdaptiveController
 from rbfcontrol.control.laws import CompositeLaw, PeriodSample, PredictionGains, RLSLaw, make_law
@@ -40,7 +41,10 @@ WARM_WINDOW_S = 2.0  # [s] the first seconds of paper-learned compared
 WARM_VS_EXACT, WARM_VS_ZERO = 1.2, 0.5  # [-] the issue's bounds on paper-learned's RMS tracking error
 PAIRING_RTOL = 1e-3  # [-] model mismatch of the mid-period pairing, relative to the inertial force
 FD_STEP_S = 1e-6  # [s]
-MODEL_FILE_RTOL = 1e-9  # [-] the shipped model against a rerun
+#: [-] the shipped model against a rerun, as a share of its largest weight (65.8): 60 s of least squares amplify
+#: a last-bit difference to at most 1.84e-9 of it (1.21e-7 in a weight; ``python tests/last_bits.py``, inputs
+#: scaled by 1 ± 1e-15 and 1 ± 4e-15; an AMD EPYC against the file's Intel Xeon: 1.75e-9): ten times that.
+MODEL_FILE_TOL = 2e-8
 
 
 # --- laws ---------------------------------------------------------------------------------------------
@@ -281,13 +285,27 @@ def test_excite_learns_dx_and_gx_on_held_out_states(excite_run: Result) -> None:
     assert m["heldout_rel_err_Dx"] <= EXCITE_DX_TARGET and m["heldout_rel_err_Gx"] <= EXCITE_GX_TARGET, m
 
 
-def test_the_shipped_excite_model_equals_a_rerun(excite_run: Result) -> None:
+def _assert_shipped_model(rerun: LearnedModel | None) -> None:
     shipped = LearnedModel.load(SCENARIO_DIR / "excite-model.npz")
-    rerun = excite_run.model
     assert rerun is not None
-    np.testing.assert_allclose(shipped.networks.flat, rerun.networks.flat, rtol=MODEL_FILE_RTOL,
-                               atol=MODEL_FILE_RTOL * np.abs(rerun.networks.flat).max())
-    np.testing.assert_array_equal(shipped.networks.d.layer.centres, rerun.networks.d.layer.centres)
+    np.testing.assert_allclose(shipped.networks.flat, rerun.networks.flat, rtol=0.0,
+                               atol=MODEL_FILE_TOL * np.abs(shipped.networks.flat).max())
+    # the centres come from the planned path's box, a few operations deep: round-off only
+    np.testing.assert_allclose(shipped.networks.d.layer.centres, rerun.networks.d.layer.centres, rtol=1e-12,
+                               atol=1e-12)
+
+
+def test_the_shipped_excite_model_equals_a_rerun(excite_run: Result) -> None:
+    _assert_shipped_model(excite_run.model)
+
+
+def test_a_rerun_whose_inputs_moved_by_their_last_bits_still_equals_the_shipped_model(excite_run: Result) -> None:
+    """Another CPU, made here: excite's inputs scaled by 1 + 1e-15 (tests/last_bits.py). The weights move, and stay
+    within the shipped model's tolerance."""
+    moved = simulate(nudged(Scenario.load("excite"))).model
+    assert moved is not None and excite_run.model is not None
+    assert not np.array_equal(moved.networks.flat, excite_run.model.networks.flat)
+    _assert_shipped_model(moved)
 
 
 # --- paper-learned, the first 2 s ----------------------------------------------------------------------------

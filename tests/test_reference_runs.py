@@ -6,8 +6,16 @@ The stored arrays are 2 s of ``paper`` (rbf and exact) and ``paper-tuned`` (rbf)
 reproduced them bit for bit), then once more when the workspace matrices became the general
 operational-space formulas, which moved the 3-joint results by at most 4.4e-16 m in position and 8.1e-13 N
 in force. The plant's ABA in Pinocchio's WORLD convention (the speed issue; LOCAL before) moved them by at most
-1.3e-15 m in position and 1.5e-12 N in force, the stored arrays kept. Every logged position must stay within 1e-9 m
-of them and every force within 1e-6 N.
+1.3e-15 m in position and 1.5e-12 N in force, the stored arrays kept.
+
+The tolerances are set by how much 2 s of each closed loop amplifies a last-bit difference, which is what another
+CPU makes (its libm and SIMD paths): measured by ``python tests/last_bits.py``, which reruns each with its inputs
+scaled by 1 ± 1e-15 and 1 ± 4e-15 (pin 4.1, NumPy 2.4, an AMD EPYC). ``paper`` (rbf and exact) moved by at most
+6.2e-15 m in position and 4.4e-12 N in force: the tolerances, 1e-9 m and 1e-6 N, leave five orders of magnitude.
+``paper-tuned``'s robust term is k_s sgn(r) (no boundary layer): where r crosses zero within round-off the sign,
+and 1 N of force for one period, goes either way, and its runs moved by up to 8.6e-8 m, 1.6e-5 N of F_e and
+2.4e-4 N of F_x: its tolerances are ten times those. A nudged rerun must hold them too
+(``test_a_run_whose_inputs_moved_by_their_last_bits_still_reproduces_the_stored_log``).
 """
 
 from __future__ import annotations
@@ -22,13 +30,18 @@ from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
 
 sys.path.insert(0, str(Path(__file__).with_name("data")))
+from last_bits import nudged
 from make_reference_runs import DURATION_S, KEYS, RUNS
 
 STORED = Path(__file__).with_name("data") / "reference_runs.npz"
 #: Tolerance per logged quantity, in its unit: positions [m], forces [N], angles [rad], rates [rad/s],
 #: torques [N m], and the Frobenius norms of learned-minus-true matrices [kg, kg/s, N].
-TOLERANCE = {"t": 0.0, "x_c": 1e-9, "x_d": 1e-9, "x": 1e-9, "F_e": 1e-6, "F_x": 1e-6, "q": 1e-9, "dq": 1e-7,
-             "tau": 1e-6, "err_Dx": 1e-6, "err_Cx": 1e-6, "err_Gx": 1e-6}
+SMOOTH = {"t": 0.0, "x_c": 1e-9, "x_d": 1e-9, "x": 1e-9, "F_e": 1e-6, "F_x": 1e-6, "q": 1e-9, "dq": 1e-7,
+          "tau": 1e-6, "err_Dx": 1e-6, "err_Cx": 1e-6, "err_Gx": 1e-6}
+#: paper-tuned's sgn(r): ten times the largest change of a nudged rerun (module docstring), in the same units.
+SWITCHING = {"t": 0.0, "x_c": 1e-9, "x_d": 2e-7, "x": 1e-6, "F_e": 2e-4, "F_x": 3e-3, "q": 1e-6, "dq": 3e-5,
+             "tau": 3e-3, "err_Dx": 1e-3, "err_Cx": 4e-2, "err_Gx": 2e-2}
+TOLERANCE = {("paper", "rbf"): SMOOTH, ("paper", "exact"): SMOOTH, ("paper-tuned", "rbf"): SWITCHING}
 
 
 @pytest.fixture(scope="module")
@@ -37,14 +50,30 @@ def stored() -> dict[str, np.ndarray]:
         return {k: data[k] for k in data.files}
 
 
+def _assert_stored(log: dict[str, np.ndarray], stored: dict[str, np.ndarray], scenario: str, controller: str) -> None:
+    tolerance = TOLERANCE[scenario, controller]
+    assert set(tolerance) == set(KEYS)
+    for key in KEYS:  # NaN (nothing learned) must stay NaN
+        np.testing.assert_allclose(log[key], stored[f"{scenario}/{controller}/{key}"], rtol=0.0,
+                                   atol=tolerance[key], err_msg=key)
+
+
 @pytest.mark.parametrize(("scenario", "controller"), RUNS)
 def test_short_run_reproduces_the_stored_log(stored: dict[str, np.ndarray], scenario: str, controller: str) -> None:
     sc = Scenario.load(scenario).with_overrides(controller=controller, duration_s=DURATION_S)
-    log = simulate(sc).log
-    assert set(TOLERANCE) == set(KEYS)
-    for key in KEYS:  # NaN (nothing learned) must stay NaN
-        np.testing.assert_allclose(log[key], stored[f"{scenario}/{controller}/{key}"], rtol=0.0,
-                                   atol=TOLERANCE[key], err_msg=key)
+    _assert_stored(simulate(sc).log, stored, scenario, controller)
+
+
+@pytest.mark.parametrize(("scenario", "controller"), RUNS)
+def test_a_run_whose_inputs_moved_by_their_last_bits_still_reproduces_the_stored_log(
+        stored: dict[str, np.ndarray], scenario: str, controller: str) -> None:
+    """Another CPU, made here: every input of the run scaled by 1 + 1e-15 (tests/last_bits.py). The run does move
+    (the nudge reaches the arithmetic), and stays within the stored log's tolerances."""
+    base = Scenario.load(scenario)
+    plain, moved = (simulate(s.with_overrides(controller=controller, duration_s=DURATION_S)).log
+                    for s in (base, nudged(base)))
+    assert not np.array_equal(plain["x"], moved["x"])
+    _assert_stored(moved, stored, scenario, controller)
 
 
 def _without_chain(monkeypatch: pytest.MonkeyPatch) -> None:

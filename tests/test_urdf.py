@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 import subprocess
@@ -20,7 +21,7 @@ from rbfcontrol.app.cli import main
 from rbfcontrol.model.dh import DHTable
 from rbfcontrol.model.presets import preset_names
 from rbfcontrol.model.robot import Robot
-from rbfcontrol.model.urdf import UNLIMITED_RANGE_RAD, dh_to_urdf, write_preset_urdfs
+from rbfcontrol.model.urdf import UNLIMITED_RANGE_RAD, dh_to_urdf, same_urdf_text, write_preset_urdfs
 from rbfcontrol.model.urdf_check import check_urdf
 
 FK_TOL = 1e-12  # [m], [-]: generated URDF vs product of DH matrices
@@ -120,6 +121,68 @@ def test_committed_preset_urdfs_are_up_to_date() -> None:
     """Like robot_descriptions' ``--check`` test: the files in ``urdf/`` are what the presets generate."""
     assert write_preset_urdfs(REPO_ROOT / "urdf", check=True) == []
     assert sorted(p.stem for p in (REPO_ROOT / "urdf").glob("*.urdf")) == preset_names()
+
+
+#: A relative change of every input [-] of the size of a last-bit difference between CPUs (a few ulps), and one
+#: that a real edit of a table would make (its smallest: a digit in the ninth place).
+LAST_BITS, REAL_EDIT = 1e-15, 1e-9
+
+
+def _scaled(table: DHTable, factor: float) -> DHTable:
+    """``table`` with every number it holds multiplied by ``factor`` (lengths, angles, masses, COMs, inertias,
+    the base and tool translations)."""
+    def scale(value: object) -> object:
+        return None if value is None else np.asarray(value) * factor
+
+    links = tuple(dataclasses.replace(
+        link, a_m=link.a_m * factor, alpha_rad=link.alpha_rad * factor, d_m=link.d_m * factor,
+        offset_rad=link.offset_rad * factor, mass_kg=link.mass_kg * factor, com_m=scale(link.com_m),
+        inertia_kg_m2=scale(link.inertia_kg_m2)) for link in table.links)
+    base, tool = table.base.copy(), table.tool.copy()
+    base[:3, 3] *= factor
+    tool[:3, 3] *= factor
+    return dataclasses.replace(table, links=links, base=base, tool=tool)
+
+
+@pytest.mark.parametrize("name", preset_names())
+def test_a_last_bit_change_of_every_input_leaves_the_committed_urdf_up_to_date(name: str) -> None:
+    """Another CPU's libm and SIMD paths change the last bits of the generated numbers (issue: 'panda.urdf out
+    of date' on an AMD machine, iyy 0.0019027458851471777 against 0.00190274588514718): the check compares
+    numbers, so a table whose every input moved by a few ulps still matches the committed file, and one whose
+    inputs moved by a real edit's amount does not."""
+    committed = (REPO_ROOT / "urdf" / f"{name}.urdf").read_text(encoding="utf-8")
+    table = DHTable.from_preset(name)
+    assert same_urdf_text(committed, dh_to_urdf(table))
+    nudged = dh_to_urdf(_scaled(table, 1.0 + LAST_BITS))
+    assert nudged != dh_to_urdf(table)  # the nudge reaches the text: the check is what absorbs it
+    assert same_urdf_text(committed, nudged)
+    assert not same_urdf_text(committed, dh_to_urdf(_scaled(table, 1.0 + REAL_EDIT)))
+
+
+def test_the_urdf_comparison_reads_numbers_as_numbers_rotations_as_rotations_and_the_rest_as_text() -> None:
+    text = ('<robot name="r"><!-- Generated --><link name="l1"><inertia ixx="0.0019027458851471777" ixy="9.7e-18"/>'
+            '</link><joint name="j"><origin rpy="0 0 -1.5707963267948966" xyz="0 0 0.333"/></joint></robot>')
+    same = [text.replace("0.0019027458851471777", "0.00190274588514718"),  # the issue's two digits
+            text.replace("9.7e-18", "0.0"),  # a zero's round-off: the absolute floor
+            text.replace('rpy="0 0 -1.5707963267948966"', 'rpy="3.141592653589793 3.141592653589793 '
+                         '1.5707963267948966"'),  # another triple of the same rotation
+            text.replace("><", ">\n  <")]  # layout
+    changed = [text.replace("0.0019027458851471777", "0.0019027458"),  # 2e-8 relative
+               text.replace("ixy", "iyz"), text.replace('name="l1"', 'name="l2"'),
+               text.replace("Generated", "Edited"), text.replace("0.333", "0.334"),
+               text.replace('rpy="0 0', 'rpy="0 0 0'), text.replace("</link>", "</link><link/>"),
+               text.replace("</robot>", "")]
+    assert all(same_urdf_text(text, other) for other in same)
+    assert not any(same_urdf_text(text, other) for other in changed)
+
+
+def test_a_committed_urdf_that_is_a_folder_or_not_utf8_is_reported_stale(tmp_path: Path) -> None:
+    folder = tmp_path / "urdf"
+    shutil.copytree(REPO_ROOT / "urdf", folder)
+    (folder / "ur5.urdf").write_bytes(b"\xff\xfe not UTF-8")
+    (folder / "panda.urdf").unlink()
+    (folder / "panda.urdf").mkdir()
+    assert write_preset_urdfs(folder, check=True) == ["panda.urdf", "ur5.urdf"]
 
 
 def test_urdf_check_command_passes_on_the_committed_files(capsys: pytest.CaptureFixture[str]) -> None:

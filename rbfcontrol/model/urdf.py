@@ -14,15 +14,17 @@ the slender-rod model along their DH segments, which are also drawn as cylinders
 
 from __future__ import annotations
 
+import re
 import warnings
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import yourdfpy
 from lxml import etree
 
 from ..errors import PhysicallyImplausibleInertia
-from .dh import ROD_RADIUS_M, UNLIMITED_RANGE_RAD, DHTable, FloatArray, rod_inertial, rot_x, rot_z, trans
+from .dh import ROD_RADIUS_M, UNLIMITED_RANGE_RAD, DHTable, FloatArray, rod_inertial, rot_x, rot_z, rpy_to_matrix, trans
 
 #: Effort [N m] and velocity [rad/s] limits written to satisfy the URDF schema; not used by the simulator.
 NOMINAL_EFFORT_NM, NOMINAL_VELOCITY_RAD_S = 1000.0, 10.0
@@ -30,6 +32,19 @@ VISUAL_RADIUS_M = 0.03  # [m] radius of the cylinders drawn along the DH segment
 JOINT_VISUAL = (0.05, 0.12)  # [m] radius and length of the cylinder drawn along each joint axis
 _GREY = yourdfpy.Material(name="link_grey", color=yourdfpy.Color(rgba=np.array([0.7, 0.72, 0.75, 1.0])))
 _ORANGE = yourdfpy.Material(name="joint_orange", color=yourdfpy.Color(rgba=np.array([0.95, 0.55, 0.1, 1.0])))
+#: A committed URDF and a regeneration agree when they are the same XML tree, with the same text outside the
+#: numbers, every number within this relative tolerance [-] (the last bits of the inertias' rotations and the
+#: masses' products differ between CPUs, libm's and NumPy's SIMD paths: about 1e-16 relative; an edit of a
+#: table moves a number far more) ...
+URDF_NUMBER_RTOL = 1e-12
+#: ... and this absolute floor, in each number's SI unit (m, kg, kg m²): the round-off of a zero (a rotated
+#: inertia's product of inertia of 9.7e-18 kg m²) has no relative scale of its own.
+URDF_NUMBER_ATOL = 1e-15
+#: An origin's ``rpy`` is compared as the rotation it names, each entry of the matrix within this [-]: at a
+#: pitch of ±π/2 (gimbal lock; the Panda's frames) a last-bit change of the matrix flips the angles written to
+#: another triple of the same rotation.
+URDF_ROTATION_ATOL = 1e-12
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
 def link_rest(table: DHTable, i: int) -> FloatArray:
@@ -140,9 +155,64 @@ def dh_to_urdf(table: DHTable) -> str:
             + body)
 
 
+def same_urdf_text(committed: str, generated: str) -> bool:
+    """Whether two URDF texts describe the same file for this project's purposes. Both are parsed (comments
+    kept) and walked together: the same elements in the same order, the same attribute names, every number
+    within :data:`URDF_NUMBER_RTOL` (floor :data:`URDF_NUMBER_ATOL`), every ``rpy`` the same rotation within
+    :data:`URDF_ROTATION_ATOL`, all the rest (names, comments, words) equal as text; the whitespace between
+    elements is layout. Comparing as numbers, not as text, keeps a file written on one CPU up to date on
+    another. Text that is not XML is never the same."""
+    try:
+        trees = [ElementTree.fromstring(text.encode("utf-8"), parser=ElementTree.XMLParser(
+            target=ElementTree.TreeBuilder(insert_comments=True))) for text in (committed, generated)]
+    except ElementTree.ParseError:
+        return False
+    return _same_element(*trees)
+
+
+def _same_element(a: ElementTree.Element, b: ElementTree.Element) -> bool:
+    if a.tag != b.tag or list(a.attrib) != list(b.attrib) or len(a) != len(b):
+        return False
+    if not _same_words((a.text or "").strip(), (b.text or "").strip()):
+        return False
+    for key, value in a.attrib.items():
+        same = _same_rotation(value, b.attrib[key]) if key == "rpy" else _same_words(value, b.attrib[key])
+        if not same:
+            return False
+    return all(_same_element(x, y) for x, y in zip(a, b, strict=True))
+
+
+def _same_words(a: str, b: str) -> bool:
+    """Text split at its numbers: the rest equal, the numbers within tolerance."""
+    if _NUMBER.split(a) != _NUMBER.split(b):
+        return False
+    x = np.array([float(v) for v in _NUMBER.findall(a)])
+    y = np.array([float(v) for v in _NUMBER.findall(b)])
+    return bool(np.all(np.abs(x - y) <= URDF_NUMBER_RTOL * np.maximum(np.abs(x), np.abs(y)) + URDF_NUMBER_ATOL))
+
+
+def _same_rotation(a: str, b: str) -> bool:
+    try:
+        rpy = [np.array([float(v) for v in text.split()]) for text in (a, b)]
+    except ValueError:
+        return a == b
+    if any(r.shape != (3,) for r in rpy):
+        return a == b
+    return bool(np.abs(rpy_to_matrix(rpy[0]) - rpy_to_matrix(rpy[1])).max() <= URDF_ROTATION_ATOL)
+
+
+def _committed_text(path: Path) -> str | None:
+    """The text of a committed URDF, or None where there is none to compare (missing, a folder, not UTF-8)."""
+    try:
+        return path.read_bytes().decode("utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
 def write_preset_urdfs(folder: str | Path, *, check: bool = False) -> list[str]:
     """Write ``folder/<preset>.urdf`` for every preset, or with ``check`` only compare; return the
-    names of the files that were (or, with ``check``, would be) changed."""
+    names of the files that were (or, with ``check``, would be) changed. A file is unchanged when
+    :func:`same_urdf_text` says so: it is not rewritten for a last-bit difference."""
     from .presets import preset_names
 
     folder = Path(folder)
@@ -152,7 +222,8 @@ def write_preset_urdfs(folder: str | Path, *, check: bool = False) -> list[str]:
             warnings.simplefilter("ignore", PhysicallyImplausibleInertia)
             text = dh_to_urdf(DHTable.from_preset(name))
         path = folder / f"{name}.urdf"
-        if not path.exists() or path.read_bytes() != text.encode("utf-8"):  # bytes: any file compares
+        committed = _committed_text(path)
+        if committed is None or not same_urdf_text(committed, text):
             changed.append(path.name)
             if not check:
                 folder.mkdir(parents=True, exist_ok=True)
