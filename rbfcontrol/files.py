@@ -26,6 +26,7 @@ import stat
 import tomllib
 import zipfile
 import zlib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -216,6 +217,24 @@ def _check_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, *, source: st
                     source=source)
 
 
+#: The format version of each file the package writes, in its meta as ``format_version``. A change a reader of
+#: the previous version would misread raises it; a reader refuses a version newer than its own in one line. A
+#: file written before versions existed counts as version 1.
+FORMAT_VERSIONS = {"log.npz": 1, "model.npz": 1, "run.json": 1}
+
+
+def check_format_version(meta: Mapping[str, Any], name: str, *, source: str, error: type[InputError]) -> None:
+    """Refuse the meta of a ``name`` file (a key of :data:`FORMAT_VERSIONS`) whose ``format_version`` is newer
+    than this package's, or not a version at all."""
+    ours = FORMAT_VERSIONS[name]
+    version = meta.get("format_version", 1)
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise error(f"{name}: format_version must be a whole number of at least 1, got {version!r}", source=source)
+    if version > ours:
+        raise error(f"{name} is of format version {version}, newer than this rbfcontrol reads ({ours}): upgrade "
+                    f"rbfcontrol to read it", source=source)
+
+
 def read_run_log(out_dir: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """A run folder's ``log.npz`` (``docs/outputs.md``): its arrays and its meta dictionary, or
     :class:`InputError` naming the folder (a file given for its folder, a folder that does not exist)."""
@@ -240,4 +259,5 @@ def read_run_log(out_dir: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
             raise InputError(f"log.npz: meta is not valid JSON ({err})", source=source) from err
         if not isinstance(meta, dict):
             raise InputError(f"log.npz: meta must be a JSON object, got {type(meta).__name__}", source=source)
+        check_format_version(meta, "log.npz", source=source, error=InputError)
     return arrays, meta

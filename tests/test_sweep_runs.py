@@ -101,8 +101,12 @@ def test_the_tables_hold_one_row_per_run_with_every_parameter_and_metric(grid_ru
 
     out = grid_runs["local"].out
     table = pq.read_table(out / "results.parquet").to_pylist()
-    expected = ["run_id", "controller.gamma", "controller.k", *metric_names(), "status", "error", "wall_time_s"]
+    expected = ["run_id", "controller.gamma", "controller.k", *metric_names(), "status", "error", "wall_time_s",
+                "engine_path", "engine_key", "batch_size"]
     assert list(table[0]) == expected and len(table) == 4
+    assert {(r["engine_path"], r["engine_key"]) for r in table} == {("compiled", "")}
+    sizes = [r["batch_size"] for r in table]  # alone (1) or in batches: a batch of b is b rows
+    assert all(size >= 1 and sizes.count(size) % size == 0 for size in sizes), sizes
     with (out / "results.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     for parquet_row, csv_row, row in zip(table, rows, grid_runs["local"].rows, strict=True):

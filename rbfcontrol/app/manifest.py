@@ -19,13 +19,14 @@ scenario and controller in its log's meta, and its files by the names a run writ
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .._version import __version__
 from ..errors import InputError
-from ..files import read_run_log, read_text
+from ..files import FORMAT_VERSIONS, check_format_version, read_run_log, read_text
 
 MANIFEST = "run.json"
 #: Size bound [bytes] of a manifest: a run's dozen file names take a few hundred bytes.
@@ -57,13 +58,19 @@ class Claim:
             figures.rmdir()
         self.previous = []
 
-    def write_manifest(self, paths: list[Path], *, complete: bool = True) -> Path:
-        """Write ``run.json`` listing ``paths`` (the run's files); returns its path."""
+    def write_manifest(self, paths: list[Path], *, complete: bool = True,
+                       engine: Mapping[str, Any] | None = None) -> Path:
+        """Write ``run.json`` listing ``paths`` (the run's files), and the path the run took (``engine``:
+        :meth:`rbfcontrol.sim.engine.Engine.meta`); returns its path."""
         self.folder.mkdir(parents=True, exist_ok=True)
         names = sorted({p.relative_to(self.folder).as_posix() for p in paths} - {MANIFEST})
         path = self.folder / MANIFEST
-        path.write_text(json.dumps({"scenario": self.scenario, "controller": self.controller, "files": names,
-                                    "complete": complete, "rbfcontrol": __version__}, indent=2) + "\n")
+        data: dict[str, Any] = {"format_version": FORMAT_VERSIONS[MANIFEST], "scenario": self.scenario,
+                                "controller": self.controller, "files": names, "complete": complete,
+                                "rbfcontrol": __version__}
+        if engine is not None:
+            data["engine"] = dict(engine)
+        path.write_text(json.dumps(data, indent=2) + "\n")
         return path
 
 
@@ -82,10 +89,15 @@ def _previous_run(folder: Path, where: str) -> tuple[str | None, str | None, lis
         try:
             data: Any = json.loads(read_text(manifest, error=InputError, max_bytes=MAX_MANIFEST_BYTES,
                                              what="run manifest"))
+        except (ValueError, RecursionError) as err:  # InputError is a ValueError
+            raise InputError(f"its {MANIFEST} is unreadable ({err}); nothing was written", source=where) from err
+        if isinstance(data, dict):  # a newer rbfcontrol's run: which files are its is for that version to say
+            check_format_version(data, MANIFEST, source=f"{where}/{MANIFEST}", error=InputError)
+        try:
             # an interrupted write (``complete`` false) is cleaned by the names a run writes
             files = [str(f) for f in data["files"]] if data.get("complete", True) else _expected(folder)
             return str(data["scenario"]), str(data["controller"]), [*files, MANIFEST]
-        except (ValueError, KeyError, TypeError, RecursionError) as err:  # InputError is a ValueError
+        except (ValueError, KeyError, TypeError, AttributeError, RecursionError) as err:  # InputError is a ValueError
             raise InputError(f"its {MANIFEST} is unreadable ({err}); nothing was written", source=where) from err
     if (folder / "log.npz").is_file():  # written before manifests: the log's meta names the run
         try:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..files import FORMAT_VERSIONS
 from ..scenario.simulation import Result
 
 
@@ -23,7 +24,7 @@ def write_log(result: Result, out_dir: Path) -> Path:
     """Write ``out_dir/log.npz``; return its path."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "log.npz"
-    meta = dict(result.meta, stopped=result.stopped)
+    meta = dict(result.meta, stopped=result.stopped, format_version=FORMAT_VERSIONS["log.npz"])
     arrays: dict[str, Any] = {**result.log, **result.matrices, "meta": np.array(json.dumps(meta, sort_keys=True))}
     np.savez(path, **arrays)  # uncompressed: 25× faster to write than compressed, for 25 % more bytes
     return path

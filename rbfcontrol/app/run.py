@@ -19,6 +19,7 @@ from ..errors import InputError, SimulationError
 from ..scenario.build import make_robot
 from ..scenario.scenario import Scenario
 from ..scenario.simulation import Result, simulate
+from ..sim.engine import fallback_line
 from ..sim.metrics import LAST_WINDOW_S
 from .figure_workers import FigureJob, FigureWorkers
 from .manifest import Claim, claim
@@ -205,11 +206,14 @@ def _run_and_write(sc: Scenario, out_dir: Path, folder: Claim, workers: FigureWo
     finally:  # (the live viewer stays up after a run, until Ctrl-C)
         if bar is not None:
             bar.close()
+    engine = result.meta.get("engine")
+    if engine is not None and not quiet and (line := fallback_line(engine)) is not None:
+        print(line, file=sys.stderr)
     try:
         folder.clear_previous(keep=input_files(sc))  # the replaced run's files, only those, just before the new
-        folder.write_manifest([], complete=False)
+        folder.write_manifest([], complete=False, engine=engine)
         paths = write_outputs(result, out_dir, figures=figures, viewer=viewer, workers=workers)
-        paths.append(folder.write_manifest(paths))
+        paths.append(folder.write_manifest(paths, engine=engine))
         if failure is not None:
             raise SimulationError(f"{failure}; the log of the {failure.time_s:.3f} s simulated is in {out_dir}/",
                                   time_s=failure.time_s, result=result)

@@ -4,7 +4,7 @@ state, saved at the end of a run and loaded as a warm start (``controller.rbf.in
 The file holds the GL form of eqs. (10)-(15): ``centres_q`` (l_q, n) [rad], ``widths_q`` (l_q,) [rad],
 ``centres_z`` (l_z, 2n) [rad, rad/s], ``widths_z`` (l_z,), ``W_D`` (3, 3, l_q) [kg], ``W_C`` (3, 3, l_z) [kg/s],
 ``W_G`` (3, l_q) [N], and ``meta`` (a JSON string: robot name, number of joints, end-effector frame, the
-form of Ĉ_x). With ξ_l(u) = exp(-‖u - c_l‖² / (2 b_l²)):
+form of Ĉ_x, its ``format_version``). With ξ_l(u) = exp(-‖u - c_l‖² / (2 b_l²)):
 ``D̂_x[k, j] = Σ_l W_D[k, j, l] ξ_l(q)``, ``Ĉ_x[k, j] = Σ_l W_C[k, j, l] ξ_l([q; q̇])``,
 ``Ĝ_x[k] = Σ_l W_G[k, l] ξ_l(q)``. The form of Ĉ_x linear in q̇ (``meta["c_form"] = "linear_dq"``) adds
 ``centres_c`` (l_c, n) [rad], ``widths_c`` (l_c,) [rad] and ``W_Cq`` (3, 3, n, l_c) [kg/rad]:
@@ -45,7 +45,8 @@ class LearnedModel:
         return self.networks.matrices(q_rad, dq_rad_s)
 
     def meta(self) -> dict[str, Any]:
-        return {"format": FORMAT, "robot": self.robot, "n_joints": self.n, "ee_frame": self.ee_frame,
+        return {"format": FORMAT, "format_version": files.FORMAT_VERSIONS["model.npz"], "robot": self.robot,
+                "n_joints": self.n, "ee_frame": self.ee_frame,
                 "c_form": self.networks.c_form}
 
     def arrays(self) -> dict[str, Any]:
@@ -79,6 +80,8 @@ class LearnedModel:
             meta = json.loads(str(arrays.pop("meta")))
         except (KeyError, ValueError, RecursionError) as err:  # RecursionError: JSON nested too deeply
             raise ModelFileError("has no JSON 'meta' (not a model.npz of rbfcontrol?)", source=where) from err
+        if isinstance(meta, dict):
+            files.check_format_version(meta, "model.npz", source=where, error=ModelFileError)
         if not isinstance(meta, dict) or meta.get("format") != FORMAT or meta.get("c_form") not in C_FORMS:
             raise ModelFileError(f"'meta' does not name the format {FORMAT!r} and a Ĉ_x form", source=where)
         n = meta.get("n_joints")

@@ -175,9 +175,9 @@ class Robot:
 
     def set_gravity(self, gravity_m_s2: npt.ArrayLike) -> None:
         """Set the gravity vector [m/s²] in the world frame."""
-        g = finite_array("gravity", gravity_m_s2, (3,))
-        self.model.gravity.linear = g
+        self.model.gravity.linear = g = finite_array("gravity", gravity_m_s2, (3,))
         self.gravity_m_s2 = g.copy()
+        self.model_revision += 1  # a compiled plant holds a copy of the old gravity
 
     def _angle_limits(self) -> tuple[FloatArray, FloatArray]:
         """Joint limits [rad] per degree of freedom (±inf for a continuous joint)."""

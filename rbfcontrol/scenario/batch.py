@@ -25,6 +25,7 @@ from ..errors import InputError, RbfControlError, SimulationError
 from ..model.robot import Robot
 from ..sim.batch import BatchLoop, Episode, batch_problem
 from ..sim.batch_truth import heldout_states_many
+from ..sim.engine import COMPILED, Engine
 from ..sim.heldout import HELDOUT_COUNT, relative_errors, summary
 from ..sim.loop import SampledReference, StartState, Timing
 from ..sim.metrics import compute_metrics
@@ -232,6 +233,9 @@ def _run_batch(runs: list[_Run]) -> list[Result]:
             metrics["heldout_states"] = len(held)
         meta = _meta(sc, loop.kind, robot, run.timing.substeps)
         meta["batch_episodes"] = len(runs)
+        meta["engine"] = Engine(COMPILED, cause=f"an episode of a batch of {len(runs)} (rbfcontrol.sim.batch: the "
+                                               f"control half compiled across episodes, the plant on Pinocchio's "
+                                               f"abaInParallel)").meta()
         results.append(Result(scenario=sc, controller=loop.kind, log=out.log, matrices=out.matrices, robot=robot,
                               stopped=out.stopped, metrics=metrics, meta=meta, model=model, heldout=held))
     return results

@@ -21,6 +21,7 @@ from ..control.rbf import GaussianLayer, centres, widths
 from ..errors import ScenarioError, UnknownNameError
 from ..model.dh import DHTable
 from ..model.robot import MAX_CONDITION, Robot
+from ..sim.engine import Engine
 from ..sim.loop import ClosedLoop, SampledReference, StartState, Timing
 from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
@@ -34,6 +35,26 @@ FloatArray = npt.NDArray[np.float64]
 #: How long [s] a run waits for its plan from the forked child before planning itself: a base, and per
 #: simulated second (planning costs 0.07-0.2 s per simulated second on the built-in scenarios: a margin of 10×).
 PLAN_WAIT_S, PLAN_WAIT_PER_SIM_S = 60.0, 2.0
+
+
+#: The scenario key that sets each feature of the engine's declaration (:data:`rbfcontrol.sim.engine.FEATURES`)
+#: a run may need beyond it; the arm's features are named by the ``[robot]`` key that names the arm.
+ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "sigma": "controller.sigma",
+                       "dead_zone": "controller.dead_zone", "projection": "controller.projection",
+                       "payload": "payload.mass", "sensor_noise": "sensor.noise_std",
+                       "sensor_dropout": "sensor.dropout", "integrator": "simulation.integrator"}
+_ARM_KEYS = ("preset", "dh", "urdf", "example_robot_data")
+
+
+def engine_key(scenario: Scenario, engine: Engine) -> Engine:
+    """``engine`` with the dotted scenario key of the feature that made it fall back (None where no key of the
+    scenario sets it: an object passed in Python, the machine)."""
+    if engine.feature in ENGINE_FEATURE_KEYS:
+        return engine.with_key(ENGINE_FEATURE_KEYS[engine.feature])
+    if engine.feature in ("posture", "joints"):
+        arm = next((key for key in _ARM_KEYS if key in scenario.robot), None)
+        return engine.with_key(f"robot.{arm}" if arm else None)
+    return engine
 
 
 def make_robot(scenario: Scenario) -> Robot:
@@ -175,11 +196,12 @@ class Parts:
                           payload=sc.payload, posture=self.posture, log_true_matrices=log_true_matrices, fused=fused)
 
 
-def build(scenario: Scenario, controller: str | Controller | None = None, *, plant: PlantLike | None = None
-          ) -> Parts:
+def build(scenario: Scenario, controller: str | Controller | None = None, *, plant: PlantLike | None = None,
+          native: bool = True) -> Parts:
     """The parts of ``scenario``'s closed loop: the arm, the plan (refused if the path is infeasible), the
     controller (``controller`` overrides the scenario's: a name or an instance), the plant (RK4 or Euler on
-    the arm, or the given stand-in), the force sensor and the timing."""
+    the arm, the compiled plant where it applies and ``native``, or the given stand-in), the force sensor and the
+    timing."""
     robot = make_robot(scenario)
     run_plan = _plan_beside_kernels(scenario, robot)
     substeps = plant_substeps(scenario, robot, run_plan.q_path_rad)
@@ -195,6 +217,6 @@ def build(scenario: Scenario, controller: str | Controller | None = None, *, pla
         posture = PostureTask(run_plan.rest_rad, run_plan.rest_inertia_kg_m2, opt.stiffness_1_s2, opt.damping_1_s,
                               opt.gravity_compensation)
     return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=ctrl,
-                 plant=plant if plant is not None else Plant(robot, scenario.wall, scenario.integrator),
+                 plant=plant if plant is not None else Plant(robot, scenario.wall, scenario.integrator, native=native),
                  sensor=ForceSensor(scenario.sensor, scenario.seed), timing=timing,
                  reference=SampledReference.of(scenario.trajectory, timing), posture=posture)

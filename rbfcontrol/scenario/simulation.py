@@ -18,7 +18,7 @@ import pinocchio as pin
 from .._version import __version__
 from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.learned_model import LearnedModel
-from ..errors import SimulationError
+from ..errors import SimulationError, UnknownNameError
 from ..model.robot import Robot
 from ..sim.heldout import HELDOUT_COUNT, States, heldout_states, relative_errors, summary
 from ..sim.identification import capacity, ceiling
@@ -26,10 +26,12 @@ from ..sim.loop import Observer
 from ..sim.metrics import compute_metrics
 from ..sim.planning import posture_errors
 from ..sim.plant import PlantLike
-from .build import build
+from .build import build, engine_key
 from .scenario import Scenario
 
 FloatArray = npt.NDArray[np.float64]
+#: What ``simulate(engine=...)`` takes.
+ENGINES = ("auto", "reference")
 Logged = Callable[[dict[str, FloatArray], dict[str, FloatArray], dict[str, Any]], None]
 
 
@@ -62,7 +64,7 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
              progress: Callable[[int, int], None] | None = None, log_true_matrices: bool = True,
              observer: Observer | None = None, observer_period_s: float = 0.04,
              plant: PlantLike | None = None, references: bool = False,
-             snapshot_period_s: float | None = None, logged: Logged | None = None) -> Result:
+             snapshot_period_s: float | None = None, logged: Logged | None = None, engine: str = "auto") -> Result:
     """Run the closed loop of ``scenario`` and return its :class:`Result`.
 
     Args:
@@ -79,6 +81,9 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             ceiling of the run's own data on the held-out states (:mod:`rbfcontrol.sim.identification`;
             seconds of work); the held-out errors themselves are always computed.
         snapshot_period_s: keep the rbf controller's weights every so many seconds [s] (``Result.snapshots``).
+        engine: ``"auto"``, the compiled engine where its declaration implements the run
+            (:mod:`rbfcontrol.sim.engine`), or ``"reference"``: NumPy and Pinocchio's Python API, to check a
+            compiled run against (``Result.meta["engine"]`` says which path ran).
         logged: called as ``logged(log, matrices, meta)`` (``Result``'s, ``meta`` with ``stopped``) as soon as the
             loop is done and its log complete, before the held-out errors and the metrics (the command starts
             drawing its figures then).
@@ -87,13 +92,16 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
         SimulationError: the run stopped early; ``err.result`` holds the log so far.
     """
     wall_start = time.perf_counter()
-    parts = build(scenario, controller, plant=plant)
-    loop = parts.loop(log_true_matrices=log_true_matrices)
+    if engine not in ENGINES:
+        raise UnknownNameError("engine", engine, ENGINES)
+    parts = build(scenario, controller, plant=plant, native=engine == "auto")
+    loop = parts.loop(log_true_matrices=log_true_matrices, fused=engine == "auto")
     run = loop.run(progress=progress, observer=observer, observer_period_s=observer_period_s,
                    snapshot_period_s=snapshot_period_s)
     if parts.posture is not None:  # a redundant arm: how far the null space is from where the posture task holds it
         run.log["posture_error_rad"] = posture_errors(parts.robot, parts.plan, run.log["t"], run.log["q"])
     meta = _meta(scenario, loop.kind, parts.robot, parts.timing.substeps)
+    meta["engine"] = engine_key(scenario, loop.engine).meta()
     if logged is not None:
         logged(run.log, run.matrices, dict(meta, stopped=run.stopped))
     metrics = compute_metrics(run.log, scenario.dt_s, time.perf_counter() - wall_start, scenario.wall)

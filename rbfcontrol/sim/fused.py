@@ -1,6 +1,7 @@
 """The paper's RBF period in one compiled call where nothing else is asked of it (:mod:`.period_kernels`).
 
-:class:`rbfcontrol.sim.loop.ClosedLoop` takes this path when its controller is
+:class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.period_gap`, the
+engine's declaration, finds nothing the period lacks: the controller
 :class:`~rbfcontrol.control.controllers.RBFAdaptiveController` with eq. (23) alone (no prediction law, no
 σ-modification, dead zone or projection), without a payload, a posture task, a sensor model or a controller that
 needs the true matrices in the loop: the paper's scenario and the sweeps over its gains. Any of those takes
@@ -74,16 +75,6 @@ def stretch_end(k: int, steps: int, progress_every: int, snapshot_every: int) ->
     weight snapshot (at k ≡ 0 mod ``snapshot_every``, 0: none), at the end."""
     end = min(steps, k + 1 + (-k) % progress_every)
     return min(end, k + snapshot_every - k % snapshot_every) if snapshot_every else end
-
-
-def applies(loop: LoopParts) -> bool:
-    """Whether ``loop`` can take the fused path (module docstring)."""
-    ctrl = loop.ctrl
-    if type(ctrl) is not RBFAdaptiveController or ctrl.law.name != "tracking":
-        return False
-    a = ctrl.adaptation
-    return (a.sigma_1_s == 0 and a.dead_zone_m_s == 0 and a.projection == 0 and not loop.true_in_loop
-            and loop.payload is None and not loop.sensor.active)
 
 
 class FusedPeriod:

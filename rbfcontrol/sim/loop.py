@@ -36,8 +36,8 @@ from ..control.posture import PostureTask
 from ..errors import SingularityError
 from ..model.operational import check_jacobian
 from ..model.robot import Robot
+from .engine import loop_engine, period_gap
 from .fused import FusedPeriod, stretch_end
-from .fused import applies as fused_applies
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, PlantLike, add_payload
 from .trajectories import Reference
@@ -120,6 +120,7 @@ class ClosedLoop:
             ``exact`` controller needs them anyway).
         fused: run a period's control half in one compiled call where it applies (:mod:`rbfcontrol.sim.fused`:
             the paper's RBF controller without the options that need the general path); the same log either way.
+    ``engine``: the path the loop takes (:mod:`rbfcontrol.sim.engine`, the compiled engine's declaration).
     """
 
     def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,
@@ -172,7 +173,9 @@ class ClosedLoop:
         self._eps_next = np.empty((2, 3))  # the next period's, swapped with eps in advance()
         self.inv_m, self.b_m, self.k_m = 1.0 / impedance.mass_kg, impedance.damping_n_s_m, impedance.stiffness_n_m
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), x_d
-        self._fused = FusedPeriod(self) if fused and fused_applies(self) else None
+        period = period_gap(self)
+        self._fused = FusedPeriod(self) if fused and period is None else None
+        self.engine = loop_engine(self, period, fused=fused)
         if self._fused is not None:  # the state at t_k lives in the fused period's buffer
             self.x, self.x_d, self.f_e = self._fused.x, self._fused.x_d, self._fused.f_e
 

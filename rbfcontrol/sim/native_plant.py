@@ -18,10 +18,11 @@ import pinocchio as pin
 from .. import compiled, native
 from ..control.environment import Wall
 from ..model.robot import Robot
+from .engine import JOINTS, Engine
 
 FloatArray = npt.NDArray[np.float64]
-#: Pinocchio's joint models the C++ model supports, by the code rbf_plant_new takes
-JOINT_KINDS = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+#: Pinocchio's joint models the C++ model supports (the engine's declaration), by the code rbf_plant_new takes
+JOINT_KINDS = {name: code for code, name in enumerate(JOINTS)}
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
 
@@ -44,6 +45,33 @@ def _library() -> ctypes.CDLL | None:
     lib.rbf_plant_kinematics.restype = _I
     lib.rbf_plant_kinematics.argtypes = [_P, _P, _P, _P]
     return lib
+
+
+def model_fingerprint(model: pin.Model) -> bytes:
+    """The numbers of ``model`` that the compiled plant copies (gravity, armature, each body's inertia and each
+    joint's placement): a model changed in place since a copy was made has another fingerprint."""
+    parts = [np.asarray(model.gravity.vector, dtype=float), np.asarray(model.armature, dtype=float)]
+    for j in range(1, model.njoints):
+        body = model.inertias[j]
+        parts += [np.array([body.mass]), np.asarray(body.lever, dtype=float), np.asarray(body.inertia).ravel(),
+                  _placement(model.jointPlacements[j])]
+    return np.concatenate(parts).tobytes()
+
+
+def gap(robot: Robot) -> Engine | None:
+    """Why the compiled plant cannot step ``robot``, or None when it can (the library built, every joint one of
+    :data:`~rbfcontrol.sim.engine.JOINTS`)."""
+    model = robot.model
+    kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
+    unsupported = sorted({kind for kind in kinds if kind not in JOINT_KINDS})
+    if unsupported or not robot.config_is_angles:
+        return Engine.fallback("joints", f"{', '.join(unsupported) or 'continuous joints'} (the compiled plant: "
+                                         f"{', '.join(JOINTS)})")
+    if _library() is None:
+        why = ("$RBFCONTROL_KERNELS=jit" if compiled.mode() == "jit" else
+               "not built here (no C++ compiler, or the build failed: its log is beside the kernels)")
+        return Engine.fallback("library", f"the C++ plant is {why}")
+    return None
 
 
 def _placement(se3: pin.SE3) -> FloatArray:
@@ -74,6 +102,7 @@ class NativeStep:
                   np.asarray(model.armature, dtype=float), np.asarray(model.gravity.vector, dtype=float),
                   _placement(frame.placement), np.ascontiguousarray(normal, dtype=float)]
         self._lib, self.nv = lib, model.nv
+        self.fingerprint = model_fingerprint(model)  #: of the model as copied: a later change shows
         *model_arrays, tip_placement, normal = arrays
         self._handle = lib.rbf_plant_new(len(parents), *(a.ctypes.data for a in model_arrays), int(frame.parentJoint),
                                          tip_placement.ctypes.data, normal.ctypes.data,
@@ -91,12 +120,9 @@ class NativeStep:
 
     @classmethod
     def of(cls, robot: Robot, wall: Wall | None) -> NativeStep | None:
-        """The compiled step of ``robot`` against ``wall``, or None: no library, or a joint it does not support."""
+        """The compiled step of ``robot`` against ``wall``, or None where :func:`gap` names a reason."""
         lib = _library()
-        model = robot.model
-        supported = robot.config_is_angles and all(model.joints[j].shortname() in JOINT_KINDS
-                                                   for j in range(1, model.njoints))
-        return cls(lib, robot, wall) if lib is not None and supported else None
+        return cls(lib, robot, wall) if lib is not None and gap(robot) is None else None
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
         """(q, q̇) after one RK4 step of ``h`` [s] with τ held (new arrays)."""

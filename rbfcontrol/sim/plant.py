@@ -18,7 +18,9 @@ import pinocchio as pin
 
 from ..control.environment import Wall
 from ..model.robot import Robot
-from .native_plant import NativeStep
+from .engine import INTEGRATORS as COMPILED_INTEGRATORS
+from .engine import Engine
+from .native_plant import NativeStep, gap, model_fingerprint
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -127,15 +129,38 @@ class Plant:
         # of the model as it is now (robot.model_revision says when it changes in place: a payload)
         own = type(self).accel is Plant.accel and type(self).step is Plant.step
         self.robot, self._revision = robot, robot.model_revision
-        self._native = NativeStep.of(robot, wall) if native and self.rk4 and own else None
+        #: why the steps are not the compiled plant's (:mod:`rbfcontrol.sim.engine`), None while they are
+        self.engine_gap: Engine | None = None
+        if not native:
+            self.engine_gap = Engine.fallback("option", "Plant(native=False)")
+        elif integrator not in COMPILED_INTEGRATORS:
+            self.engine_gap = Engine.fallback("integrator", f"{integrator!r} (the compiled plant: "
+                                                            f"{', '.join(COMPILED_INTEGRATORS)})")
+        elif not own:
+            self.engine_gap = Engine.fallback("plant", f"{type(self).__name__} overrides Plant's step or accel")
+        else:
+            self.engine_gap = gap(robot)
+        self._native = NativeStep.of(robot, wall) if self.engine_gap is None else None
 
     @property
     def native(self) -> bool:
         """Whether a step is the compiled plant's (not after an in-place change of the model: the compiled plant
         holds a copy, Pinocchio's Python API reads the changed model)."""
         if self._native is not None and self.robot.model_revision != self._revision:
-            self._native = None
+            self._drop_native("changed in place since (a payload, a new gravity)")
         return self._native is not None
+
+    def verify_native(self) -> bool:
+        """:attr:`native`, after comparing the model's numbers with the compiled plant's copy (a change made to
+        ``robot.model`` directly, which ``model_revision`` does not count, hands the steps back too); a loop
+        calls it before it runs."""
+        if self._native is not None and model_fingerprint(self.model) != self._native.fingerprint:
+            self._drop_native("its numbers differ from the compiled plant's copy")
+        return self.native
+
+    def _drop_native(self, why: str) -> None:
+        self._native = None
+        self.engine_gap = Engine.fallback("model", why)
 
     @property
     def compiled_step(self) -> NativeStep | None:

@@ -18,6 +18,9 @@ from ..sim.metrics import compute_metrics
 #: process died).
 STATUSES = ("ok", "stopped", "refused", "failed")
 RUN_ID, STATUS, ERROR, WALL = "run_id", "status", "error", "wall_time_s"
+#: The path a run took (:mod:`rbfcontrol.sim.engine`): ``compiled`` or ``reference``, the scenario key that made it
+#: fall back (empty when none did), and the episodes of its batch (1: alone).
+ENGINE_PATH, ENGINE_KEY, BATCH_SIZE = "engine_path", "engine_key", "batch_size"
 #: Only for a search: True when the run is ok and meets every constraint.
 FEASIBLE = "feasible"
 #: Metrics added to ``compute_metrics``'s by :func:`rbfcontrol.scenario.simulation.simulate`: the loop's own
@@ -51,7 +54,7 @@ def metric_unit(name: str) -> str:
 def header(name: str) -> str:
     """A column's name with its unit, for the summary: ``controller.gamma [kg s²/m²]``,
     ``rms_impedance_error_m [m]``."""
-    if name in (RUN_ID, STATUS, ERROR, FEASIBLE):
+    if name in (RUN_ID, STATUS, ERROR, FEASIBLE, ENGINE_PATH, ENGINE_KEY):
         return name
     if name == WALL:
         return "wall time [s]"

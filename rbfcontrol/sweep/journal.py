@@ -25,7 +25,9 @@ class Row:
     """One run's row: its id, parameters (dotted scenario key -> value), status (``ok``, ``stopped``,
     ``refused``, ``failed``: :data:`rbfcontrol.sweep.columns.STATUSES`), the error text, the metrics of its
     ``metrics.json`` (those of the log so far for a stopped run; none for a refused or failed one), the wall
-    time of the run [s] and, in a search, whether it met the constraints."""
+    time of the run [s], in a search whether it met the constraints, and the path it took (``engine``:
+    ``path``, ``key`` of :meth:`rbfcontrol.sim.engine.Engine.meta` and ``batch_size``, the episodes of its batch,
+    1 alone; empty for a run that did not step)."""
 
     run_id: int
     params: dict[str, Any]
@@ -34,6 +36,7 @@ class Row:
     metrics: dict[str, Any] = field(default_factory=dict)
     wall_time_s: float = 0.0
     feasible: bool | None = None
+    engine: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> str:
         return json.dumps(_finite(asdict(self)), sort_keys=True, allow_nan=False)

@@ -72,8 +72,13 @@ def outcome_row(task: RunTask, outcome: Result | BaseException, wall_s: float, w
             error = f"{error}; " if error else ""
             error += f"its log was not written to {task.log_dir} ({err.strerror})"
     metrics = dict(result.metrics) if result is not None else {}
+    engine: dict[str, Any] = {}
+    if result is not None and isinstance(result.meta.get("engine"), dict):
+        path = result.meta["engine"]
+        engine = {"path": path.get("path"), "key": path.get("key"),
+                  "batch_size": int(result.meta.get("batch_episodes", 1))}
     return Row(run_id=task.run_id, params=dict(task.params), status=status, error=error, metrics=metrics,
-               wall_time_s=wall_s)
+               wall_time_s=wall_s, engine=engine)
 
 
 def lost_row(task: RunTask, why: str) -> Row:

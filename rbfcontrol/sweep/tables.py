@@ -1,8 +1,8 @@
 """The results tables ``results.parquet`` and ``results.csv``, rebuilt from the journal's rows: one row per
 run, the columns ``run_id``, every swept key (dotted, as in the spec), every metric of ``metrics.json``,
-``status``, ``error``, ``wall_time_s`` and, for a search, ``feasible``
-(:mod:`rbfcontrol.sweep.columns`). Missing values (a refused run's metrics) are empty; a parameter whose
-value is a list (``trajectory.center``) is a list column in Parquet and JSON text in the CSV.
+``status``, ``error``, ``wall_time_s``, the path the run took (``engine_path``, ``engine_key``, ``batch_size``)
+and, for a search, ``feasible`` (:mod:`rbfcontrol.sweep.columns`). Missing values (a refused run's metrics) are
+empty; a parameter whose value is a list (``trajectory.center``) is a list column in Parquet and JSON text in the CSV.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .columns import ERROR, FEASIBLE, RUN_ID, STATUS, WALL, metric_names
+from .columns import BATCH_SIZE, ENGINE_KEY, ENGINE_PATH, ERROR, FEASIBLE, RUN_ID, STATUS, WALL, metric_names
 from .journal import Row
 
 PARQUET, CSV = "results.parquet", "results.csv"
@@ -39,6 +39,9 @@ def columns(rows: Sequence[Row], keys: Sequence[str]) -> dict[str, list[Any]]:
     table[STATUS] = [row.status for row in rows]
     table[ERROR] = [row.error for row in rows]
     table[WALL] = [row.wall_time_s for row in rows]
+    table[ENGINE_PATH] = [str(row.engine.get("path") or "") for row in rows]
+    table[ENGINE_KEY] = [str(row.engine.get("key") or "") for row in rows]
+    table[BATCH_SIZE] = _numbers([row.engine.get("batch_size") for row in rows])
     if any(row.feasible is not None for row in rows):
         table[FEASIBLE] = [row.feasible for row in rows]
     return table

@@ -1,0 +1,145 @@
+"""The compiled engine's declaration: what it implements, and which path a run takes.
+
+The compiled engine of a single run is the fused period (:mod:`.fused`: measurement, eq. 16, eqs. 18-23 and the
+log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:`.native_plant`,
+``plant_step.cpp``: RK4 on Pinocchio's ABA with the wall of eq. 25). It implements, and only this:
+
+- the controller ``rbf`` (:data:`CONTROLLERS`) with the law ``tracking``, eq. (23) (:data:`LAWS`);
+- the adaptation options σ-modification, dead zone and projection at their off value (:data:`OFF_ONLY`);
+- a force sensor without faults, no payload, no posture task (arms of 3 joints: n > 3 has one);
+- the plant :class:`~rbfcontrol.sim.plant.Plant` itself (no subclass, override or stand-in), RK4
+  (:data:`INTEGRATORS`), joints revolute about x, y or z (:data:`JOINTS`), on the arm's model as the compiled
+  plant copied it (a payload or a new gravity afterwards hands the steps back to Pinocchio's Python API), and
+  the kernels' library built (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found).
+
+Everything else runs on the reference path: NumPy and Pinocchio's Python API, one call a period, with the same
+results to rounding (``tests/test_engine.py`` walks every scenario key). A run that cannot take the compiled
+engine says why once (:class:`Engine`): the first feature it needs that the declaration lacks, which the
+scenario layer names by its dotted key (:func:`rbfcontrol.scenario.build.engine_key`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from ..control.controllers import ExactController, PDController, RBFAdaptiveController
+
+#: Paths a run takes: the compiled engine, or the reference implementation.
+COMPILED, REFERENCE = "compiled", "reference"
+CONTROLLERS = ("rbf",)
+LAWS = ("tracking",)
+#: Adaptation options the compiled period implements at their off value only: attribute of
+#: :class:`~rbfcontrol.control.controllers.AdaptationGains` -> the feature it is.
+OFF_ONLY = {"sigma_1_s": "sigma", "dead_zone_m_s": "dead_zone", "projection": "projection"}
+INTEGRATORS = ("rk4",)
+#: Pinocchio's joint models of the compiled plant (``plant_step.cpp``'s joint codes 0, 1, 2).
+JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ")
+#: Every feature a run may need beyond the declaration, and what it is (the causes' words). Those the scenario
+#: file sets have a dotted key (:func:`rbfcontrol.scenario.build.engine_key`); the others (an object passed
+#: in Python, the machine) have none.
+FEATURES = {
+    "controller": "the controller",
+    "law": "the adaptive law",
+    "sigma": "σ-modification",
+    "dead_zone": "the dead zone",
+    "projection": "the weights' projection",
+    "payload": "a payload",
+    "sensor_noise": "force-sensor noise",
+    "sensor_dropout": "a force-sensor dropout",
+    "posture": "a redundant arm's posture task",
+    "joints": "the arm's joints",
+    "integrator": "the integrator",
+    "plant": "the plant object",
+    "model": "the arm's model changed after the plant was built",
+    "library": "the compiled library",
+    "controller_object": "the controller object",
+    "option": "a loop option",
+}
+
+
+@dataclass(frozen=True)
+class Engine:
+    """The path of one run: ``path`` (:data:`COMPILED` or :data:`REFERENCE`), the feature of :data:`FEATURES`
+    that made it fall back (None when compiled), its dotted scenario key where the scenario sets it, and the
+    cause in words."""
+
+    path: str
+    feature: str | None = None
+    cause: str = "the compiled engine implements every part of this run"
+    key: str | None = None
+
+    @classmethod
+    def fallback(cls, feature: str, detail: str) -> Engine:
+        """The reference path, because of ``feature`` (a key of :data:`FEATURES`): ``detail`` says which value."""
+        if feature not in FEATURES:
+            raise ValueError(f"unknown engine feature {feature!r}")
+        return cls(REFERENCE, feature, f"{FEATURES[feature]}: {detail}")
+
+    def with_key(self, key: str | None) -> Engine:
+        return replace(self, key=key)
+
+    def meta(self) -> dict[str, Any]:
+        """The ``engine`` entry of ``run.json`` and ``Result.meta``."""
+        return {"path": self.path, "key": self.key, "cause": self.cause}
+
+
+#: The declaration in words, for the fallback line.
+SUMMARY = (f"controller {' | '.join(CONTROLLERS)} with law {' | '.join(LAWS)}, no σ, dead zone or projection, "
+           f"no sensor faults, payload or posture task, RK4 on revolute joints")
+
+
+def fallback_line(meta: dict[str, Any]) -> str | None:
+    """The one line a command prints on stderr for a run whose ``engine`` meta (:meth:`Engine.meta`) is the
+    reference path, or None for a compiled run."""
+    if meta.get("path") != REFERENCE:
+        return None
+    where = f" ({meta['key']})" if meta.get("key") else ""
+    return f"rbfcontrol: the reference path{where}: {meta.get('cause')}; the compiled engine implements {SUMMARY}"
+
+
+def period_gap(loop: Any) -> Engine | None:
+    """Why the compiled period cannot run ``loop`` (a :class:`rbfcontrol.sim.loop.ClosedLoop` as it is built:
+    its controller, payload, sensor, posture task), or None when it can: the first gap, in the order of
+    :data:`FEATURES`."""
+    controller, faults = loop.ctrl, loop.sensor.faults
+    if type(controller) in (PDController, ExactController):
+        return Engine.fallback("controller", f"{controller.name!r} (the compiled engine: {', '.join(CONTROLLERS)})")
+    if type(controller) is not RBFAdaptiveController:
+        return Engine.fallback("controller_object", f"{type(controller).__name__} runs its own Python")
+    if controller.law.name not in LAWS:
+        return Engine.fallback("law", f"{controller.law.name!r} (the compiled engine: {', '.join(LAWS)})")
+    for attribute, feature in OFF_ONLY.items():
+        value = getattr(controller.adaptation, attribute)
+        if value != 0:
+            return Engine.fallback(feature, f"{value:g} (the compiled engine: 0, off)")
+    if loop.payload is not None:
+        return Engine.fallback("payload", "a point mass attached mid-run")
+    if faults.noise_std_n > 0:
+        return Engine.fallback("sensor_noise", "white noise on the measured F_e")
+    if faults.dropout_s is not None:
+        return Engine.fallback("sensor_dropout", "a window in which the sensor fails")
+    if loop.posture is not None:
+        return Engine.fallback("posture", "τ = Jᵀ F_x + Nᵀ τ₀ needs D and J̄ every period")
+    if loop.true_in_loop:
+        return Engine.fallback("controller_object", "it needs the true matrices inside the loop")
+    return None
+
+
+def loop_engine(loop: Any, period: Engine | None, *, fused: bool = True) -> Engine:
+    """The path of ``loop``: the period's gap (:func:`period_gap`), else the plant's (a stand-in, another arm
+    object, or :attr:`rbfcontrol.sim.plant.Plant.engine_gap`), else the compiled engine."""
+    if period is not None:
+        return period
+    if not fused:
+        return Engine.fallback("option", "the reference path asked for (ClosedLoop(fused=False))")
+    plant = loop.plant
+    verify = getattr(plant, "verify_native", None)
+    if verify is None:
+        return Engine.fallback("plant", f"a stand-in {type(plant).__name__} steps it")
+    if plant.robot is not loop.robot:
+        return Engine.fallback("plant", "its arm is another Robot object than the controller's")
+    if verify():
+        return Engine(COMPILED)
+    gap: Engine = plant.engine_gap
+    return gap
