@@ -8,8 +8,9 @@ absolute times across runs):
    (benchmarks/plain_loop.py), median of 5 with peak memory; and the import of the simulator against
    `import numpy, pinocchio`;
 1. latency of one control period's halves, one Python call each, after a warm-up, with perf_counter_ns:
-   `control` (measure x, J, F_e; impedance model; control law; τ = Jᵀ F_x; log row) and `advance` (RK4 plant on
-   ABA, impedance state, adaptive weights); p50 / p95 / p99 in µs, for pd, rbf and exact. The rbf row without
+   `control` (measure x, J, F_e; the controller's step: impedance model, control law, τ = Jᵀ F_x, the impedance
+   state and adaptive weights advanced; log row) and `advance` (RK4 plant on ABA); p50 / p95 / p99 in µs, for
+   pd, rbf and exact. The rbf row without
    the true-matrix logging is the controller proper; then the paper's loop as it runs (stretches of periods in
    one compiled call, rbfcontrol/sim/fused.py): the time per period within each stretch between two progress
    calls, p50 / p99, in the best of 3 runs (the lowest median, as `loop_seconds` is the best of 3) and the

@@ -34,6 +34,8 @@ RUNS: dict[str, tuple[list[str], list[str]]] = {
                           ["held-out relative error", "D_x", "G_x"]),
     "06_loop_by_hand.py": (["--controller", "exact", "--duration", "2"],
                            ["2000 control periods", "RMS |x_d - x|", "quasi-static peak"]),
+    "07_joint_torque_controller.py": (["--duration", "0.3"], ["300 periods of 1 ms on the wall clock (rbf)",
+                                                              "deadlines missed", "RMS |x_d - x|"]),
 }
 # files each run must leave in {tmp}
 OUTPUTS: dict[str, list[str]] = {

@@ -3,15 +3,18 @@ force sensor and timing (``../../docs/architecture.md`` shows where each comes f
 
 Per control period dt (1 kHz by default), at t_k = k dt (:class:`ClosedLoop`):
 
-1. measure q, q̇ → x, ẋ = J q̇ (eq. 2), the contact force F_e (eq. 25) through the sensor model;
-2. impedance model (eq. 16): x_d, ẋ_d and ẍ_d from x_c(t_k) and the measured F_e;
-3. controller (eq. 21) → F_x, joint torque τ = Jᵀ F_x (eq. 4), plus on a redundant arm the posture task
-   through the null space, τ = Jᵀ F_x + Nᵀ τ₀ (:mod:`rbfcontrol.control.posture`), held over the period
-   (zero-order hold);
-4. log the row (and Pinocchio's true D_x, C_x, G_x beside the learned ones);
-5. plant (:mod:`rbfcontrol.sim.plant`): RK4 or Euler on Pinocchio's ABA with the wall's reaction, in
-   ``timing.substeps`` steps;
-6. the impedance state and the adaptive weights advance by dt.
+1. measure q, q̇ → x, the contact force F_e (eq. 25) through the sensor model;
+2. the controller's step (:class:`rbfcontrol.control.torque.TaskSpaceTorque`, a joint-torque controller):
+   ẋ = J q̇ (eq. 2), the impedance model (eq. 16), the force law (eq. 21) → F_x, the joint torque
+   τ = Jᵀ F_x (eq. 4), plus on a redundant arm the posture task through the null space, τ = Jᵀ F_x + Nᵀ τ₀
+   (:mod:`rbfcontrol.control.posture`), held over the period (zero-order hold); its impedance state and
+   adaptive weights then advance by dt;
+3. log the row (and Pinocchio's true D_x, C_x, G_x beside the learned ones);
+4. plant (:mod:`rbfcontrol.sim.plant`): RK4 or Euler on Pinocchio's ABA with the wall's reaction, in
+   ``timing.substeps`` steps.
+
+The paper's rbf controller runs steps 1-3 in one compiled call instead where the engine's declaration covers
+the run (:mod:`rbfcontrol.sim.fused`, :mod:`rbfcontrol.sim.engine`).
 
 A non-finite or runaway state or weight, a near-singular Jacobian or Ctrl-C stops the run; the log up
 to the last completed step is kept in the :class:`LoopRun`. Nothing here reads a file or knows the
@@ -29,12 +32,12 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..control.controllers import Controller, Measurement, RBFAdaptiveController
+from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.posture import PostureTask
+from ..control.torque import JointMeasurement, TaskSpaceTorque
 from ..errors import SingularityError
-from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from .engine import loop_engine, period_gap
 from .fused import FusedPeriod, stretch_end
@@ -100,9 +103,9 @@ class LoopRun:
 
 
 class ClosedLoop:
-    """The state of one run and its two halves per period: :meth:`control` (measure, impedance model,
-    control law, log) and :meth:`advance` (plant, impedance state, weights). :meth:`run` drives them;
-    the speed benchmark times the halves apart.
+    """The state of one run and its two halves per period: :meth:`control` (measure, the controller's step:
+    impedance model, control law and their states' advance, log) and :meth:`advance` (the plant). :meth:`run`
+    drives them; the speed benchmark times the halves apart.
 
     Args:
         robot: the arm whose model gives the measurement (and, for ``exact``, the true matrices).
@@ -127,10 +130,8 @@ class ClosedLoop:
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True, fused: bool = True) -> None:
-        from ..control import kernels  # the kernels load with the first loop, not with the package
-        from .kernels import state_ok
+        from .kernels import state_ok  # the kernels load with the first loop, not with the package
 
-        self._impedance_outputs, self._impedance_advance = kernels.impedance_outputs, kernels.impedance_advance
         self._state_ok = state_ok
         self.robot = robot
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
@@ -167,11 +168,11 @@ class ClosedLoop:
         # the reference at every sampling instant (and at the end of the last period)
         self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2
         log["x_c"][:] = self.ref_x[:steps]
-        # impedance model: exact discretization in the offset ε = x_c - x_d (ImpedanceModel.discretize)
-        self.phi, self.gam = impedance.discretize(dt)
-        self.eps = np.vstack((self.ref_x[0] - x_d, self.ref_v[0] - dx_d))  # (2, 3): ε and ε̇ per axis
-        self._eps_next = np.empty((2, 3))  # the next period's, swapped with eps in advance()
-        self.inv_m, self.b_m, self.k_m = 1.0 / impedance.mass_kg, impedance.damping_n_s_m, impedance.stiffness_n_m
+        # the general path's period: the controller as a joint-torque controller (the impedance model's state and
+        # its discretization are its own; the fused period reads them from it)
+        self.torque = TaskSpaceTorque(robot, controller, impedance, reference, dt, x_d, dx_d, posture=self.posture)
+        self.phi, self.gam, self.eps = self.torque.phi, self.torque.gam, self.torque.eps
+        self.inv_m, self.b_m, self.k_m = self.torque.inv_m, self.torque.b_m, self.torque.k_m
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), x_d
         period = period_gap(self)
         self._fused = FusedPeriod(self) if fused and period is None else None
@@ -180,8 +181,7 @@ class ClosedLoop:
             self.x, self.x_d, self.f_e = self._fused.x, self._fused.x_d, self._fused.f_e
 
     def control(self, k: int) -> FloatArray:
-        """Steps 1-4 of the module docstring at t_k = k dt (and, on the fused path, step 6); returns τ [N m] to
-        hold over the period."""
+        """Steps 1-3 of the module docstring at t_k = k dt; returns τ [N m] to hold over the period."""
         if self._fused is not None:
             return self._fused.control(k, self.q, self.dq)
         q, dq, log = self.q, self.dq, self.log
@@ -192,39 +192,25 @@ class ClosedLoop:
             joint = robot.model.frames[fid].parentJoint
             self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
-        # one call: the kinematics, the frame's placement (data.oMf) and its J
+        # one call: the kinematics, the frame's placement (data.oMf) and its J, for the wall and the controller
         jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
         x = self._tip.copy()  # data.oMf[fid].translation, as computeFrameJacobian just updated it
-        dx = jac @ dq
         wall = self.wall
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
-        # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
-        x_d, dx_d, ddx_d = np.empty(3), np.empty(3), np.empty(3)
-        self._impedance_outputs(self.ref_x[k], self.ref_v[k], self.ref_a[k], self.eps, f_e, self.inv_m, self.b_m,
-                                self.k_m, x_d, dx_d, ddx_d)
-        true = ops = None
-        if self.true_in_loop:
-            ops = robot.operational_space_unchecked(q, dq, jac)
-            true = (ops.lam, ops.mu, ops.p)
-        else:
-            check_jacobian(jac, robot.max_condition)  # the singularity guard alone
-        ctrl = self.ctrl
-        f_x = ctrl.force(Measurement(t_s=t, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
-                                     true_matrices=true), x_d, dx_d, ddx_d)
-        tau = jac.T @ f_x
-        if self.posture is not None and ops is not None:
-            tau = self.posture.joint_torque(jac, tau, q, dq, ops)
+        ts = self.torque
+        tau = ts.step(JointMeasurement(t_s=t, q_rad=q, dq_rad_s=dq, f_e_n=f_e, jacobian=jac, x_m=x))
+        x_d, f_x = ts.x_d, ts.f_x
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
         log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
         if self.log_true:
             mats = self.mats
-            if true is not None:
-                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
-            if (learned := ctrl.learned_matrices()) is not None:
+            if ts.true is not None:
+                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ts.true
+            if (learned := self.ctrl.learned_matrices()) is not None:
                 mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
         if self.is_rbf:
-            log["weight_norm"][k] = wnorm = ctrl.weight_norm()  # type: ignore[attr-defined]
+            log["weight_norm"][k] = wnorm = ts.weight_norm  # the weights of the period, before they advanced
             if not wnorm < MAX_WEIGHT_NORM:
                 raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
         if not self._state_ok(q, dq, x, x_d, f_x, MAX_JOINT_RATE_RAD_S**2, MAX_ERROR_M**2):
@@ -233,16 +219,11 @@ class ClosedLoop:
         return tau
 
     def advance(self, tau: FloatArray) -> None:
-        """Steps 5-6: the plant under τ held for dt, the impedance state, the weights."""
+        """Step 4: the plant under τ held for dt (the controller's step advanced its own states)."""
         q, dq, step, h = self.q, self.dq, self.plant.step, self.h
         for _ in range(self.substeps):
             q, dq = step(q, dq, tau, h)
         self.q, self.dq = q, dq
-        if self._fused is not None:  # its control() advanced the impedance state and the weights
-            return
-        self._impedance_advance(self.phi, self.gam, self.eps, self.f_e, self._eps_next)
-        self.eps, self._eps_next = self._eps_next, self.eps
-        self.ctrl.advance(self.dt)
 
     def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,
             observer_period_s: float = 0.04, snapshot_period_s: float | None = None) -> LoopRun:
