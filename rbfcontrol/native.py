@@ -6,7 +6,9 @@ module's and the C++ source, and the Pinocchio and Eigen headers it compiles aga
 Pinocchio's headers and the Boost headers come with the ``pin`` wheel (its ``cmeel.prefix``), Eigen's with
 ``cmeel-eigen``. Where there is no C++ compiler, or no headers, or the compiler fails, the library is not
 built, its log stays in the folder and the plant stays on Pinocchio's Python API
-(:class:`rbfcontrol.sim.plant.Plant`); the process that built it says so in one line.
+(:class:`rbfcontrol.sim.plant.Plant`); the process that built it says so in one line. The functions' C
+signatures are declared once, in :data:`INTERFACE`: the source is compiled with the header made from it, and the
+ctypes bindings and the LLVM types of the compiled kernels' calls are made from it too.
 
 The C++ is compiled with ``-ffp-contract=off`` (clang contracts ``a + b * c`` by default on some targets),
 without ``-march=native`` or ``-ffast-math``: no fused multiply-add that the installed Pinocchio does not do,
@@ -15,6 +17,7 @@ so the compiled step gives the Python plant's states to the last bit.
 
 from __future__ import annotations
 
+import ctypes
 import importlib.util
 import os
 import shlex
@@ -26,6 +29,43 @@ from pathlib import Path
 PLANT = "_rbfcontrol_plant"
 #: the C++ libraries: name -> source, relative to the package
 SOURCES = {PLANT: "sim/plant_step.cpp"}
+#: The C interface of each library, declared here once: a function is (its C return type, its arguments as
+#: (name, C type) pairs). The header its source is compiled against comes from it (:func:`header`: a definition
+#: that differs from its declaration is a compile error), and so do the ctypes bindings (:func:`bind`) and the
+#: LLVM types through which a compiled kernel calls the functions (``rbfcontrol.sim.native_call``).
+INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLANT: {
+    "rbf_plant_new": ("void *", (("n", "int"), ("parents", "const int *"), ("kinds", "const int *"),
+                                 ("placements", "const double *"), ("inertias", "const double *"),
+                                 ("armature", "const double *"), ("gravity", "const double *"), ("ee_parent", "int"),
+                                 ("ee_placement", "const double *"), ("normal", "const double *"),
+                                 ("wall_pos", "double"), ("wall_k", "double"))),
+    "rbf_plant_free": ("void", (("handle", "void *"),)),
+    "rbf_plant_step": ("int", (("handle", "void *"), ("q", "double *"), ("dq", "double *"), ("tau", "const double *"),
+                               ("h", "double"), ("substeps", "int"))),
+    "rbf_plant_kinematics": ("int", (("handle", "void *"), ("q", "const double *"), ("jac", "double *"),
+                                     ("tip", "double *"))),
+}}
+#: the C types an interface may use
+C_TYPES = ("void", "int", "double", "void *", "const int *", "const double *", "double *")
+
+
+def header(name: str) -> str:
+    """The C declarations of library ``name``'s functions (:data:`INTERFACE`), as its source is compiled with."""
+    lines = [f"// The C interface of {name}, generated from rbfcontrol/native.py's INTERFACE: do not edit.",
+             '#ifdef __cplusplus\nextern "C" {\n#endif']
+    for function, (result, args) in INTERFACE[name].items():
+        lines.append(f"{result} {function}({', '.join(f'{kind} {arg}' for arg, kind in args)});")
+    lines.append("#ifdef __cplusplus\n}\n#endif\n")
+    return "\n".join(lines)
+
+
+def bind(lib: ctypes.CDLL, name: str) -> None:
+    """Set the ctypes result and argument types of library ``name``'s functions from :data:`INTERFACE`."""
+    kinds = {"void": None, "int": ctypes.c_int, "double": ctypes.c_double}
+    for function, (result, args) in INTERFACE[name].items():
+        handle = getattr(lib, function)
+        handle.restype = kinds.get(result, ctypes.c_void_p)
+        handle.argtypes = [kinds.get(kind, ctypes.c_void_p) for _, kind in args]
 _PACKAGE = Path(__file__).resolve().parent
 #: Pinocchio 4's compile definitions (its CMake package's INTERFACE_COMPILE_DEFINITIONS)
 DEFINES = ("BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30", "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
@@ -73,8 +113,11 @@ def start_build(out: Path) -> list[tuple[str, subprocess.Popen[bytes]]]:
     assert root is not None
     started = []
     for name, source in SOURCES.items():
+        interface = out / f"{name}_interface.h"
+        interface.write_text(header(name), encoding="utf-8")
         command = [*shlex.split(compiler), *FLAGS, *(f"-D{d}" for d in DEFINES), f"-I{root / 'include'}",
-                   f"-I{root / 'include' / 'eigen3'}", str(_PACKAGE / source), "-o", str(out / f"{name}.so")]
+                   f"-I{root / 'include' / 'eigen3'}", "-include", str(interface), str(_PACKAGE / source), "-o",
+                   str(out / f"{name}.so")]
         started.append((name, subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)))
     return started
 

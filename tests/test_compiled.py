@@ -6,6 +6,7 @@ or kept falls back to numba with one line, once; an unknown mode is refused by n
 from __future__ import annotations
 
 import ast
+import importlib.machinery
 import os
 import subprocess
 import sys
@@ -147,3 +148,18 @@ def test_an_unknown_kernels_mode_is_refused_by_name_with_exit_status_2(tmp_path:
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "rbfcontrol: error: unknown $RBFCONTROL_KERNELS value 'fast'; known: aot, checked, jit"]
+
+
+def test_a_kernels_library_that_cannot_be_loaded_falls_back_to_numba_with_one_line(tmp_path: Path) -> None:
+    """A library of another version or a damaged file where this version's belongs: one line, numba's kernels."""
+    key = subprocess.run([sys.executable, "-c", "from rbfcontrol import compiled; print(compiled.source_key())"],
+                         capture_output=True, text=True, timeout=TIMEOUT_S, check=True).stdout.strip()
+    folder = tmp_path / "kernels" / key
+    folder.mkdir(parents=True)
+    (folder / f"{compiled.LIBRARY}{importlib.machinery.EXTENSION_SUFFIXES[0]}").write_bytes(b"not this version")
+    env = {**os.environ, "RBFCONTROL_KERNELS": "aot", "RBFCONTROL_KERNEL_DIR": str(tmp_path / "kernels")}
+    proc = subprocess.run([sys.executable, "-c", "from rbfcontrol import compiled; print(compiled.using_library())"],
+                          capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
+    assert proc.returncode == 0 and proc.stdout.strip() == "False", proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"rbfcontrol: the compiled kernels cannot be used from {folder}")

@@ -6,6 +6,10 @@ not support keeps the Python plant."""
 
 from __future__ import annotations
 
+import ctypes
+import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -142,3 +146,86 @@ def test_without_a_cpp_compiler_the_build_leaves_a_log_naming_it(tmp_path: Path,
     assert native.start_build(tmp_path) == []
     log = native.failure_log(tmp_path)
     assert log is not None and "no C++ compiler" in log.read_text(encoding="utf-8")
+
+
+# --- the C interface, declared once (rbfcontrol/native.py's INTERFACE) -----------------------------------------
+_DEFINITION = re.compile(r"^(void \*|void|int) (rbf_plant_\w+)\(([^)]*)\)", re.MULTILINE)
+
+
+def _definitions(source: str) -> dict[str, tuple[str, tuple[tuple[str, str], ...]]]:
+    """The C functions plant_step.cpp defines in its extern "C" block, as (result, ((name, type), ...))."""
+    block = source[source.index('extern "C" {'):]
+    out = {}
+    for result, name, params in _DEFINITION.findall(block):
+        args = []
+        for param in " ".join(params.split()).split(", "):
+            kind, _, arg = param.rpartition(" ")
+            args.append((arg.lstrip("*"), (kind + " *" if arg.startswith("*") else kind).replace("  ", " ")))
+        out[name] = (result, tuple(args))
+    return out
+
+
+def test_the_cpp_defines_the_declared_interface_and_nothing_else() -> None:
+    source = (Path(native.__file__).parent / native.SOURCES[native.PLANT]).read_text(encoding="utf-8")
+    assert _definitions(source) == native.INTERFACE[native.PLANT]
+    header = native.header(native.PLANT)
+    assert "int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, double h, int substeps);" \
+        in header
+
+
+def test_the_bindings_come_from_the_declared_interface() -> None:
+    lib = native_plant._library()
+    assert lib is not None
+    assert lib.rbf_plant_step.argtypes == [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_int]
+    assert lib.rbf_plant_step.restype is ctypes.c_int and lib.rbf_plant_free.restype is None
+    pytest.importorskip("numba")  # the kernels' side: the LLVM type of the same function
+    from rbfcontrol.sim.native_call import function_type
+
+    assert str(function_type("rbf_plant_step")) == "i32 (i8*, double*, double*, double*, double, i32)"
+
+
+def test_a_definition_that_differs_from_the_declared_interface_does_not_compile(tmp_path: Path) -> None:
+    """The C++ is compiled with native.header's declarations included first: a definition whose types differ (here
+    the declaration says ``double substeps``) is a conflicting declaration, an error of the compiler (a syntax
+    check: ~20 s of one core)."""
+    compiler = shutil.which("c++")
+    root = native.prefix()
+    if compiler is None or root is None:
+        pytest.skip("no C++ compiler or no Pinocchio headers here")
+    wrong = tmp_path / "interface.h"
+    wrong.write_text(native.header(native.PLANT).replace("double h, int substeps", "double h, double substeps"))
+    proc = subprocess.run([compiler, *native.FLAGS, *(f"-D{d}" for d in native.DEFINES), f"-I{root / 'include'}",
+                           f"-I{root / 'include' / 'eigen3'}", "-include", str(wrong), "-fsyntax-only",
+                           str(Path(native.__file__).parent / native.SOURCES[native.PLANT])],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode != 0 and "conflicting declaration of C function" in proc.stderr, proc.stderr[-2000:]
+
+
+# --- each way the build can fail: one line, and the plant on Pinocchio's Python API -------------------------
+def test_a_cpp_compile_error_leaves_its_log_and_no_library(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    broken = tmp_path / "broken-c++"
+    broken.write_text("#!/bin/sh\necho 'plant_step.cpp:1:1: error: this compiler fails on purpose' >&2\nexit 1\n")
+    broken.chmod(0o755)
+    monkeypatch.setenv("CXX", str(broken))
+    native.finish_build(native.start_build(tmp_path), tmp_path)
+    log = native.failure_log(tmp_path)
+    assert log is not None and "fails on purpose" in log.read_text(encoding="utf-8")
+    assert not (tmp_path / f"{native.PLANT}.so").exists()
+
+
+def test_a_plant_library_that_cannot_be_loaded_says_so_in_one_line_and_the_plant_stays_on_python(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """A library of another version or a damaged file in the kernels' folder: ctypes cannot load it."""
+    foreign = tmp_path / f"{native.PLANT}.so"
+    foreign.write_bytes(b"\x7fELF not a library of this version")
+    monkeypatch.setattr(native_plant.compiled, "native_library", lambda name: foreign)
+    native_plant._library.cache_clear()
+    try:
+        assert native_plant._library() is None
+        lines = capsys.readouterr().err.splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"rbfcontrol: the compiled plant {foreign} cannot be loaded")
+        robot = make_robot(Scenario.load("paper"))
+        plant = Plant(robot, None)
+        assert not plant.native and plant.engine_gap is not None and plant.engine_gap.feature == "library"
+    finally:
+        native_plant._library.cache_clear()

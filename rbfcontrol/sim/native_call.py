@@ -11,8 +11,18 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
+from .. import native
+
 _F8P = ir.DoubleType().as_pointer()
 _VOIDP = ir.IntType(8).as_pointer()
+_LLVM = {"void": ir.VoidType(), "int": ir.IntType(32), "double": ir.DoubleType(), "void *": _VOIDP,
+         "const int *": ir.IntType(32).as_pointer(), "const double *": _F8P, "double *": _F8P}
+
+
+def function_type(name: str) -> ir.FunctionType:
+    """The LLVM type of the compiled plant's C function ``name``, from :data:`rbfcontrol.native.INTERFACE`."""
+    result, args = native.INTERFACE[native.PLANT][name]
+    return ir.FunctionType(_LLVM[result], [_LLVM[kind] for _, kind in args])
 
 
 def _data(context: Any, builder: Any, array_type: Any, value: Any) -> Any:
@@ -26,7 +36,7 @@ def call_step(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, tau: Any, h
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         fn_v, handle_v, q_v, dq_v, tau_v, h_v, substeps_v = args
-        fnty = ir.FunctionType(ir.IntType(32), [_VOIDP, _F8P, _F8P, _F8P, ir.DoubleType(), ir.IntType(32)])
+        fnty = function_type("rbf_plant_step")
         a = signature.args
         return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
                             [builder.inttoptr(handle_v, _VOIDP), _data(context, builder, a[2], q_v),
@@ -43,7 +53,7 @@ def call_kinematics(typingctx: Any, fn: Any, handle: Any, q: Any, jac: Any, tip:
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         fn_v, handle_v, q_v, jac_v, tip_v = args
-        fnty = ir.FunctionType(ir.IntType(32), [_VOIDP, _F8P, _F8P, _F8P])
+        fnty = function_type("rbf_plant_kinematics")
         a = signature.args
         return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
                             [builder.inttoptr(handle_v, _VOIDP), _data(context, builder, a[2], q_v),

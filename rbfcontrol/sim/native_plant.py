@@ -23,7 +23,7 @@ from .engine import JOINTS, Engine
 FloatArray = npt.NDArray[np.float64]
 #: Pinocchio's joint models the C++ model supports (the engine's declaration), by the code rbf_plant_new takes
 JOINT_KINDS = {name: code for code, name in enumerate(JOINTS)}
-_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+_P = ctypes.c_void_p
 
 
 @cache
@@ -37,13 +37,7 @@ def _library() -> ctypes.CDLL | None:
         print(f"rbfcontrol: the compiled plant {path} cannot be loaded ({err}); the plant steps through "
               f"Pinocchio's Python API", file=sys.stderr)
         return None
-    lib.rbf_plant_new.restype = _P
-    lib.rbf_plant_new.argtypes = [_I, _P, _P, _P, _P, _P, _P, _I, _P, _P, _D, _D]
-    lib.rbf_plant_free.argtypes = [_P]
-    lib.rbf_plant_step.restype = _I
-    lib.rbf_plant_step.argtypes = [_P, _P, _P, _P, _D, _I]
-    lib.rbf_plant_kinematics.restype = _I
-    lib.rbf_plant_kinematics.argtypes = [_P, _P, _P, _P]
+    native.bind(lib, native.PLANT)  # the types of native.INTERFACE, which the C++ was compiled against
     return lib
 
 
