@@ -1,5 +1,5 @@
 """The batch simulator's own kinematics and true matrices against Pinocchio's, state by state: the chain's x, J and
-J̇ (:mod:`rbfcontrol.model.chain`) and the D_x, C_x, G_x from ``rneaInParallel`` (:mod:`rbfcontrol.sim.batch_truth`),
+J̇ (:mod:`rbfcontrol.model.chain`) and the D_x, C_x, G_x from ``rneaInParallel`` (:mod:`rbfcontrol.model.true_matrices`),
 on every preset and on the two made-up arms (base and tool transforms, both DH conventions)."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from tables import ALL_TABLES, robot_of, truncated_table
 
 from rbfcontrol.model.chain import Chain
 from rbfcontrol.model.robot import Robot
-from rbfcontrol.sim.batch_truth import TrueMatrices, heldout_states_many
-from rbfcontrol.sim.heldout import heldout_states
+from rbfcontrol.model.true_matrices import TrueMatrices
+from rbfcontrol.sim.heldout import heldout_states, heldout_states_many
 
 KINEMATICS_TOL = 1e-12  # [m], [m/rad], [m/(rad s)]: two exact formulas, round-off apart
 DYNAMICS_RTOL = 1e-9  # [-] of the largest entry: RNEA by columns against CRBA and computeCoriolisMatrix

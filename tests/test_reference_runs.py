@@ -95,7 +95,7 @@ def _assert_same_matrices(fast: dict[str, np.ndarray], slow: dict[str, np.ndarra
 def test_the_true_matrices_in_blocks_after_the_run_equal_pinocchios_state_by_state_calls(
         monkeypatch: pytest.MonkeyPatch, scenario: str, duration_s: float) -> None:
     """The learned-vs-true log's true D_x, C_x, G_x come, after the run, from RNEA columns in blocks
-    (:class:`rbfcontrol.sim.batch_truth.TrueMatrices`; C by polarization); without a chain they come from
+    (:class:`rbfcontrol.model.true_matrices.TrueMatrices`; C by polarization); without a chain they come from
     crba, computeCoriolisMatrix and computeGeneralizedGravity state by state. Both must give the same matrices
     to round-off, with NaN at the same steps."""
     sc = Scenario.load(scenario).with_overrides(duration_s=duration_s)

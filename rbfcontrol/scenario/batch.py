@@ -24,9 +24,8 @@ from ..control.networks import RBFNetworks
 from ..errors import InputError, RbfControlError, SimulationError
 from ..model.robot import Robot
 from ..sim.batch import BatchLoop, Episode, batch_problem
-from ..sim.batch_truth import heldout_states_many
 from ..sim.engine import COMPILED, Engine
-from ..sim.heldout import HELDOUT_COUNT, relative_errors, summary
+from ..sim.heldout import HELDOUT_COUNT, heldout_states_many, relative_errors, summary
 from ..sim.loop import SampledReference, StartState, Timing
 from ..sim.metrics import compute_metrics
 from ..sim.planning import Plan

@@ -127,10 +127,11 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
 
 def _heldout(robot: Robot, q_log: FloatArray, dq_log: FloatArray, *, seed: int) -> States:
     """The held-out states (:func:`rbfcontrol.sim.heldout.heldout_states`); on a serial chain of revolute joints
-    in blocks (:func:`rbfcontrol.sim.batch_truth.heldout_states_many`: the same states, their true matrices to
+    in blocks (:func:`rbfcontrol.sim.heldout.heldout_states_many`: the same states, their true matrices to
     round-off, in a tenth of the time)."""
     from ..model.chain import Chain
-    from ..sim.batch_truth import TrueMatrices, heldout_states_many
+    from ..model.true_matrices import TrueMatrices
+    from ..sim.heldout import heldout_states_many
 
     chain = Chain.of(robot.model, robot.ee_id)
     if chain is None:

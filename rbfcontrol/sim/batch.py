@@ -6,7 +6,7 @@ Each control period is the single loop's (:mod:`rbfcontrol.sim.loop`) for every 
 half in one compiled call (:func:`rbfcontrol.sim.batch_kernels.batch_control`), the plant's RK4 stages on
 Pinocchio's ``abaInParallel`` (a :class:`pinocchio.ModelPool`) with the wall's reaction from the batched
 kinematics (:mod:`rbfcontrol.model.chain`), then the impedance state and the weights (``batch_advance``). The
-``exact`` controller's true D_x, C_x, G_x come from :class:`rbfcontrol.sim.batch_truth.TrueMatrices` each period;
+``exact`` controller's true D_x, C_x, G_x come from :class:`rbfcontrol.model.true_matrices.TrueMatrices` each period;
 for ``pd`` and ``rbf`` those of the learned-vs-true log are computed in one pass after the run. An episode that
 diverges or nears a singularity stops alone, with the single run's message; the others go on. Each episode
 gives the :class:`~rbfcontrol.sim.loop.LoopRun` its single run gives, to round-off.
@@ -29,8 +29,8 @@ from ..errors import SingularityError
 from ..model.chain import Chain
 from ..model.operational import check_jacobian
 from ..model.robot import Robot
+from ..model.true_matrices import TrueMatrices
 from . import batch_kernels as kern
-from .batch_truth import TrueMatrices
 from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .loop import LOG_JOINT_KEYS, LOG_VECTOR_KEYS, LoopRun, SampledReference, StartState, Timing
 from .plant import ForceSensor

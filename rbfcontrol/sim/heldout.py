@@ -20,6 +20,7 @@ import numpy.typing as npt
 from ..control.networks import RBFNetworks
 from ..errors import SingularityError
 from ..model.robot import Robot
+from ..model.true_matrices import TrueMatrices
 
 FloatArray = npt.NDArray[np.float64]
 HELDOUT_COUNT = 1000
@@ -106,3 +107,28 @@ def summary(errors: dict[str, FloatArray], prefix: str) -> dict[str, float | Non
         out[f"{prefix}_rel_err_{name}"] = float(np.median(values)) if values.size else None
         out[f"{prefix}_rel_err_{name}_p90"] = float(np.percentile(values, 90)) if values.size else None
     return out
+
+
+def heldout_states_many(truth: TrueMatrices, max_condition: float, q_log: FloatArray, dq_log: FloatArray, *,
+                        seed: int, count: int) -> States:
+    """:func:`rbfcontrol.sim.heldout.heldout_states` (the same draws, kept by the same rules, in the same order)
+    with the states evaluated in blocks: J, cond(J) and the true matrices of a block in a few calls."""
+    n = truth.n
+    draws: Iterator[tuple[FloatArray, FloatArray]] = heldout_candidates(q_log, dq_log, n, seed=seed, count=count)
+    kept: list[tuple[FloatArray, ...]] = []
+    while len(kept) < count:
+        block = [d for _, d in zip(range((count - len(kept)) * 5 // 4 + 8), draws, strict=False)]  # most are kept
+        if not block:
+            break
+        q, dq = np.array([b[0] for b in block]), np.array([b[1] for b in block])
+        _, jac, jdot = truth.chain.kinematics(q, dq)
+        assert jdot is not None
+        cond = np.linalg.cond(jac)
+        ok = (cond <= MAX_CONDITION) & (cond <= max_condition)
+        lam, mu, p, bound = truth.workspace(q[ok], dq[ok], jac[ok], jdot[ok])
+        rows = zip(q[ok], dq[ok], lam, mu, p, np.einsum("sij,sj->si", jac[ok], dq[ok]), bound, strict=True)
+        kept += [row[:6] for row in rows if np.isfinite(row[6])][: count - len(kept)]
+    if not kept:
+        return States(np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)),
+                      np.zeros((0, 3)))
+    return States(*(np.array(column) for column in zip(*kept, strict=True)))

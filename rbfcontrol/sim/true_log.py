@@ -41,7 +41,7 @@ def true_after_run(robot: Robot, config: Callable[[FloatArray], FloatArray] | No
     ``payload_step``, if one was (the plant as it was at each step).
 
     On a serial chain of revolute joints whose model the run did not change, in blocks of states
-    (:class:`rbfcontrol.sim.batch_truth.TrueMatrices`: the same matrices to round-off, 2-3× faster); otherwise
+    (:class:`rbfcontrol.model.true_matrices.TrueMatrices`: the same matrices to round-off, 2-3× faster); otherwise
     state by state, the calls the loop would have made."""
     if inertia_before_payload is None and config is None:
         from ..model.chain import Chain  # compiled kernels: loaded by the run that uses them
@@ -69,7 +69,7 @@ def _in_blocks(robot: Robot, chain: Any, q_log: FloatArray, dq_log: FloatArray, 
     """:func:`true_after_run` by :class:`TrueMatrices`, BLOCK_STATES states at a time, with the loop's singularity
     rule: a state is kept when the kernel's bound proves cond(J) within ``robot.max_condition``, or else the
     SVD does."""
-    from .batch_truth import TrueMatrices
+    from ..model.true_matrices import TrueMatrices
 
     truth = TrueMatrices(robot, chain)
     for start in range(0, len(q_log), BLOCK_STATES):

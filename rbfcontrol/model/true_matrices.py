@@ -1,5 +1,6 @@
 """Pinocchio's true workspace matrices D_x, C_x, G_x at many joint states at once: for the ``exact`` controller
-of a batch, the learned-vs-true log of its runs, and the held-out learning errors of its rbf runs.
+of a batch, the learned-vs-true log of every run (after it), and the held-out learning errors of rbf runs
+(:func:`rbfcontrol.sim.heldout.heldout_states_many`).
 
 Pinocchio's Python API computes the joint-space D, C, G one state a call (crba, computeCoriolisMatrix,
 computeGeneralizedGravity: a few µs each from Python); its parallel algorithms cover RNEA, so the three come
@@ -17,18 +18,14 @@ the result against :meth:`rbfcontrol.model.robot.Robot.operational_space` state 
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from ..compiled import kernel
-from ..model.chain import Chain
-from ..model.kernels import operational_space
-from ..model.robot import Robot
-from .heldout import MAX_CONDITION as HELDOUT_MAX_CONDITION
-from .heldout import States, heldout_candidates
+from .chain import Chain
+from .kernels import operational_space
+from .robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
 CHUNK_STATES = 1024  # states per rneaInParallel call after a run (bounds the scratch arrays)
@@ -102,28 +99,3 @@ class TrueMatrices:
             pin.rneaInParallel(self.threads, self.pool, q_cols.T, v_cols.T, a_cols.T, tau_cols.T)
             workspace_from_rnea(tau_cols, jac_part, jdot_part, lam[part], mu[part], p[part], bound[part])
         return lam, mu, p, bound
-
-
-def heldout_states_many(truth: TrueMatrices, max_condition: float, q_log: FloatArray, dq_log: FloatArray, *,
-                        seed: int, count: int) -> States:
-    """:func:`rbfcontrol.sim.heldout.heldout_states` (the same draws, kept by the same rules, in the same order)
-    with the states evaluated in blocks: J, cond(J) and the true matrices of a block in a few calls."""
-    n = truth.n
-    draws: Iterator[tuple[FloatArray, FloatArray]] = heldout_candidates(q_log, dq_log, n, seed=seed, count=count)
-    kept: list[tuple[FloatArray, ...]] = []
-    while len(kept) < count:
-        block = [d for _, d in zip(range((count - len(kept)) * 5 // 4 + 8), draws, strict=False)]  # most are kept
-        if not block:
-            break
-        q, dq = np.array([b[0] for b in block]), np.array([b[1] for b in block])
-        _, jac, jdot = truth.chain.kinematics(q, dq)
-        assert jdot is not None
-        cond = np.linalg.cond(jac)
-        ok = (cond <= HELDOUT_MAX_CONDITION) & (cond <= max_condition)
-        lam, mu, p, bound = truth.workspace(q[ok], dq[ok], jac[ok], jdot[ok])
-        rows = zip(q[ok], dq[ok], lam, mu, p, np.einsum("sij,sj->si", jac[ok], dq[ok]), bound, strict=True)
-        kept += [row[:6] for row in rows if np.isfinite(row[6])][: count - len(kept)]
-    if not kept:
-        return States(np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)),
-                      np.zeros((0, 3)))
-    return States(*(np.array(column) for column in zip(*kept, strict=True)))
