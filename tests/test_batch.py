@@ -82,13 +82,13 @@ def assert_same_run(batch: Result, single: Result) -> None:
         assert batch.model is not None
         np.testing.assert_allclose(batch.model.networks.flat, single.model.networks.flat, rtol=0,
                                    atol=RELATIVE_TOL * max(1.0, float(np.abs(single.model.networks.flat).max())))
-    own = ("batch_episodes", "engine")  # a batch's episode says so; the rest of its meta is the single run's
+    own = ("batch_episodes", "batch_fallback", "engine")  # a batch's episode, or a run alone, says so
     assert {k: v for k, v in batch.meta.items() if k not in own} == {k: v for k, v in single.meta.items()
                                                                      if k != "engine"}
     if "batch_episodes" in batch.meta:  # an episode of a batch (a run alone has the single run's path)
         assert batch.meta["engine"]["path"] == "compiled" and "batch of" in batch.meta["engine"]["cause"]
     else:
-        assert batch.meta["engine"] == single.meta["engine"]
+        assert batch.meta["engine"] == single.meta["engine"] and "cause" in batch.meta["batch_fallback"]
 
 
 @pytest.fixture(scope="module")

@@ -25,6 +25,7 @@ from rbfcontrol.errors import UnknownNameError
 from rbfcontrol.model.dh import DHTable
 from rbfcontrol.model.robot import Robot
 from rbfcontrol.model.urdf import dh_to_urdf
+from rbfcontrol.scenario.batch import simulate_batch
 from rbfcontrol.scenario.build import build
 from rbfcontrol.scenario.extends import SCENARIO_DIR
 from rbfcontrol.scenario.overrides import scenario_keys
@@ -199,6 +200,29 @@ def test_a_key_set_to_a_value_of_its_own_keeps_the_run_compiled_or_falls_back_na
         scale = np.abs(reference.log[name]).max()
         np.testing.assert_allclose(run.log[name], reference.log[name], rtol=0.0, atol=rtol * scale, err_msg=name)
     np.testing.assert_allclose(run.log["F_e"], reference.log["F_e"], rtol=0.0, atol=F_ATOL_N)
+
+
+#: [m], [rad]: a batch's episode against the single run of the same scenario (the issue's 1e-12 m)
+BATCH_TOL = 1e-12
+
+
+@pytest.mark.parametrize("key", sorted(WALK))
+def test_a_key_set_to_a_value_of_its_own_keeps_a_batch_or_sends_its_runs_alone_naming_it(key: str) -> None:
+    """The same for batches: two runs of the walked scenario share a batch, each episode the single run to
+    1e-12 m, or each runs alone and says why (``batch_fallback``) naming the key."""
+    scenario = _walked(key)
+    pair = simulate_batch([scenario, scenario])
+    if all(r.meta.get("batch_episodes") == 2 for r in pair):
+        single = simulate(scenario)
+        for result in pair:
+            assert result.meta["engine"]["path"] == COMPILED
+            for name in ("x", "q"):
+                np.testing.assert_allclose(result.log[name], single.log[name], rtol=0.0, atol=BATCH_TOL, err_msg=name)
+        return
+    named = {key, *(k for k in WALK[key][1] if k != "ur5")}
+    for result in pair:
+        assert "batch_episodes" not in result.meta and result.meta["batch_fallback"]["key"] in named, \
+            (key, result.meta.get("batch_fallback"))
 
 
 def test_the_papers_run_is_compiled_and_pd_falls_back_naming_the_controller() -> None:

@@ -24,13 +24,13 @@ from ..control.networks import RBFNetworks
 from ..errors import InputError, RbfControlError, SimulationError
 from ..model.robot import Robot
 from ..sim.batch import BatchLoop, Episode, batch_problem
-from ..sim.engine import COMPILED, Engine
+from ..sim.engine import COMPILED, Engine, batch_gap
 from ..sim.heldout import HELDOUT_COUNT, heldout_states_many, relative_errors, summary
 from ..sim.loop import SampledReference, StartState, Timing
 from ..sim.metrics import compute_metrics
 from ..sim.planning import Plan
 from ..sim.plant import ForceSensor
-from .build import make_controller, make_networks, make_robot, plan_run, plant_substeps
+from .build import engine_key, make_controller, make_networks, make_robot, plan_run, plant_substeps
 from .scenario import Scenario
 from .simulation import Result, _meta, simulate
 from .stability import check_control_period, smallest_task_inertia
@@ -80,23 +80,24 @@ def batch_outcomes(scenarios: Iterable[Scenario], controller: str | None = None,
     scenarios = list(scenarios)
     outcomes: dict[int, Outcome] = {}
     groups: dict[tuple[object, ...], list[int]] = {}
+    alone: dict[int, Engine] = {}  # runs that share no batch, and why (the engine's declaration)
     for i, sc in enumerate(scenarios):
         kind = controller or sc.controller
-        plain = kind in ("pd", "exact") or (kind == "rbf" and sc.law == "tracking")
-        if plain and sc.payload is None and sc.sensor.dropout_s is None:
+        gap = batch_gap(kind, sc.law, payload=sc.payload is not None, sensor_dropout=sc.sensor.dropout_s is not None)
+        if gap is None:
             key = (repr(sorted(sc.robot.items())), repr(sc.trajectory), sc.dt_s, sc.duration_s, kind, sc.integrator)
             groups.setdefault(key, []).append(i)
         else:
-            outcomes[i] = None  # type: ignore[assignment]  # alone, below
+            alone[i] = gap
     prepared: list[list[_Run]] = []
     for members in groups.values():
         runs = _prepare(scenarios, members, controller, outcomes, fail_fast)
-        alone = [r for r in runs if batch_problem(r.robot, r.episode.controller, r.episode.sensor) is not None]
-        for run in alone:
-            outcomes[run.index] = None  # type: ignore[assignment]
-        prepared += _split([r for r in runs if r not in alone], max_batch)
-    for i in sorted(i for i, o in outcomes.items() if o is None):
-        outcomes[i] = _alone(scenarios[i], controller, fail_fast)
+        for run in runs:
+            if (gap := batch_problem(run.robot, run.episode.controller, run.episode.sensor)) is not None:
+                alone[run.index] = gap
+        prepared += _split([r for r in runs if r.index not in alone], max_batch)
+    for i in sorted(alone):
+        outcomes[i] = _alone(scenarios[i], controller, fail_fast, engine_key(scenarios[i], alone[i]))
     for runs in prepared:
         for run, result in zip(runs, _run_batch(runs), strict=True):
             outcomes[run.index] = result
@@ -194,12 +195,16 @@ def _split(runs: list[_Run], max_batch: int) -> list[list[_Run]]:
     return batches
 
 
-def _alone(scenario: Scenario, controller: str | None, fail_fast: bool) -> Outcome:
-    """A run that shares no batch, through ``simulate``; a stopped run is its Result."""
+def _alone(scenario: Scenario, controller: str | None, fail_fast: bool, why: Engine) -> Outcome:
+    """A run that shares no batch, through ``simulate``; a stopped run is its Result. Its meta says why it ran
+    alone (``batch_fallback``: the key and the cause, as ``engine``'s)."""
     try:
-        return simulate(scenario, controller)
+        result = simulate(scenario, controller)
+        result.meta["batch_fallback"] = why.meta()
+        return result
     except SimulationError as err:
         if isinstance(err.result, Result):
+            err.result.meta["batch_fallback"] = why.meta()
             return err.result
         if fail_fast:
             raise

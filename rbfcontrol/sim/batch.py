@@ -31,6 +31,7 @@ from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from ..model.true_matrices import TrueMatrices
 from . import batch_kernels as kern
+from .engine import Engine, batch_gap
 from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .loop import LOG_JOINT_KEYS, LOG_VECTOR_KEYS, LoopRun, SampledReference, StartState, Timing
 from .plant import ForceSensor
@@ -53,17 +54,14 @@ class Episode:
     start: StartState
 
 
-def batch_problem(robot: Robot, controller: Controller, sensor: ForceSensor) -> str | None:
-    """Why a run of ``controller`` on ``robot`` cannot be an episode of a batch, or None if it can."""
-    if robot.n != 3 or Chain.of(robot.model, robot.ee_id) is None:
-        return "the batch steps arms of 3 revolute joints in a serial chain"
+def batch_problem(robot: Robot, controller: Controller, sensor: ForceSensor) -> Engine | None:
+    """Why a run of ``controller`` on ``robot`` cannot be an episode of a batch, or None if it can: the engine's
+    declaration (:func:`rbfcontrol.sim.engine.batch_gap`) asked of these objects."""
     if type(controller) not in (PDController, ExactController, RBFAdaptiveController):
-        return f"controller {type(controller).__name__} is not one of pd, exact, rbf"
-    if isinstance(controller, RBFAdaptiveController) and controller.law.name != "tracking":
-        return f"adaptive law {controller.law.name!r}: the batch runs eq. (23) alone (law = 'tracking')"
-    if sensor.faults.dropout_s is not None:
-        return "a sensor dropout"
-    return None
+        return Engine.fallback("controller_object", f"{type(controller).__name__} (a batch: pd, exact, rbf)")
+    law = controller.law.name if isinstance(controller, RBFAdaptiveController) else "tracking"
+    return batch_gap(controller.name, law, payload=False, sensor_dropout=sensor.faults.dropout_s is not None,
+                     joints=robot.n, serial_chain=Chain.of(robot.model, robot.ee_id) is not None)
 
 
 class BatchLoop:
@@ -80,7 +78,7 @@ class BatchLoop:
             raise ValueError("a batch needs at least one episode")
         for ep in episodes:
             if (why := batch_problem(robot, ep.controller, ep.sensor)) is not None:
-                raise ValueError(why)
+                raise ValueError(why.cause)
         kinds = {ep.controller.name for ep in episodes}
         if len(kinds) != 1:
             raise ValueError(f"one controller per batch, got {sorted(kinds)}")

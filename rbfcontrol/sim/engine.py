@@ -12,6 +12,11 @@ log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:
   plant copied it (a payload or a new gravity afterwards hands the steps back to Pinocchio's Python API), and
   the kernels' library built (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found).
 
+A batch (:class:`rbfcontrol.sim.batch.BatchLoop`, B episodes in lock-step, its own compiled kernels) takes
+the episodes :func:`batch_gap` finds nothing against (:data:`BATCH_CONTROLLERS` with the law ``tracking``, any
+adaptation option and sensor noise, no payload or dropout, :data:`BATCH_JOINTS` revolute joints in a serial
+chain); any other run goes alone, on its single engine, and says why (``Result.meta["batch_fallback"]``).
+
 Everything else runs on the reference path: NumPy and Pinocchio's Python API, one call a period, with the same
 results to rounding (``tests/test_engine.py`` walks every scenario key). A run that cannot take the compiled
 engine says why once (:class:`Engine`): the first feature it needs that the declaration lacks, which the
@@ -87,6 +92,30 @@ class Engine:
 #: The declaration in words, for the fallback line.
 SUMMARY = (f"controller {' | '.join(CONTROLLERS)} with law {' | '.join(LAWS)}, no σ, dead zone or projection, "
            f"no sensor faults, payload or posture task, RK4 on revolute joints")
+
+
+#: What a batch's episodes may be (module docstring).
+BATCH_CONTROLLERS = ("pd", "exact", "rbf")
+BATCH_JOINTS = 3
+
+
+def batch_gap(controller: str, law: str, *, payload: bool, sensor_dropout: bool, joints: int | None = None,
+              serial_chain: bool = True) -> Engine | None:
+    """Why a run cannot be an episode of a batch, or None where it can: its controller's name (a controller object
+    of another class is ``controller_object``), its law, whether it has a payload or a sensor dropout, and, once
+    the arm is built, its joint count and whether it is a serial chain of revolute joints."""
+    if controller not in BATCH_CONTROLLERS:
+        return Engine.fallback("controller", f"{controller!r} (a batch: {', '.join(BATCH_CONTROLLERS)})")
+    if controller == "rbf" and law not in LAWS:
+        return Engine.fallback("law", f"{law!r} (a batch: {', '.join(LAWS)})")
+    if payload:
+        return Engine.fallback("payload", "a point mass attached mid-run (a batch steps one model)")
+    if sensor_dropout:
+        return Engine.fallback("sensor_dropout", "a window in which the sensor fails")
+    if joints is not None and (joints != BATCH_JOINTS or not serial_chain):
+        return Engine.fallback("joints", f"{joints} joints (a batch: {BATCH_JOINTS} revolute joints in a serial "
+                                         f"chain)")
+    return None
 
 
 def fallback_line(meta: dict[str, Any]) -> str | None:
