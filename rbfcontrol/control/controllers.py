@@ -183,15 +183,18 @@ class RBFAdaptiveController(Controller):
     def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks, law: Law | None = None
                  ) -> None:
         super().__init__(gains)
-        from .kernels import rbf_control_step  # the kernels load with the first controller, not with the package
+        from .kernels import adapt_weights, adapts, rbf_control_step  # with the first controller, not the package
 
-        self._step = rbf_control_step
+        self._step, self._adapts, self._adapt_weights = rbf_control_step, adapts, adapt_weights
         self.adaptation = adaptation
         self.networks = networks
         self.law = law if law is not None else Law(networks, PredictionGains())
         lq = networks.d.layer.size
         self._rates = np.zeros_like(networks.flat)
         self._rate_views = networks.split(self._rates)
+        # each network's weights and rates as flat views (the weight step runs per network: its projection)
+        self._weight_views = [w.reshape(-1) for w in networks.split(networks.flat)]
+        self._flat_rate_views = [r.reshape(-1) for r in self._rate_views]
         self._phi_q, self._phi_z = np.empty(lq), np.empty(networks.c_size)
         self._z = np.empty(2 * networks.n)
         self._phi_cq = np.empty(networks.c.layer.size)
@@ -229,17 +232,10 @@ class RBFAdaptiveController(Controller):
             return
         self._fresh = False
         a = self.adaptation
-        if a.dead_zone_m_s > 0 and float(self._r @ self._r) < a.dead_zone_m_s**2:
+        if not self._adapts(self._r, a.dead_zone_m_s):
             return
-        flat = self.networks.flat
-        if a.sigma_1_s > 0:
-            flat *= 1.0 - a.sigma_1_s * dt_s
-        flat += dt_s * self._rates
-        if a.projection > 0:
-            for weights in self.networks.split(flat):
-                norm = float(np.sqrt(np.vdot(weights, weights)))
-                if norm > a.projection:
-                    weights *= a.projection / norm
+        for weights, rates in zip(self._weight_views, self._flat_rate_views, strict=True):  # eq. (23) per network
+            self._adapt_weights(weights, rates, a.sigma_1_s, a.projection, dt_s)
 
     def learned_matrices(self) -> Matrices | None:
         return self._learned

@@ -1,5 +1,7 @@
 """Compiled kernels of the 1 kHz control step: Gaussian activations, the RBF control law and
-its adaptive rates (eqs. 18-23), and the exactly discretized impedance model (eq. 16).
+its adaptive rates (eqs. 18-23), the weights' step (eq. 23 with σ-modification, dead zone and projection), the
+exactly discretized impedance model (eq. 16) and the wall's push (eq. 25). Each is the one compiled implementation
+of its equation, called by single runs, the fused period and batches alike (docs/architecture.md's table).
 
 The profile of the pure-NumPy loop showed NumPy's per-call overhead (0.5-2 µs on 3-vectors) as the
 cost, not arithmetic: the RBF controller alone took about 35 µs a step in some 30 small array calls.
@@ -124,3 +126,45 @@ def impedance_advance(phi, gam, eps, f_e, out):
     for i in range(3):
         out[0, i] = phi[0, 0] * eps[0, i] + phi[0, 1] * eps[1, i] + gam[0] * f_e[i]
         out[1, i] = phi[1, 0] * eps[0, i] + phi[1, 1] * eps[1, i] + gam[1] * f_e[i]
+
+
+@kernel("f8(f8[:], f8, f8, f8[:])")
+def wall_push(normal, wall_pos, stiffness, x):
+    """K_e δ [N] where the tip x [m] is δ = nᵀ x − p > 0 inside the wall, 0 outside: F_e = K_e δ n, the force
+    the robot exerts on the wall along its unit normal n (the wall's reaction on the robot is −F_e)."""
+    depth = normal[0] * x[0] + normal[1] * x[1] + normal[2] * x[2] - wall_pos  # eq. 25
+    return stiffness * depth if depth > 0.0 else 0.0
+
+
+@kernel("f8(f8[::1])")
+def sum_of_squares(values):
+    """Σ vᵢ², summed in order."""
+    acc = 0.0
+    for i in range(values.shape[0]):
+        acc += values[i] * values[i]
+    return acc
+
+
+@kernel("b1(f8[:], f8)")
+def adapts(r, dead_zone):
+    """Whether the weights adapt this period: always without a dead zone (0), else while ‖r‖ ≥ the dead zone
+    [m/s]."""
+    return not (dead_zone > 0.0 and r[0] * r[0] + r[1] * r[1] + r[2] * r[2] < dead_zone * dead_zone)
+
+
+@kernel("void(f8[::1], f8[::1], f8, f8, f8)")
+def adapt_weights(weights, rates, sigma, projection, dt):
+    """One network's weights over a period dt [s] (RBFAdaptiveController): ``W ← (1 − σ dt) W + dt Ẇ`` with the
+    rates Ẇ of eq. (23), then back onto the ball of radius ``projection`` (if > 0)."""
+    if sigma > 0.0:  # eq. 23 step
+        leak = 1.0 - sigma * dt
+        for i in range(weights.shape[0]):
+            weights[i] *= leak
+    for i in range(weights.shape[0]):
+        weights[i] += dt * rates[i]
+    if projection > 0.0:
+        norm = math.sqrt(sum_of_squares(weights))
+        if norm > projection:
+            scale = projection / norm
+            for i in range(weights.shape[0]):
+                weights[i] *= scale

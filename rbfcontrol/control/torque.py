@@ -93,9 +93,11 @@ class TaskSpaceTorque:
     def __init__(self, robot: Robot, law: Controller, impedance: ImpedanceModel, reference: SampledPath,
                  dt_s: float, x_d0_m: FloatArray, dx_d0_m_s: FloatArray, *, posture: PostureTask | None = None
                  ) -> None:
+        from ..model.kernels import joint_torque, task_velocity
         from . import kernels  # the kernels load with the first controller, not with the package
 
         self._outputs, self._advance = kernels.impedance_outputs, kernels.impedance_advance
+        self._task_velocity, self._joint_torque = task_velocity, joint_torque
         self.robot, self.law, self.dt = robot, law, dt_s
         self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.needs_model = law.needs_true_matrices or self.posture is not None
@@ -123,7 +125,8 @@ class TaskSpaceTorque:
             jac = pin.computeFrameJacobian(robot.model, robot.data, q if self._config is None else self._config(q),
                                            robot.ee_id, _LWA)[:3]
             x = self._tip.copy()
-        dx = jac @ dq
+        dx = np.empty(3)
+        self._task_velocity(jac, dq, dx)  # eq. (2)
         k = self.k
         x_d, dx_d, ddx_d = np.empty(3), np.empty(3), np.empty(3)
         # eq. (16): M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)
@@ -139,7 +142,8 @@ class TaskSpaceTorque:
         law = self.law
         f_x = law.force(Measurement(t_s=meas.t_s, q_rad=q, dq_rad_s=dq, x_m=x, dx_m_s=dx, f_e_n=f_e,
                                     true_matrices=true), x_d, dx_d, ddx_d)
-        tau = jac.T @ f_x  # eq. (4)
+        tau = np.empty(robot.n)
+        self._joint_torque(jac, f_x, tau)  # eq. (4)
         if self.posture is not None and ops is not None:
             tau = self.posture.joint_torque(jac, tau, q, dq, ops)
         self.x, self.dx, self.x_d, self.dx_d, self.ddx_d, self.f_x, self.tau, self.true = \

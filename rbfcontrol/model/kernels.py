@@ -166,3 +166,23 @@ def condition_bound(jac):
             norm += jjt[r, c] * jjt[r, c]
             norm_inv += inv[r, c] * inv[r, c]
     return math.sqrt(math.sqrt(norm * norm_inv))
+
+
+@kernel("void(f8[:, :], f8[:], f8[:])")
+def task_velocity(jac, dq, out):
+    """ẋ = J q̇ [m/s] (3,) from the tip's J (its first 3 rows: the linear part) and q̇ [rad/s] (n,)."""
+    for i in range(3):  # eq. 2
+        acc = 0.0
+        for j in range(dq.shape[0]):
+            acc += jac[i, j] * dq[j]
+        out[i] = acc
+
+
+@kernel("void(f8[:, :], f8[:], f8[:])")
+def joint_torque(jac, f_x, out):
+    """τ = Jᵀ F_x [N m] (n,) from the tip's J (its first 3 rows) and the task force F_x [N] (3,)."""
+    for j in range(out.shape[0]):  # eq. 4
+        acc = 0.0
+        for i in range(3):
+            acc += jac[i, j] * f_x[i]
+        out[j] = acc

@@ -15,9 +15,17 @@ import math
 import numpy as np
 
 from ..compiled import kernel
-from ..control.kernels import rbf_control_step
+from ..control.kernels import (
+    adapt_weights,
+    adapts,
+    impedance_advance,
+    impedance_outputs,
+    rbf_control_step,
+    sum_of_squares,
+    wall_push,
+)
 from ..model.chain import chain_one
-from ..model.kernels import inverse_3x3
+from ..model.kernels import inverse_3x3, joint_torque, task_velocity
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM
 
 # columns of the parameter table: Λ [1/s], K [N s/m], k_s [N], φ [m/s]; Γ, M, N, σ [1/s], projection, dead zone
@@ -32,15 +40,6 @@ SINGULAR, WEIGHTS, GUARD = 1, 2, 4
 # rows of the vector log (V, B, steps, 3) and of the matrix log (M, B, steps, 3, 3)
 X_D, X, F_E, F_E_MEASURED, F_X, Q, DQ, TAU, G_TRUE, G_HAT = range(10)
 D_TRUE, C_TRUE, D_HAT, C_HAT = range(4)
-
-@kernel("f8(f8[::1])")
-def _squares(values):
-    """Σ vᵢ²."""
-    acc = 0.0
-    for i in range(values.shape[0]):
-        acc += values[i] * values[i]
-    return acc
-
 
 _CONTROL = ("i8(i8, i8, f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], i8[:], "
             "f8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :], i8, f8[:, :, :], f8[:, :, :], f8[:, :], f8[:], "
@@ -76,16 +75,13 @@ def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref
         pb = par[b]
         chain_one(place_rot, place_pos, axes, ee_pos, q[b], q[b], x, jac[b], jac[b], work, 1)
         jb = jac[b]
+        task_velocity(jb, dq[b], dx)  # eq. (2)
+        push = wall_push(pb[WALL_N:WALL_N + 3], pb[WALL_P], pb[WALL_K], x)  # eq. (25), then the sensor
         for i in range(3):
-            dx[i] = jb[i, 0] * dq[b, 0] + jb[i, 1] * dq[b, 1] + jb[i, 2] * dq[b, 2]
-        depth = pb[WALL_N] * x[0] + pb[WALL_N + 1] * x[1] + pb[WALL_N + 2] * x[2] - pb[WALL_P]
-        for i in range(3):  # eq. (25), then the sensor
-            f_true[i] = (pb[WALL_K] * depth) * pb[WALL_N + i] if depth > 0.0 else 0.0
+            f_true[i] = push * pb[WALL_N + i]
             f_e[i] = f_true[i] + noise[b, noise_row, i] if pb[NOISE_STD] > 0.0 else f_true[i]
-        for i in range(3):  # eq. (16) in the offset ε = x_c - x_d
-            x_d[i] = ref_x[k, i] - eps[b, 0, i]
-            dx_d[i] = ref_v[k, i] - eps[b, 1, i]
-            ddx_d[i] = ref_a[k, i] - pb[INV_M] * (f_e[i] - pb[B_M] * eps[b, 1, i] - pb[K_M] * eps[b, 0, i])
+        impedance_outputs(ref_x[k], ref_v[k], ref_a[k], eps[b], f_e, pb[INV_M], pb[B_M], pb[K_M], x_d, dx_d,
+                          ddx_d)  # eq. (16) in the offset ε = x_c - x_d
         if kind == EXACT:
             bound_out[b] = true_bound[b]
         else:  # the bound of cond(J) the operational-space kernel returns, from J Jᵀ alone
@@ -131,8 +127,8 @@ def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref
                 for j in range(3):
                     mat_log[D_TRUE, b, k, i, j] = lam[b, i, j]
                     mat_log[C_TRUE, b, k, i, j] = mu[b, i, j]
-        for i in range(3):  # τ = Jᵀ F_x (eq. 4) and the row of the log
-            tau_out[b, i] = jb[0, i] * f_x[0] + jb[1, i] * f_x[1] + jb[2, i] * f_x[2]
+        joint_torque(jb, f_x, tau_out[b])  # eq. (4)
+        for i in range(3):  # the row of the log
             vec_log[TAU, b, k, i] = tau_out[b, i]
             vec_log[X_D, b, k, i], vec_log[X, b, k, i], vec_log[F_X, b, k, i] = x_d[i], x[i], f_x[i]
             vec_log[F_E, b, k, i], vec_log[F_E_MEASURED, b, k, i] = f_true[i], f_e[i]
@@ -141,7 +137,8 @@ def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref
         if not bound_out[b] <= pb[MAX_COND]:
             flags[b] |= SINGULAR
         if kind == RBF:
-            wnorm_log[b, k] = math.sqrt(_squares(wd[b].ravel()) + _squares(wc[b].ravel()) + _squares(wg[b].ravel()))
+            wnorm_log[b, k] = math.sqrt(sum_of_squares(wd[b].ravel()) + sum_of_squares(wc[b].ravel())
+                                        + sum_of_squares(wg[b].ravel()))
             if not wnorm_log[b, k] < MAX_WEIGHT_NORM:
                 flags[b] |= WEIGHTS
         rates = dq[b, 0] ** 2 + dq[b, 1] ** 2 + dq[b, 2] ** 2
@@ -176,10 +173,9 @@ def plant_stage(place_rot, place_pos, axes, ee_pos, par, active, q, dq, v_prev, 
             continue
         chain_one(place_rot, place_pos, axes, ee_pos, qs[b], qs[b], x, jac, jac, work, 0)
         normal = par[b, WALL_N:WALL_N + 3]
-        depth = normal[0] * x[0] + normal[1] * x[1] + normal[2] * x[2] - par[b, WALL_P]
-        if depth > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
+        push = wall_push(normal, par[b, WALL_P], stiffness, x)  # eq. (25)
+        if push > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
             chain_one(place_rot, place_pos, axes, ee_pos, qs[b], qs[b], x, jac, jac, work, 1)
-            push = stiffness * depth
             for i in range(n):
                 taus[b, i] = tau[b, i] - push * (normal[0] * jac[0, i] + normal[1] * jac[1, i] + normal[2] * jac[2, i])
 
@@ -203,23 +199,6 @@ def euler_finish(q, dq, a, h):
             q[b, i] = q[b, i] + h * dq[b, i]
 
 
-@kernel("void(f8[::1], f8[::1], f8, f8, f8)")
-def _adapt(weights, rates, sigma, projection, dt):
-    """One network: ``W ← (1 − σ dt) W + dt Ẇ``, then back onto the ball of radius ``projection`` (if > 0)."""
-    if sigma > 0.0:
-        leak = 1.0 - sigma * dt
-        for i in range(weights.shape[0]):
-            weights[i] *= leak
-    for i in range(weights.shape[0]):
-        weights[i] += dt * rates[i]
-    if projection > 0.0:
-        norm = math.sqrt(_squares(weights))
-        if norm > projection:
-            scale = projection / norm
-            for i in range(weights.shape[0]):
-                weights[i] *= scale
-
-
 _ADVANCE = ("void(i8, f8[:, :], i8[:], f8[:, :, :], f8[:, :], f8[:, :], f8[:, :, :, ::1], f8[:, :, :, ::1], "
             "f8[:, :, ::1], f8[:, :, :, ::1], f8[:, :, :, ::1], f8[:, :, ::1], f8)")
 
@@ -229,19 +208,18 @@ def batch_advance(kind, par, active, eps, f_e, r, wd, wc, wg, rd, rc, rg, dt):
     """Step 6 for every active episode: the impedance offset ``[ε, ε̇] ← Φ [ε, ε̇] + Γ F_e`` and, for ``rbf``,
     the weights by ``dt ×`` the rates of eq. (23) with σ-modification, dead zone and projection
     (:meth:`rbfcontrol.control.controllers.RBFAdaptiveController.advance`)."""
+    phi, gam, eps_next = np.empty((2, 2)), np.empty(2), np.empty((2, 3))
     for b in range(eps.shape[0]):
         if active[b] == 0:
             continue
         pb = par[b]
-        for i in range(3):
-            e0, e1 = eps[b, 0, i], eps[b, 1, i]
-            eps[b, 0, i] = pb[PHI] * e0 + pb[PHI + 1] * e1 + pb[GAM] * f_e[b, i]
-            eps[b, 1, i] = pb[PHI + 2] * e0 + pb[PHI + 3] * e1 + pb[GAM + 1] * f_e[b, i]
-        if kind != RBF:
+        for i in range(4):
+            phi[i // 2, i % 2] = pb[PHI + i]
+        gam[0], gam[1] = pb[GAM], pb[GAM + 1]
+        impedance_advance(phi, gam, eps[b], f_e[b], eps_next)  # eq. (16), exactly discretized
+        eps[b, :, :] = eps_next
+        if kind != RBF or not adapts(r[b], pb[DEAD_ZONE]):
             continue
-        dead = pb[DEAD_ZONE]
-        if dead > 0.0 and r[b, 0] * r[b, 0] + r[b, 1] * r[b, 1] + r[b, 2] * r[b, 2] < dead * dead:
-            continue
-        _adapt(wd[b].ravel(), rd[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)
-        _adapt(wc[b].ravel(), rc[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)
-        _adapt(wg[b].ravel(), rg[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)
+        adapt_weights(wd[b].ravel(), rd[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)  # eq. (23)
+        adapt_weights(wc[b].ravel(), rc[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)
+        adapt_weights(wg[b].ravel(), rg[b].ravel(), pb[SIGMA], pb[PROJECTION], dt)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from ..compiled import kernel
+from ..control.kernels import wall_push
 
 
 @kernel("void(" + ", ".join(["f8[:]"] * 9) + ", f8, f8[:], f8[:])")
@@ -33,13 +34,13 @@ def rk4_stage(q, dq, v, a, c, q_out, v_out):
 
 @kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8, f8[:])")
 def wall_reaction(tau, jac, tip, normal, wall_pos, stiffness, out):
-    """``out`` = τ − Jᵀ F_e with F_e = K_e δ n where the tip is δ = nᵀ x − p > 0 inside the wall (eq. 25); τ
-    itself outside. ``jac``: the tip's J (its first 3 rows: the linear part), ``tip``: x [m]."""
-    depth = normal[0] * tip[0] + normal[1] * tip[1] + normal[2] * tip[2] - wall_pos
-    if not depth > 0.0:
+    """``out`` = τ − Jᵀ F_e with F_e = K_e δ n the wall's force (eq. 25, :func:`rbfcontrol.control.kernels.wall_push`)
+    where the tip is inside it; τ itself outside. ``jac``: the tip's J (its first 3 rows: the linear part),
+    ``tip``: x [m]."""
+    push = wall_push(normal, wall_pos, stiffness, tip)
+    if not push > 0.0:
         out[:] = tau
         return
-    push = stiffness * depth
     for j in range(tau.size):
         out[j] = tau[j] - push * (normal[0] * jac[0, j] + normal[1] * jac[1, j] + normal[2] * jac[2, j])
 

@@ -19,8 +19,15 @@ from __future__ import annotations
 import math
 
 from ..compiled import kernel, using_library
-from ..control.kernels import impedance_advance, impedance_outputs, rbf_control_step
-from ..model.kernels import condition_bound
+from ..control.kernels import (
+    adapt_weights,
+    impedance_advance,
+    impedance_outputs,
+    rbf_control_step,
+    sum_of_squares,
+    wall_push,
+)
+from ..model.kernels import condition_bound, joint_torque, task_velocity
 from . import period_layout as at
 from .kernels import state_ok
 
@@ -36,9 +43,7 @@ def period_advance(buf, ix, flat, rates):
     eps, eps_next = buf[o_e:o_e + 6].reshape((2, 3)), buf[o_next:o_next + 6].reshape((2, 3))
     impedance_advance(buf[o_phi:o_phi + 4].reshape((2, 2)), buf[o_gam:o_gam + 2], eps, buf[o_f:o_f + 3], eps_next)
     eps[:, :] = eps_next
-    dt = buf[at.P_DT]
-    for i in range(flat.size):
-        flat[i] += dt * rates[i]
+    adapt_weights(flat, rates, 0.0, 0.0, buf[at.P_DT])  # eq. (23) alone: no σ, no projection
 
 
 @kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], "
@@ -59,16 +64,12 @@ def rbf_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz
         return at.SINGULAR_BOUND
     o_x, o_dx, o_f, o_n = ix[at.S_X], ix[at.S_DX], ix[at.S_F_TRUE], ix[at.S_NORMAL]
     x, dx, f_true, normal = buf[o_x:o_x + 3], buf[o_dx:o_dx + 3], buf[o_f:o_f + 3], buf[o_n:o_n + 3]
-    for i in range(3):  # x from the placement Pinocchio just computed, ẋ = J q̇ (eq. 2)
+    for i in range(3):  # x from the placement Pinocchio just computed
         x[i] = tip[i]
-        acc = 0.0
-        for j in range(n):
-            acc += jac[i, j] * dq[j]
-        dx[i] = acc
-    depth = normal[0] * x[0] + normal[1] * x[1] + normal[2] * x[2] - buf[at.P_WALL_POS]  # eq. (25), Wall.force
-    push = buf[at.P_WALL_K] * depth
+    task_velocity(jac, dq, dx)  # ẋ = J q̇ (eq. 2)
+    push = wall_push(normal, buf[at.P_WALL_POS], buf[at.P_WALL_K], x)  # eq. (25)
     for i in range(3):
-        f_true[i] = 0.0 if depth <= 0.0 else push * normal[i]
+        f_true[i] = push * normal[i]
     o_e, o_xd, o_dxd, o_ddxd = ix[at.S_EPS], ix[at.S_X_D], ix[at.S_DX_D], ix[at.S_DDX_D]
     eps = buf[o_e:o_e + 6].reshape((2, 3))
     x_d, dx_d, ddx_d = buf[o_xd:o_xd + 3], buf[o_dxd:o_dxd + 3], buf[o_ddxd:o_ddxd + 3]
@@ -87,11 +88,7 @@ def rbf_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz
                      rates[a + b:].reshape((3, lq)), c_form, buf[o_pcq:o_end])  # eqs. (18)-(21), (23)
     o_tau = ix[at.S_TAU]
     tau = buf[o_tau:o_tau + n]
-    for j in range(n):  # eq. (4)
-        acc = 0.0
-        for i in range(3):
-            acc += jac[i, j] * f_x[i]
-        tau[j] = acc
+    joint_torque(jac, f_x, tau)  # eq. (4)
     row = rows[k]
     c_xd, c_x, c_fe, c_fem, c_fx = ix[at.C_X_D], ix[at.C_X], ix[at.C_F_E], ix[at.C_F_E_MEASURED], ix[at.C_F_X]
     for i in range(3):
@@ -105,10 +102,7 @@ def rbf_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz
             mats[k, i], mats[k, 9 + i] = d_hat[i // 3, i % 3], c_hat[i // 3, i % 3]
         for i in range(3):
             mats[k, 18 + i] = g_hat[i]
-    norm_sq = 0.0
-    for v in flat:
-        norm_sq += v * v
-    wnorm = math.sqrt(norm_sq)
+    wnorm = math.sqrt(sum_of_squares(flat))
     row[ix[at.C_WEIGHT_NORM]] = buf[at.P_WEIGHT_NORM] = wnorm
     if not wnorm < buf[at.P_MAX_WEIGHT]:
         return at.WEIGHTS_RAN_AWAY
