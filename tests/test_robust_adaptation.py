@@ -11,15 +11,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rbfcontrol.control.controllers import (
-    AdaptationGains,
-    Gains,
-    Measurement,
-    RBFAdaptiveController,
-    robust_term,
-)
+from rbfcontrol.control.controllers import AdaptationGains, Gains, Measurement, RBFAdaptiveController
 from rbfcontrol.control.networks import RBFNetworks
 from rbfcontrol.control.rbf import GaussianLayer
+from rbfcontrol.control.reference import robust_term as reference_robust_term
 from rbfcontrol.errors import SimulationError
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import Result, simulate
@@ -120,6 +115,11 @@ def test_dead_zone_applies_the_papers_update_once_the_sliding_variable_leaves_it
     np.testing.assert_array_equal(_step(with_zone, state), _step(without, state))
     np.testing.assert_array_equal(with_zone.networks.flat, without.networks.flat)
     assert not np.array_equal(with_zone.networks.flat, before)
+
+
+def robust_term(r: np.ndarray, gains: Gains) -> np.ndarray:
+    """eq. (21)'s robust term by the reference (rbfcontrol/control/reference.py)."""
+    return reference_robust_term(r, gains.k_s_n, gains.boundary_layer_m_s)
 
 
 def test_boundary_layer_gives_k_s_r_over_phi_inside_and_plus_minus_k_s_outside(rng: np.random.Generator) -> None:

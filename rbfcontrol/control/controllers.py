@@ -68,32 +68,11 @@ class Gains:
     boundary_layer_m_s: float = 0.0
 
 
-@dataclass
-class _Errors:
-    e: FloatArray
-    r: FloatArray
-    dx_r: FloatArray
-    ddx_r: FloatArray
-
-
-def tracking_errors(meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray,
-                    lambda_1_s: float) -> _Errors:
-    """Eqs. (18)-(20) and ẍ_r."""
-    e = x_d - meas.x_m
-    de = dx_d - meas.dx_m_s
-    dx_r = dx_d + lambda_1_s * e
-    return _Errors(e=e, r=de + lambda_1_s * e, dx_r=dx_r, ddx_r=ddx_d + lambda_1_s * de)
-
-
-def robust_term(r: FloatArray, gains: Gains) -> FloatArray:
-    """``k_s sgn(r)`` (eq. 21) or ``k_s sat(r/φ)`` with a boundary layer φ > 0."""
-    if gains.boundary_layer_m_s > 0:
-        return gains.k_s_n * np.clip(r / gains.boundary_layer_m_s, -1.0, 1.0)
-    return gains.k_s_n * np.sign(r)
-
-
 class Controller:
-    """Base class: eq. (21) without model terms, i.e. the ``pd`` controller ``F_e + K r + k_s sgn(r)``."""
+    """Base class: eq. (21) without model terms, i.e. the ``pd`` controller ``F_e + K r + k_s sgn(r)``. Eqs.
+    (18)-(21) run in the kernels of :mod:`rbfcontrol.control.kernels` (``tracking``, ``model_force``,
+    ``control_law``), as in the fused period and in batches; their NumPy references are in
+    :mod:`rbfcontrol.control.reference`."""
 
     name = "pd"
     learns = False
@@ -102,15 +81,24 @@ class Controller:
     needs_true_matrices = False
 
     def __init__(self, gains: Gains) -> None:
-        self.gains = gains
+        from . import kernels  # the kernels load with the first controller, not with the package
 
-    def model_terms(self, meas: Measurement, err: _Errors) -> FloatArray:
-        return np.zeros(3)
+        self.gains = gains
+        self._tracking, self._model_force, self._control_law = kernels.tracking, kernels.model_force, \
+            kernels.control_law
+
+    def model_terms(self, meas: Measurement, ddx_r: FloatArray, dx_r: FloatArray, out: FloatArray) -> None:
+        """The model terms of eq. (21) into ``out`` [N] (3,): none for ``pd``."""
+        out[:] = 0.0
 
     def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
         """F_x [N] (3,) by eq. (21)."""
-        err = tracking_errors(meas, x_d, dx_d, ddx_d, self.gains.lambda_1_s)
-        return self.model_terms(meas, err) + meas.f_e_n + self.gains.k_n_s_m * err.r + robust_term(err.r, self.gains)
+        g = self.gains
+        e, r, dx_r, ddx_r, model, f_x = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+        self._tracking(x_d, dx_d, ddx_d, meas.x_m, meas.dx_m_s, g.lambda_1_s, e, r, dx_r, ddx_r)
+        self.model_terms(meas, ddx_r, dx_r, model)
+        self._control_law(model, meas.f_e_n, r, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s, f_x)
+        return f_x
 
     def advance(self, dt_s: float) -> None:
         """Integrate internal states (adaptive weights) over one control period."""
@@ -130,12 +118,11 @@ class ExactController(Controller):
     name = "exact"
     needs_true_matrices = True
 
-    def model_terms(self, meas: Measurement, err: _Errors) -> FloatArray:
+    def model_terms(self, meas: Measurement, ddx_r: FloatArray, dx_r: FloatArray, out: FloatArray) -> None:
         if meas.true_matrices is None:
             raise RuntimeError("the exact controller needs the true workspace matrices in the measurement "
-                           "(needs_true_matrices = True)")
-        dx, cx, gx = meas.true_matrices
-        return dx @ err.ddx_r + cx @ err.dx_r + gx
+                               "(needs_true_matrices = True)")
+        self._model_force(*meas.true_matrices, ddx_r, dx_r, out)
 
 
 @dataclass(frozen=True)
@@ -183,7 +170,7 @@ class RBFAdaptiveController(Controller):
     def __init__(self, gains: Gains, adaptation: AdaptationGains, networks: RBFNetworks, law: Law | None = None
                  ) -> None:
         super().__init__(gains)
-        from .kernels import adapt_weights, adapts, rbf_control_step  # with the first controller, not the package
+        from .kernels import adapt_weights, adapts, rbf_control_step
 
         self._step, self._adapts, self._adapt_weights = rbf_control_step, adapts, adapt_weights
         self.adaptation = adaptation

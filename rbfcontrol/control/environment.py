@@ -54,7 +54,7 @@ class Wall:
 
     def force(self, x_m: FloatArray) -> FloatArray:
         """F_e [N] (3,), the force the robot at ``x_m`` exerts on the wall."""
-        depth = self.penetration_m(x_m)
+        depth = self.penetration_m(x_m)  # eq. 25
         if depth <= 0.0:
             return np.zeros(3)
         return (self.stiffness_n_m * depth) * self.normal_array

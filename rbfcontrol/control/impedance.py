@@ -35,6 +35,7 @@ class ImpedanceModel:
     def acceleration(self, x_d: FloatArray, dx_d: FloatArray, x_c: FloatArray, dx_c: FloatArray,
                      ddx_c: FloatArray, f_e_n: FloatArray) -> FloatArray:
         """ẍ_d [m/s²] from eq. (16)."""
+        # eq. 16
         return ddx_c + (self.damping_n_s_m * (dx_c - dx_d) + self.stiffness_n_m * (x_c - x_d) - f_e_n) \
             / self.mass_kg
 

@@ -24,12 +24,47 @@ from ..compiled import kernel
 @kernel("void(f8[:, :], f8[:], f8[:], f8[:])")
 def gaussian_activations(centres, neg_half_inv_b2, u, out):
     """``out[i] = exp(-‖u - c_i‖² / (2 b_i²))`` (rbf.py)."""
-    for i in range(centres.shape[0]):
+    for i in range(centres.shape[0]):  # eq. 10-12 basis
         acc = 0.0
         for j in range(centres.shape[1]):
             diff = u[j] - centres[i, j]
             acc += diff * diff
         out[i] = math.exp(acc * neg_half_inv_b2[i])
+
+
+@kernel("void(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8[:], f8[:], f8[:], f8[:])")
+def tracking(x_d, dx_d, ddx_d, x, dx, lam, e, r, dx_r, ddx_r):
+    """The tracking errors against the impedance trajectory, into the last four: e = x_d − x (18),
+    ẋ_r = ẋ_d + Λ e (19), r = ė + Λ e (20) and ẍ_r = ẍ_d + Λ ė [m, m/s, m/s, m/s²]."""
+    for i in range(3):  # eq. 18-20
+        e[i] = x_d[i] - x[i]
+        de = dx_d[i] - dx[i]
+        dx_r[i] = dx_d[i] + lam * e[i]
+        r[i] = de + lam * e[i]
+        ddx_r[i] = ddx_d[i] + lam * de
+
+
+@kernel("void(f8[:, :], f8[:, :], f8[:], f8[:], f8[:], f8[:])")
+def model_force(d, c, g, ddx_r, dx_r, out):
+    """The model terms of eq. (21), ``D ẍ_r + C ẋ_r + G`` [N] (3,), for the learned D̂_x, Ĉ_x, Ĝ_x (rbf) or the
+    true D_x, C_x, G_x (exact)."""
+    for a in range(3):  # eq. 21 model
+        acc = g[a]
+        for b in range(3):
+            acc += d[a, b] * ddx_r[b] + c[a, b] * dx_r[b]
+        out[a] = acc
+
+
+@kernel("void(f8[:], f8[:], f8[:], f8, f8, f8, f8[:])")
+def control_law(model, f_e, r, k_gain, k_s, boundary, f_x):
+    """``F_x = model + F_e + K r + k_s sgn(r)`` [N] (3,) into ``f_x``, with the saturation ``sat(r/φ)`` of a
+    boundary layer φ > 0 [m/s] instead of sgn (an option beyond the paper)."""
+    for a in range(3):  # eq. 21
+        if boundary > 0.0:
+            robust = k_s * min(1.0, max(-1.0, r[a] / boundary))
+        else:
+            robust = k_s * (1.0 if r[a] > 0.0 else (-1.0 if r[a] < 0.0 else 0.0))
+        f_x[a] = model[a] + f_e[a] + k_gain * r[a] + robust
 
 
 _RBF_STEP_SIGNATURE = "void(" + ", ".join(
@@ -69,44 +104,30 @@ def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
         for i in range(n):
             for node in range(lc):
                 phi_z[i * lc + node] = dq[i] * phi_cq[node]
-    e = np.empty(3)
-    r = np.empty(3)
-    dx_r = np.empty(3)
-    ddx_r = np.empty(3)
-    for i in range(3):
-        e[i] = x_d[i] - x[i]  # (18)
-        de = dx_d[i] - dx[i]
-        dx_r[i] = dx_d[i] + lam * e[i]  # (19)
-        r[i] = de + lam * e[i]  # (20)
-        ddx_r[i] = ddx_d[i] + lam * de
+    e, r, dx_r, ddx_r, model = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    tracking(x_d, dx_d, ddx_d, x, dx, lam, e, r, dx_r, ddx_r)  # eqs. (18)-(20)
     lq = phi_q.shape[0]
     lz = phi_z.shape[0]
-    for a in range(3):
+    for a in range(3):  # eq. 13-15: D̂_x, Ĉ_x, Ĝ_x from the weights; and the rates of eq. (23)
         g_acc = 0.0
         for node in range(lq):
             g_acc += wg[a, node] * phi_q[node]
-            rate_g[a, node] = n_gain * phi_q[node] * r[a]  # (23), B̂
+            rate_g[a, node] = n_gain * phi_q[node] * r[a]  # eq. 23 rates: B̂
         g_hat[a] = g_acc
         for b in range(3):
             d_acc = 0.0
             for node in range(lq):
                 d_acc += wd[a, b, node] * phi_q[node]
-                rate_d[a, b, node] = gamma * phi_q[node] * ddx_r[b] * r[a]  # (23), Q̂
+                rate_d[a, b, node] = gamma * phi_q[node] * ddx_r[b] * r[a]  # Q̂
             c_acc = 0.0
             for node in range(lz):
                 c_acc += wc[a, b, node] * phi_z[node]
-                rate_c[a, b, node] = m_gain * phi_z[node] * dx_r[b] * r[a]  # (23), Â with ẋ_r
+                rate_c[a, b, node] = m_gain * phi_z[node] * dx_r[b] * r[a]  # Â, with ẋ_r
             d_hat[a, b] = d_acc
             c_hat[a, b] = c_acc
-    for a in range(3):  # (21)
-        model = g_hat[a]
-        for b in range(3):
-            model += d_hat[a, b] * ddx_r[b] + c_hat[a, b] * dx_r[b]
-        if boundary > 0.0:
-            robust = k_s * min(1.0, max(-1.0, r[a] / boundary))
-        else:
-            robust = k_s * (1.0 if r[a] > 0.0 else (-1.0 if r[a] < 0.0 else 0.0))
-        f_x[a] = model + f_e[a] + k_gain * r[a] + robust
+    model_force(d_hat, c_hat, g_hat, ddx_r, dx_r, model)  # eq. (21) with the learned matrices
+    control_law(model, f_e, r, k_gain, k_s, boundary, f_x)
+    for a in range(3):
         r_out[a] = r[a]
 
 
@@ -114,7 +135,7 @@ def rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e,
 def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m, x_d, dx_d, ddx_d):
     """x_d, ẋ_d, ẍ_d (into the last three arrays) from the offset state ε = x_c - x_d (eps[0]), ε̇ (eps[1]) and
     eq. (16): ``M (ẍ_c - ẍ_d) = F_e - B (ẋ_c - ẋ_d) - K (x_c - x_d)``."""
-    for i in range(3):
+    for i in range(3):  # eq. 16
         x_d[i] = x_c[i] - eps[0, i]
         dx_d[i] = dx_c[i] - eps[1, i]
         ddx_d[i] = ddx_c[i] - inv_m * (f_e[i] - b_m * eps[1, i] - k_m * eps[0, i])
@@ -123,7 +144,7 @@ def impedance_outputs(x_c, dx_c, ddx_c, eps, f_e, inv_m, b_m, k_m, x_d, dx_d, dd
 @kernel("void(f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :])")
 def impedance_advance(phi, gam, eps, f_e, out):
     """``[ε, ε̇]_{k+1} = Φ [ε, ε̇]_k + Γ F_e`` per axis (ImpedanceModel.discretize), into ``out`` (2, 3)."""
-    for i in range(3):
+    for i in range(3):  # eq. 16 advance
         out[0, i] = phi[0, 0] * eps[0, i] + phi[0, 1] * eps[1, i] + gam[0] * f_e[i]
         out[1, i] = phi[1, 0] * eps[0, i] + phi[1, 1] * eps[1, i] + gam[1] * f_e[i]
 

@@ -77,6 +77,7 @@ class RBFNetworks:
         """D̂_x [kg] (3×3), Ĉ_x [kg/s] (3×3), Ĝ_x [N] (3,) at one state; with (N, n) states, stacked (N, ...)."""
         q, dq = np.asarray(q_rad, dtype=float), np.asarray(dq_rad_s, dtype=float)
         phi_q, phi_c = self.activations(q, dq)
+        # eq. 13-15
         d_hat = np.einsum("kjl,nl->nkj", self.d.weights, phi_q)
         c_hat = np.einsum("kjl,nl->nkj", self.c.weights, phi_c)
         g_hat = phi_q @ self.g.weights.T

@@ -69,7 +69,7 @@ class GaussianLayer:
 
     def __call__(self, u: FloatArray) -> FloatArray:
         """Activations φ(u) (l,), each in (0, 1], 1 exactly at its centre."""
-        diff = self.centres - u
+        diff = self.centres - u  # eq. 10-12 basis
         return np.exp(np.einsum("ij,ij->i", diff, diff) * self.neg_half_inv_b2)
 
 

@@ -18,10 +18,13 @@ from ..compiled import kernel
 from ..control.kernels import (
     adapt_weights,
     adapts,
+    control_law,
     impedance_advance,
     impedance_outputs,
+    model_force,
     rbf_control_step,
     sum_of_squares,
+    tracking,
     wall_push,
 )
 from ..model.chain import chain_one
@@ -62,7 +65,7 @@ def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref
     work = np.empty((2 * n, 3))
     x, dx, f_true, f_e = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     x_d, dx_d, ddx_d = np.empty(3), np.empty(3), np.empty(3)
-    e, r, dx_r, ddx_r, f_x = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    e, r, dx_r, ddx_r, f_x, model = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     lq, lz = cq.shape[1], wc.shape[3]
     phi_q, phi_z, z, phi_cq = np.empty(lq), np.empty(lz), np.empty(2 * n), np.empty(cz.shape[1])
     jjt, jjt_inv = np.empty((3, 3)), np.empty((3, 3))
@@ -103,23 +106,13 @@ def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref
                              phi_q, phi_z, z, f_x, r_out[b], mat_log[D_HAT, b, k], mat_log[C_HAT, b, k],
                              vec_log[G_HAT, b, k], rd[b], rc[b], rg[b], c_form, phi_cq)
         else:
-            lam_1 = pb[LAMBDA]
-            for i in range(3):  # eqs. (18)-(20)
-                e[i] = x_d[i] - x[i]
-                de = dx_d[i] - dx[i]
-                dx_r[i] = dx_d[i] + lam_1 * e[i]
-                r[i] = de + lam_1 * e[i]
-                ddx_r[i] = ddx_d[i] + lam_1 * de
-            for i in range(3):  # eq. (21)
-                model = 0.0
-                if kind == EXACT:
-                    model = (lam[b, i, 0] * ddx_r[0] + lam[b, i, 1] * ddx_r[1] + lam[b, i, 2] * ddx_r[2]) + (
-                        mu[b, i, 0] * dx_r[0] + mu[b, i, 1] * dx_r[1] + mu[b, i, 2] * dx_r[2]) + p[b, i]
-                if pb[BOUNDARY] > 0.0:
-                    robust = pb[K_S] * min(1.0, max(-1.0, r[i] / pb[BOUNDARY]))
-                else:
-                    robust = pb[K_S] * (1.0 if r[i] > 0.0 else (-1.0 if r[i] < 0.0 else 0.0))
-                f_x[i] = ((model + f_e[i]) + pb[K_GAIN] * r[i]) + robust
+            tracking(x_d, dx_d, ddx_d, x, dx, pb[LAMBDA], e, r, dx_r, ddx_r)  # eqs. (18)-(20)
+            if kind == EXACT:  # eq. (21): the true matrices' model terms, or none (pd)
+                model_force(lam[b], mu[b], p[b], ddx_r, dx_r, model)
+            else:
+                model[:] = 0.0
+            control_law(model, f_e, r, pb[K_GAIN], pb[K_S], pb[BOUNDARY], f_x)
+            for i in range(3):
                 r_out[b, i] = r[i]
         if kind == EXACT:
             for i in range(3):
