@@ -12,8 +12,8 @@ absolute times across runs):
    state and adaptive weights advanced; log row) and `advance` (RK4 plant on ABA); p50 / p95 / p99 in µs, for
    pd, rbf and exact. The rbf row without
    the true-matrix logging is the controller proper; then the paper's loop as it runs (stretches of periods in
-   one compiled call, rbfcontrol/sim/fused.py): the time per period within each stretch between two progress
-   calls, p50 / p99, in the best of 3 runs (the lowest median, as `loop_seconds` is the best of 3) and the
+   one compiled call, rbfcontrol/sim/engine/fused_period.py): the time per period within each stretch between two
+   progress calls, p50 / p99, in the best of 3 runs (the lowest median, as `loop_seconds` is the best of 3) and the
    others' medians beside it;
 2. the real-time factor of the whole 10 s paper scenario (`simulate`, planning included), best of 3, and of
    its loop alone (`loop_seconds`: the control periods, without planning and the pass after the run), for
@@ -228,9 +228,11 @@ def main() -> int:
              "(`exact` also Pinocchio's true D_x, C_x, G_x, which its law needs; for the others the learned-vs-true "
              "log's are computed after the run, section 2c, and \"no true-matrix logging\" skips that too); "
              "`advance` = RK4 plant (4 × ABA with the wall's reaction), impedance state, adaptive weights. The rbf "
-             "rows take the fused period (rbfcontrol/sim/fused.py: the control half in one compiled call, the "
+             "rows take the fused period (rbfcontrol/sim/engine/fused_period.py: the control half in one compiled "
+             "call, the "
              "impedance state and the weights with it) and, where it was built, the compiled plant "
-             "(rbfcontrol/sim/native_plant.py: Pinocchio's ABA in C++, one call a step); pd and exact the general "
+             "(rbfcontrol/sim/engine/native_plant.py: Pinocchio's ABA in C++, one call a step); pd and exact the "
+             "general "
              "path, one Python call per step of each.\n\n")
     how = ("in stretches of periods, each one compiled call with the plant's steps (the fused period on the "
            "compiled plant)" if stretch_us.size and stretched else "one fused call a period (no compiled plant)")

@@ -1,4 +1,4 @@
-"""C++ built against the installed Pinocchio's headers: the plant's RK4 step (``sim/plant_step.cpp``).
+"""C++ built against the installed Pinocchio's headers: the plant's RK4 step (``sim/engine/plant_step.cpp``).
 
 Built by the same builder as the kernels' library (:mod:`rbfcontrol.compiled`), beside it in its folder and in
 parallel with it (each takes one to three minutes on a 2-core machine), and covered by its key: this
@@ -28,11 +28,11 @@ from pathlib import Path
 
 PLANT = "_rbfcontrol_plant"
 #: the C++ libraries: name -> source, relative to the package
-SOURCES = {PLANT: "sim/plant_step.cpp"}
+SOURCES = {PLANT: "sim/engine/plant_step.cpp"}
 #: The C interface of each library, declared here once: a function is (its C return type, its arguments as
 #: (name, C type) pairs). The header its source is compiled against comes from it (:func:`header`: a definition
 #: that differs from its declaration is a compile error), and so do the ctypes bindings (:func:`bind`) and the
-#: LLVM types through which a compiled kernel calls the functions (``rbfcontrol.sim.native_call``).
+#: LLVM types through which a compiled kernel calls the functions (``rbfcontrol.sim.engine.native_call``).
 INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLANT: {
     "rbf_plant_new": ("void *", (("n", "int"), ("parents", "const int *"), ("kinds", "const int *"),
                                  ("placements", "const double *"), ("inertias", "const double *"),

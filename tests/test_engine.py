@@ -1,6 +1,6 @@
-"""The compiled engine's declaration (rbfcontrol/sim/engine.py): every run says which path it took, and every
-scenario key, set to a valid value of its own, either keeps the run compiled, with the reference path's log, or
-sends it to the reference path naming that key. A plant the compiled plant does not implement (a subclass, a
+"""The compiled engine's declaration (rbfcontrol/sim/engine/declaration.py): every run says which path it took, and
+every scenario key, set to a valid value of its own, either keeps the run compiled, with the reference path's
+log, or sends it to the reference path naming that key. A plant the compiled plant does not implement (a subclass, a
 stand-in, a changed gravity) never reaches it.
 
 The walk's base is ``paper`` for :data:`WALK_S` (the rbf controller with eq. 23: compiled); the keys of the arm
@@ -31,7 +31,7 @@ from rbfcontrol.scenario.extends import SCENARIO_DIR
 from rbfcontrol.scenario.overrides import scenario_keys
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
-from rbfcontrol.sim.engine import COMPILED, REFERENCE
+from rbfcontrol.sim.engine.declaration import COMPILED, REFERENCE
 from rbfcontrol.sim.plant import Plant
 
 WALK_S = 0.03  #: [s] of each walked run: 30 periods, every part of the period and of the plant taken

@@ -1,4 +1,4 @@
-"""The fused period (rbfcontrol/sim/fused.py) against the general path, one Python call per step, as the
+"""The fused period (rbfcontrol/sim/engine/fused_period.py) against the general path, one Python call per step, as the
 second implementation: the same log, learned matrices, snapshots, progress calls, stops and messages, on the
 scenarios that take it, both with the compiled plant (whole stretches of periods in one compiled call) and
 with the plant on Pinocchio's Python API (one fused call a period); and every option the fused kernel does not
@@ -20,9 +20,9 @@ import pytest
 from rbfcontrol.scenario.build import build
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
-from rbfcontrol.sim.fused import stretch_end
+from rbfcontrol.sim.engine.fused_period import stretch_end
+from rbfcontrol.sim.engine.native_plant import _library
 from rbfcontrol.sim.loop import PROGRESS_EVERY, LoopRun
-from rbfcontrol.sim.native_plant import _library
 from rbfcontrol.sim.plant import Plant
 
 DURATION_S = 1.0

@@ -1,5 +1,5 @@
-"""The compiled plant (rbfcontrol/sim/native_plant.py, sim/plant_step.cpp) against the plant on Pinocchio's
-Python API as the second implementation: the same RK4 steps to the last bit, against the wall and in free
+"""The compiled plant (rbfcontrol/sim/engine/native_plant.py, sim/engine/plant_step.cpp) against the plant on
+Pinocchio's Python API as the second implementation: the same RK4 steps to the last bit, against the wall and in free
 space, on the paper's arm, the UR5 and the Panda; the same paper run bit for bit; a payload (which changes the
 model in place) hands the plant back to Python, in the loop or outside it; an arm, a subclass or a build it does
 not support keeps the Python plant."""
@@ -20,7 +20,7 @@ from rbfcontrol.control.environment import Wall
 from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
-from rbfcontrol.sim import native_plant
+from rbfcontrol.sim.engine import native_plant
 from rbfcontrol.sim.plant import Plant, add_payload
 
 pytestmark = pytest.mark.skipif(native_plant._library() is None, reason="the compiled plant was not built here")
@@ -179,7 +179,7 @@ def test_the_bindings_come_from_the_declared_interface() -> None:
     assert lib.rbf_plant_step.argtypes == [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_int]
     assert lib.rbf_plant_step.restype is ctypes.c_int and lib.rbf_plant_free.restype is None
     pytest.importorskip("numba")  # the kernels' side: the LLVM type of the same function
-    from rbfcontrol.sim.native_call import function_type
+    from rbfcontrol.sim.engine.native_call import function_type
 
     assert str(function_type("rbf_plant_step")) == "i32 (i8*, double*, double*, double*, double, i32)"
 

@@ -61,7 +61,7 @@ class Claim:
     def write_manifest(self, paths: list[Path], *, complete: bool = True,
                        engine: Mapping[str, Any] | None = None) -> Path:
         """Write ``run.json`` listing ``paths`` (the run's files), and the path the run took (``engine``:
-        :meth:`rbfcontrol.sim.engine.Engine.meta`); returns its path."""
+        :meth:`rbfcontrol.sim.engine.declaration.Engine.meta`); returns its path."""
         self.folder.mkdir(parents=True, exist_ok=True)
         names = sorted({p.relative_to(self.folder).as_posix() for p in paths} - {MANIFEST})
         path = self.folder / MANIFEST

@@ -19,7 +19,7 @@ from ..errors import InputError, SimulationError
 from ..scenario.build import make_robot
 from ..scenario.scenario import Scenario
 from ..scenario.simulation import Result, simulate
-from ..sim.engine import fallback_line
+from ..sim.engine.declaration import fallback_line
 from ..sim.metrics import LAST_WINDOW_S
 from .figure_workers import FigureJob, FigureWorkers
 from .manifest import Claim, claim

@@ -24,7 +24,7 @@ from ..control.networks import RBFNetworks
 from ..errors import InputError, RbfControlError, SimulationError
 from ..model.robot import Robot
 from ..sim.batch import BatchLoop, Episode, batch_problem
-from ..sim.engine import COMPILED, Engine, batch_gap
+from ..sim.engine.declaration import COMPILED, Engine, batch_gap
 from ..sim.heldout import HELDOUT_COUNT, heldout_states_many, relative_errors, summary
 from ..sim.loop import SampledReference, StartState, Timing
 from ..sim.metrics import compute_metrics

@@ -21,7 +21,7 @@ from ..control.rbf import GaussianLayer, centres, widths
 from ..errors import ScenarioError, UnknownNameError
 from ..model.dh import DHTable
 from ..model.robot import MAX_CONDITION, Robot
-from ..sim.engine import Engine
+from ..sim.engine.declaration import Engine
 from ..sim.loop import ClosedLoop, SampledReference, StartState, Timing
 from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
@@ -37,8 +37,9 @@ FloatArray = npt.NDArray[np.float64]
 PLAN_WAIT_S, PLAN_WAIT_PER_SIM_S = 60.0, 2.0
 
 
-#: The scenario key that sets each feature of the engine's declaration (:data:`rbfcontrol.sim.engine.FEATURES`)
-#: a run may need beyond it; the arm's features are named by the ``[robot]`` key that names the arm.
+#: The scenario key that sets each feature of the engine's declaration
+#: (:data:`rbfcontrol.sim.engine.declaration.FEATURES`) a run may need beyond it; the arm's features are named by
+#: the ``[robot]`` key that names the arm.
 ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "sigma": "controller.sigma",
                        "dead_zone": "controller.dead_zone", "projection": "controller.projection",
                        "payload": "payload.mass", "sensor_noise": "sensor.noise_std",
@@ -189,7 +190,8 @@ class Parts:
     posture: PostureTask | None = None
 
     def loop(self, *, log_true_matrices: bool = True, fused: bool = True) -> ClosedLoop:
-        """The :class:`~rbfcontrol.sim.loop.ClosedLoop` of these parts (``fused``: :mod:`rbfcontrol.sim.fused`)."""
+        """The :class:`~rbfcontrol.sim.loop.ClosedLoop` of these parts (``fused``:
+        :mod:`rbfcontrol.sim.engine.fused_period`)."""
         sc, p = self.scenario, self.plan
         return ClosedLoop(self.robot, self.controller, sc.impedance, sc.wall, self.reference, self.plant,
                           self.sensor, self.timing, StartState(p.q0_rad, p.dq0_rad_s, p.x_d0_m, p.dx_d0_m_s),

@@ -3,7 +3,7 @@ duration and reference, and the same controller kind and network shapes, differi
 initial weights, wall, impedance model and sensor noise.
 
 Each control period is the single loop's (:mod:`rbfcontrol.sim.loop`) for every episode at once: the control
-half in one compiled call (:func:`rbfcontrol.sim.batch_kernels.batch_control`), the plant's RK4 stages on
+half in one compiled call (:func:`rbfcontrol.sim.engine.batch_kernels.batch_control`), the plant's RK4 stages on
 Pinocchio's ``abaInParallel`` (a :class:`pinocchio.ModelPool`) with the wall's reaction from the batched
 kinematics (:mod:`rbfcontrol.model.chain`), then the impedance state and the weights (``batch_advance``). The
 ``exact`` controller's true D_x, C_x, G_x come from :class:`rbfcontrol.model.true_matrices.TrueMatrices` each period;
@@ -30,8 +30,8 @@ from ..model.chain import Chain
 from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from ..model.true_matrices import TrueMatrices
-from . import batch_kernels as kern
-from .engine import Engine, batch_gap
+from .engine import batch_kernels as kern
+from .engine.declaration import Engine, batch_gap
 from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .loop import LOG_JOINT_KEYS, LOG_VECTOR_KEYS, LoopRun, SampledReference, StartState, Timing
 from .plant import ForceSensor
@@ -56,7 +56,7 @@ class Episode:
 
 def batch_problem(robot: Robot, controller: Controller, sensor: ForceSensor) -> Engine | None:
     """Why a run of ``controller`` on ``robot`` cannot be an episode of a batch, or None if it can: the engine's
-    declaration (:func:`rbfcontrol.sim.engine.batch_gap`) asked of these objects."""
+    declaration (:func:`rbfcontrol.sim.engine.declaration.batch_gap`) asked of these objects."""
     if type(controller) not in (PDController, ExactController, RBFAdaptiveController):
         return Engine.fallback("controller_object", f"{type(controller).__name__} (a batch: pd, exact, rbf)")
     law = controller.law.name if isinstance(controller, RBFAdaptiveController) else "tracking"
@@ -267,7 +267,7 @@ class _Networks:
 
 
 def _parameters(ep: Episode, dt_s: float, max_condition: float) -> FloatArray:
-    """An episode's row of the parameter table (:mod:`rbfcontrol.sim.batch_kernels`)."""
+    """An episode's row of the parameter table (:mod:`rbfcontrol.sim.engine.batch_kernels`)."""
     row = np.zeros(kern.N_PARAMS)
     g = ep.controller.gains
     row[[kern.LAMBDA, kern.K_GAIN, kern.K_S, kern.BOUNDARY]] = (g.lambda_1_s, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s)

@@ -14,7 +14,7 @@ Per control period dt (1 kHz by default), at t_k = k dt (:class:`ClosedLoop`):
    ``timing.substeps`` steps.
 
 The paper's rbf controller runs steps 1-3 in one compiled call instead where the engine's declaration covers
-the run (:mod:`rbfcontrol.sim.fused`, :mod:`rbfcontrol.sim.engine`).
+the run (:mod:`rbfcontrol.sim.engine.fused_period`, :mod:`rbfcontrol.sim.engine.declaration`).
 
 A non-finite or runaway state or weight, a near-singular Jacobian or Ctrl-C stops the run; the log up
 to the last completed step is kept in the :class:`LoopRun`. Nothing here reads a file or knows the
@@ -39,8 +39,8 @@ from ..control.posture import PostureTask
 from ..control.torque import JointMeasurement, TaskSpaceTorque
 from ..errors import SingularityError
 from ..model.robot import Robot
-from .engine import loop_engine, period_gap
-from .fused import FusedPeriod, stretch_end
+from .engine.declaration import loop_engine, period_gap
+from .engine.fused_period import FusedPeriod, stretch_end
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, PlantLike, add_payload
 from .trajectories import Reference
@@ -121,9 +121,10 @@ class ClosedLoop:
         posture: the posture task of a redundant arm (n > 3), or None.
         log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for the learned-vs-true log (the
             ``exact`` controller needs them anyway).
-        fused: run a period's control half in one compiled call where it applies (:mod:`rbfcontrol.sim.fused`:
+        fused: run a period's control half in one compiled call where it applies
+            (:mod:`rbfcontrol.sim.engine.fused_period`:
             the paper's RBF controller without the options that need the general path); the same log either way.
-    ``engine``: the path the loop takes (:mod:`rbfcontrol.sim.engine`, the compiled engine's declaration).
+    ``engine``: the path the loop takes (:mod:`rbfcontrol.sim.engine.declaration`, the compiled engine's declaration).
     """
 
     def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,

@@ -18,9 +18,9 @@ import pinocchio as pin
 
 from ..control.environment import Wall
 from ..model.robot import Robot
-from .engine import INTEGRATORS as COMPILED_INTEGRATORS
-from .engine import Engine
-from .native_plant import NativeStep, gap, model_fingerprint
+from .engine.declaration import INTEGRATORS as COMPILED_INTEGRATORS
+from .engine.declaration import Engine
+from .engine.native_plant import NativeStep, gap, model_fingerprint
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -105,7 +105,7 @@ class Plant:
 
     Any object with ``step(q, dq, tau, h) -> (q, dq)`` can stand in for it in :func:`simulate`
     (the benchmarks put Robotics Toolbox's dynamics there). With RK4, a step is one call to the compiled
-    plant (:mod:`rbfcontrol.sim.native_plant`: the same Pinocchio algorithms in C++, the same states to the last
+    plant (:mod:`rbfcontrol.sim.engine.native_plant`: the same Pinocchio algorithms in C++, the same states to the last
     bit) where it was built and supports the arm, unless ``native`` is False."""
 
     def __init__(self, robot: Robot, wall: Wall | None, integrator: str = "rk4", *, native: bool = True) -> None:
@@ -129,7 +129,7 @@ class Plant:
         # of the model as it is now (robot.model_revision says when it changes in place: a payload)
         own = type(self).accel is Plant.accel and type(self).step is Plant.step
         self.robot, self._revision = robot, robot.model_revision
-        #: why the steps are not the compiled plant's (:mod:`rbfcontrol.sim.engine`), None while they are
+        #: why the steps are not the compiled plant's (:mod:`rbfcontrol.sim.engine.declaration`), None while they are
         self.engine_gap: Engine | None = None
         if not native:
             self.engine_gap = Engine.fallback("option", "Plant(native=False)")
@@ -164,7 +164,8 @@ class Plant:
 
     @property
     def compiled_step(self) -> NativeStep | None:
-        """The compiled plant, which a compiled loop calls itself (:meth:`rbfcontrol.sim.fused.FusedPeriod.periods`),
+        """The compiled plant, which a compiled loop calls itself
+        (:meth:`rbfcontrol.sim.engine.fused_period.FusedPeriod.periods`),
         or None."""
         return self._native if self.native else None
 

@@ -18,8 +18,8 @@ from ..sim.metrics import compute_metrics
 #: process died).
 STATUSES = ("ok", "stopped", "refused", "failed")
 RUN_ID, STATUS, ERROR, WALL = "run_id", "status", "error", "wall_time_s"
-#: The path a run took (:mod:`rbfcontrol.sim.engine`): ``compiled`` or ``reference``, the scenario key that made it
-#: fall back (empty when none did), and the episodes of its batch (1: alone).
+#: The path a run took (:mod:`rbfcontrol.sim.engine.declaration`): ``compiled`` or ``reference``, the scenario key
+#: that made it fall back (empty when none did), and the episodes of its batch (1: alone).
 ENGINE_PATH, ENGINE_KEY, BATCH_SIZE = "engine_path", "engine_key", "batch_size"
 #: Only for a search: True when the run is ok and meets every constraint.
 FEASIBLE = "feasible"

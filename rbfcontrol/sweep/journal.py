@@ -26,8 +26,8 @@ class Row:
     ``refused``, ``failed``: :data:`rbfcontrol.sweep.columns.STATUSES`), the error text, the metrics of its
     ``metrics.json`` (those of the log so far for a stopped run; none for a refused or failed one), the wall
     time of the run [s], in a search whether it met the constraints, and the path it took (``engine``:
-    ``path``, ``key`` of :meth:`rbfcontrol.sim.engine.Engine.meta` and ``batch_size``, the episodes of its batch,
-    1 alone; empty for a run that did not step)."""
+    ``path``, ``key`` of :meth:`rbfcontrol.sim.engine.declaration.Engine.meta` and ``batch_size``, the episodes of its
+    batch, 1 alone; empty for a run that did not step)."""
 
     run_id: int
     params: dict[str, Any]

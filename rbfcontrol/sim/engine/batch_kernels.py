@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from ..compiled import kernel
-from ..control.kernels import (
+from ...compiled import kernel
+from ...control.kernels import (
     adapt_weights,
     adapts,
     control_law,
@@ -27,9 +27,9 @@ from ..control.kernels import (
     tracking,
     wall_push,
 )
-from ..model.chain import chain_one
-from ..model.kernels import inverse_3x3, joint_torque, task_velocity
-from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM
+from ...model.chain import chain_one
+from ...model.kernels import inverse_3x3, joint_torque, task_velocity
+from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM
 
 # columns of the parameter table: Λ [1/s], K [N s/m], k_s [N], φ [m/s]; Γ, M, N, σ [1/s], projection, dead zone
 # [m/s]; the wall's K_e [N/m] (0: none), position [m] and normal (3); 1/M_m [1/kg], B_m [N s/m], K_m [N/m];

@@ -15,10 +15,10 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from .. import compiled, native
-from ..control.environment import Wall
-from ..model.robot import Robot
-from .engine import JOINTS, Engine
+from ... import compiled, native
+from ...control.environment import Wall
+from ...model.robot import Robot
+from .declaration import JOINTS, Engine
 
 FloatArray = npt.NDArray[np.float64]
 #: Pinocchio's joint models the C++ model supports (the engine's declaration), by the code rbf_plant_new takes
@@ -54,7 +54,7 @@ def model_fingerprint(model: pin.Model) -> bytes:
 
 def gap(robot: Robot) -> Engine | None:
     """Why the compiled plant cannot step ``robot``, or None when it can (the library built, every joint one of
-    :data:`~rbfcontrol.sim.engine.JOINTS`)."""
+    :data:`~rbfcontrol.sim.engine.declaration.JOINTS`)."""
     model = robot.model
     kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
     unsupported = sorted({kind for kind in kinds if kind not in JOINT_KINDS})
@@ -105,7 +105,7 @@ class NativeStep:
         if not self._handle:
             raise MemoryError("the compiled plant could not build its model")
         self._step = lib.rbf_plant_step
-        #: what a compiled kernel needs to call the step and the kinematics itself (sim/native_call.py)
+        #: what a compiled kernel needs to call the step and the kinematics itself (sim/engine/native_call.py)
         self.addresses = (ctypes.cast(lib.rbf_plant_step, _P).value or 0,
                           ctypes.cast(lib.rbf_plant_kinematics, _P).value or 0, int(self._handle))
         # the step's arguments, at addresses taken once (an array's .ctypes.data costs ~3 µs, more than a copy)

@@ -11,7 +11,7 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from .. import native
+from ... import native
 
 _F8P = ir.DoubleType().as_pointer()
 _VOIDP = ir.IntType(8).as_pointer()

@@ -1,6 +1,6 @@
 """The compiled engine's declaration: what it implements, and which path a run takes.
 
-The compiled engine of a single run is the fused period (:mod:`.fused`: measurement, eq. 16, eqs. 18-23 and the
+The compiled engine of a single run is the fused period (:mod:`.fused_period`: measurement, eq. 16, eqs. 18-23 and the
 log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:`.native_plant`,
 ``plant_step.cpp``: RK4 on Pinocchio's ABA with the wall of eq. 25). It implements, and only this:
 
@@ -28,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from ..control.controllers import ExactController, PDController, RBFAdaptiveController
+from ...control.controllers import ExactController, PDController, RBFAdaptiveController
 
 #: Paths a run takes: the compiled engine, or the reference implementation.
 COMPILED, REFERENCE = "compiled", "reference"

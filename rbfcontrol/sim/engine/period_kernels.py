@@ -1,4 +1,5 @@
-"""The control half of one period of the paper's RBF loop in one compiled call (:mod:`rbfcontrol.sim.fused`).
+"""The control half of one period of the paper's RBF loop in one compiled call
+(:mod:`rbfcontrol.sim.engine.fused_period`).
 
 :meth:`rbfcontrol.sim.loop.ClosedLoop.control` and ``advance`` make some 40 calls from Python a period (kernels,
 small NumPy operations, the log's rows): on a 2-core machine about 70 µs of a 140 µs period, while their
@@ -18,8 +19,8 @@ from __future__ import annotations
 
 import math
 
-from ..compiled import kernel, using_library
-from ..control.kernels import (
+from ...compiled import kernel, using_library
+from ...control.kernels import (
     adapt_weights,
     impedance_advance,
     impedance_outputs,
@@ -27,9 +28,9 @@ from ..control.kernels import (
     sum_of_squares,
     wall_push,
 )
-from ..model.kernels import condition_bound, joint_torque, task_velocity
+from ...model.kernels import condition_bound, joint_torque, task_velocity
+from ..kernels import state_ok
 from . import period_layout as at
-from .kernels import state_ok
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
     from .native_call import call_kinematics, call_step

@@ -1,6 +1,6 @@
 """The paper's RBF period in one compiled call where nothing else is asked of it (:mod:`.period_kernels`).
 
-:class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.period_gap`, the
+:class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.declaration.period_gap`, the
 engine's declaration, finds nothing the period lacks: the controller
 :class:`~rbfcontrol.control.controllers.RBFAdaptiveController` with eq. (23) alone (no prediction law, no
 σ-modification, dead zone or projection), without a payload, a posture task, a sensor model or a controller that
@@ -24,14 +24,14 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..control.controllers import Controller, RBFAdaptiveController
-from ..control.environment import Wall
-from ..model.operational import check_jacobian
-from ..model.robot import Robot
+from ...control.controllers import Controller, RBFAdaptiveController
+from ...control.environment import Wall
+from ...model.operational import check_jacobian
+from ...model.robot import Robot
+from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
+from ..plant import ForceSensor, Payload
 from . import period_layout as pk
-from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from .native_plant import NativeStep
-from .plant import ForceSensor, Payload
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

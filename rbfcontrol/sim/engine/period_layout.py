@@ -1,5 +1,5 @@
-"""The layout of :func:`rbfcontrol.sim.period_kernels.rbf_period`'s buffer ``buf`` and index array ``ix``, apart
-from the kernels so that :mod:`rbfcontrol.sim.fused` can lay them out without loading the kernels."""
+"""The layout of :func:`rbfcontrol.sim.engine.period_kernels.rbf_period`'s buffer ``buf`` and index array ``ix``, apart
+from the kernels so that :mod:`rbfcontrol.sim.engine.fused_period` can lay them out without loading the kernels."""
 
 # scalars of buf (indices)
 P_DT, P_INV_M, P_B_M, P_K_M, P_LAM, P_K, P_KS, P_BOUNDARY, P_GAMMA, P_M, P_N = range(11)
