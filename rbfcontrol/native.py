@@ -41,7 +41,7 @@ INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLAN
                                  ("wall_pos", "double"), ("wall_k", "double"))),
     "rbf_plant_free": ("void", (("handle", "void *"),)),
     "rbf_plant_step": ("int", (("handle", "void *"), ("q", "double *"), ("dq", "double *"), ("tau", "const double *"),
-                               ("h", "double"), ("substeps", "int"))),
+                               ("h", "double"), ("substeps", "int"), ("integrator", "int"))),
     "rbf_plant_kinematics": ("int", (("handle", "void *"), ("q", "const double *"), ("jac", "double *"),
                                      ("tip", "double *"))),
 }}

@@ -263,9 +263,10 @@ def test_a_plant_subclass_a_stand_in_or_an_unbuilt_plant_runs_on_the_reference_p
 
 
 @pytest.mark.parametrize("change", ["set_gravity", "the model's gravity itself"])
-def test_a_gravity_changed_after_the_plant_was_built_hands_the_steps_back_to_pinocchio(change: str) -> None:
+def test_a_gravity_changed_after_the_plant_was_built_reaches_the_compiled_plant(change: str) -> None:
     """Robot.set_gravity counts as a change of the model (model_revision); a change made to the Pinocchio model
-    directly is caught by the compiled plant's fingerprint of what it copied, when the loop is built."""
+    directly is caught by the compiled plant's fingerprint of what it copied, when the loop is built: either way
+    the compiled plant's copy is rebuilt, and steps as a plant built after the change does."""
     parts = _paper_parts()
     if not parts.plant.native:
         pytest.skip("the compiled plant is not built here")
@@ -273,9 +274,10 @@ def test_a_gravity_changed_after_the_plant_was_built_hands_the_steps_back_to_pin
         parts.robot.set_gravity([0.0, 0.0, -3.71])
     else:
         parts.robot.model.gravity.linear = np.array([0.0, 0.0, -3.71])
+    stale = parts.plant.compiled_step if change != "set_gravity" else None  # the copy before the check
     loop = parts.loop()
-    assert loop.engine.path == REFERENCE and loop.engine.feature == "model", loop.engine
-    assert not parts.plant.native
+    assert loop.engine.path == COMPILED and parts.plant.native, loop.engine
+    assert parts.plant.compiled_step is not stale
     moon = loop.run()  # and the steps are the new gravity's: the same as a plant built after the change
     again = _paper_parts()
     again.robot.set_gravity([0.0, 0.0, -3.71])

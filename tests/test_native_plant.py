@@ -1,7 +1,7 @@
 """The compiled plant (rbfcontrol/sim/engine/native_plant.py, sim/engine/plant_step.cpp) against the plant on
 Pinocchio's Python API as the second implementation: the same RK4 steps to the last bit, against the wall and in free
 space, on the paper's arm, the UR5 and the Panda; the same paper run bit for bit; a payload (which changes the
-model in place) hands the plant back to Python, in the loop or outside it; an arm, a subclass or a build it does
+model in place) rebuilds the compiled plant's copy, in the loop or outside it; an arm, a subclass or a build it does
 not support keeps the Python plant."""
 
 from __future__ import annotations
@@ -37,11 +37,12 @@ def _state(rng: np.random.Generator, q_path: np.ndarray, s: int) -> tuple[np.nda
 
 @pytest.mark.parametrize("name", ["paper", "ur5-wall", "panda-wall"])
 @pytest.mark.parametrize("with_wall", [True, False])
-def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wall: bool) -> None:
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wall: bool, integrator: str) -> None:
     scenario = Scenario.load(name)
     robot = make_robot(scenario)
     wall = scenario.wall if with_wall else None
-    compiled, python = Plant(robot, wall), Plant(make_robot(scenario), wall, native=False)
+    compiled, python = Plant(robot, wall, integrator), Plant(make_robot(scenario), wall, integrator, native=False)
     assert compiled.native and not python.native
     rng = np.random.default_rng(7)
     parts = build(apply_overrides(scenario, {"simulation.duration": 0.01}))
@@ -92,7 +93,7 @@ def test_the_paper_run_is_the_same_bits_with_either_plant() -> None:
         assert np.array_equal(runs[0].log[key], theirs, equal_nan=True), key
 
 
-def test_a_payload_hands_the_plant_back_to_pinocchios_python_api_at_its_time() -> None:
+def test_a_payload_rebuilds_the_compiled_plants_copy_of_the_model_at_its_time() -> None:
     scenario = apply_overrides(Scenario.load("fault-payload"), {"simulation.duration": 5.5})
     runs, plants = [], []
     for use_native in (True, False):
@@ -102,7 +103,7 @@ def test_a_payload_hands_the_plant_back_to_pinocchios_python_api_at_its_time() -
         plants.append(parts.plant)
         runs.append(parts.loop().run())
     assert scenario.payload is not None and scenario.payload.time_s < 5.5
-    assert not plants[0].native  # since the payload's time
+    assert plants[0].native  # still, on the model with the payload
     for key, theirs in runs[1].log.items():
         assert np.array_equal(runs[0].log[key], theirs, equal_nan=True), key
 
@@ -116,7 +117,7 @@ def test_a_payload_added_outside_the_loop_reaches_the_next_step() -> None:
     for arm in (robot, twin):
         add_payload(arm, 0.5, np.zeros(3))
     mine, theirs = compiled.step(q, dq, tau, 1e-3), python.step(q, dq, tau, 1e-3)
-    assert not compiled.native
+    assert compiled.native  # its copy of the model rebuilt with the payload
     assert np.array_equal(mine[1], theirs[1])
     before = Plant(make_robot(scenario), scenario.wall, native=False).step(q, dq, tau, 1e-3)
     assert np.abs(mine[1] - before[1]).max() > 1e-3  # [rad/s] the payload moved the step
@@ -169,19 +170,19 @@ def test_the_cpp_defines_the_declared_interface_and_nothing_else() -> None:
     source = (Path(native.__file__).parent / native.SOURCES[native.PLANT]).read_text(encoding="utf-8")
     assert _definitions(source) == native.INTERFACE[native.PLANT]
     header = native.header(native.PLANT)
-    assert "int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, double h, int substeps);" \
-        in header
+    assert ("int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, double h, int substeps, "
+            "int integrator);") in header
 
 
 def test_the_bindings_come_from_the_declared_interface() -> None:
     lib = native_plant._library()
     assert lib is not None
-    assert lib.rbf_plant_step.argtypes == [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_int]
+    assert lib.rbf_plant_step.argtypes == [ctypes.c_void_p] * 4 + [ctypes.c_double, ctypes.c_int, ctypes.c_int]
     assert lib.rbf_plant_step.restype is ctypes.c_int and lib.rbf_plant_free.restype is None
     pytest.importorskip("numba")  # the kernels' side: the LLVM type of the same function
     from rbfcontrol.sim.engine.native_call import function_type
 
-    assert str(function_type("rbf_plant_step")) == "i32 (i8*, double*, double*, double*, double, i32)"
+    assert str(function_type("rbf_plant_step")) == "i32 (i8*, double*, double*, double*, double, i32, i32)"
 
 
 def test_a_definition_that_differs_from_the_declared_interface_does_not_compile(tmp_path: Path) -> None:

@@ -52,9 +52,12 @@ class Wall:
         n = self.normal
         return float(n[0] * x_m[0] + n[1] * x_m[1] + n[2] * x_m[2]) - self.position_m
 
-    def force(self, x_m: FloatArray) -> FloatArray:
-        """F_e [N] (3,), the force the robot at ``x_m`` exerts on the wall."""
+    def push_n(self, x_m: FloatArray) -> float:
+        """K_e δ [N], the magnitude of F_e along the normal where the tip ``x_m`` [m] is inside the wall, else 0."""
         depth = self.penetration_m(x_m)  # eq. 25
-        if depth <= 0.0:
-            return np.zeros(3)
-        return (self.stiffness_n_m * depth) * self.normal_array
+        return self.stiffness_n_m * depth if depth > 0.0 else 0.0
+
+    def force(self, x_m: FloatArray) -> FloatArray:
+        """F_e [N] (3,), the force the robot at ``x_m`` exerts on the wall: K_e δ n."""
+        push = self.push_n(x_m)
+        return push * self.normal_array if push > 0.0 else np.zeros(3)

@@ -1,5 +1,5 @@
-"""Compiled kernels of the plant's RK4: the stage states and the combination of stage rates (the 1 kHz
-path).
+"""The compiled check of the loop's state, each period (:func:`rbfcontrol.sim.guards.guard` says which quantity ran
+away).
 
 An explicit signature: from the compiled library, or numba's cache (:mod:`rbfcontrol.compiled`), when this
 module is imported. The kernels write into arrays the caller gives and return nothing: a compiled function that
@@ -11,38 +11,6 @@ from __future__ import annotations
 import math
 
 from ..compiled import kernel
-from ..control.kernels import wall_push
-
-
-@kernel("void(" + ", ".join(["f8[:]"] * 9) + ", f8, f8[:], f8[:])")
-def rk4_combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q_out, dq_out):
-    """The RK4 update of (q, q̇) from the stage rates (q̇ stages v, q̈ stages a) into ``q_out``, ``dq_out``."""
-    s = h / 6.0
-    for i in range(q.size):
-        q_out[i] = q[i] + s * (dq[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
-        dq_out[i] = dq[i] + s * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
-
-
-@kernel("void(f8[:], f8[:], f8[:], f8[:], f8, f8[:], f8[:])")
-def rk4_stage(q, dq, v, a, c, q_out, v_out):
-    """An RK4 stage's state (q + c v, q̇ + c a) from the step's start (q, q̇) and the last stage's rates, into
-    ``q_out``, ``v_out``."""
-    for i in range(q.size):
-        q_out[i] = q[i] + c * v[i]
-        v_out[i] = dq[i] + c * a[i]
-
-
-@kernel("void(f8[:], f8[:, :], f8[:], f8[:], f8, f8, f8[:])")
-def wall_reaction(tau, jac, tip, normal, wall_pos, stiffness, out):
-    """``out`` = τ − Jᵀ F_e with F_e = K_e δ n the wall's force (eq. 25, :func:`rbfcontrol.control.kernels.wall_push`)
-    where the tip is inside it; τ itself outside. ``jac``: the tip's J (its first 3 rows: the linear part),
-    ``tip``: x [m]."""
-    push = wall_push(normal, wall_pos, stiffness, tip)
-    if not push > 0.0:
-        out[:] = tau
-        return
-    for j in range(tau.size):
-        out[j] = tau[j] - push * (normal[0] * jac[0, j] + normal[1] * jac[1, j] + normal[2] * jac[2, j])
 
 
 @kernel("b1(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8)")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -68,67 +68,44 @@ class PlantLike(Protocol):
 
 def rk4_step(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], q: FloatArray, dq: FloatArray,
              tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
-    """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held."""
-    from .kernels import rk4_combine, rk4_stage  # the kernels load with the first step, not with the package
-
-    return _rk4(accel, rk4_stage, rk4_combine, q, dq, tau, h, _Stages(q.size))
-
-
-class _Stages:
-    """Scratch of one RK4 step of n joints: the stage angles (each stage's, overwritten by the next) and the
-    stage rates v₂, v₃, v₄ (kept for the combination)."""
-
-    def __init__(self, n: int) -> None:
-        self.q, self.v2, self.v3, self.v4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-
-
-def _rk4(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray], stage: Callable[..., Any],
-         combine: Callable[..., Any], q: FloatArray, dq: FloatArray, tau: FloatArray, h: float, work: _Stages
-         ) -> tuple[FloatArray, FloatArray]:
-    """:func:`rk4_step` with its kernels and scratch given (the plant binds them once); returns new arrays."""
+    """One classic RK4 step of ``q̈ = accel(q, q̇, τ)`` over ``h`` [s] with τ held (new arrays; the compiled plant,
+    ``plant_step.cpp``, does the same operations in the same order)."""
     half = 0.5 * h
-    qs, v2, v3, v4 = work.q, work.v2, work.v3, work.v4
     a1 = accel(q, dq, tau)
-    stage(q, dq, dq, a1, half, qs, v2)
-    a2 = accel(qs, v2, tau)
-    stage(q, dq, v2, a2, half, qs, v3)
-    a3 = accel(qs, v3, tau)
-    stage(q, dq, v3, a3, h, qs, v4)
-    a4 = accel(qs, v4, tau)
-    q_new, dq_new = np.empty_like(q), np.empty_like(dq)
-    combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h, q_new, dq_new)
-    return q_new, dq_new
+    v2 = dq + half * a1
+    a2 = accel(q + half * dq, v2, tau)
+    v3 = dq + half * a2
+    a3 = accel(q + half * v2, v3, tau)
+    v4 = dq + h * a3
+    a4 = accel(q + h * v3, v4, tau)
+    s = h / 6.0
+    return q + s * (dq + 2.0 * v2 + 2.0 * v3 + v4), dq + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
 class Plant:
     """Joint-space plant with the wall reaction, integrated by RK4 or semi-implicit Euler (ABA).
 
     Any object with ``step(q, dq, tau, h) -> (q, dq)`` can stand in for it in :func:`simulate`
-    (the benchmarks put Robotics Toolbox's dynamics there). With RK4, a step is one call to the compiled
-    plant (:mod:`rbfcontrol.sim.engine.native_plant`: the same Pinocchio algorithms in C++, the same states to the last
-    bit) where it was built and supports the arm, unless ``native`` is False."""
+    (the benchmarks put Robotics Toolbox's dynamics there). A step is one call to the compiled plant
+    (:mod:`rbfcontrol.sim.engine.native_plant`: the same Pinocchio algorithms in C++, the same states to the last
+    bit) where it was built and supports the arm, unless ``native`` is False; otherwise it is this class's own
+    :meth:`accel` and :meth:`step`, in NumPy on Pinocchio's Python API: the reference the compiled plant is tested
+    against. A change of the arm's model in place (a payload, a new gravity) rebuilds the compiled plant's copy."""
 
     def __init__(self, robot: Robot, wall: Wall | None, integrator: str = "rk4", *, native: bool = True) -> None:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
-        self.has_wall = wall is not None and wall.stiffness_n_m > 0
-        self.normal = wall.normal_array if wall is not None else np.zeros(3)
-        self.wall_pos = wall.position_m if wall is not None else 0.0
-        self.wall_k = wall.stiffness_n_m if wall is not None else 0.0
-        self.rk4 = integrator == "rk4"
-        from .kernels import rk4_combine, rk4_stage, wall_reaction  # the kernels load with the first plant
-
-        self._stage, self._combine, self._wall_reaction = rk4_stage, rk4_combine, wall_reaction
+        self.wall = wall if wall is not None and wall.stiffness_n_m > 0 else None
+        self.has_wall = self.wall is not None
+        self.rk4, self.integrator = integrator == "rk4", integrator
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
         self._tip = self.data.oMf[self.fid].translation
-        self._tau = np.empty(robot.model.nv)  # τ − Jᵀ F_e of the stage
-        self._work = _Stages(robot.model.nv)
-        # the compiled step is this class's accel and RK4 (a subclass that overrides them keeps its own), on a copy
-        # of the model as it is now (robot.model_revision says when it changes in place: a payload)
+        # the compiled step is this class's accel and step (a subclass that overrides them keeps its own), on a copy
+        # of the model as it is now (robot.model_revision says when it changes in place: a payload, a gravity)
         own = type(self).accel is Plant.accel and type(self).step is Plant.step
-        self.robot, self._revision = robot, robot.model_revision
+        self.robot, self._revision, self._wall_arg = robot, robot.model_revision, wall
         #: why the steps are not the compiled plant's (:mod:`rbfcontrol.sim.engine.declaration`), None while they are
         self.engine_gap: Engine | None = None
         if not native:
@@ -140,55 +117,59 @@ class Plant:
             self.engine_gap = Engine.fallback("plant", f"{type(self).__name__} overrides Plant's step or accel")
         else:
             self.engine_gap = gap(robot)
-        self._native = NativeStep.of(robot, wall) if self.engine_gap is None else None
+        self._native = NativeStep.of(robot, wall, integrator) if self.engine_gap is None else None
 
     @property
     def native(self) -> bool:
-        """Whether a step is the compiled plant's (not after an in-place change of the model: the compiled plant
-        holds a copy, Pinocchio's Python API reads the changed model)."""
+        """Whether a step is the compiled plant's (after an in-place change of the model, the compiled plant's copy
+        is rebuilt from the changed model first)."""
         if self._native is not None and self.robot.model_revision != self._revision:
-            self._drop_native("changed in place since (a payload, a new gravity)")
+            self._rebuild()
         return self._native is not None
 
     def verify_native(self) -> bool:
         """:attr:`native`, after comparing the model's numbers with the compiled plant's copy (a change made to
-        ``robot.model`` directly, which ``model_revision`` does not count, hands the steps back too); a loop
-        calls it before it runs."""
+        ``robot.model`` directly, which ``model_revision`` does not count, rebuilds the copy too); a loop calls it
+        before it runs."""
         if self._native is not None and model_fingerprint(self.model) != self._native.fingerprint:
-            self._drop_native("its numbers differ from the compiled plant's copy")
+            self._rebuild()
         return self.native
 
-    def _drop_native(self, why: str) -> None:
-        self._native = None
-        self.engine_gap = Engine.fallback("model", why)
+    def _rebuild(self) -> None:
+        self._revision = self.robot.model_revision
+        self._native = NativeStep.of(self.robot, self._wall_arg, self.integrator)
+        if self._native is None:
+            self.engine_gap = Engine.fallback("model", "the changed model cannot be copied into the compiled plant")
 
     @property
     def compiled_step(self) -> NativeStep | None:
         """The compiled plant, which a compiled loop calls itself
-        (:meth:`rbfcontrol.sim.engine.fused_period.FusedPeriod.periods`),
-        or None."""
+        (:meth:`rbfcontrol.sim.engine.fused_period.FusedPeriod.periods`), or None."""
         return self._native if self.native else None
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-        """q̈ [rad/s²] = ABA(q, q̇, τ - Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
-        joint angles [rad], mapped to Pinocchio's configuration for continuous joints)."""
+        """q̈ [rad/s²] = ABA(q, q̇, τ − Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
+        joint angles [rad], mapped to Pinocchio's configuration for continuous joints): the joint-space dynamics
+        ``D q̈ + C q̇ + G = τ − Jᵀ F_e``."""
         model, data = self.model, self.data
         if self.config is not None:
             q = self.config(q)
-        if self.has_wall:  # one call: the kinematics, the frame's placement (data.oMf) and its J
+        if self.wall is not None:  # one call: the kinematics, the frame's placement (data.oMf) and its J
             jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)
-            self._wall_reaction(tau, jac, self._tip, self.normal, self.wall_pos, self.wall_k, self._tau)
-            tau = self._tau
+            push = self.wall.push_n(self._tip)  # K_e δ (eq. 25), 0 outside
+            if push > 0.0:  # Jᵀ (K_e δ n) = K_e δ (nᵀ J)ᵀ, summed as the compiled plant sums it
+                n = self.wall.normal
+                tau = tau - push * (n[0] * jac[0] + n[1] * jac[1] + n[2] * jac[2])
         return pin.aba(model, data, q, dq, tau, _ABA_CONVENTION)
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
-        """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler."""
+        """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler (q̇ += h q̈, then q += h q̇)."""
         if self._native is not None and self.native:
             return self._native.step(q, dq, tau, h)
         if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
             return q + h * dq_new, dq_new
-        return _rk4(self.accel, self._stage, self._combine, q, dq, tau, h, self._work)
+        return rk4_step(self.accel, q, dq, tau, h)
 
 
 @dataclass(frozen=True)

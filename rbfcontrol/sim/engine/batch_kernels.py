@@ -175,7 +175,7 @@ def plant_stage(place_rot, place_pos, axes, ee_pos, par, active, q, dq, v_prev, 
 
 @kernel("void(f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8)")
 def rk4_finish(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
-    """The RK4 update of every episode's (q, q̇) in place (:func:`rbfcontrol.sim.kernels.rk4_combine`)."""
+    """The RK4 update of every episode's (q, q̇) in place (:func:`rbfcontrol.sim.plant.rk4_step`'s)."""
     s = h / 6.0
     for b in range(q.shape[0]):
         for i in range(q.shape[1]):

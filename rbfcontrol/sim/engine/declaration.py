@@ -7,10 +7,10 @@ log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:
 - the controller ``rbf`` (:data:`CONTROLLERS`) with the law ``tracking``, eq. (23) (:data:`LAWS`);
 - the adaptation options σ-modification, dead zone and projection at their off value (:data:`OFF_ONLY`);
 - a force sensor without faults, no payload, no posture task (arms of 3 joints: n > 3 has one);
-- the plant :class:`~rbfcontrol.sim.plant.Plant` itself (no subclass, override or stand-in), RK4
-  (:data:`INTEGRATORS`), joints revolute about x, y or z (:data:`JOINTS`), on the arm's model as the compiled
-  plant copied it (a payload or a new gravity afterwards hands the steps back to Pinocchio's Python API), and
-  the kernels' library built (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found).
+- the plant :class:`~rbfcontrol.sim.plant.Plant` itself (no subclass, override or stand-in), RK4 or
+  semi-implicit Euler (:data:`INTEGRATORS`), joints revolute about x, y or z (:data:`JOINTS`), on the arm's model
+  as it is (a payload or a new gravity rebuilds the compiled plant's copy), and the kernels' library built
+  (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found).
 
 A batch (:class:`rbfcontrol.sim.batch.BatchLoop`, B episodes in lock-step, its own compiled kernels) takes
 the episodes :func:`batch_gap` finds nothing against (:data:`BATCH_CONTROLLERS` with the law ``tracking``, any
@@ -37,7 +37,7 @@ LAWS = ("tracking",)
 #: Adaptation options the compiled period implements at their off value only: attribute of
 #: :class:`~rbfcontrol.control.controllers.AdaptationGains` -> the feature it is.
 OFF_ONLY = {"sigma_1_s": "sigma", "dead_zone_m_s": "dead_zone", "projection": "projection"}
-INTEGRATORS = ("rk4",)
+INTEGRATORS = ("rk4", "euler")
 #: Pinocchio's joint models of the compiled plant (``plant_step.cpp``'s joint codes 0, 1, 2).
 JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ")
 #: Every feature a run may need beyond the declaration, and what it is (the causes' words). Those the scenario
@@ -91,7 +91,7 @@ class Engine:
 
 #: The declaration in words, for the fallback line.
 SUMMARY = (f"controller {' | '.join(CONTROLLERS)} with law {' | '.join(LAWS)}, no σ, dead zone or projection, "
-           f"no sensor faults, payload or posture task, RK4 on revolute joints")
+           f"no sensor faults, payload or posture task, {' or '.join(INTEGRATORS)} on revolute joints")
 
 
 #: What a batch's episodes may be (module docstring).

@@ -144,8 +144,8 @@ class FusedPeriod:
         net, (d_hat, c_hat, g_hat) = self.net, self.learned
         layer_q, layer_c = net.d.layer, net.c.layer
         step_fn, kinematics_fn, handle = plant.addresses
-        k = self._periods(k0, k1, step_fn, kinematics_fn, handle, h, substeps, self.buf, self.ix, q, dq,
-                          self.jac_f, self.tip_c, self.ref, layer_q.centres, layer_q.neg_half_inv_b2,
+        k = self._periods(k0, k1, step_fn, kinematics_fn, handle, h, substeps, plant.integrator, self.buf, self.ix, q,
+                          dq, self.jac_f, self.tip_c, self.ref, layer_q.centres, layer_q.neg_half_inv_b2,
                           layer_c.centres, layer_c.neg_half_inv_b2, net.flat, self.rates, d_hat, c_hat, g_hat,
                           self.rows, self.mats, self.c_form, self.log_true)
         if self.buf[pk.P_STATUS] == pk.PLANT_FAILED:

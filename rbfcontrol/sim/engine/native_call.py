@@ -30,18 +30,20 @@ def _data(context: Any, builder: Any, array_type: Any, value: Any) -> Any:
 
 
 @intrinsic
-def call_step(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, tau: Any, h: Any, substeps: Any) -> Any:
-    """``rbf_plant_step(handle, q, dq, tau, h, substeps)`` at the address ``fn``: its status (0 = done)."""
-    sig = types.int32(fn, handle, q, dq, tau, h, substeps)
+def call_step(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, tau: Any, h: Any, substeps: Any,
+              integrator: Any) -> Any:
+    """``rbf_plant_step(handle, q, dq, tau, h, substeps, integrator)`` at the address ``fn``: its status (0 =
+    done)."""
+    sig = types.int32(fn, handle, q, dq, tau, h, substeps, integrator)
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        fn_v, handle_v, q_v, dq_v, tau_v, h_v, substeps_v = args
+        fn_v, handle_v, q_v, dq_v, tau_v, h_v, substeps_v, integrator_v = args
         fnty = function_type("rbf_plant_step")
         a = signature.args
         return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
                             [builder.inttoptr(handle_v, _VOIDP), _data(context, builder, a[2], q_v),
                              _data(context, builder, a[3], dq_v), _data(context, builder, a[4], tau_v), h_v,
-                             builder.trunc(substeps_v, ir.IntType(32))])
+                             builder.trunc(substeps_v, ir.IntType(32)), builder.trunc(integrator_v, ir.IntType(32))])
 
     return sig, codegen
 

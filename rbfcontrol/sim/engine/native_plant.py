@@ -73,10 +73,16 @@ def _placement(se3: pin.SE3) -> FloatArray:
     return np.concatenate((np.asarray(se3.rotation, dtype=float).ravel(), np.asarray(se3.translation, dtype=float)))
 
 
-class NativeStep:
-    """The C++ plant of one arm and wall; :meth:`step` is :meth:`rbfcontrol.sim.plant.Plant.step` with RK4."""
+#: The integrators of the C++ step, by the code rbf_plant_step takes
+INTEGRATOR_CODES = {"rk4": 0, "euler": 1}
 
-    def __init__(self, lib: ctypes.CDLL, robot: Robot, wall: Wall | None) -> None:
+
+class NativeStep:
+    """The C++ plant of one arm and wall; :meth:`step` is :meth:`rbfcontrol.sim.plant.Plant.step` with its
+    integrator (RK4 or semi-implicit Euler)."""
+
+    def __init__(self, lib: ctypes.CDLL, robot: Robot, wall: Wall | None, integrator: str = "rk4") -> None:
+        self.integrator = INTEGRATOR_CODES[integrator]
         model = robot.model
         joints = range(1, model.njoints)
         parents = np.array([model.parents[j] for j in joints], dtype=np.intc)
@@ -113,15 +119,15 @@ class NativeStep:
         self._addresses = (self._q.ctypes.data, self._dq.ctypes.data, self._tau.ctypes.data)
 
     @classmethod
-    def of(cls, robot: Robot, wall: Wall | None) -> NativeStep | None:
+    def of(cls, robot: Robot, wall: Wall | None, integrator: str = "rk4") -> NativeStep | None:
         """The compiled step of ``robot`` against ``wall``, or None where :func:`gap` names a reason."""
         lib = _library()
-        return cls(lib, robot, wall) if lib is not None and gap(robot) is None else None
+        return cls(lib, robot, wall, integrator) if lib is not None and gap(robot) is None else None
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
-        """(q, q̇) after one RK4 step of ``h`` [s] with τ held (new arrays)."""
+        """(q, q̇) after one step of ``h`` [s] with τ held (new arrays)."""
         self._q[:], self._dq[:], self._tau[:] = q, dq, tau
-        if self._step(self._handle, *self._addresses, h, 1) != 0:
+        if self._step(self._handle, *self._addresses, h, 1, self.integrator) != 0:
             raise RuntimeError("the compiled plant step failed (a C++ exception in Pinocchio)")
         return self._q.copy(), self._dq.copy()
 

@@ -113,14 +113,16 @@ def rbf_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz
     return at.OK
 
 
-@kernel("i8(i8, i8, i8, i8, i8, f8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], f8[:, :], f8[:, :], "
-        "f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], f8[:, ::1], f8[:, ::1], i8, i8)")
-def rbf_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz,
-                nbz, flat, rates, d_hat, c_hat, g_hat, rows, mats, c_form, log_true):
-    """Periods k0 .. k1 − 1 whole, plant included: :func:`rbf_period`, then ``substeps`` RK4 steps of ``h`` [s]
-    and the tip's J and position at the new state, both by the compiled plant ``plant`` through its functions'
-    addresses (``plant_step.cpp``: rbf_plant_step, rbf_plant_kinematics). ``q``, ``q̇``, ``jac`` (6×n,
-    column-major) and ``tip`` are updated in place, and must hold the state at k0 and its J and tip.
+@kernel("i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], f8[:, :], "
+        "f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], f8[:, ::1], f8[:, ::1], i8, "
+        "i8)")
+def rbf_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
+                nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat, rows, mats, c_form, log_true):
+    """Periods k0 .. k1 − 1 whole, plant included: :func:`rbf_period`, then ``substeps`` steps of ``h`` [s] (RK4,
+    ``integrator`` 0, or semi-implicit Euler, 1) and the tip's J and position at the new state, both by the
+    compiled plant ``plant`` through its functions' addresses (``plant_step.cpp``: rbf_plant_step,
+    rbf_plant_kinematics). ``q``, ``q̇``, ``jac`` (6×n, column-major) and ``tip`` are updated in place, and must
+    hold the state at k0 and its J and tip.
 
     Returns k1, or the period k where one stopped, its status in ``buf[P_STATUS]`` (:func:`rbf_period`'s, with
     nothing of period k advanced; or PLANT_FAILED, with period k's control half done)."""
@@ -132,7 +134,7 @@ def rbf_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, buf, ix, q, 
         if status != at.OK:
             buf[at.P_STATUS] = status
             return k
-        if (call_step(step_fn, plant, q, dq, tau, h, substeps) != 0
+        if (call_step(step_fn, plant, q, dq, tau, h, substeps, integrator) != 0
                 or call_kinematics(kinematics_fn, plant, q, jac, tip) != 0):
             buf[at.P_STATUS] = at.PLANT_FAILED
             return k

@@ -2,8 +2,8 @@
 // Pinocchio's headers by rbfcontrol/native.py and called through ctypes: one call per plant step instead of a dozen
 // Python calls (computeFrameJacobian, the wall's reaction, aba, the stage arithmetic, four times each).
 //
-// The same operations in the same order as Plant.accel and plant._rk4 (the arithmetic of sim/kernels.py's
-// wall_reaction, rk4_stage and rk4_combine), ABA in Pinocchio's WORLD convention as Plant.accel asks for it:
+// The same operations in the same order as Plant.accel and Plant.step (RK4 or semi-implicit Euler, the wall's
+// reaction τ − K_e δ (nᵀ J)ᵀ), ABA in Pinocchio's WORLD convention as Plant.accel asks for it:
 // tests/test_native_plant.py finds the same states to the last bit.
 // A model is rebuilt here from the Python model's joints, placements, inertias, armature, gravity and the tip's
 // frame; only revolute joints about their frame's x, y or z (RX, RY, RZ) are supported, the others keep the Python plant.
@@ -149,9 +149,10 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
 
 void rbf_plant_free(void * handle) { delete static_cast<Plant *>(handle); }
 
-// (q, q̇) advanced in place by `substeps` RK4 steps of h [s] with τ held (rbfcontrol.sim.plant._rk4's order of
-// operations); returns 0, or 1 on a C++ exception.
-int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, double h, int substeps) {
+// (q, q̇) advanced in place by `substeps` steps of h [s] with τ held: RK4 (integrator 0) or semi-implicit Euler
+// (integrator 1), in rbfcontrol.sim.plant.Plant.step's order of operations; returns 0, or 1 on a C++ exception.
+int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, double h, int substeps,
+                   int integrator) {
   Plant & p = *static_cast<Plant *>(handle);
   const int nv = p.model.nv;
   try {
@@ -159,7 +160,14 @@ int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, d
     p.v = Eigen::Map<const Eigen::VectorXd>(dq, nv);
     p.tau = Eigen::Map<const Eigen::VectorXd>(tau, nv);
     const double half = 0.5 * h;
-    for (int s = 0; s < substeps; ++s) {
+    for (int s = 0; s < substeps && integrator == 1; ++s) {  // q̇ += h q̈, then q += h q̇
+      accel(p, p.q, p.v, p.tau, p.a1);
+      for (int i = 0; i < nv; ++i) {
+        p.v[i] = p.v[i] + h * p.a1[i];
+        p.q[i] = p.q[i] + h * p.v[i];
+      }
+    }
+    for (int s = 0; s < substeps && integrator == 0; ++s) {
       accel(p, p.q, p.v, p.tau, p.a1);
       for (int i = 0; i < nv; ++i) { p.qs[i] = p.q[i] + half * p.v[i]; p.v2[i] = p.v[i] + half * p.a1[i]; }
       accel(p, p.qs, p.v2, p.tau, p.a2);
