@@ -28,7 +28,8 @@ from rbfcontrol.model import kernels as mk
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "rbfcontrol"
 ARCHITECTURE = ROOT / "docs" / "architecture.md"
-TAG = re.compile(r"^#\s*eq\. (\d+(?:-\d+)?(?: [a-z]+)?)(?::|$)")  # a comment "# eq. 25", "# eq. 16 advance"
+TAG = re.compile(r"^(?:#|//)\s*eq\. (\d+(?:-\d+)?(?: [a-z]+)?)(?::|$)")  # "# eq. 25", "// eq. 22 step"
+CPP_FUNCTION = re.compile(r"^[A-Za-z][\w:<>*& ]*?\b(\w+)\(", re.MULTILINE)  # a definition at column 0
 ROW = re.compile(r"^\| `eq\. ([^`]+)` \| [^|]+ \| `([^`:]+):([^`]+)` \| `([^`:]+):([^`]+)` \|$", re.MULTILINE)
 RTOL = 1e-12  #: [-] a kernel against its NumPy reference: the same arithmetic, summed in another order
 CASES = 50  #: random inputs per equation
@@ -56,9 +57,25 @@ def _functions(tree: ast.Module) -> list[tuple[str, int, int]]:
     return out
 
 
+def _cpp_tags(path: Path, found: dict[str, set[tuple[str, str]]]) -> None:
+    """The tags of a C++ source (``// eq. N``, a comment to the end of its line), each in the top-level function
+    whose definition starts at column 0 before it and whose body (to the ``}`` at column 0) holds it."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    current = "<file>"
+    for line in lines:
+        if (match := CPP_FUNCTION.match(line)) is not None and not line.startswith(("namespace", "extern")):
+            current = match.group(1)
+        if "//" in line and (tag := TAG.match(line[line.index("//"):].strip())) is not None:
+            found.setdefault(tag.group(1), set()).add((path.relative_to(ROOT).as_posix(), current))
+        if line == "}":
+            current = "<file>"
+
+
 def _tags() -> dict[str, set[tuple[str, str]]]:
-    """Every equation tag in the package's Python: tag -> {(file, the function it is in)}."""
+    """Every equation tag in the package's Python and C++: tag -> {(file, the function it is in)}."""
     found: dict[str, set[tuple[str, str]]] = {}
+    for path in sorted(PACKAGE.rglob("*.cpp")):
+        _cpp_tags(path, found)
     for path in sorted(PACKAGE.rglob("*.py")):
         source = path.read_text(encoding="utf-8")
         functions = _functions(ast.parse(source))
@@ -74,12 +91,14 @@ def _tags() -> dict[str, set[tuple[str, str]]]:
 
 def test_the_table_names_functions_that_exist() -> None:
     table = _table()
-    assert len(table) >= 12, table
+    assert len(table) >= 14, table
     for tag, pair in table.items():
         for file, name in pair:
             path = ROOT / file
             assert path.is_file(), f"eq. {tag}: {file} does not exist"
-            names = {qualname for qualname, _, _ in _functions(ast.parse(path.read_text(encoding="utf-8")))}
+            text = path.read_text(encoding="utf-8")
+            names = ({match.group(1) for match in CPP_FUNCTION.finditer(text)} if path.suffix == ".cpp" else
+                     {qualname for qualname, _, _ in _functions(ast.parse(text))})
             assert name in names, f"eq. {tag}: {file} has no function {name}"
 
 
@@ -210,10 +229,29 @@ def _eq_25(rng: np.random.Generator) -> None:
     _close(push * wall.normal_array, wall.force(x))
 
 
+def _eq_22(rng: np.random.Generator) -> None:
+    """The C++ plant's step (its reaction inside) against Plant's NumPy one, both integrators, pressing into the
+    wall or not (tests/test_native_plant.py: to the last bit, on three arms)."""
+    from rbfcontrol.model.dh import DHTable
+    from rbfcontrol.model.robot import Robot
+    from rbfcontrol.sim.plant import Plant
+
+    wall = Wall(position_m=1.0, normal=(1.0, 0.0, 0.0), stiffness_n_m=800.0)
+    robot = Robot.from_dh(DHTable.from_preset("paper-3r"))
+    q = np.array([0.6, 0.3, -1.1]) + rng.normal(0.0, 0.3, 3)
+    dq, tau = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 20.0, 3)
+    for integrator in ("rk4", "euler"):
+        compiled, numpy_plant = Plant(robot, wall, integrator), Plant(robot, wall, integrator, native=False)
+        if not compiled.native:
+            pytest.skip("the compiled plant is not built here")
+        for got, want in zip(compiled.step(q, dq, tau, 1e-3), numpy_plant.step(q, dq, tau, 1e-3), strict=True):
+            _close(got, want)
+
+
 CHECKS: dict[str, Callable[[np.random.Generator], None]] = {
     "2": _eq_2, "4": _eq_4, "10-12 basis": _eq_10_12_basis, "13-15": _eq_13_15_and_23_rates, "16": _eq_16,
     "16 advance": _eq_16_advance, "18-20": _eq_18_20, "21 model": _eq_21_model, "21": _eq_21,
-    "23 rates": _eq_13_15_and_23_rates, "23 step": _eq_23_step, "25": _eq_25,
+    "23 rates": _eq_13_15_and_23_rates, "23 step": _eq_23_step, "25": _eq_25, "22 reaction": _eq_22, "22 step": _eq_22,
 }
 
 

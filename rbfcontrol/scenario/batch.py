@@ -24,7 +24,7 @@ from ..control.networks import RBFNetworks
 from ..errors import InputError, RbfControlError, SimulationError
 from ..model.robot import Robot
 from ..sim.batch import BatchLoop, Episode, batch_problem
-from ..sim.engine.declaration import COMPILED, Engine, batch_gap
+from ..sim.engine.declaration import Engine, batch_gap
 from ..sim.heldout import HELDOUT_COUNT, heldout_states_many, relative_errors, summary
 from ..sim.loop import SampledReference, StartState, Timing
 from ..sim.metrics import compute_metrics
@@ -237,9 +237,7 @@ def _run_batch(runs: list[_Run]) -> list[Result]:
             metrics["heldout_states"] = len(held)
         meta = _meta(sc, loop.kind, robot, run.timing.substeps)
         meta["batch_episodes"] = len(runs)
-        meta["engine"] = Engine(COMPILED, cause=f"an episode of a batch of {len(runs)} (rbfcontrol.sim.batch: the "
-                                               f"control half compiled across episodes, the plant on Pinocchio's "
-                                               f"abaInParallel)").meta()
+        meta["engine"] = loop.engine.meta()
         results.append(Result(scenario=sc, controller=loop.kind, log=out.log, matrices=out.matrices, robot=robot,
                               stopped=out.stopped, metrics=metrics, meta=meta, model=model, heldout=held))
     return results

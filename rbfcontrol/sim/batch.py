@@ -3,9 +3,10 @@ duration and reference, and the same controller kind and network shapes, differi
 initial weights, wall, impedance model and sensor noise.
 
 Each control period is the single loop's (:mod:`rbfcontrol.sim.loop`) for every episode at once: the control
-half in one compiled call (:func:`rbfcontrol.sim.engine.batch_kernels.batch_control`), the plant's RK4 stages on
-Pinocchio's ``abaInParallel`` (a :class:`pinocchio.ModelPool`) with the wall's reaction from the batched
-kinematics (:mod:`rbfcontrol.model.chain`), then the impedance state and the weights (``batch_advance``). The
+half in one compiled call (:func:`rbfcontrol.sim.engine.batch_kernels.batch_control`), each episode's plant by the
+single run's compiled plant (``plant_step.cpp``, one per episode and wall, all stepped in one compiled call:
+``plant_steps``; where it is not built, :class:`~rbfcontrol.sim.plant.Plant`'s NumPy reference, episode by
+episode), then the impedance state and the weights (``batch_advance``). The
 ``exact`` controller's true D_x, C_x, G_x come from :class:`rbfcontrol.model.true_matrices.TrueMatrices` each period;
 for ``pd`` and ``rbf`` those of the learned-vs-true log are computed in one pass after the run. An episode that
 diverges or nears a singularity stops alone, with the single run's message; the others go on. Each episode
@@ -20,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from ..control.controllers import Controller, ExactController, PDController, RBFAdaptiveController
 from ..control.environment import Wall
@@ -31,10 +31,12 @@ from ..model.operational import check_jacobian
 from ..model.robot import Robot
 from ..model.true_matrices import TrueMatrices
 from .engine import batch_kernels as kern
-from .engine.declaration import Engine, batch_gap
+from .engine.declaration import COMPILED, REFERENCE, Engine, batch_gap
+from .engine.native_plant import NativeStep
+from .engine.native_plant import gap as gap_of_plant
 from .guards import MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .loop import LOG_JOINT_KEYS, LOG_VECTOR_KEYS, LoopRun, SampledReference, StartState, Timing
-from .plant import ForceSensor
+from .plant import ForceSensor, Plant
 
 FloatArray = npt.NDArray[np.float64]
 NOISE_CHUNK = 1000  # control periods of sensor noise drawn at a time (the same stream as one draw a period)
@@ -87,10 +89,27 @@ class BatchLoop:
         self.robot, self.chain, self.episodes, self.timing = robot, chain, list(episodes), timing
         self.kind = kinds.pop()
         self.code = KINDS[self.kind]
-        self.rk4 = integrator == "rk4"
-        self.threads = threads
-        self.pool = pin.ModelPool(robot.model, threads)
+        self.integrator, self.threads = integrator, threads
         self.truth = TrueMatrices(robot, chain, threads)
+        # each episode's plant: the single run's compiled one (its own copy of the arm and its wall), else the
+        # NumPy reference (the compiled plant not built here)
+        compiled = [NativeStep.of(robot, ep.wall, integrator) for ep in episodes]
+        self.plants: list[NativeStep] | None = None
+        self.reference_plants: list[Plant] = []
+        if all(step is not None for step in compiled):
+            self.plants = [step for step in compiled if step is not None]
+            self.step_fn = self.plants[0].addresses[0]
+            self.handles = np.array([step.addresses[2] for step in self.plants], dtype=np.int64)
+            self.integrator_code = self.plants[0].integrator
+        else:
+            self.reference_plants = [Plant(robot, ep.wall, integrator, native=False) for ep in episodes]
+        plant = ("each episode's plant the single run's C++ one" if self.plants is not None else
+                 "each episode's plant on Pinocchio's Python API")
+        cause = f"an episode of a batch of {len(episodes)} (rbfcontrol.sim.batch: the control half compiled, {plant})"
+        gap = gap_of_plant(robot) if self.plants is None else None
+        #: the path of the batch's episodes (:mod:`rbfcontrol.sim.engine.declaration`)
+        self.engine = Engine(COMPILED, cause=cause) if gap is None else Engine(REFERENCE, gap.feature,
+                                                                                f"{gap.cause}; {cause}")
         count, steps = len(episodes), timing.steps
         self.count = count
         self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2
@@ -112,8 +131,6 @@ class BatchLoop:
         self.bound, self.tau, self.flags = np.zeros(count), np.zeros(shape), np.zeros(count, dtype=np.int64)
         self.lam, self.mu, self.p = np.zeros((count, 3, 3)), np.zeros((count, 3, 3)), np.zeros(shape)
         self.true_bound = np.zeros(count)
-        self.qs, self.taus = np.zeros(shape), np.zeros(shape)
-        self.vs, self.acc = [np.zeros(shape) for _ in range(4)], [np.zeros(shape) for _ in range(4)]
 
     def control(self, k: int) -> None:
         """Steps 1-4 of the loop at t_k for every running episode; an episode that must stop, stops."""
@@ -163,19 +180,18 @@ class BatchLoop:
 
     def advance(self) -> None:
         """Steps 5-6 for every running episode: the plant under τ held for dt, the impedance state, the weights."""
-        c, h, par, act = self.chain, self.timing.dt_s / self.timing.substeps, self.par, self.active
-        q, dq, tau, qs, taus, vs, acc = self.q, self.dq, self.tau, self.qs, self.taus, self.vs, self.acc
-        stage = (1.0, 0.5 * h, 0.5 * h, h) if self.rk4 else (1.0,)
-        for _ in range(self.timing.substeps):
-            for i, coefficient in enumerate(stage):
-                prev = max(i - 1, 0)
-                kern.plant_stage(c.place_rot, c.place_pos, c.axes, c.ee_pos, par, act, q, dq, vs[prev], acc[prev],
-                                 coefficient, i == 0, tau, qs, vs[i], taus)
-                pin.abaInParallel(self.threads, self.pool, qs.T, vs[i].T, taus.T, acc[i].T)
-            if self.rk4:
-                kern.rk4_finish(q, dq, vs[1], vs[2], vs[3], acc[0], acc[1], acc[2], acc[3], h)
-            else:
-                kern.euler_finish(q, dq, acc[0], h)
+        substeps, par, act = self.timing.substeps, self.par, self.active
+        h = self.timing.dt_s / substeps
+        q, dq, tau = self.q, self.dq, self.tau
+        if self.plants is not None:
+            failed = kern.plant_steps(self.step_fn, self.handles, act, q, dq, tau, h, substeps, self.integrator_code)
+            if failed >= 0:
+                raise RuntimeError(f"the compiled plant of episode {failed} failed (a C++ exception in Pinocchio)")
+        else:
+            for b, plant in enumerate(self.reference_plants):
+                if act[b]:
+                    for _ in range(substeps):
+                        q[b], dq[b] = plant.step(q[b], dq[b], tau[b], h)
         n = self.nets
         kern.batch_advance(self.code, par, act, self.eps, self.f_e, self.r, n.wd, n.wc, n.wg, n.rd, n.rc, n.rg,
                            self.timing.dt_s)

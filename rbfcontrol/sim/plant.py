@@ -155,6 +155,7 @@ class Plant:
         if self.config is not None:
             q = self.config(q)
         if self.wall is not None:  # one call: the kinematics, the frame's placement (data.oMf) and its J
+            # eq. 22 reaction
             jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)
             push = self.wall.push_n(self._tip)  # K_e δ (eq. 25), 0 outside
             if push > 0.0:  # Jᵀ (K_e δ n) = K_e δ (nᵀ J)ᵀ, summed as the compiled plant sums it
@@ -166,6 +167,7 @@ class Plant:
         """Advance (q, q̇) by ``h`` [s] with τ held: RK4, or semi-implicit Euler (q̇ += h q̈, then q += h q̇)."""
         if self._native is not None and self.native:
             return self._native.step(q, dq, tau, h)
+        # eq. 22 step
         if not self.rk4:
             dq_new = dq + h * self.accel(q, dq, tau)
             return q + h * dq_new, dq_new

@@ -1,7 +1,7 @@
 """Compiled kernels of the batched closed loop (:mod:`rbfcontrol.sim.batch`): one control period of B
-episodes in a few calls, each the arithmetic of the single loop (:class:`rbfcontrol.sim.loop.ClosedLoop`, the
-controllers of :mod:`rbfcontrol.control.controllers`, the plant of :mod:`rbfcontrol.sim.plant`) done per
-episode in the same order, so that an episode of a batch and its single run agree to round-off.
+episodes in a few calls, each the single loop's kernels (:class:`rbfcontrol.sim.loop.ClosedLoop`, the controllers
+of :mod:`rbfcontrol.control.controllers`) called per episode, and each episode's plant the single run's compiled
+plant (``plant_step.cpp``), so that an episode of a batch and its single run agree to round-off.
 
 Per-episode gains, wall, impedance model and sensor noise are the columns of one parameter table (the
 constants below). Episodes whose run stopped (``active[b] = 0``) are skipped by the control and adaptation
@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ...compiled import kernel
+from ...compiled import kernel, using_library
 from ...control.kernels import (
     adapt_weights,
     adapts,
@@ -30,6 +30,9 @@ from ...control.kernels import (
 from ...model.chain import chain_one
 from ...model.kernels import inverse_3x3, joint_torque, task_velocity
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM
+
+if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
+    from .native_call import call_step
 
 # columns of the parameter table: Λ [1/s], K [N s/m], k_s [N], φ [m/s]; Γ, M, N, σ [1/s], projection, dead zone
 # [m/s]; the wall's K_e [N/m] (0: none), position [m] and normal (3); 1/M_m [1/kg], B_m [N s/m], K_m [N/m];
@@ -144,52 +147,18 @@ def batch_control(k, kind, place_rot, place_pos, axes, ee_pos, ref_x, ref_v, ref
     return flagged
 
 
-_STAGE = ("void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:, :], i8[:], f8[:, :], f8[:, :], f8[:, :], f8[:, :], "
-          "f8, i8, f8[:, :], f8[:, :], f8[:, :], f8[:, :])")
-
-
-@kernel(_STAGE)
-def plant_stage(place_rot, place_pos, axes, ee_pos, par, active, q, dq, v_prev, a_prev, c, first, tau, qs, vs,
-                taus):
-    """The inputs of one integration stage of every episode: ``qs = q + c v_prev``, ``vs = q̇ + c a_prev`` (the
-    state itself when ``first``) and ``taus = τ − Jᵀ F_e`` with the wall's reaction at ``qs`` (:mod:`.plant`)."""
-    n = q.shape[1]
-    work = np.empty((2 * n, 3))
-    x, jac = np.empty(3), np.empty((3, n))
+@kernel("i8(i8, i8[::1], i8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8, i8, i8)")
+def plant_steps(step_fn, handles, active, q, dq, tau, h, substeps, integrator):
+    """Step 5 for every running episode: its compiled plant (``plant_step.cpp``: the single run's, through the
+    address ``step_fn`` of rbf_plant_step and the episode's plant ``handles[b]``) advances (q, q̇) in place by
+    ``substeps`` steps of ``h`` [s] under τ held (RK4, ``integrator`` 0, or semi-implicit Euler, 1). Returns the
+    first episode whose step failed (a C++ exception), or -1."""
     for b in range(q.shape[0]):
-        for i in range(n):
-            qs[b, i] = q[b, i] if first else q[b, i] + c * v_prev[b, i]
-            vs[b, i] = dq[b, i] if first else dq[b, i] + c * a_prev[b, i]
-            taus[b, i] = tau[b, i]
-        stiffness = par[b, WALL_K]
-        if active[b] == 0 or not stiffness > 0.0:
+        if active[b] == 0:
             continue
-        chain_one(place_rot, place_pos, axes, ee_pos, qs[b], qs[b], x, jac, jac, work, 0)
-        normal = par[b, WALL_N:WALL_N + 3]
-        push = wall_push(normal, par[b, WALL_P], stiffness, x)  # eq. (25)
-        if push > 0.0:  # Jᵀ (k δ n) = k δ (nᵀ J)ᵀ
-            chain_one(place_rot, place_pos, axes, ee_pos, qs[b], qs[b], x, jac, jac, work, 1)
-            for i in range(n):
-                taus[b, i] = tau[b, i] - push * (normal[0] * jac[0, i] + normal[1] * jac[1, i] + normal[2] * jac[2, i])
-
-
-@kernel("void(f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8[:, :], f8)")
-def rk4_finish(q, dq, v2, v3, v4, a1, a2, a3, a4, h):
-    """The RK4 update of every episode's (q, q̇) in place (:func:`rbfcontrol.sim.plant.rk4_step`'s)."""
-    s = h / 6.0
-    for b in range(q.shape[0]):
-        for i in range(q.shape[1]):
-            q[b, i] = q[b, i] + s * (dq[b, i] + 2.0 * v2[b, i] + 2.0 * v3[b, i] + v4[b, i])
-            dq[b, i] = dq[b, i] + s * (a1[b, i] + 2.0 * a2[b, i] + 2.0 * a3[b, i] + a4[b, i])
-
-
-@kernel("void(f8[:, :], f8[:, :], f8[:, :], f8)")
-def euler_finish(q, dq, a, h):
-    """Semi-implicit Euler: ``q̇ += h q̈``, then ``q += h q̇`` (:meth:`rbfcontrol.sim.plant.Plant.step`)."""
-    for b in range(q.shape[0]):
-        for i in range(q.shape[1]):
-            dq[b, i] = dq[b, i] + h * a[b, i]
-            q[b, i] = q[b, i] + h * dq[b, i]
+        if call_step(step_fn, handles[b], q[b], dq[b], tau[b], h, substeps, integrator) != 0:
+            return b
+    return -1
 
 
 _ADVANCE = ("void(i8, f8[:, :], i8[:], f8[:, :, :], f8[:, :], f8[:, :], f8[:, :, :, ::1], f8[:, :, :, ::1], "

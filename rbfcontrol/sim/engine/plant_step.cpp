@@ -69,7 +69,7 @@ bool at_measured(const Plant & p, const Eigen::VectorXd & q) {
 void accel(Plant & p, const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau,
            Eigen::VectorXd & out) {
   const Eigen::VectorXd * t = &tau;
-  if (p.has_wall) {
+  if (p.has_wall) {  // eq. 22 reaction: τ − Jᵀ F_e, with F_e = K_e δ n written here once more (C++ calls no kernel)
     const bool reuse = at_measured(p, q);
     if (!reuse) {
       p.jac.setZero();
@@ -159,7 +159,7 @@ int rbf_plant_step(void * handle, double * q, double * dq, const double * tau, d
     p.q = Eigen::Map<const Eigen::VectorXd>(q, nv);
     p.v = Eigen::Map<const Eigen::VectorXd>(dq, nv);
     p.tau = Eigen::Map<const Eigen::VectorXd>(tau, nv);
-    const double half = 0.5 * h;
+    const double half = 0.5 * h;  // eq. 22 step: semi-implicit Euler or RK4 on q̈ = ABA(q, q̇, τ − Jᵀ F_e)
     for (int s = 0; s < substeps && integrator == 1; ++s) {  // q̇ += h q̈, then q += h q̇
       accel(p, p.q, p.v, p.tau, p.a1);
       for (int i = 0; i < nv; ++i) {
