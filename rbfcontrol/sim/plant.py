@@ -98,14 +98,13 @@ class Plant:
         self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.wall = wall if wall is not None and wall.stiffness_n_m > 0 else None
-        self.has_wall = self.wall is not None
         self.rk4, self.integrator = integrator == "rk4", integrator
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
         self._tip = self.data.oMf[self.fid].translation
         # the compiled step is this class's accel and step (a subclass that overrides them keeps its own), on a copy
         # of the model as it is now (robot.model_revision says when it changes in place: a payload, a gravity)
         own = type(self).accel is Plant.accel and type(self).step is Plant.step
-        self.robot, self._revision, self._wall_arg = robot, robot.model_revision, wall
+        self.robot, self._revision = robot, robot.model_revision
         #: why the steps are not the compiled plant's (:mod:`rbfcontrol.sim.engine.declaration`), None while they are
         self.engine_gap: Engine | None = None
         if not native:
@@ -117,7 +116,7 @@ class Plant:
             self.engine_gap = Engine.fallback("plant", f"{type(self).__name__} overrides Plant's step or accel")
         else:
             self.engine_gap = gap(robot)
-        self._native = NativeStep.of(robot, wall, integrator) if self.engine_gap is None else None
+        self._native = NativeStep.of(robot, self.wall, integrator) if self.engine_gap is None else None
 
     @property
     def native(self) -> bool:
@@ -137,7 +136,7 @@ class Plant:
 
     def _rebuild(self) -> None:
         self._revision = self.robot.model_revision
-        self._native = NativeStep.of(self.robot, self._wall_arg, self.integrator)
+        self._native = NativeStep.of(self.robot, self.wall, self.integrator)
         if self._native is None:
             self.engine_gap = Engine.fallback("model", "the changed model cannot be copied into the compiled plant")
 
