@@ -17,8 +17,10 @@ the episodes :func:`batch_gap` finds nothing against (:data:`BATCH_CONTROLLERS` 
 adaptation option and sensor noise, no payload or dropout, :data:`BATCH_JOINTS` revolute joints in a serial
 chain); any other run goes alone, on its single engine, and says why (``Result.meta["batch_fallback"]``).
 
-Everything else runs on the reference path: NumPy and Pinocchio's Python API, one call a period, with the same
-results to rounding (``tests/test_engine.py`` walks every scenario key). A run that cannot take the compiled
+Everything else runs on the reference path, one Python call a period: the same equation kernels driven from
+Python (:class:`rbfcontrol.control.torque.TaskSpaceTorque`), and the plant in NumPy on Pinocchio's Python API where
+the C++ plant does not apply, with the same results to rounding (``tests/test_engine.py`` walks every scenario key;
+each equation's NumPy reference is in docs/architecture.md's table). A run that cannot take the compiled
 engine says why once (:class:`Engine`): the first feature it needs that the declaration lacks, which the
 scenario layer names by its dotted key (:func:`rbfcontrol.scenario.build.engine_key`).
 """
