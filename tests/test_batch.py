@@ -121,6 +121,26 @@ def test_pd_and_exact_episodes_equal_their_single_runs(controller: str) -> None:
         assert_same_run(result, _single(scenario, controller))
 
 
+def test_without_the_compiled_plant_a_batch_steps_its_episodes_on_the_numpy_plant_and_says_so(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where the C++ plant is not built, each episode's plant is Plant's NumPy reference: the episodes are still
+    their single runs (which take the same plant then), and their engine meta names the missing library."""
+    from rbfcontrol.sim import batch as batch_module
+    from rbfcontrol.sim.engine import native_plant
+
+    monkeypatch.setattr(batch_module.NativeStep, "of", classmethod(lambda cls, robot, wall, integrator="rk4": None))
+    monkeypatch.setattr(batch_module, "gap_of_plant", lambda robot: native_plant.Engine.fallback(
+        "library", "the C++ plant is not built here"))
+    scenarios = [_scenario("paper", o) for o in ({}, {"controller.lambda": 6.0})]
+    results = rbfcontrol.simulate_batch(scenarios, "pd")
+    for scenario, result in zip(scenarios, results, strict=True):
+        assert result.meta["batch_episodes"] == 2
+        assert result.meta["engine"]["path"] == "reference" and "Python API" in result.meta["engine"]["cause"]
+        single = simulate(scenario, "pd", engine="reference")
+        for key in ("x", "q"):
+            np.testing.assert_allclose(result.log[key], single.log[key], rtol=0.0, atol=1e-12, err_msg=key)
+
+
 def test_a_diverging_episode_stops_alone_with_its_single_runs_message() -> None:
     scenarios = [_scenario("paper", o) for o in ({}, {"controller.gamma": 4000.0, "controller.lambda": 8.0})]
     calm, wild = rbfcontrol.simulate_batch(scenarios)
