@@ -122,9 +122,11 @@ class ClosedLoop:
         log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for the learned-vs-true log (the
             ``exact`` controller needs them anyway).
         fused: run a period's control half in one compiled call where it applies
-            (:mod:`rbfcontrol.sim.engine.fused_period`:
-            the paper's RBF controller without the options that need the general path); the same log either way.
-    ``engine``: the path the loop takes (:mod:`rbfcontrol.sim.engine.declaration`, the compiled engine's declaration).
+            (:mod:`rbfcontrol.sim.engine.fused_period`: the paper's RBF controller without the options that need
+            the general path); the same log either way.
+
+    ``engine`` is the path the loop takes (:mod:`rbfcontrol.sim.engine.declaration`), ``torque`` the controller
+    as a joint-torque controller (:class:`rbfcontrol.control.torque.TaskSpaceTorque`), which the general path steps.
     """
 
     def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,
@@ -138,13 +140,17 @@ class ClosedLoop:
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
         self._tip = robot.data.oMf[robot.ee_id].translation
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
-        self.posture = posture if robot.n > 3 else None  # n = 3: Nᵀ = 0, no null space
         self.ctrl, self.kind = controller, controller.name
         self.wall, self.log_true = wall, log_true_matrices
+        # the general path's period: the controller as a joint-torque controller, which holds the impedance model's
+        # state and its discretization (the fused period starts from them)
+        self.torque = TaskSpaceTorque(robot, controller, impedance, reference, timing.dt_s, start.x_d_m,
+                                      start.dx_d_m_s, posture=posture)
+        self.posture = self.torque.posture  # None on 3 joints: Nᵀ = 0, no null space
         #: the true matrices inside the loop only where the control law needs them (a controller whose
         #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true
         #: log gets them after the run, in one pass (:meth:`finish`)
-        self.true_in_loop = controller.needs_true_matrices or self.posture is not None
+        self.true_in_loop = self.torque.needs_model
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant, self.sensor, self.payload = plant, sensor, payload
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
@@ -155,7 +161,6 @@ class ClosedLoop:
         self.substeps = timing.substeps
         self.h = dt / timing.substeps
         self.q, self.dq = np.array(start.q_rad, dtype=float), np.array(start.dq_rad_s, dtype=float)
-        x_d, dx_d = start.x_d_m, start.dx_d_m_s
         n = robot.n
         log: dict[str, FloatArray] = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
         log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
@@ -169,12 +174,7 @@ class ClosedLoop:
         # the reference at every sampling instant (and at the end of the last period)
         self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2
         log["x_c"][:] = self.ref_x[:steps]
-        # the general path's period: the controller as a joint-torque controller (the impedance model's state and
-        # its discretization are its own; the fused period reads them from it)
-        self.torque = TaskSpaceTorque(robot, controller, impedance, reference, dt, x_d, dx_d, posture=self.posture)
-        self.phi, self.gam, self.eps = self.torque.phi, self.torque.gam, self.torque.eps
-        self.inv_m, self.b_m, self.k_m = self.torque.inv_m, self.torque.b_m, self.torque.k_m
-        self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), x_d
+        self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), start.x_d_m
         period = period_gap(self)
         self._fused = FusedPeriod(self) if fused and period is None else None
         self.engine = loop_engine(self, period, fused=fused)

@@ -26,6 +26,7 @@ import pinocchio as pin
 
 from ...control.controllers import Controller, RBFAdaptiveController
 from ...control.environment import Wall
+from ...control.torque import TaskSpaceTorque
 from ...model.operational import check_jacobian
 from ...model.robot import Robot
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
@@ -58,12 +59,7 @@ class LoopParts(Protocol):
 
     dt: float  # [s]
     steps: int
-    inv_m: float  # 1 / M [1/kg], and B [N s/m], K [N/m] of eq. (16)
-    b_m: float
-    k_m: float
-    phi: FloatArray  # the impedance model's exact discretization over dt (ImpedanceModel.discretize)
-    gam: FloatArray
-    eps: FloatArray  # (2, 3): ε = x_c − x_d and ε̇ at t = 0
+    torque: TaskSpaceTorque  # the impedance model's coefficients, discretization and state at t = 0
     ref_x: FloatArray  # (steps + 1, 3) x_c [m], ẋ_c [m/s], ẍ_c [m/s²]
     ref_v: FloatArray
     ref_a: FloatArray
@@ -102,8 +98,8 @@ class FusedPeriod:
             column += widths.get(name, 3)
         ix[pk.C_END] = column
         self.ix, self.buf = ix, np.zeros(offset)
-        wall = loop.wall
-        scalars = {pk.P_DT: loop.dt, pk.P_INV_M: loop.inv_m, pk.P_B_M: loop.b_m, pk.P_K_M: loop.k_m,
+        wall, ts = loop.wall, loop.torque
+        scalars = {pk.P_DT: loop.dt, pk.P_INV_M: ts.inv_m, pk.P_B_M: ts.b_m, pk.P_K_M: ts.k_m,
                    pk.P_LAM: g.lambda_1_s, pk.P_K: g.k_n_s_m, pk.P_KS: g.k_s_n, pk.P_BOUNDARY: g.boundary_layer_m_s,
                    pk.P_GAMMA: a.gamma, pk.P_M: a.m, pk.P_N: a.n,
                    pk.P_WALL_K: wall.stiffness_n_m if wall is not None else 0.0,
@@ -113,11 +109,11 @@ class FusedPeriod:
         for index, value in scalars.items():
             self.buf[index] = value
         self.phi, self.gam = self._view("phi").reshape(2, 2), self._view("gam")
-        self.phi[:], self.gam[:] = loop.phi, loop.gam
+        self.phi[:], self.gam[:] = ts.phi, ts.gam
         if wall is not None:
             self._view("normal")[:] = wall.normal_array
         self.eps = self._view("eps").reshape(2, 3)
-        self.eps[:] = loop.eps
+        self.eps[:] = ts.eps
         #: the state at t_k after control(k), as ClosedLoop keeps it (the observer's x, x_d, F_e)
         self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_true")
         self.tau = self._view("tau")
