@@ -128,7 +128,6 @@ def test_without_the_compiled_plant_a_batch_steps_its_episodes_on_the_numpy_plan
     from rbfcontrol.sim import batch as batch_module
     from rbfcontrol.sim.engine import native_plant
 
-    monkeypatch.setattr(batch_module.NativeStep, "of", classmethod(lambda cls, robot, wall, integrator="rk4": None))
     monkeypatch.setattr(batch_module, "gap_of_plant", lambda robot: native_plant.Engine.fallback(
         "library", "the C++ plant is not built here"))
     scenarios = [_scenario("paper", o) for o in ({}, {"controller.lambda": 6.0})]

@@ -82,8 +82,9 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             seconds of work); the held-out errors themselves are always computed.
         snapshot_period_s: keep the rbf controller's weights every so many seconds [s] (``Result.snapshots``).
         engine: ``"auto"``, the compiled engine where its declaration implements the run
-            (:mod:`rbfcontrol.sim.engine.declaration`), or ``"reference"``: NumPy and Pinocchio's Python API, to check a
-            compiled run against (``Result.meta["engine"]`` says which path ran).
+            (:mod:`rbfcontrol.sim.engine.declaration`), or ``"reference"``: one Python call a period and the plant
+            in NumPy on Pinocchio's Python API, to check a compiled run against (``Result.meta["engine"]`` says
+            which path ran).
         logged: called as ``logged(log, matrices, meta)`` (``Result``'s, ``meta`` with ``stopped``) as soon as the
             loop is done and its log complete, before the held-out errors and the metrics (the command starts
             drawing its figures then).

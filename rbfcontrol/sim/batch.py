@@ -89,24 +89,21 @@ class BatchLoop:
         self.robot, self.chain, self.episodes, self.timing = robot, chain, list(episodes), timing
         self.kind = kinds.pop()
         self.code = KINDS[self.kind]
-        self.integrator, self.threads = integrator, threads
+        self.threads = threads
         self.truth = TrueMatrices(robot, chain, threads)
-        # each episode's plant: the single run's compiled one (its own copy of the arm and its wall), else the
-        # NumPy reference (the compiled plant not built here)
-        compiled = [NativeStep.of(robot, ep.wall, integrator) for ep in episodes]
-        self.plants: list[NativeStep] | None = None
-        self.reference_plants: list[Plant] = []
-        if all(step is not None for step in compiled):
-            self.plants = [step for step in compiled if step is not None]
-            self.step_fn = self.plants[0].addresses[0]
+        # each episode's plant: the single run's compiled one (its own copy of the arm and its wall), else, where
+        # the C++ plant cannot step this arm here, the NumPy reference
+        gap = gap_of_plant(robot)
+        self.plants = [step for ep in episodes if (step := NativeStep.of(robot, ep.wall, integrator)) is not None] \
+            if gap is None else []
+        self.reference_plants = [] if gap is None else [Plant(robot, ep.wall, integrator, native=False)
+                                                         for ep in episodes]
+        if self.plants:  # what the compiled call takes: rbf_plant_step's address, each episode's plant
+            self.step_fn, self.integrator_code = self.plants[0].addresses[0], self.plants[0].integrator
             self.handles = np.array([step.addresses[2] for step in self.plants], dtype=np.int64)
-            self.integrator_code = self.plants[0].integrator
-        else:
-            self.reference_plants = [Plant(robot, ep.wall, integrator, native=False) for ep in episodes]
-        plant = ("each episode's plant the single run's C++ one" if self.plants is not None else
-                 "each episode's plant on Pinocchio's Python API")
-        cause = f"an episode of a batch of {len(episodes)} (rbfcontrol.sim.batch: the control half compiled, {plant})"
-        gap = gap_of_plant(robot) if self.plants is None else None
+        plant = "the single run's C++ one" if gap is None else "on Pinocchio's Python API"
+        cause = f"an episode of a batch of {len(episodes)} (rbfcontrol.sim.batch: the control half compiled, each " \
+                f"episode's plant {plant})"
         #: the path of the batch's episodes (:mod:`rbfcontrol.sim.engine.declaration`)
         self.engine = Engine(COMPILED, cause=cause) if gap is None else Engine(REFERENCE, gap.feature,
                                                                                 f"{gap.cause}; {cause}")
@@ -183,7 +180,7 @@ class BatchLoop:
         substeps, par, act = self.timing.substeps, self.par, self.active
         h = self.timing.dt_s / substeps
         q, dq, tau = self.q, self.dq, self.tau
-        if self.plants is not None:
+        if self.plants:
             failed = kern.plant_steps(self.step_fn, self.handles, act, q, dq, tau, h, substeps, self.integrator_code)
             if failed >= 0:
                 raise RuntimeError(f"the compiled plant of episode {failed} failed (a C++ exception in Pinocchio)")
