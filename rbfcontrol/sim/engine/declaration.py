@@ -39,6 +39,7 @@ LAWS = ("tracking",)
 #: Adaptation options the compiled period implements at their off value only: attribute of
 #: :class:`~rbfcontrol.control.controllers.AdaptationGains` -> the feature it is.
 OFF_ONLY = {"sigma_1_s": "sigma", "dead_zone_m_s": "dead_zone", "projection": "projection"}
+#: The integrators of the compiled plant, in the order of ``plant_step.cpp``'s integrator codes 0, 1.
 INTEGRATORS = ("rk4", "euler")
 #: Pinocchio's joint models of the compiled plant (``plant_step.cpp``'s joint codes 0, 1, 2).
 JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ")

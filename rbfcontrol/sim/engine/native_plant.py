@@ -1,8 +1,8 @@
-"""The plant's RK4 step in one call to C++ (``plant_step.cpp``, built by :mod:`rbfcontrol.native`): Pinocchio's
-own ABA and frame Jacobian on a copy of the arm's model, with the wall's reaction, four stages and their
-combination, instead of about fifteen calls from Python. :class:`rbfcontrol.sim.plant.Plant` uses it where the
-library was built and the arm's joints are revolute about their x, y or z axes; the states are the Python
-plant's to the last bit (``tests/test_native_plant.py``).
+"""The plant's step in one call to C++ (``plant_step.cpp``, built by :mod:`rbfcontrol.native`): Pinocchio's
+own ABA and frame Jacobian on a copy of the arm's model, with the wall's reaction, RK4's four stages and their
+combination (or a semi-implicit Euler step), instead of about fifteen calls from Python.
+:class:`rbfcontrol.sim.plant.Plant` uses it where the library was built and the arm's joints are revolute about
+their x, y or z axes, and so do batches; the states are the Python plant's to the last bit (``tests/test_native_plant.py``).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pinocchio as pin
 from ... import compiled, native
 from ...control.environment import Wall
 from ...model.robot import Robot
-from .declaration import JOINTS, Engine
+from .declaration import INTEGRATORS, JOINTS, Engine
 
 FloatArray = npt.NDArray[np.float64]
 #: Pinocchio's joint models the C++ model supports (the engine's declaration), by the code rbf_plant_new takes
@@ -73,8 +73,8 @@ def _placement(se3: pin.SE3) -> FloatArray:
     return np.concatenate((np.asarray(se3.rotation, dtype=float).ravel(), np.asarray(se3.translation, dtype=float)))
 
 
-#: The integrators of the C++ step, by the code rbf_plant_step takes
-INTEGRATOR_CODES = {"rk4": 0, "euler": 1}
+#: The integrators of the C++ step (the engine's declaration), by the code rbf_plant_step takes
+INTEGRATOR_CODES = {name: code for code, name in enumerate(INTEGRATORS)}
 
 
 class NativeStep:
