@@ -2,7 +2,8 @@
 own ABA and frame Jacobian on a copy of the arm's model, with the wall's reaction, RK4's four stages and their
 combination (or a semi-implicit Euler step), instead of about fifteen calls from Python.
 :class:`rbfcontrol.sim.plant.Plant` uses it where the library was built and the arm's joints are revolute about
-their x, y or z axes, and so do batches; the states are the Python plant's to the last bit (``tests/test_native_plant.py``).
+their x, y or z axes, and so do batches; the states are the Python plant's to the last bit
+(``tests/test_native_plant.py``).
 """
 
 from __future__ import annotations
