@@ -51,10 +51,11 @@ ENV_MODE, ENV_DIR = "RBFCONTROL_KERNELS", "RBFCONTROL_KERNEL_DIR"
 MODES = ("aot", "checked", "jit")
 #: The modules whose kernels the library holds (a test checks that it names every module using ``kernel``).
 KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "model.chain", "sim.kernels",
-                  "sim.engine.batch_kernels", "model.true_matrices", "sim.engine.period_kernels")
+                  "sim.engine.batch_kernels", "model.true_matrices", "control.torque_step",
+                  "sim.engine.period_kernels")
 #: The package's modules the kernel modules import from (numba compiles the constants they take from them into
 #: the library, so their source is part of its key too; a test checks the list against the imports).
-KERNEL_IMPORTS = ("model.robot", "sim.guards", "sim.engine.native_call", "sim.engine.period_layout")
+KERNEL_IMPORTS = ("model.robot", "sim.guards", "sim.engine.native_call", "control.step_layout")
 LIBRARY = "_rbfcontrol_kernels"
 BUILD_TIMEOUT_S = 900.0  # [s] a 2-core machine builds the library and the C++ plant in 1-3 minutes
 _PACKAGE = Path(__file__).resolve().parent

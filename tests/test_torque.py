@@ -4,10 +4,18 @@ steps the same controller) to the last bits; and the example that steps it on th
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import tracemalloc
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from rbfcontrol.control.torque import JointMeasurement, TaskSpaceTorque
+from rbfcontrol.control.controllers import RBFAdaptiveController
+from rbfcontrol.control.torque import JointMeasurement, TaskSpaceTorque, law_gap
 from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
@@ -59,3 +67,115 @@ def test_a_step_advances_the_impedance_state_and_the_weights_by_one_period() -> 
     ctrl.step(JointMeasurement(t_s=0.0, q_rad=p.q0_rad, dq_rad_s=p.dq0_rad_s, f_e_n=f_e))
     np.testing.assert_allclose(ctrl.eps, ctrl.phi @ eps + np.outer(ctrl.gam, f_e), rtol=1e-14, atol=1e-15)
     assert ctrl.k == 1 and not np.array_equal(parts.controller.networks.flat, weights)  # type: ignore[attr-defined]
+
+
+def _paper_controller(compiled: bool, duration_s: float = DURATION_S, **overrides: object
+                      ) -> tuple[TaskSpaceTorque, object]:
+    sc = Scenario.load("paper").with_overrides(duration_s=duration_s, **overrides)  # type: ignore[arg-type]
+    parts = build(sc)
+    p = parts.plan
+    ctrl = TaskSpaceTorque(parts.robot, parts.controller, sc.impedance, parts.reference, sc.dt_s, p.x_d0_m,
+                           p.dx_d0_m_s, compiled=compiled)
+    return ctrl, parts
+
+
+def _closed_loop_by_hand(ctrl: TaskSpaceTorque, parts: object) -> tuple[np.ndarray, np.ndarray]:
+    """Step ``ctrl`` against a plant of its own arm for the run; (τ per step, x per step)."""
+    sc = Scenario.load("paper")
+    arm = make_robot(sc)
+    plant = Plant(arm, sc.wall, sc.integrator)
+    p = parts.plan  # type: ignore[attr-defined]
+    q, dq = p.q0_rad.copy(), p.dq0_rad_s.copy()
+    taus, xs = [], []
+    for k in range(parts.timing.steps):  # type: ignore[attr-defined]
+        f_e = sc.wall.force(arm.position(q)) if sc.wall is not None else np.zeros(3)
+        tau = ctrl.step(JointMeasurement(t_s=k * sc.dt_s, q_rad=q, dq_rad_s=dq, f_e_n=f_e))
+        taus.append(tau.copy())
+        xs.append(ctrl.x.copy())
+        q, dq = plant.step(q, dq, tau, sc.dt_s)
+    return np.array(taus), np.array(xs)
+
+
+def test_the_compiled_step_equals_the_reference_step() -> None:
+    """The compiled step (one kernel call) against the reference step (the same kernels from Python) over 300
+    periods of the paper's contact: J q̇ and Jᵀ F_x are plain sums in one and BLAS products in the other, so the
+    bound is round-off, carried through the loop (the paper's run moves 6e-15 m under last-bit nudges of its
+    inputs, tests/last_bits.py)."""
+    fast, fast_parts = _paper_controller(True)
+    slow, slow_parts = _paper_controller(False)
+    assert fast.compiled and not slow.compiled
+    tau_fast, x_fast = _closed_loop_by_hand(fast, fast_parts)
+    tau_slow, x_slow = _closed_loop_by_hand(slow, slow_parts)
+    np.testing.assert_allclose(x_fast, x_slow, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(tau_fast, tau_slow, rtol=0.0, atol=1e-9 * np.abs(tau_slow).max())
+    np.testing.assert_allclose(fast_parts.controller.networks.flat,  # type: ignore[attr-defined]
+                               slow_parts.controller.networks.flat, rtol=1e-10, atol=1e-14)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(fast.eps, slow.eps, rtol=1e-10, atol=1e-15)
+
+
+@pytest.mark.parametrize(("change", "feature"), [("pd", "controller"), ("exact", "controller"),
+                                               ("sigma_1_s", "sigma"), ("dead_zone_m_s", "dead_zone"),
+                                               ("projection", "projection")])
+def test_a_law_the_compiled_step_lacks_takes_the_reference_step(change: str, feature: str) -> None:
+    if change in ("pd", "exact"):
+        ctrl, _ = _paper_controller(True, controller=change)
+    else:
+        ctrl, parts = _paper_controller(True)
+        rbf = parts.controller  # type: ignore[attr-defined]
+        law = RBFAdaptiveController(rbf.gains, replace(rbf.adaptation, **{change: 0.5}), rbf.networks)
+        p = parts.plan  # type: ignore[attr-defined]
+        sc = Scenario.load("paper")
+        ctrl = TaskSpaceTorque(parts.robot, law, sc.impedance, parts.reference, sc.dt_s,  # type: ignore[attr-defined]
+                               p.x_d0_m, p.dx_d0_m_s)
+    assert not ctrl.compiled and ctrl.layout is None
+    gap = law_gap(ctrl.law)
+    assert gap is not None and gap[0] == feature
+
+
+def allocations_of_compiled_steps(steps: int = 1000, warm_up: int = 2500) -> dict[str, object]:
+    """Python's allocator traced over ``steps`` compiled steps given J and x, after ``warm_up`` untraced ones: the
+    largest transient allocation of a step [B], what is left allocated after them [B], and whether τ was the same
+    buffer every time. (The warm-up fills CPython's free list of 20-item tuples, the call's argument tuple, which
+    keeps up to 2000 of them: traced from the first step they read as 0.2 kB a step left behind, a leak that
+    stops at 2000 steps.)"""
+    ctrl, parts = _paper_controller(True, duration_s=(warm_up + steps + 10) * 1e-3)
+    p = parts.plan  # type: ignore[attr-defined]
+    jac, x = ctrl._kinematics(p.q0_rad)
+    meas = JointMeasurement(0.0, p.q0_rad.copy(), p.dq0_rad_s.copy(), np.array([1.0, 0.0, 0.0]), jac.copy(), x.copy())
+    first = ctrl.step(meas)
+    for _ in range(warm_up):
+        ctrl.step(meas)
+    transient = np.zeros(steps, dtype=np.int64)  # (made before: a list's growth would be traced)
+    same = True
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        for i in range(steps):
+            tracemalloc.reset_peak()
+            current = tracemalloc.get_traced_memory()[0]
+            out = ctrl.step(meas)
+            transient[i] = tracemalloc.get_traced_memory()[1] - current
+            same = same and out is first
+        left = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    return {"transient_max_b": int(transient.max()), "left_b": int(left), "same_buffer": same,
+            "finite": bool(np.all(np.isfinite(first)))}
+
+
+def test_a_compiled_step_allocates_no_array() -> None:
+    """In a process whose kernels come from the library as a user's do (the suite checks every call's argument
+    types, which allocates), a step's only allocations are the call's argument tuple and a few Python numbers:
+    0.36 kB at most, measured, where the reference step (its arrays, its Measurement) takes about 1.3 kB. The
+    bound, 0.5 kB, is passed by a single extra 3-vector (its object and data, ~140 B). τ is the same buffer every
+    step, and nothing is left allocated after 1000 steps."""
+    code = ("import json, runpy, sys; ns = runpy.run_path(sys.argv[1]); "
+            "print(json.dumps(ns['allocations_of_compiled_steps']()))")
+    env = {**os.environ, "RBFCONTROL_KERNELS": "aot"}
+    done = subprocess.run([sys.executable, "-c", code, __file__], capture_output=True, text=True, env=env,
+                          timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    assert found["same_buffer"] and found["finite"], found
+    assert found["transient_max_b"] < 512, found
+    assert found["left_b"] < 512, found

@@ -11,6 +11,13 @@ with the joint torque it asks for. Each :meth:`TaskSpaceTorque.step`, at t_k = k
 4. the impedance state and the force law's own state (the adaptive weights, eq. 23) advance by dt: the next
    step is period k + 1.
 
+Where the law is one the compiled step implements (:func:`law_gap`: ``rbf`` with eq. 23 alone, on an arm of 3
+joints), a step is one compiled call (:func:`rbfcontrol.control.torque_step.rbf_step`) on the controller's
+buffer: it allocates nothing, given the measurement's J and x (a robot's driver gives both; without them one
+Pinocchio call computes them, and allocates the J it returns). Its outputs (``x``, ``x_d``, ``f_x``, ``tau``) are
+views of that buffer, overwritten by the next step. Every other law takes the reference step, the same kernels
+called from Python; ``compiled=False`` asks for it.
+
 Nothing here knows the simulator: :class:`rbfcontrol.sim.loop.ClosedLoop` steps one of these against its plant,
 and ``examples/07_joint_torque_controller.py`` steps one against a plant on the wall clock at 1 kHz.
 """
@@ -26,12 +33,36 @@ import pinocchio as pin
 
 from ..model.operational import OperationalSpace, check_jacobian
 from ..model.robot import Robot
-from .controllers import Controller, Measurement, RBFAdaptiveController
+from . import step_layout as at
+from .controllers import Controller, ExactController, Measurement, PDController, RBFAdaptiveController
 from .impedance import ImpedanceModel
 from .posture import PostureTask
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+#: What the compiled step implements (rbfcontrol.sim.engine.declaration lists it with the rest of the engine):
+#: the controllers, and the laws of an adaptive one,
+CONTROLLERS = ("rbf",)
+LAWS = ("tracking",)
+#: and the adaptation options at their off value only: attribute of
+#: :class:`~rbfcontrol.control.controllers.AdaptationGains` -> the engine feature it is.
+OFF_ONLY = {"sigma_1_s": "sigma", "dead_zone_m_s": "dead_zone", "projection": "projection"}
+
+
+def law_gap(law: Controller) -> tuple[str, str] | None:
+    """Why the compiled step cannot run the force law ``law``, as (engine feature, detail), or None where it can."""
+    if type(law) in (PDController, ExactController):
+        return "controller", f"{law.name!r} (the compiled engine: {', '.join(CONTROLLERS)})"
+    if type(law) is not RBFAdaptiveController:
+        return "controller_object", f"{type(law).__name__} runs its own Python"
+    if law.law.name not in LAWS:
+        return "law", f"{law.law.name!r} (the compiled engine: {', '.join(LAWS)})"
+    for attribute, feature in OFF_ONLY.items():
+        value = getattr(law.adaptation, attribute)
+        if value != 0:
+            return feature, f"{value:g} (the compiled engine: 0, off)"
+    return None
 
 
 @dataclass
@@ -84,15 +115,17 @@ class TaskSpaceTorque:
         dt_s: the control period [s].
         x_d0_m, dx_d0_m_s: the impedance trajectory at t = 0 [m], [m/s] (3,).
         posture: the posture task of a redundant arm (n > 3), or None.
+        compiled: take the compiled step where it implements the law (module docstring); False: the reference
+            step always.
 
-    After a step, ``x``, ``dx``, ``x_d``, ``f_x`` and ``tau`` hold its values, ``true`` the model's
-    (D_x, C_x, G_x) where it computed them, and ``weight_norm`` the norm of an adaptive law's weights before
-    they advanced (NaN for a law that learns nothing): the simulator logs them.
+    ``compiled`` says which step it takes. After a step, ``x``, ``dx``, ``x_d``, ``f_x`` and ``tau`` hold its
+    values, ``true`` the model's (D_x, C_x, G_x) where it computed them, and ``weight_norm`` the norm of an
+    adaptive law's weights before they advanced (NaN for a law that learns nothing): the simulator logs them.
     """
 
     def __init__(self, robot: Robot, law: Controller, impedance: ImpedanceModel, reference: SampledPath,
-                 dt_s: float, x_d0_m: FloatArray, dx_d0_m_s: FloatArray, *, posture: PostureTask | None = None
-                 ) -> None:
+                 dt_s: float, x_d0_m: FloatArray, dx_d0_m_s: FloatArray, *, posture: PostureTask | None = None,
+                 compiled: bool = True) -> None:
         from ..model.kernels import joint_torque, task_velocity
         from . import kernels  # the kernels load with the first controller, not with the package
 
@@ -115,16 +148,60 @@ class TaskSpaceTorque:
         self.f_x, self.tau = np.zeros(3), np.zeros(robot.n)
         self.true: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.weight_norm = float("nan")
+        self.compiled = compiled and not self.needs_model and law_gap(law) is None
+        #: the compiled step's buffer (:mod:`.step_layout`), which the simulator's fused period shares; None on the
+        #: reference step
+        self.layout: at.StepBuffer | None = None
+        if self.compiled:
+            self._compiled_buffers(x_d0_m)
+
+    def _compiled_buffers(self, x_d0_m: FloatArray) -> None:
+        """Lay out the compiled step's buffer, and make the state and outputs views of it."""
+        from .torque_step import rbf_step  # the kernels load with the first controller, not with the package
+
+        law = self.law
+        assert isinstance(law, RBFAdaptiveController)
+        net, g, a = law.networks, law.gains, law.adaptation
+        scalars = {at.P_DT: self.dt, at.P_INV_M: self.inv_m, at.P_B_M: self.b_m, at.P_K_M: self.k_m,
+                   at.P_LAM: g.lambda_1_s, at.P_K: g.k_n_s_m, at.P_KS: g.k_s_n, at.P_BOUNDARY: g.boundary_layer_m_s,
+                   at.P_GAMMA: a.gamma, at.P_M: a.m, at.P_N: a.n, at.P_MAX_COND: self.robot.max_condition}
+        self.layout = layout = at.lay_out(self.robot.n, net.d.layer.size, net.c_size, net.c.layer.size, scalars)
+        view = layout.view
+        view("phi").reshape(2, 2)[:], view("gam")[:] = self.phi, self.gam
+        self.phi, self.gam = view("phi").reshape(2, 2), view("gam")
+        view("eps").reshape(2, 3)[:] = self.eps
+        self.eps = view("eps").reshape(2, 3)
+        self.x, self.dx, self.f_x, self.tau = view("x"), view("dx"), view("f_x"), view("tau")
+        self.x_d, self.dx_d, self.ddx_d = view("x_d"), view("dx_d"), view("ddx_d")
+        self.x_d[:] = x_d0_m
+        self.rates = np.zeros_like(net.flat)  #: the weights' rates of eq. (23), held over the period
+        self.ref = np.ascontiguousarray(np.hstack((self.ref_x, self.ref_v, self.ref_a)))  # (steps + 1, 9)
+        layer_q, layer_c = net.d.layer, net.c.layer
+        learned = law.learned_matrices()
+        assert learned is not None
+        self._rbf_step = rbf_step
+        self._step_args = (layout.buf, layout.ix)
+        self._net_args = (self.ref, layer_q.centres, layer_q.neg_half_inv_b2, layer_c.centres, layer_c.neg_half_inv_b2,
+                          net.flat, self.rates, *learned, 0 if net.c_form == "z" else 1)
+
+    def _kinematics(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The tip's J (3×n) and x [m] at q: one call, the kinematics, the frame's placement and its J."""
+        robot = self.robot
+        jac = pin.computeFrameJacobian(robot.model, robot.data, q if self._config is None else self._config(q),
+                                       robot.ee_id, _LWA)[:3]
+        return jac, self._tip
 
     def step(self, meas: JointMeasurement) -> FloatArray:
-        """Period ``self.k`` (module docstring): τ [N m] (n,) to hold until the next step. Raises
-        :class:`~rbfcontrol.errors.SingularityError` where cond(J) exceeds the robot's ``max_condition``."""
+        """Period ``self.k`` (module docstring): τ [N m] (n,) to hold until the next step (on the compiled step, a
+        view of its buffer). Raises :class:`~rbfcontrol.errors.SingularityError` where cond(J) exceeds the robot's
+        ``max_condition``."""
+        if self.compiled:
+            return self._compiled_step(meas)
         q, dq, f_e, robot = meas.q_rad, meas.dq_rad_s, meas.f_e_n, self.robot
         jac, x = meas.jacobian, meas.x_m
-        if jac is None or x is None:  # one call: the kinematics, the frame's placement and its J
-            jac = pin.computeFrameJacobian(robot.model, robot.data, q if self._config is None else self._config(q),
-                                           robot.ee_id, _LWA)[:3]
-            x = self._tip.copy()
+        if jac is None or x is None:
+            jac, tip = self._kinematics(q)
+            x = tip.copy()
         dx = np.empty(3)
         self._task_velocity(jac, dq, dx)  # eq. (2)
         k = self.k
@@ -156,3 +233,20 @@ class TaskSpaceTorque:
         law.advance(self.dt)
         self.k = k + 1
         return tau
+
+    def _compiled_step(self, meas: JointMeasurement) -> FloatArray:
+        """:meth:`step` in one compiled call (:func:`rbfcontrol.control.torque_step.rbf_step`)."""
+        q, jac, x = meas.q_rad, meas.jacobian, meas.x_m
+        if jac is None or x is None:
+            jac, x = self._kinematics(q)
+        k = self.k
+        if k >= self.ref.shape[0]:  # the kernel does not check its indices
+            raise IndexError(f"step {k}: the reference is sampled for {self.ref.shape[0]} steps")
+        buf, ix = self._step_args
+        buf[at.P_MAX_COND] = self.robot.max_condition  # read at each step, as the reference step does
+        if self._rbf_step(k, 0, buf, ix, q, meas.dq_rad_s, jac, x, meas.f_e_n, *self._net_args) == at.SINGULAR_BOUND:
+            check_jacobian(jac, self.robot.max_condition)  # the cheap bound failed: the SVD decides
+            self._rbf_step(k, 1, buf, ix, q, meas.dq_rad_s, jac, x, meas.f_e_n, *self._net_args)
+        self.weight_norm = float(buf[at.P_WEIGHT_NORM])
+        self.k = k + 1
+        return self.tau

@@ -145,7 +145,7 @@ class ClosedLoop:
         # the general path's period: the controller as a joint-torque controller, which holds the impedance model's
         # state and its discretization (the fused period starts from them)
         self.torque = TaskSpaceTorque(robot, controller, impedance, reference, timing.dt_s, start.x_d_m,
-                                      start.dx_d_m_s, posture=posture)
+                                      start.dx_d_m_s, posture=posture, compiled=fused)
         self.posture = self.torque.posture  # None on 3 joints: Nᵀ = 0, no null space
         #: the true matrices inside the loop only where the control law needs them (a controller whose
         #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true

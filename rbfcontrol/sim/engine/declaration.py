@@ -4,8 +4,10 @@ The compiled engine of a single run is the fused period (:mod:`.fused_period`: m
 log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:`.native_plant`,
 ``plant_step.cpp``: RK4 on Pinocchio's ABA with the wall of eq. 25). It implements, and only this:
 
-- the controller ``rbf`` (:data:`CONTROLLERS`) with the law ``tracking``, eq. (23) (:data:`LAWS`);
-- the adaptation options σ-modification, dead zone and projection at their off value (:data:`OFF_ONLY`);
+- the controller ``rbf`` (:data:`CONTROLLERS`) with the law ``tracking``, eq. (23) (:data:`LAWS`), and the
+  adaptation options σ-modification, dead zone and projection at their off value
+  (:data:`rbfcontrol.control.torque.OFF_ONLY`): the controller's compiled step
+  (:func:`rbfcontrol.control.torque.law_gap`), which the fused period runs too;
 - a force sensor without faults, no payload, no posture task (arms of 3 joints: n > 3 has one);
 - the plant :class:`~rbfcontrol.sim.plant.Plant` itself (no subclass, override or stand-in), RK4 or
   semi-implicit Euler (:data:`INTEGRATORS`), joints revolute about x, y or z (:data:`JOINTS`), on the arm's model
@@ -30,15 +32,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from ...control.controllers import ExactController, PDController, RBFAdaptiveController
+#: The controllers, laws and adaptation options of the compiled step (the controller's half of the engine) are
+#: declared beside it, in rbfcontrol.control.torque (law_gap); this module lists them with the rest.
+from ...control.torque import CONTROLLERS, LAWS, law_gap
 
 #: Paths a run takes: the compiled engine, or the reference implementation.
 COMPILED, REFERENCE = "compiled", "reference"
-CONTROLLERS = ("rbf",)
-LAWS = ("tracking",)
-#: Adaptation options the compiled period implements at their off value only: attribute of
-#: :class:`~rbfcontrol.control.controllers.AdaptationGains` -> the feature it is.
-OFF_ONLY = {"sigma_1_s": "sigma", "dead_zone_m_s": "dead_zone", "projection": "projection"}
 #: The integrators of the compiled plant, in the order of ``plant_step.cpp``'s integrator codes 0, 1.
 INTEGRATORS = ("rk4", "euler")
 #: Pinocchio's joint models of the compiled plant (``plant_step.cpp``'s joint codes 0, 1, 2).
@@ -134,17 +133,10 @@ def period_gap(loop: Any) -> Engine | None:
     """Why the compiled period cannot run ``loop`` (a :class:`rbfcontrol.sim.loop.ClosedLoop` as it is built:
     its controller, payload, sensor, posture task), or None when it can: the first gap, in the order of
     :data:`FEATURES`."""
-    controller, faults = loop.ctrl, loop.sensor.faults
-    if type(controller) in (PDController, ExactController):
-        return Engine.fallback("controller", f"{controller.name!r} (the compiled engine: {', '.join(CONTROLLERS)})")
-    if type(controller) is not RBFAdaptiveController:
-        return Engine.fallback("controller_object", f"{type(controller).__name__} runs its own Python")
-    if controller.law.name not in LAWS:
-        return Engine.fallback("law", f"{controller.law.name!r} (the compiled engine: {', '.join(LAWS)})")
-    for attribute, feature in OFF_ONLY.items():
-        value = getattr(controller.adaptation, attribute)
-        if value != 0:
-            return Engine.fallback(feature, f"{value:g} (the compiled engine: 0, off)")
+    gap = law_gap(loop.ctrl)
+    if gap is not None:
+        return Engine.fallback(*gap)
+    faults = loop.sensor.faults
     if loop.payload is not None:
         return Engine.fallback("payload", "a point mass attached mid-run")
     if faults.noise_std_n > 0:

@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from ...control import step_layout as pk
 from ...control.controllers import Controller, RBFAdaptiveController
 from ...control.environment import Wall
 from ...control.torque import TaskSpaceTorque
@@ -31,18 +32,10 @@ from ...model.operational import check_jacobian
 from ...model.robot import Robot
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from ..plant import ForceSensor, Payload
-from . import period_layout as pk
 from .native_plant import NativeStep
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: the vectors of the buffer ``buf``, in the order of :mod:`.period_layout`'s S_* slots (sizes in __init__)
-_VECTOR_SLOTS = ("phi", "gam", "normal", "eps", "eps_next", "x", "dx", "f_true", "x_d", "dx_d", "ddx_d", "f_x", "r",
-                 "tau", "phi_q", "phi_z", "z", "phi_cq")
-#: the logged quantities of a row of ``rows``, in the order of the C_* slots (3 columns each, n for joints)
-_ROW_COLUMNS = ("x_d", "x", "F_e", "F_e_measured", "F_x", "q", "dq", "tau", "weight_norm")
-
-
 class LoopParts(Protocol):
     """What the fused period reads of its :class:`rbfcontrol.sim.loop.ClosedLoop` (when it is built)."""
 
@@ -79,54 +72,35 @@ class FusedPeriod:
     def __init__(self, loop: LoopParts) -> None:
         ctrl = loop.ctrl
         assert isinstance(ctrl, RBFAdaptiveController)
-        from .period_kernels import period_advance, rbf_period, rbf_periods  # with the first loop, not the package
+        from ...control.torque_step import step_advance  # the kernels load with the first loop, not the package
+        from .period_kernels import rbf_period, rbf_periods
 
-        self._period, self._advance, self._periods = rbf_period, period_advance, rbf_periods
-        net, g, a, n = ctrl.networks, ctrl.gains, ctrl.adaptation, loop.robot.n
-        sizes = {"phi": 4, "gam": 2, "normal": 3, "eps": 6, "eps_next": 6, "tau": n, "phi_q": net.d.layer.size,
-                 "phi_z": net.c_size, "z": 2 * n, "phi_cq": net.c.layer.size}
-        ix = np.zeros(pk.SLOTS, dtype=np.int64)
-        offset = pk.SCALARS
-        for slot, name in enumerate(_VECTOR_SLOTS):
-            ix[slot] = offset
-            offset += sizes.get(name, 3)
-        ix[pk.S_END] = offset
-        widths = {"q": n, "dq": n, "tau": n, "weight_norm": 1}
-        column = 0
-        for slot, name in enumerate(_ROW_COLUMNS, start=pk.C_X_D):
-            ix[slot] = column
-            column += widths.get(name, 3)
-        ix[pk.C_END] = column
-        self.ix, self.buf = ix, np.zeros(offset)
-        wall, ts = loop.wall, loop.torque
-        scalars = {pk.P_DT: loop.dt, pk.P_INV_M: ts.inv_m, pk.P_B_M: ts.b_m, pk.P_K_M: ts.k_m,
-                   pk.P_LAM: g.lambda_1_s, pk.P_K: g.k_n_s_m, pk.P_KS: g.k_s_n, pk.P_BOUNDARY: g.boundary_layer_m_s,
-                   pk.P_GAMMA: a.gamma, pk.P_M: a.m, pk.P_N: a.n,
-                   pk.P_WALL_K: wall.stiffness_n_m if wall is not None else 0.0,
-                   pk.P_WALL_POS: wall.position_m if wall is not None else 0.0,
-                   pk.P_MAX_COND: loop.robot.max_condition, pk.P_MAX_WEIGHT: MAX_WEIGHT_NORM,
-                   pk.P_MAX_RATE_SQ: MAX_JOINT_RATE_RAD_S**2, pk.P_MAX_ERROR_SQ: MAX_ERROR_M**2}
-        for index, value in scalars.items():
-            self.buf[index] = value
-        self.phi, self.gam = self._view("phi").reshape(2, 2), self._view("gam")
-        self.phi[:], self.gam[:] = ts.phi, ts.gam
+        self._period, self._advance, self._periods = rbf_period, step_advance, rbf_periods
+        net, wall, ts = ctrl.networks, loop.wall, loop.torque
+        # the controller's compiled step's buffer, its state and scalars already in it: the wall and the guards added
+        layout = ts.layout
+        assert layout is not None, "the fused period runs the controller's compiled step (TaskSpaceTorque.compiled)"
+        buf, n = layout.buf, loop.robot.n
+        self.ix, self.buf, self._view = layout.ix, buf, layout.view
+        limits = {pk.P_WALL_K: wall.stiffness_n_m if wall is not None else 0.0,
+                  pk.P_WALL_POS: wall.position_m if wall is not None else 0.0, pk.P_MAX_WEIGHT: MAX_WEIGHT_NORM,
+                  pk.P_MAX_RATE_SQ: MAX_JOINT_RATE_RAD_S**2, pk.P_MAX_ERROR_SQ: MAX_ERROR_M**2}
+        for index, value in limits.items():
+            buf[index] = value
         if wall is not None:
             self._view("normal")[:] = wall.normal_array
-        self.eps = self._view("eps").reshape(2, 3)
-        self.eps[:] = ts.eps
         #: the state at t_k after control(k), as ClosedLoop keeps it (the observer's x, x_d, F_e)
         self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_true")
         self.tau = self._view("tau")
-        self.rows = np.full((loop.steps, int(ix[pk.C_END])), np.nan)
+        self.rows = np.full((loop.steps, layout.row_width), np.nan)
         self.mats = np.full((loop.steps, 21), np.nan)
-        self.rates = np.zeros_like(net.flat)
+        self.rates, self.ref = ts.rates, ts.ref
         learned = ctrl.learned_matrices()
         assert learned is not None
         self.net, self.ctrl, self.learned = net, ctrl, learned
         self.c_form, self.log_true = 0 if net.c_form == "z" else 1, int(loop.log_true)
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
         self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
-        self.ref = np.ascontiguousarray(np.hstack((loop.ref_x, loop.ref_v, loop.ref_a)))
         self.robot = loop.robot
         self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
 
@@ -147,10 +121,6 @@ class FusedPeriod:
         if self.buf[pk.P_STATUS] == pk.PLANT_FAILED:
             raise RuntimeError(f"the compiled plant failed at t = {k * self.buf[pk.P_DT]:.3f} s (a C++ exception)")
         return int(k)
-
-    def _view(self, name: str) -> FloatArray:
-        slot = _VECTOR_SLOTS.index(name)
-        return self.buf[self.ix[slot]:self.ix[slot + 1]]
 
     def control(self, k: int, q: FloatArray, dq: FloatArray) -> FloatArray:
         """Period ``k`` at (q [rad], q̇ [rad/s]) up to the plant: returns τ [N m] (a view, overwritten by the next
@@ -178,7 +148,7 @@ class FusedPeriod:
     def log(self, done: int) -> dict[str, FloatArray]:
         """The logged rows of the first ``done`` periods, by name (as ClosedLoop's log)."""
         out = {}
-        for slot, name in enumerate(_ROW_COLUMNS, start=pk.C_X_D):
+        for slot, name in enumerate(pk.ROW_COLUMNS, start=pk.C_X_D):
             start, stop = int(self.ix[slot]), int(self.ix[slot + 1])
             block = self.rows[:done, start:stop]
             out[name] = block[:, 0].copy() if name == "weight_norm" else np.ascontiguousarray(block)
