@@ -179,3 +179,50 @@ def test_a_compiled_step_allocates_no_array() -> None:
     assert found["same_buffer"] and found["finite"], found
     assert found["transient_max_b"] < 512, found
     assert found["left_b"] < 512, found
+
+
+class JointPDWithGravity:
+    """A user's joint-space controller, as one would write it: τ = K_p (q* − q) − K_d q̇ + g(q), with g from
+    Pinocchio on the controller's own model. No impedance model, no x_d."""
+
+    def __init__(self, robot: object, target_rad: np.ndarray, kp: float = 400.0, kd: float = 40.0) -> None:
+        self.robot, self.target, self.kp, self.kd = robot, target_rad, kp, kd
+        self.tau = np.zeros(len(target_rad))
+
+    def step(self, meas: JointMeasurement) -> np.ndarray:
+        import pinocchio as pin
+
+        r = self.robot
+        gravity = pin.computeGeneralizedGravity(r.model, r.data, meas.q_rad)  # type: ignore[attr-defined]
+        self.tau = self.kp * (self.target - meas.q_rad) - self.kd * meas.dq_rad_s + gravity
+        return self.tau
+
+
+def test_the_loop_steps_a_joint_space_controller_to_its_analytic_steady_state() -> None:
+    """A joint-torque controller that is no task-space law runs in the closed loop as it is (the reference path,
+    saying why): with gravity compensated on the plant's own model, PD's only equilibrium is the target, which
+    the arm reaches (critically damped, ω ≈ 20 rad/s: e^(-20·3) of the start's 0.2 rad after 3 s), in free
+    space; the log's τ is the controller's, and its x_d and F_x, which it has not, are NaN."""
+    from rbfcontrol.sim.loop import ClosedLoop, StartState, Timing
+    from rbfcontrol.sim.plant import ForceSensor, SensorFaults
+
+    sc = Scenario.load("paper").with_overrides(duration_s=3.0)
+    parts = build(sc)
+    robot, p = parts.robot, parts.plan
+    target = p.q0_rad + np.array([0.2, -0.15, 0.1])  # [rad]
+    ctrl = JointPDWithGravity(robot, target)
+    timing = Timing(dt_s=sc.dt_s, steps=3000)
+    loop = ClosedLoop(robot, ctrl, sc.impedance, None, parts.reference, Plant(robot, None),
+                      ForceSensor(SensorFaults()), timing, StartState(p.q0_rad, np.zeros(3), p.x_d0_m, p.dx_d0_m_s))
+    assert loop.engine.path == "reference" and loop.engine.feature == "controller_object"
+    run = loop.run()
+    assert run.stopped is None
+    np.testing.assert_allclose(run.log["q"][-1], target, rtol=0.0, atol=1e-6)
+    np.testing.assert_allclose(run.log["dq"][-1], 0.0, atol=1e-5)
+    np.testing.assert_allclose(run.log["tau"][-1], ctrl.tau, rtol=0.0, atol=0.0)  # the last step's τ, as logged
+    assert np.isnan(run.log["x_d"]).all() and np.isnan(run.log["F_x"]).all()
+    # at rest on the target, τ is the gravity torque alone
+    import pinocchio as pin
+
+    np.testing.assert_allclose(run.log["tau"][-1], pin.computeGeneralizedGravity(robot.model, robot.data, target),
+                               rtol=0.0, atol=1e-3)

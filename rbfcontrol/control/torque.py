@@ -19,7 +19,9 @@ views of that buffer, overwritten by the next step. Every other law takes the re
 called from Python; ``compiled=False`` asks for it.
 
 Nothing here knows the simulator: :class:`rbfcontrol.sim.loop.ClosedLoop` steps one of these against its plant,
-and ``examples/07_joint_torque_controller.py`` steps one against a plant on the wall clock at 1 kHz.
+and ``examples/07_joint_torque_controller.py`` steps one against a plant on the wall clock at 1 kHz. The loop
+steps any other :class:`JointTorqueController` too (a joint-space law: a PD with gravity compensation,
+``tests/test_torque.py``), on the reference path.
 """
 
 from __future__ import annotations

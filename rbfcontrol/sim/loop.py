@@ -36,7 +36,7 @@ from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.posture import PostureTask
-from ..control.torque import JointMeasurement, TaskSpaceTorque
+from ..control.torque import JointMeasurement, JointTorqueController, TaskSpaceTorque
 from ..errors import SingularityError
 from ..model.robot import Robot
 from .engine.declaration import loop_engine, period_gap
@@ -49,6 +49,7 @@ from .true_log import learned_errors, true_after_run
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 PROGRESS_EVERY = 200  # steps between progress callbacks
+_NAN3, _ZERO3 = np.full(3, np.nan), np.zeros(3)  # a joint-torque controller without x_d, F_x; the guards skip them
 
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
 LOG_JOINT_KEYS = ("q", "dq", "tau")
@@ -109,7 +110,11 @@ class ClosedLoop:
 
     Args:
         robot: the arm whose model gives the measurement (and, for ``exact``, the true matrices).
-        controller: any :class:`rbfcontrol.control.controllers.Controller`.
+        controller: a task-space force law (any :class:`rbfcontrol.control.controllers.Controller`), which the loop
+            puts behind the impedance model as a :class:`~rbfcontrol.control.torque.TaskSpaceTorque`; or any
+            joint-torque controller (:class:`~rbfcontrol.control.torque.JointTorqueController`: ``step(measurement)
+            -> τ``, such as a joint-space PD with gravity compensation), stepped as it is on the reference path.
+            The log's ``x_d`` and ``F_x`` are then its attributes of those names where it has them, else NaN.
         impedance: the impedance model of eq. (16).
         wall: the environment, or None for free space.
         reference: x_c sampled at every control instant.
@@ -129,7 +134,8 @@ class ClosedLoop:
     as a joint-torque controller (:class:`rbfcontrol.control.torque.TaskSpaceTorque`), which the general path steps.
     """
 
-    def __init__(self, robot: Robot, controller: Controller, impedance: ImpedanceModel, wall: Wall | None,
+    def __init__(self, robot: Robot, controller: Controller | JointTorqueController, impedance: ImpedanceModel,
+                 wall: Wall | None,
                  reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True, fused: bool = True) -> None:
@@ -140,17 +146,19 @@ class ClosedLoop:
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
         self._tip = robot.data.oMf[robot.ee_id].translation
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
-        self.ctrl, self.kind = controller, controller.name
+        self.ctrl, self.kind = controller, getattr(controller, "name", type(controller).__name__)
         self.wall, self.log_true = wall, log_true_matrices
         # the general path's period: the controller as a joint-torque controller, which holds the impedance model's
         # state and its discretization (the fused period starts from them)
-        self.torque = TaskSpaceTorque(robot, controller, impedance, reference, timing.dt_s, start.x_d_m,
-                                      start.dx_d_m_s, posture=posture, compiled=fused)
-        self.posture = self.torque.posture  # None on 3 joints: Nᵀ = 0, no null space
+        self.torque: TaskSpaceTorque | JointTorqueController = controller if not isinstance(controller, Controller) \
+            else TaskSpaceTorque(robot, controller, impedance, reference, timing.dt_s, start.x_d_m, start.dx_d_m_s,
+                                 posture=posture, compiled=fused)
+        self.posture = getattr(self.torque, "posture", None)  # None on 3 joints: Nᵀ = 0, no null space
         #: the true matrices inside the loop only where the control law needs them (a controller whose
         #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true
         #: log gets them after the run, in one pass (:meth:`finish`)
-        self.true_in_loop = self.torque.needs_model
+        self.true_in_loop = bool(getattr(self.torque, "needs_model", False))
+        self._learned = getattr(controller, "learned_matrices", lambda: None)  # a force law's D̂_x, Ĉ_x, Ĝ_x
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant, self.sensor, self.payload = plant, sensor, payload
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
@@ -176,7 +184,8 @@ class ClosedLoop:
         log["x_c"][:] = self.ref_x[:steps]
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), start.x_d_m
         period = period_gap(self)
-        self._fused = FusedPeriod(self) if fused and period is None else None
+        # no gap: the controller is the rbf force law, behind a TaskSpaceTorque
+        self._fused = FusedPeriod(self) if fused and period is None else None  # type: ignore[arg-type]
         self.engine = loop_engine(self, period, fused=fused)
         if self._fused is not None:  # the state at t_k lives in the fused period's buffer
             self.x, self.x_d, self.f_e = self._fused.x, self._fused.x_d, self._fused.f_e
@@ -201,21 +210,22 @@ class ClosedLoop:
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
         ts = self.torque
         tau = ts.step(JointMeasurement(t_s=t, q_rad=q, dq_rad_s=dq, f_e_n=f_e, jacobian=jac, x_m=x))
-        x_d, f_x = ts.x_d, ts.f_x
+        x_d, f_x = getattr(ts, "x_d", _NAN3), getattr(ts, "f_x", _NAN3)
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
         log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
         if self.log_true:
             mats = self.mats
-            if ts.true is not None:
-                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = ts.true
-            if (learned := self.ctrl.learned_matrices()) is not None:
+            if (true := getattr(ts, "true", None)) is not None:
+                mats["Dx"][k], mats["Cx"][k], mats["Gx"][k] = true
+            if (learned := self._learned()) is not None:
                 mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
         if self.is_rbf:
-            log["weight_norm"][k] = wnorm = ts.weight_norm  # the weights of the period, before they advanced
+            log["weight_norm"][k] = wnorm = getattr(ts, "weight_norm", np.nan)  # the weights of the period, before they advanced
             if not wnorm < MAX_WEIGHT_NORM:
                 raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
-        if not self._state_ok(q, dq, x, x_d, f_x, MAX_JOINT_RATE_RAD_S**2, MAX_ERROR_M**2):
-            guard(q, dq, x, x_d, f_x)  # says which quantity ran away, and stops the run
+        x_g, f_g = x_d if x_d is not _NAN3 else x, f_x if f_x is not _NAN3 else _ZERO3  # what the guards check
+        if not self._state_ok(q, dq, x, x_g, f_g, MAX_JOINT_RATE_RAD_S**2, MAX_ERROR_M**2):
+            guard(q, dq, x, x_g, f_g)  # says which quantity ran away, and stops the run
         self.f_e, self.x, self.x_d = f_e, x, x_d
         return tau
 
