@@ -69,9 +69,11 @@ def main() -> None:
              f"(median of {args.repeats}: {single_us:.4g} µs a control period, {single_s:.4g} s a whole run).\n\n")
     text += table(["B", "control period per episode [µs]", "against a single run", "whole run per episode [s]",
                    "against a single run"], rows)
-    text += ("\n`control period` = the stepping alone (measure, wall, impedance model, controller, RK4 plant on "
-             "`abaInParallel`, adaptation); `whole run` adds the arm, the planning (once for a batch), the true "
-             "matrices of the learned-vs-true log (`rneaInParallel` for a batch), the metrics and the held-out "
+    text += ("\n`control period` = the stepping alone (measure, wall, impedance model, controller, adaptation, and "
+             "each episode's RK4 step on the single run's C++ plant, all episodes in one compiled call: "
+             "rbfcontrol/sim/engine/batch_kernels.py); the single run is the fused period on the same C++ plant "
+             "(rbfcontrol/sim/engine/fused_period.py). `whole run` adds the arm, the planning (once for a batch), the "
+             "true matrices of the learned-vs-true log (`rneaInParallel` for a batch), the metrics and the held-out "
              "learning errors.\n")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "batch.md").write_text(text)
