@@ -58,6 +58,37 @@ def test_a_compiled_step_is_the_python_plants_to_the_last_bit(name: str, with_wa
     assert wall is None or 10 < touching < STATES  # both sides of the wall were stepped
 
 
+@pytest.mark.parametrize("name", ["paper", "ur5-wall", "panda-wall"])
+def test_the_compiled_dynamics_are_pinocchios_python_apis(name: str) -> None:
+    """D, C, G and the tip's J̇ of the C++ model copy against crba, computeCoriolisMatrix, computeGeneralizedGravity
+    and getFrameJacobianTimeVariation from Python, on random states: the same algorithms on the same model, so
+    the bound is the last bits (2 ulp of the largest entry); D symmetric as the binding returns it, and the
+    property that ties C to D, Ḋ = C + Cᵀ (Ḋ by central differences along q̇)."""
+    import pinocchio as pin
+
+    parts = build(Scenario.load(name).with_overrides(duration_s=0.1))
+    robot = parts.robot
+    step = native_plant.NativeStep.of(robot, None)
+    assert step is not None
+    rng = np.random.default_rng(11)
+    model, data = robot.model, robot.data
+    for s in range(20):
+        q, dq, _ = _state(rng, parts.plan.q_path_rad, s)
+        mass, coriolis, gravity, jac_dot = step.dynamics(q, dq)
+        ref_mass = np.array(pin.crba(model, data, q))
+        ref_coriolis = np.array(pin.computeCoriolisMatrix(model, data, q, dq))
+        ref_gravity = np.array(pin.computeGeneralizedGravity(model, data, q))
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ref_jac_dot = pin.getFrameJacobianTimeVariation(model, data, robot.ee_id, lwa)
+        for got, want in ((mass, ref_mass), (coriolis, ref_coriolis), (gravity, ref_gravity), (jac_dot, ref_jac_dot)):
+            np.testing.assert_allclose(got, want, rtol=0.0, atol=4.5e-16 * max(1.0, np.abs(want).max()))
+        np.testing.assert_array_equal(mass, mass.T)
+        h = 1e-6  # [s]
+        mass_dot = (np.array(pin.crba(model, data, q + h * dq)) - np.array(pin.crba(model, data, q - h * dq))) / (2 * h)
+        np.testing.assert_allclose(mass_dot, coriolis + coriolis.T, rtol=0.0, atol=1e-7 * np.abs(mass).max())
+
+
 def test_the_measurements_jacobian_serves_the_next_step_at_its_own_configuration_alone() -> None:
     """The compiled plant's first RK4 stage takes the J and tip of the last measurement (rbf_plant_kinematics)
     where the step starts at the measured configuration, bit for bit, and computes them where it does not."""

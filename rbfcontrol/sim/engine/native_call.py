@@ -62,3 +62,21 @@ def call_kinematics(typingctx: Any, fn: Any, handle: Any, q: Any, jac: Any, tip:
                              _data(context, builder, a[3], jac_v), _data(context, builder, a[4], tip_v)])
 
     return sig, codegen
+
+
+@intrinsic
+def call_dynamics(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, mass: Any, coriolis: Any, gravity: Any,
+                  jac_dot: Any) -> Any:
+    """``rbf_plant_dynamics(handle, q, dq, mass, coriolis, gravity, jac_dot)`` at the address ``fn``: its status
+    (0 = done); the matrices are written row by row (C-contiguous arrays)."""
+    sig = types.int32(fn, handle, q, dq, mass, coriolis, gravity, jac_dot)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fn_v, handle_v, *arrays = args
+        fnty = function_type("rbf_plant_dynamics")
+        a = signature.args
+        return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
+                            [builder.inttoptr(handle_v, _VOIDP),
+                             *(_data(context, builder, a[2 + i], v) for i, v in enumerate(arrays))])
+
+    return sig, codegen

@@ -115,6 +115,8 @@ class NativeStep:
         #: what a compiled kernel needs to call the step and the kinematics itself (sim/engine/native_call.py)
         self.addresses = (ctypes.cast(lib.rbf_plant_step, _P).value or 0,
                           ctypes.cast(lib.rbf_plant_kinematics, _P).value or 0, int(self._handle))
+        #: the address of its dynamics (D, C, G, J̇: rbf_plant_dynamics), for a kernel's model-based law
+        self.dynamics_address = ctypes.cast(lib.rbf_plant_dynamics, _P).value or 0
         # the step's arguments, at addresses taken once (an array's .ctypes.data costs ~3 µs, more than a copy)
         self._q, self._dq, self._tau = np.empty(model.nv), np.empty(model.nv), np.empty(model.nv)
         self._addresses = (self._q.ctypes.data, self._dq.ctypes.data, self._tau.ctypes.data)
@@ -138,6 +140,17 @@ class NativeStep:
         self._q[:] = q
         if self._lib.rbf_plant_kinematics(self._handle, self._q.ctypes.data, jac.ctypes.data, tip.ctypes.data):
             raise RuntimeError("the compiled plant's kinematics failed (a C++ exception in Pinocchio)")
+
+    def dynamics(self, q: FloatArray, dq: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """D [kg m²] (n×n), C (n×n), G [N m] (n,) and the tip's J̇ (6×n) at (q [rad], q̇ [rad/s]), as
+        :meth:`rbfcontrol.model.robot.Robot.operational_space_unchecked` takes them from Pinocchio (new arrays)."""
+        n = self.nv
+        q_c, dq_c = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(dq, dtype=float)
+        mass, coriolis, gravity, jac_dot = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((6, n))
+        if self._lib.rbf_plant_dynamics(self._handle, q_c.ctypes.data, dq_c.ctypes.data, mass.ctypes.data,
+                                        coriolis.ctypes.data, gravity.ctypes.data, jac_dot.ctypes.data):
+            raise RuntimeError("the compiled plant's dynamics failed (a C++ exception in Pinocchio)")
+        return mass, coriolis, gravity, jac_dot
 
     def __del__(self) -> None:
         handle, self._handle = getattr(self, "_handle", None), None

@@ -1,4 +1,5 @@
-// The plant's RK4 step (rbfcontrol/sim/plant.py) on Pinocchio's own algorithms, compiled against the installed
+// The plant's RK4 step (rbfcontrol/sim/plant.py) on Pinocchio's own algorithms, and the joint-space dynamics a
+// model-based controller reads (rbf_plant_dynamics), compiled against the installed
 // Pinocchio's headers by rbfcontrol/native.py and called through ctypes: one call per plant step instead of a dozen
 // Python calls (computeFrameJacobian, the wall's reaction, aba, the stage arithmetic, four times each).
 //
@@ -9,6 +10,8 @@
 // frame; only revolute joints about their frame's x, y or z (RX, RY, RZ) are supported, the others keep the Python plant.
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <cstring>
@@ -53,6 +56,7 @@ struct Plant {
   bool has_wall;
   Eigen::VectorXd q, v, tau, tau_wall, qs, v2, v3, v4, a1, a2, a3, a4, qk;
   Data::Matrix6x jac, jac_k;  // a stage's J; the measurement's J at qk (rbf_plant_kinematics)
+  Data::Matrix6x jac_dot;     // the tip's J̇ (rbf_plant_dynamics)
   Eigen::Vector3d tip_k;      // the measurement's tip position [m] at qk
   bool kinematics_valid;      // whether jac_k and tip_k are those at qk
   Plant() : data(), fid(0), wall_pos(0), wall_k(0), has_wall(false), kinematics_valid(false) {}
@@ -139,6 +143,7 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
       vec->setZero(nv);
     p->jac.setZero(6, nv);
     p->jac_k.setZero(6, nv);
+    p->jac_dot.setZero(6, nv);
     p->tip_k.setZero();
   } catch (...) {
     delete p;
@@ -207,6 +212,34 @@ int rbf_plant_kinematics(void * handle, const double * q, double * jac, double *
     Eigen::Map<Eigen::Vector3d> tip_out(tip);
     jac_out = p.jac_k;
     tip_out = p.tip_k;
+  } catch (...) {
+    return 1;
+  }
+  return 0;
+}
+
+// The joint-space dynamics at (q, q̇) as rbfcontrol.model.robot.Robot.operational_space_unchecked takes them from
+// Pinocchio's Python API: D (crba, LOCAL convention, its upper triangle mirrored as the binding does), C
+// (computeCoriolisMatrix), G (computeGeneralizedGravity), and the tip's J̇ (LOCAL_WORLD_ALIGNED:
+// computeJointJacobiansTimeVariation, getFrameJacobianTimeVariation), the matrices n×n and 6×n row by row (as a
+// C-ordered NumPy array holds them); returns 0, or 1 on a C++ exception.
+int rbf_plant_dynamics(void * handle, const double * q, const double * dq, double * mass, double * coriolis,
+                       double * gravity, double * jac_dot) {
+  Plant & p = *static_cast<Plant *>(handle);
+  const int nv = p.model.nv;
+  try {
+    p.q = Eigen::Map<const Eigen::VectorXd>(q, nv);
+    p.v = Eigen::Map<const Eigen::VectorXd>(dq, nv);
+    pin::crba(p.model, p.data, p.q, pin::Convention::LOCAL);
+    p.data.M.triangularView<Eigen::StrictlyLower>() = p.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMajor;
+    Eigen::Map<RowMajor>(mass, nv, nv) = p.data.M;
+    Eigen::Map<RowMajor>(coriolis, nv, nv) = pin::computeCoriolisMatrix(p.model, p.data, p.q, p.v);
+    Eigen::Map<Eigen::VectorXd>(gravity, nv) = pin::computeGeneralizedGravity(p.model, p.data, p.q);
+    pin::computeJointJacobiansTimeVariation(p.model, p.data, p.q, p.v);
+    p.jac_dot.setZero();
+    pin::getFrameJacobianTimeVariation(p.model, p.data, p.fid, pin::LOCAL_WORLD_ALIGNED, p.jac_dot);
+    Eigen::Map<RowMajor>(jac_dot, 6, nv) = p.jac_dot;
   } catch (...) {
     return 1;
   }
