@@ -28,7 +28,7 @@ from rbfcontrol.model.urdf import dh_to_urdf
 from rbfcontrol.scenario.batch import simulate_batch
 from rbfcontrol.scenario.build import build
 from rbfcontrol.scenario.extends import SCENARIO_DIR
-from rbfcontrol.scenario.overrides import scenario_keys
+from rbfcontrol.scenario.overrides import apply_overrides, scenario_keys
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
 from rbfcontrol.sim.engine.declaration import COMPILED, REFERENCE
@@ -225,12 +225,13 @@ def test_a_key_set_to_a_value_of_its_own_keeps_a_batch_or_sends_its_runs_alone_n
             (key, result.meta.get("batch_fallback"))
 
 
-def test_the_papers_run_is_compiled_and_pd_falls_back_naming_the_controller() -> None:
+def test_the_papers_run_is_compiled_and_a_law_with_memory_falls_back_naming_its_key() -> None:
     paper = Scenario.load("paper").with_overrides(duration_s=WALK_S)
-    compiled = simulate(paper).meta["engine"]
-    assert compiled["path"] == COMPILED and compiled["key"] is None
-    pd = simulate(paper, "pd").meta["engine"]
-    assert pd["path"] == REFERENCE and pd["key"] == "controller.kind" and "'pd'" in pd["cause"]
+    for controller in ("rbf", "pd", "exact"):
+        compiled = simulate(paper, controller).meta["engine"]
+        assert compiled["path"] == COMPILED and compiled["key"] is None, controller
+    rls = simulate(apply_overrides(paper, {"controller.law": "rls"})).meta["engine"]
+    assert rls["path"] == REFERENCE and rls["key"] == "controller.law" and "'rls'" in rls["cause"]
 
 
 def test_an_unknown_engine_is_refused_naming_the_ones_there_are() -> None:
@@ -288,13 +289,13 @@ def test_a_gravity_changed_after_the_plant_was_built_reaches_the_compiled_plant(
 def test_simulate_says_once_on_stderr_why_a_run_is_on_the_reference_path_and_writes_it_to_run_json(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
-    assert main(["simulate", "--controller", "pd", "--duration", str(WALK_S), "--no-figures", "--no-viewer",
+    assert main(["simulate", "--scenario", "excite", "--duration", str(WALK_S), "--no-figures", "--no-viewer",
                  "--out", str(out)]) == 0
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if "reference path" in line]
-    assert len(lines) == 1 and "(controller.kind)" in lines[0] and "'pd'" in lines[0], err
+    assert len(lines) == 1 and "(controller.law)" in lines[0] and "'rls'" in lines[0], err
     manifest = json.loads((out / "run.json").read_text())
-    assert manifest["engine"]["path"] == REFERENCE and manifest["engine"]["key"] == "controller.kind"
+    assert manifest["engine"]["path"] == REFERENCE and manifest["engine"]["key"] == "controller.law"
     assert manifest["format_version"] == 1
 
 

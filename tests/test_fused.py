@@ -1,8 +1,8 @@
 """The fused period (rbfcontrol/sim/engine/fused_period.py) against the general path, one Python call per step, as the
 second implementation: the same log, learned matrices, snapshots, progress calls, stops and messages, on the
 scenarios that take it, both with the compiled plant (whole stretches of periods in one compiled call) and
-with the plant on Pinocchio's Python API (one fused call a period); and every option the fused kernel does not
-implement takes the general path.
+with the plant on Pinocchio's Python API (one fused call a period), for every controller and option of the
+engine's declaration; and what it does not implement takes the general path.
 
 The two paths differ by rounding only: ẋ = J q̇ and τ = Jᵀ F_x are NumPy's matrix products (BLAS, with fused
 multiply-adds) on the general path and plain sums in the kernel. Measured over the paper's 10 s: 4.4e-16 m in x,
@@ -142,22 +142,34 @@ def test_the_conditioning_guard_decides_as_on_the_general_path(plant: str) -> No
     _assert_same(runs[0], runs[1])
 
 
-@pytest.mark.parametrize(("name", "overrides", "controller"), [
-    ("paper", {}, "pd"),
-    ("paper", {}, "exact"),
-    ("paper", {"controller.law": "composite"}, None),
-    ("paper", {"controller.sigma": 0.5}, None),
-    ("paper", {"controller.dead_zone": 0.001}, None),
-    ("paper", {"controller.projection": 50.0}, None),
-    ("paper", {"sensor.noise_std": 0.5}, None),
-    ("fault-payload", {}, None),
-    ("fault-dropout", {}, None),
-    ("ur5-wall", {}, None),
-])
-def test_every_option_the_kernel_does_not_implement_takes_the_general_path(
-        name: str, overrides: dict[str, Any], controller: str | None) -> None:
-    loop = build(_scenario(name, overrides, duration_s=0.05), controller).loop()
-    assert loop._fused is None
+#: every controller and option the fused period implements beyond the paper's law, each on the plant of
+#: Pinocchio's Python API (a fused call a period) and the compiled plant (stretches): exact and the posture task
+#: read D, C, G, J̇ from the C++ model in the period, the sensor's noise is drawn before the run, a payload ends a
+#: stretch and rebuilds both C++ copies
+OPTIONS = [("paper", {}, "pd"), ("paper", {}, "exact"), ("paper", {"controller.sigma": 0.5}, None),
+           ("paper", {"controller.dead_zone": 0.001}, None), ("paper", {"controller.projection": 5.0}, None),
+           ("paper", {"sensor.noise_std": 0.5}, None), ("fault-payload", {"payload.time": 0.3}, None),
+           ("fault-payload", {"payload.time": 0.3}, "exact"), ("fault-dropout", {"sensor.dropout": [0.2, 0.4]}, None),
+           ("fault-dropout", {"sensor.dropout": [0.2, 0.4], "sensor.dropout_mode": "hold",
+                              "sensor.noise_std": 0.5}, None),
+           ("ur5-wall", {}, None), ("ur5-wall", {}, "exact"), ("panda-wall", {}, "pd")]
+
+
+@pytest.mark.skipif(_library() is None, reason="exact and the posture task read the C++ model")
+@pytest.mark.parametrize("plant", PLANTS)
+@pytest.mark.parametrize(("name", "overrides", "controller"), OPTIONS)
+def test_every_controller_and_option_of_the_declaration_logs_what_the_general_path_logs(
+        name: str, overrides: dict[str, Any], controller: str | None, plant: str) -> None:
+    fused, general = _both(_scenario(name, overrides, duration_s=0.6), plant, controller)
+    assert fused.stopped is None
+    _assert_same(fused, general)
+
+
+@pytest.mark.parametrize(("overrides", "controller"), [({"controller.law": "composite"}, None),
+                                                       ({"controller.law": "rls"}, None)])
+def test_what_the_declaration_lacks_takes_the_general_path(overrides: dict[str, Any], controller: str | None) -> None:
+    loop = build(_scenario("paper", overrides, duration_s=0.05), controller).loop()
+    assert loop._fused is None and loop.engine.feature == "law"
 
 
 def test_the_observer_sees_the_same_states_on_both_paths() -> None:

@@ -9,14 +9,15 @@ import os
 import subprocess
 import sys
 import tracemalloc
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from rbfcontrol.control.controllers import RBFAdaptiveController
+from rbfcontrol.control.laws import PredictionGains, make_law
 from rbfcontrol.control.torque import JointMeasurement, TaskSpaceTorque, law_gap
 from rbfcontrol.scenario.build import build, make_robot
+from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
 from rbfcontrol.sim.plant import Plant
@@ -113,23 +114,65 @@ def test_the_compiled_step_equals_the_reference_step() -> None:
     np.testing.assert_allclose(fast.eps, slow.eps, rtol=1e-10, atol=1e-15)
 
 
-@pytest.mark.parametrize(("change", "feature"), [("pd", "controller"), ("exact", "controller"),
-                                               ("sigma_1_s", "sigma"), ("dead_zone_m_s", "dead_zone"),
-                                               ("projection", "projection")])
-def test_a_law_the_compiled_step_lacks_takes_the_reference_step(change: str, feature: str) -> None:
-    if change in ("pd", "exact"):
-        ctrl, _ = _paper_controller(True, controller=change)
+@pytest.mark.parametrize("law", ["composite", "rls", "a class of ones own"])
+def test_a_law_the_compiled_step_lacks_takes_the_reference_step(law: str) -> None:
+    ctrl, parts = _paper_controller(True)
+    rbf = parts.controller  # type: ignore[attr-defined]
+    p, sc = parts.plan, Scenario.load("paper")  # type: ignore[attr-defined]
+    if law == "a class of ones own":
+        class Mine(RBFAdaptiveController):
+            pass
+
+        force_law: RBFAdaptiveController = Mine(rbf.gains, rbf.adaptation, rbf.networks)
+        feature = "controller_object"
     else:
-        ctrl, parts = _paper_controller(True)
-        rbf = parts.controller  # type: ignore[attr-defined]
-        law = RBFAdaptiveController(rbf.gains, replace(rbf.adaptation, **{change: 0.5}), rbf.networks)
-        p = parts.plan  # type: ignore[attr-defined]
-        sc = Scenario.load("paper")
-        ctrl = TaskSpaceTorque(parts.robot, law, sc.impedance, parts.reference, sc.dt_s,  # type: ignore[attr-defined]
-                               p.x_d0_m, p.dx_d0_m_s)
+        prediction = make_law(law, rbf.networks, PredictionGains())
+        force_law = RBFAdaptiveController(rbf.gains, rbf.adaptation, rbf.networks, prediction)
+        feature = "law"
+    ctrl = TaskSpaceTorque(parts.robot, force_law, sc.impedance, parts.reference, sc.dt_s,  # type: ignore[attr-defined]
+                           p.x_d0_m, p.dx_d0_m_s)
     assert not ctrl.compiled and ctrl.layout is None
     gap = law_gap(ctrl.law)
     assert gap is not None and gap[0] == feature
+
+
+#: (scenario, controller, overrides): every law and option of the compiled step, against the reference step
+COMPILED_LAWS = [("paper", "rbf", {}), ("paper", "pd", {}), ("paper", "exact", {}),
+                 ("paper", "rbf", {"controller.sigma": 0.5, "controller.projection": 5.0}),
+                 ("paper", "rbf", {"controller.dead_zone": 0.01}), ("ur5-wall", "rbf", {}),
+                 ("ur5-wall", "exact", {}), ("panda-wall", "pd", {})]
+
+
+@pytest.mark.parametrize(("name", "controller", "overrides"), COMPILED_LAWS)
+def test_the_compiled_step_of_every_law_equals_the_reference_step(name: str, controller: str,
+                                                                  overrides: dict[str, object]) -> None:
+    """Stepped by hand against a plant of their own arm, 300 periods: the compiled step (one kernel call; exact and
+    the posture task with D, C, G, J̇ from Pinocchio's Python API) and the reference step (the same kernels from
+    Python, the posture torque in NumPy) give the same x to round-off carried through the loop."""
+    runs = []
+    for compiled in (True, False):
+        sc = apply_overrides(Scenario.load(name), {"simulation.duration": DURATION_S, **overrides})
+        sc = sc.with_overrides(controller=controller)
+        parts = build(sc)
+        p = parts.plan
+        ctrl = TaskSpaceTorque(parts.robot, parts.controller, sc.impedance, parts.reference, sc.dt_s, p.x_d0_m,
+                               p.dx_d0_m_s, posture=parts.posture, compiled=compiled)
+        assert ctrl.compiled == compiled
+        arm = make_robot(sc)
+        plant = Plant(arm, sc.wall, sc.integrator)
+        q, dq = p.q0_rad.copy(), p.dq0_rad_s.copy()
+        xs, taus = [], []
+        for k in range(parts.timing.steps):
+            f_e = sc.wall.force(arm.position(q)) if sc.wall is not None else np.zeros(3)
+            tau = ctrl.step(JointMeasurement(t_s=k * sc.dt_s, q_rad=q, dq_rad_s=dq, f_e_n=f_e))
+            xs.append(ctrl.x.copy())
+            taus.append(tau.copy())
+            for _ in range(parts.timing.substeps):
+                q, dq = plant.step(q, dq, tau, sc.dt_s / parts.timing.substeps)
+        runs.append((np.array(xs), np.array(taus)))
+    (x_fast, tau_fast), (x_slow, tau_slow) = runs
+    np.testing.assert_allclose(x_fast, x_slow, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(tau_fast, tau_slow, rtol=0.0, atol=1e-7 * np.abs(tau_slow).max())
 
 
 def allocations_of_compiled_steps(steps: int = 1000, warm_up: int = 2500) -> dict[str, object]:

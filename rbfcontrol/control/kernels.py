@@ -189,3 +189,18 @@ def adapt_weights(weights, rates, sigma, projection, dt):
             scale = projection / norm
             for i in range(weights.shape[0]):
                 weights[i] *= scale
+
+
+@kernel("void(f8[:, :], f8[:, :], f8[:], f8[:], f8[:], f8[:], b1, f8[:])")
+def posture_torque(k_p, k_d, rest, q, dq, gravity, with_gravity, out):
+    """The posture task's τ₀ = K_p (q_rest − q) − K_d q̇, plus G where ``with_gravity`` [N m] (n,)
+    (:meth:`rbfcontrol.control.posture.PostureTask.torque`, its NumPy reference)."""
+    n = q.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += k_p[i, j] * (rest[j] - q[j])
+        damp = 0.0
+        for j in range(n):
+            damp += k_d[i, j] * dq[j]
+        out[i] = acc - damp + gravity[i] if with_gravity else acc - damp

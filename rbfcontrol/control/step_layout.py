@@ -13,25 +13,42 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .controllers import Controller, RBFAdaptiveController
+from .posture import PostureTask
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 # scalars of buf (indices)
 P_DT, P_INV_M, P_B_M, P_K_M, P_LAM, P_K, P_KS, P_BOUNDARY, P_GAMMA, P_M, P_N = range(11)
 P_WALL_K, P_WALL_POS, P_MAX_COND, P_MAX_WEIGHT, P_MAX_RATE_SQ, P_MAX_ERROR_SQ, P_WEIGHT_NORM, P_STATUS = range(11, 19)
-SCALARS = 19
+#: the force law (KIND_*), the adaptation's options (σ [1/s], the projection's radius, the dead zone [m/s]), the
+#: posture task (0 off, 1 on) and its gravity compensation (0, 1)
+P_KIND, P_SIGMA, P_PROJECTION, P_DEAD_ZONE, P_POSTURE, P_GRAVITY_COMP = range(19, 25)
+#: the force sensor (the fused period's): the noise's σ [N], and whether a dropout holds the last value (1) or
+#: reads 0 (0)
+P_NOISE, P_DROP_HOLD = range(25, 27)
+SCALARS = 27
+#: the force laws, by the code P_KIND holds
+KIND_PD, KIND_EXACT, KIND_RBF = 0, 1, 2
+KINDS = {"pd": KIND_PD, "exact": KIND_EXACT, "rbf": KIND_RBF}
 # slots of ix: the offsets in buf of its vectors, then the columns of rows
-(S_PHI, S_GAM, S_NORMAL, S_EPS, S_EPS_NEXT, S_X, S_DX, S_F_TRUE, S_X_D, S_DX_D, S_DDX_D, S_F_X, S_R, S_TAU,
- S_PHI_Q, S_PHI_Z, S_Z, S_PHI_CQ, S_END) = range(19)
-(C_X_D, C_X, C_F_E, C_F_E_MEASURED, C_F_X, C_Q, C_DQ, C_TAU, C_WEIGHT_NORM, C_END) = range(19, 29)
-SLOTS = 29
-#: what the step and the period return (and rbf_periods leaves in buf[P_STATUS])
+(S_PHI, S_GAM, S_NORMAL, S_EPS, S_EPS_NEXT, S_X, S_DX, S_F_E, S_X_D, S_DX_D, S_DDX_D, S_F_X, S_R, S_TAU,
+ S_PHI_Q, S_PHI_Z, S_Z, S_PHI_CQ, S_F_WALL, S_LAST, S_E, S_DX_R, S_DDX_R, S_MODEL, S_MASS, S_CORIOLIS, S_GRAVITY,
+ S_JAC_DOT, S_LAMBDA, S_MU, S_P, S_JBAR, S_REST, S_KP, S_KD, S_TAU0, S_TAU_TASK, S_END) = range(38)
+(C_X_D, C_X, C_F_E, C_F_E_MEASURED, C_F_X, C_Q, C_DQ, C_TAU, C_WEIGHT_NORM, C_END) = range(38, 48)
+SLOTS = 48
+#: what the step and the period return (and the periods leave in buf[P_STATUS])
 OK, SINGULAR_BOUND, WEIGHTS_RAN_AWAY, STATE_RAN_AWAY, PLANT_FAILED = 0, 1, 2, 3, 4
 
-#: the vectors of ``buf``, in the order of the S_* slots (sizes in :func:`lay_out`); ``f_true`` holds the F_e [N]
-#: the step reads (the wall's, measured or true)
-VECTOR_SLOTS = ("phi", "gam", "normal", "eps", "eps_next", "x", "dx", "f_true", "x_d", "dx_d", "ddx_d", "f_x", "r",
-                "tau", "phi_q", "phi_z", "z", "phi_cq")
+#: the vectors of ``buf``, in the order of the S_* slots (sizes in :func:`lay_out`, 3 where not named there):
+#: ``f_e`` holds the F_e [N] the step reads (the sensor's), ``f_wall`` the wall's (the fused period's), ``last`` the
+#: sensor's last reading; ``mass``, ``coriolis``, ``gravity``, ``jac_dot`` the model's D, C, G, J̇ (row by row) and
+#: ``lam``, ``mu``, ``p``, ``jbar`` its Λ_x, μ_x, p_x, J̄ for a model-based law or the posture task; ``rest``,
+#: ``k_p``, ``k_d`` the posture task's q_rest, K_p, K_d and ``tau0`` its τ₀
+VECTOR_SLOTS = ("phi", "gam", "normal", "eps", "eps_next", "x", "dx", "f_e", "x_d", "dx_d", "ddx_d", "f_x", "r",
+                "tau", "phi_q", "phi_z", "z", "phi_cq", "f_wall", "last", "e", "dx_r", "ddx_r", "model", "mass",
+                "coriolis", "gravity", "jac_dot", "lam", "mu", "p", "jbar", "rest", "k_p", "k_d", "tau0", "tau_task")
 #: the logged quantities of a row, in the order of the C_* slots (3 columns each, n for joints)
 ROW_COLUMNS = ("x_d", "x", "F_e", "F_e_measured", "F_x", "q", "dq", "tau", "weight_norm")
 
@@ -47,6 +64,10 @@ class StepBuffer:
         slot = VECTOR_SLOTS.index(name)
         return self.buf[self.ix[slot]:self.ix[slot + 1]]
 
+    def matrix(self, name: str, rows: int) -> FloatArray:
+        """The vector ``name`` as the matrix of ``rows`` rows it holds row by row (a view)."""
+        return self.view(name).reshape(rows, -1)
+
     @property
     def row_width(self) -> int:
         return int(self.ix[C_END])
@@ -56,7 +77,8 @@ def lay_out(n: int, basis_q: int, basis_z: int, basis_cq: int, scalars: dict[int
     """The buffer for an arm of ``n`` joints and networks of ``basis_q`` nodes in q, ``basis_z`` activations of
     Ĉ_x and ``basis_cq`` nodes of Ĉ_x's layer, with the scalars ``{P_*: value}`` set and every vector zero."""
     sizes = {"phi": 4, "gam": 2, "eps": 6, "eps_next": 6, "tau": n, "phi_q": basis_q, "phi_z": basis_z, "z": 2 * n,
-             "phi_cq": basis_cq}
+             "phi_cq": basis_cq, "mass": n * n, "coriolis": n * n, "gravity": n, "jac_dot": 6 * n, "lam": 9, "mu": 9,
+             "jbar": 3 * n, "rest": n, "k_p": n * n, "k_d": n * n, "tau0": n, "tau_task": n}
     ix = np.zeros(SLOTS, dtype=np.int64)
     offset = SCALARS
     for slot, name in enumerate(VECTOR_SLOTS):
@@ -73,3 +95,28 @@ def lay_out(n: int, basis_q: int, basis_z: int, basis_cq: int, scalars: dict[int
     for index, value in scalars.items():
         buf[index] = value
     return StepBuffer(buf, ix)
+
+
+def lay_out_law(law: Controller, n: int, dt_s: float, impedance: tuple[float, float, float], max_condition: float,
+                posture: PostureTask | None) -> StepBuffer:
+    """The buffer of a task-space step of ``law`` (pd, exact or rbf: its gains, and an rbf law's networks and
+    adaptation options) on an arm of ``n`` joints at the period ``dt_s`` [s], with the impedance model's 1/M, B,
+    K (``impedance``), the singularity limit and a redundant arm's posture task (or None)."""
+    g = law.gains
+    inv_m, b_m, k_m = impedance
+    scalars = {P_DT: dt_s, P_INV_M: inv_m, P_B_M: b_m, P_K_M: k_m, P_LAM: g.lambda_1_s, P_K: g.k_n_s_m,
+               P_KS: g.k_s_n, P_BOUNDARY: g.boundary_layer_m_s, P_MAX_COND: max_condition, P_KIND: KINDS[law.name],
+               P_POSTURE: float(posture is not None),
+               P_GRAVITY_COMP: float(posture is not None and posture.gravity_compensation)}
+    sizes = (0, 0, 0)
+    if isinstance(law, RBFAdaptiveController):
+        a, net = law.adaptation, law.networks
+        scalars.update({P_GAMMA: a.gamma, P_M: a.m, P_N: a.n, P_SIGMA: a.sigma_1_s, P_PROJECTION: a.projection,
+                        P_DEAD_ZONE: a.dead_zone_m_s})
+        sizes = (net.d.layer.size, net.c_size, net.c.layer.size)
+    layout = lay_out(n, *sizes, scalars)
+    if posture is not None:
+        layout.view("rest")[:] = posture.rest_rad
+        layout.matrix("k_p", n)[:] = posture.k_p
+        layout.matrix("k_d", n)[:] = posture.k_d
+    return layout

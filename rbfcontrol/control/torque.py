@@ -11,12 +11,14 @@ with the joint torque it asks for. Each :meth:`TaskSpaceTorque.step`, at t_k = k
 4. the impedance state and the force law's own state (the adaptive weights, eq. 23) advance by dt: the next
    step is period k + 1.
 
-Where the law is one the compiled step implements (:func:`law_gap`: ``rbf`` with eq. 23 alone, on an arm of 3
-joints), a step is one compiled call (:func:`rbfcontrol.control.torque_step.rbf_step`) on the controller's
-buffer: it allocates nothing, given the measurement's J and x (a robot's driver gives both; without them one
-Pinocchio call computes them, and allocates the J it returns). Its outputs (``x``, ``x_d``, ``f_x``, ``tau``) are
-views of that buffer, overwritten by the next step. Every other law takes the reference step, the same kernels
-called from Python; ``compiled=False`` asks for it.
+Where the law is one the compiled step implements (:func:`law_gap`: pd, exact and rbf with eq. 23 and any of its
+options, the posture task), a step is one compiled call (:func:`rbfcontrol.control.torque_step.task_step`) on the
+controller's buffer. For pd and rbf it allocates nothing, given the measurement's J and x (a robot's driver gives
+both; without them one Pinocchio call computes them, and allocates the J it returns); exact and the posture task
+read D, C, G and J̇ from Pinocchio's Python API first, which allocates what it returns. Its outputs (``x``, ``x_d``,
+``f_x``, ``tau``) are views of that buffer, overwritten by the next step. Every other law (``composite``, ``rls``,
+a controller class of one's own) takes the reference step, the same kernels called from Python; ``compiled=False``
+asks for it.
 
 Nothing here knows the simulator: :class:`rbfcontrol.sim.loop.ClosedLoop` steps one of these against its plant,
 and ``examples/07_joint_torque_controller.py`` steps one against a plant on the wall clock at 1 kHz. The loop
@@ -33,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..model.operational import OperationalSpace, check_jacobian
+from ..model.operational import OperationalSpace, check_jacobian, operational_space_matrices
 from ..model.robot import Robot
 from . import step_layout as at
 from .controllers import Controller, ExactController, Measurement, PDController, RBFAdaptiveController
@@ -44,26 +46,17 @@ FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 #: What the compiled step implements (rbfcontrol.sim.engine.declaration lists it with the rest of the engine):
-#: the controllers, and the laws of an adaptive one,
-CONTROLLERS = ("rbf",)
+#: the force laws, with every adaptation option of rbf and the posture task, and an rbf law's adaptive laws
+CONTROLLERS = ("pd", "exact", "rbf")
 LAWS = ("tracking",)
-#: and the adaptation options at their off value only: attribute of
-#: :class:`~rbfcontrol.control.controllers.AdaptationGains` -> the engine feature it is.
-OFF_ONLY = {"sigma_1_s": "sigma", "dead_zone_m_s": "dead_zone", "projection": "projection"}
 
 
 def law_gap(law: Controller) -> tuple[str, str] | None:
     """Why the compiled step cannot run the force law ``law``, as (engine feature, detail), or None where it can."""
-    if type(law) in (PDController, ExactController):
-        return "controller", f"{law.name!r} (the compiled engine: {', '.join(CONTROLLERS)})"
-    if type(law) is not RBFAdaptiveController:
+    if type(law) not in (PDController, ExactController, RBFAdaptiveController):
         return "controller_object", f"{type(law).__name__} runs its own Python"
-    if law.law.name not in LAWS:
+    if isinstance(law, RBFAdaptiveController) and law.law.name not in LAWS:
         return "law", f"{law.law.name!r} (the compiled engine: {', '.join(LAWS)})"
-    for attribute, feature in OFF_ONLY.items():
-        value = getattr(law.adaptation, attribute)
-        if value != 0:
-            return feature, f"{value:g} (the compiled engine: 0, off)"
     return None
 
 
@@ -150,7 +143,7 @@ class TaskSpaceTorque:
         self.f_x, self.tau = np.zeros(3), np.zeros(robot.n)
         self.true: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.weight_norm = float("nan")
-        self.compiled = compiled and not self.needs_model and law_gap(law) is None
+        self.compiled = compiled and law_gap(law) is None
         #: the compiled step's buffer (:mod:`.step_layout`), which the simulator's fused period shares; None on the
         #: reference step
         self.layout: at.StepBuffer | None = None
@@ -159,15 +152,11 @@ class TaskSpaceTorque:
 
     def _compiled_buffers(self, x_d0_m: FloatArray) -> None:
         """Lay out the compiled step's buffer, and make the state and outputs views of it."""
-        from .torque_step import rbf_step  # the kernels load with the first controller, not with the package
+        from .torque_step import task_step  # the kernels load with the first controller, not with the package
 
-        law = self.law
-        assert isinstance(law, RBFAdaptiveController)
-        net, g, a = law.networks, law.gains, law.adaptation
-        scalars = {at.P_DT: self.dt, at.P_INV_M: self.inv_m, at.P_B_M: self.b_m, at.P_K_M: self.k_m,
-                   at.P_LAM: g.lambda_1_s, at.P_K: g.k_n_s_m, at.P_KS: g.k_s_n, at.P_BOUNDARY: g.boundary_layer_m_s,
-                   at.P_GAMMA: a.gamma, at.P_M: a.m, at.P_N: a.n, at.P_MAX_COND: self.robot.max_condition}
-        self.layout = layout = at.lay_out(self.robot.n, net.d.layer.size, net.c_size, net.c.layer.size, scalars)
+        law, n = self.law, self.robot.n
+        self.layout = layout = at.lay_out_law(law, n, self.dt, (self.inv_m, self.b_m, self.k_m),
+                                              self.robot.max_condition, self.posture)
         view = layout.view
         view("phi").reshape(2, 2)[:], view("gam")[:] = self.phi, self.gam
         self.phi, self.gam = view("phi").reshape(2, 2), view("gam")
@@ -176,15 +165,51 @@ class TaskSpaceTorque:
         self.x, self.dx, self.f_x, self.tau = view("x"), view("dx"), view("f_x"), view("tau")
         self.x_d, self.dx_d, self.ddx_d = view("x_d"), view("dx_d"), view("ddx_d")
         self.x_d[:] = x_d0_m
-        self.rates = np.zeros_like(net.flat)  #: the weights' rates of eq. (23), held over the period
+        if self.needs_model:  # the model's Λ_x, μ_x, p_x of each step, which the simulator logs
+            self.true = (layout.matrix("lam", 3), layout.matrix("mu", 3), view("p"))
         self.ref = np.ascontiguousarray(np.hstack((self.ref_x, self.ref_v, self.ref_a)))  # (steps + 1, 9)
-        layer_q, layer_c = net.d.layer, net.c.layer
-        learned = law.learned_matrices()
-        assert learned is not None
-        self._rbf_step = rbf_step
+        if isinstance(law, RBFAdaptiveController):
+            net = law.networks
+            layer_q, layer_c = net.d.layer, net.c.layer
+            learned = law.learned_matrices()
+            assert learned is not None
+            self.flat, self.rates = net.flat, np.zeros_like(net.flat)  #: the weights and their rates (eq. 23)
+            layers = (layer_q.centres, layer_q.neg_half_inv_b2, layer_c.centres, layer_c.neg_half_inv_b2)
+            c_form = 0 if net.c_form == "z" else 1
+        else:  # no networks: empty arrays in their place
+            self.flat, self.rates = np.zeros(0), np.zeros(0)
+            learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
+            layers, c_form = (np.zeros((0, n)), np.zeros(0), np.zeros((0, 2 * n)), np.zeros(0)), 0
+        self._task_step = task_step
         self._step_args = (layout.buf, layout.ix)
-        self._net_args = (self.ref, layer_q.centres, layer_q.neg_half_inv_b2, layer_c.centres, layer_c.neg_half_inv_b2,
-                          net.flat, self.rates, *learned, 0 if net.c_form == "z" else 1)
+        #: the step's arguments after q, q̇, J, x and F_e (the fused period passes them too)
+        self.net_args = (self.ref, *layers, self.flat, self.rates, *learned, c_form)
+
+    def check_singularity(self, jac: FloatArray) -> None:
+        """Where the compiled step's cheap singularity bound failed: the reference step's own check (raises
+        :class:`~rbfcontrol.errors.SingularityError`, or passes), on the J (3×n or 6×n) and the model in the
+        buffer."""
+        lay, robot = self.layout, self.robot
+        assert lay is not None
+        if not self.needs_model:
+            check_jacobian(jac[:3], robot.max_condition)
+            return
+        n = robot.n
+        operational_space_matrices(lay.matrix("mass", n), lay.matrix("coriolis", n), lay.view("gravity"), jac[:3],
+                                   lay.matrix("jac_dot", 6)[:3], robot.max_condition)
+
+    def _model_into_buffer(self, q: FloatArray, dq: FloatArray) -> None:
+        """D, C, G and the tip's J̇ at (q, q̇) from Pinocchio's Python API into the compiled step's buffer (exact, the
+        posture task)."""
+        lay, robot = self.layout, self.robot
+        assert lay is not None
+        model, data, n = robot.model, robot.data, robot.n
+        qc = q if self._config is None else self._config(q)
+        lay.matrix("mass", n)[:] = pin.crba(model, data, qc)
+        lay.matrix("coriolis", n)[:] = pin.computeCoriolisMatrix(model, data, qc, dq)
+        lay.view("gravity")[:] = pin.computeGeneralizedGravity(model, data, qc)
+        pin.computeJointJacobiansTimeVariation(model, data, qc, dq)
+        lay.matrix("jac_dot", 6)[:] = pin.getFrameJacobianTimeVariation(model, data, robot.ee_id, _LWA)
 
     def _kinematics(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The tip's J (3×n) and x [m] at q: one call, the kinematics, the frame's placement and its J."""
@@ -237,18 +262,20 @@ class TaskSpaceTorque:
         return tau
 
     def _compiled_step(self, meas: JointMeasurement) -> FloatArray:
-        """:meth:`step` in one compiled call (:func:`rbfcontrol.control.torque_step.rbf_step`)."""
-        q, jac, x = meas.q_rad, meas.jacobian, meas.x_m
+        """:meth:`step` in one compiled call (:func:`rbfcontrol.control.torque_step.task_step`)."""
+        q, dq, jac, x = meas.q_rad, meas.dq_rad_s, meas.jacobian, meas.x_m
         if jac is None or x is None:
             jac, x = self._kinematics(q)
         k = self.k
         if k >= self.ref.shape[0]:  # the kernel does not check its indices
             raise IndexError(f"step {k}: the reference is sampled for {self.ref.shape[0]} steps")
+        if self.needs_model:
+            self._model_into_buffer(q, dq)
         buf, ix = self._step_args
         buf[at.P_MAX_COND] = self.robot.max_condition  # read at each step, as the reference step does
-        if self._rbf_step(k, 0, buf, ix, q, meas.dq_rad_s, jac, x, meas.f_e_n, *self._net_args) == at.SINGULAR_BOUND:
-            check_jacobian(jac, self.robot.max_condition)  # the cheap bound failed: the SVD decides
-            self._rbf_step(k, 1, buf, ix, q, meas.dq_rad_s, jac, x, meas.f_e_n, *self._net_args)
-        self.weight_norm = float(buf[at.P_WEIGHT_NORM])
+        if self._task_step(k, 0, buf, ix, q, dq, jac, x, meas.f_e_n, *self.net_args) == at.SINGULAR_BOUND:
+            self.check_singularity(jac)  # the cheap bound failed: the reference's check decides
+            self._task_step(k, 1, buf, ix, q, dq, jac, x, meas.f_e_n, *self.net_args)
+        self.weight_norm = float(buf[at.P_WEIGHT_NORM]) if self.flat.size else float("nan")
         self.k = k + 1
         return self.tau

@@ -1,18 +1,22 @@
-"""The compiled task-space step of the paper's RBF controller: :class:`rbfcontrol.control.torque.TaskSpaceTorque`'s
-step in one call on a laid-out buffer (:mod:`.step_layout`), writing into it and allocating nothing.
+"""The compiled task-space step: :class:`rbfcontrol.control.torque.TaskSpaceTorque`'s step in one call on a laid-out
+buffer (:mod:`.step_layout`), writing into it, for every force law of eq. (21) (``pd``, ``exact``, ``rbf``), the
+adaptation's options and the posture task of a redundant arm.
 
-:func:`rbf_torque` is the step's arithmetic from the measured x and F_e to τ: ẋ = J q̇ (eq. 2), the impedance
-model (eq. 16), eqs. (18)-(21) and the rates of eq. (23), τ = Jᵀ F_x (eq. 4), all by the equation kernels
-(:mod:`.kernels`, :mod:`rbfcontrol.model.kernels`). :func:`step_advance` ends the period: the impedance state
-and the weights advance by dt. Two callers put them together:
+:func:`task_torque` is the step's arithmetic from the measured x and F_e to τ, all by the equation kernels
+(:mod:`.kernels`, :mod:`rbfcontrol.model.kernels`): ẋ = J q̇ (eq. 2), the impedance model (eq. 16), where the
+law or the posture task needs the model its Λ_x, μ_x, p_x and J̄ from D, C, G, J̇ in the buffer, eqs. (18)-(21)
+(for rbf with the networks' matrices and the rates of eq. 23), τ = Jᵀ F_x (eq. 4), and on a redundant arm
+τ = Jᵀ F_x + Nᵀ τ₀. :func:`step_advance` ends the period: the impedance state and, for rbf, the weights (eq. 23
+with σ-modification, dead zone and projection) advance by dt. Two callers put them together:
 
-- :func:`rbf_step`, a controller's step outside any loop (the measurement's J, x and F_e in, τ out);
-- the fused period of the simulator (:func:`rbfcontrol.sim.engine.period_kernels.rbf_period`), which measures
-  the wall's F_e itself and logs the period's row between the two.
+- :func:`task_step`, a controller's step outside any loop (the measurement's J, x and F_e in, τ out);
+- the fused period of the simulator (:func:`rbfcontrol.sim.engine.period_kernels.task_period`), which measures
+  the wall's F_e and the sensor's reading itself, takes D, C, G, J̇ from the C++ model, and logs the period's row
+  between the two.
 
-Both implement the law ``tracking`` (eq. 23) alone: no σ-modification, dead zone or projection, no posture
-task, no true matrices (rbfcontrol.sim.engine.declaration's list). The reference is the same step driven from
-Python (``TaskSpaceTorque(compiled=False)``).
+The adaptive laws with a prediction error (``composite``, ``rls``) are not here (the engine's declaration,
+:func:`rbfcontrol.control.torque.law_gap`). The reference is the same step driven from Python
+(``TaskSpaceTorque(compiled=False)``).
 """
 
 from __future__ import annotations
@@ -20,67 +24,125 @@ from __future__ import annotations
 import math
 
 from ..compiled import kernel
-from ..model.kernels import condition_bound, joint_torque, task_velocity
+from ..model.kernels import condition_bound, joint_torque, null_space_torque, operational_space, task_velocity
 from . import step_layout as at
-from .kernels import adapt_weights, impedance_advance, impedance_outputs, rbf_control_step, sum_of_squares
+from .kernels import (
+    adapt_weights,
+    adapts,
+    control_law,
+    impedance_advance,
+    impedance_outputs,
+    model_force,
+    posture_torque,
+    rbf_control_step,
+    sum_of_squares,
+    tracking,
+)
 
 
 @kernel("void(f8[::1], i8[::1], f8[::1], f8[::1])")
 def step_advance(buf, ix, flat, rates):
-    """The period's end: the impedance state (ImpedanceModel.discretize's Φ, Γ, under the held F_e) and the
-    weights (eq. 23 alone: no σ, no projection) advance by dt."""
-    o_e, o_next, o_phi, o_gam, o_f = ix[at.S_EPS], ix[at.S_EPS_NEXT], ix[at.S_PHI], ix[at.S_GAM], ix[at.S_F_TRUE]
+    """The period's end: the impedance state (ImpedanceModel.discretize's Φ, Γ, under the held F_e) and, for rbf,
+    each network's weights (RBFAdaptiveController.advance: not while ‖r‖ is inside the dead zone) advance by dt."""
+    o_e, o_next, o_phi, o_gam, o_f = ix[at.S_EPS], ix[at.S_EPS_NEXT], ix[at.S_PHI], ix[at.S_GAM], ix[at.S_F_E]
     eps, eps_next = buf[o_e:o_e + 6].reshape((2, 3)), buf[o_next:o_next + 6].reshape((2, 3))
     impedance_advance(buf[o_phi:o_phi + 4].reshape((2, 2)), buf[o_gam:o_gam + 2], eps, buf[o_f:o_f + 3], eps_next)
     eps[:, :] = eps_next
-    adapt_weights(flat, rates, 0.0, 0.0, buf[at.P_DT])
+    if int(buf[at.P_KIND]) != at.KIND_RBF or not adapts(buf[ix[at.S_R]:ix[at.S_R] + 3], buf[at.P_DEAD_ZONE]):
+        return
+    a, b = 9 * (ix[at.S_PHI_Z] - ix[at.S_PHI_Q]), 9 * (ix[at.S_Z] - ix[at.S_PHI_Z])
+    sigma, radius, dt = buf[at.P_SIGMA], buf[at.P_PROJECTION], buf[at.P_DT]
+    adapt_weights(flat[:a], rates[:a], sigma, radius, dt)  # D̂_x, Ĉ_x, Ĝ_x: each network its own projection
+    adapt_weights(flat[a:a + b], rates[a:a + b], sigma, radius, dt)
+    adapt_weights(flat[a + b:], rates[a + b:], sigma, radius, dt)
 
 
-@kernel("void(i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], "
+@kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], "
         "f8[::1], f8[:, :], f8[:, :], f8[:], i8)")
-def rbf_torque(k, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat, c_form):
+def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
+                c_form):
     """Period ``k``'s τ [N m] into ``buf`` (slot S_TAU), from q, q̇, the tip's J (its first 3 rows used) and the x,
-    F_e already in ``buf`` (S_X, S_F_TRUE). ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the
-    networks' weights and their rates (RBFNetworks.flat's layout); ``d_hat``, ``c_hat``, ``g_hat``: the learned
-    matrices (outputs). Nothing advances."""
+    F_e already in ``buf`` (S_X, S_F_E), and for exact or the posture task the model's D, C, G, J̇ (S_MASS ...).
+    ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the networks' weights and their rates
+    (RBFNetworks.flat's layout; empty for pd and exact); ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices
+    (outputs). Nothing advances.
+
+    Returns OK, or SINGULAR_BOUND where the cheap bound of cond(J) exceeds the limit, or J D⁻¹ Jᵀ cannot be
+    inverted, and ``bound_checked`` is 0: the caller checks with the SVD (and raises, as the reference does) and
+    calls again with 1."""
     n = q.shape[0]
-    o_x, o_dx, o_f = ix[at.S_X], ix[at.S_DX], ix[at.S_F_TRUE]
+    kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
+    o_x, o_dx, o_f = ix[at.S_X], ix[at.S_DX], ix[at.S_F_E]
     x, dx, f_e = buf[o_x:o_x + 3], buf[o_dx:o_dx + 3], buf[o_f:o_f + 3]
+    o_lam, o_mu, o_p, o_jbar = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P], ix[at.S_JBAR]
+    lam, mu, p = buf[o_lam:o_lam + 9].reshape((3, 3)), buf[o_mu:o_mu + 9].reshape((3, 3)), buf[o_p:o_p + 3]
+    jbar = buf[o_jbar:o_jbar + 3 * n].reshape((n, 3))
+    o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
+    gravity = buf[o_g:o_g + n]
+    if kind == at.KIND_EXACT or posture:  # the model's task-space matrices (and the singularity guard with them)
+        bound = operational_space(buf[o_m:o_m + n * n].reshape((n, n)), buf[o_c:o_c + n * n].reshape((n, n)),
+                                  gravity, jac[:3], buf[o_jd:o_jd + 3 * n].reshape((3, n)), lam, mu, p, jbar)
+    else:
+        bound = condition_bound(jac[:3])
+    if bound_checked == 0 and not bound <= buf[at.P_MAX_COND]:
+        return at.SINGULAR_BOUND
     task_velocity(jac, dq, dx)  # ẋ = J q̇ (eq. 2)
     o_e, o_xd, o_dxd, o_ddxd = ix[at.S_EPS], ix[at.S_X_D], ix[at.S_DX_D], ix[at.S_DDX_D]
     eps = buf[o_e:o_e + 6].reshape((2, 3))
     x_d, dx_d, ddx_d = buf[o_xd:o_xd + 3], buf[o_dxd:o_dxd + 3], buf[o_ddxd:o_ddxd + 3]
     impedance_outputs(ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], eps, f_e, buf[at.P_INV_M], buf[at.P_B_M],
                       buf[at.P_K_M], x_d, dx_d, ddx_d)  # eq. (16)
-    o_pq, o_pz, o_z, o_pcq, o_end = ix[at.S_PHI_Q], ix[at.S_PHI_Z], ix[at.S_Z], ix[at.S_PHI_CQ], ix[at.S_END]
-    lq, lz = o_pz - o_pq, o_z - o_pz
-    a, b = 9 * lq, 9 * lz
     o_fx, o_r = ix[at.S_F_X], ix[at.S_R]
-    f_x = buf[o_fx:o_fx + 3]
-    rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e, buf[at.P_LAM], buf[at.P_K], buf[at.P_KS],
-                     buf[at.P_BOUNDARY], cq, nbq, cz, nbz, flat[:a].reshape((3, 3, lq)),
-                     flat[a:a + b].reshape((3, 3, lz)), flat[a + b:].reshape((3, lq)), buf[at.P_GAMMA], buf[at.P_M],
-                     buf[at.P_N], buf[o_pq:o_pz], buf[o_pz:o_z], buf[o_z:o_pcq], f_x, buf[o_r:o_r + 3], d_hat, c_hat,
-                     g_hat, rates[:a].reshape((3, 3, lq)), rates[a:a + b].reshape((3, 3, lz)),
-                     rates[a + b:].reshape((3, lq)), c_form, buf[o_pcq:o_end])  # eqs. (18)-(21), (23)
-    o_tau = ix[at.S_TAU]
-    joint_torque(jac, f_x, buf[o_tau:o_tau + n])  # eq. (4)
+    f_x, r = buf[o_fx:o_fx + 3], buf[o_r:o_r + 3]
+    if kind == at.KIND_RBF:
+        o_pq, o_pz, o_z, o_pcq, o_end = ix[at.S_PHI_Q], ix[at.S_PHI_Z], ix[at.S_Z], ix[at.S_PHI_CQ], ix[at.S_F_WALL]
+        lq, lz = o_pz - o_pq, o_z - o_pz
+        a, b = 9 * lq, 9 * lz
+        rbf_control_step(q, dq, x, dx, x_d, dx_d, ddx_d, f_e, buf[at.P_LAM], buf[at.P_K], buf[at.P_KS],
+                         buf[at.P_BOUNDARY], cq, nbq, cz, nbz, flat[:a].reshape((3, 3, lq)),
+                         flat[a:a + b].reshape((3, 3, lz)), flat[a + b:].reshape((3, lq)), buf[at.P_GAMMA],
+                         buf[at.P_M], buf[at.P_N], buf[o_pq:o_pz], buf[o_pz:o_z], buf[o_z:o_pcq], f_x, r, d_hat,
+                         c_hat, g_hat, rates[:a].reshape((3, 3, lq)), rates[a:a + b].reshape((3, 3, lz)),
+                         rates[a + b:].reshape((3, lq)), c_form, buf[o_pcq:o_end])  # eqs. (18)-(21), (23)
+    else:
+        o_err, o_dxr, o_ddxr, o_mod = ix[at.S_E], ix[at.S_DX_R], ix[at.S_DDX_R], ix[at.S_MODEL]
+        dx_r, ddx_r, model = buf[o_dxr:o_dxr + 3], buf[o_ddxr:o_ddxr + 3], buf[o_mod:o_mod + 3]
+        tracking(x_d, dx_d, ddx_d, x, dx, buf[at.P_LAM], buf[o_err:o_err + 3], r, dx_r, ddx_r)  # eqs. (18)-(20)
+        if kind == at.KIND_EXACT:
+            model_force(lam, mu, p, ddx_r, dx_r, model)
+        else:
+            for i in range(3):
+                model[i] = 0.0
+        control_law(model, f_e, r, buf[at.P_K], buf[at.P_KS], buf[at.P_BOUNDARY], f_x)  # eq. (21)
+    o_tau, o_task = ix[at.S_TAU], ix[at.S_TAU_TASK]
+    tau = buf[o_tau:o_tau + n]
+    if not posture:
+        joint_torque(jac, f_x, tau)  # eq. (4)
+        return at.OK
+    tau_task, o_t0 = buf[o_task:o_task + n], ix[at.S_TAU0]
+    joint_torque(jac, f_x, tau_task)
+    o_rest, o_kp, o_kd = ix[at.S_REST], ix[at.S_KP], ix[at.S_KD]
+    posture_torque(buf[o_kp:o_kp + n * n].reshape((n, n)), buf[o_kd:o_kd + n * n].reshape((n, n)),
+                   buf[o_rest:o_rest + n], q, dq, gravity, buf[at.P_GRAVITY_COMP] != 0.0, buf[o_t0:o_t0 + n])
+    null_space_torque(jac[:3], jbar, tau_task, buf[o_t0:o_t0 + n], tau)  # τ = Jᵀ F_x + Nᵀ τ₀
+    return at.OK
 
 
 @kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], f8[:], f8[:, :], f8[:, :], f8[:], f8[:, :], "
         "f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], i8)")
-def rbf_step(k, bound_checked, buf, ix, q, dq, jac, tip, f_e, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat,
-             g_hat, c_form):
-    """A controller's step ``k`` (TaskSpaceTorque.step): x = ``tip`` [m], F_e = ``f_e`` [N], :func:`rbf_torque`, the
-    weights' norm before they advance (buf[P_WEIGHT_NORM]), :func:`step_advance`. Returns OK, or SINGULAR_BOUND
-    where cond(J)'s bound exceeds the limit and ``bound_checked`` is 0: nothing done, the caller checks cond(J)
-    itself and calls again with 1."""
-    if bound_checked == 0 and not condition_bound(jac[:3]) <= buf[at.P_MAX_COND]:
-        return at.SINGULAR_BOUND
-    o_x, o_f = ix[at.S_X], ix[at.S_F_TRUE]
+def task_step(k, bound_checked, buf, ix, q, dq, jac, tip, f_e, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat,
+              g_hat, c_form):
+    """A controller's step ``k`` (TaskSpaceTorque.step): x = ``tip`` [m], F_e = ``f_e`` [N], :func:`task_torque`,
+    for rbf the weights' norm before they advance (buf[P_WEIGHT_NORM]), :func:`step_advance`. Returns
+    :func:`task_torque`'s status (nothing advanced unless OK)."""
+    o_x, o_f = ix[at.S_X], ix[at.S_F_E]
     for i in range(3):
         buf[o_x + i], buf[o_f + i] = tip[i], f_e[i]
-    rbf_torque(k, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat, c_form)
-    buf[at.P_WEIGHT_NORM] = math.sqrt(sum_of_squares(flat))
+    status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat,
+                         g_hat, c_form)
+    if status != at.OK:
+        return status
+    if int(buf[at.P_KIND]) == at.KIND_RBF:
+        buf[at.P_WEIGHT_NORM] = math.sqrt(sum_of_squares(flat))
     step_advance(buf, ix, flat, rates)
     return at.OK

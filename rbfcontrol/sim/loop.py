@@ -41,6 +41,7 @@ from ..errors import SingularityError
 from ..model.robot import Robot
 from .engine.declaration import loop_engine, period_gap
 from .engine.fused_period import FusedPeriod, stretch_end
+from .engine.native_plant import model_gap
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, PlantLike, add_payload
 from .trajectories import Reference
@@ -183,7 +184,8 @@ class ClosedLoop:
         self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2
         log["x_c"][:] = self.ref_x[:steps]
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), start.x_d_m
-        period = period_gap(self)
+        period = period_gap(self) or model_gap(robot, bool(getattr(self.torque, "needs_model", False)),
+                                               self.posture is not None)
         # no gap: the controller is the rbf force law, behind a TaskSpaceTorque
         self._fused = FusedPeriod(self) if fused and period is None else None  # type: ignore[arg-type]
         self.engine = loop_engine(self, period, fused=fused)
@@ -192,16 +194,16 @@ class ClosedLoop:
 
     def control(self, k: int) -> FloatArray:
         """Steps 1-3 of the module docstring at t_k = k dt; returns τ [N m] to hold over the period."""
-        if self._fused is not None:
-            return self._fused.control(k, self.q, self.dq)
-        q, dq, log = self.q, self.dq, self.log
         robot = self.robot
         model, data, fid = robot.model, robot.data, robot.ee_id
-        t = k * self.dt
         if k == self.payload_step and self.payload is not None:
             joint = robot.model.frames[fid].parentJoint
             self._inertia_before_payload = robot.model.inertias[joint].copy()
             add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
+        if self._fused is not None:
+            return self._fused.control(k, self.q, self.dq)
+        q, dq, log = self.q, self.dq, self.log
+        t = k * self.dt
         # one call: the kinematics, the frame's placement (data.oMf) and its J, for the wall and the controller
         jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
         x = self._tip.copy()  # data.oMf[fid].translation, as computeFrameJacobian just updated it
@@ -220,7 +222,8 @@ class ClosedLoop:
             if (learned := self._learned()) is not None:
                 mats["Dx_hat"][k], mats["Cx_hat"][k], mats["Gx_hat"][k] = learned
         if self.is_rbf:
-            log["weight_norm"][k] = wnorm = getattr(ts, "weight_norm", np.nan)  # the weights of the period, before they advanced
+            # the weights of the period, before they advanced
+            log["weight_norm"][k] = wnorm = getattr(ts, "weight_norm", np.nan)
             if not wnorm < MAX_WEIGHT_NORM:
                 raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
         x_g, f_g = x_d if x_d is not _NAN3 else x, f_x if f_x is not _NAN3 else _ZERO3  # what the guards check
@@ -266,8 +269,8 @@ class ClosedLoop:
                         raise KeyboardInterrupt
                     if snapshot_every and k % snapshot_every == 0:
                         snapshots.append((k * dt, flat.copy()))  # type: ignore[union-attr]
-                    if native is not None and self._fused is not None:
-                        end = stretch_end(k, steps, PROGRESS_EVERY, snapshot_every)
+                    if native is not None and self._fused is not None and k != self.payload_step:
+                        end = stretch_end(k, steps, PROGRESS_EVERY, snapshot_every, self.payload_step)
                         reached = self._fused.periods(k, end, self.q, self.dq, native, self.h, self.substeps)
                         if reached == end:
                             k = end - 1  # as below: progress after period k; an interrupt there stops at t_k
@@ -280,6 +283,8 @@ class ClosedLoop:
                     if observer is not None and k % observer_every == 0:  # the state at t_k, before the step
                         observer(k * dt, self.q, self.x.copy(), self.x_d.copy(), self.f_e.copy())
                     advance(tau)
+                    if k == self.payload_step and native is not None:  # the plant's C++ copy, with the payload
+                        native = self.plant.compiled_step  # type: ignore[attr-defined]
                     if progress is not None and k % PROGRESS_EVERY == 0:
                         progress(k, steps)
                     k += 1
@@ -303,7 +308,7 @@ class ClosedLoop:
         mats = {key: val[:done] for key, val in self.mats.items()}
         if self._fused is not None:
             log.update(self._fused.log(done))
-            mats.update(self._fused.learned_log(done) if self.log_true else {})
+            mats.update(self._fused.matrices_log(done) if self.log_true else {})
         if self.log_true and not self.true_in_loop:
             true_after_run(self.robot, self.config, log["q"], log["dq"], mats,
                            inertia_before_payload=self._inertia_before_payload, payload_step=self.payload_step)

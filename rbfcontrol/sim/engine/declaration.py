@@ -4,11 +4,11 @@ The compiled engine of a single run is the fused period (:mod:`.fused_period`: m
 log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:`.native_plant`,
 ``plant_step.cpp``: RK4 on Pinocchio's ABA with the wall of eq. 25). It implements, and only this:
 
-- the controller ``rbf`` (:data:`CONTROLLERS`) with the law ``tracking``, eq. (23) (:data:`LAWS`), and the
-  adaptation options σ-modification, dead zone and projection at their off value
-  (:data:`rbfcontrol.control.torque.OFF_ONLY`): the controller's compiled step
-  (:func:`rbfcontrol.control.torque.law_gap`), which the fused period runs too;
-- a force sensor without faults, no payload, no posture task (arms of 3 joints: n > 3 has one);
+- the controllers pd, exact and rbf (:data:`CONTROLLERS`), rbf with the law ``tracking``, eq. (23)
+  (:data:`LAWS`), and any of its adaptation options (σ-modification, dead zone, projection): the controller's
+  compiled step (:func:`rbfcontrol.control.torque.law_gap`), which the fused period runs too;
+- a redundant arm's posture task, and exact's model: D, C, G and J̇ from a C++ copy of the controller's arm;
+- the force sensor's noise and dropout, and a payload attached mid-run;
 - the plant :class:`~rbfcontrol.sim.plant.Plant` itself (no subclass, override or stand-in), RK4 or
   semi-implicit Euler (:data:`INTEGRATORS`), joints revolute about x, y or z (:data:`JOINTS`), on the arm's model
   as it is (a payload or a new gravity rebuilds the compiled plant's copy), and the kernels' library built
@@ -92,8 +92,8 @@ class Engine:
 
 
 #: The declaration in words, for the fallback line.
-SUMMARY = (f"controller {' | '.join(CONTROLLERS)} with law {' | '.join(LAWS)}, no σ, dead zone or projection, "
-           f"no sensor faults, payload or posture task, {' or '.join(INTEGRATORS)} on revolute joints")
+SUMMARY = (f"controllers {' | '.join(CONTROLLERS)} (rbf with law {' | '.join(LAWS)}, σ, dead zone, projection), "
+           f"sensor noise and dropout, a payload, the posture task, {' or '.join(INTEGRATORS)} on revolute joints")
 
 
 #: What a batch's episodes may be (module docstring).
@@ -136,18 +136,7 @@ def period_gap(loop: Any) -> Engine | None:
     gap = law_gap(loop.ctrl)
     if gap is not None:
         return Engine.fallback(*gap)
-    faults = loop.sensor.faults
-    if loop.payload is not None:
-        return Engine.fallback("payload", "a point mass attached mid-run")
-    if faults.noise_std_n > 0:
-        return Engine.fallback("sensor_noise", "white noise on the measured F_e")
-    if faults.dropout_s is not None:
-        return Engine.fallback("sensor_dropout", "a window in which the sensor fails")
-    if loop.posture is not None:
-        return Engine.fallback("posture", "τ = Jᵀ F_x + Nᵀ τ₀ needs D and J̄ every period")
-    if loop.true_in_loop:
-        return Engine.fallback("controller_object", "it needs the true matrices inside the loop")
-    return None
+    return None  # exact and the posture task also need the C++ model: rbfcontrol.sim.engine.native_plant.model_gap
 
 
 def loop_engine(loop: Any, period: Engine | None, *, fused: bool = True) -> Engine:

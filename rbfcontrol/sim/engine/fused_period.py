@@ -1,18 +1,19 @@
-"""The paper's RBF period in one compiled call where nothing else is asked of it (:mod:`.period_kernels`).
+"""A period of the closed loop in one compiled call where the engine's declaration covers it (:mod:`.period_kernels`).
 
-:class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.declaration.period_gap`, the
-engine's declaration, finds nothing the period lacks: the controller
-:class:`~rbfcontrol.control.controllers.RBFAdaptiveController` with eq. (23) alone (no prediction law, no
-σ-modification, dead zone or projection), without a payload, a posture task, a sensor model or a controller that
-needs the true matrices in the loop: the paper's scenario and the sweeps over its gains. Any of those takes
-the general path, one Python call per step. Both run the same kernels in the same order and give the same log
-to rounding (J q̇ and Jᵀ F_x are BLAS products on the general path, plain sums here: 4.4e-16 m in x over the
-paper's 10 s; ``tests/test_fused.py`` checks every logged array, and that each excluded option takes the
-general path).
+:class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.declaration.period_gap`
+finds nothing the period lacks: the controllers pd, exact and rbf (with eq. 23 and any of σ-modification, the dead
+zone and projection), the force sensor's noise and dropout, a payload and a redundant arm's posture task. The
+controller's part is the controller's own compiled step (:mod:`rbfcontrol.control.torque_step`), on its buffer;
+exact and the posture task read D, C, G and J̇ from a C++ copy of the controller's arm (``plant_step.cpp``:
+rbf_plant_dynamics), rebuilt when a payload changes it. The general path, one Python call per step, runs the same
+kernels in the same order and gives the same log to rounding (J q̇ and Jᵀ F_x are BLAS products on the general
+path, plain sums here: 4.4e-16 m in x over the paper's 10 s; ``tests/test_fused.py`` and ``tests/test_engine.py``
+check every logged array).
 
 With the compiled plant (:mod:`.native_plant`) and no observer, :meth:`FusedPeriod.periods` runs whole
 stretches of periods, the plant's steps included, in one compiled call (:func:`stretch_end` says where a stretch
-ends); otherwise :meth:`FusedPeriod.control` runs one period's control half and the loop steps the plant.
+ends: before a progress call, a weight snapshot or the payload's period); otherwise :meth:`FusedPeriod.control`
+runs one period's control half and the loop steps the plant.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ...control import step_layout as pk
 from ...control.controllers import Controller, RBFAdaptiveController
 from ...control.environment import Wall
 from ...control.torque import TaskSpaceTorque
-from ...model.operational import check_jacobian
+from ...model.operational import check_jacobian, operational_space_matrices
 from ...model.robot import Robot
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from ..plant import ForceSensor, Payload
@@ -36,6 +37,8 @@ from .native_plant import NativeStep
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
 class LoopParts(Protocol):
     """What the fused period reads of its :class:`rbfcontrol.sim.loop.ClosedLoop` (when it is built)."""
 
@@ -52,57 +55,91 @@ class LoopParts(Protocol):
 
     dt: float  # [s]
     steps: int
-    torque: TaskSpaceTorque  # the impedance model's coefficients, discretization and state at t = 0
+    torque: TaskSpaceTorque  # the controller's compiled step: its buffer, with the state at t = 0
     ref_x: FloatArray  # (steps + 1, 3) x_c [m], ẋ_c [m/s], ẍ_c [m/s²]
     ref_v: FloatArray
     ref_a: FloatArray
 
 
-def stretch_end(k: int, steps: int, progress_every: int, snapshot_every: int) -> int:
+def stretch_end(k: int, steps: int, progress_every: int, snapshot_every: int, stop_at: int = -1) -> int:
     """The end of the stretch of periods from ``k`` that :meth:`FusedPeriod.periods` runs in one call: before the
     next period after which the loop reports progress (k ≡ 0 mod ``progress_every``) is done, before the next
-    weight snapshot (at k ≡ 0 mod ``snapshot_every``, 0: none), at the end."""
+    weight snapshot (at k ≡ 0 mod ``snapshot_every``, 0: none), before period ``stop_at`` (a payload's, which the
+    loop runs alone; -1: none), at the end."""
     end = min(steps, k + 1 + (-k) % progress_every)
-    return min(end, k + snapshot_every - k % snapshot_every) if snapshot_every else end
+    if snapshot_every:
+        end = min(end, k + snapshot_every - k % snapshot_every)
+    return min(end, stop_at) if k < stop_at else end
+
+
+def sensor_samples(sensor: ForceSensor, steps: int, dt_s: float) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """The force sensor's noise of every period it reads, (steps, 3) [N], drawn now from its generator in the order
+    :meth:`ForceSensor.read` would draw it (none in a dropout), and 1 where period k is inside the dropout."""
+    faults = sensor.faults
+    t = np.arange(steps, dtype=float) * dt_s  # t_k as the loop computes it, k * dt
+    window = faults.dropout_s
+    dropped = ((window[0] <= t) & (t < window[1])).astype(np.int64) if window is not None else np.zeros(steps, np.int64)
+    noise = np.zeros((steps, 3))
+    if faults.noise_std_n > 0:  # one block of draws is the same stream as one draw of 3 a period
+        noise[dropped == 0] = sensor.rng.normal(0.0, faults.noise_std_n, (int(np.count_nonzero(dropped == 0)), 3))
+    return noise, dropped
 
 
 class FusedPeriod:
     """The buffers of one loop's fused period, and the period itself (:meth:`control`)."""
 
     def __init__(self, loop: LoopParts) -> None:
-        ctrl = loop.ctrl
-        assert isinstance(ctrl, RBFAdaptiveController)
         from ...control.torque_step import step_advance  # the kernels load with the first loop, not the package
-        from .period_kernels import rbf_period, rbf_periods
+        from .period_kernels import task_period, task_periods
 
-        self._period, self._advance, self._periods = rbf_period, step_advance, rbf_periods
-        net, wall, ts = ctrl.networks, loop.wall, loop.torque
-        # the controller's compiled step's buffer, its state and scalars already in it: the wall and the guards added
+        self._period, self._advance, self._periods = task_period, step_advance, task_periods
+        wall, ts, sensor = loop.wall, loop.torque, loop.sensor
+        # the controller's compiled step's buffer, its state and scalars already in it: the wall, the sensor and the
+        # guards added
         layout = ts.layout
         assert layout is not None, "the fused period runs the controller's compiled step (TaskSpaceTorque.compiled)"
         buf, n = layout.buf, loop.robot.n
-        self.ix, self.buf, self._view = layout.ix, buf, layout.view
-        limits = {pk.P_WALL_K: wall.stiffness_n_m if wall is not None else 0.0,
-                  pk.P_WALL_POS: wall.position_m if wall is not None else 0.0, pk.P_MAX_WEIGHT: MAX_WEIGHT_NORM,
-                  pk.P_MAX_RATE_SQ: MAX_JOINT_RATE_RAD_S**2, pk.P_MAX_ERROR_SQ: MAX_ERROR_M**2}
-        for index, value in limits.items():
+        self.ix, self.buf, self._view, self.layout = layout.ix, buf, layout.view, layout
+        extra = {pk.P_WALL_K: wall.stiffness_n_m if wall is not None else 0.0,
+                 pk.P_WALL_POS: wall.position_m if wall is not None else 0.0, pk.P_MAX_WEIGHT: MAX_WEIGHT_NORM,
+                 pk.P_MAX_RATE_SQ: MAX_JOINT_RATE_RAD_S**2, pk.P_MAX_ERROR_SQ: MAX_ERROR_M**2,
+                 pk.P_NOISE: sensor.faults.noise_std_n, pk.P_DROP_HOLD: float(sensor.faults.dropout_mode == "hold")}
+        for index, value in extra.items():
             buf[index] = value
         if wall is not None:
             self._view("normal")[:] = wall.normal_array
+        self._view("last")[:] = sensor.last
+        self.noise, self.dropped = sensor_samples(sensor, loop.steps, loop.dt)
         #: the state at t_k after control(k), as ClosedLoop keeps it (the observer's x, x_d, F_e)
-        self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_true")
+        self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_e")
         self.tau = self._view("tau")
         self.rows = np.full((loop.steps, layout.row_width), np.nan)
-        self.mats = np.full((loop.steps, 21), np.nan)
-        self.rates, self.ref = ts.rates, ts.ref
-        learned = ctrl.learned_matrices()
-        assert learned is not None
-        self.net, self.ctrl, self.learned = net, ctrl, learned
-        self.c_form, self.log_true = 0 if net.c_form == "z" else 1, int(loop.log_true)
+        self.mats = np.full((loop.steps, 42), np.nan)
+        self.ts, self.robot, self.log_true = ts, loop.robot, int(loop.log_true)
+        self.model_based = ts.needs_model  # exact or the posture task: D, C, G, J̇ from the C++ model each period
+        self._model: NativeStep | None = None
+        self._model_revision = -1
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
         self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
-        self.robot = loop.robot
         self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
+
+    def _dynamics(self) -> tuple[int, int]:
+        """The address of rbf_plant_dynamics and the C++ model of the controller's arm as it is now (rebuilt after a
+        payload), or (0, 0) where the law needs no model."""
+        if not self.model_based:
+            return 0, 0
+        if self._model is None or self._model_revision != self.robot.model_revision:
+            self._model = NativeStep.of(self.robot, None)
+            self._model_revision = self.robot.model_revision
+            if self._model is None:
+                raise RuntimeError("the C++ model of the controller's arm cannot be built (the declaration's gap)")
+        return self._model.dynamics_address, self._model.addresses[2]
+
+    def _rest(self) -> tuple[object, ...]:
+        """The arguments of a period after q, q̇, J and the tip."""
+        ts = self.ts
+        return (*ts.net_args[:-1], self.rows, self.mats, ts.net_args[-1], self.log_true, self.noise, self.dropped,
+                *self._dynamics())
 
     def periods(self, k0: int, k1: int, q: FloatArray, dq: FloatArray, plant: NativeStep, h: float,
                 substeps: int) -> int:
@@ -111,38 +148,41 @@ class FusedPeriod:
         it again through :meth:`control`, which says why). Raises RuntimeError if the compiled plant failed."""
         plant.kinematics(q, self.jac_f, self.tip_c)
         self.buf[pk.P_MAX_COND] = self.robot.max_condition  # at each stretch (the general path: each period)
-        net, (d_hat, c_hat, g_hat) = self.net, self.learned
-        layer_q, layer_c = net.d.layer, net.c.layer
         step_fn, kinematics_fn, handle = plant.addresses
         k = self._periods(k0, k1, step_fn, kinematics_fn, handle, h, substeps, plant.integrator, self.buf, self.ix, q,
-                          dq, self.jac_f, self.tip_c, self.ref, layer_q.centres, layer_q.neg_half_inv_b2,
-                          layer_c.centres, layer_c.neg_half_inv_b2, net.flat, self.rates, d_hat, c_hat, g_hat,
-                          self.rows, self.mats, self.c_form, self.log_true)
+                          dq, self.jac_f, self.tip_c, *self._rest())
         if self.buf[pk.P_STATUS] == pk.PLANT_FAILED:
             raise RuntimeError(f"the compiled plant failed at t = {k * self.buf[pk.P_DT]:.3f} s (a C++ exception)")
         return int(k)
+
+    def _check_singularity(self, jac: FloatArray) -> None:
+        """Where the cheap bound failed: the reference's own check, which raises SingularityError or passes."""
+        n, lay = self.robot.n, self.layout
+        if not self.model_based:
+            check_jacobian(jac[:3], self.robot.max_condition)
+            return
+        operational_space_matrices(lay.matrix("mass", n), lay.matrix("coriolis", n), lay.view("gravity"), jac[:3],
+                                   lay.matrix("jac_dot", 6)[:3], self.robot.max_condition)
 
     def control(self, k: int, q: FloatArray, dq: FloatArray) -> FloatArray:
         """Period ``k`` at (q [rad], q̇ [rad/s]) up to the plant: returns τ [N m] (a view, overwritten by the next
         period). Raises SingularityError or Diverged as :meth:`ClosedLoop.control` does."""
         jac = pin.computeFrameJacobian(self.model, self.data, q if self.config is None else self.config(q), self.fid,
                                        _LWA)
-        net, (d_hat, c_hat, g_hat) = self.net, self.learned
-        layer_q, layer_c = net.d.layer, net.c.layer
         self.buf[pk.P_MAX_COND] = self.robot.max_condition  # read at each period, as the general path does
-        args = (self.buf, self.ix, q, dq, jac, self.tip, self.ref, layer_q.centres, layer_q.neg_half_inv_b2,
-                layer_c.centres, layer_c.neg_half_inv_b2, net.flat, self.rates, d_hat, c_hat, g_hat, self.rows,
-                self.mats, self.c_form, self.log_true)
+        args = (self.buf, self.ix, q, dq, jac, self.tip, *self._rest())
         status = self._period(k, 0, *args)
-        if status == pk.SINGULAR_BOUND:  # the cheap bound failed: the SVD decides, as check_jacobian does
-            check_jacobian(jac[:3], self.robot.max_condition)
+        if status == pk.SINGULAR_BOUND:  # the cheap bound failed: the SVD decides, as the reference does
+            self._check_singularity(jac)
             status = self._period(k, 1, *args)
+        if status == pk.PLANT_FAILED:
+            raise RuntimeError(f"the C++ model's dynamics failed at t = {k * self.buf[pk.P_DT]:.3f} s")
         if status == pk.WEIGHTS_RAN_AWAY:
             wnorm = self.buf[pk.P_WEIGHT_NORM]
             raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
         if status == pk.STATE_RAN_AWAY:  # guard names the quantity; where it finds none, the period goes on
             guard(q, dq, self.x, self.x_d, self._view("f_x"))
-            self._advance(self.buf, self.ix, net.flat, self.rates)
+            self._advance(self.buf, self.ix, self.ts.flat, self.ts.rates)
         return self.tau
 
     def log(self, done: int) -> dict[str, FloatArray]:
@@ -154,8 +194,17 @@ class FusedPeriod:
             out[name] = block[:, 0].copy() if name == "weight_norm" else np.ascontiguousarray(block)
         return out
 
-    def learned_log(self, done: int) -> dict[str, FloatArray]:
-        """The learned D̂_x, Ĉ_x (done, 3, 3) and Ĝ_x (done, 3) of the first ``done`` periods."""
-        mats = self.mats[:done]
-        return {"Dx_hat": mats[:, :9].reshape(done, 3, 3), "Cx_hat": mats[:, 9:18].reshape(done, 3, 3),
-                "Gx_hat": np.ascontiguousarray(mats[:, 18:])}
+    def matrices_log(self, done: int) -> dict[str, FloatArray]:
+        """The learned D̂_x, Ĉ_x (done, 3, 3) and Ĝ_x (done, 3) of an rbf law's first ``done`` periods, and the
+        model's D_x, C_x, G_x where the law or the posture task computed them in the loop."""
+        mats, out = self.mats[:done], {}
+        names = []
+        if isinstance(self.ts.law, RBFAdaptiveController):
+            names.append(("Dx_hat", "Cx_hat", "Gx_hat", 0))
+        if self.model_based:
+            names.append(("Dx", "Cx", "Gx", 21))
+        for d, c, g, at in names:
+            out[d] = mats[:, at:at + 9].reshape(done, 3, 3)
+            out[c] = mats[:, at + 9:at + 18].reshape(done, 3, 3)
+            out[g] = np.ascontiguousarray(mats[:, at + 18:at + 21])
+        return out

@@ -69,6 +69,16 @@ def gap(robot: Robot) -> Engine | None:
     return None
 
 
+def model_gap(robot: Robot, needs_model: bool, posture: bool) -> Engine | None:
+    """Why a compiled period cannot read D, C, G and J̇ from a C++ copy of the controller's arm ``robot`` (exact,
+    ``needs_model``; the posture task, ``posture``), or None where it can or need not."""
+    missing = gap(robot) if needs_model else None
+    if missing is None:
+        return None
+    return Engine.fallback("posture" if posture else "controller",
+                           f"it reads D, C, G every period from the C++ model, which cannot be built: {missing.cause}")
+
+
 def _placement(se3: pin.SE3) -> FloatArray:
     """12 numbers of a placement: the rotation row by row, then the translation."""
     return np.concatenate((np.asarray(se3.rotation, dtype=float).ravel(), np.asarray(se3.translation, dtype=float)))

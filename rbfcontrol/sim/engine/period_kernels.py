@@ -1,17 +1,19 @@
-"""The control half of one period of the paper's RBF loop in one compiled call
-(:mod:`rbfcontrol.sim.engine.fused_period`).
+"""A period of the closed loop in one compiled call (:mod:`rbfcontrol.sim.engine.fused_period`), for every
+controller the compiled step implements (:mod:`rbfcontrol.control.torque_step`).
 
 :meth:`rbfcontrol.sim.loop.ClosedLoop.control` and ``advance`` make some 40 calls from Python a period (kernels,
 small NumPy operations, the log's rows): on a 2-core machine about 70 µs of a 140 µs period, while their
-arithmetic is a few µs. :func:`rbf_period` does the same steps in the same order: measure x and the wall's F_e
-(eq. 25), the controller's compiled step (:func:`rbfcontrol.control.torque_step.rbf_torque`: eq. 2, eq. 16,
-eqs. 18-21 and the rates of eq. 23, eq. 4), the log's row, the guards, then the impedance state and the weights
-advance by dt (:func:`rbfcontrol.control.torque_step.step_advance`). :func:`rbf_periods` adds the C++ plant's
-steps between periods.
+arithmetic is a few µs. :func:`task_period` does the same steps in the same order: measure x and the wall's F_e
+(eq. 25), the force sensor's reading (its noise drawn before the run, in the order the sensor draws it), for
+exact or the posture task the model's D, C, G and J̇ from the C++ model (``plant_step.cpp``: rbf_plant_dynamics),
+the controller's compiled step (:func:`~rbfcontrol.control.torque_step.task_torque`), the log's row, the guards,
+then the impedance state and the weights advance by dt (:func:`~rbfcontrol.control.torque_step.step_advance`).
+:func:`task_periods` adds the C++ plant's steps between periods.
 
 Its small vectors and scalars live in one buffer ``buf`` at the offsets of ``ix``
-(:mod:`rbfcontrol.control.step_layout`), its logged rows in ``rows`` (columns at ``ix``) and the learned
-matrices in ``mats`` (21 columns: D̂_x, Ĉ_x row by row, then Ĝ_x).
+(:mod:`rbfcontrol.control.step_layout`), its logged rows in ``rows`` (columns at ``ix``) and the matrices in
+``mats`` (42 columns: the learned D̂_x, Ĉ_x row by row, then Ĝ_x; the model's D_x, C_x, G_x the same way, where
+the law or the posture task computed them).
 """
 
 from __future__ import annotations
@@ -21,82 +23,107 @@ import math
 from ...compiled import kernel, using_library
 from ...control import step_layout as at
 from ...control.kernels import sum_of_squares, wall_push
-from ...control.torque_step import rbf_torque, step_advance
-from ...model.kernels import condition_bound
+from ...control.torque_step import step_advance, task_torque
 from ..kernels import state_ok
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
-    from .native_call import call_kinematics, call_step
+    from .native_call import call_dynamics, call_kinematics, call_step
+
+#: the arguments after q, q̇, J and the tip (the networks, the outputs, the log, the sensor, the model)
+_REST = ("f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], f8[:, ::1], "
+         "f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], i8, i8")
 
 
-@kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], "
-        "f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], f8[:, ::1], f8[:, ::1], i8, i8)")
-def rbf_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
-               rows, mats, c_form, log_true):
-    """Steps 1-4 and 6 of :mod:`rbfcontrol.sim.loop`'s period ``k`` for the RBF controller with eq. (23) alone,
-    τ into ``buf`` (slot S_TAU). ``jac``: the tip's 6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref``
-    (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the networks' weights and their rates (RBFNetworks.flat's
-    layout); ``d_hat``, ``c_hat``, ``g_hat``: the controller's learned matrices (outputs).
+@kernel(f"i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], {_REST})")
+def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
+                rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model):
+    """Steps 1-4 and 6 of :mod:`rbfcontrol.sim.loop`'s period ``k``, τ into ``buf`` (slot S_TAU). ``jac``: the tip's
+    6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``,
+    ``rates``: the networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact);
+    ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs); ``noise`` (steps, 3): the sensor's noise of
+    each period it reads, ``dropped`` (steps,): 1 where the sensor is out; ``dynamics_fn``, ``model``: the address
+    of rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where the law needs no model).
 
-    Returns OK, or where it stopped: SINGULAR_BOUND (cond(J)'s bound exceeds the limit and ``bound_checked`` is
-    0: nothing done yet, the caller checks cond(J) itself and calls again with 1), WEIGHTS_RAN_AWAY or
+    Returns OK, or where it stopped: SINGULAR_BOUND (the step's cheap singularity bound failed and
+    ``bound_checked`` is 0: nothing advanced, the caller checks and calls again with 1), WEIGHTS_RAN_AWAY or
     STATE_RAN_AWAY (the row is written, nothing advanced: the caller says which, or, where
     :func:`rbfcontrol.sim.guards.guard` finds nothing, calls :func:`~rbfcontrol.control.torque_step.step_advance`
     and goes on)."""
     n = q.shape[0]
-    if bound_checked == 0 and not condition_bound(jac[:3]) <= buf[at.P_MAX_COND]:
-        return at.SINGULAR_BOUND
-    o_x, o_f, o_n = ix[at.S_X], ix[at.S_F_TRUE], ix[at.S_NORMAL]
-    x, f_true, normal = buf[o_x:o_x + 3], buf[o_f:o_f + 3], buf[o_n:o_n + 3]
-    for i in range(3):  # x from the placement Pinocchio just computed
+    o_x, o_fe, o_fw, o_n, o_last = ix[at.S_X], ix[at.S_F_E], ix[at.S_F_WALL], ix[at.S_NORMAL], ix[at.S_LAST]
+    x, f_e, f_wall, normal, last = buf[o_x:o_x + 3], buf[o_fe:o_fe + 3], buf[o_fw:o_fw + 3], buf[o_n:o_n + 3], \
+        buf[o_last:o_last + 3]
+    for i in range(3):  # x from the placement just computed
         x[i] = tip[i]
     push = wall_push(normal, buf[at.P_WALL_POS], buf[at.P_WALL_K], x)  # the wall's reaction (eq. 25)
     for i in range(3):
-        f_true[i] = push * normal[i]
-    rbf_torque(k, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat, c_form)
+        f_wall[i] = push * normal[i]
+    if dropped[k] != 0:  # the sensor (ForceSensor.read): out, holding its last reading or reading 0
+        for i in range(3):
+            f_e[i] = last[i] if buf[at.P_DROP_HOLD] != 0.0 else 0.0
+    else:
+        for i in range(3):
+            f_e[i] = f_wall[i] + noise[k, i] if buf[at.P_NOISE] > 0.0 else f_wall[i]
+            last[i] = f_e[i]
+    kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
+    if kind == at.KIND_EXACT or posture:
+        o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
+        if call_dynamics(dynamics_fn, model, q, dq, buf[o_m:o_m + n * n], buf[o_c:o_c + n * n], buf[o_g:o_g + n],
+                         buf[o_jd:o_jd + 6 * n]) != 0:
+            return at.PLANT_FAILED
+    status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat,
+                         g_hat, c_form)
+    if status != at.OK:
+        return status
     o_xd, o_fx, o_tau = ix[at.S_X_D], ix[at.S_F_X], ix[at.S_TAU]
     x_d, f_x, tau = buf[o_xd:o_xd + 3], buf[o_fx:o_fx + 3], buf[o_tau:o_tau + n]
     row = rows[k]
     c_xd, c_x, c_fe, c_fem, c_fx = ix[at.C_X_D], ix[at.C_X], ix[at.C_F_E], ix[at.C_F_E_MEASURED], ix[at.C_F_X]
     for i in range(3):
         row[c_xd + i], row[c_x + i], row[c_fx + i] = x_d[i], x[i], f_x[i]
-        row[c_fe + i] = row[c_fem + i] = f_true[i]  # no sensor model on this path
+        row[c_fe + i], row[c_fem + i] = f_wall[i], f_e[i]
     c_q, c_dq, c_tau = ix[at.C_Q], ix[at.C_DQ], ix[at.C_TAU]
     for j in range(n):
         row[c_q + j], row[c_dq + j], row[c_tau + j] = q[j], dq[j], tau[j]
-    if log_true != 0:
+    if log_true != 0 and kind == at.KIND_RBF:
         for i in range(9):
             mats[k, i], mats[k, 9 + i] = d_hat[i // 3, i % 3], c_hat[i // 3, i % 3]
         for i in range(3):
             mats[k, 18 + i] = g_hat[i]
-    wnorm = math.sqrt(sum_of_squares(flat))
-    row[ix[at.C_WEIGHT_NORM]] = buf[at.P_WEIGHT_NORM] = wnorm
-    if not wnorm < buf[at.P_MAX_WEIGHT]:
-        return at.WEIGHTS_RAN_AWAY
+    if log_true != 0 and (kind == at.KIND_EXACT or posture):
+        o_lam, o_mu, o_p = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P]
+        for i in range(9):
+            mats[k, 21 + i], mats[k, 30 + i] = buf[o_lam + i], buf[o_mu + i]
+        for i in range(3):
+            mats[k, 39 + i] = buf[o_p + i]
+    if kind == at.KIND_RBF:
+        wnorm = math.sqrt(sum_of_squares(flat))
+        row[ix[at.C_WEIGHT_NORM]] = buf[at.P_WEIGHT_NORM] = wnorm
+        if not wnorm < buf[at.P_MAX_WEIGHT]:
+            return at.WEIGHTS_RAN_AWAY
     if not state_ok(q, dq, x, x_d, f_x, buf[at.P_MAX_RATE_SQ], buf[at.P_MAX_ERROR_SQ]):
         return at.STATE_RAN_AWAY
     step_advance(buf, ix, flat, rates)
     return at.OK
 
 
-@kernel("i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], f8[:, :], "
-        "f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], f8[:, ::1], f8[:, ::1], i8, "
-        "i8)")
-def rbf_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
-                nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat, rows, mats, c_form, log_true):
-    """Periods k0 .. k1 − 1 whole, plant included: :func:`rbf_period`, then ``substeps`` steps of ``h`` [s] (RK4,
+@kernel(f"i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], {_REST})")
+def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
+                 nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat, rows, mats, c_form, log_true, noise, dropped,
+                 dynamics_fn, model):
+    """Periods k0 .. k1 − 1 whole, plant included: :func:`task_period`, then ``substeps`` steps of ``h`` [s] (RK4,
     ``integrator`` 0, or semi-implicit Euler, 1) and the tip's J and position at the new state, both by the
     compiled plant ``plant`` through its functions' addresses (``plant_step.cpp``: rbf_plant_step,
     rbf_plant_kinematics). ``q``, ``q̇``, ``jac`` (6×n, column-major) and ``tip`` are updated in place, and must
     hold the state at k0 and its J and tip.
 
-    Returns k1, or the period k where one stopped, its status in ``buf[P_STATUS]`` (:func:`rbf_period`'s, with
+    Returns k1, or the period k where one stopped, its status in ``buf[P_STATUS]`` (:func:`task_period`'s, with
     nothing of period k advanced; or PLANT_FAILED, with period k's control half done)."""
     o_tau = ix[at.S_TAU]
     tau = buf[o_tau:o_tau + q.shape[0]]
     for k in range(k0, k1):
-        status = rbf_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
-                            rows, mats, c_form, log_true)
+        status = task_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
+                             rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model)
         if status != at.OK:
             buf[at.P_STATUS] = status
             return k
