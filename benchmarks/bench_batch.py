@@ -1,18 +1,18 @@
-"""The batch simulator against single runs, in one process: the per-episode cost of a control period of B
-episodes of `paper` stepped in lock-step (`rbfcontrol.simulate_batch`), B = 1, 16, 64, 256, against one
-`rbfcontrol.simulate` run of the same scenario, as ratios measured in the same session.
+"""Batches against single runs, in one process: the per-episode cost of B episodes run together
+(`rbfcontrol.simulate_batch`, each episode a single run's loop on its own copy of the arm, on 1 or 2 threads),
+against one `rbfcontrol.simulate` run of the same scenario, as ratios measured in the same session, at 3, 6 and 7
+joints (`paper`, `ur5-wall`, `panda-wall`).
 
-The episodes differ in their adaptation gain Γ (so that their weights differ; the path is the same, planned
-once). Two costs per episode:
-- a control period: the stepping alone (`metrics["loop_seconds"]` over the periods; for a batch, the batch's
-  stepping over its episodes), without planning and without the learned-vs-true log's true matrices, which
-  both sides compute after the run;
+The episodes differ in their gain K (so that each computes its own run; the path is the same, planned once).
+Two costs per episode:
+- a control period: the batch's stepping (all its loops on its threads: `meta["batch_loop_seconds"]`) over its
+  episodes and periods, against a single run's `loop_seconds` over its periods;
 - the whole run: `wall_seconds` (for a batch, its share), with the arm, the planning, the true matrices after
   the run, the metrics and the held-out learning errors.
-A single run's numbers are the median of `--repeats` runs; each batch size runs `--repeats` times up to 16
-episodes and once above (the median is reported). The machine is shared and noisy: compare the ratios.
+A single run's numbers are the median of `--repeats` runs; each batch runs once (its episodes are its repeats).
+The machine is shared and noisy: compare the ratios.
 
-Usage: python benchmarks/bench_batch.py [--duration 1] [--sizes 1 16 64 256] [--repeats 3] [--out DIR]
+Usage: python benchmarks/bench_batch.py [--duration 1] [--sizes 16 64] [--threads 1 2] [--repeats 3] [--out DIR]
 Writes batch.md and batch.json into DIR (default benchmarks/results).
 """
 
@@ -29,56 +29,60 @@ from common import RESULTS, header, save_json, table
 import rbfcontrol
 from rbfcontrol.scenario.overrides import apply_overrides
 
-#: Γ of episode i (paper's 0.4, then up by 1 % an episode): every episode learns its own weights.
-GAMMA_STEP = 0.004
-
-
-def per_episode(results: list[rbfcontrol.Result]) -> tuple[float, float]:
-    """(stepping per control period [µs], whole run [s]) per episode of one batch (or one run)."""
-    first = results[0].metrics
-    return first["loop_seconds"] / first["steps"] * 1e6, first["wall_seconds"]
+ARMS = (("paper", 3), ("ur5-wall", 6), ("panda-wall", 7))
+#: K of episode i: the scenario's, then up by 0.5 % an episode
+K_STEP = 0.005
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--duration", type=float, default=1.0, help="[s] each episode (default 1: 1000 periods)")
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 64, 256], help="batch sizes B")
-    parser.add_argument("--repeats", type=int, default=3, help="single runs, and batches of up to 16 (default 3)")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[16, 64], help="batch sizes B (default 16 64)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="threads (default 1 2)")
+    parser.add_argument("--repeats", type=int, default=3, help="single runs per arm (default 3)")
     parser.add_argument("--out", type=Path, default=RESULTS, help="output folder (default benchmarks/results)")
     args = parser.parse_args()
-    base = apply_overrides(rbfcontrol.Scenario.load("paper"), {"simulation.duration": args.duration})
-    warm = apply_overrides(base, {"simulation.duration": 0.05})
-    rbfcontrol.simulate(warm)
-    rbfcontrol.simulate_batch([warm, warm])  # compiled kernels loaded on both sides
-    singles = [per_episode([rbfcontrol.simulate(base)]) for _ in range(args.repeats)]
-    single_us = statistics.median(s[0] for s in singles)
-    single_s = statistics.median(s[1] for s in singles)
     rows, data = [], []
-    for size in args.sizes:
-        episodes = [apply_overrides(base, {"controller.gamma": 0.4 + GAMMA_STEP * i}) for i in range(size)]
-        runs = [per_episode(rbfcontrol.simulate_batch(episodes)) for _ in range(args.repeats if size <= 16 else 1)]
-        period_us, whole_s = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
-        rows.append((size, period_us, period_us / single_us, whole_s, whole_s / single_s))
-        data.append({"B": size, "period_us": period_us, "period_ratio": period_us / single_us, "whole_s": whole_s,
-                     "whole_ratio": whole_s / single_s})
-        print(f"B = {size}: {period_us:.3g} µs a period, {whole_s:.3g} s a run per episode", file=sys.stderr)
-    steps = round(args.duration / base.dt_s)
+    for name, joints in ARMS:
+        base = apply_overrides(rbfcontrol.Scenario.load(name), {"simulation.duration": args.duration})
+        warm = apply_overrides(base, {"simulation.duration": 0.05})
+        rbfcontrol.simulate(warm)
+        rbfcontrol.simulate_batch([warm, warm])  # the compiled kernels loaded on both sides
+        singles = [rbfcontrol.simulate(base).metrics for _ in range(args.repeats)]
+        steps = singles[0]["steps"]
+        single_us = statistics.median(m["loop_seconds"] / steps * 1e6 for m in singles)
+        single_s = statistics.median(m["wall_seconds"] for m in singles)
+        k = base.gains.k_n_s_m
+        for size in args.sizes:
+            episodes = [apply_overrides(base, {"controller.k": k * (1.0 + K_STEP * i)}) for i in range(size)]
+            for threads in args.threads:
+                results = rbfcontrol.simulate_batch(episodes, threads=threads)
+                meta = results[0].meta
+                period_us = meta["batch_loop_seconds"] / (meta["batch_episodes"] * steps) * 1e6
+                whole_s = results[0].metrics["wall_seconds"]
+                rows.append((f"{name} ({joints})", size, threads, period_us, period_us / single_us, whole_s,
+                             whole_s / single_s))
+                data.append({"scenario": name, "joints": joints, "B": size, "threads": threads,
+                             "single_period_us": single_us, "single_whole_s": single_s, "period_us": period_us,
+                             "period_ratio": period_us / single_us, "whole_s": whole_s,
+                             "whole_ratio": whole_s / single_s, "engine": meta["engine"]["path"]})
+                print(f"{name}, B = {size}, {threads} thread(s): {period_us:.3g} µs a period, {whole_s:.3g} s a run "
+                      f"per episode", file=sys.stderr)
     text = header("Batch simulation against single runs")
-    text += (f"Episodes of `paper` (rbf, {args.duration:g} s = {steps} control periods, RK4), differing in Γ; "
-             f"per episode, against one `simulate` run of the same scenario in the same process "
-             f"(median of {args.repeats}: {single_us:.4g} µs a control period, {single_s:.4g} s a whole run).\n\n")
-    text += table(["B", "control period per episode [µs]", "against a single run", "whole run per episode [s]",
-                   "against a single run"], rows)
-    text += ("\n`control period` = the stepping alone (measure, wall, impedance model, controller, adaptation, and "
-             "each episode's RK4 step on the single run's C++ plant, all episodes in one compiled call: "
-             "rbfcontrol/sim/engine/batch_kernels.py); the single run is the fused period on the same C++ plant "
-             "(rbfcontrol/sim/engine/fused_period.py). `whole run` adds the arm, the planning (once for a batch), the "
-             "true matrices of the learned-vs-true log (`rneaInParallel` for a batch), the metrics and the held-out "
-             "learning errors.\n")
+    text += (f"Episodes of each scenario (rbf, {args.duration:g} s, RK4), differing in K; per episode, against one "
+             f"`simulate` run of the same scenario in the same process (median of {args.repeats}).\n\n")
+    text += table(["scenario (joints)", "B", "threads", "control period per episode [µs]", "against a single run",
+                   "whole run per episode [s]", "against a single run"], rows)
+    text += ("\n`control period` = the batch's stepping (every episode's loop, each on its own copy of the arm, "
+             "on the threads: rbfcontrol/sim/batch.py) over its episodes and periods; a single run is the same "
+             "loop alone. Each episode is the single run's loop, so the ratio at 1 thread is the cost of running "
+             "many (memory, caches); the compiled kernels release the GIL, so 2 threads divide it by up to 2. "
+             "`whole run` adds the arm (built once, each episode a copy), the planning (once for a batch), the true "
+             "matrices of the learned-vs-true log, the metrics and the held-out learning errors, which run in the "
+             "threads' caller one episode after another.\n")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "batch.md").write_text(text)
-    save_json("batch", {"duration_s": args.duration, "steps": steps, "single_period_us": single_us,
-                        "single_whole_s": single_s, "batches": data}, args.out)
+    save_json("batch", {"duration_s": args.duration, "batches": data}, args.out)
     print(text)
 
 

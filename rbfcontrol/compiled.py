@@ -1,11 +1,10 @@
 """The package's compiled kernels: one library compiled ahead of time, or numba's just-in-time compiler.
 
 Every function decorated with :func:`kernel` (in the modules of ``KERNEL_MODULES``) carries an explicit
-signature of float64 arrays and scalars. Measured at the speed issue: numba's start cost each process about a
-second (its import 0.4 s, its CPU target 0.35 s, the SciPy BLAS it checks 0.2 s, the kernels' caches 0.1 s)
-and ~130 MiB of its 230 MiB peak. So the kernels are compiled once, by numba's ``pycc``, into one extension
-module kept in a cache folder; loading it takes about a millisecond and loads neither numba nor LLVM. The
-same numba compiler makes both, from the same source: the loop's logs are the same to the last bit.
+signature of float64 arrays and scalars, and releases the GIL. numba's start cost each process about a second
+(import 0.4 s, CPU target 0.35 s, SciPy's BLAS 0.2 s, caches 0.1 s) and ~130 MiB of its 230 MiB peak, so the
+kernels are compiled once, by numba's ``pycc``, into one extension module in a cache folder, which loads in a
+millisecond without numba or LLVM: the same compiler, the same source, the same logs to the last bit.
 
 ``$RBFCONTROL_KERNELS`` chooses:
 
@@ -18,8 +17,7 @@ same numba compiler makes both, from the same source: the loop's logs are the sa
   functions do not check (an int64 or 2-D array where a float64 vector is due is read as one, or crashes),
   which numba's dispatcher does: the kernels are internal and their callers pass arrays they made, and the
   test suite runs in this mode, so that a call of the wrong type fails there with a TypeError.
-- ``jit``: numba's dispatcher, compiled or loaded from numba's cache at import (the code before the
-  library; it checks every call's types).
+- ``jit``: numba's dispatcher, compiled or loaded from its cache at import; it checks every call's types.
 """
 
 from __future__ import annotations
@@ -51,11 +49,10 @@ ENV_MODE, ENV_DIR = "RBFCONTROL_KERNELS", "RBFCONTROL_KERNEL_DIR"
 MODES = ("aot", "checked", "jit")
 #: The modules whose kernels the library holds (a test checks that it names every module using ``kernel``).
 KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "model.chain", "sim.kernels",
-                  "sim.engine.batch_kernels", "model.true_matrices", "control.torque_step",
-                  "sim.engine.period_kernels")
+                  "model.true_matrices", "control.torque_step", "sim.engine.period_kernels")
 #: The package's modules the kernel modules import from (numba compiles the constants they take from them into
 #: the library, so their source is part of its key too; a test checks the list against the imports).
-KERNEL_IMPORTS = ("model.robot", "sim.guards", "sim.engine.native_call", "control.step_layout")
+KERNEL_IMPORTS = ("model.robot", "sim.engine.native_call", "control.step_layout")
 LIBRARY = "_rbfcontrol_kernels"
 BUILD_TIMEOUT_S = 900.0  # [s] a 2-core machine builds the library and the C++ plant in 1-3 minutes
 _PACKAGE = Path(__file__).resolve().parent
@@ -114,7 +111,7 @@ def kernel(signature: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]
             dispatcher = njit(func)
             _BUILT.append((name, signature, dispatcher))
             return dispatcher
-        return njit(signature, cache=True)(func)
+        return njit(signature, cache=True, nogil=True)(func)
 
     return decorate
 
@@ -294,6 +291,14 @@ def _build_library(out: Path) -> None:
         raise SystemExit(f"no C compiler: {compiler!r} is not on PATH")  # at once, not after LLVM's minute
     warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
     from numba.pycc import CC
+    from numba.pycc import compiler as pycc_compiler
+
+    class _ReleasingTheGIL(pycc_compiler.Flags):  # each wrapper releases the GIL, as njit(nogil=True): a batch's
+        def __init__(self, *args: Any, **kwargs: Any) -> None:  # threads (sim/batch.py); pycc has no option
+            super().__init__(*args, **kwargs)
+            self.release_gil = True  # type: ignore[assignment]
+
+    pycc_compiler.Flags = _ReleasingTheGIL  # type: ignore[misc]
 
     key = source_key()  # of the source this process compiles, before it reads it
     for name in KERNEL_MODULES:

@@ -1,8 +1,8 @@
 """Batch equals single: every episode of :func:`rbfcontrol.simulate_batch` gives the log, the matrices and the
 metrics of its own :func:`rbfcontrol.simulate` run (the same-run reference), whatever its episodes differ in
-(gains, adaptation gains, σ-modification and projection, wall stiffness, impedance model, noise seed); an
-episode that diverges stops alone with the single run's message; runs that cannot share a batch run alone; bad
-input is refused."""
+(gains, adaptation gains, σ-modification and projection, wall stiffness, impedance model, noise seed, the
+controller, the law, a payload, a dropout, the arm), on one thread or two; an episode that diverges stops alone
+with the single run's message; bad input is refused."""
 
 from __future__ import annotations
 
@@ -82,19 +82,14 @@ def assert_same_run(batch: Result, single: Result) -> None:
         assert batch.model is not None
         np.testing.assert_allclose(batch.model.networks.flat, single.model.networks.flat, rtol=0,
                                    atol=RELATIVE_TOL * max(1.0, float(np.abs(single.model.networks.flat).max())))
-    own = ("batch_episodes", "batch_fallback", "engine")  # a batch's episode, or a run alone, says so
-    assert {k: v for k, v in batch.meta.items() if k not in own} == {k: v for k, v in single.meta.items()
-                                                                     if k != "engine"}
-    if "batch_episodes" in batch.meta:  # an episode of a batch (a run alone has the single run's path)
-        assert batch.meta["engine"]["path"] == "compiled" and "batch of" in batch.meta["engine"]["cause"]
-    else:
-        assert batch.meta["engine"] == single.meta["engine"] and "cause" in batch.meta["batch_fallback"]
+    assert {k: v for k, v in batch.meta.items() if not k.startswith("batch_")} == single.meta  # its engine's path too
+    assert batch.meta["batch_episodes"] >= 1 and 1 <= batch.meta["batch_threads"] <= batch.meta["batch_episodes"]
 
 
 @pytest.fixture(scope="module")
 def rbf_batch() -> tuple[list[Scenario], list[Result]]:
     scenarios = [_scenario("paper-robust", o) for o in RBF_EPISODES]
-    return scenarios, rbfcontrol.simulate_batch(scenarios)
+    return scenarios, rbfcontrol.simulate_batch(scenarios, threads=2)
 
 
 @pytest.mark.parametrize("episode", range(len(RBF_EPISODES)))
@@ -121,23 +116,40 @@ def test_pd_and_exact_episodes_equal_their_single_runs(controller: str) -> None:
         assert_same_run(result, _single(scenario, controller))
 
 
-def test_without_the_compiled_plant_a_batch_steps_its_episodes_on_the_numpy_plant_and_says_so(
-        monkeypatch: pytest.MonkeyPatch) -> None:
-    """Where the C++ plant is not built, each episode's plant is Plant's NumPy reference: the episodes are still
-    their single runs (which take the same plant then), and their engine meta names the missing library."""
-    from rbfcontrol.sim import batch as batch_module
-    from rbfcontrol.sim.engine import native_plant
+#: runs no batch took before the episodes were single runs: other laws, a payload, a dropout, other arms
+ANY_RUN = [("paper", {"controller.law": "composite", "controller.composite": 0.5}, None),
+           ("excite", {}, None), ("fault-payload", {"payload.time": 0.3}, None),
+           ("fault-dropout", {"sensor.dropout": [0.2, 0.4]}, None), ("ur5-wall", {}, None),
+           ("panda-wall", {}, "pd"), ("ur5-wall", {"controller.k": 300.0}, "exact")]
 
-    monkeypatch.setattr(batch_module, "gap_of_plant", lambda robot: native_plant.Engine.fallback(
-        "library", "the C++ plant is not built here"))
-    scenarios = [_scenario("paper", o) for o in ({}, {"controller.lambda": 6.0})]
-    results = rbfcontrol.simulate_batch(scenarios, "pd")
-    for scenario, result in zip(scenarios, results, strict=True):
-        assert result.meta["batch_episodes"] == 2
-        assert result.meta["engine"]["path"] == "reference" and "Python API" in result.meta["engine"]["cause"]
-        single = simulate(scenario, "pd", engine="reference")
-        for key in ("x", "q"):
-            np.testing.assert_allclose(result.log[key], single.log[key], rtol=0.0, atol=1e-12, err_msg=key)
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_batch_of_any_arms_laws_and_options_gives_each_its_single_run(threads: int) -> None:
+    scenarios = [_scenario(name, o) for name, o, _ in ANY_RUN]
+    outcomes = batch_outcomes(scenarios, threads=threads)
+    for (_, _, controller), scenario, outcome in zip(ANY_RUN, scenarios, outcomes, strict=True):
+        assert isinstance(outcome, Result)
+        if controller is None:
+            assert outcome.meta["batch_episodes"] == len(ANY_RUN)
+            assert_same_run(outcome, _single(scenario))
+    mixed = [_scenario(name, o) for name, o, c in ANY_RUN if c is not None]
+    for scenario, result in zip(mixed, rbfcontrol.simulate_batch(mixed, "exact", threads=threads), strict=True):
+        assert_same_run(result, _single(scenario, "exact"))
+
+
+def test_a_payload_on_one_episode_leaves_the_others_arm_as_it_was() -> None:
+    """Each episode steps its own copy of the arm: the payload that one attaches reaches no other."""
+    plain = _scenario("fault-payload", {})  # its payload comes at 5 s, after the run's 0.6 s
+    carrying = _scenario("fault-payload", {"payload.time": 0.3})
+    results = rbfcontrol.simulate_batch([carrying, plain, plain], threads=2)
+    assert_same_run(results[1], _single(plain))
+    assert_same_run(results[0], _single(carrying))
+    np.testing.assert_array_equal(results[1].log["x"], results[2].log["x"])
+
+
+def test_threads_below_one_are_refused() -> None:
+    with pytest.raises(InputError, match="threads: must be an integer >= 1, got 0"):
+        rbfcontrol.simulate_batch([_scenario("paper", {})], threads=0)
 
 
 def test_a_diverging_episode_stops_alone_with_its_single_runs_message() -> None:
@@ -151,14 +163,10 @@ def test_a_diverging_episode_stops_alone_with_its_single_runs_message() -> None:
     assert_same_run(calm, _single(scenarios[0]))
 
 
-def test_runs_that_share_no_batch_run_alone_in_the_input_order() -> None:
-    scenarios = [_scenario("paper", {}), _scenario("paper", {"controller.law": "composite"}),
-                 _scenario("paper", {"controller.gamma": 2.0})]
-    results = rbfcontrol.simulate_batch(scenarios)
+def test_the_results_come_in_the_input_order() -> None:
+    scenarios = [_scenario("paper", {}), _scenario("ur5-wall", {}), _scenario("paper", {"controller.gamma": 2.0})]
+    results = rbfcontrol.simulate_batch(scenarios, threads=2)
     assert [r.scenario for r in results] == scenarios
-    assert "batch_episodes" not in results[1].meta  # the composite law: through simulate
-    assert_same_run(results[1], _single(scenarios[1]))
-    assert_same_run(results[2], _single(scenarios[2]))
 
 
 def test_an_infeasible_run_is_refused_before_any_run_steps() -> None:

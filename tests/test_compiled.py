@@ -81,16 +81,16 @@ def test_the_librarys_key_covers_every_package_module_the_kernel_modules_import_
 
 
 def test_the_librarys_key_changes_with_a_kernel_imports_source(tmp_path: Path) -> None:
-    """A copy of the package whose guards module differs by one threshold gets another key."""
+    """A copy of the package whose step layout differs by one constant gets another key."""
     import shutil
 
     copy = tmp_path / "rbfcontrol"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
     code = "import rbfcontrol.compiled as c; print(c.source_key())"
     keys = []
-    for edit in ("", "\nMAX_ERROR_M = 2.0 * MAX_ERROR_M\n"):
-        (copy / "sim" / "guards.py").write_text((PACKAGE / "sim" / "guards.py").read_text(encoding="utf-8") + edit,
-                                                encoding="utf-8")
+    layout = Path("control") / "step_layout.py"
+    for edit in ("", "\nSCALARS = SCALARS + 1\n"):
+        (copy / layout).write_text((PACKAGE / layout).read_text(encoding="utf-8") + edit, encoding="utf-8")
         keys.append(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                                    cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(tmp_path)}).stdout.strip())
     assert keys[0] == compiled.source_key() and keys[1] != keys[0]

@@ -207,22 +207,16 @@ BATCH_TOL = 1e-12
 
 
 @pytest.mark.parametrize("key", sorted(WALK))
-def test_a_key_set_to_a_value_of_its_own_keeps_a_batch_or_sends_its_runs_alone_naming_it(key: str) -> None:
-    """The same for batches: two runs of the walked scenario share a batch, each episode the single run to
-    1e-12 m, or each runs alone and says why (``batch_fallback``) naming the key."""
+def test_a_key_set_to_a_value_of_its_own_runs_in_a_batch_as_its_single_run(key: str) -> None:
+    """The same for batches: two runs of the walked scenario in one batch on two threads, each episode the single
+    run to 1e-12 m on the path the single run takes."""
     scenario = _walked(key)
-    pair = simulate_batch([scenario, scenario])
-    if all(r.meta.get("batch_episodes") == 2 for r in pair):
-        single = simulate(scenario)
-        for result in pair:
-            assert result.meta["engine"]["path"] == COMPILED
-            for name in ("x", "q"):
-                np.testing.assert_allclose(result.log[name], single.log[name], rtol=0.0, atol=BATCH_TOL, err_msg=name)
-        return
-    named = {key, *(k for k in WALK[key][1] if k != "ur5")}
+    pair = simulate_batch([scenario, scenario], threads=2)
+    single = simulate(scenario)
     for result in pair:
-        assert "batch_episodes" not in result.meta and result.meta["batch_fallback"]["key"] in named, \
-            (key, result.meta.get("batch_fallback"))
+        assert result.meta["batch_episodes"] == 2 and result.meta["engine"] == single.meta["engine"]
+        for name in ("x", "q"):
+            np.testing.assert_allclose(result.log[name], single.log[name], rtol=0.0, atol=BATCH_TOL, err_msg=name)
 
 
 def test_the_papers_run_is_compiled_and_a_law_with_memory_falls_back_naming_its_key() -> None:

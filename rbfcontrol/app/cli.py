@@ -88,7 +88,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     return sweep_command(args.spec, out=args.out, resume=args.resume, keep_logs=args.keep_logs,
                          scheduler=args.scheduler, dask_local=args.dask_local, workers=args.workers, quiet=args.quiet,
-                         batch=args.batch)
+                         batch=args.batch, threads=args.threads)
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -189,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--batch", type=int, metavar="B",
                        help="runs of one arm, reference, period and duration stepped together, at most B per "
                             "worker call (default: 64; 1: every run alone; the same rows either way)")
+    sweep.add_argument("--threads", type=int, metavar="N",
+                       help="threads a worker's batch steps its runs on (default: the cores divided among the local "
+                            "workers; the same rows either way)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     sweep.set_defaults(func=_cmd_sweep)
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..scenario.overrides import key_unit
 from ..scenario.simulation import Result
+from ..sim.batch import default_threads
 from ..sweep.columns import metric_unit
 from ..sweep.engines import Engine, InlineEngine, LocalEngine
 from ..sweep.groups import MAX_BATCH
@@ -58,19 +59,24 @@ def engine_factory(*, scheduler: str | None, dask_local: int | None, workers: in
 
 def sweep_command(spec_path: str, *, out: str | None = None, resume: bool = False, keep_logs: bool = False,
                   scheduler: str | None = None, dask_local: int | None = None, workers: int | None = None,
-                  quiet: bool = False, batch: int | None = None) -> int:
+                  quiet: bool = False, batch: int | None = None, threads: int | None = None) -> int:
     """The ``sweep`` command: returns the exit status (raises RbfControlError on bad input)."""
     batch = MAX_BATCH if batch is None else batch
     if batch < 1:
         raise InputError(f"must be >= 1 (1: every run alone), got {batch}", source="--batch")
+    if threads is not None and threads < 1:
+        raise InputError(f"must be >= 1, got {threads}", source="--threads")
     spec = load_spec(spec_path)
     out_dir = Path(out) if out else DEFAULT_RESULTS / f"sweep-{spec.path.stem}"
     _check_out_dir(out_dir)
     make_engine = engine_factory(scheduler=scheduler, dask_local=dask_local, workers=workers)
+    if threads is None:  # the cores shared among the local workers (one each by default: no oversubscription)
+        local = workers if workers is not None else (dask_local if dask_local is not None else default_threads())
+        threads = max(1, default_threads() // max(1, local)) if scheduler is None else 1
     try:
         outcome = run_sweep(spec, out_dir, resume=resume, make_engine=make_engine,
                             writer=write_run_files if keep_logs else None,
-                            progress=not quiet and sys.stderr.isatty(), max_batch=batch)
+                            progress=not quiet and sys.stderr.isatty(), max_batch=batch, threads=threads)
     except KeyboardInterrupt:
         kept = len({row.run_id for row in Journal(out_dir).rows()}) if out_dir.exists() else 0
         print(f"rbfcontrol: interrupted: {kept} of {spec.count} runs are in {out_dir}/; the same command with "

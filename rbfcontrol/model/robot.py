@@ -18,12 +18,9 @@ is raised instead of huge numbers.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-import tempfile
+import copy
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +34,7 @@ from . import joint_limits
 from .dh import DHTable
 from .loaders import example_robot_data_urdf, reduce
 from .operational import OperationalSpace, operational_space_matrices
-from .urdf_check import check_urdf
+from .urdf_check import check_urdf, native_stderr
 
 FloatArray = npt.NDArray[np.float64]
 #: Default bound on the condition number [-] of the 3×n position Jacobian beyond which the workspace
@@ -67,7 +64,7 @@ class Robot:
         files.check_text(urdf_xml, source=source, error=URDFError, max_bytes=files.MAX_URDF_BYTES)
         locked = dict(locked_joints or {})
         check_urdf(urdf_xml, source=source, locked=locked)
-        with _native_stderr() as parser_said:
+        with native_stderr() as parser_said:
             try:
                 full = pin.buildModelFromXML(urdf_xml)
             except (RuntimeError, ValueError) as err:
@@ -172,6 +169,17 @@ class Robot:
         if not self.locked_ids:
             return geom
         return pin.buildReducedModel(self.full_model, geom, self.locked_ids, self.locked_q_full)[1]
+
+    def copy(self) -> Robot:
+        """The same arm as an object of its own: its Pinocchio model copied, its own data, so that a change of one
+        (a payload, a gravity) or a computation on one (on another thread: a batch's episodes) leaves the other as
+        it was. The URDF is not read again."""
+        other = copy.copy(self)
+        other.model = self.model.copy()
+        other.data = other.model.createData()
+        other.gravity_m_s2 = self.gravity_m_s2.copy()
+        other.model_revision = 0
+        return other
 
     def set_gravity(self, gravity_m_s2: npt.ArrayLike) -> None:
         """Set the gravity vector [m/s²] in the world frame."""
@@ -293,26 +301,6 @@ class Robot:
         pin.computeJointJacobiansTimeVariation(model, data, qc, dq)
         jac_dot = pin.getFrameJacobianTimeVariation(model, data, self.ee_id, _LWA)[:3]
         return operational_space_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
-
-
-@contextlib.contextmanager
-def _native_stderr() -> Iterator[list[str]]:
-    """Keep what compiled code writes on file descriptor 2 meanwhile out of the user's terminal (urdfdom
-    prints an "Error: ..." line for each element it cannot parse): the text is in the yielded list after."""
-    said: list[str] = []
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with tempfile.TemporaryFile() as capture:
-            os.dup2(capture.fileno(), 2)
-            try:
-                yield said
-            finally:
-                os.dup2(saved, 2)
-                capture.seek(0)
-                said.append(capture.read(4096).decode("utf-8", errors="replace"))
-    finally:
-        os.close(saved)
 
 
 def _read(path: Path) -> str:

@@ -15,8 +15,12 @@ mobile base) are refused. Every failure is a :class:`URDFError` naming the eleme
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Mapping
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from xml.etree import ElementTree
 
@@ -218,3 +222,23 @@ def _check_locked(joints: Mapping[str, JointInfo], locked: Mapping[str, float], 
             raise URDFError(f"a {info.kind} joint is supported only when locked (give it in locked_joints with "
                             "its value in m): the workspace controllers move revolute joints", source=source,
                             key=f"joint '{name}'")
+
+
+@contextlib.contextmanager
+def native_stderr() -> Iterator[list[str]]:
+    """Keep what compiled code writes on file descriptor 2 meanwhile out of the user's terminal (urdfdom
+    prints an "Error: ..." line for each element it cannot parse): the text is in the yielded list after."""
+    said: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with tempfile.TemporaryFile() as capture:
+            os.dup2(capture.fileno(), 2)
+            try:
+                yield said
+            finally:
+                os.dup2(saved, 2)
+                capture.seek(0)
+                said.append(capture.read(4096).decode("utf-8", errors="replace"))
+    finally:
+        os.close(saved)

@@ -1,38 +1,30 @@
-"""``simulate_batch``: many scenarios, the runs that can share a batch stepped together, the others alone.
+"""``simulate_batch``: many scenarios run as one batch, their set-up shared and their loops on threads.
 
-Runs share a batch (:class:`rbfcontrol.sim.batch.BatchLoop`) when they have the same arm, reference, control
-period, duration, controller kind, integrator, plant steps per period and network shapes; they may differ in
-the gains, the adaptation gains, the initial weights, the wall, the impedance model and the sensor's noise
-(σ, seed). The arm is built once per group and each distinct path (wall, impedance model, start) planned once.
-A run with anything else (3+ joints of another kind, the laws ``composite`` and ``rls``, a payload, a sensor
-dropout) runs alone through :func:`rbfcontrol.scenario.simulation.simulate`. Either way its :class:`Result`
-is the one ``simulate`` gives, to round-off (``tests/test_batch.py``), except that a run that stops is a Result
-with ``stopped`` set, not an exception, and that its timings (``wall_seconds``, ``loop_seconds``) are its
-share of its batch's.
+Each run is the closed loop :func:`rbfcontrol.scenario.simulation.simulate` runs, on its own copy of the arm
+(:func:`rbfcontrol.sim.batch.run_loops`): any arm, controller and option, each taking the engine it takes alone,
+so its :class:`Result` is the one ``simulate`` gives (``tests/test_batch.py``), except that a run that stops is a
+Result with ``stopped`` set, not an exception, and that its timings (``wall_seconds``, ``loop_seconds``) are its
+share of its batch's. What the runs share is their set-up: one arm per distinct ``[robot]`` table (each run a copy),
+one plan per distinct path (arm, trajectory, wall, impedance model, start, posture), the networks' layers and
+initial weights per distinct layout, and the sampled reference.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 
 from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.laws import make_law
-from ..control.learned_model import LearnedModel
 from ..control.networks import RBFNetworks
-from ..errors import InputError, RbfControlError, SimulationError
+from ..errors import InputError, RbfControlError
 from ..model.robot import Robot
-from ..sim.batch import BatchLoop, Episode, batch_problem
-from ..sim.engine.declaration import Engine, batch_gap
-from ..sim.heldout import HELDOUT_COUNT, heldout_states_many, relative_errors, summary
-from ..sim.loop import SampledReference, StartState, Timing
-from ..sim.metrics import compute_metrics
+from ..sim.batch import default_threads, run_loops
+from ..sim.loop import SampledReference, Timing
 from ..sim.planning import Plan
-from ..sim.plant import ForceSensor
-from .build import engine_key, make_controller, make_networks, make_robot, plan_run, plant_substeps
+from .build import Parts, assemble, make_controller, make_networks, make_robot, plan_run, plant_substeps
 from .scenario import Scenario
-from .simulation import Result, _meta, simulate
+from .simulation import Result, result_of
 from .stability import check_control_period, smallest_task_inertia
 
 #: Episodes per batch, at most; and control periods of all its episodes together (its logs hold ~540 B a period:
@@ -42,21 +34,22 @@ MAX_EPISODE_STEPS = 400_000
 Outcome = Result | RbfControlError
 
 
-def simulate_batch(scenarios: Iterable[Scenario], controller: str | None = None) -> list[Result]:
+def simulate_batch(scenarios: Iterable[Scenario], controller: str | None = None, *,
+                   threads: int | None = None) -> list[Result]:
     """Run every scenario (module docstring) and return their Results in the input order.
 
     Args:
         scenarios: validated :class:`Scenario` s, at least one.
         controller: ``"rbf"``, ``"pd"`` or ``"exact"`` for every run, or None for each scenario's own.
+        threads: threads the runs step on (None: the cores this process may use).
 
     Raises:
-        InputError: no scenario, or an item that is not a :class:`Scenario`.
+        InputError: no scenario, an item that is not a :class:`Scenario`, or ``threads`` < 1.
         RbfControlError: a scenario refused before it steps (an infeasible path, a value the controller cannot
-            take): the runs that share batches are all prepared before any of them steps, so such an error
-            comes before any batch runs (a run alone may have run by then).
+            take): every run is prepared before any of them steps, so such an error comes before any runs.
     """
     scenarios = checked(scenarios)
-    outcomes = batch_outcomes(scenarios, controller, fail_fast=True)
+    outcomes = batch_outcomes(scenarios, controller, fail_fast=True, threads=threads)
     return [o for o in outcomes if isinstance(o, Result)]
 
 
@@ -75,169 +68,107 @@ def checked(scenarios: Iterable[Scenario]) -> list[Scenario]:
 
 
 def batch_outcomes(scenarios: Iterable[Scenario], controller: str | None = None, *, fail_fast: bool = False,
-                   max_batch: int = MAX_BATCH) -> list[Outcome]:
-    """Each scenario's Result, or the error that refused it (raised instead with ``fail_fast``)."""
+                   max_batch: int = MAX_BATCH, threads: int | None = None) -> list[Outcome]:
+    """Each scenario's Result, or the error that refused it (raised instead with ``fail_fast``); the runs in
+    batches of at most ``max_batch`` episodes and :data:`MAX_EPISODE_STEPS` periods, on ``threads`` threads."""
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise InputError(f"must be an integer >= 1, got {threads!r}", source="simulate_batch", key="threads")
     scenarios = list(scenarios)
     outcomes: dict[int, Outcome] = {}
-    groups: dict[tuple[object, ...], list[int]] = {}
-    alone: dict[int, Engine] = {}  # runs that share no batch, and why (the engine's declaration)
+    shared = _Shared()
+    prepared: list[tuple[int, Parts]] = []
     for i, sc in enumerate(scenarios):
-        kind = controller or sc.controller
-        gap = batch_gap(kind, sc.law, payload=sc.payload is not None, sensor_dropout=sc.sensor.dropout_s is not None)
-        if gap is None:
-            key = (repr(sorted(sc.robot.items())), repr(sc.trajectory), sc.dt_s, sc.duration_s, kind, sc.integrator)
-            groups.setdefault(key, []).append(i)
-        else:
-            alone[i] = gap
-    prepared: list[list[_Run]] = []
-    for members in groups.values():
-        runs = _prepare(scenarios, members, controller, outcomes, fail_fast)
-        for run in runs:
-            if (gap := batch_problem(run.robot, run.episode.controller, run.episode.sensor)) is not None:
-                alone[run.index] = gap
-        prepared += _split([r for r in runs if r.index not in alone], max_batch)
-    for i in sorted(alone):
-        outcomes[i] = _alone(scenarios[i], controller, fail_fast, engine_key(scenarios[i], alone[i]))
-    for runs in prepared:
-        for run, result in zip(runs, _run_batch(runs), strict=True):
-            outcomes[run.index] = result
-    return [outcomes[i] for i in range(len(scenarios))]
-
-
-@dataclass(eq=False)
-class _Run:
-    """A scenario ready for a batch: its place in the input, parts and timing."""
-
-    index: int
-    scenario: Scenario
-    robot: Robot
-    episode: Episode
-    timing: Timing
-    reference: SampledReference
-    key: tuple[object, ...]
-
-
-def _prepare(scenarios: Sequence[Scenario], members: list[int], controller: str | None,
-             outcomes: dict[int, Outcome], fail_fast: bool) -> list[_Run]:
-    """The parts of a group's runs: one arm, one plan per distinct path, networks built once per distinct
-    layout; a run refused here is an outcome (or raised with ``fail_fast``)."""
-    robot: Robot | None = None
-    plans: dict[tuple[object, ...], Plan] = {}
-    networks: dict[tuple[object, ...], RBFNetworks] = {}
-    substeps: dict[tuple[object, ...], int] = {}
-    inertia: dict[tuple[object, ...], float] = {}  # Λ_min [kg] of each path (the control period's check)
-    reference: SampledReference | None = None
-    runs = []
-    for i in members:
-        sc = scenarios[i]
-        kind = controller or sc.controller
         try:
-            robot = robot or make_robot(sc)
-            path_key = (repr(sc.wall), repr(sc.impedance), sc.start, repr(sc.robot.get("ik_seed_deg")),
-                        repr(sc.posture))
-            if path_key not in plans:
-                plans[path_key] = plan_run(sc, robot)
-            run_plan = plans[path_key]
-            ctrl = _controller(sc, kind, robot, run_plan, networks, path_key)
-            step_key = (path_key, sc.substeps)
-            if step_key not in substeps:
-                substeps[step_key] = plant_substeps(sc, robot, run_plan.q_path_rad)
-            if path_key not in inertia:
-                inertia[path_key] = smallest_task_inertia(robot, run_plan.q_path_rad)
-            check_control_period(sc, robot, run_plan.q_path_rad, lam_min_kg=inertia[path_key])  # as build() does
-            timing = Timing(dt_s=sc.dt_s, steps=round(sc.duration_s / sc.dt_s), substeps=substeps[step_key])
-            reference = reference or SampledReference.of(sc.trajectory, timing)
+            prepared.append((i, shared.parts(sc, controller or sc.controller)))
         except RbfControlError as err:
             if fail_fast:
                 raise
             outcomes[i] = err
-            continue
-        p = run_plan
-        episode = Episode(ctrl, sc.impedance, sc.wall, ForceSensor(sc.sensor, sc.seed),
-                          StartState(p.q0_rad, p.dq0_rad_s, p.x_d0_m, p.dx_d0_m_s))
-        shape = _shape(ctrl)
-        runs.append(_Run(i, sc, robot, episode, timing, reference, (timing.substeps, shape)))
-    return runs
+    for batch in _split(prepared, max_batch):
+        for (i, _), result in zip(batch, _run_batch([parts for _, parts in batch], threads), strict=True):
+            outcomes[i] = result
+    return [outcomes[i] for i in range(len(scenarios))]
 
 
-def _controller(sc: Scenario, kind: str, robot: Robot, run_plan: Plan, cache: dict[tuple[object, ...], RBFNetworks],
-                path_key: tuple[object, ...]) -> Controller:
-    """:func:`rbfcontrol.scenario.build.make_controller`, with an rbf controller's networks built once for the
-    runs that share their layout and initial weights (each run gets its own copy of the weights)."""
-    if kind != "rbf":
-        return make_controller(sc, kind, robot, run_plan)
-    key = (path_key, repr(sc.rbf), sc.seed if sc.rbf.initial == "fit" else None)
-    if key not in cache:
-        cache[key] = make_networks(sc, robot, run_plan)
-    base = cache[key]
-    nets = RBFNetworks(base.d.layer, base.c.layer, base.flat.copy(), base.c_form)
-    return RBFAdaptiveController(gains=sc.gains, adaptation=sc.adaptation, networks=nets,
-                                 law=make_law(sc.law, nets, sc.prediction))
+class _Shared:
+    """The set-up the runs share (module docstring), built at a run's first need of it."""
+
+    def __init__(self) -> None:
+        self.robots: dict[str, Robot] = {}
+        self.plans: dict[tuple[object, ...], Plan] = {}
+        self.networks: dict[tuple[object, ...], RBFNetworks] = {}
+        self.substeps: dict[tuple[object, ...], int] = {}
+        self.inertia: dict[tuple[object, ...], float] = {}  # Λ_min [kg] of each path (the control period's check)
+        self.references: dict[tuple[object, ...], SampledReference] = {}
+
+    def parts(self, sc: Scenario, kind: str) -> Parts:
+        """The parts of one run, on a copy of its arm (refused as :func:`rbfcontrol.scenario.build.build` refuses)."""
+        arm_key = repr(sorted(sc.robot.items()))
+        if arm_key not in self.robots:
+            self.robots[arm_key] = make_robot(sc)
+        base = self.robots[arm_key]
+        path_key = (arm_key, repr(sc.trajectory), repr(sc.wall), repr(sc.impedance), sc.start, sc.duration_s,
+                    repr(sc.posture))
+        if path_key not in self.plans:
+            self.plans[path_key] = plan_run(sc, base)
+        run_plan = self.plans[path_key]
+        step_key = (path_key, sc.substeps, sc.dt_s)
+        if step_key not in self.substeps:
+            self.substeps[step_key] = plant_substeps(sc, base, run_plan.q_path_rad)
+        if path_key not in self.inertia:
+            self.inertia[path_key] = smallest_task_inertia(base, run_plan.q_path_rad)
+        check_control_period(sc, base, run_plan.q_path_rad, lam_min_kg=self.inertia[path_key])  # as build() does
+        robot = base.copy()
+        ctrl = self._controller(sc, kind, robot, run_plan, path_key)
+        substeps = self.substeps[step_key]
+        timing = Timing(dt_s=sc.dt_s, steps=round(sc.duration_s / sc.dt_s), substeps=substeps)
+        ref_key = (repr(sc.trajectory), sc.dt_s, timing.steps)
+        if ref_key not in self.references:
+            self.references[ref_key] = SampledReference.of(sc.trajectory, timing)
+        return assemble(sc, robot, run_plan, substeps, ctrl, reference=self.references[ref_key])
+
+    def _controller(self, sc: Scenario, kind: str, robot: Robot, run_plan: Plan, path_key: tuple[object, ...]
+                    ) -> Controller:
+        """:func:`rbfcontrol.scenario.build.make_controller`, with an rbf controller's networks built once for the
+        runs that share their layout and initial weights (each run gets its own copy of the weights)."""
+        if kind != "rbf":
+            return make_controller(sc, kind, robot, run_plan)
+        key = (path_key, repr(sc.rbf), sc.seed if sc.rbf.initial == "fit" else None)
+        if key not in self.networks:
+            self.networks[key] = make_networks(sc, robot, run_plan)
+        base = self.networks[key]
+        nets = RBFNetworks(base.d.layer, base.c.layer, base.flat.copy(), base.c_form)
+        return RBFAdaptiveController(gains=sc.gains, adaptation=sc.adaptation, networks=nets,
+                                     law=make_law(sc.law, nets, sc.prediction))
 
 
-def _shape(ctrl: Controller) -> tuple[object, ...]:
-    if not isinstance(ctrl, RBFAdaptiveController):
-        return ()
-    net = ctrl.networks
-    return net.d.layer.centres.shape, net.c.layer.centres.shape, net.c_form
-
-
-def _split(runs: list[_Run], max_batch: int) -> list[list[_Run]]:
-    """The runs in batches of one key (plant steps, network shapes), each of at most ``max_batch`` episodes and
-    :data:`MAX_EPISODE_STEPS` control periods."""
-    by_key: dict[tuple[object, ...], list[_Run]] = {}
-    for run in runs:
-        by_key.setdefault(run.key, []).append(run)
-    batches = []
-    for members in by_key.values():
-        size = max(1, min(max_batch, MAX_EPISODE_STEPS // max(1, members[0].timing.steps)))
-        batches += [members[i:i + size] for i in range(0, len(members), size)]
+def _split(prepared: list[tuple[int, Parts]], max_batch: int) -> list[list[tuple[int, Parts]]]:
+    """The runs in input order, in batches of at most ``max_batch`` runs and :data:`MAX_EPISODE_STEPS` periods (a
+    run longer than that is a batch alone)."""
+    batches: list[list[tuple[int, Parts]]] = []
+    steps = 0
+    for item in prepared:
+        run_steps = item[1].timing.steps
+        if not batches or len(batches[-1]) >= max_batch or steps + run_steps > MAX_EPISODE_STEPS:
+            batches.append([])
+            steps = 0
+        batches[-1].append(item)
+        steps += run_steps
     return batches
 
 
-def _alone(scenario: Scenario, controller: str | None, fail_fast: bool, why: Engine) -> Outcome:
-    """A run that shares no batch, through ``simulate``; a stopped run is its Result. Its meta says why it ran
-    alone (``batch_fallback``: the key and the cause, as ``engine``'s)."""
-    try:
-        result = simulate(scenario, controller)
-        result.meta["batch_fallback"] = why.meta()
-        return result
-    except SimulationError as err:
-        if isinstance(err.result, Result):
-            err.result.meta["batch_fallback"] = why.meta()
-            return err.result
-        if fail_fast:
-            raise
-        return err
-    except RbfControlError as err:
-        if fail_fast:
-            raise
-        return err
-
-
-def _run_batch(runs: list[_Run]) -> list[Result]:
-    """Step one batch and make each episode's Result as ``simulate`` makes it."""
+def _run_batch(runs: Sequence[Parts], threads: int | None) -> list[Result]:
+    """Step one batch on threads and make each run's Result as ``simulate`` makes it."""
     start = time.perf_counter()
-    first = runs[0]
-    loop = BatchLoop(first.robot, [r.episode for r in runs], first.reference, first.timing,
-                     first.scenario.integrator)
-    done = loop.run()
+    loops = [parts.loop() for parts in runs]
+    stepping = time.perf_counter()
+    done = run_loops(loops, threads)
+    stepped_s = time.perf_counter() - stepping
     share = (time.perf_counter() - start) / len(runs)
     results = []
-    for run, out in zip(runs, done, strict=True):
-        sc, robot, ctrl = run.scenario, run.robot, run.episode.controller
-        metrics = compute_metrics(out.log, sc.dt_s, share, sc.wall)
-        metrics["loop_seconds"] = out.loop_seconds
-        model = held = None
-        if isinstance(ctrl, RBFAdaptiveController):
-            model = LearnedModel(ctrl.networks, robot.name, robot.n, robot.ee_frame)
-            held = heldout_states_many(loop.truth, robot.max_condition, out.log["q"], out.log["dq"], seed=sc.seed,
-                                       count=HELDOUT_COUNT)
-            metrics.update(summary(relative_errors(ctrl.networks, held), "heldout"))
-            metrics["heldout_states"] = len(held)
-        meta = _meta(sc, loop.kind, robot, run.timing.substeps)
-        meta["batch_episodes"] = len(runs)
-        meta["engine"] = loop.engine.meta()
-        results.append(Result(scenario=sc, controller=loop.kind, log=out.log, matrices=out.matrices, robot=robot,
-                              stopped=out.stopped, metrics=metrics, meta=meta, model=model, heldout=held))
+    for parts, loop, run in zip(runs, loops, done, strict=True):
+        result = result_of(parts, loop, run, time.perf_counter() - share)  # its wall time: its share of the batch's
+        result.meta.update(batch_episodes=len(runs), batch_threads=min(len(runs), threads or default_threads()),
+                           batch_loop_seconds=stepped_s)  # the stepping of all the batch's loops, on its threads
+        results.append(result)
     return results

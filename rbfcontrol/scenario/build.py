@@ -212,13 +212,23 @@ def build(scenario: Scenario, controller: str | Controller | None = None, *, pla
         ctrl = controller
     else:
         ctrl = make_controller(scenario, controller or scenario.controller, robot, run_plan)
+    return assemble(scenario, robot, run_plan, substeps, ctrl, plant=plant, native=native)
+
+
+def assemble(scenario: Scenario, robot: Robot, run_plan: Plan, substeps: int, controller: Controller, *,
+             plant: PlantLike | None = None, native: bool = True, reference: SampledReference | None = None
+             ) -> Parts:
+    """The parts of ``scenario``'s loop from its arm, plan, plant steps per period and controller, made already
+    (by :func:`build`, or once for many runs: :mod:`rbfcontrol.scenario.batch`, which passes the sampled reference
+    its runs share)."""
     timing = Timing(dt_s=scenario.dt_s, steps=round(scenario.duration_s / scenario.dt_s), substeps=substeps)
     posture = None
     if robot.n > 3 and run_plan.rest_rad is not None and run_plan.rest_inertia_kg_m2 is not None:
         opt = scenario.posture
         posture = PostureTask(run_plan.rest_rad, run_plan.rest_inertia_kg_m2, opt.stiffness_1_s2, opt.damping_1_s,
                               opt.gravity_compensation)
-    return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=ctrl,
+    return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=controller,
                  plant=plant if plant is not None else Plant(robot, scenario.wall, scenario.integrator, native=native),
                  sensor=ForceSensor(scenario.sensor, scenario.seed), timing=timing,
-                 reference=SampledReference.of(scenario.trajectory, timing), posture=posture)
+                 reference=reference if reference is not None else SampledReference.of(scenario.trajectory, timing),
+                 posture=posture)

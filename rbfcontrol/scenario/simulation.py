@@ -22,11 +22,11 @@ from ..errors import SimulationError, UnknownNameError
 from ..model.robot import Robot
 from ..sim.heldout import HELDOUT_COUNT, States, heldout_states, relative_errors, summary
 from ..sim.identification import capacity, ceiling
-from ..sim.loop import Observer
+from ..sim.loop import ClosedLoop, LoopRun, Observer
 from ..sim.metrics import compute_metrics
 from ..sim.planning import posture_errors
 from ..sim.plant import PlantLike
-from .build import build, engine_key
+from .build import Parts, build, engine_key
 from .scenario import Scenario
 
 FloatArray = npt.NDArray[np.float64]
@@ -99,6 +99,18 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
     loop = parts.loop(log_true_matrices=log_true_matrices, fused=engine == "auto")
     run = loop.run(progress=progress, observer=observer, observer_period_s=observer_period_s,
                    snapshot_period_s=snapshot_period_s)
+    result = result_of(parts, loop, run, wall_start, references=references, logged=logged)
+    if run.stopped:
+        raise SimulationError(run.stopped, time_s=run.steps_done * scenario.dt_s, result=result)
+    return result
+
+
+def result_of(parts: Parts, loop: ClosedLoop, run: LoopRun, wall_start: float, *, references: bool = False,
+              logged: Logged | None = None) -> Result:
+    """The :class:`Result` of a finished ``run`` of ``loop`` on ``parts`` (stopped or not: :func:`simulate` raises,
+    a batch keeps it), its wall time counted from ``wall_start`` (``time.perf_counter()``): the posture error of a
+    redundant arm, the metrics, and for an rbf controller what the networks learned on held-out states."""
+    scenario = parts.scenario
     if parts.posture is not None:  # a redundant arm: how far the null space is from where the posture task holds it
         run.log["posture_error_rad"] = posture_errors(parts.robot, parts.plan, run.log["t"], run.log["q"])
     meta = _meta(scenario, loop.kind, parts.robot, parts.timing.substeps)
@@ -118,12 +130,8 @@ def simulate(scenario: Scenario, controller: str | Controller | None = None, *,
             metrics.update(summary(capacity(networks, robot, run.log["q"], run.log["dq"], held, seed=scenario.seed),
                                    "capacity"))
             metrics.update(summary(ceiling(networks, robot, run.log, scenario.dt_s, held), "ceiling"))
-    result = Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,
-                    stopped=run.stopped, metrics=metrics, meta=meta,
-                    model=model, heldout=held, snapshots=run.snapshots)
-    if run.stopped:
-        raise SimulationError(run.stopped, time_s=run.steps_done * scenario.dt_s, result=result)
-    return result
+    return Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,
+                  stopped=run.stopped, metrics=metrics, meta=meta, model=model, heldout=held, snapshots=run.snapshots)
 
 
 def _heldout(robot: Robot, q_log: FloatArray, dq_log: FloatArray, *, seed: int) -> States:

@@ -24,6 +24,7 @@ scenario schema: :func:`rbfcontrol.scenario.build.build` assembles a loop from a
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -240,7 +241,8 @@ class ClosedLoop:
         self.q, self.dq = q, dq
 
     def run(self, *, progress: Callable[[int, int], None] | None = None, observer: Observer | None = None,
-            observer_period_s: float = 0.04, snapshot_period_s: float | None = None) -> LoopRun:
+            observer_period_s: float = 0.04, snapshot_period_s: float | None = None,
+            stop: threading.Event | None = None) -> LoopRun:
         """Step the loop to the end, or until it stops (module docstring).
 
         Args:
@@ -249,6 +251,7 @@ class ClosedLoop:
                 of simulated time, with the state at t_k (e.g. a live viewer).
             snapshot_period_s: keep a copy of a learning controller's weights (its ``networks.flat``) every so
                 many seconds [s] of simulated time, and at the end (for learning curves); None: none.
+            stop: an event another thread sets to interrupt the run, as Ctrl-C does (a batch's: rbfcontrol.sim.batch).
         """
         steps, dt = self.steps, self.dt
         observer_every = max(1, round(observer_period_s / dt))
@@ -265,7 +268,7 @@ class ClosedLoop:
             loop_start = time.perf_counter()
             try:
                 while k < steps:
-                    if interrupt.raised:
+                    if interrupt.raised or (stop is not None and stop.is_set()):
                         raise KeyboardInterrupt
                     if snapshot_every and k % snapshot_every == 0:
                         snapshots.append((k * dt, flat.copy()))  # type: ignore[union-attr]

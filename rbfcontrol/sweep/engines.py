@@ -21,6 +21,7 @@ from concurrent import futures
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
+from ..sim.batch import default_threads
 from .groups import RunGroup, execute
 from .journal import Row
 from .runner import Writer, lost_row
@@ -105,7 +106,7 @@ class LocalEngine:
     """``workers`` local worker processes (module docstring)."""
 
     def __init__(self, workers: int | None = None, writer: Writer | None = None) -> None:
-        self.workers = workers or cores()
+        self.workers = workers or default_threads()  # one a core
         self.writer = writer
         self._pool: futures.ProcessPoolExecutor | None = None
 
@@ -159,12 +160,6 @@ class LocalEngine:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
-
-
-def cores() -> int:
-    """The cores this process may run on (its CPU affinity where the system has one)."""
-    affinity = getattr(os, "sched_getaffinity", None)
-    return len(affinity(0)) if affinity is not None else os.cpu_count() or 1
 
 
 def _terminate(pool: futures.ProcessPoolExecutor) -> None:

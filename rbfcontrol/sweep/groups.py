@@ -2,7 +2,7 @@
 
 Runs that share the arm, the reference, the control period, the duration, the controller, the integrator
 and the networks' shapes (:class:`BatchKey`) are stepped in lock-step by the batch simulator
-(:func:`rbfcontrol.scenario.batch.simulate_batch`), planned once: :func:`plan_groups` gathers them, up to
+(:func:`rbfcontrol.scenario.batch.simulate_batch`: on threads), planned once: :func:`plan_groups` gathers them, up to
 ``max_batch`` runs a group, spread over the engine's workers, and :func:`run_batched` runs such a group. A group
 of one run (or every group, with ``max_batch = 1``) goes to :func:`run_singly`, one ``simulate`` call a run.
 Either way a run's row is the one :func:`~rbfcontrol.sweep.runner.outcome_row` makes of its outcome.
@@ -46,6 +46,7 @@ class RunGroup:
     tasks: tuple[RunTask, ...]
     key: BatchKey | None = None
     runner: str = "single"
+    threads: int = 1  #: the threads a batch's runs step on in the worker (rbfcontrol.sim.batch.run_loops)
 
 
 class Runner(Protocol):
@@ -65,10 +66,12 @@ def batch_key(scenario: Scenario) -> BatchKey:
                     networks=_text(shapes) if scenario.controller == "rbf" else "")
 
 
-def plan_groups(tasks: Iterable[RunTask], *, max_batch: int = 1, workers: int = 1) -> list[RunGroup]:
+def plan_groups(tasks: Iterable[RunTask], *, max_batch: int = 1, workers: int = 1, threads: int = 1
+                ) -> list[RunGroup]:
     """The tasks in groups of equal :class:`BatchKey`, in the order of each group's first task (so the runs start
     roughly in the plan's order): the runs of a key split evenly over ``workers`` groups (so that every worker has
-    a batch), each of at most ``max_batch`` runs. Groups of more than one run go to the ``batch`` runner."""
+    a batch), each of at most ``max_batch`` runs. Groups of more than one run go to the ``batch`` runner, on
+    ``threads`` threads."""
     if max_batch < 1:
         raise ValueError(f"max_batch must be >= 1, got {max_batch}")
     tasks = list(tasks)
@@ -81,7 +84,7 @@ def plan_groups(tasks: Iterable[RunTask], *, max_batch: int = 1, workers: int = 
         size = max(1, min(max_batch, math.ceil(len(members) / max(1, workers))))
         for i in range(0, len(members), size):
             part = tuple(members[i:i + size])
-            groups.append(RunGroup(part, key, "batch" if len(part) > 1 else "single"))
+            groups.append(RunGroup(part, key, "batch" if len(part) > 1 else "single", threads))
     return sorted(groups, key=lambda g: order[id(g.tasks[0])])
 
 
@@ -91,14 +94,14 @@ def run_singly(group: RunGroup, writer: Writer | None) -> list[Row]:
 
 
 def run_batched(group: RunGroup, writer: Writer | None) -> list[Row]:
-    """The group's runs through the batch simulator (:func:`rbfcontrol.scenario.batch.batch_outcomes`: those that
-    can share a batch stepped together, the others alone); each row's wall time is its share of the group's.
+    """The group's runs through the batch simulator (:func:`rbfcontrol.scenario.batch.batch_outcomes`: their set-up
+    shared, their loops on the group's threads); each row's wall time is its share of the group's.
     Should the batch itself fail unexpectedly, each run is run again alone and gets its own row."""
     from ..scenario.batch import batch_outcomes  # the kernels load in the worker, with its first batch
 
     start = time.perf_counter()
     try:
-        outcomes = batch_outcomes([task.scenario for task in group.tasks])
+        outcomes = batch_outcomes([task.scenario for task in group.tasks], threads=group.threads)
     except Exception:  # not one run's error (those are outcomes): no row may be lost to it
         return run_singly(group, writer)
     share = (time.perf_counter() - start) / len(group.tasks)

@@ -56,7 +56,7 @@ def local_engine(writer: Writer | None) -> Engine:
 
 def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
               make_engine: Callable[[Writer | None], Engine] = local_engine, writer: Writer | None = None,
-              progress: bool = False, max_batch: int = MAX_BATCH) -> SweepOutcome:
+              progress: bool = False, max_batch: int = MAX_BATCH, threads: int = 1) -> SweepOutcome:
     """Run the sweep (module docstring).
 
     Args:
@@ -67,6 +67,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
         writer: writes each run's ``log.npz`` and ``metrics.json`` into ``out/runs/<id>/`` (``--keep-logs``).
         progress: show the progress bar on stderr.
         max_batch: runs stepped together in one batch at most (1: every run alone); the same rows either way.
+        threads: the threads each worker's batch steps its runs on.
 
     Raises:
         InputError: ``out`` holds another sweep's results, or this one's without ``resume``.
@@ -96,7 +97,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
         if spec.kind == "search":
             run_search(spec, out, engine, done, on_rows, log_dir=log_dir, on_tick=bar.refresh)
         else:
-            groups = _groups(spec, done, on_rows, log_dir, max_batch=max_batch, workers=engine.slots)
+            groups = _groups(spec, done, on_rows, log_dir, max_batch=max_batch, workers=engine.slots,
+                             threads=threads)
             drive(engine, lambda: next(groups, None), on_rows, on_tick=bar.refresh)
     except KeyboardInterrupt:
         interrupted = True
@@ -113,7 +115,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
 
 
 def _groups(spec: SweepSpec, done: list[Row], on_rows: Callable[[list[Row]], None],
-            log_dir: Callable[[int], str | None], *, max_batch: int, workers: int) -> Iterator[RunGroup]:
+            log_dir: Callable[[int], str | None], *, max_batch: int, workers: int, threads: int = 1
+            ) -> Iterator[RunGroup]:
     """The groups of the runs still to do, planned :data:`PLAN_CHUNK` runs at a time as the engine asks
     (a large grid's scenarios are not all held at once), each chunk's batches spread over ``workers``. A point
     whose scenario the schema refuses is a ``refused`` row when its turn comes."""
@@ -129,9 +132,9 @@ def _groups(spec: SweepSpec, done: list[Row], on_rows: Callable[[list[Row]], Non
             continue
         chunk.append(RunTask(run_id, params, scenario, log_dir(run_id)))
         if len(chunk) == PLAN_CHUNK:
-            yield from plan_groups(chunk, max_batch=max_batch, workers=workers)
+            yield from plan_groups(chunk, max_batch=max_batch, workers=workers, threads=threads)
             chunk = []
-    yield from plan_groups(chunk, max_batch=max_batch, workers=workers)
+    yield from plan_groups(chunk, max_batch=max_batch, workers=workers, threads=threads)
 
 
 def in_plan(spec: SweepSpec, rows: list[Row]) -> list[Row]:

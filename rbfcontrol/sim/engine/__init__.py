@@ -2,6 +2,6 @@
 compiled call (``fused_period.py`` and its kernels ``period_kernels.py``, which run the controller's compiled step,
 ``rbfcontrol/control/torque_step.py``, on its buffer),
 the plant's RK4 step in C++ (``plant_step.cpp``, bound by ``native_plant.py``, called from kernels through
-``native_call.py``) and the batch's kernels (``batch_kernels.py``). The equations they run are kernels of their own
+``native_call.py``). The equations they run are kernels of their own
 concepts (``rbfcontrol/control/kernels.py``, ``rbfcontrol/model/kernels.py``: docs/architecture.md's table).
 """

@@ -14,10 +14,8 @@ log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:
   as it is (a payload or a new gravity rebuilds the compiled plant's copy), and the kernels' library built
   (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found).
 
-A batch (:class:`rbfcontrol.sim.batch.BatchLoop`, B episodes in lock-step, its own compiled kernels) takes
-the episodes :func:`batch_gap` finds nothing against (:data:`BATCH_CONTROLLERS` with the law ``tracking``, any
-adaptation option and sensor noise, no payload or dropout, :data:`BATCH_JOINTS` revolute joints in a serial
-chain); any other run goes alone, on its single engine, and says why (``Result.meta["batch_fallback"]``).
+A batch (:func:`rbfcontrol.sim.batch.run_loops`) runs its episodes as single runs on threads, each on the path
+it takes alone.
 
 Everything else runs on the reference path, one Python call a period: the same equation kernels driven from
 Python (:class:`rbfcontrol.control.torque.TaskSpaceTorque`), and the plant in NumPy on Pinocchio's Python API where
@@ -94,30 +92,6 @@ class Engine:
 #: The declaration in words, for the fallback line.
 SUMMARY = (f"controllers {' | '.join(CONTROLLERS)} (rbf with law {' | '.join(LAWS)}, σ, dead zone, projection), "
            f"sensor noise and dropout, a payload, the posture task, {' or '.join(INTEGRATORS)} on revolute joints")
-
-
-#: What a batch's episodes may be (module docstring).
-BATCH_CONTROLLERS = ("pd", "exact", "rbf")
-BATCH_JOINTS = 3
-
-
-def batch_gap(controller: str, law: str, *, payload: bool, sensor_dropout: bool, joints: int | None = None,
-              serial_chain: bool = True) -> Engine | None:
-    """Why a run cannot be an episode of a batch, or None where it can: its controller's name (a controller object
-    of another class is ``controller_object``), its law, whether it has a payload or a sensor dropout, and, once
-    the arm is built, its joint count and whether it is a serial chain of revolute joints."""
-    if controller not in BATCH_CONTROLLERS:
-        return Engine.fallback("controller", f"{controller!r} (a batch: {', '.join(BATCH_CONTROLLERS)})")
-    if controller == "rbf" and law not in LAWS:
-        return Engine.fallback("law", f"{law!r} (a batch: {', '.join(LAWS)})")
-    if payload:
-        return Engine.fallback("payload", "a point mass attached mid-run (a batch steps one model)")
-    if sensor_dropout:
-        return Engine.fallback("sensor_dropout", "a window in which the sensor fails")
-    if joints is not None and (joints != BATCH_JOINTS or not serial_chain):
-        return Engine.fallback("joints", f"{joints} joints (a batch: {BATCH_JOINTS} revolute joints in a serial "
-                                         f"chain)")
-    return None
 
 
 def fallback_line(meta: dict[str, Any]) -> str | None:
