@@ -5,8 +5,9 @@ joints (`paper`, `ur5-wall`, `panda-wall`).
 
 The episodes differ in their gain K (so that each computes its own run; the path is the same, planned once).
 Two costs per episode:
-- a control period: the batch's stepping (all its loops on its threads: `meta["batch_loop_seconds"]`) over its
-  episodes and periods, against a single run's `loop_seconds` over its periods;
+- a control period: the batch's loops run to their end on its threads (`meta["batch_loop_seconds"]`: the periods
+  and each loop's learned-vs-true log after them) over its episodes and periods, against the same for a single
+  run's loop (`ClosedLoop.run()`, timed here);
 - the whole run: `wall_seconds` (for a batch, its share), with the arm, the planning, the true matrices after
   the run, the metrics and the held-out learning errors.
 A single run's numbers are the median of `--repeats` runs; each batch runs once (its episodes are its repeats).
@@ -21,17 +22,28 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RESULTS, header, save_json, table
 
 import rbfcontrol
+from rbfcontrol.scenario.build import build
 from rbfcontrol.scenario.overrides import apply_overrides
 
 ARMS = (("paper", 3), ("ur5-wall", 6), ("panda-wall", 7))
 #: K of episode i: the scenario's, then up by 0.5 % an episode
 K_STEP = 0.005
+
+
+def _loop_run_s(scenario: rbfcontrol.Scenario) -> float:
+    """[s] a single run's loop run to its end (the periods and its learned-vs-true log), as a batch's episode
+    runs it."""
+    loop = build(scenario).loop()
+    start = time.perf_counter()
+    loop.run()
+    return time.perf_counter() - start
 
 
 def main() -> None:
@@ -50,7 +62,7 @@ def main() -> None:
         rbfcontrol.simulate_batch([warm, warm])  # the compiled kernels loaded on both sides
         singles = [rbfcontrol.simulate(base).metrics for _ in range(args.repeats)]
         steps = singles[0]["steps"]
-        single_us = statistics.median(m["loop_seconds"] / steps * 1e6 for m in singles)
+        single_us = statistics.median(_loop_run_s(base) for _ in range(args.repeats)) / steps * 1e6
         single_s = statistics.median(m["wall_seconds"] for m in singles)
         k = base.gains.k_n_s_m
         for size in args.sizes:
@@ -73,9 +85,10 @@ def main() -> None:
              f"`simulate` run of the same scenario in the same process (median of {args.repeats}).\n\n")
     text += table(["scenario (joints)", "B", "threads", "control period per episode [µs]", "against a single run",
                    "whole run per episode [s]", "against a single run"], rows)
-    text += ("\n`control period` = the batch's stepping (every episode's loop, each on its own copy of the arm, "
-             "on the threads: rbfcontrol/sim/batch.py) over its episodes and periods; a single run is the same "
-             "loop alone. Each episode is the single run's loop, so the ratio at 1 thread is the cost of running "
+    text += ("\n`control period` = the batch's loops run to their end (every episode's loop, each on its own copy of "
+             "the arm, on the threads: rbfcontrol/sim/batch.py; the periods and the learned-vs-true log after them) "
+             "over its episodes and periods; a single run is the same loop alone. Each episode is the single run's "
+             "loop, so the ratio at 1 thread is the cost of running "
              "many (memory, caches); the compiled kernels release the GIL, so 2 threads divide it by up to 2. "
              "`whole run` adds the arm (built once, each episode a copy), the planning (once for a batch), the true "
              "matrices of the learned-vs-true log, the metrics and the held-out learning errors, which run in the "

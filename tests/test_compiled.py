@@ -45,13 +45,25 @@ def _run(tmp_path: Path, kernels_mode: str, **env: str) -> tuple[subprocess.Comp
 
 
 def test_the_paper_run_logs_the_same_bits_with_the_library_as_with_numbas_kernels(tmp_path: Path) -> None:
+    """Every logged array to the last bit, but the learned-vs-true log's (MODEL_LOG)."""
     (aot, aot_log), (jit, jit_log) = _run(tmp_path, "aot"), _run(tmp_path, "jit")
     assert aot.stdout.split() == []  # the library's run loaded neither numba, LLVM nor SciPy
     assert jit.stdout.split() == ["llvmlite", "numba", "scipy"]
     with np.load(aot_log) as a, np.load(jit_log) as b:
         assert sorted(a.files) == sorted(b.files) and {"q", "x", "F_e", "tau", "weight_norm", "true_Dx"} <= set(a.files)
         for name in a.files:
+            if name in MODEL_LOG:  # the library's run logs them from the C++ model, numba's after the run: round-off
+                scale = max(1.0, float(np.nanmax(np.abs(b[name]))))
+                np.testing.assert_allclose(a[name], b[name], rtol=0.0, atol=1e-12 * scale, err_msg=name)
+                continue
             assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+#: The learned-vs-true log's true matrices and the errors against them. With the library, the fused period computes
+#: them each period from the C++ copy of the arm (rbf_plant_dynamics), which ``jit`` mode does not build: it takes
+#: them after the run from Pinocchio's RNEA in blocks (rbfcontrol/model/true_matrices.py), the same matrices to
+#: round-off (measured: at most 8.6e-15 of their scale, in C_x), not to the bit.
+MODEL_LOG = {"true_Dx", "true_Cx", "true_Gx", "err_Dx", "err_Cx", "err_Gx", "rel_err_Dx", "rel_err_Cx", "rel_err_Gx"}
 
 
 def test_every_module_that_declares_a_kernel_is_in_the_library() -> None:

@@ -312,7 +312,8 @@ class ClosedLoop:
         if self._fused is not None:
             log.update(self._fused.log(done))
             mats.update(self._fused.matrices_log(done) if self.log_true else {})
-        if self.log_true and not self.true_in_loop:
+        logged = self.true_in_loop or (self._fused is not None and self._fused.logs_model)
+        if self.log_true and not logged:
             true_after_run(self.robot, self.config, log["q"], log["dq"], mats,
                            inertia_before_payload=self._inertia_before_payload, payload_step=self.payload_step)
         log.update(learned_errors(mats))

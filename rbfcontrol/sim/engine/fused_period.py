@@ -33,7 +33,7 @@ from ...model.operational import check_jacobian, operational_space_matrices
 from ...model.robot import Robot
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from ..plant import ForceSensor, Payload
-from .native_plant import NativeStep
+from .native_plant import NativeStep, model_gap
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -117,6 +117,9 @@ class FusedPeriod:
         self.mats = np.full((loop.steps, 42), np.nan)
         self.ts, self.robot, self.log_true = ts, loop.robot, int(loop.log_true)
         self.model_based = ts.needs_model  # exact or the posture task: D, C, G, J̇ from the C++ model each period
+        #: the learned-vs-true log's true matrices in the period too, from the C++ model (2 µs a period on the
+        #: paper's arm, where the pass after the run costs 6 µs a state and holds the GIL), where it can be built
+        self.logs_model = self.model_based or bool(loop.log_true and model_gap(loop.robot, True, False) is None)
         self._model: NativeStep | None = None
         self._model_revision = -1
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
@@ -125,8 +128,8 @@ class FusedPeriod:
 
     def _dynamics(self) -> tuple[int, int]:
         """The address of rbf_plant_dynamics and the C++ model of the controller's arm as it is now (rebuilt after a
-        payload), or (0, 0) where the law needs no model."""
-        if not self.model_based:
+        payload), or (0, 0) where neither the law nor the log needs the model."""
+        if not self.logs_model:
             return 0, 0
         if self._model is None or self._model_revision != self.robot.model_revision:
             self._model = NativeStep.of(self.robot, None)
@@ -196,12 +199,12 @@ class FusedPeriod:
 
     def matrices_log(self, done: int) -> dict[str, FloatArray]:
         """The learned D̂_x, Ĉ_x (done, 3, 3) and Ĝ_x (done, 3) of an rbf law's first ``done`` periods, and the
-        model's D_x, C_x, G_x where the law or the posture task computed them in the loop."""
+        model's D_x, C_x, G_x where the period computed them (:attr:`logs_model`)."""
         mats, out = self.mats[:done], {}
         names = []
         if isinstance(self.ts.law, RBFAdaptiveController):
             names.append(("Dx_hat", "Cx_hat", "Gx_hat", 0))
-        if self.model_based:
+        if self.logs_model:
             names.append(("Dx", "Cx", "Gx", 21))
         for d, c, g, at in names:
             out[d] = mats[:, at:at + 9].reshape(done, 3, 3)

@@ -24,6 +24,7 @@ from ...compiled import kernel, using_library
 from ...control import step_layout as at
 from ...control.kernels import sum_of_squares, wall_push
 from ...control.torque_step import step_advance, task_torque
+from ...model.kernels import operational_space
 from ..kernels import state_ok
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
@@ -42,7 +43,8 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     ``rates``: the networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact);
     ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs); ``noise`` (steps, 3): the sensor's noise of
     each period it reads, ``dropped`` (steps,): 1 where the sensor is out; ``dynamics_fn``, ``model``: the address
-    of rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where the law needs no model).
+    of rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where neither the law nor the log needs
+    the model: with ``log_true``, the model's D_x, C_x, G_x of every period are logged from it).
 
     Returns OK, or where it stopped: SINGULAR_BOUND (the step's cheap singularity bound failed and
     ``bound_checked`` is 0: nothing advanced, the caller checks and calls again with 1), WEIGHTS_RAN_AWAY or
@@ -66,8 +68,9 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
             f_e[i] = f_wall[i] + noise[k, i] if buf[at.P_NOISE] > 0.0 else f_wall[i]
             last[i] = f_e[i]
     kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
-    if kind == at.KIND_EXACT or posture:
-        o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
+    model_based = kind == at.KIND_EXACT or posture
+    o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
+    if model != 0:  # the law, the posture task or the learned-vs-true log reads the model
         if call_dynamics(dynamics_fn, model, q, dq, buf[o_m:o_m + n * n], buf[o_c:o_c + n * n], buf[o_g:o_g + n],
                          buf[o_jd:o_jd + 6 * n]) != 0:
             return at.PLANT_FAILED
@@ -90,8 +93,13 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
             mats[k, i], mats[k, 9 + i] = d_hat[i // 3, i % 3], c_hat[i // 3, i % 3]
         for i in range(3):
             mats[k, 18 + i] = g_hat[i]
-    if log_true != 0 and (kind == at.KIND_EXACT or posture):
-        o_lam, o_mu, o_p = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P]
+    if log_true != 0 and model != 0:  # the model's D_x, C_x, G_x: the law's, or computed here for the log alone
+        o_lam, o_mu, o_p, o_jbar = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P], ix[at.S_JBAR]
+        if not model_based:
+            operational_space(buf[o_m:o_m + n * n].reshape((n, n)), buf[o_c:o_c + n * n].reshape((n, n)),
+                              buf[o_g:o_g + n], jac[:3], buf[o_jd:o_jd + 3 * n].reshape((3, n)),
+                              buf[o_lam:o_lam + 9].reshape((3, 3)), buf[o_mu:o_mu + 9].reshape((3, 3)),
+                              buf[o_p:o_p + 3], buf[o_jbar:o_jbar + 3 * n].reshape((n, 3)))
         for i in range(9):
             mats[k, 21 + i], mats[k, 30 + i] = buf[o_lam + i], buf[o_mu + i]
         for i in range(3):
