@@ -117,9 +117,11 @@ class FusedPeriod:
         self.mats = np.full((loop.steps, 42), np.nan)
         self.ts, self.robot, self.log_true = ts, loop.robot, int(loop.log_true)
         self.model_based = ts.needs_model  # exact or the posture task: D, C, G, J̇ from the C++ model each period
-        #: the learned-vs-true log's true matrices in the period too, from the C++ model (2 µs a period on the
-        #: paper's arm, where the pass after the run costs 6 µs a state and holds the GIL), where it can be built
-        self.logs_model = self.model_based or bool(loop.log_true and model_gap(loop.robot, True, False) is None)
+        #: the learned-vs-true log's true matrices after the run from the C++ model, in one compiled call that
+        #: releases the GIL (3 µs a state on the paper's arm, where RNEA in blocks costs 6 µs and holds it), where it
+        #: can be built and no payload changed the model mid-run (sim/true_log.py then takes the model as it was)
+        self.logs_model = self.model_based or bool(loop.log_true and loop.payload is None
+                                                   and model_gap(loop.robot, True, False) is None)
         self._model: NativeStep | None = None
         self._model_revision = -1
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
@@ -127,10 +129,14 @@ class FusedPeriod:
         self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
 
     def _dynamics(self) -> tuple[int, int]:
-        """The address of rbf_plant_dynamics and the C++ model of the controller's arm as it is now (rebuilt after a
-        payload), or (0, 0) where neither the law nor the log needs the model."""
-        if not self.logs_model:
+        """What a period passes for the model: :meth:`_model_addresses`, or (0, 0) where the law needs no model."""
+        if not self.model_based:
             return 0, 0
+        return self._model_addresses()
+
+    def _model_addresses(self) -> tuple[int, int]:
+        """The address of rbf_plant_dynamics and the C++ model of the controller's arm as it is now (rebuilt after a
+        payload)."""
         if self._model is None or self._model_revision != self.robot.model_revision:
             self._model = NativeStep.of(self.robot, None)
             self._model_revision = self.robot.model_revision
@@ -201,6 +207,15 @@ class FusedPeriod:
         """The learned D̂_x, Ĉ_x (done, 3, 3) and Ĝ_x (done, 3) of an rbf law's first ``done`` periods, and the
         model's D_x, C_x, G_x where the period computed them (:attr:`logs_model`)."""
         mats, out = self.mats[:done], {}
+        if self.logs_model and not self.model_based and self.log_true:  # after the run, from the C++ model
+            from .period_kernels import model_matrices
+
+            dynamics_fn, handle = self._model_addresses()
+            assert self._model is not None
+            rows = self.rows[:done]
+            q = np.ascontiguousarray(rows[:, self.ix[pk.C_Q]:self.ix[pk.C_DQ]])
+            dq = np.ascontiguousarray(rows[:, self.ix[pk.C_DQ]:self.ix[pk.C_TAU]])
+            model_matrices(self._model.addresses[1], dynamics_fn, handle, q, dq, mats[:, 21:42])
         names = []
         if isinstance(self.ts.law, RBFAdaptiveController):
             names.append(("Dx_hat", "Cx_hat", "Gx_hat", 0))

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ...compiled import kernel, using_library
 from ...control import step_layout as at
 from ...control.kernels import sum_of_squares, wall_push
@@ -43,8 +45,7 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     ``rates``: the networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact);
     ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs); ``noise`` (steps, 3): the sensor's noise of
     each period it reads, ``dropped`` (steps,): 1 where the sensor is out; ``dynamics_fn``, ``model``: the address
-    of rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where neither the law nor the log needs
-    the model: with ``log_true``, the model's D_x, C_x, G_x of every period are logged from it).
+    of rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where the law needs no model).
 
     Returns OK, or where it stopped: SINGULAR_BOUND (the step's cheap singularity bound failed and
     ``bound_checked`` is 0: nothing advanced, the caller checks and calls again with 1), WEIGHTS_RAN_AWAY or
@@ -70,7 +71,7 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
     model_based = kind == at.KIND_EXACT or posture
     o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
-    if model != 0:  # the law, the posture task or the learned-vs-true log reads the model
+    if model_based:  # exact or the posture task reads the model
         if call_dynamics(dynamics_fn, model, q, dq, buf[o_m:o_m + n * n], buf[o_c:o_c + n * n], buf[o_g:o_g + n],
                          buf[o_jd:o_jd + 6 * n]) != 0:
             return at.PLANT_FAILED
@@ -93,13 +94,8 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
             mats[k, i], mats[k, 9 + i] = d_hat[i // 3, i % 3], c_hat[i // 3, i % 3]
         for i in range(3):
             mats[k, 18 + i] = g_hat[i]
-    if log_true != 0 and model != 0:  # the model's D_x, C_x, G_x: the law's, or computed here for the log alone
-        o_lam, o_mu, o_p, o_jbar = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P], ix[at.S_JBAR]
-        if not model_based:
-            operational_space(buf[o_m:o_m + n * n].reshape((n, n)), buf[o_c:o_c + n * n].reshape((n, n)),
-                              buf[o_g:o_g + n], jac[:3], buf[o_jd:o_jd + 3 * n].reshape((3, n)),
-                              buf[o_lam:o_lam + 9].reshape((3, 3)), buf[o_mu:o_mu + 9].reshape((3, 3)),
-                              buf[o_p:o_p + 3], buf[o_jbar:o_jbar + 3 * n].reshape((n, 3)))
+    if log_true != 0 and model_based:  # the model's D_x, C_x, G_x, which the law computed
+        o_lam, o_mu, o_p = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P]
         for i in range(9):
             mats[k, 21 + i], mats[k, 30 + i] = buf[o_lam + i], buf[o_mu + i]
         for i in range(3):
@@ -141,3 +137,28 @@ def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator,
             return k
     buf[at.P_STATUS] = at.OK
     return k1
+
+
+@kernel("void(i8, i8, i8, f8[:, ::1], f8[:, ::1], f8[:, :])")
+def model_matrices(kinematics_fn, dynamics_fn, model, q, dq, out):
+    """The model's D_x, C_x, G_x at the states (q [rad], q̇ [rad/s]) (S, n), as the period computes them for exact
+    (J and J̇ at q, D, C, G, then Λ_x, μ_x, p_x), into ``out`` (S, 21: D_x, C_x row by row, then G_x; NaN where J
+    D⁻¹ Jᵀ cannot be inverted): the learned-vs-true log after a run, its states all past the loop's singularity
+    guard. ``kinematics_fn``, ``dynamics_fn``: rbf_plant_kinematics and rbf_plant_dynamics of the C++ ``model``."""
+    count, n = q.shape
+    jac_cols, tip = np.empty((n, 6)), np.empty(3)  # J (6×n) column by column, as rbf_plant_kinematics writes it
+    mass, coriolis, gravity, jac_dot = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((6, n))
+    lam, mu, p, jbar = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((n, 3))
+    for s in range(count):
+        if (call_kinematics(kinematics_fn, model, q[s], jac_cols, tip) != 0
+                or call_dynamics(dynamics_fn, model, q[s], dq[s], mass, coriolis, gravity, jac_dot) != 0):
+            out[s, :] = np.nan
+            continue
+        bound = operational_space(mass, coriolis, gravity, jac_cols.T[:3], jac_dot[:3], lam, mu, p, jbar)
+        if not math.isfinite(bound):
+            out[s, :] = np.nan
+            continue
+        for i in range(9):
+            out[s, i], out[s, 9 + i] = lam[i // 3, i % 3], mu[i // 3, i % 3]
+        for i in range(3):
+            out[s, 18 + i] = p[i]
