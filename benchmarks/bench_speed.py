@@ -227,13 +227,11 @@ def main() -> int:
     text += ("\n`control` = measure (FK, J), contact force, impedance model, control law, τ = Jᵀ F_x, the log row "
              "(`exact` also Pinocchio's true D_x, C_x, G_x, which its law needs; for the others the learned-vs-true "
              "log's are computed after the run, section 2c, and \"no true-matrix logging\" skips that too); "
-             "`advance` = RK4 plant (4 × ABA with the wall's reaction), impedance state, adaptive weights. The rbf "
-             "rows take the fused period (rbfcontrol/sim/engine/fused_period.py: the control half in one compiled "
-             "call, the "
-             "impedance state and the weights with it) and, where it was built, the compiled plant "
-             "(rbfcontrol/sim/engine/native_plant.py: Pinocchio's ABA in C++, one call a step); pd and exact the "
-             "general "
-             "path, one Python call per step of each.\n\n")
+             "`advance` = RK4 plant (4 × ABA with the wall's reaction), impedance state, adaptive weights. Every "
+             "row takes the fused period (rbfcontrol/sim/engine/fused_period.py: the control half in one compiled "
+             "call, the impedance state and the weights with it; exact reads D, C, G and J̇ from the C++ copy of the "
+             "arm) and, where it was built, the compiled plant (rbfcontrol/sim/engine/native_plant.py: Pinocchio's "
+             "ABA in C++, one call a step), each half called from Python here to time it apart.\n\n")
     how = ("in stretches of periods, each one compiled call with the plant's steps (the fused period on the "
            "compiled plant)" if stretch_us.size and stretched else "one fused call a period (no compiled plant)")
     text += (f"The paper's rbf loop as `simulate` runs it, {how}: {stretch[0]:.1f} µs a period at the median and "
@@ -249,7 +247,8 @@ def main() -> int:
     text += ("\nOne run's time by phase (best of 3 each, in this process with the kernels loaded): `build` = "
              "the arm, planning (inverse kinematics and feasibility along the path), the networks and the plant; "
              "`loop` = the control periods (`loop_seconds`); `after the run` = the learned-vs-true log's true "
-             "D_x, C_x, G_x at every logged state, computed in blocks of RNEA columns. The last column counts "
+             "D_x, C_x, G_x at every logged state, in one compiled call on the C++ copy of the arm "
+             "(model_matrices). The last column counts "
              "the logged steps whose true matrices are missing (0: the log is complete).\n\n")
     text += table(("scenario", "build [s]", "loop [s]", "after the run [s]", "steps without true D_x"),
                   phase_rows)
