@@ -10,8 +10,8 @@ Two costs per episode:
   run's loop (`ClosedLoop.run()`, timed here);
 - the whole run: `wall_seconds` (for a batch, its share), with the arm, the planning, the true matrices after
   the run, the metrics and the held-out learning errors.
-A single run's numbers are the median of `--repeats` runs; each batch runs once (its episodes are its repeats).
-The machine is shared and noisy: compare the ratios.
+Each round measures a single run and then the batch on each thread count; the report gives the medians over
+`--repeats` rounds. The machine is shared and noisy: compare the ratios.
 
 Usage: python benchmarks/bench_batch.py [--duration 1] [--sizes 16 64] [--threads 1 2] [--repeats 3] [--out DIR]
 Writes batch.md and batch.json into DIR (default benchmarks/results).
@@ -51,7 +51,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=1.0, help="[s] each episode (default 1: 1000 periods)")
     parser.add_argument("--sizes", type=int, nargs="+", default=[16, 64], help="batch sizes B (default 16 64)")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="threads (default 1 2)")
-    parser.add_argument("--repeats", type=int, default=3, help="single runs per arm (default 3)")
+    parser.add_argument("--repeats", type=int, default=3, help="rounds per arm and size (default 3)")
     parser.add_argument("--out", type=Path, default=RESULTS, help="output folder (default benchmarks/results)")
     args = parser.parse_args()
     rows, data = [], []
@@ -60,29 +60,36 @@ def main() -> None:
         warm = apply_overrides(base, {"simulation.duration": 0.05})
         rbfcontrol.simulate(warm)
         rbfcontrol.simulate_batch([warm, warm])  # the compiled kernels loaded on both sides
-        singles = [rbfcontrol.simulate(base).metrics for _ in range(args.repeats)]
-        steps = singles[0]["steps"]
-        single_us = statistics.median(_loop_run_s(base) for _ in range(args.repeats)) / steps * 1e6
-        single_s = statistics.median(m["wall_seconds"] for m in singles)
+        steps = round(args.duration / base.dt_s)
         k = base.gains.k_n_s_m
         for size in args.sizes:
             episodes = [apply_overrides(base, {"controller.k": k * (1.0 + K_STEP * i)}) for i in range(size)]
-            for threads in args.threads:
-                results = rbfcontrol.simulate_batch(episodes, threads=threads)
-                meta = results[0].meta
-                period_us = meta["batch_loop_seconds"] / (meta["batch_episodes"] * steps) * 1e6
-                whole_s = results[0].metrics["wall_seconds"]
-                rows.append((f"{name} ({joints})", size, threads, period_us, period_us / single_us, whole_s,
-                             whole_s / single_s))
+            # each round: a single run (its loop, then its whole run), then the batch on each thread count, so that
+            # a spell of load slows a round's both sides alike; the ratios are the medians of the rounds'
+            rounds: dict[int, list[tuple[float, float, float, float]]] = {t: [] for t in args.threads}
+            for _ in range(args.repeats):
+                single_us = _loop_run_s(base) / steps * 1e6
+                single_s = rbfcontrol.simulate(base).metrics["wall_seconds"]
+                for threads in args.threads:
+                    results = rbfcontrol.simulate_batch(episodes, threads=threads)
+                    meta = results[0].meta
+                    period_us = meta["batch_loop_seconds"] / (meta["batch_episodes"] * steps) * 1e6
+                    whole_s = results[0].metrics["wall_seconds"]
+                    rounds[threads].append((period_us, period_us / single_us, whole_s, whole_s / single_s))
+            for threads, measured in rounds.items():
+                period_us, period_ratio, whole_s, whole_ratio = (statistics.median(m[i] for m in measured)
+                                                                 for i in range(4))
+                rows.append((f"{name} ({joints})", size, threads, period_us, period_ratio, whole_s, whole_ratio))
                 data.append({"scenario": name, "joints": joints, "B": size, "threads": threads,
-                             "single_period_us": single_us, "single_whole_s": single_s, "period_us": period_us,
-                             "period_ratio": period_us / single_us, "whole_s": whole_s,
-                             "whole_ratio": whole_s / single_s, "engine": meta["engine"]["path"]})
-                print(f"{name}, B = {size}, {threads} thread(s): {period_us:.3g} µs a period, {whole_s:.3g} s a run "
-                      f"per episode", file=sys.stderr)
+                             "period_us": period_us, "period_ratio": period_ratio, "whole_s": whole_s,
+                             "whole_ratio": whole_ratio, "rounds": measured})
+                print(f"{name}, B = {size}, {threads} thread(s): {period_us:.3g} µs a period ({period_ratio:.3g}), "
+                      f"{whole_s:.3g} s a run per episode ({whole_ratio:.3g})", file=sys.stderr)
     text = header("Batch simulation against single runs")
     text += (f"Episodes of each scenario (rbf, {args.duration:g} s, RK4), differing in K; per episode, against one "
-             f"`simulate` run of the same scenario in the same process (median of {args.repeats}).\n\n")
+             f"`simulate` run of the same scenario in the same process, in {args.repeats} rounds (each: the single "
+             f"run, then the batch on each thread count); the figures are the medians of the rounds' (the ratios "
+             f"too: each round's ratio, then their median).\n\n")
     text += table(["scenario (joints)", "B", "threads", "control period per episode [µs]", "against a single run",
                    "whole run per episode [s]", "against a single run"], rows)
     text += ("\n`control period` = the batch's loops run to their end (every episode's loop, each on its own copy of "

@@ -1,8 +1,9 @@
 """Run groups: the unit of work the engines hand to a worker, and the runners that execute one.
 
 Runs that share the arm, the reference, the control period, the duration, the controller, the integrator
-and the networks' shapes (:class:`BatchKey`) are stepped in lock-step by the batch simulator
-(:func:`rbfcontrol.scenario.batch.simulate_batch`: on threads), planned once: :func:`plan_groups` gathers them, up to
+and the networks' shapes (:class:`BatchKey`) run together through the batch simulator
+(:func:`rbfcontrol.scenario.batch.simulate_batch`: each its own loop, on threads), set up once: :func:`plan_groups`
+gathers them, up to
 ``max_batch`` runs a group, spread over the engine's workers, and :func:`run_batched` runs such a group. A group
 of one run (or every group, with ``max_batch = 1``) goes to :func:`run_singly`, one ``simulate`` call a run.
 Either way a run's row is the one :func:`~rbfcontrol.sweep.runner.outcome_row` makes of its outcome.
