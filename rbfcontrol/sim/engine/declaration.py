@@ -46,12 +46,6 @@ JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ")
 FEATURES = {
     "controller": "the controller",
     "law": "the adaptive law",
-    "sigma": "σ-modification",
-    "dead_zone": "the dead zone",
-    "projection": "the weights' projection",
-    "payload": "a payload",
-    "sensor_noise": "force-sensor noise",
-    "sensor_dropout": "a force-sensor dropout",
     "posture": "a redundant arm's posture task",
     "joints": "the arm's joints",
     "integrator": "the integrator",
