@@ -201,15 +201,11 @@ class TaskSpaceTorque:
     def _model_into_buffer(self, q: FloatArray, dq: FloatArray) -> None:
         """D, C, G and the tip's J̇ at (q, q̇) from Pinocchio's Python API into the compiled step's buffer (exact, the
         posture task)."""
-        lay, robot = self.layout, self.robot
+        lay, n = self.layout, self.robot.n
         assert lay is not None
-        model, data, n = robot.model, robot.data, robot.n
-        qc = q if self._config is None else self._config(q)
-        lay.matrix("mass", n)[:] = pin.crba(model, data, qc)
-        lay.matrix("coriolis", n)[:] = pin.computeCoriolisMatrix(model, data, qc, dq)
-        lay.view("gravity")[:] = pin.computeGeneralizedGravity(model, data, qc)
-        pin.computeJointJacobiansTimeVariation(model, data, qc, dq)
-        lay.matrix("jac_dot", 6)[:] = pin.getFrameJacobianTimeVariation(model, data, robot.ee_id, _LWA)
+        mass, coriolis, gravity, jac_dot = self.robot.joint_dynamics_unchecked(q, dq)
+        lay.matrix("mass", n)[:], lay.matrix("coriolis", n)[:] = mass, coriolis
+        lay.view("gravity")[:], lay.matrix("jac_dot", 6)[:] = gravity, jac_dot
 
     def _kinematics(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The tip's J (3×n) and x [m] at q: one call, the kinematics, the frame's placement and its J."""

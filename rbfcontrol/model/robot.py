@@ -293,14 +293,21 @@ class Robot:
     def operational_space_unchecked(self, q: FloatArray, dq: FloatArray, jac: FloatArray) -> OperationalSpace:
         """:meth:`operational_space` for checked arrays and a J (3×n) already computed at ``q`` (the 1 kHz loop
         has it from its measurement)."""
+        mass, coriolis, gravity, jac_dot = self.joint_dynamics_unchecked(q, dq)
+        return operational_space_matrices(mass, coriolis, gravity, jac, jac_dot[:3], self.max_condition)
+
+    def joint_dynamics_unchecked(self, q: FloatArray, dq: FloatArray
+                                 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """D [kg m²] (n×n, the full matrix), C (n×n), G [N m] (n,) and the tip's J̇ (6×n, LOCAL_WORLD_ALIGNED) at
+        (q [rad], q̇ [rad/s]), from Pinocchio's crba, computeCoriolisMatrix, computeGeneralizedGravity and
+        getFrameJacobianTimeVariation."""
         model, data = self.model, self.data
         qc = self.config(q)
         mass = np.array(pin.crba(model, data, qc))
         coriolis = pin.computeCoriolisMatrix(model, data, qc, dq)
         gravity = np.array(pin.computeGeneralizedGravity(model, data, qc))
         pin.computeJointJacobiansTimeVariation(model, data, qc, dq)
-        jac_dot = pin.getFrameJacobianTimeVariation(model, data, self.ee_id, _LWA)[:3]
-        return operational_space_matrices(mass, coriolis, gravity, jac, jac_dot, self.max_condition)
+        return mass, coriolis, gravity, pin.getFrameJacobianTimeVariation(model, data, self.ee_id, _LWA)
 
 
 def _read(path: Path) -> str:

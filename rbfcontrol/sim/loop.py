@@ -185,9 +185,8 @@ class ClosedLoop:
         self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2
         log["x_c"][:] = self.ref_x[:steps]
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), start.x_d_m
-        period = period_gap(self) or model_gap(robot, bool(getattr(self.torque, "needs_model", False)),
-                                               self.posture is not None)
-        # no gap: the controller is the rbf force law, behind a TaskSpaceTorque
+        period = period_gap(self) or model_gap(robot, self.true_in_loop, self.posture is not None)
+        # no gap: the controller is a force law the compiled step implements, behind a TaskSpaceTorque
         self._fused = FusedPeriod(self) if fused and period is None else None  # type: ignore[arg-type]
         self.engine = loop_engine(self, period, fused=fused)
         if self._fused is not None:  # the state at t_k lives in the fused period's buffer

@@ -29,7 +29,6 @@ from ...control import step_layout as pk
 from ...control.controllers import Controller, RBFAdaptiveController
 from ...control.environment import Wall
 from ...control.torque import TaskSpaceTorque
-from ...model.operational import check_jacobian, operational_space_matrices
 from ...model.robot import Robot
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from ..plant import ForceSensor, Payload
@@ -164,15 +163,6 @@ class FusedPeriod:
             raise RuntimeError(f"the compiled plant failed at t = {k * self.buf[pk.P_DT]:.3f} s (a C++ exception)")
         return int(k)
 
-    def _check_singularity(self, jac: FloatArray) -> None:
-        """Where the cheap bound failed: the reference's own check, which raises SingularityError or passes."""
-        n, lay = self.robot.n, self.layout
-        if not self.model_based:
-            check_jacobian(jac[:3], self.robot.max_condition)
-            return
-        operational_space_matrices(lay.matrix("mass", n), lay.matrix("coriolis", n), lay.view("gravity"), jac[:3],
-                                   lay.matrix("jac_dot", 6)[:3], self.robot.max_condition)
-
     def control(self, k: int, q: FloatArray, dq: FloatArray) -> FloatArray:
         """Period ``k`` at (q [rad], q̇ [rad/s]) up to the plant: returns τ [N m] (a view, overwritten by the next
         period). Raises SingularityError or Diverged as :meth:`ClosedLoop.control` does."""
@@ -182,7 +172,7 @@ class FusedPeriod:
         args = (self.buf, self.ix, q, dq, jac, self.tip, *self._rest())
         status = self._period(k, 0, *args)
         if status == pk.SINGULAR_BOUND:  # the cheap bound failed: the SVD decides, as the reference does
-            self._check_singularity(jac)
+            self.ts.check_singularity(jac)
             status = self._period(k, 1, *args)
         if status == pk.PLANT_FAILED:
             raise RuntimeError(f"the C++ model's dynamics failed at t = {k * self.buf[pk.P_DT]:.3f} s")
