@@ -57,6 +57,7 @@ SOURCES = {
     "sweep": ("benchmarks/bench_sweep.py", "rbfcontrol"),
     "batch": ("benchmarks/bench_batch.py", "rbfcontrol"),
     "fuzz": ("benchmarks/bench_fuzz.py", "rbfcontrol"),
+    "periods": ("benchmarks/bench_periods.py", "rbfcontrol"),
 }
 ROOT = Path(__file__).resolve().parent.parent
 
