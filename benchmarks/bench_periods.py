@@ -66,8 +66,8 @@ def main() -> None:
              f"`engine` is the path the run took (`Result.meta[\"engine\"]`: the compiled engine, or the reference "
              f"path and the scenario key that sent it there).\n\n")
     text += table(["scenario", "controller", "µs a period", "÷ paper rbf", "engine"], rows)
-    text += ("\nThe compiled engine runs every controller and option but the laws with memory (`composite`, `rls`: "
-             "`excite`'s rbf), which take the reference path, one Python call a period. `ur5-wall` and `panda-wall` "
+    text += ("\nThe compiled engine runs every controller, adaptive law and option: `excite`'s rbf is the `rls` law, "
+             "its covariance update (180 × 180) every 10 periods inside the compiled step. `ur5-wall` and `panda-wall` "
              "have 6 and 7 joints: their posture task reads D, C, G and J̇ every period, their plant's RK4 step is a "
              "7-body ABA four times, and their networks have more nodes.\n")
     args.out.mkdir(parents=True, exist_ok=True)

@@ -31,6 +31,7 @@ from rbfcontrol.scenario.extends import SCENARIO_DIR
 from rbfcontrol.scenario.overrides import apply_overrides, scenario_keys
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
+from rbfcontrol.sim.engine import native_plant
 from rbfcontrol.sim.engine.declaration import COMPILED, REFERENCE
 from rbfcontrol.sim.plant import Plant
 
@@ -219,13 +220,14 @@ def test_a_key_set_to_a_value_of_its_own_runs_in_a_batch_as_its_single_run(key: 
             np.testing.assert_allclose(result.log[name], single.log[name], rtol=0.0, atol=BATCH_TOL, err_msg=name)
 
 
-def test_the_papers_run_is_compiled_and_a_law_with_memory_falls_back_naming_its_key() -> None:
+def test_the_papers_run_is_compiled_with_every_controller_and_law() -> None:
     paper = Scenario.load("paper").with_overrides(duration_s=WALK_S)
     for controller in ("rbf", "pd", "exact"):
         compiled = simulate(paper, controller).meta["engine"]
         assert compiled["path"] == COMPILED and compiled["key"] is None, controller
-    rls = simulate(apply_overrides(paper, {"controller.law": "rls"})).meta["engine"]
-    assert rls["path"] == REFERENCE and rls["key"] == "controller.law" and "'rls'" in rls["cause"]
+    for law in ("composite", "rls"):
+        engine = simulate(apply_overrides(paper, {"controller.law": law})).meta["engine"]
+        assert engine["path"] == COMPILED, law
 
 
 def test_an_unknown_engine_is_refused_naming_the_ones_there_are() -> None:
@@ -281,15 +283,18 @@ def test_a_gravity_changed_after_the_plant_was_built_reaches_the_compiled_plant(
 
 # --- what a user sees -----------------------------------------------------------------------------------------
 def test_simulate_says_once_on_stderr_why_a_run_is_on_the_reference_path_and_writes_it_to_run_json(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """No scenario key sends a run of the built-in arms to the reference path: the machine does, where the C++
+    plant cannot be built (stood for by a library that is not there)."""
+    monkeypatch.setattr(native_plant, "_library", lambda: None)
     out = tmp_path / "run"
     assert main(["simulate", "--scenario", "excite", "--duration", str(WALK_S), "--no-figures", "--no-viewer",
                  "--out", str(out)]) == 0
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if "reference path" in line]
-    assert len(lines) == 1 and "(controller.law)" in lines[0] and "'rls'" in lines[0], err
+    assert len(lines) == 1 and "the compiled library" in lines[0] and "not built here" in lines[0], err
     manifest = json.loads((out / "run.json").read_text())
-    assert manifest["engine"]["path"] == REFERENCE and manifest["engine"]["key"] == "controller.law"
+    assert manifest["engine"]["path"] == REFERENCE and manifest["engine"]["key"] is None
     assert manifest["format_version"] == 1
 
 

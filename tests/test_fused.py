@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from rbfcontrol.control.controllers import RBFAdaptiveController
+from rbfcontrol.control.laws import RLSLaw
 from rbfcontrol.scenario.build import build
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
@@ -152,7 +154,10 @@ OPTIONS = [("paper", {}, "pd"), ("paper", {}, "exact"), ("paper", {"controller.s
            ("fault-payload", {"payload.time": 0.3}, "exact"), ("fault-dropout", {"sensor.dropout": [0.2, 0.4]}, None),
            ("fault-dropout", {"sensor.dropout": [0.2, 0.4], "sensor.dropout_mode": "hold",
                               "sensor.noise_std": 0.5}, None),
-           ("ur5-wall", {}, None), ("ur5-wall", {}, "exact"), ("panda-wall", {}, "pd")]
+           ("ur5-wall", {}, None), ("ur5-wall", {}, "exact"), ("panda-wall", {}, "pd"),
+           ("paper", {"controller.law": "composite", "controller.composite": 20.0}, None),
+           ("excite", {"controller.rls_every": 3}, None),
+           ("fault-noise", {"controller.law": "rls", "controller.rls_gain": 0.5, "controller.forgetting": 0.99}, None)]
 
 
 @pytest.mark.skipif(_library() is None, reason="exact and the posture task read the C++ model")
@@ -165,11 +170,17 @@ def test_every_controller_and_option_of_the_declaration_logs_what_the_general_pa
     _assert_same(fused, general)
 
 
-@pytest.mark.parametrize(("overrides", "controller"), [({"controller.law": "composite"}, None),
-                                                       ({"controller.law": "rls"}, None)])
-def test_what_the_declaration_lacks_takes_the_general_path(overrides: dict[str, Any], controller: str | None) -> None:
-    loop = build(_scenario("paper", overrides, duration_s=0.05), controller).loop()
-    assert loop._fused is None and loop.engine.feature == "law"
+def test_what_the_declaration_lacks_takes_the_general_path() -> None:
+    """An adaptive law class of one's own (its own observe, in Python) is not the declaration's rls."""
+    class MyLaw(RLSLaw):
+        pass
+
+    parts = build(_scenario("paper", {"controller.law": "rls"}, duration_s=0.05))
+    rbf = parts.controller
+    assert isinstance(rbf, RBFAdaptiveController)
+    rbf.law = MyLaw(rbf.networks, rbf.law.gains)
+    loop = parts.loop()
+    assert loop._fused is None and loop.engine.feature == "law" and "MyLaw" in loop.engine.cause
 
 
 def test_the_observer_sees_the_same_states_on_both_paths() -> None:

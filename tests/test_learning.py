@@ -56,10 +56,16 @@ def _paper_tuned(tmp_path: Path, extra: str) -> Scenario:
 
 @pytest.mark.parametrize("extra", ['law = "composite"\ncomposite = 0.0', 'law = "rls"\nrls_gain = 0.0'])
 def test_a_new_law_with_its_own_gain_at_zero_is_eq_23_bit_for_bit(tmp_path: Path, extra: str) -> None:
-    # eq. (23) alone on the general path, one Python call per step, as the laws run (the fused period rounds
-    # J q̇ and Jᵀ F_x differently: tests/test_fused.py)
-    plain = build(Scenario.load("paper-tuned").with_overrides(duration_s=SHORT_S)).loop(fused=False).run()
+    # both on the compiled engine, the law's own term skipped (and on the reference path: both on it)
+    for fused in (True, False):
+        plain = build(Scenario.load("paper-tuned").with_overrides(duration_s=SHORT_S)).loop(fused=fused).run()
+        variant = build(_paper_tuned(tmp_path, extra)).loop(fused=fused).run()
+        for key in ("x", "F_x", "tau"):
+            np.testing.assert_array_equal(variant.log[key], plain.log[key], err_msg=key)
+        for key in ("Dx_hat", "Gx_hat", "Dx", "Gx"):
+            np.testing.assert_array_equal(variant.matrices[key], plain.matrices[key], err_msg=key)
     variant = simulate(_paper_tuned(tmp_path, extra))
+    plain = simulate(Scenario.load("paper-tuned").with_overrides(duration_s=SHORT_S))
     for key in ("x", "F_x", "tau", "err_Dx", "err_Gx"):
         np.testing.assert_array_equal(variant.log[key], plain.log[key], err_msg=key)
 
@@ -131,6 +137,39 @@ def test_the_compiled_composite_step_is_the_normalised_gradient_of_the_networks_
     CompositeLaw(networks, PredictionGains(composite_1_s=50.0)).observe(sample, 0.001)
     want = before - (0.001 * 50.0 / (1.0 + psi @ psi)) * np.outer(err, psi)
     np.testing.assert_allclose(networks.rows(), want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("bound", [1e9, 0.05])
+def test_one_rls_update_is_the_textbook_formula_with_forgetting(rng: np.random.Generator, bound: float) -> None:
+    """The compiled update against NumPy's ``g = P ψ / (λ + ψᵀ P ψ)``, ``W − ρ ε gᵀ``, ``(P − g ψᵀ P)/λ``, from a random
+    symmetric positive-definite P, with the bound on P's mean diagonal off and on."""
+    networks = _networks(rng)
+    gains = PredictionGains(rls_gain=0.7, forgetting=0.95, every=1, initial_covariance=0.01, max_covariance=bound)
+    law = RLSLaw(networks, gains)
+    root = rng.normal(size=(law.size, law.size)) / law.size
+    law.covariance[:] = root @ root.T + 0.1 * np.eye(law.size)
+    cov, rows, sample = law.covariance.copy(), networks.rows(), _sample(rng)
+    phi_q, phi_c = networks.activations(sample.q_rad, sample.dq_rad_s)
+    psi = regressor(phi_q, phi_c, sample.dx_m_s, sample.ddx_m_s2)[0]
+    err = rows @ psi - sample.force_n
+    gain = cov @ psi / (0.95 + psi @ cov @ psi)
+    want_cov = (cov - np.outer(gain, psi @ cov)) / 0.95
+    mean_diagonal = np.trace(want_cov) / law.size
+    assert (mean_diagonal > bound) == (bound < 1.0)  # the bound binds in the second case only
+    want_cov *= min(1.0, bound / mean_diagonal)
+    law.observe(sample, 0.001)
+    np.testing.assert_allclose(networks.rows(), rows - 0.7 * np.outer(err, gain), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(law.covariance, want_cov, rtol=0.0, atol=1e-13 * np.abs(want_cov).max())
+    assert np.array_equal(law.covariance, law.covariance.T)
+
+
+def test_the_period_sample_is_the_mean_of_its_two_ends(rng: np.random.Generator) -> None:
+    ends = [rng.normal(size=size) for size in (4, 4, 3, 3, 4, 4, 3, 3, 3)]
+    q0, dq0, dx0, fe0, q1, dq1, dx1, fe1, f_x = ends
+    s = PeriodSample.between(q0, dq0, dx0, fe0, q1, dq1, dx1, fe1, f_x, 0.002)
+    for got, want in ((s.q_rad, (q0 + q1) / 2), (s.dq_rad_s, (dq0 + dq1) / 2), (s.dx_m_s, (dx0 + dx1) / 2),
+                      (s.ddx_m_s2, (dx1 - dx0) / 0.002), (s.force_n, f_x - (fe0 + fe1) / 2)):
+        np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)
 
 
 def test_rls_covariance_is_bounded_without_excitation(rng: np.random.Generator) -> None:

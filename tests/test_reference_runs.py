@@ -94,17 +94,28 @@ def _assert_same_matrices(fast: dict[str, np.ndarray], slow: dict[str, np.ndarra
 @pytest.mark.parametrize(("scenario", "duration_s"), [("paper-tuned", 0.5), ("excite", 0.5)])
 def test_the_true_matrices_in_blocks_after_the_run_equal_pinocchios_state_by_state_calls(
         monkeypatch: pytest.MonkeyPatch, scenario: str, duration_s: float) -> None:
-    """The learned-vs-true log's true D_x, C_x, G_x come, after the run, from RNEA columns in blocks
-    (:class:`rbfcontrol.model.true_matrices.TrueMatrices`; C by polarization); without a chain they come from
-    crba, computeCoriolisMatrix and computeGeneralizedGravity state by state. Both must give the same matrices
-    to round-off, with NaN at the same steps."""
-    sc = Scenario.load(scenario).with_overrides(duration_s=duration_s)
-    fast = simulate(sc).matrices
-    _without_chain(monkeypatch)
-    slow = simulate(sc).matrices
-    _assert_same_matrices(fast, slow)
+    """The learned-vs-true log's true D_x, C_x, G_x of a compiled run come from the C++ model after the run; on the
+    reference path's after-run pass, from RNEA columns in blocks (:class:`rbfcontrol.model.true_matrices.TrueMatrices`;
+    C by polarization), or without a chain from crba, computeCoriolisMatrix and computeGeneralizedGravity state by
+    state. The three must give the same matrices to round-off at the run's states, with NaN at the same steps (the C++
+    model and the calls state by state run the same Pinocchio algorithms, and may agree to the bit)."""
+    from rbfcontrol.sim.true_log import true_after_run
+
+    run = simulate(Scenario.load(scenario).with_overrides(duration_s=duration_s))
+    assert run.meta["engine"]["path"] == "compiled"
+    q, dq = run.log["q"], run.log["dq"]
+    passes = []
+    for blocks in (True, False):
+        if not blocks:
+            _without_chain(monkeypatch)
+        mats = {key: np.full((len(q), 3, 3) if key != "Gx" else (len(q), 3), np.nan) for key in ("Dx", "Cx", "Gx")}
+        true_after_run(run.robot, None, q, dq, mats)
+        passes.append(mats)
+    blocks_pass, by_state = passes
+    _assert_same_matrices(run.matrices, by_state)
+    _assert_same_matrices(blocks_pass, by_state)
     for key in ("Dx", "Cx"):
-        assert not np.array_equal(fast[key], slow[key]), key  # two computations, not one twice
+        assert not np.array_equal(blocks_pass[key], by_state[key]), key  # two computations, not one twice
 
 
 def test_after_the_run_states_whose_jacobian_is_too_ill_conditioned_are_left_out_by_both_paths(

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from rbfcontrol.control.controllers import RBFAdaptiveController
-from rbfcontrol.control.laws import PredictionGains, make_law
+from rbfcontrol.control.laws import PredictionGains, RLSLaw
 from rbfcontrol.control.torque import JointMeasurement, TaskSpaceTorque, law_gap
 from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
@@ -114,20 +114,23 @@ def test_the_compiled_step_equals_the_reference_step() -> None:
     np.testing.assert_allclose(fast.eps, slow.eps, rtol=1e-10, atol=1e-15)
 
 
-@pytest.mark.parametrize("law", ["composite", "rls", "a class of ones own"])
+@pytest.mark.parametrize("law", ["a controller class of ones own", "a law class of ones own"])
 def test_a_law_the_compiled_step_lacks_takes_the_reference_step(law: str) -> None:
     ctrl, parts = _paper_controller(True)
     rbf = parts.controller  # type: ignore[attr-defined]
     p, sc = parts.plan, Scenario.load("paper")  # type: ignore[attr-defined]
-    if law == "a class of ones own":
+    if law == "a controller class of ones own":
         class Mine(RBFAdaptiveController):
             pass
 
         force_law: RBFAdaptiveController = Mine(rbf.gains, rbf.adaptation, rbf.networks)
         feature = "controller_object"
     else:
-        prediction = make_law(law, rbf.networks, PredictionGains())
-        force_law = RBFAdaptiveController(rbf.gains, rbf.adaptation, rbf.networks, prediction)
+        class MyLaw(RLSLaw):  # its own observe, which the compiled step would not run
+            pass
+
+        force_law = RBFAdaptiveController(rbf.gains, rbf.adaptation, rbf.networks,
+                                          MyLaw(rbf.networks, PredictionGains(rls_gain=0.5)))
         feature = "law"
     ctrl = TaskSpaceTorque(parts.robot, force_law, sc.impedance, parts.reference, sc.dt_s,  # type: ignore[attr-defined]
                            p.x_d0_m, p.dx_d0_m_s)
@@ -140,7 +143,10 @@ def test_a_law_the_compiled_step_lacks_takes_the_reference_step(law: str) -> Non
 COMPILED_LAWS = [("paper", "rbf", {}), ("paper", "pd", {}), ("paper", "exact", {}),
                  ("paper", "rbf", {"controller.sigma": 0.5, "controller.projection": 5.0}),
                  ("paper", "rbf", {"controller.dead_zone": 0.01}), ("ur5-wall", "rbf", {}),
-                 ("ur5-wall", "exact", {}), ("panda-wall", "pd", {})]
+                 ("ur5-wall", "exact", {}), ("panda-wall", "pd", {}),
+                 ("paper", "rbf", {"controller.law": "composite", "controller.composite": 20.0}),
+                 ("excite", "rbf", {"controller.rls_every": 3, "controller.forgetting": 0.999}),
+                 ("ur5-wall", "rbf", {"controller.law": "rls", "controller.rls_gain": 0.5})]
 
 
 @pytest.mark.parametrize(("name", "controller", "overrides"), COMPILED_LAWS)
@@ -169,10 +175,14 @@ def test_the_compiled_step_of_every_law_equals_the_reference_step(name: str, con
             taus.append(tau.copy())
             for _ in range(parts.timing.substeps):
                 q, dq = plant.step(q, dq, tau, sc.dt_s / parts.timing.substeps)
-        runs.append((np.array(xs), np.array(taus)))
-    (x_fast, tau_fast), (x_slow, tau_slow) = runs
+        networks = getattr(parts.controller, "networks", None)
+        runs.append((np.array(xs), np.array(taus), None if networks is None else networks.flat.copy()))
+    (x_fast, tau_fast, w_fast), (x_slow, tau_slow, w_slow) = runs
     np.testing.assert_allclose(x_fast, x_slow, rtol=0.0, atol=1e-10)
     np.testing.assert_allclose(tau_fast, tau_slow, rtol=0.0, atol=1e-7 * np.abs(tau_slow).max())
+    if w_slow is not None:  # the weights learned the same, and learned (excite: by rls alone, eq. 23's gains 0)
+        assert np.abs(w_slow).max() > 1e-3
+        np.testing.assert_allclose(w_fast, w_slow, rtol=0.0, atol=1e-9 * np.abs(w_slow).max())
 
 
 def allocations_of_compiled_steps(steps: int = 1000, warm_up: int = 2500) -> dict[str, object]:

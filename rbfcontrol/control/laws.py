@@ -82,9 +82,15 @@ class PeriodSample:
     @classmethod
     def between(cls, q0: FloatArray, dq0: FloatArray, dx0: FloatArray, fe0: FloatArray, q1: FloatArray,
                 dq1: FloatArray, dx1: FloatArray, fe1: FloatArray, f_x: FloatArray, dt_s: float) -> PeriodSample:
-        """The sample of the period from the measurements at its two ends and the held F_x."""
-        return cls(0.5 * (q0 + q1), 0.5 * (dq0 + dq1), 0.5 * (dx0 + dx1), (dx1 - dx0) / dt_s,
-                   f_x - 0.5 * (fe0 + fe1))
+        """The sample of the period from the measurements at its two ends and the held F_x (compiled:
+        law_kernels.period_sample, which the compiled step calls too)."""
+        from .law_kernels import period_sample
+
+        n = q0.shape[0]
+        sample = cls(np.empty(n), np.empty(n), np.empty(3), np.empty(3), np.empty(3))
+        period_sample(q0, dq0, dx0, fe0, q1, dq1, dx1, fe1, f_x, dt_s, sample.q_rad, sample.dq_rad_s, sample.dx_m_s,
+                      sample.ddx_m_s2, sample.force_n)
+        return sample
 
 
 class Law:
@@ -108,10 +114,11 @@ class _PredictionLaw(Law):
     """A law with a term on the prediction error ε of each period (its compiled kernels and buffers)."""
 
     def __init__(self, networks: RBFNetworks, gains: PredictionGains) -> None:
-        from .law_kernels import composite_update, prediction_error  # loaded with the first such law
+        from .law_kernels import composite_update, prediction_error, rls_update  # loaded with the first such law
 
         super().__init__(networks, gains)
         self._prediction_error, self._composite_update = prediction_error, composite_update
+        self._rls_update = rls_update
         self._c_form = 0 if networks.c_form == "z" else 1
         self._phi_q, self._phi_c = np.empty(networks.d.layer.size), np.empty(networks.c_size)
         self._psi, self._err = np.empty(networks.flat.size // 3), np.empty(3)
@@ -153,8 +160,10 @@ class RLSLaw(_PredictionLaw):
     def __init__(self, networks: RBFNetworks, gains: PredictionGains) -> None:
         super().__init__(networks, gains)
         self.size = networks.rows().shape[1]
+        #: P (p×p), which the compiled step updates in place too
         self.covariance = gains.initial_covariance * np.eye(self.size)
         self._count = 0
+        self._p_psi, self._gain = np.empty(self.size), np.empty(self.size)
 
     def due(self) -> bool:
         self._count += 1
@@ -164,18 +173,9 @@ class RLSLaw(_PredictionLaw):
         """One least-squares update from the period's sample (the controller calls it every ``every``
         periods, when :meth:`due` says so)."""
         psi, err = self._error(sample)
-        rows = self.networks.rows()
-        lam, cov = self.gains.forgetting, self.covariance
-        p_psi = cov @ psi
-        gain = p_psi / (lam + psi @ p_psi)
-        self.networks.set_rows(rows - self.gains.rls_gain * np.outer(err, gain))
-        cov -= np.outer(gain, p_psi)
-        cov /= lam
-        cov += cov.T  # keep P symmetric: rounding in the rank-one downdates would make it drift
-        cov *= 0.5
-        mean_diagonal = float(np.trace(cov)) / self.size
-        if mean_diagonal > self.gains.max_covariance:
-            cov *= self.gains.max_covariance / mean_diagonal
+        g, net = self.gains, self.networks
+        self._rls_update(net.d.weights, net.c.weights, net.g.weights, self.covariance, psi, err, g.rls_gain,
+                         g.forgetting, g.max_covariance, self._p_psi, self._gain)
 
 
 def make_law(name: str, networks: RBFNetworks, gains: PredictionGains) -> Law:

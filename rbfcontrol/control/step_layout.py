@@ -28,16 +28,25 @@ P_KIND, P_SIGMA, P_PROJECTION, P_DEAD_ZONE, P_POSTURE, P_GRAVITY_COMP = range(19
 #: the force sensor (the fused period's): the noise's σ [N], and whether a dropout holds the last value (1) or
 #: reads 0 (0)
 P_NOISE, P_DROP_HOLD = range(25, 27)
-SCALARS = 27
+#: the adaptive law with a prediction error (LAW_*), its gains (laws.PredictionGains: γ_p [1/s], ρ, λ, the periods
+#: between two rls updates, the bound on P's mean diagonal), the periods it has counted (Law.due), whether the
+#: previous period's sample is held (0, 1), t [s] of this step and of the held sample
+P_LAW, P_COMPOSITE, P_RLS_GAIN, P_FORGETTING, P_EVERY, P_MAX_COV, P_LAW_COUNT, P_HAS_PREV, P_T, P_T_PREV = range(27, 37)
+SCALARS = 37
+#: the adaptive laws (laws.LAWS), by the code P_LAW holds
+LAW_TRACKING, LAW_COMPOSITE, LAW_RLS = 0, 1, 2
+LAW_CODES = {"tracking": LAW_TRACKING, "composite": LAW_COMPOSITE, "rls": LAW_RLS}
 #: the force laws, by the code P_KIND holds
 KIND_PD, KIND_EXACT, KIND_RBF = 0, 1, 2
 KINDS = {"pd": KIND_PD, "exact": KIND_EXACT, "rbf": KIND_RBF}
 # slots of ix: the offsets in buf of its vectors, then the columns of rows
 (S_PHI, S_GAM, S_NORMAL, S_EPS, S_EPS_NEXT, S_X, S_DX, S_F_E, S_X_D, S_DX_D, S_DDX_D, S_F_X, S_R, S_TAU,
  S_PHI_Q, S_PHI_Z, S_Z, S_PHI_CQ, S_F_WALL, S_LAST, S_E, S_DX_R, S_DDX_R, S_MODEL, S_MASS, S_CORIOLIS, S_GRAVITY,
- S_JAC_DOT, S_LAMBDA, S_MU, S_P, S_JBAR, S_REST, S_KP, S_KD, S_TAU0, S_TAU_TASK, S_END) = range(38)
-(C_X_D, C_X, C_F_E, C_F_E_MEASURED, C_F_X, C_Q, C_DQ, C_TAU, C_WEIGHT_NORM, C_END) = range(38, 48)
-SLOTS = 48
+ S_JAC_DOT, S_LAMBDA, S_MU, S_P, S_JBAR, S_REST, S_KP, S_KD, S_TAU0, S_TAU_TASK, S_PREV_Q, S_PREV_DQ, S_PREV_DX,
+ S_PREV_FE, S_PREV_FX, S_SAMPLE_Q, S_SAMPLE_DQ, S_SAMPLE_DX, S_SAMPLE_DDX, S_SAMPLE_Y, S_PSI, S_ERR, S_P_PSI,
+ S_GAIN, S_END) = range(52)
+(C_X_D, C_X, C_F_E, C_F_E_MEASURED, C_F_X, C_Q, C_DQ, C_TAU, C_WEIGHT_NORM, C_END) = range(52, 62)
+SLOTS = 62
 #: what the step and the period return (and the periods leave in buf[P_STATUS])
 OK, SINGULAR_BOUND, WEIGHTS_RAN_AWAY, STATE_RAN_AWAY, PLANT_FAILED = 0, 1, 2, 3, 4
 
@@ -45,10 +54,15 @@ OK, SINGULAR_BOUND, WEIGHTS_RAN_AWAY, STATE_RAN_AWAY, PLANT_FAILED = 0, 1, 2, 3,
 #: ``f_e`` holds the F_e [N] the step reads (the sensor's), ``f_wall`` the wall's (the fused period's), ``last`` the
 #: sensor's last reading; ``mass``, ``coriolis``, ``gravity``, ``jac_dot`` the model's D, C, G, J̇ (row by row) and
 #: ``lam``, ``mu``, ``p``, ``jbar`` its Λ_x, μ_x, p_x, J̄ for a model-based law or the posture task; ``rest``,
-#: ``k_p``, ``k_d`` the posture task's q_rest, K_p, K_d and ``tau0`` its τ₀
+#: ``k_p``, ``k_d`` the posture task's q_rest, K_p, K_d and ``tau0`` its τ₀; ``prev_*`` the previous period's
+#: measured q, q̇, ẋ, F_e and its F_x, ``sample_*`` the period's sample (laws.PeriodSample: mid-period q, q̇, ẋ, the
+#: mean ẍ, y = F_x − F_e), ``psi`` and ``err`` its regressor Ψ and prediction error ε (a law with one), ``p_psi`` and
+#: ``gain`` the rls update's P Ψ and gain
 VECTOR_SLOTS = ("phi", "gam", "normal", "eps", "eps_next", "x", "dx", "f_e", "x_d", "dx_d", "ddx_d", "f_x", "r",
                 "tau", "phi_q", "phi_z", "z", "phi_cq", "f_wall", "last", "e", "dx_r", "ddx_r", "model", "mass",
-                "coriolis", "gravity", "jac_dot", "lam", "mu", "p", "jbar", "rest", "k_p", "k_d", "tau0", "tau_task")
+                "coriolis", "gravity", "jac_dot", "lam", "mu", "p", "jbar", "rest", "k_p", "k_d", "tau0", "tau_task",
+                "prev_q", "prev_dq", "prev_dx", "prev_fe", "prev_fx", "sample_q", "sample_dq", "sample_dx",
+                "sample_ddx", "sample_y", "psi", "err", "p_psi", "gain")
 #: the logged quantities of a row, in the order of the C_* slots (3 columns each, n for joints)
 ROW_COLUMNS = ("x_d", "x", "F_e", "F_e_measured", "F_x", "q", "dq", "tau", "weight_norm")
 
@@ -73,12 +87,16 @@ class StepBuffer:
         return int(self.ix[C_END])
 
 
-def lay_out(n: int, basis_q: int, basis_z: int, basis_cq: int, scalars: dict[int, float]) -> StepBuffer:
+def lay_out(n: int, basis_q: int, basis_z: int, basis_cq: int, scalars: dict[int, float], regressor: int = 0
+            ) -> StepBuffer:
     """The buffer for an arm of ``n`` joints and networks of ``basis_q`` nodes in q, ``basis_z`` activations of
-    Ĉ_x and ``basis_cq`` nodes of Ĉ_x's layer, with the scalars ``{P_*: value}`` set and every vector zero."""
+    Ĉ_x and ``basis_cq`` nodes of Ĉ_x's layer, a law's regressor of ``regressor`` entries (0: no law with a
+    prediction error), with the scalars ``{P_*: value}`` set and every vector zero."""
     sizes = {"phi": 4, "gam": 2, "eps": 6, "eps_next": 6, "tau": n, "phi_q": basis_q, "phi_z": basis_z, "z": 2 * n,
              "phi_cq": basis_cq, "mass": n * n, "coriolis": n * n, "gravity": n, "jac_dot": 6 * n, "lam": 9, "mu": 9,
-             "jbar": 3 * n, "rest": n, "k_p": n * n, "k_d": n * n, "tau0": n, "tau_task": n}
+             "jbar": 3 * n, "rest": n, "k_p": n * n, "k_d": n * n, "tau0": n, "tau_task": n, "prev_q": n,
+             "prev_dq": n, "sample_q": n, "sample_dq": n, "psi": regressor,
+             "p_psi": regressor, "gain": regressor}
     ix = np.zeros(SLOTS, dtype=np.int64)
     offset = SCALARS
     for slot, name in enumerate(VECTOR_SLOTS):
@@ -99,22 +117,25 @@ def lay_out(n: int, basis_q: int, basis_z: int, basis_cq: int, scalars: dict[int
 
 def lay_out_law(law: Controller, n: int, dt_s: float, impedance: tuple[float, float, float], max_condition: float,
                 posture: PostureTask | None) -> StepBuffer:
-    """The buffer of a task-space step of ``law`` (pd, exact or rbf: its gains, and an rbf law's networks and
-    adaptation options) on an arm of ``n`` joints at the period ``dt_s`` [s], with the impedance model's 1/M, B,
-    K (``impedance``), the singularity limit and a redundant arm's posture task (or None)."""
+    """The buffer of a task-space step of ``law`` (pd, exact or rbf: its gains, and an rbf law's networks,
+    adaptation options and adaptive law) on an arm of ``n`` joints at the period ``dt_s`` [s], with the impedance
+    model's 1/M, B, K (``impedance``), the singularity limit and a redundant arm's posture task (or None)."""
     g = law.gains
     inv_m, b_m, k_m = impedance
     scalars = {P_DT: dt_s, P_INV_M: inv_m, P_B_M: b_m, P_K_M: k_m, P_LAM: g.lambda_1_s, P_K: g.k_n_s_m,
                P_KS: g.k_s_n, P_BOUNDARY: g.boundary_layer_m_s, P_MAX_COND: max_condition, P_KIND: KINDS[law.name],
                P_POSTURE: float(posture is not None),
                P_GRAVITY_COMP: float(posture is not None and posture.gravity_compensation)}
-    sizes = (0, 0, 0)
+    sizes, regressor = (0, 0, 0), 0
     if isinstance(law, RBFAdaptiveController):
-        a, net = law.adaptation, law.networks
+        a, net, pg = law.adaptation, law.networks, law.law.gains
         scalars.update({P_GAMMA: a.gamma, P_M: a.m, P_N: a.n, P_SIGMA: a.sigma_1_s, P_PROJECTION: a.projection,
-                        P_DEAD_ZONE: a.dead_zone_m_s})
+                        P_DEAD_ZONE: a.dead_zone_m_s, P_LAW: LAW_CODES[law.law.name], P_COMPOSITE: pg.composite_1_s,
+                        P_RLS_GAIN: pg.rls_gain, P_FORGETTING: pg.forgetting, P_EVERY: pg.every,
+                        P_MAX_COV: pg.max_covariance})
         sizes = (net.d.layer.size, net.c_size, net.c.layer.size)
-    layout = lay_out(n, *sizes, scalars)
+        regressor = net.flat.size // 3 if law.law.name != "tracking" else 0
+    layout = lay_out(n, *sizes, scalars, regressor)
     if posture is not None:
         layout.view("rest")[:] = posture.rest_rad
         layout.matrix("k_p", n)[:] = posture.k_p

@@ -11,14 +11,14 @@ with the joint torque it asks for. Each :meth:`TaskSpaceTorque.step`, at t_k = k
 4. the impedance state and the force law's own state (the adaptive weights, eq. 23) advance by dt: the next
    step is period k + 1.
 
-Where the law is one the compiled step implements (:func:`law_gap`: pd, exact and rbf with eq. 23 and any of its
-options, the posture task), a step is one compiled call (:func:`rbfcontrol.control.torque_step.task_step`) on the
-controller's buffer. For pd and rbf it allocates nothing, given the measurement's J and x (a robot's driver gives
-both; without them one Pinocchio call computes them, and allocates the J it returns); exact and the posture task
-read D, C, G and J̇ from Pinocchio's Python API first, which allocates what it returns. Its outputs (``x``, ``x_d``,
-``f_x``, ``tau``) are views of that buffer, overwritten by the next step. Every other law (``composite``, ``rls``,
-a controller class of one's own) takes the reference step, the same kernels called from Python; ``compiled=False``
-asks for it.
+Where the law is one the compiled step implements (:func:`law_gap`: pd, exact and rbf with any of its adaptive laws,
+eq. 23 alone, ``composite`` or ``rls``, and any of its options, the posture task), a step is one compiled call
+(:func:`rbfcontrol.control.torque_step.task_step`) on the controller's buffer. For pd and rbf it allocates nothing,
+given the measurement's J and x (a robot's driver gives both; without them one Pinocchio call computes them, and
+allocates the J it returns); exact and the posture task read D, C, G and J̇ from Pinocchio's Python API first, which
+allocates what it returns. Its outputs (``x``, ``x_d``, ``f_x``, ``tau``) are views of that buffer, overwritten by
+the next step. A controller or an adaptive law class of one's own takes the reference step, the same kernels
+called from Python; ``compiled=False`` asks for it.
 
 Nothing here knows the simulator: :class:`rbfcontrol.sim.loop.ClosedLoop` steps one of these against its plant,
 and ``examples/07_joint_torque_controller.py`` steps one against a plant on the wall clock at 1 kHz. The loop
@@ -40,6 +40,7 @@ from ..model.robot import Robot
 from . import step_layout as at
 from .controllers import Controller, ExactController, Measurement, PDController, RBFAdaptiveController
 from .impedance import ImpedanceModel
+from .laws import CompositeLaw, Law, RLSLaw
 from .posture import PostureTask
 
 FloatArray = npt.NDArray[np.float64]
@@ -48,15 +49,16 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: What the compiled step implements (rbfcontrol.sim.engine.declaration lists it with the rest of the engine):
 #: the force laws, with every adaptation option of rbf and the posture task, and an rbf law's adaptive laws
 CONTROLLERS = ("pd", "exact", "rbf")
-LAWS = ("tracking",)
+LAWS = ("tracking", "composite", "rls")
+_LAW_CLASSES = (Law, CompositeLaw, RLSLaw)
 
 
 def law_gap(law: Controller) -> tuple[str, str] | None:
     """Why the compiled step cannot run the force law ``law``, as (engine feature, detail), or None where it can."""
     if type(law) not in (PDController, ExactController, RBFAdaptiveController):
         return "controller_object", f"{type(law).__name__} runs its own Python"
-    if isinstance(law, RBFAdaptiveController) and law.law.name not in LAWS:
-        return "law", f"{law.law.name!r} (the compiled engine: {', '.join(LAWS)})"
+    if isinstance(law, RBFAdaptiveController) and type(law.law) not in _LAW_CLASSES:
+        return "law", f"{type(law.law).__name__} runs its own Python (the compiled engine: {', '.join(LAWS)})"
     return None
 
 
@@ -174,16 +176,17 @@ class TaskSpaceTorque:
             learned = law.learned_matrices()
             assert learned is not None
             self.flat, self.rates = net.flat, np.zeros_like(net.flat)  #: the weights and their rates (eq. 23)
+            cov = getattr(law.law, "covariance", np.zeros((0, 0)))  # the rls law's P, which both steps update
             layers = (layer_q.centres, layer_q.neg_half_inv_b2, layer_c.centres, layer_c.neg_half_inv_b2)
             c_form = 0 if net.c_form == "z" else 1
         else:  # no networks: empty arrays in their place
-            self.flat, self.rates = np.zeros(0), np.zeros(0)
+            self.flat, self.rates, cov = np.zeros(0), np.zeros(0), np.zeros((0, 0))
             learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
             layers, c_form = (np.zeros((0, n)), np.zeros(0), np.zeros((0, 2 * n)), np.zeros(0)), 0
         self._task_step = task_step
         self._step_args = (layout.buf, layout.ix)
         #: the step's arguments after q, q̇, J, x and F_e (the fused period passes them too)
-        self.net_args = (self.ref, *layers, self.flat, self.rates, *learned, c_form)
+        self.net_args = (self.ref, *layers, self.flat, self.rates, cov, *learned, c_form)
 
     def check_singularity(self, jac: FloatArray) -> None:
         """Where the compiled step's cheap singularity bound failed: the reference step's own check (raises
@@ -269,6 +272,7 @@ class TaskSpaceTorque:
             self._model_into_buffer(q, dq)
         buf, ix = self._step_args
         buf[at.P_MAX_COND] = self.robot.max_condition  # read at each step, as the reference step does
+        buf[at.P_T] = meas.t_s
         if self._task_step(k, 0, buf, ix, q, dq, jac, x, meas.f_e_n, *self.net_args) == at.SINGULAR_BOUND:
             self.check_singularity(jac)  # the cheap bound failed: the reference's check decides
             self._task_step(k, 1, buf, ix, q, dq, jac, x, meas.f_e_n, *self.net_args)

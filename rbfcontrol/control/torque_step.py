@@ -14,9 +14,9 @@ with σ-modification, dead zone and projection) advance by dt. Two callers put t
   the wall's F_e and the sensor's reading itself, takes D, C, G, J̇ from the C++ model, and logs the period's row
   between the two.
 
-The adaptive laws with a prediction error (``composite``, ``rls``) are not here (the engine's declaration,
-:func:`rbfcontrol.control.torque.law_gap`). The reference is the same step driven from Python
-(``TaskSpaceTorque(compiled=False)``).
+The adaptive laws with a prediction error (``composite``, ``rls``: :mod:`.laws`) learn from the previous period's
+sample before eq. (23) (:func:`learn_from_period`, by :mod:`.law_kernels`), the sample held in the buffer. The
+reference is the same step driven from Python (``TaskSpaceTorque(compiled=False)``).
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from .kernels import (
     sum_of_squares,
     tracking,
 )
+from .law_kernels import composite_update, period_sample, prediction_error, rls_update
 
 
 @kernel("void(f8[::1], i8[::1], f8[::1], f8[::1])")
@@ -57,14 +58,70 @@ def step_advance(buf, ix, flat, rates):
     adapt_weights(flat[a + b:], rates[a + b:], sigma, radius, dt)
 
 
+@kernel("void(f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[:, ::1], i8)")
+def learn_from_period(buf, ix, q, dq, cq, nbq, cz, nbz, flat, cov, c_form):
+    """A law with a prediction error (control/laws.py: ``composite``, ``rls``), as RBFAdaptiveController.force runs
+    it before eq. (23): where the previous period's sample is held and the law is due (Law.due), the period's
+    sample from its two ends (law_kernels.period_sample), its regressor Ψ and error ε (prediction_error), and the
+    law's update of the weights ``flat`` (and, for rls, of the covariance ``cov``). The activations' slots of the
+    buffer serve as scratch: eq. (23) writes them next."""
+    law = int(buf[at.P_LAW])
+    if law == at.LAW_TRACKING or buf[at.P_HAS_PREV] == 0.0:
+        return
+    if law == at.LAW_RLS:
+        buf[at.P_LAW_COUNT] += 1.0
+        if buf[at.P_RLS_GAIN] == 0.0 or int(buf[at.P_LAW_COUNT]) % int(buf[at.P_EVERY]) != 0:
+            return
+    elif buf[at.P_COMPOSITE] == 0.0:
+        return
+    n = q.shape[0]
+    dt = buf[at.P_T] - buf[at.P_T_PREV]
+    v, o = buf, ix  # (short names for the many slices)
+    sq, sdq = v[o[at.S_SAMPLE_Q]:o[at.S_SAMPLE_Q] + n], v[o[at.S_SAMPLE_DQ]:o[at.S_SAMPLE_DQ] + n]
+    sdx, sddx, sy = v[o[at.S_SAMPLE_DX]:o[at.S_SAMPLE_DX] + 3], v[o[at.S_SAMPLE_DDX]:o[at.S_SAMPLE_DDX] + 3], \
+        v[o[at.S_SAMPLE_Y]:o[at.S_SAMPLE_Y] + 3]
+    period_sample(v[o[at.S_PREV_Q]:o[at.S_PREV_Q] + n], v[o[at.S_PREV_DQ]:o[at.S_PREV_DQ] + n],
+                  v[o[at.S_PREV_DX]:o[at.S_PREV_DX] + 3], v[o[at.S_PREV_FE]:o[at.S_PREV_FE] + 3], q, dq,
+                  v[o[at.S_DX]:o[at.S_DX] + 3], v[o[at.S_F_E]:o[at.S_F_E] + 3], v[o[at.S_PREV_FX]:o[at.S_PREV_FX] + 3],
+                  dt, sq, sdq, sdx, sddx, sy)
+    o_pq, o_pz, o_z, o_end = o[at.S_PHI_Q], o[at.S_PHI_Z], o[at.S_Z], o[at.S_F_WALL]
+    lq, lz = o_pz - o_pq, o_z - o_pz
+    a, b = 9 * lq, 9 * lz
+    wd, wc, wg = flat[:a].reshape((3, 3, lq)), flat[a:a + b].reshape((3, 3, lz)), flat[a + b:].reshape((3, lq))
+    psi, err = v[o[at.S_PSI]:o[at.S_ERR]], v[o[at.S_ERR]:o[at.S_ERR] + 3]
+    prediction_error(sq, sdq, sdx, sddx, sy, cq, nbq, cz, nbz, c_form, wd, wc, wg, v[o_pq:o_pz], v[o_pz:o_z], psi, err,
+                     v[o_z:o_end])
+    if law == at.LAW_COMPOSITE:
+        composite_update(wd, wc, wg, psi, err, dt * buf[at.P_COMPOSITE])
+    else:
+        rls_update(wd, wc, wg, cov, psi, err, buf[at.P_RLS_GAIN], buf[at.P_FORGETTING], buf[at.P_MAX_COV],
+                   v[o[at.S_P_PSI]:o[at.S_GAIN]], v[o[at.S_GAIN]:o[at.S_END]])
+
+
+@kernel("void(f8[::1], i8[::1], f8[:], f8[:])")
+def hold_sample(buf, ix, q, dq):
+    """Keep this period's measured q, q̇, ẋ, F_e, its F_x and t for the next period's sample (a law with a prediction
+    error: RBFAdaptiveController keeps them after eq. 21)."""
+    if int(buf[at.P_LAW]) == at.LAW_TRACKING:
+        return
+    n = q.shape[0]
+    for i in range(n):
+        buf[ix[at.S_PREV_Q] + i], buf[ix[at.S_PREV_DQ] + i] = q[i], dq[i]
+    for i in range(3):
+        buf[ix[at.S_PREV_DX] + i], buf[ix[at.S_PREV_FE] + i] = buf[ix[at.S_DX] + i], buf[ix[at.S_F_E] + i]
+        buf[ix[at.S_PREV_FX] + i] = buf[ix[at.S_F_X] + i]
+    buf[at.P_T_PREV], buf[at.P_HAS_PREV] = buf[at.P_T], 1.0
+
+
 @kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], "
-        "f8[::1], f8[:, :], f8[:, :], f8[:], i8)")
-def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
+        "f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], i8)")
+def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat, g_hat,
                 c_form):
     """Period ``k``'s τ [N m] into ``buf`` (slot S_TAU), from q, q̇, the tip's J (its first 3 rows used) and the x,
     F_e already in ``buf`` (S_X, S_F_E), and for exact or the posture task the model's D, C, G, J̇ (S_MASS ...).
     ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the networks' weights and their rates
-    (RBFNetworks.flat's layout; empty for pd and exact); ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices
+    (RBFNetworks.flat's layout; empty for pd and exact); ``cov``: the rls law's covariance P (0×0 for the other laws),
+    t [s] in buf[P_T]; ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices
     (outputs). Nothing advances.
 
     Returns OK, or SINGULAR_BOUND where the cheap bound of cond(J) exceeds the limit, or J D⁻¹ Jᵀ cannot be
@@ -95,6 +152,7 @@ def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, fl
     o_fx, o_r = ix[at.S_F_X], ix[at.S_R]
     f_x, r = buf[o_fx:o_fx + 3], buf[o_r:o_r + 3]
     if kind == at.KIND_RBF:
+        learn_from_period(buf, ix, q, dq, cq, nbq, cz, nbz, flat, cov, c_form)  # a law's own term, before eq. (23)
         o_pq, o_pz, o_z, o_pcq, o_end = ix[at.S_PHI_Q], ix[at.S_PHI_Z], ix[at.S_Z], ix[at.S_PHI_CQ], ix[at.S_F_WALL]
         lq, lz = o_pz - o_pq, o_z - o_pz
         a, b = 9 * lq, 9 * lz
@@ -104,6 +162,7 @@ def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, fl
                          buf[at.P_M], buf[at.P_N], buf[o_pq:o_pz], buf[o_pz:o_z], buf[o_z:o_pcq], f_x, r, d_hat,
                          c_hat, g_hat, rates[:a].reshape((3, 3, lq)), rates[a:a + b].reshape((3, 3, lz)),
                          rates[a + b:].reshape((3, lq)), c_form, buf[o_pcq:o_end])  # eqs. (18)-(21), (23)
+        hold_sample(buf, ix, q, dq)
     else:
         o_err, o_dxr, o_ddxr, o_mod = ix[at.S_E], ix[at.S_DX_R], ix[at.S_DDX_R], ix[at.S_MODEL]
         dx_r, ddx_r, model = buf[o_dxr:o_dxr + 3], buf[o_ddxr:o_ddxr + 3], buf[o_mod:o_mod + 3]
@@ -129,8 +188,8 @@ def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, fl
 
 
 @kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], f8[:], f8[:, :], f8[:, :], f8[:], f8[:, :], "
-        "f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], i8)")
-def task_step(k, bound_checked, buf, ix, q, dq, jac, tip, f_e, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat,
+        "f8[:], f8[::1], f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], i8)")
+def task_step(k, bound_checked, buf, ix, q, dq, jac, tip, f_e, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
               g_hat, c_form):
     """A controller's step ``k`` (TaskSpaceTorque.step): x = ``tip`` [m], F_e = ``f_e`` [N], :func:`task_torque`,
     for rbf the weights' norm before they advance (buf[P_WEIGHT_NORM]), :func:`step_advance`. Returns
@@ -138,7 +197,7 @@ def task_step(k, bound_checked, buf, ix, q, dq, jac, tip, f_e, ref, cq, nbq, cz,
     o_x, o_f = ix[at.S_X], ix[at.S_F_E]
     for i in range(3):
         buf[o_x + i], buf[o_f + i] = tip[i], f_e[i]
-    status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat,
+    status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
                          g_hat, c_form)
     if status != at.OK:
         return status

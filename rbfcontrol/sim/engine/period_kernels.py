@@ -33,19 +33,20 @@ if not using_library():  # numba compiles here (the library's builder, jit mode)
     from .native_call import call_dynamics, call_kinematics, call_step
 
 #: the arguments after q, q̇, J and the tip (the networks, the outputs, the log, the sensor, the model)
-_REST = ("f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, :], f8[:, :], f8[:], f8[:, ::1], "
-         "f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], i8, i8")
+_REST = ("f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], "
+         "f8[:, ::1], f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], i8, i8")
 
 
 @kernel(f"i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], {_REST})")
-def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
-                rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model):
+def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
+                g_hat, rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model):
     """Steps 1-4 and 6 of :mod:`rbfcontrol.sim.loop`'s period ``k``, τ into ``buf`` (slot S_TAU). ``jac``: the tip's
     6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``,
-    ``rates``: the networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact);
-    ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs); ``noise`` (steps, 3): the sensor's noise of
-    each period it reads, ``dropped`` (steps,): 1 where the sensor is out; ``dynamics_fn``, ``model``: the address
-    of rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where the law needs no model).
+    ``rates``: the networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact), ``cov`` the
+    rls law's covariance (0×0 for the other laws); ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs);
+    ``noise`` (steps, 3): the sensor's noise of each period it reads, ``dropped`` (steps,): 1 where the sensor is
+    out; ``dynamics_fn``, ``model``: the address of rbf_plant_dynamics and the C++ model of the controller's arm (0,
+    0 where the law needs no model).
 
     Returns OK, or where it stopped: SINGULAR_BOUND (the step's cheap singularity bound failed and
     ``bound_checked`` is 0: nothing advanced, the caller checks and calls again with 1), WEIGHTS_RAN_AWAY or
@@ -75,7 +76,8 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
         if call_dynamics(dynamics_fn, model, q, dq, buf[o_m:o_m + n * n], buf[o_c:o_c + n * n], buf[o_g:o_g + n],
                          buf[o_jd:o_jd + 6 * n]) != 0:
             return at.PLANT_FAILED
-    status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat,
+    buf[at.P_T] = k * buf[at.P_DT]  # t_k as the loop computes it
+    status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
                          g_hat, c_form)
     if status != at.OK:
         return status
@@ -113,7 +115,7 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
 
 @kernel(f"i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], {_REST})")
 def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
-                 nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat, rows, mats, c_form, log_true, noise, dropped,
+                 nbq, cz, nbz, flat, rates, cov, d_hat, c_hat, g_hat, rows, mats, c_form, log_true, noise, dropped,
                  dynamics_fn, model):
     """Periods k0 .. k1 − 1 whole, plant included: :func:`task_period`, then ``substeps`` steps of ``h`` [s] (RK4,
     ``integrator`` 0, or semi-implicit Euler, 1) and the tip's J and position at the new state, both by the
@@ -126,8 +128,8 @@ def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator,
     o_tau = ix[at.S_TAU]
     tau = buf[o_tau:o_tau + q.shape[0]]
     for k in range(k0, k1):
-        status = task_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, d_hat, c_hat, g_hat,
-                             rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model)
+        status = task_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
+                             g_hat, rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model)
         if status != at.OK:
             buf[at.P_STATUS] = status
             return k
