@@ -3,7 +3,8 @@ separate `rbfcontrol simulate` processes, measured one after the other in one se
 
 Both sides run `--workers` processes at a time: the sweep with that many local worker processes, the
 separate processes that many at a time (as `xargs -P`). Both write each run's `log.npz` and
-`metrics.json` (the sweep with `--keep-logs`; `simulate` with `--no-figures --no-viewer`); the sweep's
+`metrics.json` and no figure (the sweep with `--keep-logs --no-figures`; `simulate` with `--no-figures
+--no-viewer`); the sweep's
 runs are a grid over `simulation.seed`, which changes nothing in `paper` (it has no sensor noise), so both
 sides simulate the same run N times. Whole wall times, start-up included; the machines are shared and
 noisy: compare the ratio, measured in one run, not the absolute times across runs.
@@ -39,7 +40,7 @@ def sweep_seconds(tmp: Path, runs: int, duration_s: float, workers: int) -> floa
     spec.write_text(f'scenario = "paper"\ncontroller = "rbf"\nduration = {duration_s}\n\n'
                     f'[grid]\n"simulation.seed" = {list(range(runs))}\n')
     return timed([*CLI, "sweep", str(spec), "--out", str(tmp / "sweep"), "--workers", str(workers), "--keep-logs",
-                  "--quiet"])
+                  "--no-figures", "--quiet"])
 
 
 def processes_seconds(tmp: Path, runs: int, duration_s: float, workers: int) -> float:

@@ -45,8 +45,8 @@ INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLAN
     "rbf_plant_kinematics": ("int", (("handle", "void *"), ("q", "const double *"), ("jac", "double *"),
                                      ("tip", "double *"))),
     "rbf_plant_dynamics": ("int", (("handle", "void *"), ("q", "const double *"), ("dq", "const double *"),
-                                   ("mass", "double *"), ("coriolis", "double *"), ("gravity", "double *"),
-                                   ("jac_dot", "double *"))),
+                                   ("full", "int"), ("mass", "double *"), ("coriolis", "double *"),
+                                   ("gravity", "double *"), ("jac_dot", "double *"))),
 }}
 #: the C types an interface may use
 C_TYPES = ("void", "int", "double", "void *", "const int *", "const double *", "double *")

@@ -127,6 +127,15 @@ def test_the_summary_ranks_the_runs_with_units_and_the_figure_is_written(grid_ru
     assert (outcome.out / "summary.png").stat().st_size > 10_000
 
 
+def test_no_figures_writes_the_tables_and_the_summary_without_the_figure(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    spec = write_spec(tmp_path, GRID_2X2)
+    status, out, err = run_cli([str(spec), "--out", str(tmp_path / "out"), "--workers", "0", "--no-figures"], capsys)
+    assert status == 0, err
+    assert (tmp_path / "out" / "summary.md").is_file() and (tmp_path / "out" / "results.csv").is_file()
+    assert not (tmp_path / "out" / "summary.png").exists() and "summary.png" not in out
+
+
 def test_a_diverging_run_is_a_stopped_row_and_the_sweep_goes_on(tmp_path: Path,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
     text = GRID_2X2.replace("[0.4, 40.0]", "[0.4, 1e9]").replace("[150.0, 250.0]", "[200.0]")

@@ -88,7 +88,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     return sweep_command(args.spec, out=args.out, resume=args.resume, keep_logs=args.keep_logs,
                          scheduler=args.scheduler, dask_local=args.dask_local, workers=args.workers, quiet=args.quiet,
-                         batch=args.batch, threads=args.threads)
+                         batch=args.batch, threads=args.threads, figure=not args.no_figures)
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -192,6 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--threads", type=int, metavar="N",
                        help="threads a worker's batch steps its runs on (default: the cores divided among the local "
                             "workers; the same rows either way)")
+    sweep.add_argument("--no-figures", action="store_true", help="do not draw the sweep's figure")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     sweep.set_defaults(func=_cmd_sweep)
 

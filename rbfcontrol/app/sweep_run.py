@@ -59,7 +59,8 @@ def engine_factory(*, scheduler: str | None, dask_local: int | None, workers: in
 
 def sweep_command(spec_path: str, *, out: str | None = None, resume: bool = False, keep_logs: bool = False,
                   scheduler: str | None = None, dask_local: int | None = None, workers: int | None = None,
-                  quiet: bool = False, batch: int | None = None, threads: int | None = None) -> int:
+                  quiet: bool = False, batch: int | None = None, threads: int | None = None, figure: bool = True
+                  ) -> int:
     """The ``sweep`` command: returns the exit status (raises RbfControlError on bad input)."""
     batch = MAX_BATCH if batch is None else batch
     if batch < 1:
@@ -76,7 +77,8 @@ def sweep_command(spec_path: str, *, out: str | None = None, resume: bool = Fals
     try:
         outcome = run_sweep(spec, out_dir, resume=resume, make_engine=make_engine,
                             writer=write_run_files if keep_logs else None,
-                            progress=not quiet and sys.stderr.isatty(), max_batch=batch, threads=threads)
+                            progress=not quiet and sys.stderr.isatty(), max_batch=batch, threads=threads,
+                            figure=figure)
     except KeyboardInterrupt:
         kept = len({row.run_id for row in Journal(out_dir).rows()}) if out_dir.exists() else 0
         print(f"rbfcontrol: interrupted: {kept} of {spec.count} runs are in {out_dir}/; the same command with "

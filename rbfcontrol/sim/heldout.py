@@ -29,6 +29,7 @@ DQ_SPREAD_RAD_S = 0.1
 MAX_CONDITION = 40.0
 SKIPPED_FRACTION = 1.0 / 6.0  # [-] the first sixth of the run (the transient) is not sampled
 MAX_DRAWS = 20  # [-] draws per state kept, at most
+DRAW_BLOCK = 1024  # [-] states drawn at a time (heldout_candidates)
 QUANTITIES = ("Dx", "Gx", "Cx", "Cx_dx")
 
 
@@ -52,32 +53,38 @@ def heldout_states(robot: Robot, q_log: FloatArray, dq_log: FloatArray, *, seed:
                    count: int = HELDOUT_COUNT) -> States:
     """The protocol's states (module docstring) around a run's logged joint states (N, n)."""
     rows: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
-    for q, dq in heldout_candidates(q_log, dq_log, robot.n, seed=seed, count=count):
-        if len(rows) == count:
-            break
-        jac = robot.jacobian_unchecked(q)
-        if not float(np.linalg.cond(jac)) <= MAX_CONDITION:
-            continue
-        try:
-            ops = robot.operational_space_unchecked(q, dq, jac)
-        except SingularityError:
-            continue
-        rows.append((q, dq, ops.lam, ops.mu, ops.p, jac @ dq))
+    for q_block, dq_block in heldout_candidates(q_log, dq_log, robot.n, seed=seed, count=count):
+        for q, dq in zip(q_block, dq_block, strict=True):
+            if len(rows) == count:
+                return _stack(rows, robot.n)
+            jac = robot.jacobian_unchecked(q)
+            if not float(np.linalg.cond(jac)) <= MAX_CONDITION:
+                continue
+            try:
+                ops = robot.operational_space_unchecked(q, dq, jac)
+            except SingularityError:
+                continue
+            rows.append((q, dq, ops.lam, ops.mu, ops.p, jac @ dq))
     return _stack(rows, robot.n)
 
 
 def heldout_candidates(q_log: FloatArray, dq_log: FloatArray, n: int, *, seed: int, count: int = HELDOUT_COUNT
                        ) -> Iterator[tuple[FloatArray, FloatArray]]:
-    """The protocol's draws (module docstring), in order, before any is kept or refused: at most
-    ``MAX_DRAWS × count`` states (q, q̇) moved off the logged states, none if the log is too short."""
+    """The protocol's draws (module docstring), in order, before any is kept or refused: blocks of
+    :data:`DRAW_BLOCK` states (q (m, n) [rad], q̇ (m, n) [rad/s]) moved off the logged states, at most
+    ``MAX_DRAWS × count`` in all, none if the log is too short. Each block draws its logged states, then its
+    offsets in q, then in q̇, so the draws do not depend on how many of them a caller uses."""
     rng = np.random.default_rng(seed)
     first = int(len(q_log) * SKIPPED_FRACTION)
     if len(q_log) - first < 1:
         return
-    for _ in range(MAX_DRAWS * count):
-        k = int(rng.integers(first, len(q_log)))
-        q = q_log[k] + rng.uniform(-Q_SPREAD_RAD, Q_SPREAD_RAD, n)
-        yield q, dq_log[k] + rng.uniform(-DQ_SPREAD_RAD_S, DQ_SPREAD_RAD_S, n)
+    left = MAX_DRAWS * count
+    while left > 0:
+        size = min(DRAW_BLOCK, left)
+        left -= size
+        k = rng.integers(first, len(q_log), size)
+        q = q_log[k] + rng.uniform(-Q_SPREAD_RAD, Q_SPREAD_RAD, (size, n))
+        yield q, dq_log[k] + rng.uniform(-DQ_SPREAD_RAD_S, DQ_SPREAD_RAD_S, (size, n))
 
 
 def _stack(rows: Sequence[tuple[FloatArray, ...]], n: int) -> States:
@@ -114,21 +121,24 @@ def heldout_states_many(truth: TrueMatrices, max_condition: float, q_log: FloatA
     """:func:`rbfcontrol.sim.heldout.heldout_states` (the same draws, kept by the same rules, in the same order)
     with the states evaluated in blocks: J, cond(J) and the true matrices of a block in a few calls."""
     n = truth.n
-    draws: Iterator[tuple[FloatArray, FloatArray]] = heldout_candidates(q_log, dq_log, n, seed=seed, count=count)
     kept: list[tuple[FloatArray, ...]] = []
-    while len(kept) < count:
-        block = [d for _, d in zip(range((count - len(kept)) * 5 // 4 + 8), draws, strict=False)]  # most are kept
-        if not block:
-            break
-        q, dq = np.array([b[0] for b in block]), np.array([b[1] for b in block])
-        _, jac, jdot = truth.chain.kinematics(q, dq)
+    need = count
+    for q_block, dq_block in heldout_candidates(q_log, dq_log, n, seed=seed, count=count):
+        _, jac, jdot = truth.chain.kinematics(q_block, dq_block)
         assert jdot is not None
         cond = np.linalg.cond(jac)
-        ok = (cond <= MAX_CONDITION) & (cond <= max_condition)
-        lam, mu, p, bound = truth.workspace(q[ok], dq[ok], jac[ok], jdot[ok])
-        rows = zip(q[ok], dq[ok], lam, mu, p, np.einsum("sij,sj->si", jac[ok], dq[ok]), bound, strict=True)
-        kept += [row[:6] for row in rows if np.isfinite(row[6])][: count - len(kept)]
+        candidates = np.flatnonzero((cond <= MAX_CONDITION) & (cond <= max_condition))
+        while need > 0 and candidates.size:  # the true matrices of as many as are still needed, in order
+            take, candidates = candidates[:need], candidates[need:]
+            lam, mu, p, bound = truth.workspace(q_block[take], dq_block[take], jac[take], jdot[take])
+            good = np.isfinite(bound)
+            take = take[good]
+            xdot = np.einsum("sij,sj->si", jac[take], dq_block[take])
+            kept.append((q_block[take], dq_block[take], lam[good], mu[good], p[good], xdot))
+            need -= int(take.size)
+        if need == 0:
+            break
     if not kept:
         return States(np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)),
                       np.zeros((0, 3)))
-    return States(*(np.array(column) for column in zip(*kept, strict=True)))
+    return States(*(np.concatenate(column) for column in zip(*kept, strict=True)))

@@ -55,6 +55,8 @@ _NAN3, _ZERO3 = np.full(3, np.nan), np.zeros(3)  # a joint-torque controller wit
 
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
 LOG_JOINT_KEYS = ("q", "dq", "tau")
+#: the learned and true matrices logged per step: their shapes after the step's axis
+MATRIX_SHAPES = {"Dx": (3, 3), "Cx": (3, 3), "Dx_hat": (3, 3), "Cx_hat": (3, 3), "Gx": (3,), "Gx_hat": (3,)}
 Observer = Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None]
 
 
@@ -171,26 +173,23 @@ class ClosedLoop:
         self.substeps = timing.substeps
         self.h = dt / timing.substeps
         self.q, self.dq = np.array(start.q_rad, dtype=float), np.array(start.dq_rad_s, dtype=float)
-        n = robot.n
-        log: dict[str, FloatArray] = {k: np.full((steps, 3), np.nan) for k in LOG_VECTOR_KEYS}
-        log.update({k: np.full((steps, n), np.nan) for k in LOG_JOINT_KEYS})
-        log["weight_norm"] = np.full(steps, np.nan)  # err_* and rel_err_* are derived in finish()
-        log["t"] = np.arange(steps, dtype=float) * dt
-        self.log = log
-        # learned and true matrices per step; their differences' norms are taken once, after the run
-        self.mats: dict[str, FloatArray] = {k: np.full((steps, 3, 3), np.nan)
-                                            for k in ("Dx", "Cx", "Dx_hat", "Cx_hat")}
-        self.mats.update({k: np.full((steps, 3), np.nan) for k in ("Gx", "Gx_hat")})
-        # the reference at every sampling instant (and at the end of the last period)
-        self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2
-        log["x_c"][:] = self.ref_x[:steps]
+        self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2  # at each t_k
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), start.x_d_m
         period = period_gap(self) or model_gap(robot, self.true_in_loop, self.posture is not None)
         # no gap: the controller is a force law the compiled step implements, behind a TaskSpaceTorque
         self._fused = FusedPeriod(self) if fused and period is None else None  # type: ignore[arg-type]
         self.engine = loop_engine(self, period, fused=fused)
-        if self._fused is not None:  # the state at t_k lives in the fused period's buffer
+        if self._fused is not None:  # the state at t_k lives in the fused period's buffer, the rows in its log
             self.x, self.x_d, self.f_e = self._fused.x, self._fused.x_d, self._fused.f_e
+        general = self._fused is None  # the general path writes the rows period by period (err_* in finish())
+        shapes = {**dict.fromkeys(LOG_VECTOR_KEYS, (steps, 3)), **dict.fromkeys(LOG_JOINT_KEYS, (steps, robot.n)),
+                  "weight_norm": (steps,)}
+        self.log: dict[str, FloatArray] = {key: np.full(shape, np.nan) if key != "x_c" else self.ref_x[:steps].copy()
+                                           for key, shape in shapes.items() if general or key == "x_c"}
+        self.log["t"] = np.arange(steps, dtype=float) * dt
+        #: learned and true matrices per step; their differences' norms are taken once, after the run
+        self.mats: dict[str, FloatArray] = {key: np.full((steps, *shape), np.nan)
+                                            for key, shape in MATRIX_SHAPES.items() if general}
 
     def control(self, k: int) -> FloatArray:
         """Steps 1-3 of the module docstring at t_k = k dt; returns τ [N m] to hold over the period."""
@@ -311,6 +310,8 @@ class ClosedLoop:
         if self._fused is not None:
             log.update(self._fused.log(done))
             mats.update(self._fused.matrices_log(done) if self.log_true else {})
+            mats.update({key: np.full((done, *shape), np.nan) for key, shape in MATRIX_SHAPES.items()
+                         if key not in mats})  # what the period did not compute
         logged = self.true_in_loop or (self._fused is not None and self._fused.logs_model)
         if self.log_true and not logged:
             true_after_run(self.robot, self.config, log["q"], log["dq"], mats,

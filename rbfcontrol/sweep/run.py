@@ -56,7 +56,8 @@ def local_engine(writer: Writer | None) -> Engine:
 
 def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
               make_engine: Callable[[Writer | None], Engine] = local_engine, writer: Writer | None = None,
-              progress: bool = False, max_batch: int = MAX_BATCH, threads: int = 1) -> SweepOutcome:
+              progress: bool = False, max_batch: int = MAX_BATCH, threads: int = 1, figure: bool = True
+              ) -> SweepOutcome:
     """Run the sweep (module docstring).
 
     Args:
@@ -68,6 +69,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
         progress: show the progress bar on stderr.
         max_batch: runs stepped together in one batch at most (1: every run alone); the same rows either way.
         threads: the threads each worker's batch steps its runs on.
+        figure: draw the sweep's figure (``--no-figures``: not).
 
     Raises:
         InputError: ``out`` holds another sweep's results, or this one's without ``resume``.
@@ -108,7 +110,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, resume: bool = False,
         if engine is not None:  # else nothing ran: the folder stays as it was
             engine.close(cancel=interrupted)
             rows = in_plan(spec, journal.rows())
-            paths = finish(spec, rows, out)
+            paths = finish(spec, rows, out, figure=figure)
     best = ranked(rows, spec.minimize)
     return SweepOutcome(out=out, rows=latest(rows), ran=ran, resumed=resumed, paths=paths,
                         best=best[0] if best else None)
@@ -147,9 +149,9 @@ def in_plan(spec: SweepSpec, rows: list[Row]) -> list[Row]:
     return [replace(mine[i], run_id=i) for i in sorted(mine)]
 
 
-def finish(spec: SweepSpec, rows: list[Row], out: Path) -> list[Path]:
-    """Rebuild the tables, the summary and the figure from the rows."""
+def finish(spec: SweepSpec, rows: list[Row], out: Path, *, figure: bool = True) -> list[Path]:
+    """Rebuild the tables, the summary and (``figure``) the figure from the rows."""
     paths = write_tables(rows, spec.keys, out)
     paths.append(write_summary(spec, rows, out))
-    figure = write_figure(spec, rows, out)
-    return paths + ([figure] if figure is not None else [])
+    drawn = write_figure(spec, rows, out) if figure else None
+    return paths + ([drawn] if drawn is not None else [])

@@ -1,10 +1,11 @@
 """A period of the closed loop in one compiled call where the engine's declaration covers it (:mod:`.period_kernels`).
 
 :class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.declaration.period_gap`
-finds nothing the period lacks: the controllers pd, exact and rbf (with eq. 23 and any of σ-modification, the dead
-zone and projection), the force sensor's noise and dropout, a payload and a redundant arm's posture task. The
-controller's part is the controller's own compiled step (:mod:`rbfcontrol.control.torque_step`), on its buffer;
-exact and the posture task read D, C, G and J̇ from a C++ copy of the controller's arm (``plant_step.cpp``:
+finds nothing the period lacks: the controllers pd, exact and rbf (with any of its adaptive laws and any of
+σ-modification, the dead zone and projection), the force sensor's noise and dropout, a payload and a redundant
+arm's posture task. The controller's part is the controller's own compiled step
+(:mod:`rbfcontrol.control.torque_step`), on its buffer; exact reads D, C, G and J̇, the posture task D and G, from
+a C++ copy of the controller's arm (``plant_step.cpp``:
 rbf_plant_dynamics), rebuilt when a payload changes it. The general path, one Python call per step, runs the same
 kernels in the same order and gives the same log to rounding (J q̇ and Jᵀ F_x are BLAS products on the general
 path, plain sums here: 4.4e-16 m in x over the paper's 10 s; ``tests/test_fused.py`` and ``tests/test_engine.py``
@@ -115,12 +116,13 @@ class FusedPeriod:
         self.rows = np.full((loop.steps, layout.row_width), np.nan)
         self.mats = np.full((loop.steps, 42), np.nan)
         self.ts, self.robot, self.log_true = ts, loop.robot, int(loop.log_true)
-        self.model_based = ts.needs_model  # exact or the posture task: D, C, G, J̇ from the C++ model each period
+        self.model_based = ts.needs_model  # exact or the posture task: D, G (and for exact C, J̇) from the C++ model
+        self.truth_in_period = ts.law.needs_true_matrices  # exact: the model's D_x, C_x, G_x of each period logged
         #: the learned-vs-true log's true matrices after the run from the C++ model, in one compiled call that
         #: releases the GIL (3 µs a state on the paper's arm, where RNEA in blocks costs 6 µs and holds it), where it
         #: can be built and no payload changed the model mid-run (sim/true_log.py then takes the model as it was)
-        self.logs_model = self.model_based or bool(loop.log_true and loop.payload is None
-                                                   and model_gap(loop.robot, True, False) is None)
+        self.logs_model = self.truth_in_period or bool(loop.log_true and loop.payload is None
+                                                       and model_gap(loop.robot, True, False) is None)
         self._model: NativeStep | None = None
         self._model_revision = -1
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
@@ -197,7 +199,7 @@ class FusedPeriod:
         """The learned D̂_x, Ĉ_x (done, 3, 3) and Ĝ_x (done, 3) of an rbf law's first ``done`` periods, and the
         model's D_x, C_x, G_x where the period computed them (:attr:`logs_model`)."""
         mats, out = self.mats[:done], {}
-        if self.logs_model and not self.model_based and self.log_true:  # after the run, from the C++ model
+        if self.logs_model and not self.truth_in_period and self.log_true:  # after the run, from the C++ model
             from .period_kernels import model_matrices
 
             dynamics_fn, handle = self._model_addresses()

@@ -65,18 +65,19 @@ def call_kinematics(typingctx: Any, fn: Any, handle: Any, q: Any, jac: Any, tip:
 
 
 @intrinsic
-def call_dynamics(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, mass: Any, coriolis: Any, gravity: Any,
-                  jac_dot: Any) -> Any:
-    """``rbf_plant_dynamics(handle, q, dq, mass, coriolis, gravity, jac_dot)`` at the address ``fn``: its status
-    (0 = done); the matrices are written row by row (C-contiguous arrays)."""
-    sig = types.int32(fn, handle, q, dq, mass, coriolis, gravity, jac_dot)
+def call_dynamics(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, full: Any, mass: Any, coriolis: Any,
+                  gravity: Any, jac_dot: Any) -> Any:
+    """``rbf_plant_dynamics(handle, q, dq, full, mass, coriolis, gravity, jac_dot)`` at the address ``fn``: its status
+    (0 = done); the matrices are written row by row (C-contiguous arrays), C and J̇ only where ``full`` is not 0."""
+    sig = types.int32(fn, handle, q, dq, full, mass, coriolis, gravity, jac_dot)
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        fn_v, handle_v, *arrays = args
+        fn_v, handle_v, q_v, dq_v, full_v, *arrays = args
         fnty = function_type("rbf_plant_dynamics")
         a = signature.args
         return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
-                            [builder.inttoptr(handle_v, _VOIDP),
-                             *(_data(context, builder, a[2 + i], v) for i, v in enumerate(arrays))])
+                            [builder.inttoptr(handle_v, _VOIDP), _data(context, builder, a[2], q_v),
+                             _data(context, builder, a[3], dq_v), builder.trunc(full_v, ir.IntType(32)),
+                             *(_data(context, builder, a[5 + i], v) for i, v in enumerate(arrays))])
 
     return sig, codegen

@@ -157,7 +157,7 @@ class NativeStep:
         n = self.nv
         q_c, dq_c = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(dq, dtype=float)
         mass, coriolis, gravity, jac_dot = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((6, n))
-        if self._lib.rbf_plant_dynamics(self._handle, q_c.ctypes.data, dq_c.ctypes.data, mass.ctypes.data,
+        if self._lib.rbf_plant_dynamics(self._handle, q_c.ctypes.data, dq_c.ctypes.data, 1, mass.ctypes.data,
                                         coriolis.ctypes.data, gravity.ctypes.data, jac_dot.ctypes.data):
             raise RuntimeError("the compiled plant's dynamics failed (a C++ exception in Pinocchio)")
         return mass, coriolis, gravity, jac_dot

@@ -5,15 +5,16 @@ controller the compiled step implements (:mod:`rbfcontrol.control.torque_step`).
 small NumPy operations, the log's rows): on a 2-core machine about 70 µs of a 140 µs period, while their
 arithmetic is a few µs. :func:`task_period` does the same steps in the same order: measure x and the wall's F_e
 (eq. 25), the force sensor's reading (its noise drawn before the run, in the order the sensor draws it), for
-exact or the posture task the model's D, C, G and J̇ from the C++ model (``plant_step.cpp``: rbf_plant_dynamics),
-the controller's compiled step (:func:`~rbfcontrol.control.torque_step.task_torque`), the log's row, the guards,
-then the impedance state and the weights advance by dt (:func:`~rbfcontrol.control.torque_step.step_advance`).
+exact the model's D, C, G and J̇ from the C++ model, for the posture task alone its D and G (``plant_step.cpp``:
+rbf_plant_dynamics), the controller's compiled step (:func:`~rbfcontrol.control.torque_step.task_torque`), the
+log's row, the guards, then the impedance state and the weights advance by dt
+(:func:`~rbfcontrol.control.torque_step.step_advance`).
 :func:`task_periods` adds the C++ plant's steps between periods.
 
 Its small vectors and scalars live in one buffer ``buf`` at the offsets of ``ix``
 (:mod:`rbfcontrol.control.step_layout`), its logged rows in ``rows`` (columns at ``ix``) and the matrices in
 ``mats`` (42 columns: the learned D̂_x, Ĉ_x row by row, then Ĝ_x; the model's D_x, C_x, G_x the same way, where
-the law or the posture task computed them).
+exact computed them).
 """
 
 from __future__ import annotations
@@ -72,9 +73,10 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
     model_based = kind == at.KIND_EXACT or posture
     o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
-    if model_based:  # exact or the posture task reads the model
-        if call_dynamics(dynamics_fn, model, q, dq, buf[o_m:o_m + n * n], buf[o_c:o_c + n * n], buf[o_g:o_g + n],
-                         buf[o_jd:o_jd + 6 * n]) != 0:
+    exact = kind == at.KIND_EXACT
+    if model_based:  # exact or the posture task reads the model: the posture task alone D and G (C, J̇ stay 0)
+        if call_dynamics(dynamics_fn, model, q, dq, int(exact), buf[o_m:o_m + n * n], buf[o_c:o_c + n * n],
+                         buf[o_g:o_g + n], buf[o_jd:o_jd + 6 * n]) != 0:
             return at.PLANT_FAILED
     buf[at.P_T] = k * buf[at.P_DT]  # t_k as the loop computes it
     status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
@@ -96,7 +98,7 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
             mats[k, i], mats[k, 9 + i] = d_hat[i // 3, i % 3], c_hat[i // 3, i % 3]
         for i in range(3):
             mats[k, 18 + i] = g_hat[i]
-    if log_true != 0 and model_based:  # the model's D_x, C_x, G_x, which the law computed
+    if log_true != 0 and exact:  # the model's D_x, C_x, G_x, which the law computed
         o_lam, o_mu, o_p = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P]
         for i in range(9):
             mats[k, 21 + i], mats[k, 30 + i] = buf[o_lam + i], buf[o_mu + i]
@@ -153,7 +155,7 @@ def model_matrices(kinematics_fn, dynamics_fn, model, q, dq, out):
     lam, mu, p, jbar = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((n, 3))
     for s in range(count):
         if (call_kinematics(kinematics_fn, model, q[s], jac_cols, tip) != 0
-                or call_dynamics(dynamics_fn, model, q[s], dq[s], mass, coriolis, gravity, jac_dot) != 0):
+                or call_dynamics(dynamics_fn, model, q[s], dq[s], 1, mass, coriolis, gravity, jac_dot) != 0):
             out[s, :] = np.nan
             continue
         bound = operational_space(mass, coriolis, gravity, jac_cols.T[:3], jac_dot[:3], lam, mu, p, jbar)

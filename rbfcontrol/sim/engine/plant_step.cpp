@@ -219,12 +219,14 @@ int rbf_plant_kinematics(void * handle, const double * q, double * jac, double *
 }
 
 // The joint-space dynamics at (q, q̇) as rbfcontrol.model.robot.Robot.operational_space_unchecked takes them from
-// Pinocchio's Python API: D (crba, LOCAL convention, its upper triangle mirrored as the binding does), C
-// (computeCoriolisMatrix), G (computeGeneralizedGravity), and the tip's J̇ (LOCAL_WORLD_ALIGNED:
-// computeJointJacobiansTimeVariation, getFrameJacobianTimeVariation), the matrices n×n and 6×n row by row (as a
-// C-ordered NumPy array holds them); returns 0, or 1 on a C++ exception.
-int rbf_plant_dynamics(void * handle, const double * q, const double * dq, double * mass, double * coriolis,
-                       double * gravity, double * jac_dot) {
+// Pinocchio's Python API: D (crba, LOCAL convention, its upper triangle mirrored as the binding does), G
+// (computeGeneralizedGravity) and, where ``full`` is not 0, C (computeCoriolisMatrix) and the tip's J̇
+// (LOCAL_WORLD_ALIGNED, getFrameJacobianTimeVariation on the joints' J and J̇ that computeCoriolisMatrix's forward
+// pass leaves in data, as computeJointJacobiansTimeVariation would: the same expressions); the matrices n×n and
+// 6×n row by row (as a C-ordered NumPy array holds them), C and J̇ untouched where ``full`` is 0 (a law that needs
+// D and G alone: the posture task's null space and gravity); returns 0, or 1 on a C++ exception.
+int rbf_plant_dynamics(void * handle, const double * q, const double * dq, int full, double * mass,
+                       double * coriolis, double * gravity, double * jac_dot) {
   Plant & p = *static_cast<Plant *>(handle);
   const int nv = p.model.nv;
   try {
@@ -234,12 +236,13 @@ int rbf_plant_dynamics(void * handle, const double * q, const double * dq, doubl
     p.data.M.triangularView<Eigen::StrictlyLower>() = p.data.M.transpose().triangularView<Eigen::StrictlyLower>();
     typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMajor;
     Eigen::Map<RowMajor>(mass, nv, nv) = p.data.M;
-    Eigen::Map<RowMajor>(coriolis, nv, nv) = pin::computeCoriolisMatrix(p.model, p.data, p.q, p.v);
     Eigen::Map<Eigen::VectorXd>(gravity, nv) = pin::computeGeneralizedGravity(p.model, p.data, p.q);
-    pin::computeJointJacobiansTimeVariation(p.model, p.data, p.q, p.v);
-    p.jac_dot.setZero();
-    pin::getFrameJacobianTimeVariation(p.model, p.data, p.fid, pin::LOCAL_WORLD_ALIGNED, p.jac_dot);
-    Eigen::Map<RowMajor>(jac_dot, 6, nv) = p.jac_dot;
+    if (full != 0) {
+      Eigen::Map<RowMajor>(coriolis, nv, nv) = pin::computeCoriolisMatrix(p.model, p.data, p.q, p.v);
+      p.jac_dot.setZero();
+      pin::getFrameJacobianTimeVariation(p.model, p.data, p.fid, pin::LOCAL_WORLD_ALIGNED, p.jac_dot);
+      Eigen::Map<RowMajor>(jac_dot, 6, nv) = p.jac_dot;
+    }
   } catch (...) {
     return 1;
   }
