@@ -128,10 +128,11 @@ def _read_dh(path: Path) -> object:
 
 
 def _read_scenario(path: Path) -> object:
-    from rbfcontrol.scenario.build import make_robot
+    from rbfcontrol.scenario.build import make_robot, plant_robot
     from rbfcontrol.scenario.scenario import Scenario
 
-    return make_robot(Scenario.load(path))
+    scenario = Scenario.load(path)
+    return plant_robot(scenario, make_robot(scenario))  # the plant's arm: the model with the [plant] changes
 
 
 def _read_urdf(path: Path) -> object:
@@ -186,9 +187,18 @@ def _paper_with_robot(robot: tuple[tuple[str, str], ...]) -> bytes:
     return fuzzing.dump_toml(data).encode("utf-8")
 
 
+@functools.cache
+def _paper_with_plant() -> bytes:
+    """The paper's scenario with every key of a ``[plant]`` table, per link and per joint."""
+    data = tomllib.loads((PACKAGE / "scenario" / "scenarios" / "paper.toml").read_text(encoding="utf-8"))
+    data["plant"] = {"mass_scale": [1.3, 1.2, 1.1], "com_offset": [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.0]],
+                     "armature": 0.01}
+    return fuzzing.dump_toml(data).encode("utf-8")
+
+
 def _scenario_seeds() -> list[bytes]:
     return [*_files(PACKAGE / "scenario" / "scenarios", "*.toml"), _paper_with_robot((("dh", "arm.toml"),)),
-            _paper_with_robot((("urdf", "arm.urdf"), ("ee_frame", "ee")))]
+            _paper_with_robot((("urdf", "arm.urdf"), ("ee_frame", "ee"))), _paper_with_plant()]
 
 
 def _arm_files() -> dict[str, bytes]:

@@ -146,6 +146,9 @@ WALK: dict[str, tuple[Any, dict[str, Any]]] = {
     "payload.mass": (0.5, {"payload.time": 0.01}),
     "payload.time": (0.01, {"payload.mass": 0.5}),
     "payload.offset": ([0.0, 0.0, 0.05], {"payload.mass": 0.5, "payload.time": 0.01}),
+    "plant.mass_scale": ([1.2, 0.9, 1.1], {}),
+    "plant.com_offset": ([0.0, 0.01, -0.02], {}),
+    "plant.armature": (0.02, {}),
 }
 
 
@@ -254,9 +257,11 @@ def test_a_plant_subclass_a_stand_in_or_an_unbuilt_plant_runs_on_the_reference_p
     parts.plant = _Damped(parts.robot, parts.scenario.wall)
     loop = parts.loop()
     assert loop.engine.path == REFERENCE and loop.engine.feature == "plant" and "_Damped" in loop.engine.cause
-    other_arm = Robot.from_dh(DHTable.from_preset("paper-3r"))
+    same_kinematics = Robot.from_dh(DHTable.from_preset("paper-3r"))  # another object: the plant's own arm
+    assert _paper_parts(plant=Plant(same_kinematics, parts.scenario.wall)).loop().engine.path == COMPILED
+    other_arm = Robot.from_dh(DHTable.from_preset("paper-3r-printed"))  # other lengths: the period measures wrong
     stand_in = _paper_parts(plant=Plant(other_arm, parts.scenario.wall)).loop().engine
-    assert stand_in.path == REFERENCE and stand_in.feature == "plant"
+    assert stand_in.path == REFERENCE and stand_in.feature == "plant" and "kinematics" in stand_in.cause
 
 
 @pytest.mark.parametrize("change", ["set_gravity", "the model's gravity itself"])

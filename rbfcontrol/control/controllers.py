@@ -79,6 +79,8 @@ class Controller:
     #: the closed loop hands this controller Pinocchio's (D_x, C_x, G_x) in ``Measurement.true_matrices``
     #: every period (a cost in the 1 kHz loop: only controllers that read them ask)
     needs_true_matrices = False
+    #: whether the model it reads is the plant's own arm (exact, the oracle) or the controllers' model
+    oracle = False
 
     def __init__(self, gains: Gains) -> None:
         from . import kernels  # the kernels load with the first controller, not with the package
@@ -113,16 +115,26 @@ class PDController(Controller):
 
 
 class ExactController(Controller):
-    """Eq. (21) with Pinocchio's true D_x, C_x, G_x (the simulator supplies them)."""
+    """Eq. (21) with Pinocchio's true D_x, C_x, G_x: the oracle, which reads the plant's own arm, with every
+    ``[plant]`` change and a payload (the simulator supplies them)."""
 
     name = "exact"
     needs_true_matrices = True
+    oracle = True
 
     def model_terms(self, meas: Measurement, ddx_r: FloatArray, dx_r: FloatArray, out: FloatArray) -> None:
         if meas.true_matrices is None:
             raise RuntimeError("the exact controller needs the true workspace matrices in the measurement "
                                "(needs_true_matrices = True)")
         self._model_force(*meas.true_matrices, ddx_r, dx_r, out)
+
+
+class NominalController(ExactController):
+    """Exact's law on the controllers' model, the arm as the scenario names it, without the plant's ``[plant]``
+    changes or a payload: the model-based baseline an adaptive controller must beat."""
+
+    name = "nominal"
+    oracle = False
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ LAW_TRACKING, LAW_COMPOSITE, LAW_RLS = 0, 1, 2
 LAW_CODES = {"tracking": LAW_TRACKING, "composite": LAW_COMPOSITE, "rls": LAW_RLS}
 #: the force laws, by the code P_KIND holds
 KIND_PD, KIND_EXACT, KIND_RBF = 0, 1, 2
-KINDS = {"pd": KIND_PD, "exact": KIND_EXACT, "rbf": KIND_RBF}
+KINDS = {"pd": KIND_PD, "exact": KIND_EXACT, "nominal": KIND_EXACT, "rbf": KIND_RBF}  # nominal: exact's law
 # slots of ix: the offsets in buf of its vectors, then the columns of rows
 (S_PHI, S_GAM, S_NORMAL, S_EPS, S_EPS_NEXT, S_X, S_DX, S_F_E, S_X_D, S_DX_D, S_DDX_D, S_F_X, S_R, S_TAU,
  S_PHI_Q, S_PHI_Z, S_Z, S_PHI_CQ, S_F_WALL, S_LAST, S_E, S_DX_R, S_DDX_R, S_MODEL, S_MASS, S_CORIOLIS, S_GRAVITY,

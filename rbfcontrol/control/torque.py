@@ -38,7 +38,14 @@ import pinocchio as pin
 from ..model.operational import OperationalSpace, check_jacobian, operational_space_matrices
 from ..model.robot import Robot
 from . import step_layout as at
-from .controllers import Controller, ExactController, Measurement, PDController, RBFAdaptiveController
+from .controllers import (
+    Controller,
+    ExactController,
+    Measurement,
+    NominalController,
+    PDController,
+    RBFAdaptiveController,
+)
 from .impedance import ImpedanceModel
 from .laws import CompositeLaw, Law, RLSLaw
 from .posture import PostureTask
@@ -48,14 +55,14 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 #: What the compiled step implements (rbfcontrol.sim.engine.declaration lists it with the rest of the engine):
 #: the force laws, with every adaptation option of rbf and the posture task, and an rbf law's adaptive laws
-CONTROLLERS = ("pd", "exact", "rbf")
+CONTROLLERS = ("pd", "exact", "nominal", "rbf")
 LAWS = ("tracking", "composite", "rls")
 _LAW_CLASSES = (Law, CompositeLaw, RLSLaw)
 
 
 def law_gap(law: Controller) -> tuple[str, str] | None:
     """Why the compiled step cannot run the force law ``law``, as (engine feature, detail), or None where it can."""
-    if type(law) not in (PDController, ExactController, RBFAdaptiveController):
+    if type(law) not in (PDController, ExactController, NominalController, RBFAdaptiveController):
         return "controller_object", f"{type(law).__name__} runs its own Python"
     if isinstance(law, RBFAdaptiveController) and type(law.law) not in _LAW_CLASSES:
         return "law", f"{type(law.law).__name__} runs its own Python (the compiled engine: {', '.join(LAWS)})"

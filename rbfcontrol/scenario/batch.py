@@ -22,7 +22,7 @@ from ..model.robot import Robot
 from ..sim.batch import default_threads, run_loops
 from ..sim.loop import SampledReference, Timing
 from ..sim.planning import Plan
-from .build import Parts, assemble, make_controller, make_networks, make_robot, plan_run, plant_substeps
+from .build import Parts, assemble, make_controller, make_networks, make_robot, plan_run, plant_robot, plant_substeps
 from .scenario import Scenario
 from .simulation import Result, result_of
 from .stability import check_control_period, smallest_task_inertia
@@ -112,9 +112,9 @@ class _Shared:
         if path_key not in self.plans:
             self.plans[path_key] = plan_run(sc, base)
         run_plan = self.plans[path_key]
-        step_key = (path_key, sc.substeps, sc.dt_s)
-        if step_key not in self.substeps:
-            self.substeps[step_key] = plant_substeps(sc, base, run_plan.q_path_rad)
+        step_key = (path_key, sc.substeps, sc.dt_s, repr(sc.plant))
+        if step_key not in self.substeps:  # against the plant's own tip mass, as build() does
+            self.substeps[step_key] = plant_substeps(sc, plant_robot(sc, base), run_plan.q_path_rad)
         if path_key not in self.inertia:
             self.inertia[path_key] = smallest_task_inertia(base, run_plan.q_path_rad)
         check_control_period(sc, base, run_plan.q_path_rad, lam_min_kg=self.inertia[path_key])  # as build() does

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ..control.controllers import Controller, ExactController, PDController, RBFAdaptiveController
+from ..control.controllers import Controller, ExactController, NominalController, PDController, RBFAdaptiveController
 from ..control.fitting import fit
 from ..control.laws import make_law
 from ..control.learned_model import LearnedModel
@@ -26,7 +26,9 @@ from ..sim.loop import ClosedLoop, SampledReference, StartState, Timing
 from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
 from ..sim.plant import ForceSensor, Plant, PlantLike, contact_step
+from ..sim.plant_arm import plant_arm
 from ..sim.sampling import tube_samples
+from . import plant_table
 from .scenario import Scenario
 from .schema import CONTROLLERS, MAX_GRID_NODES
 from .stability import check_control_period
@@ -71,6 +73,14 @@ def make_robot(scenario: Scenario) -> Robot:
                            max_condition=max_condition)
 
 
+def plant_robot(scenario: Scenario, robot: Robot) -> Robot:
+    """The plant's arm (:func:`rbfcontrol.sim.plant_arm.plant_arm`): ``robot``, the controllers' model, with the
+    scenario's ``[plant]`` changes; a copy of it where a payload will change the plant mid-run, so that only the
+    plant (and exact, the oracle) carries it."""
+    plant_table.check_arm(scenario.plant, robot.n, scenario.source)
+    return plant_arm(robot, scenario.plant, copy=scenario.payload is not None)
+
+
 def plan_run(scenario: Scenario, robot: Robot) -> Plan:
     """The run's :class:`~rbfcontrol.sim.planning.Plan` (start state, joint path), from the scenario's
     reference, wall, impedance model, duration, start mode and IK seed."""
@@ -107,6 +117,8 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan)
         return PDController(scenario.gains)
     if kind == "exact":
         return ExactController(scenario.gains)
+    if kind == "nominal":
+        return NominalController(scenario.gains)
     if kind != "rbf":
         raise UnknownNameError("controller", kind, CONTROLLERS)
     networks = make_networks(scenario, robot, run_plan)
@@ -186,6 +198,13 @@ class Parts:
     reference: SampledReference
     posture: PostureTask | None = None
 
+    @property
+    def truth(self) -> Robot:
+        """The plant's arm ("true" everywhere: the log's matrices, the held-out states, exact's model): the plant's
+        own, or the controllers' model for a stand-in plant without one."""
+        arm = getattr(self.plant, "robot", None)
+        return arm if isinstance(arm, Robot) else self.robot
+
     def loop(self, *, log_true_matrices: bool = True, fused: bool = True) -> ClosedLoop:
         """The :class:`~rbfcontrol.sim.loop.ClosedLoop` of these parts (``fused``:
         :mod:`rbfcontrol.sim.engine.fused_period`)."""
@@ -202,22 +221,25 @@ def build(scenario: Scenario, controller: str | Controller | None = None, *, pla
     the arm, the compiled plant where it applies and ``native``, or the given stand-in), the force sensor and the
     timing."""
     robot = make_robot(scenario)
+    truth = plant_robot(scenario, robot)
     run_plan = _plan_beside_kernels(scenario, robot)
-    substeps = plant_substeps(scenario, robot, run_plan.q_path_rad)
+    substeps = plant_substeps(scenario, truth, run_plan.q_path_rad)  # the wall against the plant's own tip mass
     check_control_period(scenario, robot, run_plan.q_path_rad)  # a period that cannot be stable is refused here
     if isinstance(controller, Controller):
         ctrl = controller
     else:
         ctrl = make_controller(scenario, controller or scenario.controller, robot, run_plan)
-    return assemble(scenario, robot, run_plan, substeps, ctrl, plant=plant, native=native)
+    return assemble(scenario, robot, run_plan, substeps, ctrl, plant=plant, native=native, truth=truth)
 
 
 def assemble(scenario: Scenario, robot: Robot, run_plan: Plan, substeps: int, controller: Controller, *,
-             plant: PlantLike | None = None, native: bool = True, reference: SampledReference | None = None
-             ) -> Parts:
+             plant: PlantLike | None = None, native: bool = True, reference: SampledReference | None = None,
+             truth: Robot | None = None) -> Parts:
     """The parts of ``scenario``'s loop from its arm, plan, plant steps per period and controller, made already
     (by :func:`build`, or once for many runs: :mod:`rbfcontrol.scenario.batch`, which passes the sampled reference
-    its runs share)."""
+    its runs share); ``truth``: the plant's arm (default :func:`plant_robot` of ``robot``)."""
+    if plant is None and truth is None:
+        truth = plant_robot(scenario, robot)
     timing = Timing(dt_s=scenario.dt_s, steps=round(scenario.duration_s / scenario.dt_s), substeps=substeps)
     posture = None
     if robot.n > 3 and run_plan.rest_rad is not None and run_plan.rest_inertia_kg_m2 is not None:
@@ -225,7 +247,8 @@ def assemble(scenario: Scenario, robot: Robot, run_plan: Plan, substeps: int, co
         posture = PostureTask(run_plan.rest_rad, run_plan.rest_inertia_kg_m2, opt.stiffness_1_s2, opt.damping_1_s,
                               opt.gravity_compensation)
     return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=controller,
-                 plant=plant if plant is not None else Plant(robot, scenario.wall, scenario.integrator, native=native),
+                 plant=plant if plant is not None else Plant(truth or robot, scenario.wall, scenario.integrator,
+                                                             native=native),
                  sensor=ForceSensor(scenario.sensor, scenario.seed), timing=timing,
                  reference=reference if reference is not None else SampledReference.of(scenario.trajectory, timing),
                  posture=posture)

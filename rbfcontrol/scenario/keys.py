@@ -31,7 +31,8 @@ SCHEMA: dict[str, dict[str, str]] = {
     "environment": {"kind": "'wall' (eq. 25) or 'none'", "position": "[m] along the normal",
                     "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
     "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
-    "controller": {"kind": "rbf | pd | exact", "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
+    "controller": {"kind": "rbf | pd | exact (the plant's own model) | nominal (the controllers' model)",
+                   "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
                    "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "[kg s²/m²] Γ of D̂_x",
                    "m": "[kg/m²] M of Ĉ_x", "n": "[N/m] N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",
                    "projection": "[-] bound on each network's weight norm; 0 = off",
@@ -71,6 +72,12 @@ SCHEMA: dict[str, dict[str, str]] = {
                 "stiffness": "[1/s²] k_p of τ₀ = D (k_p (q_rest − q) − k_d q̇) + G, applied through Nᵀ (n > 3 only)",
                 "damping": "[1/s] k_d of the posture task",
                 "gravity_compensation": "true | false: G(q) in τ₀ (default true; the null space sags without)"},
-    "payload": {"mass": "[kg] point mass added at the tip, unknown to the rbf and pd controllers (exact sees it)",
+    "payload": {"mass": "[kg] point mass added at the tip, unknown to the rbf, pd and nominal controllers (exact, "
+                        "the oracle, sees it)",
                 "time": "[s] when it is added", "offset": "[m] its position in the ee frame"},
+    "plant": {"mass_scale": "[-] each link's mass and rotational inertia times this, the centre of mass unchanged "
+                            "(one value, or one per link)",
+              "com_offset": "[m] each link's centre of mass moved by [x, y, z] in the link's frame (one, or one per "
+                            "link)",
+              "armature": "[kg m²] each joint's rotor inertia (one value, or one per joint)"},
 }

@@ -24,14 +24,15 @@ from ..control.impedance import ImpedanceModel
 from ..control.laws import PredictionGains
 from ..errors import ScenarioError
 from ..sim.plant import Payload, SensorFaults
+from ..sim.plant_arm import ArmChanges
 from ..sim.trajectories import Reference
-from . import law_table, robot_table, schema, trajectory_table
+from . import law_table, plant_table, robot_table, schema, trajectory_table
 from .extends import resolve_extends, scenario_path
 
 _SPEED_SAMPLE_S = 0.01  # [s] the reference's speed is checked every 10 ms of the run (rbfcontrol.units)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # a scenario's name is a folder name of the results
 _TABLES = ("robot", "trajectory", "environment", "impedance", "controller", "simulation", "sensor", "payload",
-           "posture")
+           "posture", "plant")
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ class Scenario:
     posture: robot_table.PostureOptions = field(default_factory=robot_table.PostureOptions)
     law: str = "tracking"
     prediction: PredictionGains = field(default_factory=PredictionGains)
+    plant: ArmChanges = field(default_factory=ArmChanges)  #: the plant's arm: the model with these changes
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -97,6 +99,7 @@ class Scenario:
         sensor = schema.sensor(tables["sensor"], s)
         payload = schema.payload(tables["payload"], s)
         posture = robot_table.posture(tables["posture"], s)
+        plant = plant_table.plant(tables["plant"], s)
         run = schema.run_settings(tables["simulation"], s)
         units.check_tables(data, source=s)  # values in a plausible wrong unit: warnings (rbfcontrol.units)
         with np.errstate(all="ignore"):  # a reference that overflows is the planner's to refuse, not a warning's
@@ -107,7 +110,8 @@ class Scenario:
         return cls(name=name, source=s, robot=robot, trajectory=trajectory, wall=wall, impedance=impedance,
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
-                   sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, raw=data)
+                   sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, plant=plant,
+                   raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

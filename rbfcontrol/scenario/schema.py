@@ -25,7 +25,7 @@ from ..sim.planning import START_MODES
 from ..sim.plant import INTEGRATORS, Payload, SensorFaults
 from .keys import SCHEMA, TOP_LEVEL
 
-CONTROLLERS = ("rbf", "pd", "exact")
+CONTROLLERS = ("rbf", "pd", "exact", "nominal")
 _E = ScenarioError
 
 TOP_KEYS = (*TOP_LEVEL, *(k for k in SCHEMA if k != "controller.rbf"))

@@ -121,7 +121,7 @@ def result_of(parts: Parts, loop: ClosedLoop, run: LoopRun, wall_start: float, *
     metrics["loop_seconds"] = run.loop_seconds  # the stepping alone, without set-up and planning
     model = held = None
     if isinstance(parts.controller, RBFAdaptiveController):  # what the networks learned, on held-out states
-        robot, networks = parts.robot, parts.controller.networks
+        robot, networks = loop.truth, parts.controller.networks  # "true": the plant's arm
         model = LearnedModel(networks, robot.name, robot.n, robot.ee_frame)
         held = _heldout(robot, run.log["q"], run.log["dq"], seed=scenario.seed)
         metrics.update(summary(relative_errors(networks, held), "heldout"))

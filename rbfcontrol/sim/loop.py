@@ -46,7 +46,7 @@ from .engine.native_plant import model_gap
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
 from .plant import ForceSensor, Payload, PlantLike, add_payload
 from .trajectories import Reference
-from .true_log import learned_errors, true_after_run
+from .true_log import learned_errors, nan_matrices, true_after_run
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -55,8 +55,6 @@ _NAN3, _ZERO3 = np.full(3, np.nan), np.zeros(3)  # a joint-torque controller wit
 
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
 LOG_JOINT_KEYS = ("q", "dq", "tau")
-#: the learned and true matrices logged per step: their shapes after the step's axis
-MATRIX_SHAPES = {"Dx": (3, 3), "Cx": (3, 3), "Dx_hat": (3, 3), "Cx_hat": (3, 3), "Gx": (3,), "Gx_hat": (3,)}
 Observer = Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None]
 
 
@@ -113,7 +111,9 @@ class ClosedLoop:
     drives them; the speed benchmark times the halves apart.
 
     Args:
-        robot: the arm whose model gives the measurement (and, for ``exact``, the true matrices).
+        robot: the controllers' model of the arm, which gives the measurement's kinematics and the model-based laws
+            (nominal, the posture task) their matrices; the plant's own arm (``plant.robot``) gives exact and the
+            learned-vs-true log theirs, and carries the payload.
         controller: a task-space force law (any :class:`rbfcontrol.control.controllers.Controller`), which the loop
             puts behind the impedance model as a :class:`~rbfcontrol.control.torque.TaskSpaceTorque`; or any
             joint-torque controller (:class:`~rbfcontrol.control.torque.JointTorqueController`: ``step(measurement)
@@ -130,17 +130,15 @@ class ClosedLoop:
         posture: the posture task of a redundant arm (n > 3), or None.
         log_true_matrices: compute Pinocchio's D_x, C_x, G_x every step for the learned-vs-true log (the
             ``exact`` controller needs them anyway).
-        fused: run a period's control half in one compiled call where it applies
-            (:mod:`rbfcontrol.sim.engine.fused_period`: the paper's RBF controller without the options that need
-            the general path); the same log either way.
+        fused: run a period's control half in one compiled call where the engine's declaration covers the run
+            (:mod:`rbfcontrol.sim.engine.fused_period`); the same log either way.
 
     ``engine`` is the path the loop takes (:mod:`rbfcontrol.sim.engine.declaration`), ``torque`` the controller
     as a joint-torque controller (:class:`rbfcontrol.control.torque.TaskSpaceTorque`), which the general path steps.
     """
 
     def __init__(self, robot: Robot, controller: Controller | JointTorqueController, impedance: ImpedanceModel,
-                 wall: Wall | None,
-                 reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
+                 wall: Wall | None, reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
                  log_true_matrices: bool = True, fused: bool = True) -> None:
         from .kernels import state_ok  # the kernels load with the first loop, not with the package
@@ -154,14 +152,18 @@ class ClosedLoop:
         self.wall, self.log_true = wall, log_true_matrices
         # the general path's period: the controller as a joint-torque controller, which holds the impedance model's
         # state and its discretization (the fused period starts from them)
+        arm = getattr(plant, "robot", None)
+        #: the plant's arm: "true" everywhere (the log's matrices, exact's model); its kinematics are the model's
+        self.truth: Robot = arm if isinstance(arm, Robot) else robot
+        model = self.truth if getattr(controller, "oracle", False) else robot  # exact reads the plant's own arm
         self.torque: TaskSpaceTorque | JointTorqueController = controller if not isinstance(controller, Controller) \
-            else TaskSpaceTorque(robot, controller, impedance, reference, timing.dt_s, start.x_d_m, start.dx_d_m_s,
+            else TaskSpaceTorque(model, controller, impedance, reference, timing.dt_s, start.x_d_m, start.dx_d_m_s,
                                  posture=posture, compiled=fused)
         self.posture = getattr(self.torque, "posture", None)  # None on 3 joints: Nᵀ = 0, no null space
-        #: the true matrices inside the loop only where the control law needs them (a controller whose
-        #: ``needs_true_matrices`` is set, such as exact, or the posture task's projector); the learned-vs-true
-        #: log gets them after the run, in one pass (:meth:`finish`)
-        self.true_in_loop = bool(getattr(self.torque, "needs_model", False))
+        #: the true matrices inside the loop only where the control law computes them on the plant's arm (exact, or
+        #: the posture task's projector where the plant is the model); else after the run, in one pass (finish())
+        needs_model = bool(getattr(self.torque, "needs_model", False))
+        self.true_in_loop = needs_model and getattr(self.torque, "robot", None) is self.truth
         self._learned = getattr(controller, "learned_matrices", lambda: None)  # a force law's D̂_x, Ĉ_x, Ĝ_x
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant, self.sensor, self.payload = plant, sensor, payload
@@ -175,30 +177,29 @@ class ClosedLoop:
         self.q, self.dq = np.array(start.q_rad, dtype=float), np.array(start.dq_rad_s, dtype=float)
         self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2  # at each t_k
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), start.x_d_m
-        period = period_gap(self) or model_gap(robot, self.true_in_loop, self.posture is not None)
+        period = period_gap(self) or model_gap(robot, needs_model, self.posture is not None)
         # no gap: the controller is a force law the compiled step implements, behind a TaskSpaceTorque
         self._fused = FusedPeriod(self) if fused and period is None else None  # type: ignore[arg-type]
         self.engine = loop_engine(self, period, fused=fused)
         if self._fused is not None:  # the state at t_k lives in the fused period's buffer, the rows in its log
             self.x, self.x_d, self.f_e = self._fused.x, self._fused.x_d, self._fused.f_e
         general = self._fused is None  # the general path writes the rows period by period (err_* in finish())
-        shapes = {**dict.fromkeys(LOG_VECTOR_KEYS, (steps, 3)), **dict.fromkeys(LOG_JOINT_KEYS, (steps, robot.n)),
-                  "weight_norm": (steps,)}
+        shapes: dict[str, tuple[int, ...]] = {**dict.fromkeys(LOG_VECTOR_KEYS, (steps, 3)), "weight_norm": (steps,),
+                                              **dict.fromkeys(LOG_JOINT_KEYS, (steps, robot.n))}
         self.log: dict[str, FloatArray] = {key: np.full(shape, np.nan) if key != "x_c" else self.ref_x[:steps].copy()
                                            for key, shape in shapes.items() if general or key == "x_c"}
         self.log["t"] = np.arange(steps, dtype=float) * dt
-        #: learned and true matrices per step; their differences' norms are taken once, after the run
-        self.mats: dict[str, FloatArray] = {key: np.full((steps, *shape), np.nan)
-                                            for key, shape in MATRIX_SHAPES.items() if general}
+        self.mats = nan_matrices(steps) if general else {}  # learned and true, per step (their errors: finish())
 
     def control(self, k: int) -> FloatArray:
         """Steps 1-3 of the module docstring at t_k = k dt; returns τ [N m] to hold over the period."""
         robot = self.robot
         model, data, fid = robot.model, robot.data, robot.ee_id
-        if k == self.payload_step and self.payload is not None:
-            joint = robot.model.frames[fid].parentJoint
-            self._inertia_before_payload = robot.model.inertias[joint].copy()
-            add_payload(robot, self.payload.mass_kg, np.asarray(self.payload.offset_m))
+        if k == self.payload_step and self.payload is not None:  # on the plant's arm: the controllers' model knows none
+            truth = self.truth
+            joint = truth.model.frames[fid].parentJoint
+            self._inertia_before_payload = truth.model.inertias[joint].copy()
+            add_payload(truth, self.payload.mass_kg, np.asarray(self.payload.offset_m))
         if self._fused is not None:
             return self._fused.control(k, self.q, self.dq)
         q, dq, log = self.q, self.dq, self.log
@@ -259,7 +260,7 @@ class ClosedLoop:
         control, advance = self.control, self.advance
         # whole stretches of periods in one compiled call: the fused period on the compiled plant, no observer
         native = (getattr(self.plant, "compiled_step", None) if self._fused is not None and observer is None
-                  and getattr(self.plant, "robot", None) is self.robot else None)  # it measures on its own model
+                  and getattr(self.plant, "robot", None) is self.truth else None)  # it measures on its own arm
         stopped: str | None = None
         k = 0
         with InterruptFlag() as interrupt:
@@ -310,11 +311,10 @@ class ClosedLoop:
         if self._fused is not None:
             log.update(self._fused.log(done))
             mats.update(self._fused.matrices_log(done) if self.log_true else {})
-            mats.update({key: np.full((done, *shape), np.nan) for key, shape in MATRIX_SHAPES.items()
-                         if key not in mats})  # what the period did not compute
+            mats.update(nan_matrices(done, skip=mats))  # what the period did not compute
         logged = self.true_in_loop or (self._fused is not None and self._fused.logs_model)
         if self.log_true and not logged:
-            true_after_run(self.robot, self.config, log["q"], log["dq"], mats,
+            true_after_run(self.truth, self.config, log["q"], log["dq"], mats,
                            inertia_before_payload=self._inertia_before_payload, payload_step=self.payload_step)
         log.update(learned_errors(mats))
         return LoopRun(log=log, matrices=mats, stopped=stopped, steps_done=done, loop_seconds=loop_seconds)

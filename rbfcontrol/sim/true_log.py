@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,13 @@ from ..model.robot import Robot
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 BLOCK_STATES = 65536  # states whose matrices are computed together (bounds the scratch, ~20 MB on 3 joints)
+#: the learned and true matrices the log holds per step: their shapes after the step's axis
+MATRIX_SHAPES = {"Dx": (3, 3), "Cx": (3, 3), "Dx_hat": (3, 3), "Cx_hat": (3, 3), "Gx": (3,), "Gx_hat": (3,)}
+
+
+def nan_matrices(steps: int, *, skip: Collection[str] = ()) -> dict[str, FloatArray]:
+    """NaN arrays (steps, ...) of each matrix the log holds per step (:data:`MATRIX_SHAPES`) not in ``skip``."""
+    return {key: np.full((steps, *shape), np.nan) for key, shape in MATRIX_SHAPES.items() if key not in skip}
 
 
 def learned_errors(mats: dict[str, FloatArray]) -> dict[str, FloatArray]:

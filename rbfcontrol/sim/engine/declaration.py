@@ -119,8 +119,11 @@ def loop_engine(loop: Any, period: Engine | None, *, fused: bool = True) -> Engi
     verify = getattr(plant, "verify_native", None)
     if verify is None:
         return Engine.fallback("plant", f"a stand-in {type(plant).__name__} steps it")
-    if plant.robot is not loop.robot:
-        return Engine.fallback("plant", "its arm is another Robot object than the controller's")
+    if plant.robot is not loop.robot:  # the plant's arm (a [plant] table's changes): its kinematics must be the model's
+        from ..plant_arm import kinematics_fingerprint
+
+        if kinematics_fingerprint(plant.robot) != kinematics_fingerprint(loop.robot):
+            return Engine.fallback("plant", "its arm's kinematics differ from the controllers' model's")
     if verify():
         return Engine(COMPILED)
     gap: Engine = plant.engine_gap

@@ -43,6 +43,7 @@ class LoopParts(Protocol):
     """What the fused period reads of its :class:`rbfcontrol.sim.loop.ClosedLoop` (when it is built)."""
 
     robot: Robot
+    truth: Robot  # the plant's arm
     ctrl: Controller
     wall: Wall | None
     sensor: ForceSensor
@@ -117,33 +118,40 @@ class FusedPeriod:
         self.mats = np.full((loop.steps, 42), np.nan)
         self.ts, self.robot, self.log_true = ts, loop.robot, int(loop.log_true)
         self.model_based = ts.needs_model  # exact or the posture task: D, G (and for exact C, J̇) from the C++ model
-        self.truth_in_period = ts.law.needs_true_matrices  # exact: the model's D_x, C_x, G_x of each period logged
-        #: the learned-vs-true log's true matrices after the run from the C++ model, in one compiled call that
-        #: releases the GIL (3 µs a state on the paper's arm, where RNEA in blocks costs 6 µs and holds it), where it
-        #: can be built and no payload changed the model mid-run (sim/true_log.py then takes the model as it was)
+        self.truth = loop.truth  # the plant's arm
+        #: exact (the oracle, on the plant's arm): its period's D_x, C_x, G_x are the log's true matrices
+        self.truth_in_period = ts.law.needs_true_matrices and ts.robot is loop.truth
+        #: the learned-vs-true log's true matrices after the run from a C++ copy of the plant's arm, in one compiled
+        #: call that releases the GIL (3 µs a state on the paper's arm, where RNEA in blocks costs 6 µs and holds it),
+        #: where it can be built and no payload changed the arm mid-run (sim/true_log.py then takes it as it was)
         self.logs_model = self.truth_in_period or bool(loop.log_true and loop.payload is None
-                                                       and model_gap(loop.robot, True, False) is None)
-        self._model: NativeStep | None = None
-        self._model_revision = -1
+                                                       and model_gap(loop.truth, True, False) is None)
+        self._copies: dict[int, tuple[NativeStep, int]] = {}  # id(arm): its C++ copy and the arm's revision then
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
         self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
         self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
 
     def _dynamics(self) -> tuple[int, int]:
-        """What a period passes for the model: :meth:`_model_addresses`, or (0, 0) where the law needs no model."""
+        """What a period passes for the model: :meth:`_model_addresses` of the controller's arm, or (0, 0) where the
+        law needs no model."""
         if not self.model_based:
             return 0, 0
-        return self._model_addresses()
+        return self._model_addresses(self.ts.robot)
 
-    def _model_addresses(self) -> tuple[int, int]:
-        """The address of rbf_plant_dynamics and the C++ model of the controller's arm as it is now (rebuilt after a
-        payload)."""
-        if self._model is None or self._model_revision != self.robot.model_revision:
-            self._model = NativeStep.of(self.robot, None)
-            self._model_revision = self.robot.model_revision
-            if self._model is None:
-                raise RuntimeError("the C++ model of the controller's arm cannot be built (the declaration's gap)")
-        return self._model.dynamics_address, self._model.addresses[2]
+    def _copy(self, arm: Robot) -> NativeStep:
+        """The C++ copy of ``arm`` as it is now (rebuilt after a payload)."""
+        held = self._copies.get(id(arm))
+        if held is None or held[1] != arm.model_revision:
+            step = NativeStep.of(arm, None)
+            if step is None:
+                raise RuntimeError(f"the C++ model of {arm.name!r} cannot be built (the declaration's gap)")
+            held = self._copies[id(arm)] = (step, arm.model_revision)
+        return held[0]
+
+    def _model_addresses(self, arm: Robot) -> tuple[int, int]:
+        """The address of rbf_plant_dynamics and the C++ copy of ``arm``."""
+        step = self._copy(arm)
+        return step.dynamics_address, step.addresses[2]
 
     def _rest(self) -> tuple[object, ...]:
         """The arguments of a period after q, q̇, J and the tip."""
@@ -197,17 +205,16 @@ class FusedPeriod:
 
     def matrices_log(self, done: int) -> dict[str, FloatArray]:
         """The learned D̂_x, Ĉ_x (done, 3, 3) and Ĝ_x (done, 3) of an rbf law's first ``done`` periods, and the
-        model's D_x, C_x, G_x where the period computed them (:attr:`logs_model`)."""
+        plant's D_x, C_x, G_x where the period or a C++ copy of the plant's arm computed them (:attr:`logs_model`)."""
         mats, out = self.mats[:done], {}
         if self.logs_model and not self.truth_in_period and self.log_true:  # after the run, from the C++ model
             from .period_kernels import model_matrices
 
-            dynamics_fn, handle = self._model_addresses()
-            assert self._model is not None
+            truth = self._copy(self.truth)
             rows = self.rows[:done]
             q = np.ascontiguousarray(rows[:, self.ix[pk.C_Q]:self.ix[pk.C_DQ]])
             dq = np.ascontiguousarray(rows[:, self.ix[pk.C_DQ]:self.ix[pk.C_TAU]])
-            model_matrices(self._model.addresses[1], dynamics_fn, handle, q, dq, mats[:, 21:42])
+            model_matrices(truth.addresses[1], truth.dynamics_address, truth.addresses[2], q, dq, mats[:, 21:42])
         names = []
         if isinstance(self.ts.law, RBFAdaptiveController):
             names.append(("Dx_hat", "Cx_hat", "Gx_hat", 0))

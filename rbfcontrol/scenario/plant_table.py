@@ -1,0 +1,50 @@
+"""The ``[plant]`` table: the plant is the scenario's arm with these changes (:mod:`rbfcontrol.sim.plant_arm`), the
+controllers' model the arm as the scenario names it. Each key takes one number for every link or joint, or a list of
+one per link or joint, checked against the arm when it is built (:func:`check_arm`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from .. import validate as v
+from ..errors import ScenarioError
+from ..sim.plant_arm import ArmChanges
+
+
+def _values(tab: Mapping[str, Any], key: str, default: float, s: str, *, minimum: float,
+            strict: bool = False, unit: str = "") -> tuple[float, ...]:
+    """One number, or a flat list of them, each ``>= minimum`` (``> minimum`` if ``strict``)."""
+    raw = tab.get(key, default)
+    dotted = f"plant.{key}"
+    if isinstance(raw, list):
+        if not raw:
+            raise ScenarioError("must be a number or a non-empty list of numbers", source=s, key=dotted)
+        return tuple(v.real(x, source=s, key=dotted, error=ScenarioError, minimum=minimum, strict_minimum=strict,
+                            unit=unit) for x in raw)
+    return (v.real(raw, source=s, key=dotted, error=ScenarioError, minimum=minimum, strict_minimum=strict,
+                   unit=unit),)
+
+
+def _point(value: Any, s: str) -> tuple[float, float, float]:
+    x, y, z = v.vector(value, 3, source=s, key="plant.com_offset", error=ScenarioError)
+    return float(x), float(y), float(z)
+
+
+def plant(tab: Mapping[str, Any], s: str) -> ArmChanges:
+    """The arm's changes of the ``[plant]`` table."""
+    offset = tab.get("com_offset", [0.0, 0.0, 0.0])
+    rows = offset if isinstance(offset, list) and offset and isinstance(offset[0], list) else [offset]
+    offsets = tuple(_point(row, s) for row in rows)
+    return ArmChanges(mass_scale=_values(tab, "mass_scale", 1.0, s, minimum=0.0, strict=True),
+                      com_offset_m=offsets,
+                      armature_kg_m2=_values(tab, "armature", 0.0, s, minimum=0.0, unit="kg m²"))
+
+
+def check_arm(changes: ArmChanges, n: int, s: str) -> None:
+    """Each per-link or per-joint list holds one value or ``n``."""
+    for key, values, what in (("mass_scale", changes.mass_scale, "link"), ("com_offset", changes.com_offset_m, "link"),
+                              ("armature", changes.armature_kg_m2, "joint")):
+        if len(values) not in (1, n):
+            raise ScenarioError(f"must hold one value or {n} (one per {what} of the arm), got {len(values)}",
+                                source=s, key=f"plant.{key}")
