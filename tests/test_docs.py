@@ -157,6 +157,6 @@ def test_the_outputs_reference_names_every_array_and_metric_a_run_writes(tmp_pat
         assert f"`{name}`" in reference or f"{name}`" in reference, f"docs/outputs.md does not name {name!r}"
 
 
-@pytest.mark.parametrize("name", ["dh-file.md", "scenario-file.md", "outputs.md", "paper.md"])
+@pytest.mark.parametrize("name", ["dh-file.md", "scenario-file.md", "outputs.md", "paper.md", "plant.md"])
 def test_the_readme_links_every_reference_page(name: str) -> None:
     assert f"docs/{name}" in (ROOT / "README.md").read_text(encoding="utf-8")

@@ -157,3 +157,23 @@ def test_a_bad_plant_key_is_refused_naming_it(tmp_path: Path, capsys: pytest.Cap
                    "--out", str(tmp_path / "out")])
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert status == 2 and len(lines) == 1 and key in lines[0], lines
+
+
+def test_the_plant_pages_examples_run(tmp_path: Path) -> None:
+    """docs/plant.md: its scenario file loads, with the plant's arm built from it, and its Python prints the plant's
+    G_x twice."""
+    import re
+    import subprocess
+    import sys
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "plant.md").read_text(encoding="utf-8")
+    (toml,) = re.findall(r"```toml\n(.*?)```", text, re.S)
+    path = tmp_path / "mismatch.toml"
+    path.write_text(toml, encoding="utf-8")
+    sc = Scenario.load(path)
+    truth = plant_robot(sc, make_robot(sc))
+    assert truth.model.armature[2] == pytest.approx(0.005)
+    (code,) = re.findall(r"```python\n(.*?)```", text, re.S)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    first, second = (np.array(part.strip(" []").split(), dtype=float) for part in out.strip().split("] ["))
+    np.testing.assert_allclose(first, second, rtol=1e-10)

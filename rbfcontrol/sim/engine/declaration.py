@@ -4,7 +4,7 @@ The compiled engine of a single run is the fused period (:mod:`.fused_period`: m
 log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:`.native_plant`,
 ``plant_step.cpp``: RK4 on Pinocchio's ABA with the wall of eq. 25). It implements, and only this:
 
-- the controllers pd, exact and rbf (:data:`CONTROLLERS`), rbf with each of its adaptive laws (:data:`LAWS`:
+- the controllers pd, exact, nominal and rbf (:data:`CONTROLLERS`), rbf with each of its adaptive laws (:data:`LAWS`:
   eq. 23 alone, ``composite``, ``rls``, as :mod:`rbfcontrol.control.laws` defines them) and any of its adaptation
   options (σ-modification, dead zone, projection): the controller's
   compiled step (:func:`rbfcontrol.control.torque.law_gap`), which the fused period runs too;

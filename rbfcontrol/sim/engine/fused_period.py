@@ -1,7 +1,7 @@
 """A period of the closed loop in one compiled call where the engine's declaration covers it (:mod:`.period_kernels`).
 
 :class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.declaration.period_gap`
-finds nothing the period lacks: the controllers pd, exact and rbf (with any of its adaptive laws and any of
+finds nothing the period lacks: the controllers pd, exact, nominal and rbf (with any of its adaptive laws and any of
 σ-modification, the dead zone and projection), the force sensor's noise and dropout, a payload and a redundant
 arm's posture task. The controller's part is the controller's own compiled step
 (:mod:`rbfcontrol.control.torque_step`), on its buffer; exact reads D, C, G and J̇, the posture task D and G, from
