@@ -17,8 +17,8 @@ compiled call (:func:`rbfcontrol.control.torque_step.task_step`) on the controll
 allocates nothing, given the measurement's J and x (a robot's driver gives both; without them one Pinocchio call
 computes them, and allocates the J it returns); exact, nominal and the posture task read D, C, G and J̇ from
 Pinocchio's Python API first, which allocates what it returns. Its outputs (``x``, ``x_d``, ``f_x``, ``tau``) are
-views of that buffer, overwritten by the next step. A controller or an adaptive law class of one's own takes the reference step, the same kernels
-called from Python; ``compiled=False`` asks for it.
+views of that buffer, overwritten by the next step. A controller or an adaptive law class of one's own takes the
+reference step, the same kernels called from Python; ``compiled=False`` asks for it.
 
 Nothing here knows the simulator: :class:`rbfcontrol.sim.loop.ClosedLoop` steps one of these against its plant,
 and ``examples/07_joint_torque_controller.py`` steps one against a plant on the wall clock at 1 kHz. The loop
