@@ -149,6 +149,14 @@ WALK: dict[str, tuple[Any, dict[str, Any]]] = {
     "plant.mass_scale": ([1.2, 0.9, 1.1], {}),
     "plant.com_offset": ([0.0, 0.01, -0.02], {}),
     "plant.armature": (0.02, {}),
+    "plant.friction_model": ("sigmoid", {"plant.friction_phi1": 0.5, "plant.friction_phi2": 5.0}),
+    "plant.friction_viscous": (0.3, {}),
+    "plant.friction_coulomb": (1.0, {}),
+    "plant.friction_velocity": (0.05, {"plant.friction_coulomb": 1.0}),
+    "plant.friction_phi1": (0.5, {"plant.friction_model": "sigmoid", "plant.friction_phi2": 5.0}),
+    "plant.friction_phi2": (5.0, {"plant.friction_model": "sigmoid", "plant.friction_phi1": 0.5}),
+    "plant.friction_phi3": (0.04, {"plant.friction_model": "sigmoid", "plant.friction_phi1": 0.5,
+                                   "plant.friction_phi2": 5.0}),
 }
 
 

@@ -101,7 +101,7 @@ def test_exact_reads_the_plant_and_nominal_the_model(fused: bool) -> None:
     sc = Scenario.load("paper").with_overrides(duration_s=SHORT_S)
     same = [build(sc, kind).loop(fused=fused).run().log["x"] for kind in ("exact", "nominal")]
     np.testing.assert_array_equal(same[0], same[1])
-    heavy = apply_overrides(sc, {"plant.mass_scale": 1.3})
+    heavy = apply_overrides(Scenario.load("paper"), {"plant.mass_scale": 1.3}).with_overrides(duration_s=SHORT_S)
     runs = {kind: build(heavy, kind).loop(fused=fused).run() for kind in ("exact", "nominal")}
     errors = {kind: float(np.sqrt(np.mean(np.sum((r.log["x"] - r.log["x_d"]) ** 2, axis=1))))
               for kind, r in runs.items()}
@@ -125,9 +125,9 @@ def test_a_payload_is_the_plants_and_the_oracles_alone() -> None:
 
 
 def test_the_compiled_run_of_a_changed_plant_is_the_reference_paths() -> None:
-    sc = apply_overrides(Scenario.load("ur5-wall").with_overrides(duration_s=SHORT_S),
-                         {"plant.mass_scale": [1.1, 1.2, 1.3, 0.9, 0.8, 1.0], "plant.armature": 0.05,
-                          "plant.com_offset": [0.0, 0.01, 0.0]})
+    sc = apply_overrides(Scenario.load("ur5-wall"), {"plant.mass_scale": [1.1, 1.2, 1.3, 0.9, 0.8, 1.0],
+                                                     "plant.armature": 0.05, "plant.com_offset": [0.0, 0.01, 0.0]}
+                         ).with_overrides(duration_s=SHORT_S)
     for kind in ("rbf", "nominal"):
         fast, slow = simulate(sc, kind), simulate(sc, kind, engine="reference")
         assert fast.meta["engine"]["path"] == "compiled" and slow.meta["engine"]["path"] == "reference"

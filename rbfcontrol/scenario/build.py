@@ -77,7 +77,7 @@ def plant_robot(scenario: Scenario, robot: Robot) -> Robot:
     """The plant's arm (:func:`rbfcontrol.sim.plant_arm.plant_arm`): ``robot``, the controllers' model, with the
     scenario's ``[plant]`` changes; a copy of it where a payload will change the plant mid-run, so that only the
     plant (and exact, the oracle) carries it."""
-    plant_table.check_arm(scenario.plant, robot.n, scenario.source)
+    plant_table.check_arm(scenario.plant, scenario.friction, robot.n, scenario.source)
     return plant_arm(robot, scenario.plant, copy=scenario.payload is not None)
 
 
@@ -248,7 +248,7 @@ def assemble(scenario: Scenario, robot: Robot, run_plan: Plan, substeps: int, co
                               opt.gravity_compensation)
     return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=controller,
                  plant=plant if plant is not None else Plant(truth or robot, scenario.wall, scenario.integrator,
-                                                             native=native),
+                                                             native=native, friction=scenario.friction),
                  sensor=ForceSensor(scenario.sensor, scenario.seed), timing=timing,
                  reference=reference if reference is not None else SampledReference.of(scenario.trajectory, timing),
                  posture=posture)

@@ -79,5 +79,12 @@ SCHEMA: dict[str, dict[str, str]] = {
                             "(one value, or one per link)",
               "com_offset": "[m] each link's centre of mass moved by [x, y, z] in the link's frame (one, or one per "
                             "link)",
-              "armature": "[kg m²] each joint's rotor inertia (one value, or one per joint)"},
+              "armature": "[kg m²] each joint's rotor inertia (one value, or one per joint)",
+              "friction_model": "coulomb_viscous | sigmoid (Gaz et al. 2019): the joints' friction (sim/friction.py)",
+              "friction_viscous": "[N m s/rad] b of b q̇, in either model (one value, or one per joint)",
+              "friction_coulomb": "[N m] f_c of coulomb_viscous's f_c tanh(q̇ / friction_velocity) (one, or per joint)",
+              "friction_velocity": "[rad/s] the tanh's smoothing velocity (default 0.01; one, or per joint)",
+              "friction_phi1": "[N m] φ1 of the sigmoid φ1/(1 + e^(−φ2 (q̇ + φ3))) − φ1/(1 + e^(−φ2 φ3))",
+              "friction_phi2": "[s/rad] φ2 of the sigmoid (one value, or one per joint)",
+              "friction_phi3": "[rad/s] φ3 of the sigmoid (one value, or one per joint)"},
 }

@@ -1,6 +1,7 @@
-"""The ``[plant]`` table: the plant is the scenario's arm with these changes (:mod:`rbfcontrol.sim.plant_arm`), the
-controllers' model the arm as the scenario names it. Each key takes one number for every link or joint, or a list of
-one per link or joint, checked against the arm when it is built (:func:`check_arm`)."""
+"""The ``[plant]`` table: the plant is the scenario's arm with these changes (:mod:`rbfcontrol.sim.plant_arm`) and
+friction in its joints (:mod:`rbfcontrol.sim.friction`), the controllers' model the arm as the scenario names it.
+Each key takes one number for every link or joint, or a list of one per link or joint, checked against the arm when
+it is built (:func:`check_arm`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,12 @@ from typing import Any
 
 from .. import validate as v
 from ..errors import ScenarioError
+from ..sim.friction import MODELS, PARAMETERS, Friction
 from ..sim.plant_arm import ArmChanges
+
+#: the keys of each friction model's own terms (friction_viscous belongs to both)
+FRICTION_KEYS = {"coulomb_viscous": ("friction_coulomb", "friction_velocity"),
+                 "sigmoid": ("friction_phi1", "friction_phi2", "friction_phi3")}
 
 
 def _values(tab: Mapping[str, Any], key: str, default: float, s: str, *, minimum: float,
@@ -41,10 +47,29 @@ def plant(tab: Mapping[str, Any], s: str) -> ArmChanges:
                       armature_kg_m2=_values(tab, "armature", 0.0, s, minimum=0.0, unit="kg m²"))
 
 
-def check_arm(changes: ArmChanges, n: int, s: str) -> None:
+def friction(tab: Mapping[str, Any], s: str) -> Friction:
+    """The joints' friction of the ``[plant]`` table (:mod:`rbfcontrol.sim.friction`)."""
+    model = v.choice(tab.get("friction_model", "coulomb_viscous"), MODELS, source=s, key="plant.friction_model",
+                     error=ScenarioError)
+    other = "sigmoid" if model == "coulomb_viscous" else "coulomb_viscous"
+    for key in FRICTION_KEYS[other]:
+        if key in tab:
+            raise ScenarioError(f"belongs to friction_model = {other!r}, but friction_model = {model!r}", source=s,
+                                key=f"plant.{key}")
+    return Friction(model=model, viscous=_values(tab, "friction_viscous", 0.0, s, minimum=0.0, unit="N m s/rad"),
+                    coulomb=_values(tab, "friction_coulomb", 0.0, s, minimum=0.0, unit="N m"),
+                    velocity=_values(tab, "friction_velocity", 0.01, s, minimum=0.0, strict=True, unit="rad/s"),
+                    phi1=_values(tab, "friction_phi1", 0.0, s, minimum=0.0, unit="N m"),
+                    phi2=_values(tab, "friction_phi2", 0.0, s, minimum=0.0, unit="s/rad"),
+                    phi3=_values(tab, "friction_phi3", 0.0, s, minimum=-1e3, unit="rad/s"))
+
+
+def check_arm(changes: ArmChanges, joint_friction: Friction, n: int, s: str) -> None:
     """Each per-link or per-joint list holds one value or ``n``."""
-    for key, values, what in (("mass_scale", changes.mass_scale, "link"), ("com_offset", changes.com_offset_m, "link"),
-                              ("armature", changes.armature_kg_m2, "joint")):
+    lists = [("mass_scale", changes.mass_scale, "link"), ("com_offset", changes.com_offset_m, "link"),
+             ("armature", changes.armature_kg_m2, "joint")]
+    lists += [(f"friction_{name}", getattr(joint_friction, name), "joint") for name in PARAMETERS]
+    for key, values, what in lists:
         if len(values) not in (1, n):
             raise ScenarioError(f"must hold one value or {n} (one per {what} of the arm), got {len(values)}",
                                 source=s, key=f"plant.{key}")

@@ -23,6 +23,7 @@ from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.laws import PredictionGains
 from ..errors import ScenarioError
+from ..sim.friction import Friction
 from ..sim.plant import Payload, SensorFaults
 from ..sim.plant_arm import ArmChanges
 from ..sim.trajectories import Reference
@@ -62,6 +63,7 @@ class Scenario:
     law: str = "tracking"
     prediction: PredictionGains = field(default_factory=PredictionGains)
     plant: ArmChanges = field(default_factory=ArmChanges)  #: the plant's arm: the model with these changes
+    friction: Friction = field(default_factory=Friction)  #: the plant's joints' friction
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -100,6 +102,7 @@ class Scenario:
         payload = schema.payload(tables["payload"], s)
         posture = robot_table.posture(tables["posture"], s)
         plant = plant_table.plant(tables["plant"], s)
+        friction = plant_table.friction(tables["plant"], s)
         run = schema.run_settings(tables["simulation"], s)
         units.check_tables(data, source=s)  # values in a plausible wrong unit: warnings (rbfcontrol.units)
         with np.errstate(all="ignore"):  # a reference that overflows is the planner's to refuse, not a warning's
@@ -111,7 +114,7 @@ class Scenario:
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
                    sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, plant=plant,
-                   raw=data)
+                   friction=friction, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

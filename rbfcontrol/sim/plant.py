@@ -21,6 +21,7 @@ from ..model.robot import Robot
 from .engine.declaration import INTEGRATORS as COMPILED_INTEGRATORS
 from .engine.declaration import Engine
 from .engine.native_plant import NativeStep, gap, model_fingerprint
+from .friction import Friction
 
 FloatArray = npt.NDArray[np.float64]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -92,13 +93,15 @@ class Plant:
     :meth:`accel` and :meth:`step`, in NumPy on Pinocchio's Python API: the reference the compiled plant is tested
     against. A change of the arm's model in place (a payload, a new gravity) rebuilds the compiled plant's copy."""
 
-    def __init__(self, robot: Robot, wall: Wall | None, integrator: str = "rk4", *, native: bool = True) -> None:
+    def __init__(self, robot: Robot, wall: Wall | None, integrator: str = "rk4", *, native: bool = True,
+                 friction: Friction | None = None) -> None:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_id
         self.config = None if robot.config_is_angles else robot.config  # angles -> Pinocchio's configuration
         self.wall = wall if wall is not None and wall.stiffness_n_m > 0 else None
         self.rk4, self.integrator = integrator == "rk4", integrator
+        self.friction = friction if friction is not None and not friction.none else None  #: the joints' τ_f(q̇)
         # the tip's position: a view of data.oMf[ee].translation, which computeFrameJacobian updates in place
         self._tip = self.data.oMf[self.fid].translation
         # the compiled step is this class's accel and step (a subclass that overrides them keeps its own), on a copy
@@ -116,7 +119,7 @@ class Plant:
             self.engine_gap = Engine.fallback("plant", f"{type(self).__name__} overrides Plant's step or accel")
         else:
             self.engine_gap = gap(robot)
-        self._native = NativeStep.of(robot, self.wall, integrator) if self.engine_gap is None else None
+        self._native = NativeStep.of(robot, self.wall, integrator, self.friction) if self.engine_gap is None else None
 
     @property
     def native(self) -> bool:
@@ -136,7 +139,7 @@ class Plant:
 
     def _rebuild(self) -> None:
         self._revision = self.robot.model_revision
-        self._native = NativeStep.of(self.robot, self.wall, self.integrator)
+        self._native = NativeStep.of(self.robot, self.wall, self.integrator, self.friction)
         if self._native is None:
             self.engine_gap = Engine.fallback("model", "the changed model cannot be copied into the compiled plant")
 
@@ -147,10 +150,12 @@ class Plant:
         return self._native if self.native else None
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-        """q̈ [rad/s²] = ABA(q, q̇, τ − Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall (q in
-        joint angles [rad], mapped to Pinocchio's configuration for continuous joints): the joint-space dynamics
-        ``D q̈ + C q̇ + G = τ − Jᵀ F_e``."""
+        """q̈ [rad/s²] = ABA(q, q̇, τ − τ_f(q̇) − Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall, τ_f the
+        joints' friction (:mod:`rbfcontrol.sim.friction`; q in joint angles [rad], mapped to Pinocchio's
+        configuration for continuous joints): the joint-space dynamics ``D q̈ + C q̇ + G + τ_f = τ − Jᵀ F_e``."""
         model, data = self.model, self.data
+        if self.friction is not None:
+            tau = tau - self.friction.torque(dq)
         if self.config is not None:
             q = self.config(q)
         if self.wall is not None:  # one call: the kinematics, the frame's placement (data.oMf) and its J

@@ -19,6 +19,7 @@ import pinocchio as pin
 from ... import compiled, native
 from ...control.environment import Wall
 from ...model.robot import Robot
+from ..friction import MODEL_CODES, Friction
 from .declaration import INTEGRATORS, JOINTS, Engine
 
 FloatArray = npt.NDArray[np.float64]
@@ -92,7 +93,8 @@ class NativeStep:
     """The C++ plant of one arm and wall; :meth:`step` is :meth:`rbfcontrol.sim.plant.Plant.step` with its
     integrator (RK4 or semi-implicit Euler)."""
 
-    def __init__(self, lib: ctypes.CDLL, robot: Robot, wall: Wall | None, integrator: str = "rk4") -> None:
+    def __init__(self, lib: ctypes.CDLL, robot: Robot, wall: Wall | None, integrator: str = "rk4",
+                 friction: Friction | None = None) -> None:
         self.integrator = INTEGRATOR_CODES[integrator]
         model = robot.model
         joints = range(1, model.njoints)
@@ -112,13 +114,18 @@ class NativeStep:
         arrays = [parents, kinds, placements, np.asarray(inertias, dtype=float).ravel(),
                   np.asarray(model.armature, dtype=float), np.asarray(model.gravity.vector, dtype=float),
                   _placement(frame.placement), np.ascontiguousarray(normal, dtype=float)]
+        with_friction = friction is not None and not friction.none
+        rows = np.ascontiguousarray(friction.rows(model.nv) if friction is not None and with_friction
+                                    else np.zeros((6, model.nv)))
         self._lib, self.nv = lib, model.nv
         self.fingerprint = model_fingerprint(model)  #: of the model as copied: a later change shows
         *model_arrays, tip_placement, normal = arrays
         self._handle = lib.rbf_plant_new(len(parents), *(a.ctypes.data for a in model_arrays), int(frame.parentJoint),
                                          tip_placement.ctypes.data, normal.ctypes.data,
                                          wall.position_m if has_wall and wall is not None else 0.0,
-                                         wall.stiffness_n_m if has_wall and wall is not None else 0.0)
+                                         wall.stiffness_n_m if has_wall and wall is not None else 0.0,
+                                         MODEL_CODES[friction.model] if friction is not None and with_friction else 0,
+                                         rows.ctypes.data)
         if not self._handle:
             raise MemoryError("the compiled plant could not build its model")
         self._step = lib.rbf_plant_step
@@ -132,10 +139,12 @@ class NativeStep:
         self._addresses = (self._q.ctypes.data, self._dq.ctypes.data, self._tau.ctypes.data)
 
     @classmethod
-    def of(cls, robot: Robot, wall: Wall | None, integrator: str = "rk4") -> NativeStep | None:
-        """The compiled step of ``robot`` against ``wall``, or None where :func:`gap` names a reason."""
+    def of(cls, robot: Robot, wall: Wall | None, integrator: str = "rk4", friction: Friction | None = None
+           ) -> NativeStep | None:
+        """The compiled step of ``robot`` against ``wall`` with the joints' ``friction``, or None where :func:`gap`
+        names a reason."""
         lib = _library()
-        return cls(lib, robot, wall, integrator) if lib is not None and gap(robot) is None else None
+        return cls(lib, robot, wall, integrator, friction) if lib is not None and gap(robot) is None else None
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
         """(q, q̇) after one step of ``h`` [s] with τ held (new arrays)."""

@@ -14,6 +14,7 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <cmath>
 #include <cstring>
 #include <new>
 #include <stdexcept>
@@ -54,7 +55,9 @@ struct Plant {
   Eigen::Vector3d normal;
   double wall_pos, wall_k;
   bool has_wall;
-  Eigen::VectorXd q, v, tau, tau_wall, qs, v2, v3, v4, a1, a2, a3, a4, qk;
+  Eigen::VectorXd q, v, tau, tau_wall, tau_friction, qs, v2, v3, v4, a1, a2, a3, a4, qk;
+  int friction_model;              // 0 none, 1 coulomb_viscous, 2 sigmoid (rbfcontrol/sim/friction.py)
+  Eigen::MatrixXd friction;        // 6 × nv: viscous, coulomb, velocity, φ1, φ2, φ3 per joint
   Data::Matrix6x jac, jac_k;  // a stage's J; the measurement's J at qk (rbf_plant_kinematics)
   Data::Matrix6x jac_dot;     // the tip's J̇ (rbf_plant_dynamics)
   Eigen::Vector3d tip_k;      // the measurement's tip position [m] at qk
@@ -68,11 +71,25 @@ bool at_measured(const Plant & p, const Eigen::VectorXd & q) {
   return p.kinematics_valid && std::memcmp(q.data(), p.qk.data(), sizeof(double) * q.size()) == 0;
 }
 
-// q̈ = ABA(q, v, τ − Jᵀ F_e) as Plant.accel does it (computeFrameJacobian in LOCAL_WORLD_ALIGNED first, or the
+// q̈ = ABA(q, v, τ − τ_f(v) − Jᵀ F_e) as Plant.accel does it (computeFrameJacobian in LOCAL_WORLD_ALIGNED first, or the
 // measurement's J and tip where q is the measured configuration: the same numbers, not computed again)
 void accel(Plant & p, const Eigen::VectorXd & q, const Eigen::VectorXd & v, const Eigen::VectorXd & tau,
            Eigen::VectorXd & out) {
   const Eigen::VectorXd * t = &tau;
+  if (p.friction_model != 0) {  // τ − τ_f(q̇), as Friction.torque writes it
+    for (Eigen::Index j = 0; j < tau.size(); ++j) {
+      const double b = p.friction(0, j), w = v[j];
+      double f;
+      if (p.friction_model == 1) {
+        f = b * w + p.friction(1, j) * std::tanh(w / p.friction(2, j));
+      } else {
+        const double phi1 = p.friction(3, j), phi2 = p.friction(4, j), phi3 = p.friction(5, j);
+        f = b * w + phi1 / (1.0 + std::exp(-phi2 * (w + phi3))) - phi1 / (1.0 + std::exp(-phi2 * phi3));
+      }
+      p.tau_friction[j] = tau[j] - f;
+    }
+    t = &p.tau_friction;
+  }
   if (p.has_wall) {  // eq. 22 reaction: τ − Jᵀ F_e, with F_e = K_e δ n written here once more (C++ calls no kernel)
     const bool reuse = at_measured(p, q);
     if (!reuse) {
@@ -85,8 +102,8 @@ void accel(Plant & p, const Eigen::VectorXd & q, const Eigen::VectorXd & v, cons
     if (depth > 0.0) {
       const double push = p.wall_k * depth;
       for (Eigen::Index j = 0; j < tau.size(); ++j)
-        p.tau_wall[j] = tau[j] - push * (p.normal[0] * jac(0, j) + p.normal[1] * jac(1, j)
-                                         + p.normal[2] * jac(2, j));
+        p.tau_wall[j] = (*t)[j] - push * (p.normal[0] * jac(0, j) + p.normal[1] * jac(1, j)
+                                          + p.normal[2] * jac(2, j));
       t = &p.tau_wall;
     }
   }
@@ -102,7 +119,8 @@ extern "C" {
 // inertias: 10 per joint (mass, lever xyz, I about the COM: xx, xy, yy, xz, yz, zz as Symmetric3 stores it)
 void * rbf_plant_new(int n, const int * parents, const int * kinds, const double * placements,
                      const double * inertias, const double * armature, const double * gravity, int ee_parent,
-                     const double * ee_placement, const double * normal, double wall_pos, double wall_k) {
+                     const double * ee_placement, const double * normal, double wall_pos, double wall_k,
+                     int friction_model, const double * friction) {
   Plant * p = new (std::nothrow) Plant();
   if (!p) return nullptr;
   try {
@@ -138,9 +156,11 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
     p->wall_k = wall_k;
     p->has_wall = wall_k > 0;
     const int nv = p->model.nv;
-    for (Eigen::VectorXd * vec : {&p->q, &p->v, &p->tau, &p->tau_wall, &p->qs, &p->v2, &p->v3, &p->v4, &p->a1,
-                                  &p->a2, &p->a3, &p->a4, &p->qk})
+    for (Eigen::VectorXd * vec : {&p->q, &p->v, &p->tau, &p->tau_wall, &p->tau_friction, &p->qs, &p->v2, &p->v3,
+                                  &p->v4, &p->a1, &p->a2, &p->a3, &p->a4, &p->qk})
       vec->setZero(nv);
+    p->friction_model = friction_model;
+    p->friction = Eigen::Map<const Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>>(friction, 6, nv);
     p->jac.setZero(6, nv);
     p->jac_k.setZero(6, nv);
     p->jac_dot.setZero(6, nv);

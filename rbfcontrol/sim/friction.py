@@ -1,0 +1,67 @@
+"""Joint friction the plant feels and the controllers' model lacks: ``D q̈ + C q̇ + G + τ_f(q̇) = τ − Jᵀ F_e``.
+
+Per joint i, τ_f,i (q̇_i) [N m] is ``friction_viscous`` b_i q̇_i plus, by ``friction_model``:
+
+- ``coulomb_viscous``: f_c,i tanh(q̇_i / v_i), Coulomb's f_c,i [N m] smoothed over v_i [rad/s]
+  (``friction_coulomb``, ``friction_velocity``: tanh reaches 0.76 f_c at q̇ = v, so the stiction of a real joint is
+  approached as v → 0, at the cost of a stiff plant);
+- ``sigmoid``: Gaz, Cognetti, Oliva, Robuffo Giordano and De Luca's model of the Panda's joints (IEEE RA-L 4(4),
+  2019, eq. 5), φ1 / (1 + e^(−φ2 (q̇ + φ3))) − φ1 / (1 + e^(−φ2 φ3)), with φ1 [N m], φ2 [s/rad], φ3 [rad/s]
+  (``friction_phi1`` ... ``friction_phi3``), zero at rest.
+
+:meth:`Friction.torque` is the reference (NumPy); the compiled plant (``plant_step.cpp``: rbf_plant_new's
+``friction``) evaluates the same expressions in C++ at every stage of its step, and ``tests/test_friction.py``
+compares the two.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+MODELS = ("coulomb_viscous", "sigmoid")
+#: the compiled plant's code of each model (0: no friction)
+MODEL_CODES = {"coulomb_viscous": 1, "sigmoid": 2}
+#: the parameters per joint, in the order of the compiled plant's rows
+PARAMETERS = ("viscous", "coulomb", "velocity", "phi1", "phi2", "phi3")
+
+
+@dataclass(frozen=True)
+class Friction:
+    """The ``[plant]`` table's friction (module docstring): each parameter one value for every joint or one per
+    joint; b [N m s/rad], f_c [N m], v [rad/s], φ1 [N m], φ2 [s/rad], φ3 [rad/s]."""
+
+    model: str = "coulomb_viscous"
+    viscous: tuple[float, ...] = (0.0,)
+    coulomb: tuple[float, ...] = (0.0,)
+    velocity: tuple[float, ...] = (0.01,)
+    phi1: tuple[float, ...] = (0.0,)
+    phi2: tuple[float, ...] = (0.0,)
+    phi3: tuple[float, ...] = (0.0,)
+
+    @property
+    def none(self) -> bool:
+        """Whether no joint has friction."""
+        own = (self.coulomb,) if self.model == "coulomb_viscous" else (self.phi1,)
+        return not any(np.any(values) for values in (self.viscous, *own))
+
+    def rows(self, n: int) -> FloatArray:
+        """The parameters (6, n), a row each in the order of :data:`PARAMETERS` (one value repeated per joint)."""
+        out = np.empty((len(PARAMETERS), n))
+        for row, name in enumerate(PARAMETERS):
+            values = np.asarray(getattr(self, name), dtype=float)
+            if values.size not in (1, n):
+                raise ValueError(f"friction {name}: {values.size} values for {n} joints")
+            out[row] = values
+        return out
+
+    def torque(self, dq_rad_s: FloatArray) -> FloatArray:
+        """τ_f(q̇) [N m] (n,) at the joint rates q̇ [rad/s] (n,)."""
+        dq = np.asarray(dq_rad_s, dtype=float)
+        b, f_c, v, phi1, phi2, phi3 = self.rows(dq.size)
+        if self.model == "coulomb_viscous":
+            return b * dq + f_c * np.tanh(dq / v)
+        return b * dq + phi1 / (1.0 + np.exp(-phi2 * (dq + phi3))) - phi1 / (1.0 + np.exp(-phi2 * phi3))

@@ -1,0 +1,107 @@
+"""Joint friction in the plant (``[plant]`` friction_*): the power it takes from the arm against the kinetic
+energy's loss (an independent reference: Pinocchio's kinetic energy over a plant step), the compiled plant against
+the NumPy one, the published shapes of both models, and bad values refused naming their key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rbfcontrol.errors import ScenarioError
+from rbfcontrol.scenario.build import build, make_robot, plant_robot
+from rbfcontrol.scenario.overrides import apply_overrides
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.sim.engine.native_plant import _library
+from rbfcontrol.sim.friction import Friction
+from rbfcontrol.sim.plant import Plant
+
+COULOMB = Friction(viscous=(0.5,), coulomb=(2.0, 1.0, 0.5), velocity=(0.05,))
+#: the shape of Gaz et al.'s joint 1 (φ1 = 0.54615 N m, φ2 = 5.1181 s/rad, φ3 = 0.039533 rad/s), scaled per joint
+SIGMOID = Friction(model="sigmoid", phi1=(0.54615, 0.87224, 0.64068), phi2=(5.1181, 9.0657, 10.136),
+                   phi3=(0.039533, 0.025882, -0.04607))
+
+
+def test_the_coulomb_term_reaches_tanh_1_of_its_level_at_the_smoothing_velocity() -> None:
+    torque = Friction(coulomb=(2.0,), velocity=(0.01,)).torque(np.array([0.01, -0.01, 0.0, 10.0]))
+    np.testing.assert_allclose(torque, [2.0 * np.tanh(1.0), -2.0 * np.tanh(1.0), 0.0, 2.0], rtol=1e-12)
+
+
+def test_the_sigmoid_is_zero_at_rest_and_saturates_at_phi1_less_its_offset() -> None:
+    at_rest = SIGMOID.torque(np.zeros(3))
+    np.testing.assert_array_equal(at_rest, np.zeros(3))
+    fast = SIGMOID.torque(np.full(3, 50.0))
+    phi1, phi2, phi3 = (np.array(x) for x in (SIGMOID.phi1, SIGMOID.phi2, SIGMOID.phi3))
+    np.testing.assert_allclose(fast, phi1 - phi1 / (1 + np.exp(-phi2 * phi3)), rtol=1e-9)
+
+
+@pytest.mark.parametrize("friction", [COULOMB, SIGMOID], ids=["coulomb_viscous", "sigmoid"])
+def test_friction_takes_the_power_the_kinetic_energy_loses(friction: Friction) -> None:
+    """No gravity, no wall, τ = 0: dE/dt = −q̇ᵀ τ_f(q̇). Over a 1e-5 s step, the kinetic energy's change against
+    the power at mid-step, to the step's second-order error."""
+    robot = make_robot(Scenario.load("paper"))
+    robot.set_gravity([0.0, 0.0, 0.0])
+    plant = Plant(robot, None, native=False, friction=friction)
+    data = robot.model.createData()
+    q, dq = np.array([0.3, 0.8, -1.2]), np.array([0.7, -0.4, 0.9])
+    h = 1e-5
+
+    def energy(q_: np.ndarray, dq_: np.ndarray) -> float:
+        return float(pin.computeKineticEnergy(robot.model, data, q_, dq_))
+
+    q1, dq1 = plant.step(q, dq, np.zeros(3), h)
+    mid = 0.5 * (dq + dq1)
+    loss = (energy(q1, dq1) - energy(q, dq)) / h
+    power = -mid @ friction.torque(mid)
+    assert power < -0.1  # the test is not vacuous
+    assert loss == pytest.approx(power, rel=1e-4)
+
+
+@pytest.mark.skipif(_library() is None, reason="the compiled plant is not built here")
+@pytest.mark.parametrize("friction", [COULOMB, SIGMOID], ids=["coulomb_viscous", "sigmoid"])
+def test_the_compiled_plant_with_friction_is_the_numpy_plant(friction: Friction) -> None:
+    sc = Scenario.load("paper")
+    robot = make_robot(sc)
+    fast, slow = Plant(robot, sc.wall, friction=friction), Plant(robot, sc.wall, native=False, friction=friction)
+    assert fast.native and not slow.native
+    q, dq = np.array([0.3, 0.8, -1.2]), np.array([0.7, -0.4, 0.9])
+    states = [(q, dq), (q, dq)]
+    tau = np.array([3.0, -2.0, 1.0])
+    for _ in range(300):
+        states = [plant.step(*state, tau, 1e-3) for plant, state in zip((fast, slow), states, strict=True)]
+    np.testing.assert_allclose(states[0][0], states[1][0], rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(states[0][1], states[1][1], rtol=0.0, atol=1e-11)
+    frictionless = Plant(robot, sc.wall, native=False)
+    other = (q, dq)
+    for _ in range(300):
+        other = frictionless.step(*other, tau, 1e-3)
+    assert np.abs(other[1] - states[1][1]).max() > 1e-2  # friction changed the motion
+
+
+def test_a_scenario_with_friction_runs_compiled_as_on_the_reference_path() -> None:
+    sc = apply_overrides(Scenario.load("paper-tuned"), {"plant.friction_viscous": 0.5, "plant.friction_coulomb": 2.0,
+                                                        "plant.friction_velocity": 0.05}).with_overrides(duration_s=0.3)
+    fast, slow = (build(sc).loop(fused=fused).run() for fused in (True, False))
+    np.testing.assert_allclose(fast.log["x"], slow.log["x"], rtol=0.0, atol=1e-9)
+    still = build(Scenario.load("paper-tuned").with_overrides(duration_s=0.3)).loop().run()
+    assert np.abs(still.log["tau"] - fast.log["tau"]).max() > 0.1  # the controller felt the friction
+
+
+@pytest.mark.parametrize(("table", "key", "message"), [
+    ("friction_viscous = -0.5", "plant.friction_viscous", "must be >= 0"),
+    ("friction_coulomb = [1.0, -2.0, 0.0]", "plant.friction_coulomb", "must be >= 0"),
+    ("friction_velocity = 0.0", "plant.friction_velocity", "must be > 0"),
+    ("friction_coulomb = [1.0, 2.0]", "plant.friction_coulomb", "one value or 3"),
+    ('friction_model = "stribeck"', "plant.friction_model", "must be one of"),
+    ("friction_phi1 = 0.5", "plant.friction_phi1", "belongs to friction_model = 'sigmoid'"),
+    ('friction_model = "sigmoid"\nfriction_coulomb = 1.0', "plant.friction_coulomb", "belongs to friction_model"),
+])
+def test_a_bad_friction_key_is_refused_naming_it(tmp_path: Path, table: str, key: str, message: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(f'extends = "paper"\n\n[plant]\n{table}\n', encoding="utf-8")
+    with pytest.raises(ScenarioError, match=message) as err:
+        sc = Scenario.load(path)
+        plant_robot(sc, make_robot(sc))
+    assert err.value.key == key
