@@ -157,6 +157,10 @@ WALK: dict[str, tuple[Any, dict[str, Any]]] = {
     "plant.friction_phi2": (5.0, {"plant.friction_model": "sigmoid", "plant.friction_phi1": 0.5}),
     "plant.friction_phi3": (0.04, {"plant.friction_model": "sigmoid", "plant.friction_phi1": 0.5,
                                    "plant.friction_phi2": 5.0}),
+    "plant.torque_limit": ([60.0, 40.0, 15.0], {}),
+    "plant.torque_rate_limit": (1500.0, {}),
+    "plant.velocity_limit": (5.0, {}),
+    "plant.delay": (2, {}),
 }
 
 

@@ -86,5 +86,9 @@ SCHEMA: dict[str, dict[str, str]] = {
               "friction_velocity": "[rad/s] the tanh's smoothing velocity (default 0.01; one, or per joint)",
               "friction_phi1": "[N m] φ1 of the sigmoid φ1/(1 + e^(−φ2 (q̇ + φ3))) − φ1/(1 + e^(−φ2 φ3))",
               "friction_phi2": "[s/rad] φ2 of the sigmoid (one value, or one per joint)",
-              "friction_phi3": "[rad/s] φ3 of the sigmoid (one value, or one per joint)"},
+              "friction_phi3": "[rad/s] φ3 of the sigmoid (one value, or one per joint)",
+              "torque_limit": "[N m] each joint's torque saturates at ±this (one, or one per joint; default: none)",
+              "torque_rate_limit": "[N m/s] the applied torque moves at most this fast (one, or per joint)",
+              "velocity_limit": "[rad/s] a joint rate past this stops the run, as a reflex (one, or per joint)",
+              "delay": "[periods] between a measurement and the torque computed from it reaching the plant"},
 }

@@ -5,11 +5,13 @@ it is built (:func:`check_arm`)."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
 from .. import validate as v
 from ..errors import ScenarioError
+from ..sim.actuator import MAX_DELAY, Drives
 from ..sim.friction import MODELS, PARAMETERS, Friction
 from ..sim.plant_arm import ArmChanges
 
@@ -19,8 +21,11 @@ FRICTION_KEYS = {"coulomb_viscous": ("friction_coulomb", "friction_velocity"),
 
 
 def _values(tab: Mapping[str, Any], key: str, default: float, s: str, *, minimum: float,
-            strict: bool = False, unit: str = "") -> tuple[float, ...]:
-    """One number, or a flat list of them, each ``>= minimum`` (``> minimum`` if ``strict``)."""
+            strict: bool = False, unit: str = "", infinite: bool = False) -> tuple[float, ...]:
+    """One number, or a flat list of them, each ``>= minimum`` (``> minimum`` if ``strict``); a key left out is
+    ``default`` (``infinite``: inf, no limit, which a file cannot write)."""
+    if infinite and key not in tab:
+        return (default,)
     raw = tab.get(key, default)
     dotted = f"plant.{key}"
     if isinstance(raw, list):
@@ -64,10 +69,27 @@ def friction(tab: Mapping[str, Any], s: str) -> Friction:
                     phi3=_values(tab, "friction_phi3", 0.0, s, minimum=-1e3, unit="rad/s"))
 
 
-def check_arm(changes: ArmChanges, joint_friction: Friction, n: int, s: str) -> None:
+def drives(tab: Mapping[str, Any], s: str) -> Drives:
+    """The drives' limits and delay of the ``[plant]`` table (:mod:`rbfcontrol.sim.actuator`)."""
+    delay = tab.get("delay", 0)
+    if isinstance(delay, bool) or not isinstance(delay, int) or not 0 <= delay <= MAX_DELAY:
+        raise ScenarioError(f"must be a whole number of control periods from 0 to {MAX_DELAY}, got {delay!r}",
+                            source=s, key="plant.delay")
+    return Drives(torque_limit_n_m=_values(tab, "torque_limit", math.inf, s, minimum=0.0, strict=True,
+                                           unit="N m", infinite=True),
+                  torque_rate_limit_n_m_s=_values(tab, "torque_rate_limit", math.inf, s, minimum=0.0, strict=True,
+                                                  unit="N m/s", infinite=True),
+                  velocity_limit_rad_s=_values(tab, "velocity_limit", math.inf, s, minimum=0.0, strict=True,
+                                               unit="rad/s", infinite=True),
+                  delay=delay)
+
+
+def check_arm(changes: ArmChanges, joint_friction: Friction, limits: Drives, n: int, s: str) -> None:
     """Each per-link or per-joint list holds one value or ``n``."""
     lists = [("mass_scale", changes.mass_scale, "link"), ("com_offset", changes.com_offset_m, "link"),
-             ("armature", changes.armature_kg_m2, "joint")]
+             ("armature", changes.armature_kg_m2, "joint"), ("torque_limit", limits.torque_limit_n_m, "joint"),
+             ("torque_rate_limit", limits.torque_rate_limit_n_m_s, "joint"),
+             ("velocity_limit", limits.velocity_limit_rad_s, "joint")]
     lists += [(f"friction_{name}", getattr(joint_friction, name), "joint") for name in PARAMETERS]
     for key, values, what in lists:
         if len(values) not in (1, n):

@@ -23,6 +23,7 @@ from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.laws import PredictionGains
 from ..errors import ScenarioError
+from ..sim.actuator import Drives
 from ..sim.friction import Friction
 from ..sim.plant import Payload, SensorFaults
 from ..sim.plant_arm import ArmChanges
@@ -64,6 +65,7 @@ class Scenario:
     prediction: PredictionGains = field(default_factory=PredictionGains)
     plant: ArmChanges = field(default_factory=ArmChanges)  #: the plant's arm: the model with these changes
     friction: Friction = field(default_factory=Friction)  #: the plant's joints' friction
+    drives: Drives = field(default_factory=Drives)  #: the plant's torque limits, rate limits, delay, reflex
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -103,6 +105,7 @@ class Scenario:
         posture = robot_table.posture(tables["posture"], s)
         plant = plant_table.plant(tables["plant"], s)
         friction = plant_table.friction(tables["plant"], s)
+        drives = plant_table.drives(tables["plant"], s)
         run = schema.run_settings(tables["simulation"], s)
         units.check_tables(data, source=s)  # values in a plausible wrong unit: warnings (rbfcontrol.units)
         with np.errstate(all="ignore"):  # a reference that overflows is the planner's to refuse, not a warning's
@@ -114,7 +117,7 @@ class Scenario:
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
                    sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, plant=plant,
-                   friction=friction, raw=data)
+                   friction=friction, drives=drives, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

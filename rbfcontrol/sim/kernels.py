@@ -30,3 +30,34 @@ def state_ok(q, dq, x, x_d, f_x, max_rate_sq, max_error_sq):
     for v in f_x:
         total += v * v
     return rate < max_rate_sq and error < max_error_sq and math.isfinite(total)
+
+
+@kernel("i8(i8, f8[:], f8[:], f8[:], f8[:, :], f8[:], f8[:])")
+def actuate(k, tau_cmd, tau_max, rate_dt, ring, last, out):
+    """The torque [N m] the plant receives in period ``k`` from the controller's ``tau_cmd`` (sim/actuator.py): the
+    command of period k − d (d = the ``ring``'s rows − 1; the first command before k = d), moved by at most
+    ``rate_dt`` (τ̇_max dt [N m]) from the last applied torque ``last`` (from period 1 on), then clipped to
+    ±``tau_max``; into ``out`` and ``last``. ``inf`` is no limit. Returns 1 where a joint was clipped, plus 2 where the
+    rate limit moved one."""
+    rows = ring.shape[0]
+    ring[k % rows, :] = tau_cmd
+    source = ring[(k - rows + 1) % rows] if k >= rows - 1 else ring[0]
+    flags = 0
+    for j in range(tau_cmd.shape[0]):
+        t = source[j]
+        if k > 0:
+            if t > last[j] + rate_dt[j]:
+                t = last[j] + rate_dt[j]
+                flags |= 2
+            elif t < last[j] - rate_dt[j]:
+                t = last[j] - rate_dt[j]
+                flags |= 2
+        if t > tau_max[j]:
+            t = tau_max[j]
+            flags |= 1
+        elif t < -tau_max[j]:
+            t = -tau_max[j]
+            flags |= 1
+        out[j] = t
+        last[j] = t
+    return flags

@@ -27,7 +27,6 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -40,12 +39,13 @@ from ..control.posture import PostureTask
 from ..control.torque import JointMeasurement, JointTorqueController, TaskSpaceTorque
 from ..errors import SingularityError
 from ..model.robot import Robot
+from .actuator import Actuator, Drives, velocity_reflex
 from .engine.declaration import loop_engine, period_gap
 from .engine.fused_period import FusedPeriod, stretch_end
 from .engine.native_plant import model_gap
 from .guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, InterruptFlag, guard
+from .loop_parts import LOG_JOINT_KEYS, LOG_VECTOR_KEYS, LoopRun, SampledReference, StartState, Timing
 from .plant import ForceSensor, Payload, PlantLike, add_payload
-from .trajectories import Reference
 from .true_log import learned_errors, nan_matrices, true_after_run
 
 FloatArray = npt.NDArray[np.float64]
@@ -53,56 +53,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 PROGRESS_EVERY = 200  # steps between progress callbacks
 _NAN3, _ZERO3 = np.full(3, np.nan), np.zeros(3)  # a joint-torque controller without x_d, F_x; the guards skip them
 
-LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
-LOG_JOINT_KEYS = ("q", "dq", "tau")
 Observer = Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None]
-
-
-@dataclass(frozen=True)
-class Timing:
-    """The loop's clock: control period ``dt_s`` [s], ``steps`` control periods, ``substeps`` plant steps
-    per period (h = dt / substeps)."""
-
-    dt_s: float
-    steps: int
-    substeps: int = 1
-
-
-@dataclass(frozen=True)
-class SampledReference:
-    """The reference x_c [m], ẋ_c [m/s], ẍ_c [m/s²] at t_k = k dt for k = 0..steps, (steps + 1, 3) each."""
-
-    x_m: FloatArray
-    dx_m_s: FloatArray
-    ddx_m_s2: FloatArray
-
-    @classmethod
-    def of(cls, reference: Reference, timing: Timing) -> SampledReference:
-        """Sample ``reference`` (anything with ``evaluate_many(t_s)``) at every control instant."""
-        return cls(*reference.evaluate_many(np.arange(timing.steps + 1, dtype=float) * timing.dt_s))
-
-
-@dataclass(frozen=True)
-class StartState:
-    """Joint state q [rad], q̇ [rad/s] (n,) and impedance trajectory x_d [m], ẋ_d [m/s] (3,) at t = 0."""
-
-    q_rad: FloatArray
-    dq_rad_s: FloatArray
-    x_d_m: FloatArray
-    dx_d_m_s: FloatArray
-
-
-@dataclass
-class LoopRun:
-    """What a run of the loop produced: the log (one row per completed control step), the true and learned
-    matrices per step, why it stopped (None if it completed) and the wall time of the stepping [s]."""
-
-    log: dict[str, FloatArray]
-    matrices: dict[str, FloatArray]
-    stopped: str | None
-    steps_done: int
-    loop_seconds: float
-    snapshots: list[tuple[float, FloatArray]] = field(default_factory=list)  # (t [s], the networks' weights)
 
 
 class ClosedLoop:
@@ -140,7 +91,7 @@ class ClosedLoop:
     def __init__(self, robot: Robot, controller: Controller | JointTorqueController, impedance: ImpedanceModel,
                  wall: Wall | None, reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
-                 log_true_matrices: bool = True, fused: bool = True) -> None:
+                 log_true_matrices: bool = True, fused: bool = True, drives: Drives | None = None) -> None:
         from .kernels import state_ok  # the kernels load with the first loop, not with the package
 
         self._state_ok = state_ok
@@ -160,6 +111,9 @@ class ClosedLoop:
             else TaskSpaceTorque(model, controller, impedance, reference, timing.dt_s, start.x_d_m, start.dx_d_m_s,
                                  posture=posture, compiled=fused)
         self.posture = getattr(self.torque, "posture", None)  # None on 3 joints: Nᵀ = 0, no null space
+        self.drives = drives if drives is not None else Drives()  # between τ_cmd and the plant (sim/actuator.py)
+        self.actuator = None if self.drives.none else Actuator(self.drives, robot.n, timing.dt_s)
+        self.velocity_max = self.drives.per_joint(robot.n)[2]
         #: the true matrices inside the loop only where the control law computes them on the plant's arm (exact, or
         #: the posture task's projector where the plant is the model); else after the run, in one pass (finish())
         needs_model = bool(getattr(self.torque, "needs_model", False))
@@ -185,9 +139,11 @@ class ClosedLoop:
             self.x, self.x_d, self.f_e = self._fused.x, self._fused.x_d, self._fused.f_e
         general = self._fused is None  # the general path writes the rows period by period (err_* in finish())
         shapes: dict[str, tuple[int, ...]] = {**dict.fromkeys(LOG_VECTOR_KEYS, (steps, 3)), "weight_norm": (steps,),
-                                              **dict.fromkeys(LOG_JOINT_KEYS, (steps, robot.n))}
+                                              **dict.fromkeys(LOG_JOINT_KEYS, (steps, robot.n)),
+                                              "drive_flags": (steps,)}
         self.log: dict[str, FloatArray] = {key: np.full(shape, np.nan) if key != "x_c" else self.ref_x[:steps].copy()
                                            for key, shape in shapes.items() if general or key == "x_c"}
+        self.log.get("drive_flags", np.zeros(0)).fill(0.0)  # no limit acted (sim/actuator.py: 1 clipped, 2 rate)
         self.log["t"] = np.arange(steps, dtype=float) * dt
         self.mats = nan_matrices(steps) if general else {}  # learned and true, per step (their errors: finish())
 
@@ -203,6 +159,8 @@ class ClosedLoop:
         if self._fused is not None:
             return self._fused.control(k, self.q, self.dq)
         q, dq, log = self.q, self.dq, self.log
+        if self.drives.reflex and (why := velocity_reflex(dq, self.velocity_max, robot.joint_names)) is not None:
+            raise Diverged(why)
         t = k * self.dt
         # one call: the kinematics, the frame's placement (data.oMf) and its J, for the wall and the controller
         jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
@@ -211,10 +169,12 @@ class ClosedLoop:
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
         ts = self.torque
-        tau = ts.step(JointMeasurement(t_s=t, q_rad=q, dq_rad_s=dq, f_e_n=f_e, jacobian=jac, x_m=x))
+        tau = tau_cmd = ts.step(JointMeasurement(t_s=t, q_rad=q, dq_rad_s=dq, f_e_n=f_e, jacobian=jac, x_m=x))
+        if self.actuator is not None:  # the drives: delay, rate limit, saturation
+            tau, log["drive_flags"][k] = self.actuator.apply(k, tau_cmd)
         x_d, f_x = getattr(ts, "x_d", _NAN3), getattr(ts, "f_x", _NAN3)
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
-        log["q"][k], log["dq"][k], log["tau"][k] = q, dq, tau
+        log["q"][k], log["dq"][k], log["tau"][k], log["tau_cmd"][k] = q, dq, tau, tau_cmd
         if self.log_true:
             mats = self.mats
             if (true := getattr(ts, "true", None)) is not None:

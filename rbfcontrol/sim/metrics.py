@@ -21,6 +21,7 @@ def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float
     ``rms_force_error_N`` compares F_e with the ideal impedance force, the force the wall would exert if
     the tip were exactly on the impedance trajectory: ``K_e max(n · x_d - p, 0) n``."""
     steps = len(log["t"])
+    flags = np.asarray(log.get("drive_flags", np.zeros(steps)), dtype=np.int64)  # 1: clipped, 2: rate-limited
     imp_err = np.linalg.norm(log["x_d"] - log["x"], axis=1) if steps else np.zeros(0)
     ref_err = np.linalg.norm(log["x_c"] - log["x"], axis=1) if steps else np.zeros(0)
     force = np.linalg.norm(log["F_e"], axis=1) if steps else np.zeros(0)
@@ -52,6 +53,9 @@ def compute_metrics(log: dict[str, FloatArray], dt_s: float, wall_seconds: float
         "chattering_N_per_s": chatter,
         # a redundant arm's null space against the posture task's equilibrium (NaN on 3 joints)
         "rms_posture_error_rad": rms(log["posture_error_rad"]) if "posture_error_rad" in log else math.nan,
+        # the drives (sim/actuator.py): the share of periods with a joint at its torque limit, or rate-limited
+        "saturated_fraction": float(np.mean(flags % 2 == 1)) if steps else math.nan,
+        "rate_limited_fraction": float(np.mean(flags // 2 % 2 == 1)) if steps else math.nan,
         "steps": steps,
         "sim_seconds": steps * dt_s,
         "wall_seconds": wall_seconds,

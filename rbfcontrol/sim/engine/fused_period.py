@@ -31,6 +31,7 @@ from ...control.controllers import Controller, RBFAdaptiveController
 from ...control.environment import Wall
 from ...control.torque import TaskSpaceTorque
 from ...model.robot import Robot
+from ..actuator import Drives, velocity_reflex
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from ..plant import ForceSensor, Payload
 from .native_plant import NativeStep, model_gap
@@ -56,6 +57,7 @@ class LoopParts(Protocol):
 
     dt: float  # [s]
     steps: int
+    drives: Drives  # between τ_cmd and the plant
     torque: TaskSpaceTorque  # the controller's compiled step: its buffer, with the state at t = 0
     ref_x: FloatArray  # (steps + 1, 3) x_c [m], ẋ_c [m/s], ẍ_c [m/s²]
     ref_v: FloatArray
@@ -111,6 +113,11 @@ class FusedPeriod:
             self._view("normal")[:] = wall.normal_array
         self._view("last")[:] = sensor.last
         self.noise, self.dropped = sensor_samples(sensor, loop.steps, loop.dt)
+        drives = loop.drives  # the drives' limits, last applied τ, reflex and the delay's ring (sim/actuator.py)
+        tau_max, rate, self.velocity_max = drives.per_joint(n)
+        self.drive = np.vstack((tau_max, rate * loop.dt, np.zeros(n), self.velocity_max,
+                                np.zeros((drives.delay + 1, n))))
+        buf[pk.P_DRIVES], buf[pk.P_REFLEX] = float(not drives.none), float(drives.reflex)
         #: the state at t_k after control(k), as ClosedLoop keeps it (the observer's x, x_d, F_e)
         self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_e")
         self.tau = self._view("tau")
@@ -157,7 +164,7 @@ class FusedPeriod:
         """The arguments of a period after q, q̇, J and the tip."""
         ts = self.ts
         return (*ts.net_args[:-1], self.rows, self.mats, ts.net_args[-1], self.log_true, self.noise, self.dropped,
-                *self._dynamics())
+                self.drive, *self._dynamics())
 
     def periods(self, k0: int, k1: int, q: FloatArray, dq: FloatArray, plant: NativeStep, h: float,
                 substeps: int) -> int:
@@ -186,6 +193,8 @@ class FusedPeriod:
             status = self._period(k, 1, *args)
         if status == pk.PLANT_FAILED:
             raise RuntimeError(f"the C++ model's dynamics failed at t = {k * self.buf[pk.P_DT]:.3f} s")
+        if status == pk.VELOCITY_LIMIT:
+            raise Diverged(velocity_reflex(dq, self.velocity_max, self.robot.joint_names) or "the reflex stopped it")
         if status == pk.WEIGHTS_RAN_AWAY:
             wnorm = self.buf[pk.P_WEIGHT_NORM]
             raise Diverged(f"the adaptive weights' norm reached {wnorm:.3g} (bound {MAX_WEIGHT_NORM:g})")
@@ -200,7 +209,7 @@ class FusedPeriod:
         for slot, name in enumerate(pk.ROW_COLUMNS, start=pk.C_X_D):
             start, stop = int(self.ix[slot]), int(self.ix[slot + 1])
             block = self.rows[:done, start:stop]
-            out[name] = block[:, 0].copy() if name == "weight_norm" else np.ascontiguousarray(block)
+            out[name] = block[:, 0].copy() if name in ("weight_norm", "drive_flags") else np.ascontiguousarray(block)
         return out
 
     def matrices_log(self, done: int) -> dict[str, FloatArray]:

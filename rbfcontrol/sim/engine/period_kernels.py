@@ -28,33 +28,38 @@ from ...control import step_layout as at
 from ...control.kernels import sum_of_squares, wall_push
 from ...control.torque_step import step_advance, task_torque
 from ...model.kernels import operational_space
-from ..kernels import state_ok
+from ..kernels import actuate, state_ok
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
     from .native_call import call_dynamics, call_kinematics, call_step
 
 #: the arguments after q, q̇, J and the tip (the networks, the outputs, the log, the sensor, the model)
 _REST = ("f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], "
-         "f8[:, ::1], f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], i8, i8")
+         "f8[:, ::1], f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], f8[:, ::1], i8, i8")
 
 
 @kernel(f"i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], {_REST})")
 def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
-                g_hat, rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model):
+                g_hat, rows, mats, c_form, log_true, noise, dropped, drive, dynamics_fn, model):
     """Steps 1-4 and 6 of :mod:`rbfcontrol.sim.loop`'s period ``k``, τ into ``buf`` (slot S_TAU). ``jac``: the tip's
-    6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``,
-    ``rates``: the networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact), ``cov`` the
-    rls law's covariance (0×0 for the other laws); ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs);
-    ``noise`` (steps, 3): the sensor's noise of each period it reads, ``dropped`` (steps,): 1 where the sensor is
-    out; ``dynamics_fn``, ``model``: the address of rbf_plant_dynamics and the C++ model of the controller's arm (0,
-    0 where the law needs no model).
+    6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the
+    networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact), ``cov`` the rls law's
+    covariance (0×0 for the other laws); ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs); ``noise``
+    (steps, 3): the sensor's noise of each period it reads, ``dropped`` (steps,): 1 where the sensor is out;
+    ``drive`` (5 + d, n): the drives' τ_max [N m], τ̇_max dt [N m], last applied τ, q̇_max [rad/s] and the delay's
+    ring of d + 1 commands (sim/actuator.py); ``dynamics_fn``, ``model``: the address of rbf_plant_dynamics and the
+    C++ model of the controller's arm (0, 0 where the law needs no model).
 
-    Returns OK, or where it stopped: SINGULAR_BOUND (the step's cheap singularity bound failed and
-    ``bound_checked`` is 0: nothing advanced, the caller checks and calls again with 1), WEIGHTS_RAN_AWAY or
-    STATE_RAN_AWAY (the row is written, nothing advanced: the caller says which, or, where
-    :func:`rbfcontrol.sim.guards.guard` finds nothing, calls :func:`~rbfcontrol.control.torque_step.step_advance`
-    and goes on)."""
+    Returns OK, or where it stopped: VELOCITY_LIMIT (a joint rate past the drives' limit at period k's start:
+    nothing done), SINGULAR_BOUND (the step's cheap singularity bound failed and ``bound_checked`` is 0: nothing
+    advanced, the caller checks and calls again with 1), WEIGHTS_RAN_AWAY or STATE_RAN_AWAY (the row is written,
+    nothing advanced: the caller says which, or, where :func:`rbfcontrol.sim.guards.guard` finds nothing, calls
+    :func:`~rbfcontrol.control.torque_step.step_advance` and goes on)."""
     n = q.shape[0]
+    if buf[at.P_REFLEX] != 0.0:  # the drives' reflex (sim/actuator.py): a joint past its velocity limit stops the arm
+        for j in range(n):
+            if not abs(dq[j]) <= drive[3, j]:
+                return at.VELOCITY_LIMIT
     o_x, o_fe, o_fw, o_n, o_last = ix[at.S_X], ix[at.S_F_E], ix[at.S_F_WALL], ix[at.S_NORMAL], ix[at.S_LAST]
     x, f_e, f_wall, normal, last = buf[o_x:o_x + 3], buf[o_fe:o_fe + 3], buf[o_fw:o_fw + 3], buf[o_n:o_n + 3], \
         buf[o_last:o_last + 3]
@@ -86,6 +91,13 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     o_xd, o_fx, o_tau = ix[at.S_X_D], ix[at.S_F_X], ix[at.S_TAU]
     x_d, f_x, tau = buf[o_xd:o_xd + 3], buf[o_fx:o_fx + 3], buf[o_tau:o_tau + n]
     row = rows[k]
+    c_cmd = ix[at.C_TAU_CMD]
+    for j in range(n):
+        row[c_cmd + j] = tau[j]
+    flags = 0  # the drives: τ_cmd delayed, rate-limited and clipped into τ, which the plant receives
+    if buf[at.P_DRIVES] != 0.0:
+        flags = actuate(k, tau, drive[0], drive[1], drive[4:], drive[2], tau)
+    row[ix[at.C_DRIVE_FLAGS]] = flags
     c_xd, c_x, c_fe, c_fem, c_fx = ix[at.C_X_D], ix[at.C_X], ix[at.C_F_E], ix[at.C_F_E_MEASURED], ix[at.C_F_X]
     for i in range(3):
         row[c_xd + i], row[c_x + i], row[c_fx + i] = x_d[i], x[i], f_x[i]
@@ -118,7 +130,7 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
 @kernel(f"i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], {_REST})")
 def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
                  nbq, cz, nbz, flat, rates, cov, d_hat, c_hat, g_hat, rows, mats, c_form, log_true, noise, dropped,
-                 dynamics_fn, model):
+                 drive, dynamics_fn, model):
     """Periods k0 .. k1 − 1 whole, plant included: :func:`task_period`, then ``substeps`` steps of ``h`` [s] (RK4,
     ``integrator`` 0, or semi-implicit Euler, 1) and the tip's J and position at the new state, both by the
     compiled plant ``plant`` through its functions' addresses (``plant_step.cpp``: rbf_plant_step,
@@ -131,7 +143,7 @@ def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator,
     tau = buf[o_tau:o_tau + q.shape[0]]
     for k in range(k0, k1):
         status = task_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
-                             g_hat, rows, mats, c_form, log_true, noise, dropped, dynamics_fn, model)
+                             g_hat, rows, mats, c_form, log_true, noise, dropped, drive, dynamics_fn, model)
         if status != at.OK:
             buf[at.P_STATUS] = status
             return k
