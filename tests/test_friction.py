@@ -105,3 +105,24 @@ def test_a_bad_friction_key_is_refused_naming_it(tmp_path: Path, table: str, key
         sc = Scenario.load(path)
         plant_robot(sc, make_robot(sc))
     assert err.value.key == key
+
+
+def test_auto_substeps_follow_a_stiff_friction_and_an_explicit_count_too_coarse_is_refused(tmp_path: Path) -> None:
+    """f_c / v = 200 N m s/rad against the paper's arm: RK4 at the 1 ms period would blow up; 'auto' takes enough
+    steps for λ h <= 1, λ the largest eigenvalue of D⁻¹ S on the path, and an explicit 1 is refused with the count."""
+    stiff = {"plant.friction_coulomb": 2.0, "plant.friction_velocity": 0.01}
+    parts = build(apply_overrides(Scenario.load("paper-tuned"), stiff).with_overrides(duration_s=0.2))
+    robot, h = parts.truth, 1e-3 / parts.timing.substeps
+    slope = 2.0 / 0.01
+    rates = []
+    for q in parts.plan.q_path_rad[::50]:
+        d = pin.crba(robot.model, robot.data, q)
+        rates.append(np.linalg.eigvals(np.linalg.solve(d, slope * np.eye(3))).real.max())
+    assert parts.timing.substeps > 1 and max(rates) * h <= 1.0 + 1e-9
+    assert max(rates) * (1e-3 / (parts.timing.substeps - 1)) > 1.0  # the fewest that do
+    path = tmp_path / "coarse.toml"
+    path.write_text('extends = "paper-tuned"\n\n[simulation]\nsubsteps = 1\n\n[plant]\nfriction_coulomb = 2.0\n'
+                    'friction_velocity = 0.01\n', encoding="utf-8")
+    with pytest.raises(ScenarioError, match="the joints' friction") as err:
+        build(Scenario.load(path).with_overrides(duration_s=0.2))
+    assert err.value.key == "simulation.substeps" and f"substeps >= {parts.timing.substeps}" in str(err.value)

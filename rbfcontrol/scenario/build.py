@@ -6,6 +6,7 @@ sensor, timing), the only place where the scenario schema meets the simulator.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ from ..errors import ScenarioError, UnknownNameError
 from ..model.dh import DHTable
 from ..model.robot import MAX_CONDITION, Robot
 from ..sim.engine.declaration import Engine
+from ..sim.friction import MAX_DAMPING_STEP, friction_step
 from ..sim.loop import ClosedLoop, SampledReference, StartState, Timing
 from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
@@ -166,20 +168,29 @@ def make_networks(scenario: Scenario, robot: Robot, run_plan: Plan) -> RBFNetwor
 
 def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:
     """Plant steps per control period: ``simulation.substeps``, or with 'auto' the fewest that the wall's
-    stiffness needs (:func:`rbfcontrol.sim.plant.contact_step`). An explicit count that is too coarse is
-    refused before the run, with the count it would need."""
+    stiffness (:func:`rbfcontrol.sim.plant.contact_step`) and the joints' friction
+    (:func:`rbfcontrol.sim.friction.friction_step`) need. An explicit count that is too coarse is refused before the
+    run, with the count it would need."""
+    bounds = []
     need = contact_step(robot, scenario.wall, q_path)
-    if need is None:
+    if need is not None:
+        wall_k = scenario.wall.stiffness_n_m if scenario.wall is not None else 0.0
+        bounds.append((need.h_max_s, f"the wall (K_e = {wall_k:g} N/m against a tip mass of {need.tip_mass_kg:.3g} "
+                                     f"kg, ω = {need.omega_rad_s:.3g} rad/s)"))
+    h_friction = friction_step(robot, scenario.friction, q_path)
+    if h_friction is not None:
+        bounds.append((h_friction, "the joints' friction (its steepest slope against the arm's inertia, "
+                                   f"{MAX_DAMPING_STEP / h_friction:.3g} 1/s)"))
+    if not bounds:
         return scenario.substeps or 1
-    needed = need.substeps(scenario.dt_s)
+    h_max, why = min(bounds)
+    needed = max(1, math.ceil(scenario.dt_s / h_max - 1e-9))
     if scenario.substeps is None:
         return needed
     if scenario.substeps < needed:
-        wall_k = scenario.wall.stiffness_n_m if scenario.wall is not None else 0.0
         raise ScenarioError(
             f"{scenario.substeps} plant step(s) per period give h = {scenario.dt_s / scenario.substeps:.3g} s, "
-            f"but the wall (K_e = {wall_k:g} N/m against a tip mass of {need.tip_mass_kg:.3g} kg, "
-            f"ω = {need.omega_rad_s:.3g} rad/s) needs h <= {need.h_max_s:.3g} s: use substeps >= {needed} or 'auto'",
+            f"but {why} needs h <= {h_max:.3g} s: use substeps >= {needed} or 'auto'",
             source=scenario.source, key="simulation.substeps")
     return scenario.substeps
 

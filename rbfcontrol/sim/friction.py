@@ -20,9 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
+
+from ..model.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
 MODELS = ("coulomb_viscous", "sigmoid")
+#: Bound on λ h for the plant step h, λ the fastest rate at which friction damps a joint (:func:`friction_step`):
+#: RK4 is stable on a decay to λ h ≈ 2.8; at 1 its step is within 2 % of the exact decay.
+MAX_DAMPING_STEP = 1.0
 #: the compiled plant's code of each model (0: no friction)
 MODEL_CODES = {"coulomb_viscous": 1, "sigmoid": 2}
 #: the parameters per joint, in the order of the compiled plant's rows
@@ -58,6 +64,12 @@ class Friction:
             out[row] = values
         return out
 
+    def max_slope(self, n: int) -> FloatArray:
+        """The steepest ∂τ_f/∂q̇ [N m s/rad] of each joint (n,): b + f_c / v (the tanh at rest), or b + φ1 φ2 / 4
+        (the sigmoid at its centre)."""
+        b, f_c, v, phi1, phi2, _ = self.rows(n)
+        return b + (f_c / v if self.model == "coulomb_viscous" else phi1 * phi2 / 4.0)
+
     def torque(self, dq_rad_s: FloatArray) -> FloatArray:
         """τ_f(q̇) [N m] (n,) at the joint rates q̇ [rad/s] (n,)."""
         dq = np.asarray(dq_rad_s, dtype=float)
@@ -65,3 +77,18 @@ class Friction:
         if self.model == "coulomb_viscous":
             return b * dq + f_c * np.tanh(dq / v)
         return b * dq + phi1 / (1.0 + np.exp(-phi2 * (dq + phi3))) - phi1 / (1.0 + np.exp(-phi2 * phi3))
+
+
+def friction_step(robot: Robot, friction: Friction, q_path: FloatArray) -> float | None:
+    """The largest plant step [s] at which RK4 follows the friction's damping on the joint path ``q_path`` (N, n):
+    ``MAX_DAMPING_STEP / λ`` with λ [1/s] the largest eigenvalue of D⁻¹ S, S = diag(:meth:`Friction.max_slope`),
+    over up to 200 of the path's states; None without friction."""
+    if friction.none:
+        return None
+    slope = friction.max_slope(robot.n)
+    rate = 0.0
+    for q in q_path[:: max(1, len(q_path) // 200)]:
+        low = np.linalg.cholesky(pin.crba(robot.model, robot.data, robot.config(q)))
+        inv = np.linalg.inv(low)
+        rate = max(rate, float(np.linalg.eigvalsh(inv @ np.diag(slope) @ inv.T).max()))
+    return MAX_DAMPING_STEP / rate if rate > 0 else None
