@@ -1,17 +1,14 @@
 """The drives between the controller and the plant (``[plant]`` torque_limit, torque_rate_limit, delay,
 velocity_limit): the log shows each limit holding exactly, the delay shifting the commands by whole periods, the
-compiled period and the reference path giving the same run, the reflex stopping a run naming the joint, and bad
-values refused naming their key."""
+compiled period and the reference path giving the same run, and the reflex stopping a run naming the joint (bad
+values: test_plant_arm.py)."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rbfcontrol.errors import ScenarioError
-from rbfcontrol.scenario.build import build, make_robot, plant_robot
+from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
@@ -84,21 +81,3 @@ def test_a_drives_object_says_what_acts() -> None:
     assert not Drives(delay=1).none and Drives(velocity_limit_rad_s=(2.0,)).none
     model = make_robot(Scenario.load("paper"))
     assert plant_arm(model, ArmChanges()) is model
-
-
-@pytest.mark.parametrize(("table", "key", "message"), [
-    ("torque_limit = 0.0", "plant.torque_limit", "must be > 0"),
-    ("torque_limit = [10.0, 10.0]", "plant.torque_limit", "one value or 3"),
-    ("torque_rate_limit = -5.0", "plant.torque_rate_limit", "must be > 0"),
-    ("velocity_limit = 0.0", "plant.velocity_limit", "must be > 0"),
-    ("delay = -1", "plant.delay", "whole number"),
-    ("delay = 1.5", "plant.delay", "whole number"),
-    ("delay = 100000", "plant.delay", "from 0 to 1000"),
-])
-def test_a_bad_drive_key_is_refused_naming_it(tmp_path: Path, table: str, key: str, message: str) -> None:
-    path = tmp_path / "bad.toml"
-    path.write_text(f'extends = "paper"\n\n[plant]\n{table}\n', encoding="utf-8")
-    with pytest.raises(ScenarioError, match=message) as err:
-        sc = Scenario.load(path)
-        plant_robot(sc, make_robot(sc))
-    assert err.value.key == key

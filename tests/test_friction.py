@@ -1,6 +1,7 @@
 """Joint friction in the plant (``[plant]`` friction_*): the power it takes from the arm against the kinetic
 energy's loss (an independent reference: Pinocchio's kinetic energy over a plant step), the compiled plant against
-the NumPy one, the published shapes of both models, and bad values refused naming their key."""
+the NumPy one, the published shapes of both models, and the plant steps 'auto' takes for it (bad values:
+test_plant_arm.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from rbfcontrol.errors import ScenarioError
-from rbfcontrol.scenario.build import build, make_robot, plant_robot
+from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.sim.engine.native_plant import _library
@@ -87,24 +88,6 @@ def test_a_scenario_with_friction_runs_compiled_as_on_the_reference_path() -> No
     np.testing.assert_allclose(fast.log["x"], slow.log["x"], rtol=0.0, atol=1e-9)
     still = build(Scenario.load("paper-tuned").with_overrides(duration_s=0.3)).loop().run()
     assert np.abs(still.log["tau"] - fast.log["tau"]).max() > 0.1  # the controller felt the friction
-
-
-@pytest.mark.parametrize(("table", "key", "message"), [
-    ("friction_viscous = -0.5", "plant.friction_viscous", "must be >= 0"),
-    ("friction_coulomb = [1.0, -2.0, 0.0]", "plant.friction_coulomb", "must be >= 0"),
-    ("friction_velocity = 0.0", "plant.friction_velocity", "must be > 0"),
-    ("friction_coulomb = [1.0, 2.0]", "plant.friction_coulomb", "one value or 3"),
-    ('friction_model = "stribeck"', "plant.friction_model", "must be one of"),
-    ("friction_phi1 = 0.5", "plant.friction_phi1", "belongs to friction_model = 'sigmoid'"),
-    ('friction_model = "sigmoid"\nfriction_coulomb = 1.0', "plant.friction_coulomb", "belongs to friction_model"),
-])
-def test_a_bad_friction_key_is_refused_naming_it(tmp_path: Path, table: str, key: str, message: str) -> None:
-    path = tmp_path / "bad.toml"
-    path.write_text(f'extends = "paper"\n\n[plant]\n{table}\n', encoding="utf-8")
-    with pytest.raises(ScenarioError, match=message) as err:
-        sc = Scenario.load(path)
-        plant_robot(sc, make_robot(sc))
-    assert err.value.key == key
 
 
 def test_auto_substeps_follow_a_stiff_friction_and_an_explicit_count_too_coarse_is_refused(tmp_path: Path) -> None:

@@ -1,7 +1,8 @@
 """A plant that is not the model: the ``[plant]`` table's arm changes (mass_scale, com_offset, armature) against
 analytic consequences and a finite-difference gradient of the potential energy; "true" is the plant's in the log,
 the held-out states and the exact controller, while ``nominal`` runs exact's law on the controllers' model; every
-change at its default is today's plant, and bad values are refused naming their key."""
+change at its default is today's plant, and bad values of every ``[plant]`` key (the arm's, the friction's, the
+drives') are refused naming it."""
 
 from __future__ import annotations
 
@@ -144,6 +145,20 @@ def test_the_compiled_run_of_a_changed_plant_is_the_reference_paths() -> None:
     ("com_offset = [0.0, 0.1]", "plant.com_offset", "3 numbers"),
     ("com_offset = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]", "plant.com_offset", "one value or 3"),
     ("friction = 0.5", "plant.friction", "unknown key"),
+    ("friction_viscous = -0.5", "plant.friction_viscous", "must be >= 0"),
+    ("friction_coulomb = [1.0, -2.0, 0.0]", "plant.friction_coulomb", "must be >= 0"),
+    ("friction_velocity = 0.0", "plant.friction_velocity", "must be > 0"),
+    ("friction_coulomb = [1.0, 2.0]", "plant.friction_coulomb", "one value or 3"),
+    ('friction_model = "stribeck"', "plant.friction_model", "must be one of"),
+    ("friction_phi1 = 0.5", "plant.friction_phi1", "belongs to friction_model = 'sigmoid'"),
+    ('friction_model = "sigmoid"\nfriction_coulomb = 1.0', "plant.friction_coulomb", "belongs to friction_model"),
+    ("torque_limit = 0.0", "plant.torque_limit", "must be > 0"),
+    ("torque_limit = [10.0, 10.0]", "plant.torque_limit", "one value or 3"),
+    ("torque_rate_limit = -5.0", "plant.torque_rate_limit", "must be > 0"),
+    ("velocity_limit = 0.0", "plant.velocity_limit", "must be > 0"),
+    ("delay = -1", "plant.delay", "whole number"),
+    ("delay = 1.5", "plant.delay", "whole number"),
+    ("delay = 100000", "plant.delay", "from 0 to 1000"),
 ])
 def test_a_bad_plant_key_is_refused_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture[str], table: str,
                                               key: str, message: str) -> None:
