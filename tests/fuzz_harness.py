@@ -189,10 +189,12 @@ def _paper_with_robot(robot: tuple[tuple[str, str], ...]) -> bytes:
 
 @functools.cache
 def _paper_with_plant() -> bytes:
-    """The paper's scenario with every key of a ``[plant]`` table, per link and per joint."""
+    """The paper's scenario with a ``[plant]`` table (per link and per joint) and an ``[encoder]`` table."""
     data = tomllib.loads((PACKAGE / "scenario" / "scenarios" / "paper.toml").read_text(encoding="utf-8"))
     data["plant"] = {"mass_scale": [1.3, 1.2, 1.1], "com_offset": [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.0]],
-                     "armature": 0.01}
+                     "armature": 0.01, "friction_coulomb": [1.0, 0.5, 0.2], "torque_limit": 200.0, "delay": 1}
+    data["encoder"] = {"resolution": 1e-4, "noise_std": [1e-5, 1e-5, 2e-5], "velocity": "difference",
+                       "velocity_cutoff": 80.0}
     return fuzzing.dump_toml(data).encode("utf-8")
 
 

@@ -161,6 +161,11 @@ WALK: dict[str, tuple[Any, dict[str, Any]]] = {
     "plant.torque_rate_limit": (1500.0, {}),
     "plant.velocity_limit": (5.0, {}),
     "plant.delay": (2, {}),
+    "encoder.noise_std": (1e-4, {}),
+    "encoder.resolution": (1e-4, {}),
+    "encoder.velocity": ("difference", {}),
+    "encoder.velocity_cutoff": (50.0, {"encoder.velocity": "difference"}),
+    "encoder.seed": (3, {"encoder.noise_std": 1e-4}),
 }
 
 

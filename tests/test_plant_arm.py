@@ -159,11 +159,19 @@ def test_the_compiled_run_of_a_changed_plant_is_the_reference_paths() -> None:
     ("delay = -1", "plant.delay", "whole number"),
     ("delay = 1.5", "plant.delay", "whole number"),
     ("delay = 100000", "plant.delay", "from 0 to 1000"),
+    ("[encoder]\nnoise_std = -1e-4", "encoder.noise_std", "must be >= 0"),
+    ("[encoder]\nresolution = 0.0", "encoder.resolution", "must be > 0"),
+    ("[encoder]\nresolution = [1e-4, 1e-4]", "encoder.resolution", "one value or 3"),
+    ('[encoder]\nvelocity = "tachometer"', "encoder.velocity", "must be one of"),
+    ('[encoder]\nvelocity = "difference"\nvelocity_cutoff = 500.0', "encoder.velocity_cutoff", "Nyquist"),
+    ("[encoder]\nvelocity_cutoff = 0.0", "encoder.velocity_cutoff", "must be > 0"),
+    ("[encoder]\nseed = -3", "encoder.seed", "whole number"),
 ])
-def test_a_bad_plant_key_is_refused_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture[str], table: str,
-                                              key: str, message: str) -> None:
+def test_a_bad_plant_or_encoder_key_is_refused_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                         table: str, key: str, message: str) -> None:
     path = tmp_path / "bad.toml"
-    path.write_text(f'extends = "paper"\n\n[plant]\n{table}\n', encoding="utf-8")
+    section = table if table.startswith("[") else f"[plant]\n{table}"
+    path.write_text(f'extends = "paper"\n\n{section}\n', encoding="utf-8")
     with pytest.raises(ScenarioError, match=message) as err:
         sc = Scenario.load(path)
         plant_robot(sc, make_robot(sc))

@@ -34,7 +34,11 @@ P_NOISE, P_DROP_HOLD = range(25, 27)
 P_LAW, P_COMPOSITE, P_RLS_GAIN, P_FORGETTING, P_EVERY, P_MAX_COV, P_LAW_COUNT, P_HAS_PREV, P_T, P_T_PREV = range(27, 37)
 #: the plant's drives (sim/actuator.py): whether a limit or a delay acts (0, 1), whether a joint has a velocity limit
 P_DRIVES, P_REFLEX = range(37, 39)
-SCALARS = 39
+#: the joint sensors (sim/encoder.py): whether they change what the controller reads (0, 1), the velocity filter's α,
+#: whether the rates are the filtered difference (0, 1), and the period they last read (a period run again reads
+#: nothing new)
+P_ENCODER, P_ALPHA, P_DIFFERENCE, P_ENCODER_K = range(39, 43)
+SCALARS = 43
 #: the adaptive laws (laws.LAWS), by the code P_LAW holds
 LAW_TRACKING, LAW_COMPOSITE, LAW_RLS = 0, 1, 2
 LAW_CODES = {"tracking": LAW_TRACKING, "composite": LAW_COMPOSITE, "rls": LAW_RLS}
@@ -47,9 +51,9 @@ KINDS = {"pd": KIND_PD, "exact": KIND_EXACT, "nominal": KIND_EXACT, "rbf": KIND_
  S_JAC_DOT, S_LAMBDA, S_MU, S_P, S_JBAR, S_REST, S_KP, S_KD, S_TAU0, S_TAU_TASK, S_PREV_Q, S_PREV_DQ, S_PREV_DX,
  S_PREV_FE, S_PREV_FX, S_SAMPLE_Q, S_SAMPLE_DQ, S_SAMPLE_DX, S_SAMPLE_DDX, S_SAMPLE_Y, S_PSI, S_ERR, S_P_PSI,
  S_GAIN, S_END) = range(52)
-(C_X_D, C_X, C_F_E, C_F_E_MEASURED, C_F_X, C_Q, C_DQ, C_TAU, C_TAU_CMD, C_WEIGHT_NORM, C_DRIVE_FLAGS,
- C_END) = range(52, 64)
-SLOTS = 64
+(C_X_D, C_X, C_F_E, C_F_E_MEASURED, C_F_X, C_Q, C_DQ, C_TAU, C_TAU_CMD, C_WEIGHT_NORM, C_DRIVE_FLAGS, C_Q_MEASURED,
+ C_DQ_MEASURED, C_END) = range(52, 66)
+SLOTS = 66
 #: what the step and the period return (and the periods leave in buf[P_STATUS])
 OK, SINGULAR_BOUND, WEIGHTS_RAN_AWAY, STATE_RAN_AWAY, PLANT_FAILED, VELOCITY_LIMIT = 0, 1, 2, 3, 4, 5
 
@@ -67,7 +71,8 @@ VECTOR_SLOTS = ("phi", "gam", "normal", "eps", "eps_next", "x", "dx", "f_e", "x_
                 "prev_q", "prev_dq", "prev_dx", "prev_fe", "prev_fx", "sample_q", "sample_dq", "sample_dx",
                 "sample_ddx", "sample_y", "psi", "err", "p_psi", "gain")
 #: the logged quantities of a row, in the order of the C_* slots (3 columns each, n for joints)
-ROW_COLUMNS = ("x_d", "x", "F_e", "F_e_measured", "F_x", "q", "dq", "tau", "tau_cmd", "weight_norm", "drive_flags")
+ROW_COLUMNS = ("x_d", "x", "F_e", "F_e_measured", "F_x", "q", "dq", "tau", "tau_cmd", "weight_norm", "drive_flags",
+               "q_measured", "dq_measured")
 
 
 @dataclass
@@ -106,7 +111,8 @@ def lay_out(n: int, basis_q: int, basis_z: int, basis_cq: int, scalars: dict[int
         ix[slot] = offset
         offset += sizes.get(name, 3)
     ix[S_END] = offset
-    widths = {"q": n, "dq": n, "tau": n, "tau_cmd": n, "weight_norm": 1, "drive_flags": 1}
+    widths = {"q": n, "dq": n, "tau": n, "tau_cmd": n, "weight_norm": 1, "drive_flags": 1, "q_measured": n,
+              "dq_measured": n}
     column = 0
     for slot, name in enumerate(ROW_COLUMNS, start=C_X_D):
         ix[slot] = column

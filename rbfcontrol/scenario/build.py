@@ -79,7 +79,8 @@ def plant_robot(scenario: Scenario, robot: Robot) -> Robot:
     """The plant's arm (:func:`rbfcontrol.sim.plant_arm.plant_arm`): ``robot``, the controllers' model, with the
     scenario's ``[plant]`` changes; a copy of it where a payload will change the plant mid-run, so that only the
     plant (and exact, the oracle) carries it."""
-    plant_table.check_arm(scenario.plant, scenario.friction, scenario.drives, robot.n, scenario.source)
+    plant_table.check_arm(scenario.plant, scenario.friction, scenario.drives, robot.n, scenario.source,
+                          scenario.encoders)
     return plant_arm(robot, scenario.plant, copy=scenario.payload is not None)
 
 
@@ -223,7 +224,7 @@ class Parts:
         return ClosedLoop(self.robot, self.controller, sc.impedance, sc.wall, self.reference, self.plant,
                           self.sensor, self.timing, StartState(p.q0_rad, p.dq0_rad_s, p.x_d0_m, p.dx_d0_m_s),
                           payload=sc.payload, posture=self.posture, log_true_matrices=log_true_matrices, fused=fused,
-                          drives=sc.drives)
+                          drives=sc.drives, encoders=sc.encoders)
 
 
 def build(scenario: Scenario, controller: str | Controller | None = None, *, plant: PlantLike | None = None,

@@ -91,4 +91,9 @@ SCHEMA: dict[str, dict[str, str]] = {
               "torque_rate_limit": "[N m/s] the applied torque moves at most this fast (one, or per joint)",
               "velocity_limit": "[rad/s] a joint rate past this stops the run, as a reflex (one, or per joint)",
               "delay": "[periods] between a measurement and the torque computed from it reaching the plant"},
+    "encoder": {"noise_std": "[rad] white noise on each measured joint angle (one value, or one per joint)",
+                "resolution": "[rad] each measured angle quantized to a multiple of this (one, or per joint)",
+                "velocity": "plant | difference: the measured rates, the plant's or the filtered difference of q",
+                "velocity_cutoff": "[Hz] the difference's first-order filter (default 100, below 1/(2 dt))",
+                "seed": "[-] the noise's random seed (default: simulation.seed)"},
 }

@@ -12,6 +12,7 @@ from typing import Any
 from .. import validate as v
 from ..errors import ScenarioError
 from ..sim.actuator import MAX_DELAY, Drives
+from ..sim.encoder import VELOCITIES, Encoders
 from ..sim.friction import MODELS, PARAMETERS, Friction
 from ..sim.plant_arm import ArmChanges
 
@@ -21,13 +22,14 @@ FRICTION_KEYS = {"coulomb_viscous": ("friction_coulomb", "friction_velocity"),
 
 
 def _values(tab: Mapping[str, Any], key: str, default: float, s: str, *, minimum: float,
-            strict: bool = False, unit: str = "", infinite: bool = False) -> tuple[float, ...]:
+            strict: bool = False, unit: str = "", infinite: bool = False, table: str = "plant"
+            ) -> tuple[float, ...]:
     """One number, or a flat list of them, each ``>= minimum`` (``> minimum`` if ``strict``); a key left out is
     ``default`` (``infinite``: inf, no limit, which a file cannot write)."""
     if infinite and key not in tab:
         return (default,)
     raw = tab.get(key, default)
-    dotted = f"plant.{key}"
+    dotted = f"{table}.{key}"
     if isinstance(raw, list):
         if not raw:
             raise ScenarioError("must be a number or a non-empty list of numbers", source=s, key=dotted)
@@ -84,14 +86,39 @@ def drives(tab: Mapping[str, Any], s: str) -> Drives:
                   delay=delay)
 
 
-def check_arm(changes: ArmChanges, joint_friction: Friction, limits: Drives, n: int, s: str) -> None:
+def encoder(tab: Mapping[str, Any], s: str, dt_s: float, seed: int) -> Encoders:
+    """The ``[encoder]`` table, the joint sensors (:mod:`rbfcontrol.sim.encoder`), at the control period ``dt_s``
+    [s]; the noise's seed defaults to the run's ``simulation.seed`` (an absent table: 0, and no sensor at all)."""
+    def per_joint(key: str, strict: bool) -> tuple[float, ...]:
+        return _values(tab, key, 0.0, s, minimum=0.0, strict=strict and key in tab, unit="rad", table="encoder")
+
+    velocity = v.choice(tab.get("velocity", "plant"), VELOCITIES, source=s, key="encoder.velocity",
+                        error=ScenarioError)
+    nyquist = 0.5 / dt_s
+    cutoff = v.real(tab.get("velocity_cutoff", min(100.0, 0.25 / dt_s)), source=s, key="encoder.velocity_cutoff",
+                    error=ScenarioError, minimum=0.0, strict_minimum=True, unit="Hz")
+    if not cutoff < nyquist:
+        raise ScenarioError(f"must be below the Nyquist frequency 1/(2 dt) = {nyquist:g} Hz, got {cutoff:g} Hz",
+                            source=s, key="encoder.velocity_cutoff")
+    own_seed = tab.get("seed", seed if tab else 0)  # the run's seed where the table asks for noise
+    if isinstance(own_seed, bool) or not isinstance(own_seed, int) or own_seed < 0:
+        raise ScenarioError(f"must be a whole number >= 0, got {own_seed!r}", source=s, key="encoder.seed")
+    return Encoders(noise_std_rad=per_joint("noise_std", False), resolution_rad=per_joint("resolution", True),
+                    velocity=velocity, velocity_cutoff_hz=cutoff, seed=own_seed)
+
+
+def check_arm(changes: ArmChanges, joint_friction: Friction, limits: Drives, n: int, s: str,
+              sensors: Encoders | None = None) -> None:
     """Each per-link or per-joint list holds one value or ``n``."""
     lists = [("mass_scale", changes.mass_scale, "link"), ("com_offset", changes.com_offset_m, "link"),
              ("armature", changes.armature_kg_m2, "joint"), ("torque_limit", limits.torque_limit_n_m, "joint"),
              ("torque_rate_limit", limits.torque_rate_limit_n_m_s, "joint"),
              ("velocity_limit", limits.velocity_limit_rad_s, "joint")]
     lists += [(f"friction_{name}", getattr(joint_friction, name), "joint") for name in PARAMETERS]
+    if sensors is not None:
+        lists += [("noise_std", sensors.noise_std_rad, "joint"), ("resolution", sensors.resolution_rad, "joint")]
     for key, values, what in lists:
         if len(values) not in (1, n):
+            table = "encoder" if key in ("noise_std", "resolution") else "plant"
             raise ScenarioError(f"must hold one value or {n} (one per {what} of the arm), got {len(values)}",
-                                source=s, key=f"plant.{key}")
+                                source=s, key=f"{table}.{key}")

@@ -24,6 +24,7 @@ from ..control.impedance import ImpedanceModel
 from ..control.laws import PredictionGains
 from ..errors import ScenarioError
 from ..sim.actuator import Drives
+from ..sim.encoder import Encoders
 from ..sim.friction import Friction
 from ..sim.plant import Payload, SensorFaults
 from ..sim.plant_arm import ArmChanges
@@ -34,7 +35,7 @@ from .extends import resolve_extends, scenario_path
 _SPEED_SAMPLE_S = 0.01  # [s] the reference's speed is checked every 10 ms of the run (rbfcontrol.units)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # a scenario's name is a folder name of the results
 _TABLES = ("robot", "trajectory", "environment", "impedance", "controller", "simulation", "sensor", "payload",
-           "posture", "plant")
+           "posture", "plant", "encoder")
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,7 @@ class Scenario:
     plant: ArmChanges = field(default_factory=ArmChanges)  #: the plant's arm: the model with these changes
     friction: Friction = field(default_factory=Friction)  #: the plant's joints' friction
     drives: Drives = field(default_factory=Drives)  #: the plant's torque limits, rate limits, delay, reflex
+    encoders: Encoders = field(default_factory=Encoders)  #: the joint sensors
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -107,6 +109,7 @@ class Scenario:
         friction = plant_table.friction(tables["plant"], s)
         drives = plant_table.drives(tables["plant"], s)
         run = schema.run_settings(tables["simulation"], s)
+        encoders = plant_table.encoder(tables["encoder"], s, run.dt_s, run.seed)
         units.check_tables(data, source=s)  # values in a plausible wrong unit: warnings (rbfcontrol.units)
         with np.errstate(all="ignore"):  # a reference that overflows is the planner's to refuse, not a warning's
             _, velocity, _ = trajectory.evaluate_many(np.arange(0.0, run.duration_s, _SPEED_SAMPLE_S))
@@ -117,7 +120,7 @@ class Scenario:
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
                    sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, plant=plant,
-                   friction=friction, drives=drives, raw=data)
+                   friction=friction, drives=drives, encoders=encoders, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

@@ -61,3 +61,27 @@ def actuate(k, tau_cmd, tau_max, rate_dt, ring, last, out):
         out[j] = t
         last[j] = t
     return flags
+
+
+@kernel("void(i8, f8[:], f8[:], f8[:], f8[:], f8, f8, i8, f8[:], f8[:], f8[:], f8[:])")
+def measure_joints(k, q, dq, noise, resolution, alpha, dt, difference, prev_q, filtered, q_out, dq_out):
+    """The joint sensors' reading in period ``k`` (sim/encoder.py): q + ``noise`` [rad] quantized to ``resolution``
+    [rad] (0: not), into ``q_out``; the rates q̇ [rad/s] as they are, or (``difference``) the measured q's finite
+    difference through the first-order filter ``f ← f + alpha (raw − f)``, which starts at the true q̇ in period 0;
+    ``prev_q`` and ``filtered`` hold the sensors' state."""
+    n = q.shape[0]
+    for j in range(n):
+        value = q[j] + noise[j]
+        if resolution[j] > 0.0:
+            value = resolution[j] * math.floor(value / resolution[j] + 0.5)
+        q_out[j] = value
+    for j in range(n):
+        if difference == 0:
+            dq_out[j] = dq[j]
+            continue
+        if k == 0:
+            filtered[j] = dq[j]
+        else:
+            filtered[j] += alpha * ((q_out[j] - prev_q[j]) / dt - filtered[j])
+        dq_out[j] = filtered[j]
+        prev_q[j] = q_out[j]

@@ -40,6 +40,7 @@ from ..control.torque import JointMeasurement, JointTorqueController, TaskSpaceT
 from ..errors import SingularityError
 from ..model.robot import Robot
 from .actuator import Actuator, Drives, velocity_reflex
+from .encoder import Encoders, JointSensors
 from .engine.declaration import loop_engine, period_gap
 from .engine.fused_period import FusedPeriod, stretch_end
 from .engine.native_plant import model_gap
@@ -91,7 +92,8 @@ class ClosedLoop:
     def __init__(self, robot: Robot, controller: Controller | JointTorqueController, impedance: ImpedanceModel,
                  wall: Wall | None, reference: SampledReference, plant: PlantLike, sensor: ForceSensor, timing: Timing,
                  start: StartState, *, payload: Payload | None = None, posture: PostureTask | None = None,
-                 log_true_matrices: bool = True, fused: bool = True, drives: Drives | None = None) -> None:
+                 log_true_matrices: bool = True, fused: bool = True, drives: Drives | None = None,
+                 encoders: Encoders | None = None) -> None:
         from .kernels import state_ok  # the kernels load with the first loop, not with the package
 
         self._state_ok = state_ok
@@ -114,6 +116,8 @@ class ClosedLoop:
         self.drives = drives if drives is not None else Drives()  # between τ_cmd and the plant (sim/actuator.py)
         self.actuator = None if self.drives.none else Actuator(self.drives, robot.n, timing.dt_s)
         self.velocity_max = self.drives.per_joint(robot.n)[2]
+        self.encoders = encoders if encoders is not None else Encoders()  # what the controller reads of q, q̇
+        self.sensors = None if self.encoders.none else JointSensors(self.encoders, robot.n, timing.steps, timing.dt_s)
         #: the true matrices inside the loop only where the control law computes them on the plant's arm (exact, or
         #: the posture task's projector where the plant is the model); else after the run, in one pass (finish())
         needs_model = bool(getattr(self.torque, "needs_model", False))
@@ -168,13 +172,19 @@ class ClosedLoop:
         wall = self.wall
         f_true = wall.force(x) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
-        ts = self.torque
-        tau = tau_cmd = ts.step(JointMeasurement(t_s=t, q_rad=q, dq_rad_s=dq, f_e_n=f_e, jacobian=jac, x_m=x))
+        ts, q_m, dq_m, jac_m, x_m = self.torque, q, dq, jac, x
+        if self.sensors is not None:  # the joint sensors: the controller's x and J at the measured q
+            q_m, dq_m = self.sensors.read(k, q, dq)
+            jac_m = pin.computeFrameJacobian(model, data, q_m if self.config is None else self.config(q_m), fid,
+                                             _LWA)[:3]
+            x_m = self._tip.copy()
+        tau = tau_cmd = ts.step(JointMeasurement(t_s=t, q_rad=q_m, dq_rad_s=dq_m, f_e_n=f_e, jacobian=jac_m, x_m=x_m))
         if self.actuator is not None:  # the drives: delay, rate limit, saturation
             tau, log["drive_flags"][k] = self.actuator.apply(k, tau_cmd)
         x_d, f_x = getattr(ts, "x_d", _NAN3), getattr(ts, "f_x", _NAN3)
         log["x_d"][k], log["x"][k], log["F_e"][k], log["F_e_measured"][k], log["F_x"][k] = x_d, x, f_true, f_e, f_x
         log["q"][k], log["dq"][k], log["tau"][k], log["tau_cmd"][k] = q, dq, tau, tau_cmd
+        log["q_measured"][k], log["dq_measured"][k] = q_m, dq_m
         if self.log_true:
             mats = self.mats
             if (true := getattr(ts, "true", None)) is not None:

@@ -12,8 +12,9 @@ from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
 LOG_VECTOR_KEYS = ("x_c", "x_d", "x", "F_e", "F_e_measured", "F_x")
-#: the joints' logged quantities: tau is what the plant received, tau_cmd what the controller asked for
-LOG_JOINT_KEYS = ("q", "dq", "tau", "tau_cmd")
+#: the joints' logged quantities: q, dq the plant's and q_measured, dq_measured what the controller read; tau what the
+#: plant received, tau_cmd what the controller asked for
+LOG_JOINT_KEYS = ("q", "dq", "tau", "tau_cmd", "q_measured", "dq_measured")
 
 
 @dataclass(frozen=True)

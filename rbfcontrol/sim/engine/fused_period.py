@@ -32,6 +32,7 @@ from ...control.environment import Wall
 from ...control.torque import TaskSpaceTorque
 from ...model.robot import Robot
 from ..actuator import Drives, velocity_reflex
+from ..encoder import Encoders
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from ..plant import ForceSensor, Payload
 from .native_plant import NativeStep, model_gap
@@ -58,6 +59,7 @@ class LoopParts(Protocol):
     dt: float  # [s]
     steps: int
     drives: Drives  # between τ_cmd and the plant
+    encoders: Encoders  # what the controller reads of q, q̇
     torque: TaskSpaceTorque  # the controller's compiled step: its buffer, with the state at t = 0
     ref_x: FloatArray  # (steps + 1, 3) x_c [m], ẋ_c [m/s], ẍ_c [m/s²]
     ref_v: FloatArray
@@ -118,6 +120,14 @@ class FusedPeriod:
         self.drive = np.vstack((tau_max, rate * loop.dt, np.zeros(n), self.velocity_max,
                                 np.zeros((drives.delay + 1, n))))
         buf[pk.P_DRIVES], buf[pk.P_REFLEX] = float(not drives.none), float(drives.reflex)
+        sensors = loop.encoders  # the joint sensors' state and each period's noise (sim/encoder.py)
+        self.encoder = not sensors.none
+        resolution = np.broadcast_to(np.asarray(sensors.resolution_rad, dtype=float), (n,))
+        self.enc = np.vstack((resolution, np.zeros((4, n)), sensors.noise(loop.steps, n) if self.encoder
+                              else np.zeros((0, n))))
+        self.jac_m, self.tip_m = np.zeros((6, n), order="F"), np.zeros(3)  # the controller's J and x at the reading
+        buf[pk.P_ENCODER], buf[pk.P_ALPHA] = float(self.encoder), sensors.alpha(loop.dt)
+        buf[pk.P_DIFFERENCE], buf[pk.P_ENCODER_K] = float(sensors.velocity == "difference"), -1.0
         #: the state at t_k after control(k), as ClosedLoop keeps it (the observer's x, x_d, F_e)
         self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_e")
         self.tau = self._view("tau")
@@ -163,8 +173,9 @@ class FusedPeriod:
     def _rest(self) -> tuple[object, ...]:
         """The arguments of a period after q, q̇, J and the tip."""
         ts = self.ts
+        kinematics = (self._copy(ts.robot).addresses[1:]) if self.encoder else (0, 0)
         return (*ts.net_args[:-1], self.rows, self.mats, ts.net_args[-1], self.log_true, self.noise, self.dropped,
-                self.drive, *self._dynamics())
+                self.drive, self.enc, self.jac_m, self.tip_m, *kinematics, *self._dynamics())
 
     def periods(self, k0: int, k1: int, q: FloatArray, dq: FloatArray, plant: NativeStep, h: float,
                 substeps: int) -> int:
@@ -189,7 +200,7 @@ class FusedPeriod:
         args = (self.buf, self.ix, q, dq, jac, self.tip, *self._rest())
         status = self._period(k, 0, *args)
         if status == pk.SINGULAR_BOUND:  # the cheap bound failed: the SVD decides, as the reference does
-            self.ts.check_singularity(jac)
+            self.ts.check_singularity(self.jac_m if self.encoder else jac)  # the J the controller used
             status = self._period(k, 1, *args)
         if status == pk.PLANT_FAILED:
             raise RuntimeError(f"the C++ model's dynamics failed at t = {k * self.buf[pk.P_DT]:.3f} s")

@@ -28,26 +28,31 @@ from ...control import step_layout as at
 from ...control.kernels import sum_of_squares, wall_push
 from ...control.torque_step import step_advance, task_torque
 from ...model.kernels import operational_space
-from ..kernels import actuate, state_ok
+from ..kernels import actuate, measure_joints, state_ok
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
     from .native_call import call_dynamics, call_kinematics, call_step
 
 #: the arguments after q, q̇, J and the tip (the networks, the outputs, the log, the sensor, the model)
 _REST = ("f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], "
-         "f8[:, ::1], f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], f8[:, ::1], i8, i8")
+         "f8[:, ::1], f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], f8[:, ::1], f8[:, ::1], f8[:, :], f8[::1], i8, i8, i8, "
+         "i8")
 
 
 @kernel(f"i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], {_REST})")
 def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
-                g_hat, rows, mats, c_form, log_true, noise, dropped, drive, dynamics_fn, model):
+                g_hat, rows, mats, c_form, log_true, noise, dropped, drive, enc, jac_m, tip_m, kin_fn, kin_model,
+                dynamics_fn, model):
     """Steps 1-4 and 6 of :mod:`rbfcontrol.sim.loop`'s period ``k``, τ into ``buf`` (slot S_TAU). ``jac``: the tip's
     6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the
     networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact), ``cov`` the rls law's
     covariance (0×0 for the other laws); ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices (outputs); ``noise``
     (steps, 3): the sensor's noise of each period it reads, ``dropped`` (steps,): 1 where the sensor is out;
     ``drive`` (5 + d, n): the drives' τ_max [N m], τ̇_max dt [N m], last applied τ, q̇_max [rad/s] and the delay's
-    ring of d + 1 commands (sim/actuator.py); ``dynamics_fn``, ``model``: the address of rbf_plant_dynamics and the
+    ring of d + 1 commands (sim/actuator.py); ``enc`` (5 + steps, n): the joint sensors' resolution, last q,
+    filtered rate, reading q and q̇, then each period's noise (sim/encoder.py), ``jac_m`` (6×n), ``tip_m``: the
+    controller's J and x at the reading, by ``kin_fn``, ``kin_model`` (rbf_plant_kinematics of a C++ copy of the
+    controller's arm; 0, 0 without sensors); ``dynamics_fn``, ``model``: the address of rbf_plant_dynamics and the
     C++ model of the controller's arm (0, 0 where the law needs no model).
 
     Returns OK, or where it stopped: VELOCITY_LIMIT (a joint rate past the drives' limit at period k's start:
@@ -75,17 +80,32 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
         for i in range(3):
             f_e[i] = f_wall[i] + noise[k, i] if buf[at.P_NOISE] > 0.0 else f_wall[i]
             last[i] = f_e[i]
+    q_c, dq_c, jac_c = q, dq, jac  # what the controller reads: the plant's state, or the joint sensors' reading
+    encoder = buf[at.P_ENCODER] != 0.0
+    if encoder:
+        q_c, dq_c, jac_c = enc[3], enc[4], jac_m
+        if buf[at.P_ENCODER_K] != k:  # once a period (a period run again reads nothing new)
+            measure_joints(k, q, dq, enc[5 + k], enc[0], buf[at.P_ALPHA], buf[at.P_DT], int(buf[at.P_DIFFERENCE]),
+                           enc[1], enc[2], q_c, dq_c)
+            buf[at.P_ENCODER_K] = k
+        if call_kinematics(kin_fn, kin_model, q_c, jac_m, tip_m) != 0:  # the controller's x and J at the reading
+            return at.PLANT_FAILED
+        for i in range(3):
+            x[i] = tip_m[i]
     kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
     model_based = kind == at.KIND_EXACT or posture
     o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
     exact = kind == at.KIND_EXACT
     if model_based:  # exact or the posture task reads the model: the posture task alone D and G (C, J̇ stay 0)
-        if call_dynamics(dynamics_fn, model, q, dq, int(exact), buf[o_m:o_m + n * n], buf[o_c:o_c + n * n],
+        if call_dynamics(dynamics_fn, model, q_c, dq_c, int(exact), buf[o_m:o_m + n * n], buf[o_c:o_c + n * n],
                          buf[o_g:o_g + n], buf[o_jd:o_jd + 6 * n]) != 0:
             return at.PLANT_FAILED
     buf[at.P_T] = k * buf[at.P_DT]  # t_k as the loop computes it
-    status = task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
-                         g_hat, c_form)
+    status = task_torque(k, bound_checked, buf, ix, q_c, dq_c, jac_c, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat,
+                         c_hat, g_hat, c_form)
+    if encoder:  # x is the plant's again: the log's, the guards'
+        for i in range(3):
+            x[i] = tip[i]
     if status != at.OK:
         return status
     o_xd, o_fx, o_tau = ix[at.S_X_D], ix[at.S_F_X], ix[at.S_TAU]
@@ -102,9 +122,10 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     for i in range(3):
         row[c_xd + i], row[c_x + i], row[c_fx + i] = x_d[i], x[i], f_x[i]
         row[c_fe + i], row[c_fem + i] = f_wall[i], f_e[i]
-    c_q, c_dq, c_tau = ix[at.C_Q], ix[at.C_DQ], ix[at.C_TAU]
+    c_q, c_dq, c_tau, c_qm, c_dqm = ix[at.C_Q], ix[at.C_DQ], ix[at.C_TAU], ix[at.C_Q_MEASURED], ix[at.C_DQ_MEASURED]
     for j in range(n):
         row[c_q + j], row[c_dq + j], row[c_tau + j] = q[j], dq[j], tau[j]
+        row[c_qm + j], row[c_dqm + j] = q_c[j], dq_c[j]
     if log_true != 0 and kind == at.KIND_RBF:
         for i in range(9):
             mats[k, i], mats[k, 9 + i] = d_hat[i // 3, i % 3], c_hat[i // 3, i % 3]
@@ -130,7 +151,7 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
 @kernel(f"i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], {_REST})")
 def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
                  nbq, cz, nbz, flat, rates, cov, d_hat, c_hat, g_hat, rows, mats, c_form, log_true, noise, dropped,
-                 drive, dynamics_fn, model):
+                 drive, enc, jac_m, tip_m, kin_fn, kin_model, dynamics_fn, model):
     """Periods k0 .. k1 − 1 whole, plant included: :func:`task_period`, then ``substeps`` steps of ``h`` [s] (RK4,
     ``integrator`` 0, or semi-implicit Euler, 1) and the tip's J and position at the new state, both by the
     compiled plant ``plant`` through its functions' addresses (``plant_step.cpp``: rbf_plant_step,
@@ -143,7 +164,8 @@ def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator,
     tau = buf[o_tau:o_tau + q.shape[0]]
     for k in range(k0, k1):
         status = task_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
-                             g_hat, rows, mats, c_form, log_true, noise, dropped, drive, dynamics_fn, model)
+                             g_hat, rows, mats, c_form, log_true, noise, dropped, drive, enc, jac_m, tip_m,
+                             kin_fn, kin_model, dynamics_fn, model)
         if status != at.OK:
             buf[at.P_STATUS] = status
             return k
