@@ -64,21 +64,25 @@ def figure(effects: dict[str, dict[str, dict[str, object]]], out: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, ax = plt.subplots(figsize=(9, 4.2))
+    fig, ax = plt.subplots(figsize=(9, 4.4))
     names = list(effects)
     width = 0.8 / len(CONTROLLERS)
+    finite = [r["rms_last_2s_mm"] for by in effects.values() for r in by.values() if r["rms_last_2s_mm"] is not None]
+    floor = 0.5 * min(finite)  # [mm] the axis' bottom, where a stopped run is marked
     for i, kind in enumerate(CONTROLLERS):
         values = [effects[name][kind]["rms_last_2s_mm"] for name in names]
         heights = [v if v is not None else np.nan for v in values]
         bars = ax.bar(np.arange(len(names)) + (i - 1.5) * width, heights, width, label=kind)
         for bar, value in zip(bars, values, strict=True):
             if value is None:
-                ax.text(bar.get_x() + width / 2, 1e-2, "stopped", rotation=90, ha="center", va="bottom", fontsize=7)
+                ax.text(bar.get_x() + width / 2, floor * 1.1, "stopped", rotation=90, ha="center", va="bottom",
+                        fontsize=7, color=bar.get_facecolor())
     ax.set_yscale("log")
+    ax.set_ylim(bottom=floor)
     ax.set_xticks(np.arange(len(names)), names)
     ax.set_ylabel("RMS |x_d − x|, last 2 s [mm]")
     ax.set_title("paper-tuned, the paper's law: each plant effect the model lacks")
-    ax.legend()
+    ax.legend(ncol=len(CONTROLLERS), loc="upper center", bbox_to_anchor=(0.5, -0.12), frameon=False)
     ax.grid(True, axis="y", which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "mismatch.png", dpi=110)
@@ -110,13 +114,13 @@ def main() -> None:
                if r["status"] != "completed"]
     if stopped:
         text += "\nRuns that stopped:\n\n" + table(["effect", "controller", "status"], stopped)
-    rbf, nominal = effects["mass and friction"]["rbf"]["rms_last_2s_mm"], effects["mass and friction"]["nominal"][
-        "rms_last_2s_mm"]
+    both = effects["mass and friction"]
+    rbf, nominal = both["rbf"]["rms_last_2s_mm"], both["nominal"]["rms_last_2s_mm"]
     if isinstance(rbf, float) and isinstance(nominal, float):
         text += (f"\nWith the mass error and the friction, rbf ends at {rbf / nominal:.2f}× nominal's error: the "
-                 "networks learn the plant's D_x, C_x, G_x and the friction's share of the force, where nominal keeps "
-                 "the model's. One period of delay is another matter: with paper-tuned's gains the paper's law does "
-                 "not survive it, where the model-based laws do.\n")
+                 "adaptation takes up the force the model lacks (the plant's heavier links and the friction), where "
+                 "nominal keeps the model's. One period of delay is another matter: with paper-tuned's gains the "
+                 "paper's law does not survive it, where the model-based laws do.\n")
     text += "\n![each effect](mismatch.png)\n"
     args.out.mkdir(parents=True, exist_ok=True)
     figure(effects, args.out)

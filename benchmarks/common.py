@@ -56,6 +56,8 @@ SOURCES = {
               "benchmarks/rtb_plant.py", "rbfcontrol"),
     "sweep": ("benchmarks/bench_sweep.py", "rbfcontrol"),
     "batch": ("benchmarks/bench_batch.py", "rbfcontrol"),
+    "mismatch": ("benchmarks/bench_mismatch.py", "rbfcontrol/control", "rbfcontrol/model", "rbfcontrol/sim",
+                 "rbfcontrol/scenario"),
     "fuzz": ("benchmarks/bench_fuzz.py", "rbfcontrol"),
     "periods": ("benchmarks/bench_periods.py", "rbfcontrol"),
 }
