@@ -72,3 +72,13 @@ def test_the_controller_acts_on_the_reading() -> None:
              (("fine", fine), ("coarse", coarse))}
     assert error["coarse"] > 2 * error["fine"], error
     assert np.abs(coarse["tau"] - fine["tau"]).max() > 10.0  # [N m]
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_exact_the_oracle_reads_the_plants_state_and_nominal_the_sensors(fused: bool) -> None:
+    coarse = {"encoder.resolution": 2e-2}
+    plain, oracle = _run({}, controller="exact", fused=fused), _run(coarse, controller="exact", fused=fused)
+    np.testing.assert_array_equal(oracle["q_measured"], oracle["q"])
+    np.testing.assert_array_equal(oracle["x"], plain["x"])
+    nominal = _run(coarse, controller="nominal", fused=fused)
+    assert np.abs(nominal["q_measured"] - nominal["q"]).max() > 1e-3

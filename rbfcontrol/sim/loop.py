@@ -116,7 +116,8 @@ class ClosedLoop:
         self.drives = drives if drives is not None else Drives()  # between τ_cmd and the plant (sim/actuator.py)
         self.actuator = None if self.drives.none else Actuator(self.drives, robot.n, timing.dt_s)
         self.velocity_max = self.drives.per_joint(robot.n)[2]
-        self.encoders = encoders if encoders is not None else Encoders()  # what the controller reads of q, q̇
+        # what the controller reads of q, q̇ (exact, the oracle, reads the plant's state itself)
+        self.encoders = Encoders() if encoders is None or getattr(controller, "oracle", False) else encoders
         self.sensors = None if self.encoders.none else JointSensors(self.encoders, robot.n, timing.steps, timing.dt_s)
         #: the true matrices inside the loop only where the control law computes them on the plant's arm (exact, or
         #: the posture task's projector where the plant is the model); else after the run, in one pass (finish())
