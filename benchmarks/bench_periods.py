@@ -68,8 +68,8 @@ def main() -> None:
     text += table(["scenario", "controller", "µs a period", "÷ paper rbf", "engine"], rows)
     text += ("\nThe compiled engine runs every controller, adaptive law and option: `excite`'s rbf is the `rls` law, "
              "its covariance update (180 × 180) every 10 periods inside the compiled step. `ur5-wall` and `panda-wall` "
-             "have 6 and 7 joints: their posture task reads D, C, G and J̇ every period, their plant's RK4 step is a "
-             "7-body ABA four times, and their networks have more nodes.\n")
+             "have 6 and 7 joints: their posture task reads D and G every period (exact also C and J̇), their "
+             "plant's RK4 step is a 7-body ABA four times, and their networks have more nodes.\n")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "periods.md").write_text(text)
     save_json("periods", {"duration_s": args.duration, "rounds": args.rounds, "cases": data}, args.out)
