@@ -59,7 +59,7 @@ def test_the_compiled_reading_is_the_reference_paths(name: str, controller: str 
     sensors = {"encoder.noise_std": 2e-5, "encoder.resolution": 1e-4, "encoder.velocity": "difference"}
     fast, slow = (_run(sensors, name=name, controller=controller, fused=fused, duration_s=0.3)
                   for fused in (True, False))
-    for key in ("x", "q_measured", "dq_measured", "tau"):
+    for key in ("x", "q_measured", "dq_measured", "tau", "err_Dx", "err_Gx"):  # the log's true matrices: the plant's
         np.testing.assert_allclose(fast[key], slow[key], rtol=0.0, atol=1e-9 * max(np.abs(slow[key]).max(), 1.0),
                                    err_msg=key)
 

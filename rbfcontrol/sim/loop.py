@@ -119,10 +119,10 @@ class ClosedLoop:
         # what the controller reads of q, q̇ (exact, the oracle, reads the plant's state itself)
         self.encoders = Encoders() if encoders is None or getattr(controller, "oracle", False) else encoders
         self.sensors = None if self.encoders.none else JointSensors(self.encoders, robot.n, timing.steps, timing.dt_s)
-        #: the true matrices inside the loop only where the control law computes them on the plant's arm (exact, or
-        #: the posture task's projector where the plant is the model); else after the run, in one pass (finish())
+        #: the true matrices inside the loop only where the control law computes them on the plant's arm at its state
+        #: (exact, or the posture task's projector where the plant is the model and no sensor); else after the run
         needs_model = bool(getattr(self.torque, "needs_model", False))
-        self.true_in_loop = needs_model and getattr(self.torque, "robot", None) is self.truth
+        self.true_in_loop = needs_model and getattr(self.torque, "robot", None) is self.truth and self.sensors is None
         self._learned = getattr(controller, "learned_matrices", lambda: None)  # a force law's D̂_x, Ĉ_x, Ĝ_x
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant, self.sensor, self.payload = plant, sensor, payload
