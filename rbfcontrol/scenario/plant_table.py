@@ -110,15 +110,16 @@ def encoder(tab: Mapping[str, Any], s: str, dt_s: float, seed: int) -> Encoders:
 def check_arm(changes: ArmChanges, joint_friction: Friction, limits: Drives, n: int, s: str,
               sensors: Encoders | None = None) -> None:
     """Each per-link or per-joint list holds one value or ``n``."""
-    lists = [("mass_scale", changes.mass_scale, "link"), ("com_offset", changes.com_offset_m, "link"),
-             ("armature", changes.armature_kg_m2, "joint"), ("torque_limit", limits.torque_limit_n_m, "joint"),
-             ("torque_rate_limit", limits.torque_rate_limit_n_m_s, "joint"),
-             ("velocity_limit", limits.velocity_limit_rad_s, "joint")]
-    lists += [(f"friction_{name}", getattr(joint_friction, name), "joint") for name in PARAMETERS]
+    lists = [("plant.mass_scale", changes.mass_scale, "link"), ("plant.com_offset", changes.com_offset_m, "link"),
+             ("plant.armature", changes.armature_kg_m2, "joint"),
+             ("plant.torque_limit", limits.torque_limit_n_m, "joint"),
+             ("plant.torque_rate_limit", limits.torque_rate_limit_n_m_s, "joint"),
+             ("plant.velocity_limit", limits.velocity_limit_rad_s, "joint")]
+    lists += [(f"plant.friction_{name}", getattr(joint_friction, name), "joint") for name in PARAMETERS]
     if sensors is not None:
-        lists += [("noise_std", sensors.noise_std_rad, "joint"), ("resolution", sensors.resolution_rad, "joint")]
+        lists += [("encoder.noise_std", sensors.noise_std_rad, "joint"),
+                  ("encoder.resolution", sensors.resolution_rad, "joint")]
     for key, values, what in lists:
         if len(values) not in (1, n):
-            table = "encoder" if key in ("noise_std", "resolution") else "plant"
             raise ScenarioError(f"must hold one value or {n} (one per {what} of the arm), got {len(values)}",
-                                source=s, key=f"{table}.{key}")
+                                source=s, key=key)

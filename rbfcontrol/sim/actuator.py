@@ -60,8 +60,8 @@ class Actuator:
         from .kernels import actuate  # the kernels load with the first loop
 
         self._actuate = actuate
-        self.tau_max, rate, self.velocity_max = drives.per_joint(n)
-        self.rate_dt = rate * dt_s
+        self.tau_max, rate, _ = drives.per_joint(n)
+        self.rate_dt = rate * dt_s  #: τ̇_max dt [N m]
         self.ring, self.last = np.zeros((drives.delay + 1, n)), np.zeros(n)
 
     def apply(self, k: int, tau_cmd: FloatArray) -> tuple[FloatArray, int]:

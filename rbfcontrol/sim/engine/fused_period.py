@@ -31,8 +31,8 @@ from ...control.controllers import Controller, RBFAdaptiveController
 from ...control.environment import Wall
 from ...control.torque import TaskSpaceTorque
 from ...model.robot import Robot
-from ..actuator import Drives, velocity_reflex
-from ..encoder import Encoders
+from ..actuator import Actuator, Drives, velocity_reflex
+from ..encoder import JointSensors
 from ..guards import MAX_ERROR_M, MAX_JOINT_RATE_RAD_S, MAX_WEIGHT_NORM, Diverged, guard
 from ..plant import ForceSensor, Payload
 from .native_plant import NativeStep, model_gap
@@ -59,7 +59,9 @@ class LoopParts(Protocol):
     dt: float  # [s]
     steps: int
     drives: Drives  # between τ_cmd and the plant
-    encoders: Encoders  # what the controller reads of q, q̇
+    actuator: Actuator | None  # their state on the general path (None: they pass the command as it is)
+    velocity_max: FloatArray  # [rad/s] the reflex's limit per joint
+    sensors: JointSensors | None  # what the controller reads of q, q̇ (None: the plant's state)
     torque: TaskSpaceTorque  # the controller's compiled step: its buffer, with the state at t = 0
     ref_x: FloatArray  # (steps + 1, 3) x_c [m], ẋ_c [m/s], ẍ_c [m/s²]
     ref_v: FloatArray
@@ -116,18 +118,19 @@ class FusedPeriod:
         self._view("last")[:] = sensor.last
         self.noise, self.dropped = sensor_samples(sensor, loop.steps, loop.dt)
         drives = loop.drives  # the drives' limits, last applied τ, reflex and the delay's ring (sim/actuator.py)
-        tau_max, rate, self.velocity_max = drives.per_joint(n)
-        self.drive = np.vstack((tau_max, rate * loop.dt, np.zeros(n), self.velocity_max,
-                                np.zeros((drives.delay + 1, n))))
+        drive = loop.actuator or Actuator(drives, n, loop.dt)
+        self.velocity_max = loop.velocity_max
+        self.drive = np.vstack((drive.tau_max, drive.rate_dt, drive.last, self.velocity_max, drive.ring))
         buf[pk.P_DRIVES], buf[pk.P_REFLEX] = float(not drives.none), float(drives.reflex)
-        sensors = loop.encoders  # the joint sensors' state and each period's noise (sim/encoder.py)
-        self.encoder = not sensors.none
-        resolution = np.broadcast_to(np.asarray(sensors.resolution_rad, dtype=float), (n,))
-        self.enc = np.vstack((resolution, np.zeros((4, n)), sensors.noise(loop.steps, n) if self.encoder
-                              else np.zeros((0, n))))
+        sensors = loop.sensors  # the joint sensors' state and each period's noise (sim/encoder.py), or None
+        self.encoder = sensors is not None
+        self.enc = np.zeros((5, n))
+        if sensors is not None:
+            self.enc = np.vstack((sensors.resolution, sensors.prev_q, sensors.filtered, np.zeros((2, n)),
+                                  sensors.noise))
+            buf[pk.P_ALPHA], buf[pk.P_DIFFERENCE] = sensors.alpha, float(sensors.difference)
         self.jac_m, self.tip_m = np.zeros((6, n), order="F"), np.zeros(3)  # the controller's J and x at the reading
-        buf[pk.P_ENCODER], buf[pk.P_ALPHA] = float(self.encoder), sensors.alpha(loop.dt)
-        buf[pk.P_DIFFERENCE], buf[pk.P_ENCODER_K] = float(sensors.velocity == "difference"), -1.0
+        buf[pk.P_ENCODER], buf[pk.P_ENCODER_K] = float(self.encoder), -1.0
         #: the state at t_k after control(k), as ClosedLoop keeps it (the observer's x, x_d, F_e)
         self.x, self.x_d, self.f_e = self._view("x"), self._view("x_d"), self._view("f_e")
         self.tau = self._view("tau")
