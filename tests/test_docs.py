@@ -22,7 +22,7 @@ from rbfcontrol.scenario.reference import scenario_file_markdown
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 #: Files a run or a command writes (docs/outputs.md), named in help texts and docs without existing here.
-WRITTEN = {"log.npz", "metrics.json", "scenario.toml", "robot.urdf", "robot_dh.toml", "initial_model.npz",
+WRITTEN = {"log.npz", "metrics.json", "scenario.toml", "robot.urdf", "plant.urdf", "robot_dh.toml", "initial_model.npz",
            "model.npz", "run.json", "viewer.html", "summary.md", "ur5.urdf", "offset_3r.toml", "offset_3r.urdf"}
 #: Files a benchmark writes that are cited before they are committed: each is a name to commit or to drop.
 PENDING = {"benchmarks/results/learning.md"}  # benchmarks/bench_learning.py's report

@@ -15,8 +15,9 @@ from rbfcontrol.errors import ScenarioError
 from rbfcontrol.scenario.build import build, make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
 from rbfcontrol.sim.engine.native_plant import _library
-from rbfcontrol.sim.friction import Friction
+from rbfcontrol.sim.friction import MAX_DAMPING_STEP, Friction
 from rbfcontrol.sim.plant import Plant
 
 COULOMB = Friction(viscous=(0.5,), coulomb=(2.0, 1.0, 0.5), velocity=(0.05,))
@@ -91,21 +92,42 @@ def test_a_scenario_with_friction_runs_compiled_as_on_the_reference_path() -> No
 
 
 def test_auto_substeps_follow_a_stiff_friction_and_an_explicit_count_too_coarse_is_refused(tmp_path: Path) -> None:
-    """f_c / v = 200 N m s/rad against the paper's arm: RK4 at the 1 ms period would blow up; 'auto' takes enough
-    steps for λ h <= 1, λ the largest eigenvalue of D⁻¹ S on the path, and an explicit 1 is refused with the count."""
-    stiff = {"plant.friction_coulomb": 2.0, "plant.friction_velocity": 0.01}
+    """f_c / v = 400 N m s/rad against the paper's arm: λ h ≈ 4.5 at the 1 ms period, past RK4's bound 2.785 on a
+    decay; 'auto' takes enough steps for λ h <= 2.5, λ the largest eigenvalue of D⁻¹ S on the path, and an explicit
+    1 is refused with the count."""
+    stiff = {"plant.friction_coulomb": 2.0, "plant.friction_velocity": 0.005}
     parts = build(apply_overrides(Scenario.load("paper-tuned"), stiff).with_overrides(duration_s=0.2))
     robot, h = parts.truth, 1e-3 / parts.timing.substeps
-    slope = 2.0 / 0.01
+    slope = 2.0 / 0.005
     rates = []
-    for q in parts.plan.q_path_rad[::50]:
+    for q in parts.plan.q_path_rad:
         d = pin.crba(robot.model, robot.data, q)
         rates.append(np.linalg.eigvals(np.linalg.solve(d, slope * np.eye(3))).real.max())
-    assert parts.timing.substeps > 1 and max(rates) * h <= 1.0 + 1e-9
-    assert max(rates) * (1e-3 / (parts.timing.substeps - 1)) > 1.0  # the fewest that do
+    assert max(rates) * 1e-3 > 2.785  # one RK4 step a period would be unstable
+    assert parts.timing.substeps > 1 and max(rates) * h <= MAX_DAMPING_STEP["rk4"] + 1e-9
+    assert max(rates) * (1e-3 / (parts.timing.substeps - 1)) > MAX_DAMPING_STEP["rk4"]  # the fewest that do
     path = tmp_path / "coarse.toml"
     path.write_text('extends = "paper-tuned"\n\n[simulation]\nsubsteps = 1\n\n[plant]\nfriction_coulomb = 2.0\n'
-                    'friction_velocity = 0.01\n', encoding="utf-8")
+                    'friction_velocity = 0.005\n', encoding="utf-8")
     with pytest.raises(ScenarioError, match="the joints' friction") as err:
         build(Scenario.load(path).with_overrides(duration_s=0.2))
     assert err.value.key == "simulation.substeps" and f"substeps >= {parts.timing.substeps}" in str(err.value)
+
+
+def test_one_rk4_step_at_the_friction_bound_follows_sixteen() -> None:
+    """paper-mismatch's heavier arm and friction (λ h = 2.49 at one plant step a period, inside MAX_DAMPING_STEP),
+    without its encoder and delay: the tip over 1 s against 16 plant steps a period (λ h = 0.16), the same
+    controller. RK4's slower decay inside the friction's steep band moves the tip by a few micrometres (1 % of
+    rbf's impedance error there), two steps by 20× less; the whole scenario's metric agrees to 1 %."""
+    mismatch = Scenario.load("paper-mismatch")
+    arm_and_friction = {f"plant.{k}": v for k, v in mismatch.raw["plant"].items() if k != "delay"}
+    plant_only = apply_overrides(Scenario.load("paper-tuned"), {"controller.law": "tracking", "controller.gamma": 0.4,
+                                                                **arm_and_friction})
+    runs = {k: build(apply_overrides(plant_only, {"simulation.substeps": k}).with_overrides(duration_s=1.0))
+            .loop().run() for k in (1, 2, 16)}
+    assert build(plant_only.with_overrides(duration_s=1.0)).timing.substeps == 1
+    gap = {k: np.abs(runs[k].log["x"] - runs[16].log["x"]).max() for k in (1, 2)}
+    assert 1e-7 < gap[1] < 5e-6 and gap[2] < gap[1] / 20  # [m]
+    whole = [simulate(apply_overrides(mismatch, {"simulation.substeps": k})).metrics["rms_impedance_error_last_2s_m"]
+             for k in (1, 8)]
+    assert whole[0] == pytest.approx(whole[1], rel=0.01)

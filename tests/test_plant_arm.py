@@ -14,12 +14,13 @@ import pytest
 
 from rbfcontrol.app.cli import main
 from rbfcontrol.errors import ScenarioError
+from rbfcontrol.model.robot import Robot
 from rbfcontrol.scenario.build import build, make_robot, plant_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
 from rbfcontrol.sim.plant import Plant
-from rbfcontrol.sim.plant_arm import ArmChanges, plant_arm
+from rbfcontrol.sim.plant_arm import ArmChanges, plant_arm, plant_urdf
 
 SHORT_S = 0.3  #: [s] of each run
 REL = 1e-12  #: [-] round-off on the arm's matrices
@@ -70,6 +71,28 @@ def test_a_com_offset_moves_g_as_the_potential_energys_gradient_says(rng: np.ran
         gradient = np.array([(potential(q + h * e) - potential(q - h * e)) / (2 * h) for e in np.eye(3)])
         np.testing.assert_allclose(moved.joint_dynamics(q, dq)[2], gradient, rtol=1e-7, atol=1e-7)
         assert not np.allclose(model.joint_dynamics(q, dq)[2], gradient, atol=1e-3)  # the offsets matter
+
+
+@pytest.mark.parametrize("arm", ["paper", "panda-wall"])
+def test_the_plants_urdf_gives_pinocchio_the_plants_d_and_g(rng: np.random.Generator, arm: str) -> None:
+    """plant.urdf, read again as any URDF (the Panda's fingers locked, their links merged into the hand), against
+    the plant's arm built in memory: the same D (the armature apart, which URDF cannot hold) and G."""
+    model = make_robot(Scenario.load(arm))
+    n = model.n
+    changes = ArmChanges(mass_scale=tuple(np.linspace(0.8, 1.5, n)),
+                         com_offset_m=tuple(map(tuple, rng.normal(0.0, 0.02, (n, 3)))), armature_kg_m2=(0.1,))
+    truth = plant_arm(model, changes)
+    text = plant_urdf(model, changes)
+    assert text.startswith("<!-- The plant's arm") and "armature (rotor inertia" in text
+    again = Robot(text, model.ee_frame, locked_joints=model.locked_joints, source="plant.urdf")
+    for q, _ in _states(rng, n):
+        d = pin.crba(truth.model, truth.data, truth.config(q)) - np.diag(truth.model.armature)
+        np.testing.assert_allclose(pin.crba(again.model, again.data, again.config(q)), d, rtol=0.0,
+                                   atol=REL * np.abs(d).max())
+        g = pin.computeGeneralizedGravity(truth.model, truth.data, truth.config(q))
+        np.testing.assert_allclose(pin.computeGeneralizedGravity(again.model, again.data, again.config(q)), g,
+                                   rtol=0.0, atol=REL * np.abs(g).max())
+    assert not np.allclose(pin.computeGeneralizedGravity(model.model, model.data, model.config(q)), g)
 
 
 def test_with_every_key_at_its_default_the_plant_is_the_model_itself() -> None:

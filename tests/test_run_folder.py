@@ -88,6 +88,27 @@ def test_a_run_reproduces_bit_for_bit_from_its_scenario_file_in_another_folder(
         assert meta_a[key] == meta_b[key]
 
 
+def test_a_changed_plant_writes_its_arm_beside_the_models(tmp_path: Path) -> None:
+    """paper-mismatch (links 30 % heavier): plant.urdf is robot.urdf with each link's mass times 1.3, named in the
+    run's files; a run whose plant is its model writes none."""
+    import xml.etree.ElementTree as ET
+
+    assert _simulate("--scenario", "paper-mismatch", "--out", str(tmp_path / "mismatch")) == 0
+    assert _simulate("--scenario", "paper", "--out", str(tmp_path / "paper")) == 0
+    assert _meta(tmp_path / "mismatch")["run_files"]["plant_urdf"] == "plant.urdf"
+    assert "plant_urdf" not in _meta(tmp_path / "paper")["run_files"]
+    assert not (tmp_path / "paper" / "plant.urdf").exists()
+
+    def masses(path: Path) -> dict[str, float]:
+        root = ET.fromstring(path.read_text(encoding="utf-8").split("-->", 1)[-1])
+        return {link.get("name"): float(m.get("value")) for link in root.iter("link")
+                if (m := link.find("inertial/mass")) is not None}
+
+    model, plant = masses(tmp_path / "mismatch" / "robot.urdf"), masses(tmp_path / "mismatch" / "plant.urdf")
+    moved = [name for name in model if model[name] > 0.0]
+    assert moved and all(plant[name] == pytest.approx(1.3 * model[name], rel=1e-15) for name in moved)
+
+
 def test_view_rebuilds_a_user_scenario_run_from_any_working_folder(
         tmp_path: Path, user_scenario: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from rbfcontrol.viewer.scene import ViewedRun

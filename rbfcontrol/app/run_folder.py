@@ -8,7 +8,10 @@
   example-robot-data name stays a name: it resolves from any working folder.
   ``rbfcontrol simulate --scenario DIR/scenario.toml`` runs the same loop again, bit for bit (the seed is
   in it), and ``rbfcontrol view DIR`` rebuilds the arm from it, from any working folder.
-- ``robot.urdf``: the URDF of the arm the run used (generated from the DH table, or the arm's own file).
+- ``robot.urdf``: the URDF of the arm the run used (generated from the DH table, or the arm's own file): the
+  controllers' model.
+- ``plant.urdf``, where the ``[plant]`` table changes the arm: the plant's arm, the same URDF with its links'
+  masses, inertias and centres of mass changed (:func:`rbfcontrol.sim.plant_arm.plant_urdf`).
 - in ``log.npz``'s ``meta`` (and ``metrics.json``): ``run_files`` (these names, and the package folders
   the URDF's ``package://`` meshes resolve against), beside the versions and the seed.
 
@@ -32,9 +35,11 @@ from ..errors import RbfControlError, UnitWarning
 from ..model.robot import Robot
 from ..scenario.dump import dumps
 from ..scenario.scenario import Scenario
+from ..sim.plant_arm import plant_urdf
 
 SCENARIO_FILE = "scenario.toml"  #: the resolved scenario of the run
-URDF_FILE = "robot.urdf"  #: the arm's URDF
+URDF_FILE = "robot.urdf"  #: the arm's URDF (the controllers' model)
+PLANT_URDF_FILE = "plant.urdf"  #: the plant's arm, where the [plant] table changes it
 DH_FILE = "robot_dh.toml"  #: the DH table a scenario's ``robot.dh`` named, copied
 MODEL_FILE = "initial_model.npz"  #: the learned model ``controller.rbf.weights`` named (initial = "file"), copied
 RUN_FILES = (SCENARIO_FILE, URDF_FILE, DH_FILE, MODEL_FILE)
@@ -73,6 +78,9 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
         paths.append(out_dir / name)
     urdf = out_dir / URDF_FILE
     urdf.write_text(robot.urdf_xml, encoding="utf-8")
+    if not scenario.plant.none:  # the plant's arm is not the controllers': its URDF beside
+        (out_dir / PLANT_URDF_FILE).write_text(plant_urdf(robot, scenario.plant), encoding="utf-8")
+        paths.append(out_dir / PLANT_URDF_FILE)
     path = out_dir / SCENARIO_FILE
     path.write_text(f"# The scenario of this run, resolved (extends merged, the command line's overrides applied),\n"
                     f"# written by rbfcontrol simulate: `rbfcontrol simulate --scenario {SCENARIO_FILE}` runs it "
@@ -88,6 +96,7 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
         warnings.warn(f"{path} may not reproduce this run: the Scenario was changed after loading "
                       f"({', '.join(differ)} differ from its tables)", RuntimeWarning, stacklevel=2)
     meta = {"scenario": SCENARIO_FILE, "urdf": URDF_FILE, "package_dirs": list(robot.package_dirs),
+            **({"plant_urdf": PLANT_URDF_FILE} if not scenario.plant.none else {}),
             **({"dh": DH_FILE} if DH_FILE in copies else {}),
             **({"initial_model": MODEL_FILE} if MODEL_FILE in copies else {})}
     return paths, meta

@@ -178,10 +178,10 @@ def plant_substeps(scenario: Scenario, robot: Robot, q_path: FloatArray) -> int:
         wall_k = scenario.wall.stiffness_n_m if scenario.wall is not None else 0.0
         bounds.append((need.h_max_s, f"the wall (K_e = {wall_k:g} N/m against a tip mass of {need.tip_mass_kg:.3g} "
                                      f"kg, ω = {need.omega_rad_s:.3g} rad/s)"))
-    h_friction = friction_step(robot, scenario.friction, q_path)
+    h_friction = friction_step(robot, scenario.friction, q_path, scenario.integrator)
     if h_friction is not None:
         bounds.append((h_friction, "the joints' friction (its steepest slope against the arm's inertia, "
-                                   f"{MAX_DAMPING_STEP / h_friction:.3g} 1/s)"))
+                                   f"{MAX_DAMPING_STEP[scenario.integrator] / h_friction:.3g} 1/s)"))
     if not bounds:
         return scenario.substeps or 1
     h_max, why = min(bounds)

@@ -26,9 +26,14 @@ from ..model.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
 MODELS = ("coulomb_viscous", "sigmoid")
-#: Bound on λ h for the plant step h, λ the fastest rate at which friction damps a joint (:func:`friction_step`):
-#: RK4 is stable on a decay to λ h ≈ 2.8; at 1 its step is within 2 % of the exact decay.
-MAX_DAMPING_STEP = 1.0
+#: Bound on λ h for the plant step h, λ the fastest rate at which friction damps a joint (:func:`friction_step`), by
+#: integrator. RK4's factor on a decay, R(−λh) = 1 − λh + (λh)²/2 − (λh)³/6 + (λh)⁴/24, stays in (0, 1) up to
+#: λh ≈ 2.785: the decay is kept stable and monotone (it never flips sign), if slower than e^(−λh) past λh ≈ 1.
+#: That slower decay only acts inside the friction's steep band (|q̇| ≲ friction_velocity, where the joint is all
+#: but stuck), so 2.5 (10 % inside the bound) is taken: on paper-mismatch (λh = 2.49 at one plant step a period)
+#: the RMS impedance errors of rbf and nominal agree with those at 8 steps to 0.3 % and 0.001 %
+#: (tests/test_friction.py compares the trajectories). Euler's factor 1 − λh flips sign past 1.
+MAX_DAMPING_STEP = {"rk4": 2.5, "euler": 1.0}
 #: the compiled plant's code of each model (0: no friction)
 MODEL_CODES = {"coulomb_viscous": 1, "sigmoid": 2}
 #: the parameters per joint, in the order of the compiled plant's rows
@@ -79,10 +84,10 @@ class Friction:
         return b * dq + phi1 / (1.0 + np.exp(-phi2 * (dq + phi3))) - phi1 / (1.0 + np.exp(-phi2 * phi3))
 
 
-def friction_step(robot: Robot, friction: Friction, q_path: FloatArray) -> float | None:
-    """The largest plant step [s] at which RK4 follows the friction's damping on the joint path ``q_path`` (N, n):
-    ``MAX_DAMPING_STEP / λ`` with λ [1/s] the largest eigenvalue of D⁻¹ S, S = diag(:meth:`Friction.max_slope`),
-    over up to 200 of the path's states; None without friction."""
+def friction_step(robot: Robot, friction: Friction, q_path: FloatArray, integrator: str = "rk4") -> float | None:
+    """The largest plant step [s] at which ``integrator`` follows the friction's damping on the joint path
+    ``q_path`` (N, n): ``MAX_DAMPING_STEP[integrator] / λ`` with λ [1/s] the largest eigenvalue of D⁻¹ S,
+    S = diag(:meth:`Friction.max_slope`), over up to 200 of the path's states; None without friction."""
     if friction.none:
         return None
     slope = friction.max_slope(robot.n)
@@ -91,4 +96,4 @@ def friction_step(robot: Robot, friction: Friction, q_path: FloatArray) -> float
         low = np.linalg.cholesky(pin.crba(robot.model, robot.data, robot.config(q)))
         inv = np.linalg.inv(low)
         rate = max(rate, float(np.linalg.eigvalsh(inv @ np.diag(slope) @ inv.T).max()))
-    return MAX_DAMPING_STEP / rate if rate > 0 else None
+    return MAX_DAMPING_STEP[integrator] / rate if rate > 0 else None

@@ -86,3 +86,45 @@ def kinematics_fingerprint(robot: Robot) -> bytes:
 
 def _numbers(se3: pin.SE3) -> FloatArray:
     return np.concatenate((np.asarray(se3.rotation, dtype=float).ravel(), np.asarray(se3.translation, dtype=float)))
+
+
+def plant_urdf(robot: Robot, changes: ArmChanges) -> str:
+    """The plant's arm as URDF text (the run folder's ``plant.urdf``): ``robot``'s URDF with each link's
+    ``<inertial>`` changed as :func:`plant_arm` changes the bodies, so that Pinocchio builds the same D and G from
+    it. A link belongs to the joint that moves it (links under fixed or locked joints too: scaling each and moving
+    each centre of mass by the same δ is what scaling and moving their merged body does); δ, given in the joint's
+    frame, is turned into the link's. URDF has no rotor inertia: the armature is written in a comment."""
+    import xml.etree.ElementTree as ET
+
+    n = robot.n
+    scale = _per(np.asarray(changes.mass_scale, dtype=float), n, "mass_scale", "link")
+    offset = _per(np.asarray(changes.com_offset_m, dtype=float).reshape(-1, 3), n, "com_offset", "link")
+    armature = _per(np.asarray(changes.armature_kg_m2, dtype=float), n, "armature", "joint")
+    root = ET.fromstring(robot.urdf_xml)
+    frames = {f.name: f for f in robot.model.frames if f.type == pin.FrameType.BODY}
+    for link in root.iter("link"):
+        frame, inertial = frames.get(link.get("name", "")), link.find("inertial")
+        if frame is None or frame.parentJoint == 0 or inertial is None:  # the base, or a link without mass
+            continue
+        i = frame.parentJoint - 1
+        mass = inertial.find("mass")
+        if mass is not None:
+            mass.set("value", repr(float(scale[i] * float(mass.get("value", "0")))))
+        tensor = inertial.find("inertia")
+        if tensor is not None:
+            for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                tensor.set(key, repr(float(scale[i] * float(tensor.get(key, "0")))))
+        origin = inertial.find("origin")
+        if origin is None:
+            origin = ET.SubElement(inertial, "origin")
+        xyz = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()], dtype=float)
+        xyz += np.asarray(frame.placement.rotation, dtype=float).T @ offset[i]
+        origin.set("xyz", " ".join(repr(float(v)) for v in xyz))
+    def numbers(values: FloatArray) -> str:
+        return "[" + ", ".join(f"{v:g}" for v in values) + "]"
+
+    note = (f"<!-- The plant's arm of an rbfcontrol run: {robot.name} with the scenario's [plant] changes, per joint "
+            f"{robot.joint_names}: mass_scale {numbers(scale)}; com_offset [m] "
+            f"{'[' + ', '.join(numbers(row) for row in offset) + ']'}; armature (rotor inertia, which URDF cannot "
+            f"hold) [kg m2] {numbers(armature)}. -->\n")
+    return note + ET.tostring(root, encoding="unicode") + "\n"
