@@ -23,8 +23,10 @@ from common import RESULTS, header, save_json, table
 import rbfcontrol
 
 SCENARIOS = ("paper", "paper-tuned", "paper-robust", "fault-payload", "fault-noise", "fault-dropout", "excite",
-             "ur5-wall", "panda-wall")
-CONTROLLERS = ("rbf", "pd", "exact")
+             "paper-mismatch", "ur5-wall", "panda-wall", "panda-real")
+CONTROLLERS = ("rbf", "pd", "exact", "nominal")
+#: a plant that is not the model against the same task on the model's own plant (issue: at most 1.5×)
+PLANT_PAIRS = (("paper-mismatch", "paper-tuned"), ("panda-real", "panda-wall"))
 
 
 def period_us(scenario: str, controller: str, duration_s: float) -> tuple[float, dict[str, object]]:
@@ -66,13 +68,22 @@ def main() -> None:
              f"`engine` is the path the run took (`Result.meta[\"engine\"]`: the compiled engine, or the reference "
              f"path and the scenario key that sent it there).\n\n")
     text += table(["scenario", "controller", "µs a period", "÷ paper rbf", "engine"], rows)
+    pairs = []
+    for changed, same in PLANT_PAIRS:
+        for controller in CONTROLLERS:
+            per_round = [a / b for a, b in zip(figures[changed, controller], figures[same, controller], strict=True)]
+            pairs.append((f"{changed} ÷ {same}", controller, statistics.median(per_round)))
+    text += ("\nA plant that is not the model (friction, drives, joint sensors, delay: docs/plant.md) against the "
+             "same task on the model's own plant, each round's ratio, median over the rounds:\n\n")
+    text += table(["scenarios", "controller", "period ratio"], pairs)
     text += ("\nThe compiled engine runs every controller, adaptive law and option: `excite`'s rbf is the `rls` law, "
              "its covariance update (180 × 180) every 10 periods inside the compiled step. `ur5-wall` and `panda-wall` "
              "have 6 and 7 joints: their posture task reads D and G every period (exact also C and J̇), their "
              "plant's RK4 step is a 7-body ABA four times, and their networks have more nodes.\n")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "periods.md").write_text(text)
-    save_json("periods", {"duration_s": args.duration, "rounds": args.rounds, "cases": data}, args.out)
+    save_json("periods", {"duration_s": args.duration, "rounds": args.rounds, "cases": data,
+                          "plant_pairs": [{"pair": p, "controller": c, "ratio": r} for p, c, r in pairs]}, args.out)
     print(text)
 
 

@@ -116,11 +116,13 @@ def test_pd_and_exact_episodes_equal_their_single_runs(controller: str) -> None:
         assert_same_run(result, _single(scenario, controller))
 
 
-#: runs no batch took before the episodes were single runs: other laws, a payload, a dropout, other arms
+#: runs no batch took before the episodes were single runs: other laws, a payload, a dropout, other arms, and
+#: plants that are not the model (friction, drives, delay, joint sensors)
 ANY_RUN = [("paper", {"controller.law": "composite", "controller.composite": 0.5}, None),
            ("excite", {}, None), ("fault-payload", {"payload.time": 0.3}, None),
            ("fault-dropout", {"sensor.dropout": [0.2, 0.4]}, None), ("ur5-wall", {}, None),
-           ("panda-wall", {}, "pd"), ("ur5-wall", {"controller.k": 300.0}, "exact")]
+           ("panda-wall", {}, "pd"), ("ur5-wall", {"controller.k": 300.0}, "exact"),
+           ("paper-mismatch", {}, None), ("panda-real", {}, None), ("panda-real", {}, "exact")]
 
 
 @pytest.mark.parametrize("threads", [1, 2])

@@ -6,6 +6,7 @@ drives') are refused naming it."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -223,3 +224,9 @@ def test_the_plant_pages_examples_run(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     first, second = (np.array(part.strip(" []").split(), dtype=float) for part in out.strip().split("] ["))
     np.testing.assert_allclose(first, second, rtol=1e-10)
+    (command,) = re.findall(r"```console\n(.*?)```", text, re.S)
+    args = [*command.split()[1:], "--duration", "0.05", "--no-figures", "--no-viewer", "--quiet",
+            "--out", str(tmp_path / "run")]
+    assert main(args) == 0
+    meta = json.loads((tmp_path / "run" / "metrics.json").read_text(encoding="utf-8"))
+    assert meta["controller"] == "nominal" and (tmp_path / "run" / "plant.urdf").is_file()
