@@ -218,7 +218,8 @@ def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
             ax.plot([100 * e for e in MASS_ERRORS], [v if v else np.nan for v in values], "o-", color=f"C{i}",
                     label=kind)
         ax.set_yscale("log")
-        ax.set_xlabel("the plant's mass error [%] (the rest of the scenario as it is)")
+        ax.set_title(f"{name}: the mass error, the rest of the scenario as it is")
+        ax.set_xlabel("the plant's mass error [%]")
         ax.set_ylabel("RMS |x_d − x|, last 2 s [mm]")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(ncol=len(CONTROLLERS), loc="upper left", fontsize=8)
