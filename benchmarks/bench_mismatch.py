@@ -1,4 +1,4 @@
-"""A plant that is not the model: pd, nominal, rbf (the scenario's law) and exact on `paper-mismatch` and
+"""A plant that is not the model: pd, nominal, rbf (the scenario's law), parametric and exact on `paper-mismatch` and
 `panda-real`, with each plant effect alone, then all together, and a sweep of the mass error.
 
 Each scenario's effects are its own tables, at its own values (the scenario files say what and why):
@@ -44,7 +44,7 @@ from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import Result, simulate
 
 SCENARIOS = ("paper-mismatch", "panda-real")
-CONTROLLERS = ("pd", "nominal", "rbf", "exact")
+CONTROLLERS = ("pd", "nominal", "rbf", "parametric", "exact")  #: parametric runs on 3-joint arms only
 #: the effects: the [plant] keys of each (a prefix ends with "_"), or a whole table
 GROUPS: dict[str, tuple[str, ...]] = {
     "mass": ("mass_scale", "com_offset", "armature"), "friction": ("friction_",),
@@ -172,16 +172,21 @@ def measure(name: str, duration_s: float, seeds: int) -> dict[str, Any]:
              "all together": sc}
     sweep = {e: apply_overrides(sc, {"plant.mass_scale": 1.0 + e}).with_overrides(duration_s=duration_s)
              for e in MASS_ERRORS}
-    total = sum((seeds if noisy(c) else 1) * len(CONTROLLERS) for c in (*cases.values(), *sweep.values()))
+    kinds = [k for k in CONTROLLERS if k != "parametric" or make_robot(sc).n == 3]
+    total = sum((seeds if noisy(c) else 1) * len(kinds) for c in (*cases.values(), *sweep.values()))
     with tqdm(total=total, desc=name, unit="run", file=sys.stderr) as bar:
-        effects = {label: {k: run(c, k, seeds, bar) for k in CONTROLLERS} for label, c in cases.items()}
-        masses = {str(e): {k: run(c, k, seeds, bar) for k in CONTROLLERS} for e, c in sweep.items()}
-    own = {k: _one(sc, k)[1] for k in CONTROLLERS}  # the scenario itself, its first seed: the limits and the bias
-    out = {"scenario": name, "effects": effects, "mass_sweep": masses, "seeds": seeds,
+        effects = {label: {k: run(c, k, seeds, bar) for k in kinds} for label, c in cases.items()}
+        masses = {str(e): {k: run(c, k, seeds, bar) for k in kinds} for e, c in sweep.items()}
+    own = {k: _one(sc, k)[1] for k in kinds}  # the scenario itself, its first seed: the limits and the bias
+    out = {"scenario": name, "controllers": kinds, "effects": effects, "mass_sweep": masses, "seeds": seeds,
            "limits": {k: limits_held(sc, r) for k, r in own.items()}}
     if own["nominal"].robot.n == 3 and not own["nominal"].stopped:
         out["nominal_bias"] = bias(sc, own["nominal"])
     return out
+
+
+def _colour(kind: str) -> str:
+    return f"C{CONTROLLERS.index(kind)}"
 
 
 def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
@@ -192,20 +197,20 @@ def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
 
     fig, axes = plt.subplots(2, len(data), figsize=(6.2 * len(data), 7.6), squeeze=False,
                              gridspec_kw={"height_ratios": [1.25, 1.0]})
-    width = 0.8 / len(CONTROLLERS)
     for col, (name, d) in enumerate(data.items()):
-        ax, effects = axes[0][col], d["effects"]
+        ax, effects, kinds = axes[0][col], d["effects"], d["controllers"]
+        width = 0.8 / len(kinds)
         labels = list(effects)
         finite = [r["rms_last_2s_mm"] for by in effects.values() for r in by.values() if r["rms_last_2s_mm"]]
         floor = 0.5 * min(finite)  # [mm] the axis' bottom, where a stopped run is marked
-        for i, kind in enumerate(CONTROLLERS):
+        for i, kind in enumerate(kinds):
             values = [effects[label][kind]["rms_last_2s_mm"] for label in labels]
-            bars = ax.bar(np.arange(len(labels)) + (i - 1.5) * width, [v if v else np.nan for v in values], width,
-                          label=kind, color=f"C{i}")
+            bars = ax.bar(np.arange(len(labels)) + (i - (len(kinds) - 1) / 2) * width,
+                          [v if v else np.nan for v in values], width, label=kind, color=_colour(kind))
             for bar, value in zip(bars, values, strict=True):
                 if value is None:
                     ax.text(bar.get_x() + width / 2, floor * 1.1, "stopped", rotation=90, ha="center",
-                            va="bottom", fontsize=7, color=f"C{i}")
+                            va="bottom", fontsize=7, color=_colour(kind))
         ax.set_yscale("log")
         ax.set_ylim(bottom=floor)
         ax.set_xticks(np.arange(len(labels)), labels, rotation=20)
@@ -213,9 +218,9 @@ def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
         ax.set_title(f"{name}: each effect alone, then all")
         ax.grid(True, axis="y", which="both", alpha=0.3)
         ax = axes[1][col]
-        for i, kind in enumerate(CONTROLLERS):
+        for kind in kinds:
             values = [d["mass_sweep"][str(e)][kind]["rms_last_2s_mm"] for e in MASS_ERRORS]
-            ax.plot([100 * e for e in MASS_ERRORS], [v if v else np.nan for v in values], "o-", color=f"C{i}",
+            ax.plot([100 * e for e in MASS_ERRORS], [v if v else np.nan for v in values], "o-", color=_colour(kind),
                     label=kind)
         ax.set_yscale("log")
         ax.set_title(f"{name}: the mass error, the rest of the scenario as it is")
@@ -223,6 +228,7 @@ def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
         ax.set_ylabel("RMS |x_d − x|, last 2 s [mm]")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(ncol=len(CONTROLLERS), loc="upper left", fontsize=8)
+    axes[1][0].legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "mismatch.png", dpi=100)
     plt.close(fig)
@@ -231,23 +237,25 @@ def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
 def report(data: dict[str, dict[str, Any]], duration_s: float) -> str:
     text = header("A plant that is not the model")
     text += (f"{duration_s:g} s a run; pd, nominal (exact's law on the controllers' model), rbf (the scenario's "
-             "law) and exact (the plant's own model, the oracle). Each effect is the scenario's own table at the "
+             "law), parametric (Slotine and Li's adaptation of the inertial parameters, with the scenario's "
+             "`gamma_theta` and friction columns; 3-joint arms only: docs/parametric.md) and exact (the plant's own "
+             "model, the oracle). Each effect is the scenario's own table at the "
              "scenario's value with the others off (`none`: all off); `all together` is the scenario. The module "
              "docstring of `benchmarks/bench_mismatch.py` says how each row is made. RMS impedance error over the "
              "last 2 s [mm]; a noisy row is the median of its seeds, with (completed/seeds) where some stopped.\n")
     for name, d in data.items():
-        effects = d["effects"]
+        effects, kinds = d["effects"], d["controllers"]
         text += f"\n## {name}\n\n"
-        rows = [(label, *(_cell(effects[label][k]) for k in CONTROLLERS),
-                 *(effects[label][k]["peak_force_n"] for k in CONTROLLERS),
-                 *(effects[label][k]["saturated_fraction"] for k in CONTROLLERS),
+        rows = [(label, *(_cell(effects[label][k]) for k in kinds),
+                 *(effects[label][k]["peak_force_n"] for k in kinds),
+                 *(effects[label][k]["saturated_fraction"] for k in kinds),
                  f"median of {d['seeds']}" if effects[label]["rbf"]["seeds"] > 1 else "1")
                 for label in effects]
-        text += table(["effect", *(f"{k} [mm]" for k in CONTROLLERS), *(f"{k} peak [N]" for k in CONTROLLERS),
-                       *(f"{k} saturated" for k in CONTROLLERS), "seeds"], rows)
+        text += table(["effect", *(f"{k} [mm]" for k in kinds), *(f"{k} peak [N]" for k in kinds),
+                       *(f"{k} saturated" for k in kinds), "seeds"], rows)
         text += "\nThe mass error, the rest of the scenario as it is:\n\n"
-        text += table(["mass error", *(f"{k} [mm]" for k in CONTROLLERS)],
-                      [(f"{100 * e:g} %", *(_cell(d["mass_sweep"][str(e)][k]) for k in CONTROLLERS))
+        text += table(["mass error", *(f"{k} [mm]" for k in kinds)],
+                      [(f"{100 * e:g} %", *(_cell(d["mass_sweep"][str(e)][k]) for k in kinds))
                        for e in MASS_ERRORS])
         stopped = [(label, k, r["status"]) for label, by in effects.items() for k, r in by.items()
                    if r["status"] != "completed"]
@@ -256,9 +264,9 @@ def report(data: dict[str, dict[str, Any]], duration_s: float) -> str:
                                                                                   stopped)
         lim = d["limits"]
         text += ("\nThe limits on the scenario's own logs (seed 1): max |τ| / τ_max "
-                 + ", ".join(f"{k} {lim[k]['max_tau_over_limit']:.12g}" for k in CONTROLLERS)
+                 + ", ".join(f"{k} {lim[k]['max_tau_over_limit']:.12g}" for k in kinds)
                  + "; max |Δτ| / (τ̇_max dt) "
-                 + ", ".join(f"{k} {lim[k]['max_rate_over_limit']:.12g}" for k in CONTROLLERS)
+                 + ", ".join(f"{k} {lim[k]['max_rate_over_limit']:.12g}" for k in kinds)
                  + f" (no limit: 0). Each is at most 1 + {LIMIT_TOL:g}"
                  + (": they hold." if all(v <= 1 + LIMIT_TOL for r in lim.values() for v in r.values())
                     else ": A LIMIT IS EXCEEDED.") + "\n")
@@ -266,7 +274,11 @@ def report(data: dict[str, dict[str, Any]], duration_s: float) -> str:
         rbf, nominal, exact = (all_[k]["rms_last_2s_mm"] for k in ("rbf", "nominal", "exact"))
         if rbf and nominal and exact:
             text += (f"\nAll together, rbf's error is {rbf / nominal:.3g}× nominal's, and nominal's is "
-                     f"{nominal / exact:.3g}× exact's.\n")
+                     f"{nominal / exact:.3g}× exact's.")
+            parametric = all_.get("parametric", {}).get("rms_last_2s_mm")
+            if parametric:
+                text += f" parametric's is {parametric / rbf:.3g}× rbf's."
+            text += "\n"
         if "nominal_bias" in d:
             b = d["nominal_bias"]
             text += (f"\nWhere nominal's error comes from (all together, quasi-statically: e ≈ d / (K Λ), "

@@ -110,6 +110,13 @@ def vector(
     return arr
 
 
+def boolean(value: Any, *, source: str, key: str, error: type[InputError]) -> bool:
+    """true or false (TOML's booleans; not 0, 1 or a string)."""
+    if not isinstance(value, bool):
+        raise error(f"must be true or false, got {value!r}", source=source, key=key)
+    return value
+
+
 def choice(value: Any, options: Iterable[str], *, source: str, key: str, error: type[InputError]) -> str:
     """One of a fixed set of strings."""
     options = list(options)

@@ -86,6 +86,7 @@ class Controller:
         from . import kernels  # the kernels load with the first controller, not with the package
 
         self.gains = gains
+        self.last_r = np.zeros(3)
         self._tracking, self._model_force, self._control_law = kernels.tracking, kernels.model_force, \
             kernels.control_law
 
@@ -98,6 +99,7 @@ class Controller:
         g = self.gains
         e, r, dx_r, ddx_r, model, f_x = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
         self._tracking(x_d, dx_d, ddx_d, meas.x_m, meas.dx_m_s, g.lambda_1_s, e, r, dx_r, ddx_r)
+        self.last_r = r  # r [m/s] of eq. (20) this period (an adaptive law of a subclass reads it)
         self.model_terms(meas, ddx_r, dx_r, model)
         self._control_law(model, meas.f_e_n, r, g.k_n_s_m, g.k_s_n, g.boundary_layer_m_s, f_x)
         return f_x
@@ -151,6 +153,11 @@ class AdaptationGains:
         projection: bound on the Frobenius norm of each network's weights (D̂, Ĉ, Ĝ separately); after
             each update a network outside the ball is scaled back onto it. 0 = off.
         dead_zone_m_s: [m/s] no adaptation while ‖r‖ is below it (noise does not drive the weights). 0 = off.
+        gamma_theta: Γ_θ of the ``parametric`` controller's law (:mod:`rbfcontrol.control.parametric`), one
+            scalar on every inertial parameter; 0 holds θ̂.
+        theta_initial: that controller's θ̂(0): ``model`` (the controllers' model's parameters) or ``zero``.
+        theta_friction: that controller's friction columns (viscous and Coulomb, per joint) on or off.
+        theta_friction_velocity_rad_s: [rad/s] v of their Coulomb column tanh(q̇ / v).
     """
 
     gamma: float = 0.4
@@ -159,6 +166,10 @@ class AdaptationGains:
     sigma_1_s: float = 0.0
     projection: float = 0.0
     dead_zone_m_s: float = 0.0
+    gamma_theta: float = 10.0
+    theta_initial: str = "model"
+    theta_friction: bool = False
+    theta_friction_velocity_rad_s: float = 0.01
 
 
 class RBFAdaptiveController(Controller):

@@ -48,6 +48,7 @@ from .controllers import (
 )
 from .impedance import ImpedanceModel
 from .laws import CompositeLaw, Law, RLSLaw
+from .parametric import ParametricController
 from .posture import PostureTask
 
 FloatArray = npt.NDArray[np.float64]
@@ -62,6 +63,8 @@ _LAW_CLASSES = (Law, CompositeLaw, RLSLaw)
 
 def law_gap(law: Controller) -> tuple[str, str] | None:
     """Why the compiled step cannot run the force law ``law``, as (engine feature, detail), or None where it can."""
+    if type(law) is ParametricController:
+        return "controller", "parametric runs on the reference path (NumPy and Pinocchio's Python API)"
     if type(law) not in (PDController, ExactController, NominalController, RBFAdaptiveController):
         return "controller_object", f"{type(law).__name__} runs its own Python"
     if isinstance(law, RBFAdaptiveController) and type(law.law) not in _LAW_CLASSES:

@@ -122,6 +122,12 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan)
         return ExactController(scenario.gains)
     if kind == "nominal":
         return NominalController(scenario.gains)
+    if kind == "parametric":
+        from ..control.parametric import ParametricController
+
+        a = scenario.adaptation
+        return ParametricController(scenario.gains, robot, a.gamma_theta, a.theta_initial,
+                                    friction=a.theta_friction, friction_velocity_rad_s=a.theta_friction_velocity_rad_s)
     if kind != "rbf":
         raise UnknownNameError("controller", kind, CONTROLLERS)
     networks = make_networks(scenario, robot, run_plan)

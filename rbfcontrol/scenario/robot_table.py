@@ -77,9 +77,7 @@ def posture(tab: Mapping[str, Any], s: str) -> PostureOptions:
     rest = None
     if "rest_deg" in tab:
         rest = np.radians(v.vector(tab["rest_deg"], None, source=s, key="posture.rest_deg", error=_E))
-    gravity = tab.get("gravity_compensation", True)
-    if not isinstance(gravity, bool):
-        raise _E(f"must be true or false, got {gravity!r}", source=s, key="posture.gravity_compensation")
+    gravity = v.boolean(tab.get("gravity_compensation", True), source=s, key="posture.gravity_compensation", error=_E)
     return PostureOptions(rest_rad=rest,
                           stiffness_1_s2=number(tab, "stiffness", DEFAULT_STIFFNESS_1_S2, s, "posture", minimum=0.0),
                           damping_1_s=number(tab, "damping", DEFAULT_DAMPING_1_S, s, "posture", minimum=0.0),

@@ -20,12 +20,13 @@ from ..control.controllers import AdaptationGains, Gains
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
 from ..control.networks import C_FORMS
+from ..control.parametric import INITIAL as THETA_INITIAL
 from ..errors import ScenarioError
 from ..sim.planning import START_MODES
 from ..sim.plant import INTEGRATORS, Payload, SensorFaults
 from .keys import SCHEMA, TOP_LEVEL
 
-CONTROLLERS = ("rbf", "pd", "exact", "nominal")
+CONTROLLERS = ("rbf", "pd", "exact", "nominal", "parametric")
 _E = ScenarioError
 
 TOP_KEYS = (*TOP_LEVEL, *(k for k in SCHEMA if k != "controller.rbf"))
@@ -140,7 +141,14 @@ def controller(ctl: Mapping[str, Any], s: str, base_dir: Path | None = None
                                  n=number(ctl, "n", 0.6, s, "controller", minimum=0.0),
                                  sigma_1_s=number(ctl, "sigma", 0.0, s, "controller", minimum=0.0),
                                  projection=number(ctl, "projection", 0.0, s, "controller", minimum=0.0),
-                                 dead_zone_m_s=number(ctl, "dead_zone", 0.0, s, "controller", minimum=0.0))
+                                 dead_zone_m_s=number(ctl, "dead_zone", 0.0, s, "controller", minimum=0.0),
+                                 gamma_theta=number(ctl, "gamma_theta", 10.0, s, "controller", minimum=0.0),
+                                 theta_initial=v.choice(ctl.get("theta_initial", "model"), THETA_INITIAL, source=s,
+                                                        key="controller.theta_initial", error=_E),
+                                 theta_friction=v.boolean(ctl.get("theta_friction", False), source=s,
+                                                          key="controller.theta_friction", error=_E),
+                                 theta_friction_velocity_rad_s=number(ctl, "theta_friction_velocity", 0.01, s,
+                                                                      "controller", minimum=0.0, strict=True))
     return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s, base_dir)
 
 

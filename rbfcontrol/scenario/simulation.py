@@ -18,6 +18,7 @@ import pinocchio as pin
 from .._version import __version__
 from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.learned_model import LearnedModel
+from ..control.parametric import ParametricController
 from ..errors import SimulationError, UnknownNameError
 from ..model.robot import Robot
 from ..sim.heldout import HELDOUT_COUNT, States, heldout_states, relative_errors, summary
@@ -130,6 +131,10 @@ def result_of(parts: Parts, loop: ClosedLoop, run: LoopRun, wall_start: float, *
             metrics.update(summary(capacity(networks, robot, run.log["q"], run.log["dq"], held, seed=scenario.seed),
                                    "capacity"))
             metrics.update(summary(ceiling(networks, robot, run.log, scenario.dt_s, held), "ceiling"))
+    if isinstance(parts.controller, ParametricController):  # what θ̂ says, on held-out states
+        held = _heldout(loop.truth, run.log["q"], run.log["dq"], seed=scenario.seed)
+        metrics.update(summary(relative_errors(parts.controller.estimate(), held), "heldout"))
+        metrics["heldout_states"] = len(held)
     return Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,
                   stopped=run.stopped, metrics=metrics, meta=meta, model=model, heldout=held, snapshots=run.snapshots)
 

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from ..control.networks import RBFNetworks
 from ..errors import SingularityError
 from ..model.robot import Robot
 from ..model.true_matrices import TrueMatrices
@@ -94,7 +94,16 @@ def _stack(rows: Sequence[tuple[FloatArray, ...]], n: int) -> States:
     return States(*(np.array(column) for column in zip(*rows, strict=True)))
 
 
-def relative_errors(networks: RBFNetworks, states: States) -> dict[str, FloatArray]:
+class Estimate(Protocol):
+    """What an adaptive controller says D_x, C_x, G_x are: the rbf networks, or the parametric controller's θ̂
+    (:class:`rbfcontrol.control.parametric.ParameterModel`)."""
+
+    def matrices(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """D_x (N, 3, 3), C_x (N, 3, 3), G_x (N, 3) at the states (N, n)."""
+        ...
+
+
+def relative_errors(networks: Estimate, states: States) -> dict[str, FloatArray]:
     """Per-state relative errors (N,) of D_x, G_x, C_x and C_x ẋ (module docstring)."""
     d_hat, c_hat, g_hat = networks.matrices(states.q, states.dq)
     c_dx, c_dx_hat = np.einsum("nkj,nj->nk", states.cx, states.xdot), np.einsum("nkj,nj->nk", c_hat, states.xdot)

@@ -1,0 +1,147 @@
+"""Slotine and Li's parametric adaptive controller in the paper's impedance loop: the classic alternative to the
+RBF networks, the arm's inertial parameters θ adapted on the dynamics' linear regressor.
+
+In eq. (21) the model terms D̂_x ẍ_r + Ĉ_x ẋ_r + Ĝ_x become J⁻ᵀ Y_SL(q, q̇, q̇_r, q̈_r) θ̂ (3 joints, J square),
+with the joint reference of the task-space one
+
+    q̇_r = J⁻¹ ẋ_r,  q̈_r = J⁻¹ (ẍ_r − J̇ q̇_r),
+
+and Y_SL Slotine and Li's regressor (:func:`rbfcontrol.model.regressor.slotine_li_regressor`). At θ̂ = θ this
+is exactly Jᵀ(D_x ẍ_r + C_x ẋ_r + G_x) (eqs. 6-8), so the controller is ``nominal`` on the model θ̂ describes; the
+r, K, k_s and force terms of eq. (21) are unchanged. The adaptation (Slotine and Li 1987), with s = q̇ − q̇_r =
+−J⁻¹ r:
+
+    θ̂̇ = −Γ_θ Y_SLᵀ s = Γ_θ (J⁻ᵀ Y_SL)ᵀ r,
+
+the form of eq. (23) with the regressor J⁻ᵀ Y_SL in place of the networks' activations. Γ_θ is one scalar
+[kg s/m² per unit of θ: the parameters' units differ, so a scalar Γ_θ weighs them as their units do]; held over
+the period like eq. (23)'s rates. θ̂ starts from the controllers' model (the arm as published, a CAD model's
+θ), or from zero.
+
+With ``friction``, the regressor gains a viscous and a Coulomb column per joint, q̇_i and tanh(q̇_i / v) (v
+[rad/s] the controller's own smoothing), and θ̂ their coefficients b_i [N m s/rad] and f_c,i [N m]: the model of
+the joints' friction that the bodies' parameters cannot hold (sim/friction.py's coulomb_viscous, with the
+measured q̇).
+
+This is the reference implementation (NumPy and Pinocchio's Python API): it runs on the simulator's reference
+path (``Result.meta["engine"]``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import InputError, SingularityError
+from ..model.regressor import dynamic_parameters, set_dynamic_parameters, slotine_li_regressor
+from ..model.robot import Robot
+from .controllers import Controller, Gains, Matrices, Measurement
+
+FloatArray = npt.NDArray[np.float64]
+INITIAL = ("model", "zero")
+
+
+class ParametricController(Controller):
+    """Eq. (21) with the model terms J⁻ᵀ Y_SL θ̂ and θ̂ adapted by Slotine and Li's law (module docstring).
+
+    Args:
+        gains: Λ, K, k_s, φ of eqs. (19)-(21).
+        model: the controllers' model (its kinematics, and θ̂'s start for ``initial = "model"``); a copy is kept.
+        gamma_theta: Γ_θ [-] (module docstring), > 0; 0 holds θ̂ (``nominal`` on θ̂).
+        initial: ``model`` (θ̂(0) the model's θ) or ``zero``.
+        friction: friction columns beside the bodies' (module docstring), their θ̂ from 0.
+        friction_velocity_rad_s: v [rad/s] of their Coulomb column tanh(q̇ / v).
+    """
+
+    name = "parametric"
+    learns = True
+
+    def __init__(self, gains: Gains, model: Robot, gamma_theta: float, initial: str = "model", *,
+                 friction: bool = False, friction_velocity_rad_s: float = 0.01) -> None:
+        super().__init__(gains)
+        if model.n != 3:
+            raise InputError(f"the parametric controller runs on 3-joint arms (J square), {model.name} has "
+                             f"{model.n}", key="controller.kind")
+        if not (np.isfinite(gamma_theta) and gamma_theta >= 0.0):
+            raise InputError(f"must be a number >= 0, got {gamma_theta}", key="controller.gamma_theta")
+        if initial not in INITIAL:
+            raise InputError(f"must be one of {', '.join(INITIAL)}, got {initial!r}", key="controller.initial")
+        if friction and not (np.isfinite(friction_velocity_rad_s) and friction_velocity_rad_s > 0.0):
+            raise InputError(f"must be a number > 0, got {friction_velocity_rad_s}",
+                             key="controller.theta_friction_velocity")
+        self.robot = model.copy()
+        self.gamma_theta = float(gamma_theta)
+        bodies = dynamic_parameters(self.robot.model) if initial == "model" else \
+            np.zeros(10 * (self.robot.model.njoints - 1))
+        self.bodies = bodies.size  #: θ's first entries are the bodies' (10 each); friction's follow
+        self.friction_velocity_rad_s = float(friction_velocity_rad_s) if friction else None
+        #: θ̂: the bodies' parameters, then with friction columns b_i [N m s/rad] and f_c,i [N m] per joint, from 0
+        self.theta = np.concatenate((bodies, np.zeros(2 * model.n if friction else 0)))
+        self._rate = np.zeros_like(self.theta)
+        self._regressor_x = np.zeros((3, self.theta.size))
+        self._fresh = False
+        self._state: tuple[FloatArray, FloatArray] | None = None  # (q, q̇) of the last force call
+
+    def model_terms(self, meas: Measurement, ddx_r: FloatArray, dx_r: FloatArray, out: FloatArray) -> None:
+        """J⁻ᵀ Y_SL θ̂ [N] (3,) into ``out``, keeping J⁻ᵀ Y_SL for the adaptation."""
+        robot, q = self.robot, self.robot.config(meas.q_rad)
+        jac = robot.jacobian(meas.q_rad)
+        dq_r = np.asarray(np.linalg.solve(jac, dx_r), dtype=np.float64)  # q̇_r = J⁻¹ ẋ_r
+        ddq_r = np.asarray(np.linalg.solve(jac, ddx_r - robot.jacobian_dot(meas.q_rad, meas.dq_rad_s) @ dq_r),
+                           dtype=np.float64)  # q̈_r = J⁻¹ (ẍ_r − J̇ q̇_r)
+        y = slotine_li_regressor(robot.model, robot.data, q, meas.dq_rad_s, dq_r, ddq_r)
+        if self.friction_velocity_rad_s is not None:  # b_i q̇_i + f_c,i tanh(q̇_i / v): the joints' friction
+            dq = np.asarray(meas.dq_rad_s, dtype=float)
+            y = np.hstack((y, np.diag(dq), np.diag(np.tanh(dq / self.friction_velocity_rad_s))))
+        self._regressor_x[:] = np.linalg.solve(jac.T, y)
+        out[:] = self._regressor_x @ self.theta
+        self._state = (np.array(meas.q_rad, dtype=float), np.array(meas.dq_rad_s, dtype=float))
+
+    def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
+        f_x = super().force(meas, x_d, dx_d, ddx_d)
+        self._rate[:] = self.gamma_theta * (self._regressor_x.T @ self.last_r)  # θ̂̇ = Γ_θ (J⁻ᵀ Y_SL)ᵀ r
+        self._fresh = True
+        return f_x
+
+    def advance(self, dt_s: float) -> None:
+        if self._fresh:
+            self.theta += dt_s * self._rate
+            self._fresh = False
+
+    def learned_matrices(self) -> Matrices | None:
+        """(D̂_x, Ĉ_x, Ĝ_x) at the last :meth:`force` call's state, from θ̂ through Pinocchio (None before)."""
+        if self._state is None:
+            return None
+        d, c, g = self.estimate().matrices(*(a[None] for a in self._state))
+        return d[0], c[0], g[0]
+
+    def estimate(self) -> ParameterModel:
+        """The model θ̂ describes, now."""
+        return ParameterModel(self.robot, self.theta[: self.bodies])
+
+
+class ParameterModel:
+    """The workspace matrices of an arm whose bodies carry θ (:func:`~rbfcontrol.model.regressor.
+    set_dynamic_parameters`): what the parametric controller's θ̂ says D_x, C_x, G_x are. ``matrices`` has the
+    networks' signature (:meth:`rbfcontrol.control.networks.RBFNetworks.matrices`), so the held-out protocol
+    scores both alike."""
+
+    def __init__(self, robot: Robot, theta: FloatArray) -> None:
+        self.robot = robot.copy()
+        set_dynamic_parameters(self.robot.model, theta)
+
+    def matrices(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """D_x [kg] (N, 3, 3), C_x [kg/s] (N, 3, 3), G_x [N] (N, 3) at the states (N, n) (eqs. 6-8); NaN at a
+        state where θ's D is not positive definite (a θ no physical arm has: Khatib's J D⁻¹ Jᵀ is then
+        singular or meaningless)."""
+        q, dq = np.atleast_2d(q_rad), np.atleast_2d(dq_rad_s)
+        out = (np.empty((len(q), 3, 3)), np.empty((len(q), 3, 3)), np.empty((len(q), 3)))
+        for i in range(len(q)):
+            try:
+                ops = self.robot.operational_space_unchecked(q[i], dq[i], self.robot.jacobian_unchecked(q[i]))
+            except SingularityError:  # θ's D is not positive definite there: no workspace inertia to speak of
+                for array in out:
+                    array[i] = np.nan
+                continue
+            out[0][i], out[1][i], out[2][i] = ops.lam, ops.mu, ops.p
+        return out

@@ -1,0 +1,58 @@
+"""The arm's dynamics linear in its inertial parameters: Slotine and Li's regressor from Pinocchio's.
+
+Each body's 10 inertial parameters, π_i = ``model.inertias[i].toDynamicParameters()`` (mass m [kg], first moment
+m c [kg m], rotational inertia about the joint frame's origin I_xx, I_xy, I_yy, I_xz, I_yz, I_zz [kg m²]), stack
+into θ (10 × bodies). Pinocchio's ``computeJointTorqueRegressor(q, v, a)`` is the Y with
+
+    τ = D(q) a + C(q, v) v + G(q) = Y(q, v, a) θ.
+
+Slotine and Li's adaptive law needs instead, at a reference velocity q̇_r and acceleration q̈_r,
+
+    D(q) q̈_r + C(q, q̇) q̇_r + G(q) = Y_SL(q, q̇, q̇_r, q̈_r) θ
+
+with C in the Christoffel form, the one for which Ḋ − 2C is skew-symmetric (Pinocchio's
+``computeCoriolisMatrix``). That C makes C(q, v) w = Σ_jk c_ijk v_k w_j with c_ijk symmetric in j and k, a
+symmetric bilinear form b(v, w). So b(q̇, q̇_r) follows from the quadratic b(v, v) = Y(q, v, 0) θ − G(q) by
+polarisation, b(v, w) = (b(v + w, v + w) − b(v − w, v − w)) / 4, and
+
+    Y_SL = Y(q, 0, q̈_r) + (Y(q, q̇ + q̇_r, 0) − Y(q, q̇ − q̇_r, 0)) / 4
+
+(the gravity columns of the last two cancel): three of Pinocchio's regressor calls. The rotor inertia
+(``model.armature``) is not an inertial parameter of a body: Y θ leaves it out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+FloatArray = npt.NDArray[np.float64]
+PER_BODY = 10  #: inertial parameters of a body (toDynamicParameters' order)
+
+
+def dynamic_parameters(model: pin.Model) -> FloatArray:
+    """θ (10 × bodies,): each moving body's ``toDynamicParameters()``, in joint order."""
+    return np.concatenate([np.asarray(model.inertias[j].toDynamicParameters(), dtype=float)
+                           for j in range(1, model.njoints)])
+
+
+def set_dynamic_parameters(model: pin.Model, theta: FloatArray) -> None:
+    """Write θ into ``model``'s bodies (``Inertia.FromDynamicParameters``): the model whose dynamics Y θ are."""
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape != (PER_BODY * (model.njoints - 1),):
+        raise ValueError(f"theta: {theta.shape} for {model.njoints - 1} bodies (10 each)")
+    for j in range(1, model.njoints):
+        model.inertias[j] = pin.Inertia.FromDynamicParameters(theta[PER_BODY * (j - 1): PER_BODY * j])
+
+
+def slotine_li_regressor(model: pin.Model, data: pin.Data, q: FloatArray, dq: FloatArray, dq_r: FloatArray,
+                         ddq_r: FloatArray) -> FloatArray:
+    """Y_SL (n × 10 bodies) with Y_SL θ = D(q) q̈_r + C(q, q̇) q̇_r + G(q), C in the Christoffel form (module
+    docstring). q in Pinocchio's configuration space, the rates [rad/s], [rad/s²] (n,)."""
+    zero = np.zeros(model.nv)
+    out = np.array(pin.computeJointTorqueRegressor(model, data, q, zero, ddq_r), dtype=float)
+    plus = np.array(pin.computeJointTorqueRegressor(model, data, q, dq + dq_r, zero), dtype=float)
+    minus = pin.computeJointTorqueRegressor(model, data, q, dq - dq_r, zero)
+    out += 0.25 * (plus - minus)
+    return out

@@ -1,0 +1,146 @@
+"""The parametric baseline (issue 31, item 1): Slotine and Li's regressor against Pinocchio's D, C, G, the
+Christoffel form it rests on checked by finite differences, the controller against nominal (its Γ_θ = 0 case)
+and against the heavier plant it must adapt to, and its bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rbfcontrol.app.cli import main
+from rbfcontrol.control.parametric import ParametricController
+from rbfcontrol.errors import InputError
+from rbfcontrol.model.regressor import dynamic_parameters, set_dynamic_parameters, slotine_li_regressor
+from rbfcontrol.scenario.build import make_robot
+from rbfcontrol.scenario.overrides import apply_overrides
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
+
+ARMS = ["paper", "ur5-wall", "panda-wall"]
+HEAVY = {"plant.mass_scale": 1.3, "controller.law": "tracking"}
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_the_slotine_li_regressor_gives_d_ddq_r_plus_c_dq_r_plus_g(rng: np.random.Generator, arm: str) -> None:
+    """Y_SL θ = D q̈_r + C(q, q̇) q̇_r + G, with Pinocchio's C, on random states and references: to 1e-10."""
+    robot = make_robot(Scenario.load(arm))
+    model, data = robot.model, robot.data
+    theta = dynamic_parameters(model)
+    assert theta.shape == (10 * robot.n,)
+    for _ in range(5):
+        q = robot.config(rng.uniform(-1.5, 1.5, robot.n))
+        dq, dq_r, ddq_r = rng.normal(size=(3, robot.n))
+        mine = slotine_li_regressor(model, data, q, dq, dq_r, ddq_r) @ theta
+        ref = (pin.crba(model, data, q) @ ddq_r + pin.computeCoriolisMatrix(model, data, q, dq) @ dq_r
+               + pin.computeGeneralizedGravity(model, data, q))
+        np.testing.assert_allclose(mine, ref, rtol=0.0, atol=1e-10 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_pinocchios_coriolis_matrix_makes_d_dot_minus_2c_skew(rng: np.random.Generator, arm: str) -> None:
+    """The premise of the polarisation: Ḋ − 2C is skew-symmetric, Ḋ = dD/dt along q̇ by central differences."""
+    robot = make_robot(Scenario.load(arm))
+    model, data = robot.model, robot.data
+    h = 1e-6
+    for _ in range(3):
+        q0, dq = rng.uniform(-1.5, 1.5, robot.n), rng.normal(size=robot.n)
+        d_dot = (pin.crba(model, data, robot.config(q0 + h * dq)) - pin.crba(model, data, robot.config(q0 - h * dq))
+                 ) / (2 * h)
+        n = d_dot - 2 * pin.computeCoriolisMatrix(model, data, robot.config(q0), dq)
+        assert np.abs(n + n.T).max() < 1e-6 * np.abs(d_dot).max()
+
+
+def test_the_parameters_written_back_give_the_same_arm(rng: np.random.Generator) -> None:
+    robot = make_robot(Scenario.load("ur5-wall"))
+    other = robot.copy()
+    theta = dynamic_parameters(robot.model)
+    set_dynamic_parameters(other.model, 1.3 * theta)
+    q = robot.config(rng.uniform(-1.5, 1.5, robot.n))
+    np.testing.assert_allclose(pin.crba(other.model, other.data, q), 1.3 * pin.crba(robot.model, robot.data, q),
+                               rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="theta"):
+        set_dynamic_parameters(other.model, theta[:-1])
+
+
+def test_held_parameters_are_nominal_itself() -> None:
+    """Γ_θ = 0 keeps θ̂ at the controllers' model: J⁻ᵀ Y_SL θ̂ is then nominal's D_x ẍ_r + C_x ẋ_r + G_x (another
+    implementation: the compiled engine's), on a heavier plant, to round-off."""
+    sc = apply_overrides(Scenario.load("paper-tuned"), HEAVY).with_overrides(duration_s=0.5)
+    held = simulate(sc, ParametricController(sc.gains, make_robot(sc), 0.0))
+    nominal = simulate(sc, "nominal")
+    assert held.meta["engine"]["path"] == "reference" and nominal.meta["engine"]["path"] == "compiled"
+    np.testing.assert_allclose(held.log["x"], nominal.log["x"], rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(held.log["tau"], nominal.log["tau"], rtol=0.0, atol=1e-9)
+
+
+def test_adapting_the_parameters_takes_up_a_heavier_plant() -> None:
+    """Links 30 % heavier than the model: nominal keeps its bias, parametric (Γ_θ = 10) adapts it away, and the
+    total mass it ends with moves from the model's toward the plant's."""
+    sc = apply_overrides(Scenario.load("paper-tuned"), {**HEAVY, "controller.kind": "parametric"}
+                         ).with_overrides(duration_s=3.0)
+    adapted, nominal = simulate(sc), simulate(sc, "nominal")
+    assert adapted.controller == "parametric"
+    last = {r.controller: r.metrics["rms_impedance_error_last_2s_m"] for r in (adapted, nominal)}
+    assert last["parametric"] < 0.2 * last["nominal"], last
+    model_mass = dynamic_parameters(make_robot(sc).model)[::10].sum()
+    assert adapted.metrics["heldout_states"] > 100 and adapted.metrics["heldout_rel_err_Gx"] < 1.0
+    assert np.isfinite(adapted.log["rel_err_Gx"]).all()
+    controller = ParametricController(sc.gains, make_robot(sc), 10.0)
+    simulate(sc, controller)
+    assert controller.theta[::10].sum() > model_mass  # heavier, as the plant is
+
+
+def test_friction_columns_track_paper_mismatch_at_or_below_rbf() -> None:
+    """paper-mismatch (the plant heavier, with friction, quantized, one period late): with the viscous and
+    Coulomb columns and Γ_θ = 100, parametric's error over the last 2 s is at most rbf's (the issue's target)."""
+    sc = Scenario.load("paper-mismatch")
+    rbf = simulate(sc).metrics["rms_impedance_error_last_2s_m"]
+    assert sc.adaptation.theta_friction and sc.adaptation.gamma_theta == 100.0  # the scenario's own settings
+    parametric = simulate(sc, "parametric")
+    assert parametric.metrics["rms_impedance_error_last_2s_m"] <= rbf
+
+
+@pytest.mark.parametrize(("table", "key", "message"), [
+    ("gamma_theta = -1.0", "controller.gamma_theta", ">= 0"),
+    ("gamma_theta = nan", "controller.gamma_theta", "finite"),
+    ('theta_initial = "cad"', "controller.theta_initial", "must be one of"),
+    ("theta_friction = 1", "controller.theta_friction", "true or false"),
+    ("theta_friction_velocity = 0.0", "controller.theta_friction_velocity", "> 0"),
+])
+def test_a_bad_parametric_key_is_refused_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture[str], table: str,
+                                                   key: str, message: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(f'extends = "paper"\n\n[controller]\nkind = "parametric"\n{table}\n', encoding="utf-8")
+    with pytest.raises(InputError, match=message) as err:
+        Scenario.load(path)
+    assert err.value.key == key
+    status = main(["simulate", "--scenario", str(path), "--duration", "0.01", "--no-figures", "--no-viewer",
+                   "--out", str(tmp_path / "out")])
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert status == 2 and len(lines) == 1 and key in lines[0], lines
+
+
+def test_a_redundant_arm_is_refused_before_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    status = main(["simulate", "--scenario", "ur5-wall", "--controller", "parametric", "--duration", "0.01",
+                   "--no-figures", "--no-viewer", "--out", str(tmp_path / "out")])
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert status == 2 and len(lines) == 1 and "3-joint arms" in lines[0] and "controller.kind" in lines[0], lines
+
+
+def test_the_parametric_pages_examples_run(tmp_path: Path) -> None:
+    """docs/parametric.md: its Python prints an error [m] and six friction coefficients; its command runs."""
+    import re
+    import subprocess
+    import sys
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "parametric.md").read_text(encoding="utf-8")
+    (code,) = re.findall(r"```python\n(.*?)```", text, re.S)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    numbers = re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", out)
+    assert len(numbers) == 7 and 0.0 < float(numbers[0]) < 0.01, out
+    (command,) = re.findall(r"```console\n(.*?)```", text, re.S)
+    assert main([*command.split()[1:], "--duration", "0.05", "--no-figures", "--no-viewer", "--quiet",
+                 "--out", str(tmp_path / "run")]) == 0
