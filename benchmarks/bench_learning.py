@@ -38,6 +38,7 @@ from rbfcontrol.control.controllers import RBFAdaptiveController
 from rbfcontrol.control.laws import make_law
 from rbfcontrol.control.learned_model import LearnedModel
 from rbfcontrol.control.networks import RBFNetworks
+from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import Result, simulate
 from rbfcontrol.sim.heldout import relative_errors
@@ -155,14 +156,18 @@ def main() -> int:
             faults[f"{law}, {fault}"] = (
                 float(np.nanmax(res.log["weight_norm"])) / float(np.nanmax(clean.log["weight_norm"])),
                 res.metrics["rms_impedance_error_m"] / clean.metrics["rms_impedance_error_m"])
+    # the parametric baseline (docs/parametric.md) with excite's rls law, θ̂ from zero
+    parametric = simulate(apply_overrides(Scenario.load("excite"), {
+        "controller.kind": "parametric", "controller.theta_initial": "zero", "controller.gamma_theta": 0.0,
+        "simulation.duration": args.duration}))
     elapsed = time.perf_counter() - start
-    write(args.out, runs, warm, model_errors, faults, args.duration, elapsed, loops)
+    write(args.out, runs, warm, model_errors, faults, args.duration, elapsed, loops, parametric)
     return 0
 
 
 def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float],
           model_errors: dict[str, dict[str, float]], faults: dict[str, tuple[float, float]], duration_s: float,
-          elapsed_s: float, loops: dict[str, float]) -> None:
+          elapsed_s: float, loops: dict[str, float], parametric: Result) -> None:
     rows, payload = [], {}
     paper_rt = TIMING_S / loops["paper"]
     for (trajectory, law), result in runs.items():
@@ -181,7 +186,8 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
         columns += [f"{label} held-out median / p90", f"{label} capacity", f"{label} ceiling", f"{label} ÷ ceiling"]
     save_json("learning", {"runs": payload, "warm_start_rms_first_2s_m": warm, "paper_states_model_errors":
                            model_errors, "faults": faults,
-                           "loop_seconds": loops, "loop_timing_s": TIMING_S}, out)
+                           "loop_seconds": loops, "loop_timing_s": TIMING_S,
+                           "parametric_excite": parametric.metrics}, out)
     plot(payload, out / "learning.png")
     exc = runs[("excite", "rls")].metrics
     text = header("What the adaptive laws learn") + (
@@ -197,6 +203,7 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
         f"G_x {exc['heldout_rel_err_Gx']:.2%} (target 1 %, floor 3 %); ratios to the run's own least-squares "
         f"ceiling {exc['heldout_rel_err_Dx'] / exc['ceiling_rel_err_Dx']:.2f} and "
         f"{exc['heldout_rel_err_Gx'] / exc['ceiling_rel_err_Gx']:.2f} (target at most 2).\n\n"
+        + parametric_text(parametric, runs[("excite", "rls")]) +
         "**Warm start on the paper's task** (RMS |x_d − x| over the first 2 s):\n\n"
         + table(["run", "RMS [mm]", "÷ exact"], [(k, v * 1e3, v / warm["exact"]) for k, v in warm.items()]) + "\n"
         "Held-out median errors on the paper's own states (the same protocol, on each run's states):\n\n"
@@ -208,6 +215,26 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
                 [(k, *v) for k, v in faults.items()]) + "\n"
         "![held-out errors against time](learning.png)\n")
     (out / "learning.md").write_text(text)
+
+
+def parametric_text(parametric: Result, networks: Result) -> str:
+    """The parametric baseline's row beside the networks' on excite with the same rls law."""
+    rows = []
+    for label, result, size in (("rbf networks (rls)", networks, networks.model.networks.flat.size
+                                 if networks.model is not None else 0),
+                                ("parametric (rls, θ̂ from zero)", parametric, 10 * parametric.robot.n)):
+        m = result.metrics
+        rows.append((label, size, m["rms_impedance_error_m"] * 1e3,
+                     *(f"{m[f'heldout_rel_err_{k}']:.4%} / {m[f'heldout_rel_err_{k}_p90']:.4%}" for k, _ in QUANTITIES),
+                     f"{m['sim_seconds'] / m['loop_seconds']:.1f}×"))
+    return ("**The parametric baseline on `excite`** (docs/parametric.md: Slotine and Li's θ̂, the 10 inertial "
+            "parameters of each of the 3 links, with excite's rls law, every 10 periods, Γ_θ = 0, θ̂ from zero; "
+            "the reference path, so its loop is NumPy and Pinocchio's Python API). The structure is exact: only "
+            "the finite-difference ẍ of the period's sample (its mean acceleration against the mid-period "
+            "state, an error of order dt²) keeps it from the true matrices:\n\n"
+            + table(["model", "parameters", "RMS \\|x_d − x\\| [mm]",
+                     *(f"{label} held-out median / p90" for _, label in QUANTITIES), "loop × real time"], rows)
+            + "\n")
 
 
 def plot(payload: dict[str, dict[str, object]], path: Path) -> None:

@@ -13,7 +13,12 @@ import pytest
 from rbfcontrol.app.cli import main
 from rbfcontrol.control.parametric import ParametricController
 from rbfcontrol.errors import InputError
-from rbfcontrol.model.regressor import dynamic_parameters, set_dynamic_parameters, slotine_li_regressor
+from rbfcontrol.model.regressor import (
+    dynamic_parameters,
+    joint_matrices,
+    set_dynamic_parameters,
+    slotine_li_regressor,
+)
 from rbfcontrol.scenario.build import make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
@@ -51,6 +56,24 @@ def test_pinocchios_coriolis_matrix_makes_d_dot_minus_2c_skew(rng: np.random.Gen
                  ) / (2 * h)
         n = d_dot - 2 * pin.computeCoriolisMatrix(model, data, robot.config(q0), dq)
         assert np.abs(n + n.T).max() < 1e-6 * np.abs(d_dot).max()
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_the_regressors_matrices_are_pinocchios_and_linear_in_theta(rng: np.random.Generator, arm: str) -> None:
+    """D, C, G from the regressor alone (what θ̂ implies, physical or not) against crba, computeCoriolisMatrix and
+    computeGeneralizedGravity at the arm's own θ, to 1e-10; twice θ gives twice each, zero gives zero."""
+    robot = make_robot(Scenario.load(arm))
+    model, data = robot.model, robot.data
+    theta = dynamic_parameters(model)
+    q = robot.config(rng.uniform(-1.5, 1.5, robot.n))
+    dq = rng.normal(size=robot.n)
+    mine = joint_matrices(model, data, q, dq, theta)
+    for got, ref in zip(mine, (pin.crba(model, data, q), pin.computeCoriolisMatrix(model, data, q, dq),
+                               pin.computeGeneralizedGravity(model, data, q)), strict=True):
+        np.testing.assert_allclose(got, ref, rtol=0.0, atol=1e-10 * np.abs(ref).max())
+    for got, ref in zip(joint_matrices(model, data, q, dq, 2.0 * theta), mine, strict=True):
+        np.testing.assert_allclose(got, 2.0 * ref, rtol=1e-12, atol=1e-12)
+    assert all(not np.any(m) for m in joint_matrices(model, data, q, dq, np.zeros_like(theta)))
 
 
 def test_the_parameters_written_back_give_the_same_arm(rng: np.random.Generator) -> None:
@@ -91,6 +114,25 @@ def test_adapting_the_parameters_takes_up_a_heavier_plant() -> None:
     controller = ParametricController(sc.gains, make_robot(sc), 10.0)
     simulate(sc, controller)
     assert controller.theta[::10].sum() > model_mass  # heavier, as the plant is
+
+
+def test_recursive_least_squares_from_zero_identifies_the_arm_on_excite() -> None:
+    """excite's exciting multisine with its rls law, θ̂ from zero and no tracking term: after 10 s the held-out
+    medians of θ̂'s D_x and G_x are within 0.1 % of the true matrices (the issue's target after 60 s)."""
+    sc = apply_overrides(Scenario.load("excite"), {"controller.kind": "parametric", "controller.theta_initial": "zero",
+                                                   "controller.gamma_theta": 0.0, "simulation.duration": 10.0})
+    m = simulate(sc).metrics
+    assert m["heldout_rel_err_Dx"] < 1e-3 and m["heldout_rel_err_Gx"] < 1e-3, m
+
+
+def test_the_composite_law_alone_learns_a_heavier_plants_gravity() -> None:
+    """Links 30 % heavier, Γ_θ = 0: with θ̂ held, G_x is 23 % off; the composite law's prediction-error gradient
+    (γ_p = 10 1/s) takes it below 2 % in 5 s."""
+    base = {**HEAVY, "controller.kind": "parametric", "controller.gamma_theta": 0.0}
+    held, learned = (simulate(apply_overrides(Scenario.load("paper-tuned"), {**base, **law}).with_overrides(
+        duration_s=5.0)).metrics["heldout_rel_err_Gx"] for law in ({}, {"controller.law": "composite",
+                                                                       "controller.composite": 10.0}))
+    assert held > 0.2 and learned < 0.02, (held, learned)
 
 
 def test_friction_columns_track_paper_mismatch_at_or_below_rbf() -> None:

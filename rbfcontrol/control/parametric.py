@@ -13,10 +13,14 @@ r, K, k_s and force terms of eq. (21) are unchanged. The adaptation (Slotine and
 
     θ̂̇ = −Γ_θ Y_SLᵀ s = Γ_θ (J⁻ᵀ Y_SL)ᵀ r,
 
-the form of eq. (23) with the regressor J⁻ᵀ Y_SL in place of the networks' activations. Γ_θ is one scalar
-[kg s/m² per unit of θ: the parameters' units differ, so a scalar Γ_θ weighs them as their units do]; held over
-the period like eq. (23)'s rates. θ̂ starts from the controllers' model (the arm as published, a CAD model's
-θ), or from zero.
+the form of eq. (23) with the regressor J⁻ᵀ Y_SL in place of the networks' activations. Γ_θ is one scalar,
+[(unit of θ_i)² / J] for each parameter θ_i (a mass in kg and an inertia in kg m² adapt with the same number in
+their own units, as the paper's scalar Γ, M, N do); the rate is held over the period like eq. (23)'s. θ̂ starts
+from the controllers' model (the arm as published, a CAD model's θ), or from zero.
+
+The networks' laws beyond eq. (23) (``law``: :mod:`rbfcontrol.control.laws`) apply to θ̂ too: ``composite``
+and ``rls`` learn from each period's prediction error ε = Ψ θ̂ − (F_x − F_e), Ψ = J⁻ᵀ Y(q, q̇, q̈) at the
+period's sample (:meth:`ParametricController._learn`).
 
 With ``friction``, the regressor gains a viscous and a Coulomb column per joint, q̇_i and tanh(q̇_i / v) (v
 [rad/s] the controller's own smoothing), and θ̂ their coefficients b_i [N m s/rad] and f_c,i [N m]: the model of
@@ -33,9 +37,11 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError, SingularityError
-from ..model.regressor import dynamic_parameters, set_dynamic_parameters, slotine_li_regressor
+from ..model.operational import operational_space_matrices
+from ..model.regressor import dynamic_parameters, joint_matrices, slotine_li_regressor
 from ..model.robot import Robot
 from .controllers import Controller, Gains, Matrices, Measurement
+from .laws import LAWS, PeriodSample, PredictionGains
 
 FloatArray = npt.NDArray[np.float64]
 INITIAL = ("model", "zero")
@@ -57,8 +63,11 @@ class ParametricController(Controller):
     learns = True
 
     def __init__(self, gains: Gains, model: Robot, gamma_theta: float, initial: str = "model", *,
-                 friction: bool = False, friction_velocity_rad_s: float = 0.01) -> None:
+                 friction: bool = False, friction_velocity_rad_s: float = 0.01, law: str = "tracking",
+                 prediction: PredictionGains | None = None) -> None:
         super().__init__(gains)
+        if law not in LAWS:
+            raise InputError(f"must be one of {', '.join(LAWS)}, got {law!r}", key="controller.law")
         if model.n != 3:
             raise InputError(f"the parametric controller runs on 3-joint arms (J square), {model.name} has "
                              f"{model.n}", key="controller.kind")
@@ -81,6 +90,11 @@ class ParametricController(Controller):
         self._regressor_x = np.zeros((3, self.theta.size))
         self._fresh = False
         self._state: tuple[FloatArray, FloatArray] | None = None  # (q, q̇) of the last force call
+        self.law, self.prediction = law, prediction if prediction is not None else PredictionGains()
+        #: rls: P (p×p) over θ̂
+        self.covariance = self.prediction.initial_covariance * np.eye(self.theta.size)
+        self._last: tuple[Measurement, FloatArray] | None = None  # the previous period's measurement and F_x
+        self._periods = 0
 
     def model_terms(self, meas: Measurement, ddx_r: FloatArray, dx_r: FloatArray, out: FloatArray) -> None:
         """J⁻ᵀ Y_SL θ̂ [N] (3,) into ``out``, keeping J⁻ᵀ Y_SL for the adaptation."""
@@ -89,19 +103,62 @@ class ParametricController(Controller):
         dq_r = np.asarray(np.linalg.solve(jac, dx_r), dtype=np.float64)  # q̇_r = J⁻¹ ẋ_r
         ddq_r = np.asarray(np.linalg.solve(jac, ddx_r - robot.jacobian_dot(meas.q_rad, meas.dq_rad_s) @ dq_r),
                            dtype=np.float64)  # q̈_r = J⁻¹ (ẍ_r − J̇ q̇_r)
-        y = slotine_li_regressor(robot.model, robot.data, q, meas.dq_rad_s, dq_r, ddq_r)
-        if self.friction_velocity_rad_s is not None:  # b_i q̇_i + f_c,i tanh(q̇_i / v): the joints' friction
-            dq = np.asarray(meas.dq_rad_s, dtype=float)
-            y = np.hstack((y, np.diag(dq), np.diag(np.tanh(dq / self.friction_velocity_rad_s))))
-        self._regressor_x[:] = np.linalg.solve(jac.T, y)
+        self._regressor_x[:] = np.linalg.solve(jac.T, self._joint_regressor(q, meas.dq_rad_s, dq_r, ddq_r))
         out[:] = self._regressor_x @ self.theta
         self._state = (np.array(meas.q_rad, dtype=float), np.array(meas.dq_rad_s, dtype=float))
 
+    def _joint_regressor(self, q: FloatArray, dq: FloatArray, dq_r: FloatArray, ddq_r: FloatArray) -> FloatArray:
+        """Y_SL (n × p) with the friction columns (b_i q̇_i + f_c,i tanh(q̇_i / v)) where they are on."""
+        y = slotine_li_regressor(self.robot.model, self.robot.data, q, dq, dq_r, ddq_r)
+        if self.friction_velocity_rad_s is None:
+            return y
+        dq = np.asarray(dq, dtype=float)
+        return np.hstack((y, np.diag(dq), np.diag(np.tanh(dq / self.friction_velocity_rad_s))))
+
     def force(self, meas: Measurement, x_d: FloatArray, dx_d: FloatArray, ddx_d: FloatArray) -> FloatArray:
+        self._periods += 1
+        if self._last is not None and self._due():  # the period that just ended, before eq. (21), as rbf's laws
+            self._learn(*self._last, meas)
         f_x = super().force(meas, x_d, dx_d, ddx_d)
         self._rate[:] = self.gamma_theta * (self._regressor_x.T @ self.last_r)  # θ̂̇ = Γ_θ (J⁻ᵀ Y_SL)ᵀ r
         self._fresh = True
+        if self.law != "tracking":
+            self._last = (Measurement(meas.t_s, np.array(meas.q_rad, dtype=float), np.array(meas.dq_rad_s,
+                          dtype=float), np.array(meas.x_m, dtype=float), np.array(meas.dx_m_s, dtype=float),
+                          np.array(meas.f_e_n, dtype=float)), f_x.copy())
         return f_x
+
+    def _due(self) -> bool:
+        g = self.prediction
+        if self.law == "composite":
+            return g.composite_1_s != 0
+        return self.law == "rls" and g.rls_gain != 0 and self._periods % g.every == 0
+
+    def _learn(self, last: Measurement, f_x: FloatArray, meas: Measurement) -> None:
+        """The law's own term on the period [last, meas] (:mod:`rbfcontrol.control.laws`: its sample, mid-period
+        state and mean ẍ, y = F_x − F_e): the prediction error ε = Ψ θ̂ − y with Ψ = J⁻ᵀ Y(q, q̇, q̈), q̈ =
+        J⁻¹ (ẍ − J̇ q̇) at the sample, then composite's normalised gradient step or a least-squares update of all
+        three rows at once (P's gain K = P Ψᵀ (λ I + Ψ P Ψᵀ)⁻¹, θ̂ ← θ̂ − ρ K ε, P ← (P − K Ψ P) / λ, P's mean
+        diagonal bounded by ``max_covariance``)."""
+        dt, g, robot = meas.t_s - last.t_s, self.prediction, self.robot
+        s = PeriodSample.between(last.q_rad, last.dq_rad_s, last.dx_m_s, last.f_e_n, meas.q_rad, meas.dq_rad_s,
+                                 meas.dx_m_s, meas.f_e_n, f_x, dt)
+        jac = robot.jacobian(s.q_rad)
+        ddq = np.asarray(np.linalg.solve(jac, s.ddx_m_s2 - robot.jacobian_dot(s.q_rad, s.dq_rad_s) @ s.dq_rad_s),
+                         dtype=np.float64)
+        psi = np.linalg.solve(jac.T, self._joint_regressor(robot.config(s.q_rad), s.dq_rad_s, s.dq_rad_s, ddq))
+        err = psi @ self.theta - s.force_n  # [N]
+        if self.law == "composite":
+            self.theta -= dt * g.composite_1_s * (psi.T @ err) / (1.0 + float(np.sum(psi**2)))
+            return
+        p_psi = self.covariance @ psi.T  # (p, 3)
+        gain = np.linalg.solve(g.forgetting * np.eye(3) + psi @ p_psi, p_psi.T).T  # K = P Ψᵀ S⁻¹
+        self.theta -= g.rls_gain * (gain @ err)
+        self.covariance -= gain @ p_psi.T
+        self.covariance = 0.5 * (self.covariance + self.covariance.T) / g.forgetting
+        mean = float(np.trace(self.covariance)) / self.covariance.shape[0]
+        if mean > g.max_covariance:
+            self.covariance *= g.max_covariance / mean
 
     def advance(self, dt_s: float) -> None:
         if self._fresh:
@@ -121,14 +178,14 @@ class ParametricController(Controller):
 
 
 class ParameterModel:
-    """The workspace matrices of an arm whose bodies carry θ (:func:`~rbfcontrol.model.regressor.
-    set_dynamic_parameters`): what the parametric controller's θ̂ says D_x, C_x, G_x are. ``matrices`` has the
+    """The workspace matrices of an arm whose bodies' parameters are θ (from the regressor, linear in θ:
+    :func:`~rbfcontrol.model.regressor.joint_matrices`): what the parametric controller's θ̂ says D_x, C_x, G_x
+    are. ``matrices`` has the
     networks' signature (:meth:`rbfcontrol.control.networks.RBFNetworks.matrices`), so the held-out protocol
     scores both alike."""
 
     def __init__(self, robot: Robot, theta: FloatArray) -> None:
-        self.robot = robot.copy()
-        set_dynamic_parameters(self.robot.model, theta)
+        self.robot, self.theta = robot.copy(), np.array(theta, dtype=float)
 
     def matrices(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """D_x [kg] (N, 3, 3), C_x [kg/s] (N, 3, 3), G_x [N] (N, 3) at the states (N, n) (eqs. 6-8); NaN at a
@@ -136,9 +193,13 @@ class ParameterModel:
         singular or meaningless)."""
         q, dq = np.atleast_2d(q_rad), np.atleast_2d(dq_rad_s)
         out = (np.empty((len(q), 3, 3)), np.empty((len(q), 3, 3)), np.empty((len(q), 3)))
+        robot = self.robot
         for i in range(len(q)):
+            config = robot.config(q[i])
+            mass, coriolis, gravity = joint_matrices(robot.model, robot.data, config, dq[i], self.theta)
             try:
-                ops = self.robot.operational_space_unchecked(q[i], dq[i], self.robot.jacobian_unchecked(q[i]))
+                ops = operational_space_matrices(mass, coriolis, gravity, robot.jacobian_unchecked(q[i]),
+                                                 robot.jacobian_dot(q[i], dq[i]), robot.max_condition)
             except SingularityError:  # θ's D is not positive definite there: no workspace inertia to speak of
                 for array in out:
                     array[i] = np.nan

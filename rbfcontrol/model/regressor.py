@@ -56,3 +56,21 @@ def slotine_li_regressor(model: pin.Model, data: pin.Data, q: FloatArray, dq: Fl
     minus = pin.computeJointTorqueRegressor(model, data, q, dq - dq_r, zero)
     out += 0.25 * (plus - minus)
     return out
+
+
+def joint_matrices(model: pin.Model, data: pin.Data, q: FloatArray, dq: FloatArray, theta: FloatArray
+                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """D [kg m²] (n×n), C [kg m²/s] (n×n, the Christoffel form), G [N m] (n,) of the arm whose parameters are θ,
+    from the regressor alone, linear in θ: G = Y(q, 0, 0) θ, D e_i = Y(q, 0, e_i) θ − G, and C e_j = b(q̇, e_j) =
+    (Y(q, q̇ + e_j, 0) − Y(q, q̇ − e_j, 0)) θ / 4 (module docstring). No θ is refused: one no physical arm has
+    (a zero or negative mass, say) gives the D, C, G its numbers imply, where Pinocchio's ``Inertia`` could not
+    hold it."""
+    n = model.nv
+    zero, eye = np.zeros(n), np.eye(n)
+    gravity = np.array(pin.computeJointTorqueRegressor(model, data, q, zero, zero), dtype=float) @ theta
+    mass, coriolis = np.empty((n, n)), np.empty((n, n))
+    for i in range(n):
+        mass[:, i] = pin.computeJointTorqueRegressor(model, data, q, zero, eye[i]) @ theta - gravity
+        plus = np.array(pin.computeJointTorqueRegressor(model, data, q, dq + eye[i], zero), dtype=float) @ theta
+        coriolis[:, i] = 0.25 * (plus - pin.computeJointTorqueRegressor(model, data, q, dq - eye[i], zero) @ theta)
+    return mass, coriolis, gravity
