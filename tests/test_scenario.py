@@ -122,7 +122,7 @@ BAD: dict[str, Bad] = {
     # names
     "unknown controller": Bad(
         _one('kind = "rbf"', 'kind = "rfb"'), _E, "controller.kind",
-        r"must be one of 'rbf', 'pd', 'exact', 'nominal', 'parametric', got 'rfb' \(did you mean 'rbf'\?\)"),
+        r"must be one of 'rbf', 'pd', 'exact', 'nominal', 'parametric', 'python', got 'rfb' \(did you mean 'rbf'\?\)"),
     "unknown start": Bad(
         _one('start = "equilibrium"', 'start = "verbatim"'), _E, "simulation.start",
         "must be one of 'equilibrium', 'reference'"),
@@ -227,7 +227,8 @@ CLI_BAD = {
     "unknown scenario name": (["--scenario", "papr"], r"unknown scenario 'papr' \(did you mean 'paper'"),
     "missing scenario file": (["--scenario", "no/such/file.toml"], r"no/such/file\.toml: file not found"),
     "unknown controller": (["--controller", "rfb"],
-                           r"--controller: must be one of 'rbf', 'pd', 'exact', 'nominal', 'parametric', got 'rfb'"),
+                           r"--controller: must be one of 'rbf', 'pd', 'exact', 'nominal', 'parametric', 'python', "
+                           r"got 'rfb'"),
     "zero duration": (["--duration", "0"], r"--duration: must be > 0, got 0"),
     "negative duration": (["--duration", "-1"], r"--duration: must be > 0, got -1"),
     "duration below dt": (["--duration", "0.0001"],

@@ -164,7 +164,8 @@ BAD_SPECS = {
                                "duration: is set here and swept as 'simulation.duration'"),
     "negative duration": (GRID_2X2.replace(f"duration = {SHORT_S}", "duration = -1.0"), "duration: must be > 0 s"),
     "unknown controller": (GRID_2X2.replace('controller = "rbf"', 'controller = "rfb"'),
-                           "controller: must be one of 'rbf', 'pd', 'exact', 'nominal', 'parametric', got 'rfb'"),
+                           "controller: must be one of 'rbf', 'pd', 'exact', 'nominal', 'parametric', 'python', "
+                           "got 'rfb'"),
     "unknown scenario": (GRID_2X2.replace('scenario = "paper"', 'scenario = "papr"'),
                          "scenario: no built-in scenario or file 'papr' (did you mean 'paper'?)"),
     "unknown sampler": (SEARCH.replace("[search]", '[search]\nsampler = "cma"'),

@@ -154,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--scenario", default="paper",
                      help="built-in scenario name (paper, paper-tuned, ...) or a scenario TOML file "
                           "(default: paper)")
-    sim.add_argument("--controller", help="override the scenario's controller: rbf, pd, exact, nominal or parametric")
+    sim.add_argument("--controller", help="override the scenario's controller: rbf, pd, exact, nominal, parametric "
+                                          "or python (the scenario's controller.class)")
     sim.add_argument("--duration", type=float, metavar="S", help="override the run length [s]")
     sim.add_argument("--out", metavar="DIR",
                      help="output folder (default: results/<scenario>/, or results/<scenario>-<controller>/ "

@@ -4,7 +4,8 @@
   ``--duration`` applied, its ``name`` set, and every file it names either copied into the folder (a DH
   table becomes ``robot_dh.toml``, a learned model to start from ``initial_model.npz``; a URDF that names
   no mesh file is the folder's ``robot.urdf``) or given
-  by its absolute path (a URDF whose meshes resolve against its own folder). A built-in preset or an
+  by its absolute path (a URDF whose meshes resolve against its own folder), and the module of a controller of
+  one's own (``controller.class``, a single file beside the scenario) copied too. A built-in preset or an
   example-robot-data name stays a name: it resolves from any working folder.
   ``rbfcontrol simulate --scenario DIR/scenario.toml`` runs the same loop again, bit for bit (the seed is
   in it), and ``rbfcontrol view DIR`` rebuilds the arm from it, from any working folder.
@@ -35,6 +36,7 @@ from ..errors import RbfControlError, UnitWarning
 from ..model.robot import Robot
 from ..scenario.dump import dumps
 from ..scenario.scenario import Scenario
+from ..scenario.user_controller import module_file
 from ..sim.plant_arm import plant_urdf
 
 SCENARIO_FILE = "scenario.toml"  #: the resolved scenario of the run
@@ -63,7 +65,18 @@ def resolved_tables(scenario: Scenario, robot: Robot) -> tuple[dict[str, Any], d
         data["controller"].setdefault("rbf", {})["weights"] = MODEL_FILE
     if "urdf" in scenario.robot:
         table["urdf"] = URDF_FILE if "filename=" not in robot.urdf_xml else str(Path(scenario.robot["urdf"]))
+    module = _user_module(scenario)
+    if module is not None and module.name != "__init__.py":  # a single-file module of one's own: copied beside it
+        copies[module.name] = module
     return data, copies
+
+
+def _user_module(scenario: Scenario) -> Path | None:
+    """The file of ``controller.class``'s module beside the scenario file, if there is one."""
+    if scenario.python_class is None or not Path(scenario.source).is_file():
+        return None
+    name = scenario.python_class.partition(":")[0]
+    return module_file(name, Path(scenario.source).parent) if "." not in name else None
 
 
 def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[list[Path], dict[str, Any]]:
@@ -108,6 +121,9 @@ def input_files(scenario: Scenario) -> set[Path]:
     files |= {Path(scenario.robot[k]) for k in ("dh", "urdf") if k in scenario.robot}
     if scenario.rbf.weights is not None:
         files.add(Path(scenario.rbf.weights))
+    module = _user_module(scenario)
+    if module is not None:
+        files.add(module)
     return files
 
 

@@ -34,6 +34,7 @@ from . import plant_table
 from .scenario import Scenario
 from .schema import CONTROLLERS, MAX_GRID_NODES
 from .stability import check_control_period
+from .user_controller import make_user_controller
 
 FloatArray = npt.NDArray[np.float64]
 #: How long [s] a run waits for its plan from the forked child before planning itself: a base, and per
@@ -53,6 +54,8 @@ def engine_key(scenario: Scenario, engine: Engine) -> Engine:
     scenario sets it: an object passed in Python, the machine)."""
     if engine.feature in ENGINE_FEATURE_KEYS:
         return engine.with_key(ENGINE_FEATURE_KEYS[engine.feature])
+    if engine.feature == "controller_object" and scenario.controller == "python":  # the scenario named the class
+        return engine.with_key("controller.class")
     if engine.feature in ("posture", "joints"):
         arm = next((key for key in _ARM_KEYS if key in scenario.robot), None)
         return engine.with_key(f"robot.{arm}" if arm else None)
@@ -122,6 +125,11 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan)
         return ExactController(scenario.gains)
     if kind == "nominal":
         return NominalController(scenario.gains)
+    if kind == "python":
+        if scenario.python_class is None:
+            raise ScenarioError("the controller 'python' needs the scenario's class = \"module:Class\"",
+                                source=scenario.source, key="controller.class")
+        return make_user_controller(scenario.python_class, scenario, robot)
     if kind == "parametric":
         from ..control.parametric import ParametricController
 

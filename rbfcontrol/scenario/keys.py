@@ -32,7 +32,10 @@ SCHEMA: dict[str, dict[str, str]] = {
                     "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
     "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
     "controller": {"kind": "rbf | pd | exact (the plant's own model) | nominal (the controllers' model) | "
-                           "parametric (Slotine-Li on the inertial parameters, control/parametric.py)",
+                           "parametric (Slotine-Li on the inertial parameters, control/parametric.py) | "
+                           "python (a class of one's own: class)",
+                   "class": "module:Class of kind = 'python', the module beside the scenario file or on sys.path "
+                            "(docs/user-controller.md)",
                    "lambda": "[1/s] Λ", "k": "[N s/m] K", "k_s": "[N] robust gain",
                    "boundary_layer": "[m/s] φ of sat(r/φ); 0 = sgn(r)", "gamma": "[kg s²/m²] Γ of D̂_x",
                    "m": "[kg/m²] M of Ĉ_x", "n": "[N/m] N of Ĝ_x", "sigma": "[1/s] σ-modification leakage",

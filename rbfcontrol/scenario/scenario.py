@@ -31,6 +31,7 @@ from ..sim.plant_arm import ArmChanges
 from ..sim.trajectories import Reference
 from . import law_table, plant_table, robot_table, schema, trajectory_table
 from .extends import resolve_extends, scenario_path
+from .user_controller import check_spec
 
 _SPEED_SAMPLE_S = 0.01  # [s] the reference's speed is checked every 10 ms of the run (rbfcontrol.units)
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # a scenario's name is a folder name of the results
@@ -68,6 +69,7 @@ class Scenario:
     friction: Friction = field(default_factory=Friction)  #: the plant's joints' friction
     drives: Drives = field(default_factory=Drives)  #: the plant's torque limits, rate limits, delay, reflex
     encoders: Encoders = field(default_factory=Encoders)  #: the joint sensors
+    python_class: str | None = None  #: ``controller.class``, "module:Class" of kind "python" (user_controller.py)
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -102,6 +104,10 @@ class Scenario:
         impedance = schema.impedance(tables["impedance"], s)
         kind, gains, adaptation, rbf = schema.controller(tables["controller"], s, base_dir)
         law, prediction = law_table.law(tables["controller"], s)
+        python_class = check_spec(tables["controller"]["class"], s) if "class" in tables["controller"] else None
+        if kind == "python" and python_class is None:
+            raise ScenarioError("kind = 'python' needs the class: class = \"module:Class\"", source=s,
+                                key="controller.class")
         sensor = schema.sensor(tables["sensor"], s)
         payload = schema.payload(tables["payload"], s)
         posture = robot_table.posture(tables["posture"], s)
@@ -120,7 +126,7 @@ class Scenario:
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
                    sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, plant=plant,
-                   friction=friction, drives=drives, encoders=encoders, raw=data)
+                   friction=friction, drives=drives, encoders=encoders, python_class=python_class, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

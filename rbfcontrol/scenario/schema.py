@@ -26,7 +26,7 @@ from ..sim.planning import START_MODES
 from ..sim.plant import INTEGRATORS, Payload, SensorFaults
 from .keys import SCHEMA, TOP_LEVEL
 
-CONTROLLERS = ("rbf", "pd", "exact", "nominal", "parametric")
+CONTROLLERS = ("rbf", "pd", "exact", "nominal", "parametric", "python")
 _E = ScenarioError
 
 TOP_KEYS = (*TOP_LEVEL, *(k for k in SCHEMA if k != "controller.rbf"))
