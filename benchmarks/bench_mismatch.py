@@ -44,7 +44,7 @@ from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import Result, simulate
 
 SCENARIOS = ("paper-mismatch", "panda-real")
-CONTROLLERS = ("pd", "nominal", "rbf", "parametric", "exact")  #: parametric runs on 3-joint arms only
+CONTROLLERS = ("pd", "nominal", "rbf", "parametric", "exact")
 #: the effects: the [plant] keys of each (a prefix ends with "_"), or a whole table
 GROUPS: dict[str, tuple[str, ...]] = {
     "mass": ("mass_scale", "com_offset", "armature"), "friction": ("friction_",),
@@ -172,7 +172,7 @@ def measure(name: str, duration_s: float, seeds: int) -> dict[str, Any]:
              "all together": sc}
     sweep = {e: apply_overrides(sc, {"plant.mass_scale": 1.0 + e}).with_overrides(duration_s=duration_s)
              for e in MASS_ERRORS}
-    kinds = [k for k in CONTROLLERS if k != "parametric" or make_robot(sc).n == 3]
+    kinds = list(CONTROLLERS)
     total = sum((seeds if noisy(c) else 1) * len(kinds) for c in (*cases.values(), *sweep.values()))
     with tqdm(total=total, desc=name, unit="run", file=sys.stderr) as bar:
         effects = {label: {k: run(c, k, seeds, bar) for k in kinds} for label, c in cases.items()}
@@ -238,7 +238,7 @@ def report(data: dict[str, dict[str, Any]], duration_s: float) -> str:
     text = header("A plant that is not the model")
     text += (f"{duration_s:g} s a run; pd, nominal (exact's law on the controllers' model), rbf (the scenario's "
              "law), parametric (Slotine and Li's adaptation of the inertial parameters, with the scenario's "
-             "`gamma_theta` and friction columns; 3-joint arms only: docs/parametric.md) and exact (the plant's own "
+             "`gamma_theta` and friction columns: docs/parametric.md) and exact (the plant's own "
              "model, the oracle). Each effect is the scenario's own table at the "
              "scenario's value with the others off (`none`: all off); `all together` is the scenario. The module "
              "docstring of `benchmarks/bench_mismatch.py` says how each row is made. RMS impedance error over the "

@@ -165,11 +165,23 @@ def test_a_bad_parametric_key_is_refused_naming_it(tmp_path: Path, capsys: pytes
     assert status == 2 and len(lines) == 1 and key in lines[0], lines
 
 
-def test_a_redundant_arm_is_refused_before_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    status = main(["simulate", "--scenario", "ur5-wall", "--controller", "parametric", "--duration", "0.01",
-                   "--no-figures", "--no-viewer", "--out", str(tmp_path / "out")])
-    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert status == 2 and len(lines) == 1 and "3-joint arms" in lines[0] and "controller.kind" in lines[0], lines
+@pytest.mark.parametrize("arm", ["ur5-wall", "panda-wall"])
+def test_on_a_redundant_arm_held_parameters_are_nominal_and_adapted_ones_beat_it(arm: str) -> None:
+    """Through the model's J̄: Γ_θ = 0 is nominal's Λ_x ẍ_r + μ_x ẋ_r + p_x with the same posture task, to
+    round-off; Γ_θ = 10 on links 30 % heavier ends at under a tenth of nominal's error."""
+    sc = apply_overrides(Scenario.load(arm), {**HEAVY, "controller.kind": "parametric"})
+    held = simulate(apply_overrides(sc, {"controller.gamma_theta": 0.0}).with_overrides(duration_s=0.5))
+    np.testing.assert_allclose(held.log["x"], simulate(sc.with_overrides(duration_s=0.5), "nominal").log["x"],
+                               rtol=0.0, atol=1e-12)
+    long = sc.with_overrides(duration_s=4.0)
+    adapted, nominal = simulate(long), simulate(long, "nominal")
+    last = [r.metrics["rms_impedance_error_last_2s_m"] for r in (adapted, nominal)]
+    assert last[0] < 0.1 * last[1], last
+    # θ̂ adapts every parameter with one scalar gain: on the Panda its D̂ leaves the positive-definite set (the
+    # issue's projection is not built), which the metrics count
+    fraction = adapted.metrics["indefinite_fraction"]
+    assert adapted.heldout is not None and 0.0 <= fraction <= 1.0
+    assert adapted.metrics["heldout_states"] == round((1 - fraction) * len(adapted.heldout))
 
 
 def test_the_parametric_pages_examples_run(tmp_path: Path) -> None:

@@ -27,6 +27,12 @@ With ``friction``, the regressor gains a viscous and a Coulomb column per joint,
 the joints' friction that the bodies' parameters cannot hold (sim/friction.py's coulomb_viscous, with the
 measured q̇).
 
+On a redundant arm (n > 3) J⁻¹ becomes J̄ = D⁻¹ Jᵀ Λ_x, Khatib's dynamically consistent inverse, of the
+controllers' model (the projector of the posture task, which drives the null space, reads the same D): at θ̂ =
+θ, J̄ᵀ Y_SL θ̂ with q̇_r = J̄ ẋ_r and q̈_r = J̄ (ẍ_r − J̇ q̇_r) is Λ_x ẍ_r + μ_x ẋ_r + p_x, nominal's model terms,
+and the adaptation is θ̂̇ = Γ_θ (J̄ᵀ Y_SL)ᵀ r. θ̂'s own D̂ would need to be positive definite for a J̄ of its
+own; the model's needs no guard.
+
 This is the reference implementation (NumPy and Pinocchio's Python API): it runs on the simulator's reference
 path (``Result.meta["engine"]``).
 """
@@ -68,9 +74,6 @@ class ParametricController(Controller):
         super().__init__(gains)
         if law not in LAWS:
             raise InputError(f"must be one of {', '.join(LAWS)}, got {law!r}", key="controller.law")
-        if model.n != 3:
-            raise InputError(f"the parametric controller runs on 3-joint arms (J square), {model.name} has "
-                             f"{model.n}", key="controller.kind")
         if not (np.isfinite(gamma_theta) and gamma_theta >= 0.0):
             raise InputError(f"must be a number >= 0, got {gamma_theta}", key="controller.gamma_theta")
         if initial not in INITIAL:
@@ -96,14 +99,22 @@ class ParametricController(Controller):
         self._last: tuple[Measurement, FloatArray] | None = None  # the previous period's measurement and F_x
         self._periods = 0
 
+    def _inverse(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(J̄ (n×3), J̇ (3×n)) at the state: J⁻¹ on 3 joints, else Khatib's dynamically consistent inverse on the
+        controllers' model (the one the posture task's projector uses: module docstring)."""
+        robot = self.robot
+        jac_dot = robot.jacobian_dot(q_rad, dq_rad_s)
+        if robot.n == 3:
+            return np.asarray(np.linalg.inv(robot.jacobian(q_rad)), dtype=np.float64), jac_dot
+        return robot.operational_space(q_rad, dq_rad_s).jbar, jac_dot
+
     def model_terms(self, meas: Measurement, ddx_r: FloatArray, dx_r: FloatArray, out: FloatArray) -> None:
-        """J⁻ᵀ Y_SL θ̂ [N] (3,) into ``out``, keeping J⁻ᵀ Y_SL for the adaptation."""
-        robot, q = self.robot, self.robot.config(meas.q_rad)
-        jac = robot.jacobian(meas.q_rad)
-        dq_r = np.asarray(np.linalg.solve(jac, dx_r), dtype=np.float64)  # q̇_r = J⁻¹ ẋ_r
-        ddq_r = np.asarray(np.linalg.solve(jac, ddx_r - robot.jacobian_dot(meas.q_rad, meas.dq_rad_s) @ dq_r),
-                           dtype=np.float64)  # q̈_r = J⁻¹ (ẍ_r − J̇ q̇_r)
-        self._regressor_x[:] = np.linalg.solve(jac.T, self._joint_regressor(q, meas.dq_rad_s, dq_r, ddq_r))
+        """J̄ᵀ Y_SL θ̂ [N] (3,) into ``out``, keeping J̄ᵀ Y_SL for the adaptation."""
+        q = self.robot.config(meas.q_rad)
+        jbar, jac_dot = self._inverse(meas.q_rad, meas.dq_rad_s)
+        dq_r = jbar @ dx_r  # q̇_r = J̄ ẋ_r
+        ddq_r = jbar @ (ddx_r - jac_dot @ dq_r)  # q̈_r = J̄ (ẍ_r − J̇ q̇_r)
+        self._regressor_x[:] = jbar.T @ self._joint_regressor(q, meas.dq_rad_s, dq_r, ddq_r)
         out[:] = self._regressor_x @ self.theta
         self._state = (np.array(meas.q_rad, dtype=float), np.array(meas.dq_rad_s, dtype=float))
 
@@ -143,10 +154,9 @@ class ParametricController(Controller):
         dt, g, robot = meas.t_s - last.t_s, self.prediction, self.robot
         s = PeriodSample.between(last.q_rad, last.dq_rad_s, last.dx_m_s, last.f_e_n, meas.q_rad, meas.dq_rad_s,
                                  meas.dx_m_s, meas.f_e_n, f_x, dt)
-        jac = robot.jacobian(s.q_rad)
-        ddq = np.asarray(np.linalg.solve(jac, s.ddx_m_s2 - robot.jacobian_dot(s.q_rad, s.dq_rad_s) @ s.dq_rad_s),
-                         dtype=np.float64)
-        psi = np.linalg.solve(jac.T, self._joint_regressor(robot.config(s.q_rad), s.dq_rad_s, s.dq_rad_s, ddq))
+        jbar, jac_dot = self._inverse(s.q_rad, s.dq_rad_s)
+        ddq = jbar @ (s.ddx_m_s2 - jac_dot @ s.dq_rad_s)  # the task's share of q̈ (all of it on 3 joints)
+        psi = jbar.T @ self._joint_regressor(robot.config(s.q_rad), s.dq_rad_s, s.dq_rad_s, ddq)
         err = psi @ self.theta - s.force_n  # [N]
         if self.law == "composite":
             self.theta -= dt * g.composite_1_s * (psi.T @ err) / (1.0 + float(np.sum(psi**2)))

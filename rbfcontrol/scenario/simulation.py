@@ -133,8 +133,11 @@ def result_of(parts: Parts, loop: ClosedLoop, run: LoopRun, wall_start: float, *
             metrics.update(summary(ceiling(networks, robot, run.log, scenario.dt_s, held), "ceiling"))
     if isinstance(parts.controller, ParametricController):  # what θ̂ says, on held-out states
         held = _heldout(loop.truth, run.log["q"], run.log["dq"], seed=scenario.seed)
-        metrics.update(summary(relative_errors(parts.controller.estimate(), held), "heldout"))
-        metrics["heldout_states"] = len(held)
+        errors = relative_errors(parts.controller.estimate(), held)
+        definite = np.isfinite(errors["Dx"])  # θ̂'s D positive definite there (else NaN: parametric.py)
+        metrics.update(summary({k: v[definite] for k, v in errors.items()}, "heldout"))
+        metrics["heldout_states"] = int(definite.sum())
+        metrics["indefinite_fraction"] = float(1.0 - definite.mean()) if definite.size else None
     return Result(scenario=scenario, controller=loop.kind, log=run.log, matrices=run.matrices, robot=parts.robot,
                   stopped=run.stopped, metrics=metrics, meta=meta, model=model, heldout=held, snapshots=run.snapshots)
 
