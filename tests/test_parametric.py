@@ -16,6 +16,7 @@ from rbfcontrol.errors import InputError
 from rbfcontrol.model.regressor import (
     dynamic_parameters,
     joint_matrices,
+    project_physical,
     set_dynamic_parameters,
     slotine_li_regressor,
 )
@@ -198,3 +199,30 @@ def test_the_parametric_pages_examples_run(tmp_path: Path) -> None:
     (command,) = re.findall(r"```console\n(.*?)```", text, re.S)
     assert main([*command.split()[1:], "--duration", "0.05", "--no-figures", "--no-viewer", "--quiet",
                  "--out", str(tmp_path / "run")]) == 0
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_the_projection_keeps_a_physical_arm_and_mends_an_impossible_one(rng: np.random.Generator, arm: str) -> None:
+    """A published arm's θ comes back as it was; one with negative masses and inertias comes back with every
+    body's pseudo-inertia positive definite, and so a positive definite D."""
+    robot = make_robot(Scenario.load(arm))
+    theta = dynamic_parameters(robot.model)
+    np.testing.assert_array_equal(project_physical(theta), theta)
+    wrong = theta + rng.normal(0.0, 0.5, theta.size) * np.abs(theta).max()
+    mended = project_physical(wrong)
+    for i in range(0, theta.size, 10):
+        assert np.linalg.eigvalsh(pin.PseudoInertia.FromDynamicParameters(mended[i:i + 10]).toMatrix()).min() > 0
+    q = robot.config(rng.uniform(-1.5, 1.5, robot.n))
+    d = joint_matrices(robot.model, robot.data, q, np.zeros(robot.n), mended)[0]
+    assert np.linalg.eigvalsh(d).min() > 0
+
+
+def test_with_the_projection_the_pandas_estimate_stays_a_physical_arm() -> None:
+    """panda-wall, links 30 % heavier, Γ_θ = 10: without the projection every held-out state's D̂ is indefinite
+    after 4 s; with it none is (at some cost in tracking: docs/parametric.md)."""
+    sc = apply_overrides(Scenario.load("panda-wall"), {**HEAVY, "controller.kind": "parametric"}
+                         ).with_overrides(duration_s=4.0)
+    free, kept = (simulate(apply_overrides(sc, {"controller.theta_projection": on}).with_overrides(duration_s=4.0))
+                  .metrics for on in (False, True))
+    assert free["indefinite_fraction"] > 0.5 and kept["indefinite_fraction"] == 0.0
+    assert kept["heldout_rel_err_Gx"] < 0.5

@@ -158,6 +158,7 @@ class AdaptationGains:
         theta_initial: that controller's θ̂(0): ``model`` (the controllers' model's parameters) or ``zero``.
         theta_friction: that controller's friction columns (viscous and Coulomb, per joint) on or off.
         theta_friction_velocity_rad_s: [rad/s] v of their Coulomb column tanh(q̇ / v).
+        theta_projection: that controller's θ̂ kept physically consistent after each update.
     """
 
     gamma: float = 0.4
@@ -170,6 +171,7 @@ class AdaptationGains:
     theta_initial: str = "model"
     theta_friction: bool = False
     theta_friction_velocity_rad_s: float = 0.01
+    theta_projection: bool = False
 
 
 class RBFAdaptiveController(Controller):

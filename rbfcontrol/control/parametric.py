@@ -27,6 +27,17 @@ With ``friction``, the regressor gains a viscous and a Coulomb column per joint,
 the joints' friction that the bodies' parameters cannot hold (sim/friction.py's coulomb_viscous, with the
 measured q̇).
 
+**The guards**: a θ̂ no physical arm has (a negative mass, an inertia that breaks the triangle inequalities) gives
+an indefinite D̂, and the adaptation drifts there along the combinations the data cannot tell apart. The
+controller never inverts D̂ (J⁻¹ on 3 joints, the model's J̄ on more), so by default that is only counted: the
+held-out states where D̂ is not positive definite are left out of the held-out errors and their share is
+``indefinite_fraction``. With ``projection``, after each update each body's θ̂ goes back to the nearest
+physically consistent one, its pseudo-inertia's eigenvalues clipped
+(:func:`rbfcontrol.model.regressor.project_physical`), and the friction coefficients to ≥ 0. It is off by default:
+that projection is nearest in the pseudo-inertia's Frobenius norm, not in the adaptation's own metric (Γ_θ⁻¹),
+so it breaks the law's Lyapunov argument, and measured so: on paper-mismatch it stopped the arm at t = 8.6 s
+(0.20 mm without), on panda-real it ended at 0.13 mm against 0.048 mm without.
+
 On a redundant arm (n > 3) J⁻¹ becomes J̄ = D⁻¹ Jᵀ Λ_x, Khatib's dynamically consistent inverse, of the
 controllers' model (the projector of the posture task, which drives the null space, reads the same D): at θ̂ =
 θ, J̄ᵀ Y_SL θ̂ with q̇_r = J̄ ẋ_r and q̈_r = J̄ (ẍ_r − J̇ q̇_r) is Λ_x ẍ_r + μ_x ẋ_r + p_x, nominal's model terms,
@@ -44,7 +55,7 @@ import numpy.typing as npt
 
 from ..errors import InputError, SingularityError
 from ..model.operational import operational_space_matrices
-from ..model.regressor import dynamic_parameters, joint_matrices, slotine_li_regressor
+from ..model.regressor import dynamic_parameters, joint_matrices, project_physical, slotine_li_regressor
 from ..model.robot import Robot
 from .controllers import Controller, Gains, Matrices, Measurement
 from .laws import LAWS, PeriodSample, PredictionGains
@@ -63,6 +74,8 @@ class ParametricController(Controller):
         initial: ``model`` (θ̂(0) the model's θ) or ``zero``.
         friction: friction columns beside the bodies' (module docstring), their θ̂ from 0.
         friction_velocity_rad_s: v [rad/s] of their Coulomb column tanh(q̇ / v).
+        law: ``tracking``, ``composite`` or ``rls`` (module docstring), with ``prediction``'s gains.
+        projection: after each update, θ̂ back onto the physically consistent set (module docstring).
     """
 
     name = "parametric"
@@ -70,7 +83,7 @@ class ParametricController(Controller):
 
     def __init__(self, gains: Gains, model: Robot, gamma_theta: float, initial: str = "model", *,
                  friction: bool = False, friction_velocity_rad_s: float = 0.01, law: str = "tracking",
-                 prediction: PredictionGains | None = None) -> None:
+                 prediction: PredictionGains | None = None, projection: bool = False) -> None:
         super().__init__(gains)
         if law not in LAWS:
             raise InputError(f"must be one of {', '.join(LAWS)}, got {law!r}", key="controller.law")
@@ -98,6 +111,7 @@ class ParametricController(Controller):
         self.covariance = self.prediction.initial_covariance * np.eye(self.theta.size)
         self._last: tuple[Measurement, FloatArray] | None = None  # the previous period's measurement and F_x
         self._periods = 0
+        self.projection = projection
 
     def _inverse(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(J̄ (n×3), J̇ (3×n)) at the state: J⁻¹ on 3 joints, else Khatib's dynamically consistent inverse on the
@@ -160,6 +174,7 @@ class ParametricController(Controller):
         err = psi @ self.theta - s.force_n  # [N]
         if self.law == "composite":
             self.theta -= dt * g.composite_1_s * (psi.T @ err) / (1.0 + float(np.sum(psi**2)))
+            self._project()
             return
         p_psi = self.covariance @ psi.T  # (p, 3)
         gain = np.linalg.solve(g.forgetting * np.eye(3) + psi @ p_psi, p_psi.T).T  # K = P Ψᵀ S⁻¹
@@ -169,11 +184,21 @@ class ParametricController(Controller):
         mean = float(np.trace(self.covariance)) / self.covariance.shape[0]
         if mean > g.max_covariance:
             self.covariance *= g.max_covariance / mean
+        self._project()
 
     def advance(self, dt_s: float) -> None:
         if self._fresh:
             self.theta += dt_s * self._rate
             self._fresh = False
+            self._project()
+
+    def _project(self) -> None:
+        """With ``projection``: each body's θ̂ back onto the physically consistent set
+        (:func:`~rbfcontrol.model.regressor.project_physical`), the friction coefficients onto ≥ 0."""
+        if not self.projection:
+            return
+        self.theta[: self.bodies] = project_physical(self.theta[: self.bodies])
+        np.maximum(self.theta[self.bodies:], 0.0, out=self.theta[self.bodies:])
 
     def learned_matrices(self) -> Matrices | None:
         """(D̂_x, Ĉ_x, Ĝ_x) at the last :meth:`force` call's state, from θ̂ through Pinocchio (None before)."""

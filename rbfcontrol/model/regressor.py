@@ -74,3 +74,21 @@ def joint_matrices(model: pin.Model, data: pin.Data, q: FloatArray, dq: FloatArr
         plus = np.array(pin.computeJointTorqueRegressor(model, data, q, dq + eye[i], zero), dtype=float) @ theta
         coriolis[:, i] = 0.25 * (plus - pin.computeJointTorqueRegressor(model, data, q, dq - eye[i], zero) @ theta)
     return mass, coriolis, gravity
+
+
+def project_physical(theta: FloatArray, floor: float = 1e-9) -> FloatArray:
+    """θ (10 × bodies) projected onto the physically consistent set, body by body: each body's pseudo-inertia
+    J = [[½ tr(Ī) 1 − Ī, m c], [(m c)ᵀ, m]] (4×4; Ī the rotational inertia about the body frame's origin; Pinocchio's
+    ``PseudoInertia``, Wensing, Kim and Slotine, IEEE RA-L 3(1), 2018) is positive semi-definite exactly when the
+    body has a mass ≥ 0 and a rotational inertia that a distribution of mass can have (the triangle inequalities
+    included). The projection clips J's eigenvalues below ``floor`` [kg m²] to it (the nearest such J in the
+    Frobenius norm, and a strictly positive definite one). A consistent θ comes back unchanged to round-off."""
+    out = np.array(theta, dtype=float)
+    for i in range(0, out.size, PER_BODY):
+        matrix = np.asarray(pin.PseudoInertia.FromDynamicParameters(out[i:i + PER_BODY]).toMatrix(), dtype=float)
+        values, vectors = np.linalg.eigh(0.5 * (matrix + matrix.T))
+        if values.min() >= floor:
+            continue
+        clipped = (vectors * np.maximum(values, floor)) @ vectors.T
+        out[i:i + PER_BODY] = pin.PseudoInertia.FromMatrix(clipped).toDynamicParameters()
+    return out

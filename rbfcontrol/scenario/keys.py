@@ -52,6 +52,8 @@ SCHEMA: dict[str, dict[str, str]] = {
                    "theta_initial": "model | zero: the parametric controller's θ̂(0) (default: the controllers' model)",
                    "theta_friction": "true | false: the parametric controller's viscous and Coulomb columns per joint",
                    "theta_friction_velocity": "[rad/s] v of their Coulomb column tanh(q̇ / v) (default 0.01)",
+                   "theta_projection": "true | false: θ̂ back onto the physically consistent set after each update "
+                                       "(default false: docs/parametric.md)",
                    "rbf": "table of network options"},
     "controller.rbf": {"centres": "line | grid | path | path_grid | given",
                        "nodes": "[-] nodes (per input for grid and path_grid)",
