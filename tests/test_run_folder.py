@@ -251,3 +251,11 @@ def test_a_warm_start_from_a_model_file_is_copied_into_the_run_folder_and_reprod
     assert main(["simulate", "--scenario", str(warm / "scenario.toml"), "--out", "again", *SHORT]) == 0
     a, b = _log(warm), _log(tmp_path / "again")
     assert all(a[k].tobytes() == b[k].tobytes() for k in a if k != "meta")
+
+
+def test_a_users_plant_urdf_where_a_run_would_write_its_own_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "plant.urdf").write_text("<robot name='mine'/>\n", encoding="utf-8")
+    assert _simulate("--scenario", "paper-mismatch", "--out", str(out), "--force") == 2
+    assert (out / "plant.urdf").read_text(encoding="utf-8") == "<robot name='mine'/>\n"

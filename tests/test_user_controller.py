@@ -132,3 +132,14 @@ def test_the_pages_command_runs_from_the_repository(tmp_path: Path, monkeypatch:
                             re.S)
     monkeypatch.chdir(root)
     assert main([*command.split()[1:], "--out", str(tmp_path / "run"), *SHORT]) == 0
+
+
+def test_a_users_own_file_of_the_modules_name_in_the_run_folder_is_kept(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    scenario = _user(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "gravity_pd.py").write_text("# the user's own notes\n", encoding="utf-8")
+    assert main(["simulate", "--scenario", str(scenario), "--out", str(out), *SHORT]) == 0
+    assert "left as it is" in capsys.readouterr().err
+    assert (out / "gravity_pd.py").read_text(encoding="utf-8") == "# the user's own notes\n"

@@ -32,8 +32,8 @@ MANIFEST = "run.json"
 #: Size bound [bytes] of a manifest: a run's dozen file names take a few hundred bytes.
 MAX_MANIFEST_BYTES = 2**20
 #: Every file a run may write, relative to its folder (``figures/*.png`` as a pattern).
-OUTPUT_NAMES = ("scenario.toml", "robot.urdf", "robot_dh.toml", "initial_model.npz", "log.npz", "metrics.json",
-                "model.npz", "viewer.html", "figures/*.png")
+OUTPUT_NAMES = ("scenario.toml", "robot.urdf", "plant.urdf", "robot_dh.toml", "initial_model.npz", "log.npz",
+                "metrics.json", "model.npz", "viewer.html", "figures/*.png")
 
 
 @dataclass

@@ -86,7 +86,13 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
     data, copies = resolved_tables(scenario, robot)
     paths = []
     for name, source in copies.items():
-        if source.resolve() != (out_dir / name).resolve():  # a run again from its own folder: already there
+        target = out_dir / name
+        if name.endswith(".py") and target.exists() and source.resolve() != target.resolve() \
+                and target.read_bytes() != source.read_bytes():  # a file of the user's own there: kept
+            warnings.warn(f"{target} is not the controller's module {source}, and is left as it is: the run folder "
+                          "does not run again on its own", RuntimeWarning, stacklevel=2)
+            continue
+        if source.resolve() != target.resolve():  # a run again from its own folder: already there
             shutil.copyfile(source, out_dir / name)
         paths.append(out_dir / name)
     urdf = out_dir / URDF_FILE
