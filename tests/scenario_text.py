@@ -10,6 +10,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 import rbfcontrol
 
 SCENARIO_DIR = Path(rbfcontrol.__file__).resolve().parent / "scenario" / "scenarios"
@@ -38,3 +40,13 @@ def without_section(text: str, header: str) -> str:
     found = len(pattern.findall(text))
     assert found == 1, f"[{header}] must occur exactly once in the scenario, found {found}"
     return pattern.sub("", text)
+
+
+def simulate_refusal(path: Path, out: Path, capsys: pytest.CaptureFixture[str]) -> tuple[int, list[str]]:
+    """``rbfcontrol simulate --scenario PATH`` for 10 ms into ``out``: its exit status and the non-blank lines it
+    wrote to stderr (a scenario refused before the run: 2, and one line naming the key)."""
+    from rbfcontrol.app.cli import main
+
+    status = main(["simulate", "--scenario", str(path), "--duration", "0.01", "--no-figures", "--no-viewer",
+                   "--out", str(out)])
+    return status, [line for line in capsys.readouterr().err.splitlines() if line.strip()]

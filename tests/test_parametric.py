@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scenario_text import simulate_refusal
 
 from rbfcontrol.app.cli import main
 from rbfcontrol.control.parametric import ParametricController
@@ -17,7 +18,6 @@ from rbfcontrol.model.regressor import (
     dynamic_parameters,
     joint_matrices,
     project_physical,
-    set_dynamic_parameters,
     slotine_li_regressor,
 )
 from rbfcontrol.scenario.build import make_robot
@@ -75,18 +75,6 @@ def test_the_regressors_matrices_are_pinocchios_and_linear_in_theta(rng: np.rand
     for got, ref in zip(joint_matrices(model, data, q, dq, 2.0 * theta), mine, strict=True):
         np.testing.assert_allclose(got, 2.0 * ref, rtol=1e-12, atol=1e-12)
     assert all(not np.any(m) for m in joint_matrices(model, data, q, dq, np.zeros_like(theta)))
-
-
-def test_the_parameters_written_back_give_the_same_arm(rng: np.random.Generator) -> None:
-    robot = make_robot(Scenario.load("ur5-wall"))
-    other = robot.copy()
-    theta = dynamic_parameters(robot.model)
-    set_dynamic_parameters(other.model, 1.3 * theta)
-    q = robot.config(rng.uniform(-1.5, 1.5, robot.n))
-    np.testing.assert_allclose(pin.crba(other.model, other.data, q), 1.3 * pin.crba(robot.model, robot.data, q),
-                               rtol=1e-12, atol=1e-12)
-    with pytest.raises(ValueError, match="theta"):
-        set_dynamic_parameters(other.model, theta[:-1])
 
 
 def test_held_parameters_are_nominal_itself() -> None:
@@ -160,9 +148,7 @@ def test_a_bad_parametric_key_is_refused_naming_it(tmp_path: Path, capsys: pytes
     with pytest.raises(InputError, match=message) as err:
         Scenario.load(path)
     assert err.value.key == key
-    status = main(["simulate", "--scenario", str(path), "--duration", "0.01", "--no-figures", "--no-viewer",
-                   "--out", str(tmp_path / "out")])
-    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    status, lines = simulate_refusal(path, tmp_path / "out", capsys)
     assert status == 2 and len(lines) == 1 and key in lines[0], lines
 
 

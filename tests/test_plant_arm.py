@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scenario_text import simulate_refusal
 
 from rbfcontrol.app.cli import main
 from rbfcontrol.errors import ScenarioError
@@ -200,9 +201,7 @@ def test_a_bad_plant_or_encoder_key_is_refused_naming_it(tmp_path: Path, capsys:
         sc = Scenario.load(path)
         plant_robot(sc, make_robot(sc))
     assert err.value.key == key
-    status = main(["simulate", "--scenario", str(path), "--duration", "0.01", "--no-figures", "--no-viewer",
-                   "--out", str(tmp_path / "out")])
-    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    status, lines = simulate_refusal(path, tmp_path / "out", capsys)
     assert status == 2 and len(lines) == 1 and key in lines[0], lines
 
 

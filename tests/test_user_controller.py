@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scenario_text import simulate_refusal
 
 from rbfcontrol.app.cli import main
 from rbfcontrol.errors import ScenarioError
@@ -111,8 +112,7 @@ def test_a_bad_class_is_refused_before_the_run_naming_the_key(tmp_path: Path, ca
     with pytest.raises(ScenarioError, match=message) as err:
         simulate(Scenario.load(path).with_overrides(duration_s=0.01))
     assert err.value.key == "controller.class"
-    status = main(["simulate", "--scenario", str(path), "--out", str(tmp_path / "out"), *SHORT])
-    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    status, lines = simulate_refusal(path, tmp_path / "out", capsys)
     assert status == 2 and len(lines) == 1 and "controller.class" in lines[0] and message.split(":")[0] in lines[0]
 
 
