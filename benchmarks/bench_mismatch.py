@@ -172,21 +172,16 @@ def measure(name: str, duration_s: float, seeds: int) -> dict[str, Any]:
              "all together": sc}
     sweep = {e: apply_overrides(sc, {"plant.mass_scale": 1.0 + e}).with_overrides(duration_s=duration_s)
              for e in MASS_ERRORS}
-    kinds = list(CONTROLLERS)
-    total = sum((seeds if noisy(c) else 1) * len(kinds) for c in (*cases.values(), *sweep.values()))
+    total = sum((seeds if noisy(c) else 1) * len(CONTROLLERS) for c in (*cases.values(), *sweep.values()))
     with tqdm(total=total, desc=name, unit="run", file=sys.stderr) as bar:
-        effects = {label: {k: run(c, k, seeds, bar) for k in kinds} for label, c in cases.items()}
-        masses = {str(e): {k: run(c, k, seeds, bar) for k in kinds} for e, c in sweep.items()}
-    own = {k: _one(sc, k)[1] for k in kinds}  # the scenario itself, its first seed: the limits and the bias
-    out = {"scenario": name, "controllers": kinds, "effects": effects, "mass_sweep": masses, "seeds": seeds,
+        effects = {label: {k: run(c, k, seeds, bar) for k in CONTROLLERS} for label, c in cases.items()}
+        masses = {str(e): {k: run(c, k, seeds, bar) for k in CONTROLLERS} for e, c in sweep.items()}
+    own = {k: _one(sc, k)[1] for k in CONTROLLERS}  # the scenario itself, its first seed: the limits and the bias
+    out = {"scenario": name, "effects": effects, "mass_sweep": masses, "seeds": seeds,
            "limits": {k: limits_held(sc, r) for k, r in own.items()}}
     if own["nominal"].robot.n == 3 and not own["nominal"].stopped:
         out["nominal_bias"] = bias(sc, own["nominal"])
     return out
-
-
-def _colour(kind: str) -> str:
-    return f"C{CONTROLLERS.index(kind)}"
 
 
 def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
@@ -198,19 +193,19 @@ def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
     fig, axes = plt.subplots(2, len(data), figsize=(6.2 * len(data), 7.6), squeeze=False,
                              gridspec_kw={"height_ratios": [1.25, 1.0]})
     for col, (name, d) in enumerate(data.items()):
-        ax, effects, kinds = axes[0][col], d["effects"], d["controllers"]
-        width = 0.8 / len(kinds)
+        ax, effects = axes[0][col], d["effects"]
+        width = 0.8 / len(CONTROLLERS)
         labels = list(effects)
         finite = [r["rms_last_2s_mm"] for by in effects.values() for r in by.values() if r["rms_last_2s_mm"]]
         floor = 0.5 * min(finite)  # [mm] the axis' bottom, where a stopped run is marked
-        for i, kind in enumerate(kinds):
+        for i, kind in enumerate(CONTROLLERS):
             values = [effects[label][kind]["rms_last_2s_mm"] for label in labels]
-            bars = ax.bar(np.arange(len(labels)) + (i - (len(kinds) - 1) / 2) * width,
-                          [v if v else np.nan for v in values], width, label=kind, color=_colour(kind))
+            bars = ax.bar(np.arange(len(labels)) + (i - (len(CONTROLLERS) - 1) / 2) * width,
+                          [v if v else np.nan for v in values], width, label=kind, color=f"C{i}")
             for bar, value in zip(bars, values, strict=True):
                 if value is None:
                     ax.text(bar.get_x() + width / 2, floor * 1.1, "stopped", rotation=90, ha="center",
-                            va="bottom", fontsize=7, color=_colour(kind))
+                            va="bottom", fontsize=7, color=f"C{i}")
         ax.set_yscale("log")
         ax.set_ylim(bottom=floor)
         ax.set_xticks(np.arange(len(labels)), labels, rotation=20)
@@ -218,9 +213,9 @@ def figure(data: dict[str, dict[str, Any]], out: Path) -> None:
         ax.set_title(f"{name}: each effect alone, then all")
         ax.grid(True, axis="y", which="both", alpha=0.3)
         ax = axes[1][col]
-        for kind in kinds:
+        for i, kind in enumerate(CONTROLLERS):
             values = [d["mass_sweep"][str(e)][kind]["rms_last_2s_mm"] for e in MASS_ERRORS]
-            ax.plot([100 * e for e in MASS_ERRORS], [v if v else np.nan for v in values], "o-", color=_colour(kind),
+            ax.plot([100 * e for e in MASS_ERRORS], [v if v else np.nan for v in values], "o-", color=f"C{i}",
                     label=kind)
         ax.set_yscale("log")
         ax.set_title(f"{name}: the mass error, the rest of the scenario as it is")
@@ -244,18 +239,18 @@ def report(data: dict[str, dict[str, Any]], duration_s: float) -> str:
              "docstring of `benchmarks/bench_mismatch.py` says how each row is made. RMS impedance error over the "
              "last 2 s [mm]; a noisy row is the median of its seeds, with (completed/seeds) where some stopped.\n")
     for name, d in data.items():
-        effects, kinds = d["effects"], d["controllers"]
+        effects = d["effects"]
         text += f"\n## {name}\n\n"
-        rows = [(label, *(_cell(effects[label][k]) for k in kinds),
-                 *(effects[label][k]["peak_force_n"] for k in kinds),
-                 *(effects[label][k]["saturated_fraction"] for k in kinds),
+        rows = [(label, *(_cell(effects[label][k]) for k in CONTROLLERS),
+                 *(effects[label][k]["peak_force_n"] for k in CONTROLLERS),
+                 *(effects[label][k]["saturated_fraction"] for k in CONTROLLERS),
                  f"median of {d['seeds']}" if effects[label]["rbf"]["seeds"] > 1 else "1")
                 for label in effects]
-        text += table(["effect", *(f"{k} [mm]" for k in kinds), *(f"{k} peak [N]" for k in kinds),
-                       *(f"{k} saturated" for k in kinds), "seeds"], rows)
+        text += table(["effect", *(f"{k} [mm]" for k in CONTROLLERS), *(f"{k} peak [N]" for k in CONTROLLERS),
+                       *(f"{k} saturated" for k in CONTROLLERS), "seeds"], rows)
         text += "\nThe mass error, the rest of the scenario as it is:\n\n"
-        text += table(["mass error", *(f"{k} [mm]" for k in kinds)],
-                      [(f"{100 * e:g} %", *(_cell(d["mass_sweep"][str(e)][k]) for k in kinds))
+        text += table(["mass error", *(f"{k} [mm]" for k in CONTROLLERS)],
+                      [(f"{100 * e:g} %", *(_cell(d["mass_sweep"][str(e)][k]) for k in CONTROLLERS))
                        for e in MASS_ERRORS])
         stopped = [(label, k, r["status"]) for label, by in effects.items() for k, r in by.items()
                    if r["status"] != "completed"]
@@ -264,9 +259,9 @@ def report(data: dict[str, dict[str, Any]], duration_s: float) -> str:
                                                                                   stopped)
         lim = d["limits"]
         text += ("\nThe limits on the scenario's own logs (seed 1): max |τ| / τ_max "
-                 + ", ".join(f"{k} {lim[k]['max_tau_over_limit']:.12g}" for k in kinds)
+                 + ", ".join(f"{k} {lim[k]['max_tau_over_limit']:.12g}" for k in CONTROLLERS)
                  + "; max |Δτ| / (τ̇_max dt) "
-                 + ", ".join(f"{k} {lim[k]['max_rate_over_limit']:.12g}" for k in kinds)
+                 + ", ".join(f"{k} {lim[k]['max_rate_over_limit']:.12g}" for k in CONTROLLERS)
                  + f" (no limit: 0). Each is at most 1 + {LIMIT_TOL:g}"
                  + (": they hold." if all(v <= 1 + LIMIT_TOL for r in lim.values() for v in r.values())
                     else ": A LIMIT IS EXCEEDED.") + "\n")
