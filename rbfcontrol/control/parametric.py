@@ -55,7 +55,7 @@ import numpy.typing as npt
 
 from ..errors import InputError, SingularityError
 from ..model.operational import operational_space_matrices
-from ..model.regressor import dynamic_parameters, joint_matrices, project_physical, slotine_li_regressor
+from ..model.regressor import PER_BODY, dynamic_parameters, joint_matrices, project_physical, slotine_li_regressor
 from ..model.robot import Robot
 from .controllers import Controller, Gains, Matrices, Measurement
 from .laws import LAWS, PeriodSample, PredictionGains
@@ -70,7 +70,7 @@ class ParametricController(Controller):
     Args:
         gains: Λ, K, k_s, φ of eqs. (19)-(21).
         model: the controllers' model (its kinematics, and θ̂'s start for ``initial = "model"``); a copy is kept.
-        gamma_theta: Γ_θ [-] (module docstring), > 0; 0 holds θ̂ (``nominal`` on θ̂).
+        gamma_theta: Γ_θ (module docstring), >= 0; 0 holds θ̂ (``nominal`` on θ̂).
         initial: ``model`` (θ̂(0) the model's θ) or ``zero``.
         friction: friction columns beside the bodies' (module docstring), their θ̂ from 0.
         friction_velocity_rad_s: v [rad/s] of their Coulomb column tanh(q̇ / v).
@@ -90,14 +90,14 @@ class ParametricController(Controller):
         if not (np.isfinite(gamma_theta) and gamma_theta >= 0.0):
             raise InputError(f"must be a number >= 0, got {gamma_theta}", key="controller.gamma_theta")
         if initial not in INITIAL:
-            raise InputError(f"must be one of {', '.join(INITIAL)}, got {initial!r}", key="controller.initial")
+            raise InputError(f"must be one of {', '.join(INITIAL)}, got {initial!r}", key="controller.theta_initial")
         if friction and not (np.isfinite(friction_velocity_rad_s) and friction_velocity_rad_s > 0.0):
             raise InputError(f"must be a number > 0, got {friction_velocity_rad_s}",
                              key="controller.theta_friction_velocity")
         self.robot = model.copy()
         self.gamma_theta = float(gamma_theta)
         bodies = dynamic_parameters(self.robot.model) if initial == "model" else \
-            np.zeros(10 * (self.robot.model.njoints - 1))
+            np.zeros(PER_BODY * (self.robot.model.njoints - 1))
         self.bodies = bodies.size  #: θ's first entries are the bodies' (10 each); friction's follow
         self.friction_velocity_rad_s = float(friction_velocity_rad_s) if friction else None
         #: θ̂: the bodies' parameters, then with friction columns b_i [N m s/rad] and f_c,i [N m] per joint, from 0

@@ -37,15 +37,6 @@ def dynamic_parameters(model: pin.Model) -> FloatArray:
                            for j in range(1, model.njoints)])
 
 
-def set_dynamic_parameters(model: pin.Model, theta: FloatArray) -> None:
-    """Write θ into ``model``'s bodies (``Inertia.FromDynamicParameters``): the model whose dynamics Y θ are."""
-    theta = np.asarray(theta, dtype=float)
-    if theta.shape != (PER_BODY * (model.njoints - 1),):
-        raise ValueError(f"theta: {theta.shape} for {model.njoints - 1} bodies (10 each)")
-    for j in range(1, model.njoints):
-        model.inertias[j] = pin.Inertia.FromDynamicParameters(theta[PER_BODY * (j - 1): PER_BODY * j])
-
-
 def slotine_li_regressor(model: pin.Model, data: pin.Data, q: FloatArray, dq: FloatArray, dq_r: FloatArray,
                          ddq_r: FloatArray) -> FloatArray:
     """Y_SL (n × 10 bodies) with Y_SL θ = D(q) q̈_r + C(q, q̇) q̇_r + G(q), C in the Christoffel form (module
