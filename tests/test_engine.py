@@ -111,6 +111,7 @@ WALK: dict[str, tuple[Any, dict[str, Any]]] = {
     "controller.theta_initial": ("zero", {"controller.kind": "parametric"}),
     "controller.theta_friction": (True, {"controller.kind": "parametric"}),
     "controller.theta_projection": (True, {"controller.kind": "parametric"}),
+    "controller.theta_base": (True, {"controller.kind": "parametric"}),
     "controller.theta_friction_velocity": (0.05, {"controller.kind": "parametric", "controller.theta_friction": True}),
     "controller.class": ("user_controllers:GravityOnly", {"controller.kind": "python"}),
     "controller.rbf.centres": ("grid", {"controller.rbf.nodes": 2}),

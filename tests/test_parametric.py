@@ -15,6 +15,7 @@ from rbfcontrol.app.cli import main
 from rbfcontrol.control.parametric import ParametricController
 from rbfcontrol.errors import InputError
 from rbfcontrol.model.regressor import (
+    base_parameters,
     dynamic_parameters,
     joint_matrices,
     project_physical,
@@ -105,6 +106,39 @@ def test_adapting_the_parameters_takes_up_a_heavier_plant() -> None:
     assert controller.theta[::10].sum() > model_mass  # heavier, as the plant is
 
 
+@pytest.mark.parametrize("arm", ARMS)
+def test_the_base_parameters_give_the_same_torques_and_are_all_identifiable(rng: np.random.Generator,
+                                                                            arm: str) -> None:
+    """Y θ = Y₁ θ_b on states the QR never saw, to 1e-10; the rank is that of an SVD of an independent stack (a
+    second algorithm); a θ_b put back as a full θ has the same torques; the excitation-free condition is finite."""
+    robot = make_robot(Scenario.load(arm))
+    base, theta = base_parameters(robot), dynamic_parameters(robot.model)
+    assert base.columns.size + base.dependent.size == theta.size and np.isfinite(base.condition)
+    theta_b, rows = base.reduce(theta), []
+    for _ in range(30):
+        y = np.asarray(pin.computeJointTorqueRegressor(robot.model, robot.data, robot.config(rng.uniform(-2, 2,
+                       robot.n)), *rng.normal(size=(2, robot.n))), dtype=float)
+        rows.append(y)
+        tau = y @ theta
+        np.testing.assert_allclose(y[:, base.columns] @ theta_b, tau, rtol=0.0, atol=1e-10 * np.abs(tau).max())
+        np.testing.assert_allclose(y @ base.expand(theta_b), tau, rtol=0.0, atol=1e-10 * np.abs(tau).max())
+    assert np.linalg.matrix_rank(np.vstack(rows)) == base.rank
+    assert base.rank < theta.size  # the base body's mass, at least, moves no joint
+
+
+def test_base_parameters_held_are_nominal_and_learn_the_arm_from_zero_on_excite() -> None:
+    """With theta_base, Γ_θ = 0 from the model is nominal to round-off (the reduced regressor loses nothing), and
+    rls from zero on excite reaches the full parameters' 0.1 % in 10 s with a P of rank × rank."""
+    sc = apply_overrides(Scenario.load("paper-tuned"), HEAVY).with_overrides(duration_s=0.5)
+    held = simulate(sc, ParametricController(sc.gains, make_robot(sc), 0.0, base=True))
+    np.testing.assert_allclose(held.log["x"], simulate(sc, "nominal").log["x"], rtol=0.0, atol=1e-12)
+    sc = apply_overrides(Scenario.load("excite"), {"controller.kind": "parametric", "controller.theta_initial": "zero",
+                                                   "controller.gamma_theta": 0.0, "controller.theta_base": True,
+                                                   "simulation.duration": 10.0})
+    m = simulate(sc).metrics
+    assert m["heldout_rel_err_Dx"] < 1e-3 and m["heldout_rel_err_Gx"] < 1e-3, m
+
+
 def test_recursive_least_squares_from_zero_identifies_the_arm_on_excite() -> None:
     """excite's exciting multisine with its rls law, θ̂ from zero and no tracking term: after 10 s the held-out
     medians of θ̂'s D_x and G_x are within 0.1 % of the true matrices (the issue's target after 60 s)."""
@@ -140,6 +174,7 @@ def test_friction_columns_track_paper_mismatch_at_or_below_rbf() -> None:
     ('theta_initial = "cad"', "controller.theta_initial", "must be one of"),
     ("theta_friction = 1", "controller.theta_friction", "true or false"),
     ("theta_friction_velocity = 0.0", "controller.theta_friction_velocity", "> 0"),
+    ("theta_base = 1", "controller.theta_base", "true or false"),
 ])
 def test_a_bad_parametric_key_is_refused_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture[str], table: str,
                                                    key: str, message: str) -> None:
@@ -212,3 +247,13 @@ def test_with_the_projection_the_pandas_estimate_stays_a_physical_arm() -> None:
                   .metrics for on in (False, True))
     assert free["indefinite_fraction"] > 0.5 and kept["indefinite_fraction"] == 0.0
     assert kept["heldout_rel_err_Gx"] < 0.5
+
+
+def test_base_parameters_with_the_projection_are_refused_naming_the_key(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """The projection needs each body's 10 parameters, which base parameters do not hold: refused before the run."""
+    path = tmp_path / "both.toml"
+    path.write_text('extends = "paper"\n\n[controller]\nkind = "parametric"\ntheta_base = true\n'
+                    "theta_projection = true\n", encoding="utf-8")
+    status, lines = simulate_refusal(path, tmp_path / "out", capsys)
+    assert status == 2 and len(lines) == 1 and "controller.theta_base" in lines[0], lines

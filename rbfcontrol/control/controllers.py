@@ -159,6 +159,7 @@ class AdaptationGains:
         theta_friction: that controller's friction columns (viscous and Coulomb, per joint) on or off.
         theta_friction_velocity_rad_s: [rad/s] v of their Coulomb column tanh(q̇ / v).
         theta_projection: that controller's θ̂ kept physically consistent after each update.
+        theta_base: that controller's θ̂ holds the base parameters, not 10 per body.
     """
 
     gamma: float = 0.4
@@ -172,6 +173,7 @@ class AdaptationGains:
     theta_friction: bool = False
     theta_friction_velocity_rad_s: float = 0.01
     theta_projection: bool = False
+    theta_base: bool = False
 
 
 class RBFAdaptiveController(Controller):

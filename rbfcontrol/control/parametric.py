@@ -27,6 +27,10 @@ With ``friction``, the regressor gains a viscous and a Coulomb column per joint,
 the joints' friction that the bodies' parameters cannot hold (sim/friction.py's coulomb_viscous, with the
 measured q̇).
 
+With ``base``, θ̂'s bodies' part is the base parameters θ_b = θ₁ + K θ₂ and the regressor Y_SL's columns are
+their r columns Y₁ (:func:`rbfcontrol.model.regressor.base_parameters`, on the controllers' model): only the
+combinations the dynamics can tell apart adapt, and rls's P is r × r, not 10 bodies × 10 bodies.
+
 **The guards**: a θ̂ no physical arm has (a negative mass, an inertia that breaks the triangle inequalities) gives
 an indefinite D̂, and the adaptation drifts there along the combinations the data cannot tell apart. The
 controller never inverts D̂ (J⁻¹ on 3 joints, the model's J̄ on more), so by default that is only counted: the
@@ -55,7 +59,15 @@ import numpy.typing as npt
 
 from ..errors import InputError, SingularityError
 from ..model.operational import operational_space_matrices
-from ..model.regressor import PER_BODY, dynamic_parameters, joint_matrices, project_physical, slotine_li_regressor
+from ..model.regressor import (
+    PER_BODY,
+    BaseParameters,
+    base_parameters,
+    dynamic_parameters,
+    joint_matrices,
+    project_physical,
+    slotine_li_regressor,
+)
 from ..model.robot import Robot
 from .controllers import Controller, Gains, Matrices, Measurement
 from .laws import LAWS, PeriodSample, PredictionGains
@@ -76,6 +88,7 @@ class ParametricController(Controller):
         friction_velocity_rad_s: v [rad/s] of their Coulomb column tanh(q̇ / v).
         law: ``tracking``, ``composite`` or ``rls`` (module docstring), with ``prediction``'s gains.
         projection: after each update, θ̂ back onto the physically consistent set (module docstring).
+        base: θ̂'s bodies' part is the base parameters (module docstring), not the 10 per body.
     """
 
     name = "parametric"
@@ -83,7 +96,8 @@ class ParametricController(Controller):
 
     def __init__(self, gains: Gains, model: Robot, gamma_theta: float, initial: str = "model", *,
                  friction: bool = False, friction_velocity_rad_s: float = 0.01, law: str = "tracking",
-                 prediction: PredictionGains | None = None, projection: bool = False) -> None:
+                 prediction: PredictionGains | None = None, projection: bool = False,
+                 base: bool = False) -> None:
         super().__init__(gains)
         if law not in LAWS:
             raise InputError(f"must be one of {', '.join(LAWS)}, got {law!r}", key="controller.law")
@@ -94,11 +108,18 @@ class ParametricController(Controller):
         if friction and not (np.isfinite(friction_velocity_rad_s) and friction_velocity_rad_s > 0.0):
             raise InputError(f"must be a number > 0, got {friction_velocity_rad_s}",
                              key="controller.theta_friction_velocity")
+        if base and projection:
+            raise InputError("the projection acts on each body's 10 parameters, which base parameters do not "
+                             "hold: set one of theta_base and theta_projection", key="controller.theta_base")
         self.robot = model.copy()
         self.gamma_theta = float(gamma_theta)
         bodies = dynamic_parameters(self.robot.model) if initial == "model" else \
             np.zeros(PER_BODY * (self.robot.model.njoints - 1))
-        self.bodies = bodies.size  #: θ's first entries are the bodies' (10 each); friction's follow
+        #: with ``base``, the identifiable combinations θ̂ adapts (their columns of Y_SL), else None
+        self.base: BaseParameters | None = base_parameters(self.robot) if base else None
+        if self.base is not None:
+            bodies = self.base.reduce(bodies)
+        self.bodies = bodies.size  #: θ's first entries are the bodies' (10 each, or the base ones); friction's follow
         self.friction_velocity_rad_s = float(friction_velocity_rad_s) if friction else None
         #: θ̂: the bodies' parameters, then with friction columns b_i [N m s/rad] and f_c,i [N m] per joint, from 0
         self.theta = np.concatenate((bodies, np.zeros(2 * model.n if friction else 0)))
@@ -135,6 +156,8 @@ class ParametricController(Controller):
     def _joint_regressor(self, q: FloatArray, dq: FloatArray, dq_r: FloatArray, ddq_r: FloatArray) -> FloatArray:
         """Y_SL (n × p) with the friction columns (b_i q̇_i + f_c,i tanh(q̇_i / v)) where they are on."""
         y = slotine_li_regressor(self.robot.model, self.robot.data, q, dq, dq_r, ddq_r)
+        if self.base is not None:
+            y = y[:, self.base.columns]
         if self.friction_velocity_rad_s is None:
             return y
         dq = np.asarray(dq, dtype=float)
@@ -208,8 +231,9 @@ class ParametricController(Controller):
         return d[0], c[0], g[0]
 
     def estimate(self) -> ParameterModel:
-        """The model θ̂ describes, now."""
-        return ParameterModel(self.robot, self.theta[: self.bodies])
+        """The model θ̂ describes, now (with base parameters, a full θ of the same dynamics)."""
+        bodies = self.theta[: self.bodies]
+        return ParameterModel(self.robot, bodies if self.base is None else self.base.expand(bodies))
 
 
 class ParameterModel:

@@ -19,15 +19,28 @@ polarisation, b(v, w) = (b(v + w, v + w) − b(v − w, v − w)) / 4, and
 
 (the gravity columns of the last two cancel): three of Pinocchio's regressor calls. The rotor inertia
 (``model.armature``) is not an inertial parameter of a body: Y θ leaves it out.
+
+Not every column of Y moves τ: a base body's mass, say, never does, and some columns are sums of others on every
+state. :func:`base_parameters` finds the identifiable combinations the way identification toolboxes (FIGAROH,
+Gautier's method) do: a QR decomposition with column pivoting of regressors stacked on random states gives the
+rank r and r independent columns Y₁; the others are Y₂ = Y₁ K, and Y θ = Y₁ θ_b with the base parameters
+θ_b = θ₁ + K θ₂.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+if TYPE_CHECKING:
+    from .robot import Robot
+
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 PER_BODY = 10  #: inertial parameters of a body (toDynamicParameters' order)
 
 
@@ -83,3 +96,70 @@ def project_physical(theta: FloatArray, floor: float = 1e-9) -> FloatArray:
         clipped = (vectors * np.maximum(values, floor)) @ vectors.T
         out[i:i + PER_BODY] = pin.PseudoInertia.FromMatrix(clipped).toDynamicParameters()
     return out
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """The identifiable combinations of θ (module docstring): Y θ = Y[:, columns] θ_b, θ_b = θ[columns] +
+    combination @ θ[dependent]. ``rank`` = len(columns); ``condition`` is the stacked regressor's condition number
+    on its base columns, each scaled to unit norm (cond of Y₁ D⁻¹, D its column norms: the units of θ, kg against
+    kg m², drop out of it)."""
+
+    columns: IntArray  #: (r,) θ's entries that hold the base parameters, ascending
+    dependent: IntArray  #: (p − r,) the others, ascending
+    combination: FloatArray  #: K (r, p − r)
+    condition: float
+
+    @property
+    def rank(self) -> int:
+        return int(self.columns.size)
+
+    def reduce(self, theta: FloatArray) -> FloatArray:
+        """θ_b (r,) of a full θ (p,)."""
+        theta = np.asarray(theta, dtype=float)
+        return np.asarray(theta[self.columns] + self.combination @ theta[self.dependent], dtype=np.float64)
+
+    def expand(self, theta_b: FloatArray) -> FloatArray:
+        """A full θ (p,) with the same dynamics as θ_b: θ_b in ``columns``, zero in ``dependent`` (not a physical
+        arm's θ in general, but Y θ = Y₁ θ_b on every state)."""
+        out = np.zeros(self.columns.size + self.dependent.size)
+        out[self.columns] = theta_b
+        return out
+
+
+def stacked_condition(stack: FloatArray) -> float:
+    """cond of a stacked regressor (rows, r) with each column scaled to unit norm (inf if a column is zero)."""
+    norms = np.linalg.norm(stack, axis=0)
+    if np.any(norms == 0.0):
+        return float("inf")
+    return float(np.linalg.cond(stack / norms))
+
+
+def base_parameters(robot: Robot, *, samples: int = 100, seed: int = 0, tolerance: float = 1e-8,
+                    stack: FloatArray | None = None) -> BaseParameters:
+    """The base parameters of ``robot``'s bodies (module docstring), from Pinocchio's regressor Y(q, q̇, q̈)
+    stacked on ``samples`` random states (q uniform within the joint limits, clipped to ±π rad, q̇ and q̈ standard
+    normal, from ``seed``), or on ``stack`` (rows, p) when given (an excitation's own regressors). A column whose
+    pivoted R diagonal is below ``tolerance`` × the largest is dependent; the choice of r columns among those the
+    pivoting ranks first is returned in ascending order."""
+    from scipy.linalg import qr
+
+    if stack is None:
+        rng = np.random.default_rng(seed)
+        low, high = np.maximum(robot.q_lower_rad, -np.pi), np.minimum(robot.q_upper_rad, np.pi)
+        rows = []
+        for _ in range(samples):
+            q = robot.config(rng.uniform(low, high))
+            dq, ddq = rng.standard_normal((2, robot.n))
+            rows.append(np.asarray(pin.computeJointTorqueRegressor(robot.model, robot.data, q, dq, ddq), dtype=float))
+        stack = np.vstack(rows)
+    stack = np.asarray(stack, dtype=float)
+    _, r_factor, pivots = qr(stack, mode="economic", pivoting=True)
+    diagonal = np.abs(np.diag(r_factor))
+    rank = int(np.sum(diagonal > tolerance * diagonal[0])) if diagonal.size and diagonal[0] > 0 else 0
+    columns, dependent = np.sort(pivots[:rank]), np.sort(pivots[rank:])
+    independent = stack[:, columns]
+    combination = np.linalg.lstsq(independent, stack[:, dependent], rcond=None)[0] if dependent.size else \
+        np.zeros((rank, 0))
+    return BaseParameters(columns.astype(np.intp), dependent.astype(np.intp), np.asarray(combination, dtype=float),
+                          stacked_condition(independent))

@@ -136,7 +136,8 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan)
         a = scenario.adaptation
         return ParametricController(scenario.gains, robot, a.gamma_theta, a.theta_initial,
                                     friction=a.theta_friction, friction_velocity_rad_s=a.theta_friction_velocity_rad_s,
-                                    law=scenario.law, prediction=scenario.prediction, projection=a.theta_projection)
+                                    law=scenario.law, prediction=scenario.prediction, projection=a.theta_projection,
+                                    base=a.theta_base)
     if kind != "rbf":
         raise UnknownNameError("controller", kind, CONTROLLERS)
     networks = make_networks(scenario, robot, run_plan)

@@ -54,6 +54,8 @@ SCHEMA: dict[str, dict[str, str]] = {
                    "theta_friction_velocity": "[rad/s] v of their Coulomb column tanh(q̇ / v) (default 0.01)",
                    "theta_projection": "true | false: θ̂ back onto the physically consistent set after each update "
                                        "(default false: docs/parametric.md)",
+                   "theta_base": "true | false: θ̂ holds the base parameters (a pivoted QR of the regressor), not 10 "
+                                 "per body (default false)",
                    "rbf": "table of network options"},
     "controller.rbf": {"centres": "line | grid | path | path_grid | given",
                        "nodes": "[-] nodes (per input for grid and path_grid)",

@@ -150,7 +150,9 @@ def controller(ctl: Mapping[str, Any], s: str, base_dir: Path | None = None
                                  theta_friction_velocity_rad_s=number(ctl, "theta_friction_velocity", 0.01, s,
                                                                       "controller", minimum=0.0, strict=True),
                                  theta_projection=v.boolean(ctl.get("theta_projection", False), source=s,
-                                                            key="controller.theta_projection", error=_E))
+                                                            key="controller.theta_projection", error=_E),
+                                 theta_base=v.boolean(ctl.get("theta_base", False), source=s,
+                                                      key="controller.theta_base", error=_E))
     return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s, base_dir)
 
 
