@@ -112,6 +112,8 @@ WALK: dict[str, tuple[Any, dict[str, Any]]] = {
     "controller.theta_friction": (True, {"controller.kind": "parametric"}),
     "controller.theta_projection": (True, {"controller.kind": "parametric"}),
     "controller.theta_base": (True, {"controller.kind": "parametric"}),
+    "controller.theta_file": (str(REPO_ROOT / "tests" / "data" / "paper-theta.npz"),
+                              {"controller.kind": "parametric", "controller.theta_initial": "file"}),
     "controller.theta_friction_velocity": (0.05, {"controller.kind": "parametric", "controller.theta_friction": True}),
     "controller.class": ("user_controllers:GravityOnly", {"controller.kind": "python"}),
     "controller.rbf.centres": ("grid", {"controller.rbf.nodes": 2}),

@@ -55,7 +55,7 @@ def write_outputs(result: Result, out: Path, *, figures: bool = True, viewer: bo
     paths, run_files = write_run_files(result.scenario, result.robot, out)
     result.meta["run_files"] = run_files
     paths += [write_log(result, out), write_metrics(result, out)]
-    if result.model is not None:  # the learned model at the end of the run (an rbf controller)
+    if result.model is not None:  # the learned model at the end of the run (rbf networks, or parametric θ̂)
         paths.append(result.model.save(out / "model.npz"))
     rows = len(result.log["t"])
     job = figure_job(result.scenario, out, result.log, result.matrices, dict(result.meta, stopped=result.stopped)) \

@@ -43,7 +43,8 @@ SCENARIO_FILE = "scenario.toml"  #: the resolved scenario of the run
 URDF_FILE = "robot.urdf"  #: the arm's URDF (the controllers' model)
 PLANT_URDF_FILE = "plant.urdf"  #: the plant's arm, where the [plant] table changes it
 DH_FILE = "robot_dh.toml"  #: the DH table a scenario's ``robot.dh`` named, copied
-MODEL_FILE = "initial_model.npz"  #: the learned model ``controller.rbf.weights`` named (initial = "file"), copied
+#: the learned model ``controller.rbf.weights`` (initial = "file") or ``controller.theta_file`` named, copied
+MODEL_FILE = "initial_model.npz"
 RUN_FILES = (SCENARIO_FILE, URDF_FILE, DH_FILE, MODEL_FILE)
 
 
@@ -63,6 +64,9 @@ def resolved_tables(scenario: Scenario, robot: Robot) -> tuple[dict[str, Any], d
     if scenario.rbf.weights is not None:  # a learned model file to start from: copied beside it
         copies[MODEL_FILE] = Path(scenario.rbf.weights)
         data["controller"].setdefault("rbf", {})["weights"] = MODEL_FILE
+    if scenario.adaptation.theta_file is not None:  # the parametric controller's, likewise
+        copies[MODEL_FILE] = Path(scenario.adaptation.theta_file)
+        data["controller"]["theta_file"] = MODEL_FILE
     if "urdf" in scenario.robot:
         table["urdf"] = URDF_FILE if "filename=" not in robot.urdf_xml else str(Path(scenario.robot["urdf"]))
     module = _user_module(scenario)
@@ -125,8 +129,7 @@ def input_files(scenario: Scenario) -> set[Path]:
     """The files a run reads: its scenario file and the arm's file, if any."""
     files = {Path(scenario.source)}
     files |= {Path(scenario.robot[k]) for k in ("dh", "urdf") if k in scenario.robot}
-    if scenario.rbf.weights is not None:
-        files.add(Path(scenario.rbf.weights))
+    files |= {Path(name) for name in (scenario.rbf.weights, scenario.adaptation.theta_file) if name is not None}
     module = _user_module(scenario)
     if module is not None:
         files.add(module)

@@ -160,6 +160,7 @@ class AdaptationGains:
         theta_friction_velocity_rad_s: [rad/s] v of their Coulomb column tanh(q̇ / v).
         theta_projection: that controller's θ̂ kept physically consistent after each update.
         theta_base: that controller's θ̂ holds the base parameters, not 10 per body.
+        theta_file: the model file (a parametric run's model.npz) of ``theta_initial = "file"``, or None.
     """
 
     gamma: float = 0.4
@@ -174,6 +175,7 @@ class AdaptationGains:
     theta_friction_velocity_rad_s: float = 0.01
     theta_projection: bool = False
     theta_base: bool = False
+    theta_file: str | None = None
 
 
 class RBFAdaptiveController(Controller):

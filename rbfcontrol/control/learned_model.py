@@ -24,6 +24,7 @@ import numpy.typing as npt
 from .. import files
 from ..errors import InputError, ModelFileError
 from .networks import C_FORMS, RBFNetworks
+from .parameter_file import FORMAT as PARAMETERS_FORMAT
 from .rbf import GaussianLayer
 
 FloatArray = npt.NDArray[np.float64]
@@ -82,6 +83,9 @@ class LearnedModel:
             raise ModelFileError("has no JSON 'meta' (not a model.npz of rbfcontrol?)", source=where) from err
         if isinstance(meta, dict):
             files.check_format_version(meta, "model.npz", source=where, error=ModelFileError)
+        if isinstance(meta, dict) and meta.get("format") == PARAMETERS_FORMAT:
+            raise ModelFileError("is a parametric controller's model (theta), not networks: controller.theta_file "
+                                 "reads it", source=where)
         if not isinstance(meta, dict) or meta.get("format") != FORMAT or meta.get("c_form") not in C_FORMS:
             raise ModelFileError(f"'meta' does not name the format {FORMAT!r} and a Ĉ_x form", source=where)
         n = meta.get("n_joints")

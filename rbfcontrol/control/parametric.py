@@ -71,9 +71,10 @@ from ..model.regressor import (
 from ..model.robot import Robot
 from .controllers import Controller, Gains, Matrices, Measurement
 from .laws import LAWS, PeriodSample, PredictionGains
+from .parameter_file import LearnedParameters
 
 FloatArray = npt.NDArray[np.float64]
-INITIAL = ("model", "zero")
+INITIAL = ("model", "zero", "file")
 
 
 class ParametricController(Controller):
@@ -83,12 +84,15 @@ class ParametricController(Controller):
         gains: Λ, K, k_s, φ of eqs. (19)-(21).
         model: the controllers' model (its kinematics, and θ̂'s start for ``initial = "model"``); a copy is kept.
         gamma_theta: Γ_θ (module docstring), >= 0; 0 holds θ̂ (``nominal`` on θ̂).
-        initial: ``model`` (θ̂(0) the model's θ) or ``zero``.
+        initial: ``model`` (θ̂(0) the model's θ), ``zero``, or ``file`` (``start``'s θ, and its friction
+            coefficients where both have friction columns).
         friction: friction columns beside the bodies' (module docstring), their θ̂ from 0.
         friction_velocity_rad_s: v [rad/s] of their Coulomb column tanh(q̇ / v).
         law: ``tracking``, ``composite`` or ``rls`` (module docstring), with ``prediction``'s gains.
         projection: after each update, θ̂ back onto the physically consistent set (module docstring).
         base: θ̂'s bodies' part is the base parameters (module docstring), not the 10 per body.
+        start: θ̂(0) for ``initial = "file"`` (:class:`~rbfcontrol.control.parameter_file.LearnedParameters`,
+            of this arm: checked).
     """
 
     name = "parametric"
@@ -97,7 +101,7 @@ class ParametricController(Controller):
     def __init__(self, gains: Gains, model: Robot, gamma_theta: float, initial: str = "model", *,
                  friction: bool = False, friction_velocity_rad_s: float = 0.01, law: str = "tracking",
                  prediction: PredictionGains | None = None, projection: bool = False,
-                 base: bool = False) -> None:
+                 base: bool = False, start: LearnedParameters | None = None) -> None:
         super().__init__(gains)
         if law not in LAWS:
             raise InputError(f"must be one of {', '.join(LAWS)}, got {law!r}", key="controller.law")
@@ -111,10 +115,17 @@ class ParametricController(Controller):
         if base and projection:
             raise InputError("the projection acts on each body's 10 parameters, which base parameters do not "
                              "hold: set one of theta_base and theta_projection", key="controller.theta_base")
+        if (initial == "file") != (start is not None):
+            raise InputError("theta_initial = 'file' and a start (controller.theta_file) go together",
+                             key="controller.theta_file")
         self.robot = model.copy()
         self.gamma_theta = float(gamma_theta)
-        bodies = dynamic_parameters(self.robot.model) if initial == "model" else \
-            np.zeros(PER_BODY * (self.robot.model.njoints - 1))
+        if start is not None:
+            start.check_fits(self.robot, source="controller.theta_file")
+            bodies = start.theta.ravel().copy()
+        else:
+            bodies = dynamic_parameters(self.robot.model) if initial == "model" else \
+                np.zeros(PER_BODY * (self.robot.model.njoints - 1))
         #: with ``base``, the identifiable combinations θ̂ adapts (their columns of Y_SL), else None
         self.base: BaseParameters | None = base_parameters(self.robot) if base else None
         if self.base is not None:
@@ -122,7 +133,10 @@ class ParametricController(Controller):
         self.bodies = bodies.size  #: θ's first entries are the bodies' (10 each, or the base ones); friction's follow
         self.friction_velocity_rad_s = float(friction_velocity_rad_s) if friction else None
         #: θ̂: the bodies' parameters, then with friction columns b_i [N m s/rad] and f_c,i [N m] per joint, from 0
-        self.theta = np.concatenate((bodies, np.zeros(2 * model.n if friction else 0)))
+        coefficients = np.zeros(2 * model.n if friction else 0)
+        if friction and start is not None and start.friction is not None:
+            coefficients = start.friction.T.ravel().copy()
+        self.theta = np.concatenate((bodies, coefficients))
         self._rate = np.zeros_like(self.theta)
         self._regressor_x = np.zeros((3, self.theta.size))
         self._fresh = False
@@ -230,6 +244,14 @@ class ParametricController(Controller):
         d, c, g = self.estimate().matrices(*(a[None] for a in self._state))
         return d[0], c[0], g[0]
 
+    def learned(self) -> LearnedParameters:
+        """θ̂ now, as the run's ``model.npz`` holds it (:mod:`rbfcontrol.control.parameter_file`)."""
+        n, robot = self.robot.n, self.robot
+        friction = self.theta[self.bodies:].reshape(2, n).T.copy() if self.friction_velocity_rad_s is not None \
+            else None
+        return LearnedParameters(self.estimate().theta.reshape(-1, PER_BODY), friction, robot.name, n, robot.ee_frame,
+                                 "bodies" if self.base is None else "base", self.friction_velocity_rad_s)
+
     def estimate(self) -> ParameterModel:
         """The model θ̂ describes, now (with base parameters, a full θ of the same dynamics)."""
         bodies = self.theta[: self.bodies]
@@ -245,6 +267,13 @@ class ParameterModel:
 
     def __init__(self, robot: Robot, theta: FloatArray) -> None:
         self.robot, self.theta = robot.copy(), np.array(theta, dtype=float)
+
+    @classmethod
+    def of(cls, learned: LearnedParameters, robot: Robot) -> ParameterModel:
+        """The workspace matrices of a model file's θ (:mod:`rbfcontrol.control.parameter_file`) on ``robot``,
+        which it must fit."""
+        learned.check_fits(robot, source="ParameterModel.of")
+        return cls(robot, learned.theta.ravel())
 
     def matrices(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """D_x [kg] (N, 3, 3), C_x [kg/s] (N, 3, 3), G_x [N] (N, 3) at the states (N, n) (eqs. 6-8); NaN at a

@@ -134,7 +134,14 @@ def make_controller(scenario: Scenario, kind: str, robot: Robot, run_plan: Plan)
         from ..control.parametric import ParametricController
 
         a = scenario.adaptation
-        return ParametricController(scenario.gains, robot, a.gamma_theta, a.theta_initial,
+        start = None
+        if a.theta_file is not None:
+            from ..control.parameter_file import LearnedParameters
+
+            where = f"{scenario.source}: controller.theta_file"
+            start = LearnedParameters.load(a.theta_file, source=f"{where} ({a.theta_file})")
+            start.check_fits(robot, source=where)
+        return ParametricController(scenario.gains, robot, a.gamma_theta, a.theta_initial, start=start,
                                     friction=a.theta_friction, friction_velocity_rad_s=a.theta_friction_velocity_rad_s,
                                     law=scenario.law, prediction=scenario.prediction, projection=a.theta_projection,
                                     base=a.theta_base)

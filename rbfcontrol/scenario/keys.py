@@ -49,7 +49,10 @@ SCHEMA: dict[str, dict[str, str]] = {
                    "initial_covariance": "[-] P(0) = p₀ I of the rls law (default 10)",
                    "max_covariance": "[-] bound on the mean diagonal of the rls covariance (default 1e4)",
                    "gamma_theta": "[-] Γ_θ of the parametric controller's θ̂ law, one scalar (default 10; 0 holds θ̂)",
-                   "theta_initial": "model | zero: the parametric controller's θ̂(0) (default: the controllers' model)",
+                   "theta_initial": "model | zero | file: the parametric controller's θ̂(0) (default: the controllers' "
+                                    "model)",
+                   "theta_file": "model file (model.npz of a parametric run) for theta_initial = 'file', relative to "
+                                 "the scenario file",
                    "theta_friction": "true | false: the parametric controller's viscous and Coulomb columns per joint",
                    "theta_friction_velocity": "[rad/s] v of their Coulomb column tanh(q̇ / v) (default 0.01)",
                    "theta_projection": "true | false: θ̂ back onto the physically consistent set after each update "

@@ -152,8 +152,24 @@ def controller(ctl: Mapping[str, Any], s: str, base_dir: Path | None = None
                                  theta_projection=v.boolean(ctl.get("theta_projection", False), source=s,
                                                             key="controller.theta_projection", error=_E),
                                  theta_base=v.boolean(ctl.get("theta_base", False), source=s,
-                                                      key="controller.theta_base", error=_E))
+                                                      key="controller.theta_base", error=_E),
+                                 theta_file=file_name(ctl.get("theta_file"), base_dir, s, "controller.theta_file"))
+    if (adaptation.theta_initial == "file") != (adaptation.theta_file is not None):
+        raise _E("theta_initial = 'file' and theta_file = 'FILE' go together", source=s,
+                 key="controller.theta_file" if adaptation.theta_initial == "file" else "controller.theta_initial")
     return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s, base_dir)
+
+
+def file_name(value: Any, base_dir: Path | None, s: str, key: str) -> str | None:
+    """The path of a file a key names (None for None), relative to the scenario's folder: refused unless a file."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value:
+        raise _E(f"must be a file name, got {value!r}", source=s, key=key)
+    path = Path(value) if base_dir is None else files.resolved(base_dir / value)
+    if files.kind(path) != "file":
+        raise _E(f"file not found: {files.describe(path)}", source=s, key=key)
+    return str(path)
 
 
 CENTRE_RULES = ("line", "grid", "path", "path_grid", "given")
@@ -192,13 +208,7 @@ def rbf_options(tab: Any, s: str, base_dir: Path | None = None) -> RBFOptions:
     if (initial == "file") != (weights is not None):
         raise _E("initial = 'file' and weights = 'FILE' go together", source=s,
                  key=f"{prefix}.{'weights' if initial == 'file' else 'initial'}")
-    if weights is not None:
-        if not isinstance(weights, str) or not weights:
-            raise _E(f"must be a file name, got {weights!r}", source=s, key=f"{prefix}.weights")
-        path = Path(weights) if base_dir is None else files.resolved(base_dir / weights)
-        if files.kind(path) != "file":
-            raise _E(f"file not found: {files.describe(path)}", source=s, key=f"{prefix}.weights")
-        weights = str(path)
+    weights = file_name(weights, base_dir, s, f"{prefix}.weights")
     return RBFOptions(
         centres=rule, nodes=nodes, q_box_rad=boxes[0], dq_box_rad_s=boxes[1],
         width_rule=v.choice(tab.get("width_rule", "fixed"), ("fixed", "spacing"), source=s,

@@ -18,6 +18,7 @@ import pinocchio as pin
 from .._version import __version__
 from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.learned_model import LearnedModel
+from ..control.parameter_file import LearnedParameters
 from ..control.parametric import ParametricController
 from ..errors import SimulationError, UnknownNameError
 from ..model.robot import Robot
@@ -56,7 +57,8 @@ class Result:
     robot: Robot = field(repr=False)
     matrices: dict[str, FloatArray] = field(default_factory=dict, repr=False)
     stopped: str | None = None
-    model: LearnedModel | None = field(default=None, repr=False)  # the rbf controller's networks at the end
+    #: what the controller learned, at the end: the rbf networks, or the parametric controller's θ̂
+    model: LearnedModel | LearnedParameters | None = field(default=None, repr=False)
     heldout: States | None = field(default=None, repr=False)  # the held-out states of the learning metrics
     snapshots: list[tuple[float, FloatArray]] = field(default_factory=list, repr=False)  # (t [s], weights)
 
@@ -120,7 +122,8 @@ def result_of(parts: Parts, loop: ClosedLoop, run: LoopRun, wall_start: float, *
         logged(run.log, run.matrices, dict(meta, stopped=run.stopped))
     metrics = compute_metrics(run.log, scenario.dt_s, time.perf_counter() - wall_start, scenario.wall)
     metrics["loop_seconds"] = run.loop_seconds  # the stepping alone, without set-up and planning
-    model = held = None
+    model: LearnedModel | LearnedParameters | None = None
+    held = None
     if isinstance(parts.controller, RBFAdaptiveController):  # what the networks learned, on held-out states
         robot, networks = loop.truth, parts.controller.networks  # "true": the plant's arm
         model = LearnedModel(networks, robot.name, robot.n, robot.ee_frame)
@@ -132,6 +135,7 @@ def result_of(parts: Parts, loop: ClosedLoop, run: LoopRun, wall_start: float, *
                                    "capacity"))
             metrics.update(summary(ceiling(networks, robot, run.log, scenario.dt_s, held), "ceiling"))
     if isinstance(parts.controller, ParametricController):  # what θ̂ says, on held-out states
+        model = parts.controller.learned()
         held = _heldout(loop.truth, run.log["q"], run.log["dq"], seed=scenario.seed)
         errors = relative_errors(parts.controller.estimate(), held)
         definite = np.isfinite(errors["Dx"])  # θ̂'s D positive definite there (else NaN: parametric.py)
