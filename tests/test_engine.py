@@ -112,6 +112,7 @@ WALK: dict[str, tuple[Any, dict[str, Any]]] = {
     "controller.theta_friction": (True, {"controller.kind": "parametric"}),
     "controller.theta_projection": (True, {"controller.kind": "parametric"}),
     "controller.theta_base": (True, {"controller.kind": "parametric"}),
+    "plant.engine": ("mujoco", {}),
     "controller.theta_file": (str(REPO_ROOT / "tests" / "data" / "paper-theta.npz"),
                               {"controller.kind": "parametric", "controller.theta_initial": "file"}),
     "controller.theta_friction_velocity": (0.05, {"controller.kind": "parametric", "controller.theta_friction": True}),

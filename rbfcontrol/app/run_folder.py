@@ -101,7 +101,8 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
         paths.append(out_dir / name)
     urdf = out_dir / URDF_FILE
     urdf.write_text(robot.urdf_xml, encoding="utf-8")
-    if not scenario.plant.none:  # the plant's arm is not the controllers': its URDF beside
+    if not scenario.plant.none or scenario.plant_engine == "mujoco":  # the plant's arm beside the controllers'
+        # (its changes, or the URDF MuJoCo's importer read)
         (out_dir / PLANT_URDF_FILE).write_text(plant_urdf(robot, scenario.plant), encoding="utf-8")
         paths.append(out_dir / PLANT_URDF_FILE)
     path = out_dir / SCENARIO_FILE
@@ -119,7 +120,7 @@ def write_run_files(scenario: Scenario, robot: Robot, out_dir: Path) -> tuple[li
         warnings.warn(f"{path} may not reproduce this run: the Scenario was changed after loading "
                       f"({', '.join(differ)} differ from its tables)", RuntimeWarning, stacklevel=2)
     meta = {"scenario": SCENARIO_FILE, "urdf": URDF_FILE, "package_dirs": list(robot.package_dirs),
-            **({"plant_urdf": PLANT_URDF_FILE} if not scenario.plant.none else {}),
+            **({"plant_urdf": PLANT_URDF_FILE} if PLANT_URDF_FILE in (p.name for p in paths) else {}),
             **({"dh": DH_FILE} if DH_FILE in copies else {}),
             **({"initial_model": MODEL_FILE} if MODEL_FILE in copies else {})}
     return paths, meta

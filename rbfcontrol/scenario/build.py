@@ -28,7 +28,7 @@ from ..sim.loop import ClosedLoop, SampledReference, StartState, Timing
 from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
 from ..sim.plant import ForceSensor, Plant, PlantLike, contact_step
-from ..sim.plant_arm import plant_arm
+from ..sim.plant_arm import plant_arm, plant_urdf
 from ..sim.sampling import tube_samples
 from . import plant_table
 from .scenario import Scenario
@@ -45,7 +45,8 @@ PLAN_WAIT_S, PLAN_WAIT_PER_SIM_S = 60.0, 2.0
 #: The scenario key that sets each feature of the engine's declaration
 #: (:data:`rbfcontrol.sim.engine.declaration.FEATURES`) a run may need beyond it; the arm's features are named by
 #: the ``[robot]`` key that names the arm.
-ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "integrator": "simulation.integrator"}
+ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "integrator": "simulation.integrator",
+                       "plant_engine": "plant.engine"}
 _ARM_KEYS = ("preset", "dh", "urdf", "example_robot_data")
 
 
@@ -76,6 +77,23 @@ def make_robot(scenario: Scenario) -> Robot:
                                              locked_joints=locked, max_condition=max_condition)
     return Robot.from_urdf(str(spec["urdf"]), ee_frame=str(spec.get("ee_frame", "ee")), locked_joints=locked,
                            max_condition=max_condition)
+
+
+def make_plant(scenario: Scenario, truth: Robot, robot: Robot, *, native: bool = True) -> PlantLike:
+    """The plant of ``scenario`` on the plant's arm ``truth``: Pinocchio's (:class:`~rbfcontrol.sim.plant.Plant`) or
+    MuJoCo's (``plant.engine``: :class:`~rbfcontrol.sim.mujoco_plant.MujocoPlant`, from the plant's URDF, the
+    controllers' arm ``robot`` with the ``[plant]`` changes)."""
+    if scenario.plant_engine == "pinocchio":
+        return Plant(truth, scenario.wall, scenario.integrator, native=native, friction=scenario.friction)
+    from ..sim.mujoco_plant import MujocoPlant
+
+    if scenario.payload is not None:
+        raise ScenarioError("a payload changes the plant's model mid-run, which the MuJoCo plant does not follow: "
+                            "engine = 'pinocchio'", source=scenario.source, key="plant.engine")
+    if scenario.integrator != "rk4":
+        raise ScenarioError(f"the MuJoCo plant steps RK4, not {scenario.integrator!r}: integrator = 'rk4'",
+                            source=scenario.source, key="simulation.integrator")
+    return MujocoPlant(truth, plant_urdf(robot, scenario.plant), scenario.wall, scenario.friction)
 
 
 def plant_robot(scenario: Scenario, robot: Robot) -> Robot:
@@ -282,9 +300,9 @@ def assemble(scenario: Scenario, robot: Robot, run_plan: Plan, substeps: int, co
         opt = scenario.posture
         posture = PostureTask(run_plan.rest_rad, run_plan.rest_inertia_kg_m2, opt.stiffness_1_s2, opt.damping_1_s,
                               opt.gravity_compensation)
-    return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=controller,
-                 plant=plant if plant is not None else Plant(truth or robot, scenario.wall, scenario.integrator,
-                                                             native=native, friction=scenario.friction),
+    if plant is None:
+        plant = make_plant(scenario, truth or robot, robot, native=native)
+    return Parts(scenario=scenario, robot=robot, plan=run_plan, controller=controller, plant=plant,
                  sensor=ForceSensor(scenario.sensor, scenario.seed), timing=timing,
                  reference=reference if reference is not None else SampledReference.of(scenario.trajectory, timing),
                  posture=posture)

@@ -26,6 +26,7 @@ from ..errors import ScenarioError
 from ..sim.actuator import Drives
 from ..sim.encoder import Encoders
 from ..sim.friction import Friction
+from ..sim.mujoco_plant import ENGINES
 from ..sim.plant import Payload, SensorFaults
 from ..sim.plant_arm import ArmChanges
 from ..sim.trajectories import Reference
@@ -69,6 +70,8 @@ class Scenario:
     friction: Friction = field(default_factory=Friction)  #: the plant's joints' friction
     drives: Drives = field(default_factory=Drives)  #: the plant's torque limits, rate limits, delay, reflex
     encoders: Encoders = field(default_factory=Encoders)  #: the joint sensors
+    #: the plant's dynamics: Pinocchio's ABA, or MuJoCo's (:mod:`rbfcontrol.sim.mujoco_plant`)
+    plant_engine: str = "pinocchio"
     python_class: str | None = None  #: ``controller.class``, "module:Class" of kind "python" (user_controller.py)
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
@@ -114,6 +117,8 @@ class Scenario:
         plant = plant_table.plant(tables["plant"], s)
         friction = plant_table.friction(tables["plant"], s)
         drives = plant_table.drives(tables["plant"], s)
+        plant_engine = v.choice(tables["plant"].get("engine", "pinocchio"), ENGINES, source=s, key="plant.engine",
+                                error=ScenarioError)
         run = schema.run_settings(tables["simulation"], s)
         encoders = plant_table.encoder(tables["encoder"], s, run.dt_s, run.seed)
         units.check_tables(data, source=s)  # values in a plausible wrong unit: warnings (rbfcontrol.units)
@@ -126,7 +131,8 @@ class Scenario:
                    controller=kind, gains=gains, adaptation=adaptation, rbf=rbf, duration_s=run.duration_s,
                    dt_s=run.dt_s, integrator=run.integrator, substeps=run.substeps, start=run.start, seed=run.seed,
                    sensor=sensor, payload=payload, posture=posture, law=law, prediction=prediction, plant=plant,
-                   friction=friction, drives=drives, encoders=encoders, python_class=python_class, raw=data)
+                   friction=friction, drives=drives, encoders=encoders, python_class=python_class,
+                   plant_engine=plant_engine, raw=data)
 
     def with_overrides(self, *, controller: str | None = None, duration_s: float | None = None) -> Scenario:
         """A copy with the command-line overrides applied (validated like the file's values)."""

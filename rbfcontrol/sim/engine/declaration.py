@@ -51,6 +51,7 @@ FEATURES = {
     "joints": "the arm's joints",
     "integrator": "the integrator",
     "plant": "the plant object",
+    "plant_engine": "the plant's engine",
     "model": "the arm's model changed after the plant was built",
     "library": "the compiled library",
     "controller_object": "the controller object",

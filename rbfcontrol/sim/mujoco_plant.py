@@ -1,0 +1,176 @@
+"""MuJoCo as a second, independent plant (``[plant] engine = "mujoco"``): its URDF importer, its own rigid-body
+dynamics, the package's plant effects and wall around them.
+
+The arm: the plant's URDF (the scenario's arm with the ``[plant]`` changes: the run folder's ``plant.urdf``), read by
+MuJoCo's URDF importer with a ``<mujoco><compiler .../></mujoco>`` block (:func:`mujoco_urdf`):
+
+- the meshes and every ``<visual>`` and ``<collision>`` are dropped (``discardvisual``; an arm of
+  example-robot-data names its meshes by ``package://`` paths MuJoCo cannot resolve), so nothing collides: not
+  the arm with itself, nor with the wall;
+- bodies joined by fixed joints are fused into their parent (``fusestatic``), their inertias added, as Pinocchio's
+  model merges them; a locked joint (``robot.locked_joints``) becomes a fixed one at its locked value first, and
+  its ``mimic`` goes with it;
+- after compiling: no joint limit is a constraint (``jnt_limited`` 0), URDF's ``<dynamics damping friction>`` are
+  zeroed (the package's own friction, :mod:`.friction`, applies to both plants alike), the rotor inertia is MuJoCo's
+  own joint armature (``dof_armature``, from the plant's ``model.armature``), gravity is the plant's.
+
+A step: the package's RK4 (:func:`rbfcontrol.sim.plant.rk4_step`, the Pinocchio plant's own) on MuJoCo's forward
+dynamics, q̈ = ``mj_forward``'s ``qacc`` with ``qfrc_applied`` = τ − τ_f(q̇) − Jᵀ F_e, where F_e is eq. (25)'s
+spring wall at the tip that MuJoCo's kinematics place (``mj_kinematics``, ``mj_jac``). Only the dynamics differ
+between the two plants, so the comparison isolates them (``tests/test_mujoco_plant.py``: 1e-8 rad over 1 s). This
+runs on the reference path, one Python call per plant step: numba's compiled period cannot call MuJoCo.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from ..control.environment import Wall
+from ..errors import ScenarioError, URDFError
+from ..model.robot import Robot
+from .engine.declaration import Engine
+from .friction import Friction
+from .plant import rk4_step
+
+FloatArray = npt.NDArray[np.float64]
+ENGINES = ("pinocchio", "mujoco")
+INSTALL = "pip install 'rbfcontrol[mujoco]' (or pip install mujoco)"
+COMPILER = {"discardvisual": "true", "fusestatic": "true", "balanceinertia": "false", "strippath": "true",
+            "angle": "radian"}
+
+
+def mujoco_module() -> Any:
+    """The ``mujoco`` module, or the one-line refusal of ``plant.engine`` that says how to install it."""
+    try:
+        import mujoco
+    except ImportError as err:
+        raise ScenarioError(f"'mujoco' needs the MuJoCo package, which is not installed: {INSTALL}",
+                            key="plant.engine") from err
+    return mujoco
+
+
+def _fixed_origin(joint: ET.Element, value: float) -> None:
+    """A joint's ``<origin>`` composed with its motion at ``value`` [rad or m], the joint made fixed."""
+    origin = joint.find("origin")
+    xyz = np.array([float(x) for x in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()])
+    rpy = np.array([float(x) for x in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()])
+    axis_el = joint.find("axis")
+    axis = np.array([float(x) for x in (axis_el.get("xyz", "1 0 0") if axis_el is not None else "1 0 0").split()])
+    axis = axis / np.linalg.norm(axis)
+    rotation = pin.rpy.rpyToMatrix(*rpy)
+    if joint.get("type") == "prismatic":
+        xyz = xyz + rotation @ (axis * value)
+    else:
+        rotation = rotation @ pin.AngleAxis(value, axis).matrix()
+    if origin is None:
+        origin = ET.SubElement(joint, "origin")
+    origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
+    origin.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(rotation)))
+    joint.set("type", "fixed")
+    for child in ("limit", "mimic", "dynamics", "axis", "safety_controller", "calibration"):
+        for element in joint.findall(child):
+            joint.remove(element)
+
+
+def mujoco_urdf(urdf_xml: str, locked: Mapping[str, float]) -> str:
+    """The URDF text MuJoCo reads (module docstring): no visuals or collisions, locked joints fixed, and the
+    compiler block."""
+    root = ET.fromstring(urdf_xml)
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for element in link.findall(tag):
+                link.remove(element)
+    for joint in root.iter("joint"):
+        if joint.get("name") in locked:
+            _fixed_origin(joint, float(locked[joint.get("name", "")]))
+        else:
+            for element in joint.findall("mimic"):
+                joint.remove(element)
+    block = ET.Element("mujoco")
+    ET.SubElement(block, "compiler", COMPILER)
+    root.insert(0, block)
+    return ET.tostring(root, encoding="unicode")
+
+
+class MujocoPlant:
+    """The plant's arm in MuJoCo, stepped by RK4 on its forward dynamics with the spring wall (module docstring).
+
+    Args:
+        robot: the plant's arm (its joints, tip frame, armature and gravity; its URDF text is ``urdf_xml``).
+        urdf_xml: the plant's URDF (:func:`rbfcontrol.sim.plant_arm.plant_urdf`, or the arm's own).
+        wall: eq. (25)'s wall, or None.
+        friction: the joints' friction τ_f(q̇), or None.
+    """
+
+    def __init__(self, robot: Robot, urdf_xml: str, wall: Wall | None, friction: Friction | None = None) -> None:
+        mujoco = mujoco_module()
+        self._mj = mujoco
+        try:
+            self.model = mujoco.MjModel.from_xml_string(mujoco_urdf(urdf_xml, robot.locked_joints))
+        except ValueError as err:  # MuJoCo's own message: a zero principal inertia, say
+            raise URDFError(f"MuJoCo cannot compile the arm {robot.name!r}: {str(err).strip()}",
+                            key="plant.engine") from err
+        m = self.model
+        names = [m.joint(i).name for i in range(m.njnt)]
+        ours = [robot.model.names[j] for j in range(1, robot.model.njoints)]
+        if names != ours or m.nq != robot.n or m.nv != robot.n:
+            raise URDFError(f"MuJoCo's joints {names} are not the arm's {ours} (revolute or prismatic joints only)",
+                            key="plant.engine")
+        m.jnt_limited[:] = 0
+        m.dof_damping[:] = 0.0
+        m.dof_frictionloss[:] = 0.0
+        m.dof_armature[:] = np.asarray(robot.model.armature, dtype=float)
+        m.opt.gravity[:] = np.asarray(robot.model.gravity.linear, dtype=float)
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        self.data = mujoco.MjData(m)
+        frame = robot.model.frames[robot.ee_id]
+        self._body = int(m.jnt_bodyid[frame.parentJoint - 1])  # the body the tip's joint moves
+        self._point = np.asarray(frame.placement.translation, dtype=float).copy()  # [m] in that body's frame
+        self.robot, self.n = robot, robot.n
+        self.wall = wall if wall is not None and wall.stiffness_n_m > 0 else None
+        self.friction = friction if friction is not None and not friction.none else None
+        self._jacp = np.zeros((3, m.nv))
+        #: the run's path (:mod:`rbfcontrol.sim.engine.declaration`): never the compiled plant
+        self.engine_gap = Engine.fallback("plant_engine", "mujoco (MuJoCo's dynamics, one Python call a plant step: "
+                                                          "the compiled period cannot call MuJoCo)")
+
+    def verify_native(self) -> bool:
+        """False: the loop takes the reference path (:attr:`engine_gap`)."""
+        return False
+
+    def tip(self, q_rad: FloatArray) -> FloatArray:
+        """The tip's position [m] where MuJoCo's kinematics put it."""
+        d = self.data
+        d.qpos[:] = q_rad
+        self._mj.mj_kinematics(self.model, d)
+        return np.asarray(d.xpos[self._body] + d.xmat[self._body].reshape(3, 3) @ self._point, dtype=float)
+
+    def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
+        """q̈ [rad/s²] of MuJoCo's ``D q̈ + C q̇ + G = τ − τ_f(q̇) − Jᵀ F_e`` (eq. 22's plant, eq. 25's wall)."""
+        mj, m, d = self._mj, self.model, self.data
+        applied = np.array(tau, dtype=float)
+        if self.friction is not None:
+            applied -= self.friction.torque(dq)
+        if self.wall is not None:
+            tip = self.tip(q)
+            push = self.wall.push_n(tip)
+            if push > 0.0:
+                mj.mj_comPos(m, d)
+                mj.mj_jac(m, d, self._jacp, None, tip, self._body)
+                applied -= push * (self.wall.normal_array @ self._jacp)
+        d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, dq, applied
+        mj.mj_forward(m, d)
+        return np.array(d.qacc, dtype=float)
+
+    def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+        """Advance (q, q̇) by ``h`` [s] with τ held: the Pinocchio plant's RK4 on MuJoCo's dynamics."""
+        if not math.isfinite(h):
+            raise ValueError(f"step must be finite, got {h}")
+        return rk4_step(self.accel, q, dq, tau, h)
