@@ -17,7 +17,7 @@ from rbfcontrol.model.robot import Robot
 from rbfcontrol.scenario.build import make_robot
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
-from rbfcontrol.scenario.simulation import simulate
+from rbfcontrol.scenario.simulation import Result, simulate
 from rbfcontrol.sim.mujoco_plant import MujocoPlant
 from rbfcontrol.sim.plant import Plant
 
@@ -64,14 +64,69 @@ def test_the_run_folder_holds_the_plants_urdf(tmp_path: Path) -> None:
     assert heavier.model.inertias[1].mass == pytest.approx(1.2 * model.inertias[1].mass)
 
 
-@pytest.mark.parametrize(("table", "key", "message"), [
-    ('engine = "mujocco"', "plant.engine", "'mujoco'"),
-    ('engine = "mujoco"\n\n[payload]\nmass = 0.5\ntime = 0.0', "plant.engine", "payload"),
+def _contact_run(duration_s: float, **environment: object) -> tuple[Result, Result]:
+    """The paper's exact run on the Pinocchio plant's spring wall, and on MuJoCo's contact with ``environment``."""
+    spring = simulate(apply_overrides(Scenario.load("paper"), {f"environment.{k}": v for k, v in environment.items()
+                                                               if k != "friction"}).with_overrides(
+        duration_s=duration_s), "exact")
+    mujoco = simulate(apply_overrides(Scenario.load("paper"), {**MUJOCO, "environment.contact": "mujoco", **{
+        f"environment.{k}": v for k, v in environment.items()}}).with_overrides(duration_s=duration_s), "exact")
+    assert (mujoco.meta["engine"]["path"], mujoco.meta["engine"]["key"]) == ("reference", "plant.engine")
+    return spring, mujoco
+
+
+def test_mujocos_contact_follows_the_spring_walls_force_within_5_percent() -> None:
+    """contact = mujoco, μ = 0, the paper's exact run for 10 s: F_e is within 5 % of the Pinocchio plant's at every
+    sample where that is above 20 N (the issue's target; measured 0.34 %), and has no tangential part."""
+    spring, mujoco = _contact_run(10.0)
+    ref, mine = spring.log["F_e"], mujoco.log["F_e"]
+    above = np.linalg.norm(ref, axis=1) > 20.0
+    assert above.sum() > 1000 and np.abs(mine[above, 0] / ref[above, 0] - 1.0).max() < 0.05
+    assert np.abs(mine[:, 1:]).max() == 0.0
+
+
+def test_mujocos_contact_with_friction_stays_inside_the_cone_and_slides() -> None:
+    """μ = 0.5: at every sample |F_t| <= μ F_n (1e-6 N of slack), and the sliding tip's friction reaches most of
+    μ F_n (the rows are not left at the normal row's soft impedance)."""
+    _, mujoco = _contact_run(6.0, friction=0.5)
+    f = mujoco.log["F_e"]
+    tangential = np.linalg.norm(f[:, 1:], axis=1)
+    assert np.all(tangential <= 0.5 * f[:, 0] + 1e-6)
+    assert tangential.max() > 0.8 * 0.5 * f[:, 0].max()
+
+
+def test_the_walls_damping_adds_b_times_the_penetration_rate_on_both_plants() -> None:
+    """environment.damping = 30 N s/m: the Pinocchio plant's logged F_e is K_e δ + B_e δ̇ (δ̇ = n · J q̇ from the
+    log), never pulling; MuJoCo's contact with the same damping follows it within 5 % above 20 N."""
+    spring, mujoco = _contact_run(6.0, damping=30.0)
+    robot = make_robot(Scenario.load("paper"))
+    log = spring.log
+    rate = np.array([(robot.jacobian(q) @ dq)[0] for q, dq in zip(log["q"], log["dq"], strict=True)])
+    depth = log["x"][:, 0] - 1.0
+    expected = np.where(depth > 0.0, np.maximum(800.0 * depth + 30.0 * rate, 0.0), 0.0)
+    np.testing.assert_allclose(log["F_e"][:, 0], expected, rtol=0.0, atol=1e-9)
+    assert np.abs(30.0 * rate[depth > 0]).max() > 5.0  # the damping matters
+    above = log["F_e"][:, 0] > 20.0
+    assert np.abs(mujoco.log["F_e"][above, 0] / log["F_e"][above, 0] - 1.0).max() < 0.05
+
+
+@pytest.mark.parametrize(("section", "table", "key", "message"), [
+    ("plant", 'engine = "mujocco"', "plant.engine", "'mujoco'"),
+    ("plant", 'engine = "mujoco"\n\n[payload]\nmass = 0.5\ntime = 0.0', "plant.engine", "payload"),
+    ("environment", 'contact = "mujoco"', "environment.contact", "plant.engine = 'mujoco'"),
+    ("environment", 'contact = "mujocco"', "environment.contact", "'mujoco'"),
+    ("environment", "friction = 0.5", "environment.friction", "contact = 'mujoco'"),
+    ("environment", "friction = -0.5", "environment.friction", ">= 0"),
+    ("environment", "damping = -1.0", "environment.damping", ">= 0"),
+    ("environment", 'contact = "mujoco"\nstiffness = 1e6\n\n[plant]\nengine = "mujoco"\n\n[simulation]\n'
+                    "substeps = 1", "simulation.substeps", "use substeps >="),
 ])
-def test_a_bad_engine_is_refused_naming_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str], table: str,
-                                               key: str, message: str) -> None:
+def test_a_bad_engine_or_contact_is_refused_naming_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                          section: str, table: str, key: str, message: str) -> None:
+    """Each refused before the run: exit status 2, one line naming the key and the value that would do (a wall
+    too stiff for the step: MuJoCo's time constant, 1/ω, below two steps)."""
     path = tmp_path / "bad.toml"
-    path.write_text(f'extends = "paper"\n\n[plant]\n{table}\n', encoding="utf-8")
+    path.write_text(f'extends = "paper"\n\n[{section}]\n{table}\n', encoding="utf-8")
     status, lines = simulate_refusal(path, tmp_path / "out", capsys)
     assert status == 2 and len(lines) == 1 and key in lines[0] and message in lines[0], lines
 

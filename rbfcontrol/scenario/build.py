@@ -46,7 +46,7 @@ PLAN_WAIT_S, PLAN_WAIT_PER_SIM_S = 60.0, 2.0
 #: (:data:`rbfcontrol.sim.engine.declaration.FEATURES`) a run may need beyond it; the arm's features are named by
 #: the ``[robot]`` key that names the arm.
 ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "integrator": "simulation.integrator",
-                       "plant_engine": "plant.engine"}
+                       "plant_engine": "plant.engine", "wall": "environment.damping"}
 _ARM_KEYS = ("preset", "dh", "urdf", "example_robot_data")
 
 
@@ -84,6 +84,9 @@ def make_plant(scenario: Scenario, truth: Robot, robot: Robot, *, native: bool =
     MuJoCo's (``plant.engine``: :class:`~rbfcontrol.sim.mujoco_plant.MujocoPlant`, from the plant's URDF, the
     controllers' arm ``robot`` with the ``[plant]`` changes)."""
     if scenario.plant_engine == "pinocchio":
+        if scenario.wall is not None and scenario.wall.contact == "mujoco":
+            raise ScenarioError("MuJoCo's contact needs MuJoCo's plant: plant.engine = 'mujoco', or contact = "
+                                "'spring'", source=scenario.source, key="environment.contact")
         return Plant(truth, scenario.wall, scenario.integrator, native=native, friction=scenario.friction)
     from ..sim.mujoco_plant import MujocoPlant
 
@@ -93,7 +96,12 @@ def make_plant(scenario: Scenario, truth: Robot, robot: Robot, *, native: bool =
     if scenario.integrator != "rk4":
         raise ScenarioError(f"the MuJoCo plant steps RK4, not {scenario.integrator!r}: integrator = 'rk4'",
                             source=scenario.source, key="simulation.integrator")
-    return MujocoPlant(truth, plant_urdf(robot, scenario.plant), scenario.wall, scenario.friction)
+    urdf = plant_urdf(robot, scenario.plant)
+    if scenario.wall is not None and scenario.wall.contact == "mujoco":
+        from ..sim.mujoco_contact import MujocoContactPlant
+
+        return MujocoContactPlant(truth, urdf, scenario.wall, scenario.friction)
+    return MujocoPlant(truth, urdf, scenario.wall, scenario.friction)
 
 
 def plant_robot(scenario: Scenario, robot: Robot) -> Robot:

@@ -29,7 +29,11 @@ SCHEMA: dict[str, dict[str, str]] = {
                    "amplitudes": "[m] multisine: 3 rows (x, y, z) of one amplitude per harmonic",
                    "phases": "[rad] multisine: 3 rows of one phase per harmonic (default 0)"},
     "environment": {"kind": "'wall' (eq. 25) or 'none'", "position": "[m] along the normal",
-                    "normal": "[-] into the wall", "stiffness": "[N/m] K_e"},
+                    "normal": "[-] into the wall", "stiffness": "[N/m] K_e",
+                    "damping": "[N s/m] B_e: the wall's reaction K_e δ + B_e δ̇, never pulling (default 0, the paper's)",
+                    "contact": "spring (eq. 25 at the tip, default) | mujoco (MuJoCo's soft contact: plant.engine = "
+                               "'mujoco', docs/plants.md)",
+                    "friction": "[-] μ of the wall (contact = 'mujoco'; default 0, the paper's frictionless wall)"},
     "impedance": {"mass": "[kg] M_m", "damping": "[N s/m] B_m", "stiffness": "[N/m] K_m"},
     "controller": {"kind": "rbf | pd | exact (the plant's own model) | nominal (the controllers' model) | "
                            "parametric (Slotine-Li on the inertial parameters, control/parametric.py) | "

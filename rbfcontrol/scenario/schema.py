@@ -105,6 +105,9 @@ def check_steps(duration_s: float, dt_s: float, source: str, key: str) -> None:
 
 
 
+CONTACTS = ("spring", "mujoco")  #: the wall's contact: eq. (25) at the tip, or MuJoCo's soft contact
+
+
 def environment(env: Mapping[str, Any], s: str) -> Wall | None:
     """The ``[environment]`` table: the wall of eq. (25), or None."""
     kind = v.choice(env.get("kind", "wall"), ("wall", "none"), source=s, key="environment.kind", error=_E)
@@ -115,9 +118,16 @@ def environment(env: Mapping[str, Any], s: str) -> Wall | None:
     if peak < 1e-9:
         raise _E("must be a non-zero vector", source=s, key="environment.normal")
     direction = normal / peak
+    contact = v.choice(env.get("contact", "spring"), CONTACTS, source=s, key="environment.contact", error=_E)
+    friction = number(env, "friction", 0.0, s, "environment", minimum=0.0)
+    if friction > 0.0 and contact != "mujoco":
+        raise _E(f"the spring wall (eq. 25) is frictionless: contact = 'mujoco' for a wall with μ = {friction:g}",
+                 source=s, key="environment.friction")
     return Wall(position_m=number(env, "position", 1.0, s, "environment"),
                 normal=tuple(direction / np.linalg.norm(direction)),
-                stiffness_n_m=number(env, "stiffness", 800.0, s, "environment", minimum=0.0))
+                stiffness_n_m=number(env, "stiffness", 800.0, s, "environment", minimum=0.0),
+                damping_n_s_m=number(env, "damping", 0.0, s, "environment", minimum=0.0), contact=contact,
+                friction=friction)
 
 
 def impedance(imp: Mapping[str, Any], s: str) -> ImpedanceModel:

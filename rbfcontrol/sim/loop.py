@@ -126,6 +126,8 @@ class ClosedLoop:
         self._learned = getattr(controller, "learned_matrices", lambda: None)  # a force law's D̂_x, Ĉ_x, Ĝ_x
         self.is_rbf = isinstance(controller, RBFAdaptiveController)
         self.plant, self.sensor, self.payload = plant, sensor, payload
+        #: F_e(q, q̇) [N] where the plant computes its own contact (rbfcontrol.sim.mujoco_contact), else None
+        self._contact = getattr(plant, "contact_force", None)
         self.payload_step = round(payload.time_s / timing.dt_s) if payload is not None else -1
         self._inertia_before_payload: pin.Inertia | None = None  # the carrying body's, kept for true_after_run
         self.timing = timing
@@ -171,7 +173,10 @@ class ClosedLoop:
         jac = pin.computeFrameJacobian(model, data, q if self.config is None else self.config(q), fid, _LWA)[:3]
         x = self._tip.copy()  # data.oMf[fid].translation, as computeFrameJacobian just updated it
         wall = self.wall
-        f_true = wall.force(x) if wall is not None else np.zeros(3)
+        if self._contact is not None:  # the plant's own contact (MuJoCo's): its force at this state
+            f_true = self._contact(q, dq)
+        else:
+            f_true = wall.force(x, jac @ dq if wall.damping_n_s_m else None) if wall is not None else np.zeros(3)
         f_e = self.sensor.read(t, f_true)  # what the controller and the impedance model see
         ts, q_m, dq_m, jac_m, x_m = self.torque, q, dq, jac, x
         if self.sensors is not None:  # the joint sensors: the controller's x and J at the measured q

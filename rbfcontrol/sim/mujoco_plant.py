@@ -112,8 +112,13 @@ class MujocoPlant:
     def __init__(self, robot: Robot, urdf_xml: str, wall: Wall | None, friction: Friction | None = None) -> None:
         mujoco = mujoco_module()
         self._mj = mujoco
+        frame = robot.model.frames[robot.ee_id]
+        self._point = np.asarray(frame.placement.translation, dtype=float).copy()  # [m] in the tip body's frame
+        tip_joint = robot.model.names[frame.parentJoint]
         try:
-            self.model = mujoco.MjModel.from_xml_string(mujoco_urdf(urdf_xml, robot.locked_joints))
+            spec = mujoco.MjSpec.from_string(mujoco_urdf(urdf_xml, robot.locked_joints))
+            self._extend(spec, spec.compile().joint(tip_joint).bodyid[0], wall)
+            self.model = spec.compile()
         except ValueError as err:  # MuJoCo's own message: a zero principal inertia, say
             raise URDFError(f"MuJoCo cannot compile the arm {robot.name!r}: {str(err).strip()}",
                             key="plant.engine") from err
@@ -128,11 +133,9 @@ class MujocoPlant:
         m.dof_frictionloss[:] = 0.0
         m.dof_armature[:] = np.asarray(robot.model.armature, dtype=float)
         m.opt.gravity[:] = np.asarray(robot.model.gravity.linear, dtype=float)
-        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        m.opt.disableflags |= self._disabled()
         self.data = mujoco.MjData(m)
-        frame = robot.model.frames[robot.ee_id]
-        self._body = int(m.jnt_bodyid[frame.parentJoint - 1])  # the body the tip's joint moves
-        self._point = np.asarray(frame.placement.translation, dtype=float).copy()  # [m] in that body's frame
+        self._body = int(m.joint(tip_joint).bodyid[0])  # the body the tip's joint moves
         self.robot, self.n = robot, robot.n
         self.wall = wall if wall is not None and wall.stiffness_n_m > 0 else None
         self.friction = friction if friction is not None and not friction.none else None
@@ -141,9 +144,30 @@ class MujocoPlant:
         self.engine_gap = Engine.fallback("plant_engine", "mujoco (MuJoCo's dynamics, one Python call a plant step: "
                                                           "the compiled period cannot call MuJoCo)")
 
+    def _extend(self, spec: Any, tip_body: int, wall: Wall | None) -> None:
+        """Add to the arm's spec before it compiles (the contact's geoms: :mod:`.mujoco_contact`); nothing here."""
+
+    def _disabled(self) -> int:
+        """MuJoCo's disable flags: no contact and no constraint (the spring wall is the package's)."""
+        bits = self._mj.mjtDisableBit
+        return int(bits.mjDSBL_CONTACT) | int(bits.mjDSBL_CONSTRAINT)
+
     def verify_native(self) -> bool:
         """False: the loop takes the reference path (:attr:`engine_gap`)."""
         return False
+
+    def joint_torque(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
+        """τ − τ_f(q̇) [N m]: the torque MuJoCo's joints receive (``qfrc_applied``), before any wall."""
+        return np.asarray(tau - self.friction.torque(dq), dtype=float) if self.friction is not None else \
+            np.array(tau, dtype=float)
+
+    def tip_jacobian(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The tip's position [m] and translational J (3×n) where MuJoCo's kinematics put them."""
+        mj, m, d = self._mj, self.model, self.data
+        tip = self.tip(q)
+        mj.mj_comPos(m, d)
+        mj.mj_jac(m, d, self._jacp, None, tip, self._body)
+        return tip, self._jacp
 
     def tip(self, q_rad: FloatArray) -> FloatArray:
         """The tip's position [m] where MuJoCo's kinematics put it."""
@@ -155,16 +179,12 @@ class MujocoPlant:
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
         """q̈ [rad/s²] of MuJoCo's ``D q̈ + C q̇ + G = τ − τ_f(q̇) − Jᵀ F_e`` (eq. 22's plant, eq. 25's wall)."""
         mj, m, d = self._mj, self.model, self.data
-        applied = np.array(tau, dtype=float)
-        if self.friction is not None:
-            applied -= self.friction.torque(dq)
+        applied = self.joint_torque(q, dq, tau)
         if self.wall is not None:
-            tip = self.tip(q)
-            push = self.wall.push_n(tip)
+            tip, jac = self.tip_jacobian(q)
+            push = self.wall.push_n(tip, jac @ dq if self.wall.damping_n_s_m else None)
             if push > 0.0:
-                mj.mj_comPos(m, d)
-                mj.mj_jac(m, d, self._jacp, None, tip, self._body)
-                applied -= push * (self.wall.normal_array @ self._jacp)
+                applied -= push * (self.wall.normal_array @ jac)
         d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, dq, applied
         mj.mj_forward(m, d)
         return np.array(d.qacc, dtype=float)

@@ -117,6 +117,9 @@ class Plant:
                                                             f"{', '.join(COMPILED_INTEGRATORS)})")
         elif not own:
             self.engine_gap = Engine.fallback("plant", f"{type(self).__name__} overrides Plant's step or accel")
+        elif self.wall is not None and self.wall.damping_n_s_m > 0:
+            self.engine_gap = Engine.fallback("wall", f"{self.wall.damping_n_s_m:g} N s/m (the compiled plant's wall "
+                                                      "is eq. 25's spring)")
         else:
             self.engine_gap = gap(robot)
         self._native = NativeStep.of(robot, self.wall, integrator, self.friction) if self.engine_gap is None else None
@@ -150,7 +153,8 @@ class Plant:
         return self._native if self.native else None
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-        """q̈ [rad/s²] = ABA(q, q̇, τ − τ_f(q̇) − Jᵀ F_e), F_e = K_e δ n where the tip is δ > 0 inside the wall, τ_f the
+        """q̈ [rad/s²] = ABA(q, q̇, τ − τ_f(q̇) − Jᵀ F_e), F_e = K_e δ n (+ B_e δ̇ n) where the tip is δ > 0 inside
+        the wall, τ_f the
         joints' friction (:mod:`rbfcontrol.sim.friction`; q in joint angles [rad], mapped to Pinocchio's
         configuration for continuous joints): the joint-space dynamics ``D q̈ + C q̇ + G + τ_f = τ − Jᵀ F_e``."""
         model, data = self.model, self.data
@@ -161,7 +165,7 @@ class Plant:
         if self.wall is not None:  # one call: the kinematics, the frame's placement (data.oMf) and its J
             # eq. 22 reaction
             jac = pin.computeFrameJacobian(model, data, q, self.fid, _LWA)
-            push = self.wall.push_n(self._tip)  # K_e δ (eq. 25), 0 outside
+            push = self.wall.push_n(self._tip, jac[:3] @ dq if self.wall.damping_n_s_m else None)  # K_e δ (eq. 25)
             if push > 0.0:  # Jᵀ (K_e δ n) = K_e δ (nᵀ J)ᵀ, summed as the compiled plant sums it
                 n = self.wall.normal
                 tau = tau - push * (n[0] * jac[0] + n[1] * jac[1] + n[2] * jac[2])

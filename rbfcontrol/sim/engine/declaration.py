@@ -52,6 +52,7 @@ FEATURES = {
     "integrator": "the integrator",
     "plant": "the plant object",
     "plant_engine": "the plant's engine",
+    "wall": "the wall's damping",
     "model": "the arm's model changed after the plant was built",
     "library": "the compiled library",
     "controller_object": "the controller object",
@@ -106,6 +107,11 @@ def period_gap(loop: Any) -> Engine | None:
     gap = law_gap(loop.ctrl)
     if gap is not None:
         return Engine.fallback(*gap)
+    if getattr(loop.plant, "contact_force", None) is not None:  # the period measures eq. 25's spring
+        return Engine.fallback("plant_engine", "mujoco's contact (the compiled period measures eq. 25's spring wall)")
+    wall = getattr(loop, "wall", None)
+    if wall is not None and wall.damping_n_s_m > 0:
+        return Engine.fallback("wall", f"{wall.damping_n_s_m:g} N s/m (the compiled period measures eq. 25's spring)")
     return None  # exact and the posture task also need the C++ model: rbfcontrol.sim.engine.native_plant.model_gap
 
 
