@@ -60,6 +60,7 @@ SOURCES = {
                  "rbfcontrol/scenario"),
     "fuzz": ("benchmarks/bench_fuzz.py", "rbfcontrol"),
     "periods": ("benchmarks/bench_periods.py", "rbfcontrol"),
+    "plants": ("benchmarks/bench_plants.py", "rbfcontrol"),
 }
 ROOT = Path(__file__).resolve().parent.parent
 

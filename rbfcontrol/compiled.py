@@ -207,9 +207,7 @@ def _build(folder: Path) -> Path | None:
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
         print(f"rbfcontrol: kernels compiled in {time.perf_counter() - start:.0f} s", file=sys.stderr)
-        if (plant_log := native.failure_log(folder)) is not None:
-            print(f"rbfcontrol: the compiled plant could not be built ({plant_log}); the plant steps through "
-                  f"Pinocchio's Python API", file=sys.stderr)
+        native.announce_failures(folder)
         return _find(folder)
 
 

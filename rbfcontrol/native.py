@@ -26,9 +26,11 @@ import subprocess
 import sysconfig
 from pathlib import Path
 
-PLANT = "_rbfcontrol_plant"
-#: the C++ libraries: name -> source, relative to the package
-SOURCES = {PLANT: "sim/engine/plant_step.cpp"}
+PLANT, MUJOCO = "_rbfcontrol_plant", "_rbfcontrol_mujoco"
+#: the C++ libraries: name -> source, relative to the package (the MuJoCo plant's only where mujoco is installed)
+SOURCES = {PLANT: "sim/engine/plant_step.cpp", MUJOCO: "sim/engine/mujoco_step.cpp"}
+#: the headers the sources include, relative to the package (part of the libraries' key)
+HEADERS = ("sim/engine/plant_effects.hpp",)
 #: The C interface of each library, declared here once: a function is (its C return type, its arguments as
 #: (name, C type) pairs). The header its source is compiled against comes from it (:func:`header`: a definition
 #: that differs from its declaration is a compile error), and so do the ctypes bindings (:func:`bind`) and the
@@ -48,6 +50,18 @@ INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLAN
     "rbf_plant_dynamics": ("int", (("handle", "void *"), ("q", "const double *"), ("dq", "const double *"),
                                    ("full", "int"), ("mass", "double *"), ("coriolis", "double *"),
                                    ("gravity", "double *"), ("jac_dot", "double *"))),
+}, MUJOCO: {
+    "rbf_mujoco_new": ("void *", (("model", "void *"), ("data", "void *"), ("site", "int"),
+                                  ("normal", "const double *"), ("wall_pos", "double"), ("wall_k", "double"),
+                                  ("friction_model", "int"),
+                                  ("friction", "const double *"))),
+    "rbf_mujoco_free": ("void", (("handle", "void *"),)),
+    # the signatures of rbf_plant_step and rbf_plant_kinematics: the compiled period calls either by its address
+    "rbf_mujoco_step": ("int", (("handle", "void *"), ("q", "double *"), ("dq", "double *"),
+                                ("tau", "const double *"), ("h", "double"), ("substeps", "int"),
+                                ("integrator", "int"))),
+    "rbf_mujoco_kinematics": ("int", (("handle", "void *"), ("q", "const double *"), ("jac", "double *"),
+                                      ("tip", "double *"))),
 }}
 #: the C types an interface may use
 C_TYPES = ("void", "int", "double", "void *", "const int *", "const double *", "double *")
@@ -88,16 +102,48 @@ def prefix() -> Path | None:
     return None
 
 
+def mujoco_prefix() -> Path | None:
+    """The folder of the ``mujoco`` wheel (its ``include/mujoco`` headers and ``libmujoco.so.*``), without importing
+    MuJoCo, or None where it is not installed."""
+    spec = importlib.util.find_spec("mujoco")
+    if spec is None or spec.origin is None:
+        return None
+    folder = Path(spec.origin).resolve().parent
+    return folder if (folder / "include" / "mujoco" / "mujoco.h").is_file() and _libmujoco(folder) else None
+
+
+def _libmujoco(folder: Path) -> Path | None:
+    found = sorted(folder.glob("libmujoco.so*"))
+    return found[0] if found else None
+
+
 def stamp() -> bytes:
-    """What the C++ libraries are made from, for the library's key: this module, the sources, and the version
-    headers of Pinocchio and Eigen."""
-    parts = [Path(__file__).read_bytes(), *((_PACKAGE / source).read_bytes() for source in SOURCES.values())]
+    """What the C++ libraries are made from, for the library's key: this module, the sources and headers, and the
+    version headers of Pinocchio, Eigen and MuJoCo (or that MuJoCo is not installed)."""
+    parts = [Path(__file__).read_bytes(), *((_PACKAGE / source).read_bytes() for source in SOURCES.values()),
+             *((_PACKAGE / header).read_bytes() for header in HEADERS)]
     root = prefix()
     if root is not None:
         for header in ("include/pinocchio/config.hpp", "include/eigen3/Eigen/src/Core/util/Macros.h"):
             path = root / header
             parts.append(path.read_bytes() if path.is_file() else b"-")
+    mujoco = mujoco_prefix()
+    parts.append(b"no mujoco" if mujoco is None else (mujoco / "include" / "mujoco" / "mujoco.h").read_bytes())
     return b"\0".join(parts)
+
+
+def _command(name: str, compiler: str, root: Path, interface: Path, out: Path) -> list[str] | None:
+    """The compiler's command line for library ``name``, or None where it cannot be built here (MuJoCo's without
+    the mujoco wheel)."""
+    source = str(_PACKAGE / SOURCES[name])
+    base = [*shlex.split(compiler), *FLAGS, "-include", str(interface), source, "-o", str(out / f"{name}.so")]
+    if name == PLANT:
+        return [*base, *(f"-D{d}" for d in DEFINES), f"-I{root / 'include'}", f"-I{root / 'include' / 'eigen3'}"]
+    mujoco = mujoco_prefix()
+    library = _libmujoco(mujoco) if mujoco is not None else None
+    if mujoco is None or library is None:
+        return None
+    return [*base, "-DNDEBUG", f"-I{mujoco / 'include'}", str(library), f"-Wl,-rpath,{mujoco}"]
 
 
 def start_build(out: Path) -> list[tuple[str, subprocess.Popen[bytes]]]:
@@ -116,12 +162,13 @@ def start_build(out: Path) -> list[tuple[str, subprocess.Popen[bytes]]]:
         return []
     assert root is not None
     started = []
-    for name, source in SOURCES.items():
+    for name in SOURCES:
         interface = out / f"{name}_interface.h"
         interface.write_text(header(name), encoding="utf-8")
-        command = [*shlex.split(compiler), *FLAGS, *(f"-D{d}" for d in DEFINES), f"-I{root / 'include'}",
-                   f"-I{root / 'include' / 'eigen3'}", "-include", str(interface), str(_PACKAGE / source), "-o",
-                   str(out / f"{name}.so")]
+        command = _command(name, compiler, root, interface, out)
+        if command is None:
+            (out / f"{name}.failed.log").write_text("the mujoco package is not installed", encoding="utf-8")
+            continue
         started.append((name, subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)))
     return started
 
@@ -133,6 +180,19 @@ def finish_build(started: list[tuple[str, subprocess.Popen[bytes]]], out: Path) 
         log, _ = proc.communicate()
         if proc.returncode != 0:
             (out / f"{name}.failed.log").write_bytes(log)
+
+
+def announce_failures(folder: Path) -> None:
+    """One line on stderr for each library that could not be built in ``folder`` (MuJoCo's only where the mujoco
+    wheel is installed: without it, not building it is expected)."""
+    import sys
+
+    if (plant_log := failure_log(folder)) is not None:
+        print(f"rbfcontrol: the compiled plant could not be built ({plant_log}); the plant steps through "
+              f"Pinocchio's Python API", file=sys.stderr)
+    if mujoco_prefix() is not None and (mujoco_log := failure_log(folder, MUJOCO)) is not None:
+        print(f"rbfcontrol: the compiled MuJoCo plant could not be built ({mujoco_log}); MuJoCo steps from Python",
+              file=sys.stderr)
 
 
 def failure_log(folder: Path, name: str = PLANT) -> Path | None:

@@ -42,15 +42,46 @@ def test_out_of_contact_mujoco_and_pinocchio_agree_to_1e_8_rad_over_a_second(arm
 
 def test_the_papers_exact_run_on_the_spring_wall_matches_the_pinocchio_plants() -> None:
     """engine = mujoco with eq. (25)'s spring wall: the paper's exact run (1.5 s, in contact from 0.4 s) follows the
-    Pinocchio plant's to 1e-6 m, and F_e to 1e-6 N; the run says it takes the reference path because of
-    plant.engine."""
+    Pinocchio plant's to 1e-6 m, and F_e to 1e-6 N, on the compiled engine (the C++ MuJoCo step) and on the
+    reference path (the Python plant)."""
     sc = Scenario.load("paper").with_overrides(duration_s=1.5)
     pin_run = simulate(sc, "exact")
-    mj_run = simulate(apply_overrides(Scenario.load("paper"), MUJOCO).with_overrides(duration_s=1.5), "exact")
-    assert mj_run.meta["engine"]["path"] == "reference" and mj_run.meta["engine"]["key"] == "plant.engine"
+    mujoco = apply_overrides(Scenario.load("paper"), MUJOCO).with_overrides(duration_s=1.5)
     assert np.abs(pin_run.log["F_e"]).max() > 10.0
-    np.testing.assert_allclose(mj_run.log["x"], pin_run.log["x"], rtol=0.0, atol=1e-6)
-    np.testing.assert_allclose(mj_run.log["F_e"], pin_run.log["F_e"], rtol=0.0, atol=1e-6)
+    for engine, path in (("auto", "compiled"), ("reference", "reference")):
+        mj_run = simulate(mujoco, "exact", engine=engine)
+        assert mj_run.meta["engine"]["path"] == path
+        np.testing.assert_allclose(mj_run.log["x"], pin_run.log["x"], rtol=0.0, atol=1e-6)
+        np.testing.assert_allclose(mj_run.log["F_e"], pin_run.log["F_e"], rtol=0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("arm", ["paper", "ur5-wall", "panda-wall"])
+def test_the_compiled_mujoco_step_is_the_python_plants_and_its_kinematics_pinocchios(arm: str) -> None:
+    """mujoco_step.cpp against MujocoPlant's Python (native=False), with friction and the wall: the same states to
+    rounding over 200 steps (tanh and the wall's dot product in C++ and NumPy: 7e-18 rad on the Panda); its J (6×n)
+    and tip equal Pinocchio's to 1e-14."""
+    import pinocchio as pin
+
+    from rbfcontrol.sim.friction import Friction
+
+    scenario = Scenario.load(arm)
+    robot, friction = make_robot(scenario), Friction(viscous=(0.5,), coulomb=(2.0,), velocity=(0.01,))
+    wall = scenario.wall
+    fast, slow = (MujocoPlant(robot, robot.urdf_xml, wall, friction, native=native) for native in (True, False))
+    assert fast.compiled_step is not None and slow.compiled_step is None
+    rng = np.random.default_rng(3)
+    q, dq = rng.uniform(-1.0, 1.0, robot.n), rng.normal(size=robot.n)
+    states = [(q, dq), (q, dq)]
+    for k in range(200):
+        tau = 5.0 * np.sin(0.05 * k + np.arange(robot.n))
+        states = [plant.step(*state, tau, 5e-4) for plant, state in zip((fast, slow), states, strict=True)]
+    np.testing.assert_allclose(states[0][0], states[1][0], rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(states[0][1], states[1][1], rtol=0.0, atol=1e-10)
+    jac, tip = np.zeros((6, robot.n), order="F"), np.zeros(3)
+    fast.compiled_step.kinematics(q, jac, tip)
+    ref = pin.computeFrameJacobian(robot.model, robot.data, robot.config(q), robot.ee_id, pin.LOCAL_WORLD_ALIGNED)
+    np.testing.assert_allclose(jac, ref, rtol=0.0, atol=1e-14)
+    np.testing.assert_allclose(tip, robot.data.oMf[robot.ee_id].translation, rtol=0.0, atol=1e-14)
 
 
 def test_the_run_folder_holds_the_plants_urdf(tmp_path: Path) -> None:
@@ -71,7 +102,7 @@ def _contact_run(duration_s: float, **environment: object) -> tuple[Result, Resu
         duration_s=duration_s), "exact")
     mujoco = simulate(apply_overrides(Scenario.load("paper"), {**MUJOCO, "environment.contact": "mujoco", **{
         f"environment.{k}": v for k, v in environment.items()}}).with_overrides(duration_s=duration_s), "exact")
-    assert (mujoco.meta["engine"]["path"], mujoco.meta["engine"]["key"]) == ("reference", "plant.engine")
+    assert (mujoco.meta["engine"]["path"], mujoco.meta["engine"]["key"]) == ("reference", "plant.engine")  # contact
     return spring, mujoco
 
 
@@ -146,3 +177,17 @@ def test_without_mujoco_the_engine_is_refused_saying_how_to_install_it(monkeypat
     with pytest.raises(ScenarioError, match=r"pip install") as err:
         MujocoPlant(robot, robot.urdf_xml, None)
     assert err.value.key == "plant.engine"
+
+
+def test_a_batch_over_the_walls_friction_equals_its_single_runs() -> None:
+    """environment.friction is an ordinary key: a batch of two MuJoCo-contact episodes (μ = 0 and 0.5) on two
+    threads gives each its own single run's log, to 1e-12 m (each plant has its own MjData)."""
+    import rbfcontrol
+
+    scenarios = [apply_overrides(Scenario.load("paper"), {**MUJOCO, "environment.contact": "mujoco",
+                                                          "environment.friction": mu}).with_overrides(duration_s=1.0)
+                 for mu in (0.0, 0.5)]
+    for scenario, batched in zip(scenarios, rbfcontrol.simulate_batch(scenarios, "exact", threads=2), strict=True):
+        single = simulate(scenario, "exact")
+        np.testing.assert_allclose(batched.log["x"], single.log["x"], rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(batched.log["F_e"], single.log["F_e"], rtol=0.0, atol=1e-9)

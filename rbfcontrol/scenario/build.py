@@ -27,7 +27,7 @@ from ..sim.friction import MAX_DAMPING_STEP, friction_step
 from ..sim.loop import ClosedLoop, SampledReference, StartState, Timing
 from ..sim.overlap import Forked, kernels_loaded, load_loop_kernels
 from ..sim.planning import Plan, plan
-from ..sim.plant import ForceSensor, Plant, PlantLike, contact_step
+from ..sim.plant import INTEGRATORS, ForceSensor, Plant, PlantLike, contact_step
 from ..sim.plant_arm import plant_arm, plant_urdf
 from ..sim.sampling import tube_samples
 from . import plant_table
@@ -87,21 +87,25 @@ def make_plant(scenario: Scenario, truth: Robot, robot: Robot, *, native: bool =
         if scenario.wall is not None and scenario.wall.contact == "mujoco":
             raise ScenarioError("MuJoCo's contact needs MuJoCo's plant: plant.engine = 'mujoco', or contact = "
                                 "'spring'", source=scenario.source, key="environment.contact")
+        if scenario.integrator not in INTEGRATORS:
+            raise ScenarioError(f"{scenario.integrator!r} is MuJoCo's integrator: plant.engine = 'mujoco', or "
+                                f"integrator = {' or '.join(map(repr, INTEGRATORS))}", source=scenario.source,
+                                key="simulation.integrator")
         return Plant(truth, scenario.wall, scenario.integrator, native=native, friction=scenario.friction)
-    from ..sim.mujoco_plant import MujocoPlant
+    from ..sim.mujoco_plant import MUJOCO_INTEGRATORS, MujocoPlant
 
     if scenario.payload is not None:
         raise ScenarioError("a payload changes the plant's model mid-run, which the MuJoCo plant does not follow: "
                             "engine = 'pinocchio'", source=scenario.source, key="plant.engine")
-    if scenario.integrator != "rk4":
-        raise ScenarioError(f"the MuJoCo plant steps RK4, not {scenario.integrator!r}: integrator = 'rk4'",
-                            source=scenario.source, key="simulation.integrator")
+    if scenario.integrator not in MUJOCO_INTEGRATORS:
+        raise ScenarioError(f"the MuJoCo plant steps {' or '.join(map(repr, MUJOCO_INTEGRATORS))}, not "
+                            f"{scenario.integrator!r}", source=scenario.source, key="simulation.integrator")
     urdf = plant_urdf(robot, scenario.plant)
     if scenario.wall is not None and scenario.wall.contact == "mujoco":
         from ..sim.mujoco_contact import MujocoContactPlant
 
-        return MujocoContactPlant(truth, urdf, scenario.wall, scenario.friction)
-    return MujocoPlant(truth, urdf, scenario.wall, scenario.friction)
+        return MujocoContactPlant(truth, urdf, scenario.wall, scenario.friction, scenario.integrator, native=native)
+    return MujocoPlant(truth, urdf, scenario.wall, scenario.friction, scenario.integrator, native=native)
 
 
 def plant_robot(scenario: Scenario, robot: Robot) -> Robot:

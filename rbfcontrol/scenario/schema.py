@@ -276,8 +276,8 @@ def run_settings(sim: Mapping[str, Any], s: str) -> RunSettings:
         raise _E(f"must be a whole number >= 0, got {seed!r}", source=s, key="simulation.seed")
     return RunSettings(
         duration_s=duration, dt_s=dt,
-        integrator=v.choice(sim.get("integrator", "rk4"), INTEGRATORS, source=s, key="simulation.integrator",
-                            error=_E),
+        integrator=v.choice(sim.get("integrator", "rk4"), (*INTEGRATORS, "implicitfast"), source=s,
+                            key="simulation.integrator", error=_E),
         substeps=substeps,
         start=v.choice(sim.get("start", "equilibrium"), START_MODES, source=s, key="simulation.start", error=_E),
         seed=seed)

@@ -32,8 +32,9 @@ MODELS = ("coulomb_viscous", "sigmoid")
 #: That slower decay only acts inside the friction's steep band (|q̇| ≲ friction_velocity, where the joint is all
 #: but stuck), so 2.5 (10 % inside the bound) is taken: on paper-mismatch (λh = 2.49 at one plant step a period)
 #: the RMS impedance errors of rbf and nominal agree with those at 8 steps to 0.3 % and 0.001 %
-#: (tests/test_friction.py compares the trajectories). Euler's factor 1 − λh flips sign past 1.
-MAX_DAMPING_STEP = {"rk4": 2.5, "euler": 1.0}
+#: (tests/test_friction.py compares the trajectories). Euler's factor 1 − λh flips sign past 1. MuJoCo's
+#: implicitfast (the MuJoCo plant) holds the friction torque of the step's start over the step, as Euler does: 1.
+MAX_DAMPING_STEP = {"rk4": 2.5, "euler": 1.0, "implicitfast": 1.0}
 #: the compiled plant's code of each model (0: no friction)
 MODEL_CODES = {"coulomb_viscous": 1, "sigmoid": 2}
 #: the parameters per joint, in the order of the compiled plant's rows

@@ -71,9 +71,10 @@ def _quat_x_to(normal: FloatArray) -> FloatArray:
 class MujocoContactPlant(MujocoPlant):
     """The MuJoCo plant whose wall is MuJoCo's soft contact (module docstring); ``contact_force`` gives F_e."""
 
-    def __init__(self, robot: Robot, urdf_xml: str, wall: Wall, friction: Friction | None = None) -> None:
+    def __init__(self, robot: Robot, urdf_xml: str, wall: Wall, friction: Friction | None = None,
+                 integrator: str = "rk4", *, native: bool = True) -> None:
         self._wall = wall
-        super().__init__(robot, urdf_xml, None, friction)  # no spring wall: MuJoCo's contact is the wall
+        super().__init__(robot, urdf_xml, None, friction, integrator, native=native)  # MuJoCo's contact is the wall
         m = self.model
         self._sphere, self._box = m.geom("rbf_tip_sphere").id, m.geom("rbf_wall").id
         self._regulariser = (1.0 - IMPEDANCE) / IMPEDANCE * float(m.body_invweight0[self._body][0])  # R

@@ -16,9 +16,12 @@ MuJoCo's URDF importer with a ``<mujoco><compiler .../></mujoco>`` block (:func:
 
 A step: the package's RK4 (:func:`rbfcontrol.sim.plant.rk4_step`, the Pinocchio plant's own) on MuJoCo's forward
 dynamics, q̈ = ``mj_forward``'s ``qacc`` with ``qfrc_applied`` = τ − τ_f(q̇) − Jᵀ F_e, where F_e is eq. (25)'s
-spring wall at the tip that MuJoCo's kinematics place (``mj_kinematics``, ``mj_jac``). Only the dynamics differ
-between the two plants, so the comparison isolates them (``tests/test_mujoco_plant.py``: 1e-8 rad over 1 s). This
-runs on the reference path, one Python call per plant step: numba's compiled period cannot call MuJoCo.
+spring wall at the tip that MuJoCo's kinematics place (a site on the tip's body: ``mj_jacSite``). Only the dynamics
+differ between the two plants, so the comparison isolates them (``tests/test_mujoco_plant.py``: 1e-8 rad over 1 s).
+The same step in C++ (:mod:`rbfcontrol.sim.engine.native_mujoco`, ``mujoco_step.cpp``, on this plant's mjModel and
+mjData) is what runs, where it is built: its functions have the Pinocchio plant's signatures, so the compiled
+engine's fused period runs whole stretches on it. MuJoCo's contact (:mod:`.mujoco_contact`) and ``implicitfast``
+step from Python.
 """
 
 from __future__ import annotations
@@ -36,11 +39,14 @@ from ..control.environment import Wall
 from ..errors import ScenarioError, URDFError
 from ..model.robot import Robot
 from .engine.declaration import Engine
+from .engine.native_mujoco import MujocoNativeStep, library
 from .friction import Friction
 from .plant import rk4_step
 
 FloatArray = npt.NDArray[np.float64]
 ENGINES = ("pinocchio", "mujoco")
+#: rk4: the package's RK4 on MuJoCo's forward dynamics; implicitfast: MuJoCo's own mj_step, the forces held
+MUJOCO_INTEGRATORS = ("rk4", "implicitfast")
 INSTALL = "pip install 'rbfcontrol[mujoco]' (or pip install mujoco)"
 COMPILER = {"discardvisual": "true", "fusestatic": "true", "balanceinertia": "false", "strippath": "true",
             "angle": "radian"}
@@ -107,17 +113,24 @@ class MujocoPlant:
         urdf_xml: the plant's URDF (:func:`rbfcontrol.sim.plant_arm.plant_urdf`, or the arm's own).
         wall: eq. (25)'s wall, or None.
         friction: the joints' friction τ_f(q̇), or None.
+        integrator: ``rk4`` or ``implicitfast`` (:data:`MUJOCO_INTEGRATORS`).
     """
 
-    def __init__(self, robot: Robot, urdf_xml: str, wall: Wall | None, friction: Friction | None = None) -> None:
+    def __init__(self, robot: Robot, urdf_xml: str, wall: Wall | None, friction: Friction | None = None,
+                 integrator: str = "rk4", *, native: bool = True) -> None:
+        if integrator not in MUJOCO_INTEGRATORS:
+            raise ValueError(f"integrator must be one of {MUJOCO_INTEGRATORS}, got {integrator!r}")
         mujoco = mujoco_module()
+        self.integrator = integrator
         self._mj = mujoco
         frame = robot.model.frames[robot.ee_id]
         self._point = np.asarray(frame.placement.translation, dtype=float).copy()  # [m] in the tip body's frame
         tip_joint = robot.model.names[frame.parentJoint]
         try:
             spec = mujoco.MjSpec.from_string(mujoco_urdf(urdf_xml, robot.locked_joints))
-            self._extend(spec, spec.compile().joint(tip_joint).bodyid[0], wall)
+            tip_body = spec.compile().joint(tip_joint).bodyid[0]
+            spec.bodies[tip_body].add_site(name="rbf_tip", pos=self._point)  # the tip frame's origin
+            self._extend(spec, tip_body, wall)
             self.model = spec.compile()
         except ValueError as err:  # MuJoCo's own message: a zero principal inertia, say
             raise URDFError(f"MuJoCo cannot compile the arm {robot.name!r}: {str(err).strip()}",
@@ -134,15 +147,16 @@ class MujocoPlant:
         m.dof_armature[:] = np.asarray(robot.model.armature, dtype=float)
         m.opt.gravity[:] = np.asarray(robot.model.gravity.linear, dtype=float)
         m.opt.disableflags |= self._disabled()
+        m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)  # used by implicitfast's mj_step only
         self.data = mujoco.MjData(m)
         self._body = int(m.joint(tip_joint).bodyid[0])  # the body the tip's joint moves
+        self._site = int(m.site("rbf_tip").id)
         self.robot, self.n = robot, robot.n
         self.wall = wall if wall is not None and wall.stiffness_n_m > 0 else None
         self.friction = friction if friction is not None and not friction.none else None
         self._jacp = np.zeros((3, m.nv))
-        #: the run's path (:mod:`rbfcontrol.sim.engine.declaration`): never the compiled plant
-        self.engine_gap = Engine.fallback("plant_engine", "mujoco (MuJoCo's dynamics, one Python call a plant step: "
-                                                          "the compiled period cannot call MuJoCo)")
+        #: the C++ step (:mod:`rbfcontrol.sim.engine.native_mujoco`), or None; else why not (the run's path)
+        self._native, self.engine_gap = self._compiled(native)
 
     def _extend(self, spec: Any, tip_body: int, wall: Wall | None) -> None:
         """Add to the arm's spec before it compiles (the contact's geoms: :mod:`.mujoco_contact`); nothing here."""
@@ -152,9 +166,28 @@ class MujocoPlant:
         bits = self._mj.mjtDisableBit
         return int(bits.mjDSBL_CONTACT) | int(bits.mjDSBL_CONSTRAINT)
 
+    def _compiled(self, native: bool) -> tuple[MujocoNativeStep | None, Engine | None]:
+        """The C++ step where it applies (RK4, the spring wall, the library built), else None and why."""
+        if not native:
+            return None, Engine.fallback("option", "MujocoPlant(native=False)")
+        if self.integrator != "rk4":
+            return None, Engine.fallback("integrator", f"{self.integrator!r} (MuJoCo's own mj_step, from Python)")
+        if type(self).accel is not MujocoPlant.accel:
+            return None, Engine.fallback("plant_engine", "mujoco's contact (its solref is mapped from Python)")
+        lib = library()
+        if lib is None:
+            return None, Engine.fallback("library", "the compiled MuJoCo plant is not built here (no C++ compiler, "
+                                                    "or the build failed: its log is beside the kernels)")
+        return MujocoNativeStep(lib, self.model, self.data, self._site, self.wall, self.friction), None
+
     def verify_native(self) -> bool:
-        """False: the loop takes the reference path (:attr:`engine_gap`)."""
-        return False
+        """Whether the steps are the C++ ones (else :attr:`engine_gap` says why)."""
+        return self._native is not None
+
+    @property
+    def compiled_step(self) -> MujocoNativeStep | None:
+        """The C++ step, which a compiled loop calls itself, or None."""
+        return self._native
 
     def joint_torque(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
         """τ − τ_f(q̇) [N m]: the torque MuJoCo's joints receive (``qfrc_applied``), before any wall."""
@@ -166,7 +199,7 @@ class MujocoPlant:
         mj, m, d = self._mj, self.model, self.data
         tip = self.tip(q)
         mj.mj_comPos(m, d)
-        mj.mj_jac(m, d, self._jacp, None, tip, self._body)
+        mj.mj_jacSite(m, d, self._jacp, None, self._site)
         return tip, self._jacp
 
     def tip(self, q_rad: FloatArray) -> FloatArray:
@@ -174,23 +207,39 @@ class MujocoPlant:
         d = self.data
         d.qpos[:] = q_rad
         self._mj.mj_kinematics(self.model, d)
-        return np.asarray(d.xpos[self._body] + d.xmat[self._body].reshape(3, 3) @ self._point, dtype=float)
+        return np.array(d.site_xpos[self._site], dtype=float)
 
     def accel(self, q: FloatArray, dq: FloatArray, tau: FloatArray) -> FloatArray:
-        """q̈ [rad/s²] of MuJoCo's ``D q̈ + C q̇ + G = τ − τ_f(q̇) − Jᵀ F_e`` (eq. 22's plant, eq. 25's wall)."""
+        """q̈ [rad/s²] of MuJoCo's ``D q̈ + C q̇ + G = τ − τ_f(q̇) − Jᵀ F_e`` (eq. 22's plant, eq. 25's wall): the
+        stages of ``mj_forward``, with the wall's force set between the position stage (which places the tip) and
+        the velocity stage."""
         mj, m, d = self._mj, self.model, self.data
+        d.qpos[:], d.qvel[:] = q, dq
+        mj.mj_fwdPosition(m, d)
         applied = self.joint_torque(q, dq, tau)
-        if self.wall is not None:
-            tip, jac = self.tip_jacobian(q)
-            push = self.wall.push_n(tip, jac @ dq if self.wall.damping_n_s_m else None)
-            if push > 0.0:
-                applied -= push * (self.wall.normal_array @ jac)
-        d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, dq, applied
-        mj.mj_forward(m, d)
+        wall = self.wall
+        if wall is not None and wall.penetration_m(d.site_xpos[self._site]) > 0.0:
+            mj.mj_jacSite(m, d, self._jacp, None, self._site)
+            push = wall.push_n(d.site_xpos[self._site], self._jacp @ dq if wall.damping_n_s_m else None)
+            applied -= push * (wall.normal_array @ self._jacp)
+        d.qfrc_applied[:] = applied
+        mj.mj_fwdVelocity(m, d)
+        mj.mj_fwdActuation(m, d)
+        mj.mj_fwdAcceleration(m, d)
+        mj.mj_fwdConstraint(m, d)
         return np.array(d.qacc, dtype=float)
 
     def step(self, q: FloatArray, dq: FloatArray, tau: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
-        """Advance (q, q̇) by ``h`` [s] with τ held: the Pinocchio plant's RK4 on MuJoCo's dynamics."""
+        """Advance (q, q̇) by ``h`` [s] with τ held: the Pinocchio plant's RK4 on MuJoCo's dynamics, or MuJoCo's own
+        ``implicitfast`` step, with the friction and the wall's forces (and the contact's solref) of the step's start
+        held over it."""
         if not math.isfinite(h):
             raise ValueError(f"step must be finite, got {h}")
-        return rk4_step(self.accel, q, dq, tau, h)
+        if self._native is not None:
+            return self._native.step(q, dq, tau, h)
+        if self.integrator == "rk4":
+            return rk4_step(self.accel, q, dq, tau, h)
+        self.accel(q, dq, tau)  # the state, qfrc_applied and the contact's parameters at the step's start
+        self.model.opt.timestep = h
+        self._mj.mj_step(self.model, self.data)
+        return np.array(self.data.qpos, dtype=float), np.array(self.data.qvel, dtype=float)

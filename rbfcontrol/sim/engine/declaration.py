@@ -13,7 +13,10 @@ log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:
 - the plant :class:`~rbfcontrol.sim.plant.Plant` itself (no subclass, override or stand-in), RK4 or
   semi-implicit Euler (:data:`INTEGRATORS`), joints revolute about x, y or z (:data:`JOINTS`), on the arm's model
   as it is (a payload or a new gravity rebuilds the compiled plant's copy), and the kernels' library built
-  (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found).
+  (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found), its wall eq. (25)'s spring (no damping);
+- or the MuJoCo plant (:class:`~rbfcontrol.sim.mujoco_plant.MujocoPlant`, ``plant.engine = "mujoco"``) with RK4 and
+  the spring wall, its C++ step built (the mujoco wheel installed). MuJoCo's contact and ``implicitfast`` are not
+  (``plant_engine``, ``integrator``).
 
 A batch (:func:`rbfcontrol.sim.batch.run_loops`) runs its episodes as single runs on threads, each on the path
 it takes alone.
@@ -88,7 +91,8 @@ class Engine:
 
 #: The declaration in words, for the fallback line.
 SUMMARY = (f"controllers {' | '.join(CONTROLLERS)} (rbf with law {' | '.join(LAWS)}, σ, dead zone, projection), "
-           f"sensor noise and dropout, a payload, the posture task, {' or '.join(INTEGRATORS)} on revolute joints")
+           f"sensor noise and dropout, a payload, the posture task, {' or '.join(INTEGRATORS)} on revolute joints, "
+           "the MuJoCo plant with RK4 and the spring wall")
 
 
 def fallback_line(meta: dict[str, Any]) -> str | None:

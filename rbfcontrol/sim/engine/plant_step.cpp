@@ -14,6 +14,7 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include "plant_effects.hpp"
 #include <cmath>
 #include <cstring>
 #include <new>
@@ -77,20 +78,13 @@ void accel(Plant & p, const Eigen::VectorXd & q, const Eigen::VectorXd & v, cons
            Eigen::VectorXd & out) {
   const Eigen::VectorXd * t = &tau;
   if (p.friction_model != 0) {  // τ − τ_f(q̇), as Friction.torque writes it
-    for (Eigen::Index j = 0; j < tau.size(); ++j) {
-      const double b = p.friction(0, j), w = v[j];
-      double f;
-      if (p.friction_model == 1) {
-        f = b * w + p.friction(1, j) * std::tanh(w / p.friction(2, j));
-      } else {
-        const double phi1 = p.friction(3, j), phi2 = p.friction(4, j), phi3 = p.friction(5, j);
-        f = b * w + phi1 / (1.0 + std::exp(-phi2 * (w + phi3))) - phi1 / (1.0 + std::exp(-phi2 * phi3));
-      }
-      p.tau_friction[j] = tau[j] - f;
-    }
+    for (Eigen::Index j = 0; j < tau.size(); ++j)
+      p.tau_friction[j] = tau[j] - rbf_effects::joint_friction(p.friction_model, p.friction(0, j), p.friction(1, j),
+                                                               p.friction(2, j), p.friction(3, j), p.friction(4, j),
+                                                               p.friction(5, j), v[j]);
     t = &p.tau_friction;
   }
-  if (p.has_wall) {  // eq. 22 reaction: τ − Jᵀ F_e, with F_e = K_e δ n written here once more (C++ calls no kernel)
+  if (p.has_wall) {  // eq. 22 reaction: τ − Jᵀ F_e, with F_e = K_e δ n (plant_effects.hpp: C++ calls no kernel)
     const bool reuse = at_measured(p, q);
     if (!reuse) {
       p.jac.setZero();
@@ -98,9 +92,8 @@ void accel(Plant & p, const Eigen::VectorXd & q, const Eigen::VectorXd & v, cons
     }
     const Data::Matrix6x & jac = reuse ? p.jac_k : p.jac;
     const Eigen::Vector3d tip = reuse ? p.tip_k : Eigen::Vector3d(p.data.oMf[p.fid].translation());
-    const double depth = p.normal[0] * tip[0] + p.normal[1] * tip[1] + p.normal[2] * tip[2] - p.wall_pos;
-    if (depth > 0.0) {
-      const double push = p.wall_k * depth;
+    const double push = rbf_effects::wall_push(p.normal.data(), p.wall_pos, p.wall_k, tip.data());
+    if (push > 0.0) {
       for (Eigen::Index j = 0; j < tau.size(); ++j)
         p.tau_wall[j] = (*t)[j] - push * (p.normal[0] * jac(0, j) + p.normal[1] * jac(1, j)
                                           + p.normal[2] * jac(2, j));

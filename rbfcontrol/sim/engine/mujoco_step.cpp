@@ -1,0 +1,126 @@
+// The MuJoCo plant's step (rbfcontrol/sim/mujoco_plant.py: MujocoPlant.step) in one C call: the package's RK4 on
+// MuJoCo's forward dynamics with the joints' friction and eq. (25)'s spring wall at the tip site, the same
+// operations in the same order as MujocoPlant.accel (the stages of mj_forward, the wall's force set between the
+// position and velocity stages). Compiled against the mujoco wheel's headers and linked to its libmujoco by
+// rbfcontrol/native.py, and called through ctypes or, from the compiled period, through its address: its functions
+// have the signatures of plant_step.cpp's rbf_plant_step and rbf_plant_kinematics, so the fused period steps either.
+// The mjModel and mjData are the Python plant's own (their addresses): the Python objects outlive the handle.
+#include <mujoco/mujoco.h>
+#include "plant_effects.hpp"
+#include <new>
+#include <vector>
+
+namespace {
+
+struct MjPlant {
+  const mjModel * m;
+  mjData * d;
+  int site, nv;
+  double normal[3], wall_pos, wall_k;
+  int friction_model;           // 0 none, 1 coulomb_viscous, 2 sigmoid (rbfcontrol/sim/friction.py)
+  std::vector<double> friction;  // 6 × nv, row by row: viscous, coulomb, velocity, φ1, φ2, φ3 per joint
+  std::vector<double> qs, v2, v3, v4, a1, a2, a3, a4, jacp, jacr;
+};
+
+// q̈ = MuJoCo's forward dynamics at (q, v) under τ − τ_f(v) − Jᵀ F_e, as MujocoPlant.accel computes it
+void accel(MjPlant & p, const double * q, const double * v, const double * tau, double * out) {
+  const mjModel * m = p.m;
+  mjData * d = p.d;
+  const int nv = p.nv;
+  mju_copy(d->qpos, q, nv);
+  mju_copy(d->qvel, v, nv);
+  mj_fwdPosition(m, d);
+  double * applied = d->qfrc_applied;
+  for (int j = 0; j < nv; ++j) {
+    const double * f = p.friction.data();
+    applied[j] = p.friction_model == 0 ? tau[j] : tau[j] - rbf_effects::joint_friction(
+        p.friction_model, f[j], f[nv + j], f[2 * nv + j], f[3 * nv + j], f[4 * nv + j], f[5 * nv + j], v[j]);
+  }
+  if (p.wall_k > 0.0) {
+    const double push = rbf_effects::wall_push(p.normal, p.wall_pos, p.wall_k, d->site_xpos + 3 * p.site);
+    if (push > 0.0) {
+      mj_jacSite(m, d, p.jacp.data(), nullptr, p.site);
+      for (int j = 0; j < nv; ++j)
+        applied[j] -= push * (p.normal[0] * p.jacp[j] + p.normal[1] * p.jacp[nv + j] + p.normal[2] * p.jacp[2 * nv + j]);
+    }
+  }
+  mj_fwdVelocity(m, d);
+  mj_fwdActuation(m, d);
+  mj_fwdAcceleration(m, d);
+  mj_fwdConstraint(m, d);
+  mju_copy(out, d->qacc, nv);
+}
+}  // namespace
+
+extern "C" {
+
+// model, data: the addresses of the Python plant's mjModel and mjData; site: the tip site's id; friction: 6 × nv
+// row by row (Friction.rows)
+void * rbf_mujoco_new(void * model, void * data, int site, const double * normal, double wall_pos, double wall_k,
+                      int friction_model, const double * friction) {
+  MjPlant * p = new (std::nothrow) MjPlant();
+  if (!p) return nullptr;
+  p->m = static_cast<const mjModel *>(model);
+  p->d = static_cast<mjData *>(data);
+  p->site = site;
+  p->nv = p->m->nv;
+  for (int i = 0; i < 3; ++i) p->normal[i] = normal[i];
+  p->wall_pos = wall_pos;
+  p->wall_k = wall_k;
+  p->friction_model = friction_model;
+  p->friction.assign(friction, friction + 6 * p->nv);
+  for (std::vector<double> * vec : {&p->qs, &p->v2, &p->v3, &p->v4, &p->a1, &p->a2, &p->a3, &p->a4})
+    vec->assign(p->nv, 0.0);
+  p->jacp.assign(3 * p->nv, 0.0);
+  p->jacr.assign(3 * p->nv, 0.0);
+  return p;
+}
+
+void rbf_mujoco_free(void * handle) { delete static_cast<MjPlant *>(handle); }
+
+// (q, q̇) advanced in place by `substeps` RK4 steps of h [s] with τ held (integrator 0; another code: status 2),
+// as MujocoPlant.step's rk4_step combines the stages; returns 0.
+int rbf_mujoco_step(void * handle, double * q, double * dq, const double * tau, double h, int substeps,
+                    int integrator) {
+  MjPlant & p = *static_cast<MjPlant *>(handle);
+  if (integrator != 0) return 2;
+  const int nv = p.nv;
+  const double half = 0.5 * h, c = h / 6.0;
+  for (int s = 0; s < substeps; ++s) {
+    accel(p, q, dq, tau, p.a1.data());
+    for (int i = 0; i < nv; ++i) { p.qs[i] = q[i] + half * dq[i]; p.v2[i] = dq[i] + half * p.a1[i]; }
+    accel(p, p.qs.data(), p.v2.data(), tau, p.a2.data());
+    for (int i = 0; i < nv; ++i) { p.qs[i] = q[i] + half * p.v2[i]; p.v3[i] = dq[i] + half * p.a2[i]; }
+    accel(p, p.qs.data(), p.v3.data(), tau, p.a3.data());
+    for (int i = 0; i < nv; ++i) { p.qs[i] = q[i] + h * p.v3[i]; p.v4[i] = dq[i] + h * p.a3[i]; }
+    accel(p, p.qs.data(), p.v4.data(), tau, p.a4.data());
+    for (int i = 0; i < nv; ++i) {
+      const double qn = q[i] + c * (dq[i] + 2.0 * p.v2[i] + 2.0 * p.v3[i] + p.v4[i]);
+      const double vn = dq[i] + c * (p.a1[i] + 2.0 * p.a2[i] + 2.0 * p.a3[i] + p.a4[i]);
+      q[i] = qn;
+      dq[i] = vn;
+    }
+  }
+  return 0;
+}
+
+// The tip's J (6×n, column-major: the site's linear then angular rows, world-aligned, as LOCAL_WORLD_ALIGNED) and
+// position [m] at q, from MuJoCo's kinematics; returns 0.
+int rbf_mujoco_kinematics(void * handle, const double * q, double * jac, double * tip) {
+  MjPlant & p = *static_cast<MjPlant *>(handle);
+  const mjModel * m = p.m;
+  mjData * d = p.d;
+  const int nv = p.nv;
+  mju_copy(d->qpos, q, nv);
+  mj_kinematics(m, d);
+  mj_comPos(m, d);
+  mj_jacSite(m, d, p.jacp.data(), p.jacr.data(), p.site);
+  for (int j = 0; j < nv; ++j)
+    for (int r = 0; r < 3; ++r) {
+      jac[6 * j + r] = p.jacp[r * nv + j];
+      jac[6 * j + 3 + r] = p.jacr[r * nv + j];
+    }
+  for (int r = 0; r < 3; ++r) tip[r] = d->site_xpos[3 * p.site + r];
+  return 0;
+}
+}
