@@ -157,6 +157,8 @@ def finite_array(name: str, value: Any, shape: tuple[int, ...] | None = None) ->
     Pinocchio, which would pass it through silently)."""
     try:
         arr = np.asarray(value, dtype=np.float64)
+    except OverflowError as err:  # a Python integer past a float's range
+        raise InputError("must be finite numbers, got an integer too large for a float", key=name) from err
     except (TypeError, ValueError) as err:
         raise InputError(f"must be numbers, got {value!r}", key=name) from err
     if shape is not None and arr.shape != shape:

@@ -57,6 +57,9 @@ def _rows(value: Any, count: int, s: str, key: str) -> np.ndarray:
     """3 rows (x, y, z) of ``count`` finite numbers."""
     try:
         arr = np.asarray(value, dtype=float)
+    except OverflowError as err:  # an integer past a float's range
+        raise ScenarioError(f"must be 3 lists of {count} finite numbers (x, y, z; one per harmonic), got an integer "
+                            "too large for a float", source=s, key=f"trajectory.{key}") from err
     except (TypeError, ValueError) as err:
         raise ScenarioError(f"must be 3 lists of {count} numbers (x, y, z; one per harmonic), got {value!r}",
                             source=s, key=f"trajectory.{key}") from err
