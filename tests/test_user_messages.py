@@ -179,6 +179,19 @@ def test_the_metrics_table_says_last_2_s_only_for_runs_of_2_s_or_more() -> None:
     assert format_metrics(_result(2.0)).count("last 2 s") == 2  # type: ignore[arg-type]
 
 
+def test_the_metrics_table_leaves_out_what_does_not_apply_and_names_the_engine() -> None:
+    """No "—" rows (pd has no held-out errors; a 3-joint arm no posture error); a redundant arm's posture error
+    [rad] and the engine's path, with the key that sent a run to the reference path."""
+    table = format_metrics(_result(2.0))  # type: ignore[arg-type]
+    assert "—" not in table and "held-out" not in table and "posture" not in table
+    redundant = _result(2.0)
+    redundant.metrics["rms_posture_error_rad"] = 0.0123
+    redundant.meta = {"engine": {"path": "reference", "key": "plant.engine", "cause": "..."}}
+    table = format_metrics(redundant)  # type: ignore[arg-type]
+    assert "RMS posture error (the null space)" in table and "0.0123 rad" in table
+    assert table.splitlines()[-1].split() == ["engine", "reference", "(plant.engine)"]
+
+
 # --- small messages (item 9) -------------------------------------------------------------------------
 def test_a_preset_name_in_another_case_gets_the_nearest_name(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["urdf", "--preset", "PUMA"]) == 2

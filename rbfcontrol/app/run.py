@@ -7,6 +7,7 @@ and the viewer. A run that stops early still writes everything it has, then repo
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from collections.abc import Callable, Mapping
@@ -143,14 +144,19 @@ def format_metrics(result: Result) -> str:
         ("wall time (set-up, planning, loop)", m["wall_seconds"], 1.0, "s"),
         ("wall time of the loop", m.get("loop_seconds"), 1.0, "s"),
     ]
+    rows.insert(5, ("RMS posture error (the null space)", m.get("rms_posture_error_rad"), 1.0, "rad"))
     if (m.get("sim_seconds") or 0.0) < LAST_WINDOW_S:  # a run shorter than the window has no "last 2 s"
         rows = [row for row in rows if "last 2 s" not in row[0]]
     lines = [f"{result.scenario.name} · controller {result.controller}"]
-    for label, value, scale, unit in rows:
-        text = "—" if value is None else f"{value * scale:.4g}"
-        lines.append(f"  {label:<38s} {text:>10s} {unit}")
+    for label, value, scale, unit in rows:  # a row that does not apply to this run (no networks, 3 joints) is left out
+        if value is not None and math.isfinite(value):
+            lines.append(f"  {label:<38s} {value * scale:>10.4g} {unit}")
     if m.get("loop_seconds"):
         lines.append(f"  {'real-time factor of the loop':<38s} {m['sim_seconds'] / m['loop_seconds']:>10.1f} ×")
+    engine = getattr(result, "meta", {}).get("engine")
+    if engine:  # the path the run took, and for the reference path the key that sent it there
+        where = engine["path"] + (f" ({engine['key']})" if engine.get("key") else "")
+        lines.append(f"  {'engine':<38s} {where:>10s}")
     return "\n".join(lines)
 
 
