@@ -89,6 +89,16 @@ class UnreachableTrajectoryError(RbfControlError):
         super().__init__(message)
 
 
+class ExcitationRangeError(UnreachableTrajectoryError, InputError):
+    """A multisine excitation (``trajectory.kind = "multisine"``) whose planned path leaves the reach or the joint
+    limits or nears a singularity: refused before the run like any unreachable path, and an input error naming
+    the key to change (``key``, the amplitudes: the excursion's size)."""
+
+    def __init__(self, message: str, *, time_s: float, source: str | None = None, key: str | None = None) -> None:
+        InputError.__init__(self, message, source=source, key=key)
+        self.time_s = time_s
+
+
 class SimulationError(RbfControlError):
     """A closed-loop run stopped early (divergence, non-finite state, interruption).
 

@@ -42,11 +42,12 @@ def without_section(text: str, header: str) -> str:
     return pattern.sub("", text)
 
 
-def simulate_refusal(path: Path, out: Path, capsys: pytest.CaptureFixture[str]) -> tuple[int, list[str]]:
-    """``rbfcontrol simulate --scenario PATH`` for 10 ms into ``out``: its exit status and the non-blank lines it
-    wrote to stderr (a scenario refused before the run: 2, and one line naming the key)."""
+def simulate_refusal(path: Path, out: Path, capsys: pytest.CaptureFixture[str], duration_s: float = 0.01
+                     ) -> tuple[int, list[str]]:
+    """``rbfcontrol simulate --scenario PATH`` for ``duration_s`` [s] (10 ms) into ``out``: its exit status and the
+    non-blank lines it wrote to stderr (a scenario refused before the run: 2, and one line naming the key)."""
     from rbfcontrol.app.cli import main
 
-    status = main(["simulate", "--scenario", str(path), "--duration", "0.01", "--no-figures", "--no-viewer",
-                   "--out", str(out)])
+    status = main(["simulate", "--scenario", str(path), "--duration", f"{duration_s:g}", "--no-figures",
+                   "--no-viewer", "--out", str(out)])
     return status, [line for line in capsys.readouterr().err.splitlines() if line.strip()]

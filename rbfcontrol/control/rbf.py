@@ -15,7 +15,9 @@ taking the same l equally spaced values (the textbook code's ``c = [-1.5 ... 1.5
 ``grid`` is the full tensor grid of ``nodes`` values per input (l = nodes^m); ``path`` takes l of the
 samples of the reference path's inverse kinematics, spread by farthest-point sampling; ``path_grid`` is the
 tensor grid of ``nodes`` values per input over the bounding box of those samples, widened by ``margin`` (the
-region the run visits, as an identification grid); ``given`` takes them from the scenario. Width rules:
+region the run visits, as an identification grid); ``kmeans`` clusters those samples into l groups (k-means,
+seeded: :func:`kmeans_centres`), so that the nodes sit where the run spends its time and not only where its path
+reaches farthest; ``given`` takes them from the scenario. Width rules:
 ``fixed`` b, or ``spacing``: b = factor × the median distance from a centre to its nearest neighbour.
 """
 
@@ -73,9 +75,14 @@ class GaussianLayer:
         return np.exp(np.einsum("ij,ij->i", diff, diff) * self.neg_half_inv_b2)
 
 
+KMEANS_SEED = 0  #: [-] the seed of k-means++'s initial centres: the same samples give the same centres
+KMEANS_ITERATIONS = 50  #: [-] Lloyd iterations (on the excitations' 6000 path samples the centres settle in ~20)
+
+
 def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: FloatArray | None = None,
-            samples: FloatArray | None = None, given: FloatArray | None = None, margin: float = 0.0) -> FloatArray:
-    """Node centres (l, m) by ``rule`` (module docstring)."""
+            samples: FloatArray | None = None, given: FloatArray | None = None, margin: float = 0.0,
+            nodes_key: str = "controller.rbf.nodes") -> FloatArray:
+    """Node centres (l, m) by ``rule`` (module docstring); ``nodes_key`` names the key of ``nodes`` in a refusal."""
     if rule in ("line", "grid"):
         if low is None or high is None:
             raise InputError(f"centre rule {rule!r} needs a box (low, high)", key="controller.rbf")
@@ -87,6 +94,10 @@ def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: Float
         if samples is None:
             raise InputError("centre rule 'path' needs samples of the path", key="controller.rbf")
         return farthest_points(np.asarray(samples, dtype=float), nodes)
+    if rule == "kmeans":
+        if samples is None:
+            raise InputError("centre rule 'kmeans' needs samples of the path", key="controller.rbf.centres")
+        return kmeans_centres(samples, nodes, nodes_key=nodes_key)
     if rule == "path_grid":
         if samples is None:
             raise InputError("centre rule 'path_grid' needs samples of the path", key="controller.rbf")
@@ -113,6 +124,35 @@ def farthest_points(samples: FloatArray, count: int) -> FloatArray:
         chosen.append(nxt)
         dist = np.minimum(dist, np.linalg.norm(samples - samples[nxt], axis=1))
     return samples[np.array(chosen)]
+
+
+def kmeans_centres(samples: FloatArray, count: int, *, seed: int = KMEANS_SEED,
+                   nodes_key: str = "controller.rbf.nodes") -> FloatArray:
+    """``count`` centres (count, m) of the ``samples`` (N, m) by k-means (SciPy's ``kmeans2``, k-means++ initial
+    centres from ``seed``, :data:`KMEANS_ITERATIONS` Lloyd steps), in the samples' own units (rad, rad/s), as
+    :func:`farthest_points` measures them. Every centre is a mean of samples (or, for a cluster left empty, the
+    sample k-means++ drew), so it lies in their convex hull, inside their bounding box.
+
+    Raises:
+        InputError: the samples are not a finite (N, m) array (key ``controller.rbf.centres``), or ``count`` is
+            not a whole number from 1 to the number of distinct samples (key ``nodes_key``).
+    """
+    import warnings
+
+    from scipy.cluster.vq import kmeans2
+
+    points = np.asarray(samples, dtype=float)
+    if points.ndim != 2 or not points.size or not np.all(np.isfinite(points)):
+        raise InputError(f"k-means needs a finite (N, m) array of path samples, got shape {points.shape}",
+                         key="controller.rbf.centres")
+    distinct = len(np.unique(points, axis=0))
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= distinct:
+        raise InputError(f"k-means takes 1 to {distinct} nodes (the distinct samples of the planned path), "
+                         f"got {count!r}", key=nodes_key)
+    with warnings.catch_warnings():  # an empty cluster keeps its initial centre (a sample): not worth a warning
+        warnings.simplefilter("ignore")
+        found, _ = kmeans2(points, int(count), iter=KMEANS_ITERATIONS, minit="++", seed=seed, missing="warn")
+    return np.asarray(found, dtype=float)
 
 
 def widths(rule: str, centre_array: FloatArray, *, width: float = 10.0, factor: float = 1.0) -> FloatArray:

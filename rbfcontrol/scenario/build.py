@@ -19,7 +19,7 @@ from ..control.learned_model import LearnedModel
 from ..control.networks import RBFNetworks
 from ..control.posture import PostureTask
 from ..control.rbf import GaussianLayer, centres, widths
-from ..errors import ScenarioError, UnknownNameError
+from ..errors import ExcitationRangeError, ScenarioError, UnknownNameError, UnreachableTrajectoryError
 from ..model.dh import DHTable
 from ..model.robot import MAX_CONDITION, Robot
 from ..sim.engine.declaration import Engine
@@ -30,6 +30,7 @@ from ..sim.planning import Plan, plan
 from ..sim.plant import ForceSensor, Plant, PlantLike, contact_step
 from ..sim.plant_arm import plant_arm
 from ..sim.sampling import tube_samples
+from ..sim.trajectories import MultiSine
 from . import plant_table
 from .scenario import Scenario
 from .schema import CONTROLLERS, MAX_GRID_NODES
@@ -100,8 +101,14 @@ def plan_run(scenario: Scenario, robot: Robot) -> Plan:
     if rest is not None and rest.shape != (robot.n,):
         raise ScenarioError(f"must hold {robot.n} angles (one per joint of {robot.name!r}), got {rest.size}",
                             source=scenario.source, key="posture.rest_deg")
-    return plan(robot, scenario.trajectory, scenario.wall, scenario.impedance, scenario.duration_s,
-                start=scenario.start, ik_seed_rad=seed, rest_rad=rest)
+    try:
+        return plan(robot, scenario.trajectory, scenario.wall, scenario.impedance, scenario.duration_s,
+                    start=scenario.start, ik_seed_rad=seed, rest_rad=rest)
+    except UnreachableTrajectoryError as err:  # an excitation too large: the input to change is its amplitudes
+        if not isinstance(scenario.trajectory, MultiSine) or isinstance(err, ExcitationRangeError):
+            raise
+        raise ExcitationRangeError(f"the multisine is too large for {robot.name!r}: {err}", time_s=err.time_s,
+                                   source=scenario.source, key="trajectory.amplitudes") from err
 
 
 def _plan_beside_kernels(scenario: Scenario, robot: Robot) -> Plan:
@@ -172,7 +179,8 @@ def make_networks(scenario: Scenario, robot: Robot, run_plan: Plan) -> RBFNetwor
         if on_z:  # z = [q; q̇]: q box for the angles, dq box for the rates
             low = np.r_[low, np.full(n, opt.dq_box_rad_s[0])]
             high = np.r_[high, np.full(n, opt.dq_box_rad_s[1])]
-        c = centres(opt.centres, nodes=nodes, low=low, high=high, samples=path, given=given, margin=opt.box_margin)
+        c = centres(opt.centres, nodes=nodes, low=low, high=high, samples=path, given=given, margin=opt.box_margin,
+                    nodes_key="controller.rbf.c_nodes" if key == "centres_z" and not c_on_z else "controller.rbf.nodes")
         if c.shape[1] != dim:
             raise ScenarioError(f"centres must have {dim} columns, got {c.shape[1]}", source=scenario.source,
                                 key=f"controller.rbf.{key}")

@@ -57,7 +57,8 @@ SCHEMA: dict[str, dict[str, str]] = {
                    "theta_base": "true | false: θ̂ holds the base parameters (a pivoted QR of the regressor), not 10 "
                                  "per body (default false)",
                    "rbf": "table of network options"},
-    "controller.rbf": {"centres": "line | grid | path | path_grid | given",
+    "controller.rbf": {"centres": "line | grid | path | path_grid | kmeans (k-means of the planned joint path's "
+                                  "samples, seeded) | given",
                        "nodes": "[-] nodes (per input for grid and path_grid)",
                        "c_form": "z (eq. 11: Ĉ_x on [q; q̇]) | linear_dq (Ĉ_x = Σ_i q̇_i C_i(q), on a layer on q)",
                        "c_nodes": "[-] nodes of the linear_dq form's layer on q (per joint for path_grid)",

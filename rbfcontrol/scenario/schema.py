@@ -156,7 +156,7 @@ def controller(ctl: Mapping[str, Any], s: str, base_dir: Path | None = None
     return kind, gains, adaptation, rbf_options(ctl.get("rbf", {}), s, base_dir)
 
 
-CENTRE_RULES = ("line", "grid", "path", "path_grid", "given")
+CENTRE_RULES = ("line", "grid", "path", "path_grid", "kmeans", "given")
 
 
 def rbf_options(tab: Any, s: str, base_dir: Path | None = None) -> RBFOptions:
