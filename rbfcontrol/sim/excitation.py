@@ -1,0 +1,66 @@
+"""How well a run excited the arm's dynamics, from its logged joint states (the numbers of ``ur5-excite`` and
+``panda-excite``, docs/learning.md).
+
+- :func:`excitation_condition`: the condition number of the stacked base regressor along the run. At every
+  ``every``-th logged state (10 control periods: 100 Hz at dt = 1 ms), Pinocchio's joint-torque regressor
+  Y(q, q̇, q̈) (n × 10 bodies; τ = Y θ), q̈ the central difference of the logged q̇ (``np.gradient``); the rows
+  stacked, reduced to the base columns that a pivoted QR of that stack finds independent
+  (:func:`rbfcontrol.model.regressor.base_parameters` with ``stack=``), each column scaled to unit norm, and
+  cond of the result (:func:`rbfcontrol.model.regressor.stacked_condition`). Identification's usual figure of
+  an excitation (Gautier and Khalil, "Exciting trajectories for the identification of base inertial parameters
+  of robots", IJRR 11(4), 1992, minimise it); the normalisation takes the parameters' units (kg against kg m²)
+  out of it.
+- :func:`joint_limit_margin_deg`: the smallest distance [deg] of any logged joint angle to its limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from ..model.regressor import base_parameters
+from ..model.robot import Robot
+
+FloatArray = npt.NDArray[np.float64]
+EVERY = 10  #: [-] logged states between two stacked regressors (100 Hz at 1 kHz: the rls law's update rate)
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """The figures of an excitation: ``condition`` (cond of the column-normalised stacked base regressor, [-]),
+    ``rank`` (its base parameters), ``rows`` (stacked torque rows) and ``margin_deg`` (smallest joint-limit
+    margin [deg])."""
+
+    condition: float
+    rank: int
+    rows: int
+    margin_deg: float
+
+
+def excitation_condition(robot: Robot, q_rad: FloatArray, dq_rad_s: FloatArray, dt_s: float, *, every: int = EVERY
+                         ) -> tuple[float, int, int]:
+    """cond of the stacked base regressor along the logged states q (N, n) [rad], q̇ (N, n) [rad/s] logged every
+    ``dt_s`` [s] (module docstring); with the base rank and the number of stacked rows."""
+    q, dq = np.asarray(q_rad, dtype=float), np.asarray(dq_rad_s, dtype=float)
+    ddq = np.gradient(dq, dt_s, axis=0)  # [rad/s²]
+    rows = [np.asarray(pin.computeJointTorqueRegressor(robot.model, robot.data, robot.config(q[i]), dq[i], ddq[i]),
+                       dtype=float) for i in range(0, len(q), every)]
+    stack = np.vstack(rows)
+    base = base_parameters(robot, stack=stack)
+    return base.condition, base.rank, int(stack.shape[0])
+
+
+def joint_limit_margin_deg(robot: Robot, q_rad: FloatArray) -> float:
+    """The smallest margin [deg] of the joint angles q (N, n) [rad] to their limits (an unbounded joint: inf)."""
+    q = np.asarray(q_rad, dtype=float)
+    margin = np.minimum(q - robot.q_lower_rad, robot.q_upper_rad - q)
+    return float(np.degrees(np.min(margin)))
+
+
+def excitation(robot: Robot, log: dict[str, FloatArray], dt_s: float, *, every: int = EVERY) -> Excitation:
+    """:class:`Excitation` of a run's log (``q``, ``dq``, logged every period ``dt_s`` [s])."""
+    condition, rank, rows = excitation_condition(robot, log["q"], log["dq"], dt_s, every=every)
+    return Excitation(condition, rank, rows, joint_limit_margin_deg(robot, log["q"]))
