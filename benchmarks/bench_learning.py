@@ -15,7 +15,9 @@ every 5 s). Then `paper-learned` (the paper's task warm-started from `excite`'s 
 against the same networks and law from zero weights over its first 2 s, and the new laws on top of
 `paper-robust` (the paper's task with projection, σ-modification and a boundary layer) under its faults
 (`fault-noise`: 5 N of sensor noise; `fault-payload`: 0.5 kg at 5 s): weight norm and tracking against the
-fault-free run.
+fault-free run. Last, learning on real arms (benchmarks/learning_arms.py): the parametric baseline and four rbf
+layouts on `excite`, `ur5-excite` (UR5, 6 joints) and `panda-excite` (Panda, 7 joints), with the excitations'
+regressor condition numbers and joint-limit margins.
 
 Usage: python benchmarks/bench_learning.py [--duration S] [--out DIR]
 Writes learning.md, learning.json and learning.png into DIR (default benchmarks/results).
@@ -33,6 +35,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RESULTS, header, save_json, table
+from learning_arms import arm_runs, arm_text
 
 from rbfcontrol.control.controllers import RBFAdaptiveController
 from rbfcontrol.control.laws import make_law
@@ -160,15 +163,17 @@ def main() -> int:
     parametric = simulate(apply_overrides(Scenario.load("excite"), {
         "controller.kind": "parametric", "controller.theta_initial": "zero", "controller.gamma_theta": 0.0,
         "simulation.duration": args.duration}))
+    arms = arm_runs(args.duration, parametric)  # the real arms' excitations (excite's parametric run reused)
     elapsed = time.perf_counter() - start
-    write(args.out, runs, warm, model_errors, faults, args.duration, elapsed, loops, parametric)
+    write(args.out, runs, warm, model_errors, faults, args.duration, elapsed, loops, parametric, arms)
     return 0
 
 
 def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float],
           model_errors: dict[str, dict[str, float]], faults: dict[str, tuple[float, float]], duration_s: float,
-          elapsed_s: float, loops: dict[str, float], parametric: Result) -> None:
+          elapsed_s: float, loops: dict[str, float], parametric: Result, arms: dict[str, dict[str, object]]) -> None:
     rows, payload = [], {}
+    arms_md, arms_json = arm_text(arms, duration_s)
     paper_rt = TIMING_S / loops["paper"]
     for (trajectory, law), result in runs.items():
         m = result.metrics
@@ -187,7 +192,7 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
     save_json("learning", {"runs": payload, "warm_start_rms_first_2s_m": warm, "paper_states_model_errors":
                            model_errors, "faults": faults,
                            "loop_seconds": loops, "loop_timing_s": TIMING_S,
-                           "parametric_excite": parametric.metrics}, out)
+                           "parametric_excite": parametric.metrics, "arms": arms_json}, out)
     plot(payload, out / "learning.png")
     exc = runs[("excite", "rls")].metrics
     text = header("What the adaptive laws learn") + (
@@ -203,7 +208,7 @@ def write(out: Path, runs: dict[tuple[str, str], Result], warm: dict[str, float]
         f"G_x {exc['heldout_rel_err_Gx']:.2%} (target 1 %, floor 3 %); ratios to the run's own least-squares "
         f"ceiling {exc['heldout_rel_err_Dx'] / exc['ceiling_rel_err_Dx']:.2f} and "
         f"{exc['heldout_rel_err_Gx'] / exc['ceiling_rel_err_Gx']:.2f} (target at most 2).\n\n"
-        + parametric_text(parametric, runs[("excite", "rls")]) +
+        + parametric_text(parametric, runs[("excite", "rls")]) + arms_md +
         "**Warm start on the paper's task** (RMS |x_d − x| over the first 2 s):\n\n"
         + table(["run", "RMS [mm]", "÷ exact"], [(k, v * 1e3, v / warm["exact"]) for k, v in warm.items()]) + "\n"
         "Held-out median errors on the paper's own states (the same protocol, on each run's states):\n\n"
