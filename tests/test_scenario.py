@@ -144,7 +144,7 @@ BAD: dict[str, Bad] = {
         _one("width = ", "width = -10.0"), _E, "controller.rbf.width", "must be > 0"),
     "unknown centre rule": Bad(
         _one('centres = "line"', 'centres = "hexagonal"'), _E, "controller.rbf.centres",
-        "must be one of 'line', 'grid', 'path', 'path_grid', 'given', got 'hexagonal'"),
+        "must be one of 'line', 'grid', 'path', 'path_grid', 'kmeans', 'given', got 'hexagonal'"),
     "unknown width rule": Bad(
         _one('width_rule = "fixed"', 'width_rule = "auto"'), _E, "controller.rbf.width_rule",
         "must be one of 'fixed', 'spacing'"),

@@ -76,7 +76,10 @@ class GaussianLayer:
 
 
 KMEANS_SEED = 0  #: [-] the seed of k-means++'s initial centres: the same samples give the same centres
-KMEANS_ITERATIONS = 50  #: [-] Lloyd iterations (on the excitations' 6000 path samples the centres settle in ~20)
+#: [-] Lloyd iterations: on ur5-excite's and panda-excite's 6001 path samples the centres stop moving within 30
+#: iterations for 16 nodes and within 50 for 64 (they match 200 iterations' exactly; after 20 they are still up to
+#: 0.037 rad off)
+KMEANS_ITERATIONS = 50
 
 
 def centres(rule: str, *, nodes: int, low: FloatArray | None = None, high: FloatArray | None = None,
@@ -130,8 +133,8 @@ def kmeans_centres(samples: FloatArray, count: int, *, seed: int = KMEANS_SEED,
                    nodes_key: str = "controller.rbf.nodes") -> FloatArray:
     """``count`` centres (count, m) of the ``samples`` (N, m) by k-means (SciPy's ``kmeans2``, k-means++ initial
     centres from ``seed``, :data:`KMEANS_ITERATIONS` Lloyd steps), in the samples' own units (rad, rad/s), as
-    :func:`farthest_points` measures them. Every centre is a mean of samples (or, for a cluster left empty, the
-    sample k-means++ drew), so it lies in their convex hull, inside their bounding box.
+    :func:`farthest_points` measures them. Every centre is a mean of samples (or a cluster left empty keeps its
+    last centre, one such mean or the sample k-means++ drew), so it lies in their convex hull, inside their box.
 
     Raises:
         InputError: the samples are not a finite (N, m) array (key ``controller.rbf.centres``), or ``count`` is
