@@ -23,9 +23,9 @@ from rbfcontrol.sim.excitation import excitation, joint_limit_margin_deg
 from tests.scenario_text import SCENARIO_DIR, edited, scenario_text, simulate_refusal
 
 SHORT_S = 2.0  # [s] of each scenario run here (after 1 s the parametric θ̂ from zero is not yet positive definite)
-#: [deg] the smallest joint-limit margin each scenario keeps over its 60 s (measured: 48.1 and 40.7 deg on the
-#: logged states of bench_learning's runs), with room for the first second's transient from θ̂ = 0
-MARGIN_DEG = {"ur5-excite": 40.0, "panda-excite": 35.0}
+#: [deg] the smallest joint-limit margin each scenario keeps over its 60 s (measured: 45.3 and 25.0 deg on the
+#: logged states of the parametric runs), with room for the first seconds' transient from θ̂ = 0
+MARGIN_DEG = {"ur5-excite": 40.0, "panda-excite": 20.0}
 EXIT_USAGE = 2
 
 
@@ -99,8 +99,8 @@ def test_the_excitations_plan_within_the_joint_limits_and_run_on_both_paths(name
         figures = excitation(run.robot, run.log, short.dt_s)
         assert figures.margin_deg > MARGIN_DEG[name] and np.isfinite(figures.condition)
         assert run.metrics["rms_impedance_error_m"] < 0.01  # [m]
-    if name == "ur5-excite":  # rls identifies the UR5 within 2 s (measured: D_x 0.27 %, G_x 0.52 %); the Panda's
-        # θ̂ gives a positive definite D̂ on a fifth of the held-out states only after 4 s (D_x then 0.85 %)
+    if name == "ur5-excite":  # rls identifies the UR5 within 2 s (measured: D_x 0.22 %, G_x 0.43 %); the Panda's
+        # θ̂ is not positive definite on every held-out state of a 2 s run yet (at 4 s: D_x 0.12 %, G_x 0.19 %)
         assert parametric.metrics["indefinite_fraction"] == 0.0
         assert parametric.metrics["heldout_rel_err_Dx"] < 0.02 and parametric.metrics["heldout_rel_err_Gx"] < 0.02
     assert np.isfinite(rbf.metrics["heldout_rel_err_Dx"]) and np.isfinite(rbf.metrics["ceiling_rel_err_Dx"])
@@ -114,17 +114,19 @@ def test_joint_limit_margin_is_the_nearest_limit_in_degrees() -> None:
 
 
 # --- an excitation too large for the arm is refused before the run, naming the key --------------------------------
-@pytest.mark.parametrize(("name", "axis", "factor", "duration_s"), [("ur5-excite", 1, 2.0, 1.5),
-                                                                    ("panda-excite", 1, 1.5, 1.5)])
+@pytest.mark.parametrize(("name", "axis", "factor", "duration_s", "why"), [
+    ("ur5-excite", 1, 2.0, 1.5, "out of reach"),  # at t = 1.15 s, 0.93 m from the base
+    ("panda-excite", 0, 3.0, 2.5, "outside the joint limits: joint 4")])  # at t = 1.90 s
 def test_a_too_large_amplitude_is_refused_naming_the_key(name: str, axis: int, factor: float, duration_s: float,
-                                                         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+                                                         why: str, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
     amplitudes = _amplitudes(name)
     amplitudes[axis] *= factor
     path = tmp_path / "big.toml"
     path.write_text(f'extends = "{name}"\n\n[trajectory]\namplitudes = {amplitudes.tolist()}\n')
     status, lines = simulate_refusal(path, tmp_path / "out", capsys, duration_s)
     assert status == EXIT_USAGE and len(lines) == 1
-    assert f"{path}: trajectory.amplitudes: the multisine is too large for" in lines[0] and "at t = " in lines[0]
+    assert f"{path}: trajectory.amplitudes: the multisine is too large for" in lines[0] and why in lines[0]
     assert not (tmp_path / "out").exists()  # refused before the run
     scenario = Scenario.load(path).with_overrides(duration_s=duration_s)
     with pytest.raises(ExcitationRangeError) as err:
@@ -135,11 +137,11 @@ def test_a_too_large_amplitude_is_refused_naming_the_key(name: str, axis: int, f
 
 def test_an_excitation_past_the_condition_bound_is_refused_naming_the_key(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = tmp_path / "tight.toml"  # the path's cond(J) peaks at 3.2: a bound of 3 is passed at t = 3.37 s
+    path = tmp_path / "tight.toml"  # the path's cond(J) peaks at 4.6: a bound of 3 is neared at t = 0.31 s
     path.write_text('extends = "panda-excite"\n\n[robot]\nmax_condition = 3.0\n')
-    status, lines = simulate_refusal(path, tmp_path / "out", capsys, 4.0)
+    status, lines = simulate_refusal(path, tmp_path / "out", capsys, 1.0)
     assert status == EXIT_USAGE and len(lines) == 1
-    assert "trajectory.amplitudes: the multisine is too large for 'panda': at t = 3.37 s" in lines[0]
+    assert "trajectory.amplitudes: the multisine is too large for 'panda': at t = 0.31 s" in lines[0]
     assert "near-singular" in lines[0]
 
 
@@ -163,3 +165,29 @@ def test_a_kmeans_layout_runs_on_the_planned_paths_clusters() -> None:
     q_path = plan_run(scenario, make_robot(scenario)).q_path_rad
     assert np.array_equal(run.model.networks.d.layer.centres, kmeans_centres(q_path, 64))
     assert np.isfinite(run.metrics["heldout_rel_err_Dx"])
+
+
+def test_the_posture_inverse_kinematics_retries_with_half_null_space_steps_where_full_ones_wander(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from rbfcontrol.sim import feasibility
+
+    scenario = Scenario.load("panda-excite").with_overrides(duration_s=1.0)
+    solve, retries = feasibility.inverse_kinematics, []
+
+    def counted(*args: object, **kwargs: object) -> tuple[np.ndarray, float]:
+        if kwargs.get("null_step", 1.0) != 1.0:
+            retries.append(args[1])
+        return solve(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(feasibility, "inverse_kinematics", counted)
+    plan_run(scenario, make_robot(scenario))  # plans: one sample of the first second needed the retry
+    assert len(retries) == 1
+
+    def without_retry(*args: object, **kwargs: object) -> tuple[np.ndarray, float]:
+        if kwargs.get("null_step", 1.0) != 1.0:  # what the solve gave before the retry existed: refused
+            return np.asarray(args[2], dtype=float), float("inf")
+        return solve(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(feasibility, "inverse_kinematics", without_retry)
+    with pytest.raises(ExcitationRangeError, match="out of reach"):
+        plan_run(scenario, make_robot(scenario))
