@@ -20,9 +20,9 @@ from rbfcontrol.scenario.simulation import Result, simulate
 from rbfcontrol.sim.excitation import Excitation, excitation
 
 SCENARIOS = ("excite", "ur5-excite", "panda-excite")
-#: the layouts compared: (centre rule, nodes). Widths 4 × the spacing on every one: on panda-excite (60 s, 16
-#: kmeans nodes) 1 ×, 2 ×, 4 ×, 8 × gave D_x 49 %, 13 %, 6.1 %, 9.1 % (narrow Gaussians in 7 dimensions leave
-#: the run's data unable to tell D_x ẍ from G_x: the least-squares ceiling was as high)
+#: the layouts compared: (centre rule, nodes). Widths 4 × the spacing on every one: on panda-excite at 0.6 × its
+#: amplitudes (60 s, 16 kmeans nodes) 1 ×, 2 ×, 4 ×, 8 × gave D_x 49 %, 13 %, 6.1 %, 9.1 % (with narrow Gaussians
+#: in 7 dimensions the run's data could not identify D_x: the least-squares ceiling was as high)
 LAYOUTS = (("kmeans", 16), ("kmeans", 64), ("path", 16), ("path", 64))
 WIDTH_FACTOR = 4.0
 PARAMETRIC = {"controller.kind": "parametric", "controller.theta_initial": "zero", "controller.gamma_theta": 0.0}
