@@ -182,7 +182,7 @@ def file_name(value: Any, base_dir: Path | None, s: str, key: str) -> str | None
     return str(path)
 
 
-CENTRE_RULES = ("line", "grid", "path", "path_grid", "given")
+CENTRE_RULES = ("line", "grid", "path", "path_grid", "kmeans", "given")
 
 
 def rbf_options(tab: Any, s: str, base_dir: Path | None = None) -> RBFOptions:
