@@ -49,7 +49,8 @@ ENV_MODE, ENV_DIR = "RBFCONTROL_KERNELS", "RBFCONTROL_KERNEL_DIR"
 MODES = ("aot", "checked", "jit")
 #: The modules whose kernels the library holds (a test checks that it names every module using ``kernel``).
 KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "model.chain", "sim.kernels",
-                  "model.true_matrices", "control.torque_step", "sim.engine.period_kernels")
+                  "model.true_matrices", "control.parametric_kernels", "control.torque_step",
+                  "sim.engine.parametric_period", "sim.engine.period_kernels")
 #: The package's modules the kernel modules import from (numba compiles the constants they take from them into
 #: the library, so their source is part of its key too; a test checks the list against the imports).
 KERNEL_IMPORTS = ("model.robot", "sim.engine.native_call", "control.step_layout")

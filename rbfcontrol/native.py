@@ -48,6 +48,11 @@ INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLAN
     "rbf_plant_dynamics": ("int", (("handle", "void *"), ("q", "const double *"), ("dq", "const double *"),
                                    ("full", "int"), ("mass", "double *"), ("coriolis", "double *"),
                                    ("gravity", "double *"), ("jac_dot", "double *"))),
+    "rbf_plant_regressor": ("int", (("handle", "void *"), ("q", "const double *"), ("dq", "const double *"),
+                                    ("dq_r", "const double *"), ("ddq_r", "const double *"), ("y", "double *"))),
+    "rbf_plant_parameter_matrices": ("int", (("handle", "void *"), ("q", "const double *"), ("dq", "const double *"),
+                                             ("theta", "const double *"), ("mass", "double *"),
+                                             ("coriolis", "double *"), ("gravity", "double *"))),
 }}
 #: the C types an interface may use
 C_TYPES = ("void", "int", "double", "void *", "const int *", "const double *", "double *")

@@ -48,8 +48,10 @@ controllers' model (the projector of the posture task, which drives the null spa
 and the adaptation is θ̂̇ = Γ_θ (J̄ᵀ Y_SL)ᵀ r. θ̂'s own D̂ would need to be positive definite for a J̄ of its
 own; the model's needs no guard.
 
-This is the reference implementation (NumPy and Pinocchio's Python API): it runs on the simulator's reference
-path (``Result.meta["engine"]``).
+This is the reference implementation (NumPy and Pinocchio's Python API). The simulator's compiled engine runs the
+same law in its fused period (:mod:`rbfcontrol.sim.engine.parametric_period`, on
+:mod:`rbfcontrol.control.parametric_kernels` and Y_SL from a C++ copy of the model) on ``theta``, ``rate`` and
+``covariance`` in place, every option but ``projection`` (``Result.meta["engine"]`` says which path a run took).
 """
 
 from __future__ import annotations
@@ -123,7 +125,7 @@ class ParametricController(Controller):
         self.friction_velocity_rad_s = float(friction_velocity_rad_s) if friction else None
         #: θ̂: the bodies' parameters, then with friction columns b_i [N m s/rad] and f_c,i [N m] per joint, from 0
         self.theta = np.concatenate((bodies, np.zeros(2 * model.n if friction else 0)))
-        self._rate = np.zeros_like(self.theta)
+        self.rate = np.zeros_like(self.theta)  #: θ̂̇ of the last period, held over it
         self._regressor_x = np.zeros((3, self.theta.size))
         self._fresh = False
         self._state: tuple[FloatArray, FloatArray] | None = None  # (q, q̇) of the last force call
@@ -168,7 +170,7 @@ class ParametricController(Controller):
         if self._last is not None and self._due():  # the period that just ended, before eq. (21), as rbf's laws
             self._learn(*self._last, meas)
         f_x = super().force(meas, x_d, dx_d, ddx_d)
-        self._rate[:] = self.gamma_theta * (self._regressor_x.T @ self.last_r)  # θ̂̇ = Γ_θ (J⁻ᵀ Y_SL)ᵀ r
+        self.rate[:] = self.gamma_theta * (self._regressor_x.T @ self.last_r)  # θ̂̇ = Γ_θ (J⁻ᵀ Y_SL)ᵀ r
         self._fresh = True
         if self.law != "tracking":
             self._last = (Measurement(meas.t_s, np.array(meas.q_rad, dtype=float), np.array(meas.dq_rad_s,
@@ -202,16 +204,17 @@ class ParametricController(Controller):
         p_psi = self.covariance @ psi.T  # (p, 3)
         gain = np.linalg.solve(g.forgetting * np.eye(3) + psi @ p_psi, p_psi.T).T  # K = P Ψᵀ S⁻¹
         self.theta -= g.rls_gain * (gain @ err)
-        self.covariance -= gain @ p_psi.T
-        self.covariance = 0.5 * (self.covariance + self.covariance.T) / g.forgetting
-        mean = float(np.trace(self.covariance)) / self.covariance.shape[0]
+        cov = self.covariance  # updated in place: the compiled period holds this array
+        cov -= gain @ p_psi.T
+        cov[:] = 0.5 * (cov + cov.T) / g.forgetting
+        mean = float(np.trace(cov)) / cov.shape[0]
         if mean > g.max_covariance:
-            self.covariance *= g.max_covariance / mean
+            cov *= g.max_covariance / mean
         self._project()
 
     def advance(self, dt_s: float) -> None:
         if self._fresh:
-            self.theta += dt_s * self._rate
+            self.theta += dt_s * self.rate
             self._fresh = False
             self._project()
 
@@ -222,6 +225,11 @@ class ParametricController(Controller):
             return
         self.theta[: self.bodies] = project_physical(self.theta[: self.bodies])
         np.maximum(self.theta[self.bodies:], 0.0, out=self.theta[self.bodies:])
+
+    def hold_state(self, q_rad: FloatArray, dq_rad_s: FloatArray) -> None:
+        """Take (q, q̇) as the last period's state (:meth:`learned_matrices`' state): the compiled period's, which
+        steps θ̂ (``theta``, ``rate``, ``covariance`` in place) without calling :meth:`force`."""
+        self._state = (np.array(q_rad, dtype=float), np.array(dq_rad_s, dtype=float))
 
     def learned_matrices(self) -> Matrices | None:
         """(D̂_x, Ĉ_x, Ĝ_x) at the last :meth:`force` call's state, from θ̂ through Pinocchio (None before)."""

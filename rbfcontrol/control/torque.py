@@ -56,16 +56,17 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 #: What the compiled step implements (rbfcontrol.sim.engine.declaration lists it with the rest of the engine):
 #: the force laws, with every adaptation option of rbf and the posture task, and an rbf law's adaptive laws
-CONTROLLERS = ("pd", "exact", "nominal", "rbf")
+CONTROLLERS = ("pd", "exact", "nominal", "rbf", "parametric")
 LAWS = ("tracking", "composite", "rls")
 _LAW_CLASSES = (Law, CompositeLaw, RLSLaw)
 
 
 def law_gap(law: Controller) -> tuple[str, str] | None:
     """Why the compiled step cannot run the force law ``law``, as (engine feature, detail), or None where it can."""
-    if type(law) is ParametricController:
-        return "controller", "parametric runs on the reference path (NumPy and Pinocchio's Python API)"
-    if type(law) not in (PDController, ExactController, NominalController, RBFAdaptiveController):
+    if type(law) is ParametricController and law.projection:
+        return "theta_projection", "the projection onto physical parameters runs on the reference path (NumPy)"
+    if type(law) not in (PDController, ExactController, NominalController, RBFAdaptiveController,
+                         ParametricController):
         return "controller_object", f"{type(law).__name__} runs its own Python"
     if isinstance(law, RBFAdaptiveController) and type(law.law) not in _LAW_CLASSES:
         return "law", f"{type(law.law).__name__} runs its own Python (the compiled engine: {', '.join(LAWS)})"
@@ -156,6 +157,9 @@ class TaskSpaceTorque:
         self.true: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.weight_norm = float("nan")
         self.compiled = compiled and law_gap(law) is None
+        #: whether :meth:`step` is the compiled call: parametric's needs the C++ model's regressor, which the
+        #: simulator's fused period calls (its step here is the reference's)
+        self.compiled_step = self.compiled and not isinstance(law, ParametricController)
         #: the compiled step's buffer (:mod:`.step_layout`), which the simulator's fused period shares; None on the
         #: reference step
         self.layout: at.StepBuffer | None = None
@@ -189,6 +193,10 @@ class TaskSpaceTorque:
             cov = getattr(law.law, "covariance", np.zeros((0, 0)))  # the rls law's P, which both steps update
             layers = (layer_q.centres, layer_q.neg_half_inv_b2, layer_c.centres, layer_c.neg_half_inv_b2)
             c_form = 0 if net.c_form == "z" else 1
+        elif isinstance(law, ParametricController):  # θ̂, its rate and rls's P, which the fused period updates in place
+            self.flat, self.rates, cov = law.theta, law.rate, law.covariance
+            learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
+            layers, c_form = (np.zeros((0, n)), np.zeros(0), np.zeros((0, 2 * n)), np.zeros(0)), 0
         else:  # no networks: empty arrays in their place
             self.flat, self.rates, cov = np.zeros(0), np.zeros(0), np.zeros((0, 0))
             learned = (np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3))
@@ -231,7 +239,7 @@ class TaskSpaceTorque:
         """Period ``self.k`` (module docstring): τ [N m] (n,) to hold until the next step (on the compiled step, a
         view of its buffer). Raises :class:`~rbfcontrol.errors.SingularityError` where cond(J) exceeds the robot's
         ``max_condition``."""
-        if self.compiled:
+        if self.compiled_step:
             return self._compiled_step(meas)
         q, dq, f_e, robot = meas.q_rad, meas.dq_rad_s, meas.f_e_n, self.robot
         jac, x = meas.jacobian, meas.x_m

@@ -44,12 +44,18 @@ from .law_kernels import composite_update, period_sample, prediction_error, rls_
 @kernel("void(f8[::1], i8[::1], f8[::1], f8[::1])")
 def step_advance(buf, ix, flat, rates):
     """The period's end: the impedance state (ImpedanceModel.discretize's Φ, Γ, under the held F_e) and, for rbf,
-    each network's weights (RBFAdaptiveController.advance: not while ‖r‖ is inside the dead zone) advance by dt."""
+    each network's weights (RBFAdaptiveController.advance: not while ‖r‖ is inside the dead zone), for parametric θ̂,
+    advance by dt."""
     o_e, o_next, o_phi, o_gam, o_f = ix[at.S_EPS], ix[at.S_EPS_NEXT], ix[at.S_PHI], ix[at.S_GAM], ix[at.S_F_E]
     eps, eps_next = buf[o_e:o_e + 6].reshape((2, 3)), buf[o_next:o_next + 6].reshape((2, 3))
     impedance_advance(buf[o_phi:o_phi + 4].reshape((2, 2)), buf[o_gam:o_gam + 2], eps, buf[o_f:o_f + 3], eps_next)
     eps[:, :] = eps_next
-    if int(buf[at.P_KIND]) != at.KIND_RBF or not adapts(buf[ix[at.S_R]:ix[at.S_R] + 3], buf[at.P_DEAD_ZONE]):
+    kind = int(buf[at.P_KIND])
+    if kind == at.KIND_PARAMETRIC:  # θ̂ += dt θ̂̇, the rate held over the period (ParametricController.advance)
+        for i in range(flat.shape[0]):
+            flat[i] += buf[at.P_DT] * rates[i]
+        return
+    if kind != at.KIND_RBF or not adapts(buf[ix[at.S_R]:ix[at.S_R] + 3], buf[at.P_DEAD_ZONE]):
         return
     a, b = 9 * (ix[at.S_PHI_Z] - ix[at.S_PHI_Q]), 9 * (ix[at.S_Z] - ix[at.S_PHI_Z])
     sigma, radius, dt = buf[at.P_SIGMA], buf[at.P_PROJECTION], buf[at.P_DT]
@@ -95,7 +101,7 @@ def learn_from_period(buf, ix, q, dq, cq, nbq, cz, nbz, flat, cov, c_form):
         composite_update(wd, wc, wg, psi, err, dt * buf[at.P_COMPOSITE])
     else:
         rls_update(wd, wc, wg, cov, psi, err, buf[at.P_RLS_GAIN], buf[at.P_FORGETTING], buf[at.P_MAX_COV],
-                   v[o[at.S_P_PSI]:o[at.S_GAIN]], v[o[at.S_GAIN]:o[at.S_END]])
+                   v[o[at.S_P_PSI]:o[at.S_GAIN]], v[o[at.S_GAIN]:o[at.S_COLUMNS]])
 
 
 @kernel("void(f8[::1], i8[::1], f8[:], f8[:])")
@@ -113,12 +119,62 @@ def hold_sample(buf, ix, q, dq):
     buf[at.P_T_PREV], buf[at.P_HAS_PREV] = buf[at.P_T], 1.0
 
 
+@kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:, :])")
+def task_front(k, bound_checked, buf, ix, q, dq, jac, ref):
+    """The step's start, every law alike: where the law or the posture task needs the model (exact, the posture
+    task, parametric on a redundant arm) its Λ_x, μ_x, p_x and J̄ from D, C, G, J̇ in the buffer, with the
+    singularity guard, else the guard's cheap bound alone; ẋ = J q̇ (eq. 2) and the impedance model's x_d, ẋ_d, ẍ_d
+    (eq. 16). Returns OK or SINGULAR_BOUND (as :func:`task_torque`)."""
+    n = q.shape[0]
+    kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
+    o_dx, o_f = ix[at.S_DX], ix[at.S_F_E]
+    dx, f_e = buf[o_dx:o_dx + 3], buf[o_f:o_f + 3]
+    o_lam, o_mu, o_p, o_jbar = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P], ix[at.S_JBAR]
+    lam, mu, p = buf[o_lam:o_lam + 9].reshape((3, 3)), buf[o_mu:o_mu + 9].reshape((3, 3)), buf[o_p:o_p + 3]
+    jbar = buf[o_jbar:o_jbar + 3 * n].reshape((n, 3))
+    o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
+    if kind == at.KIND_EXACT or posture or (kind == at.KIND_PARAMETRIC and n > 3):  # the model's task-space matrices
+        bound = operational_space(buf[o_m:o_m + n * n].reshape((n, n)), buf[o_c:o_c + n * n].reshape((n, n)),
+                                  buf[o_g:o_g + n], jac[:3], buf[o_jd:o_jd + 3 * n].reshape((3, n)), lam, mu, p, jbar)
+    else:
+        bound = condition_bound(jac[:3])
+    if bound_checked == 0 and not bound <= buf[at.P_MAX_COND]:
+        return at.SINGULAR_BOUND
+    task_velocity(jac, dq, dx)  # ẋ = J q̇ (eq. 2)
+    o_e, o_xd, o_dxd, o_ddxd = ix[at.S_EPS], ix[at.S_X_D], ix[at.S_DX_D], ix[at.S_DDX_D]
+    impedance_outputs(ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], buf[o_e:o_e + 6].reshape((2, 3)), f_e, buf[at.P_INV_M],
+                      buf[at.P_B_M], buf[at.P_K_M], buf[o_xd:o_xd + 3], buf[o_dxd:o_dxd + 3],
+                      buf[o_ddxd:o_ddxd + 3])  # eq. (16)
+    return at.OK
+
+
+@kernel("void(f8[::1], i8[::1], f8[:], f8[:], f8[:, :])")
+def task_back(buf, ix, q, dq, jac):
+    """The step's end, every law alike: τ = Jᵀ F_x (eq. 4), on a redundant arm with the posture task through the
+    null space, τ = Jᵀ F_x + Nᵀ τ₀, into ``buf`` (slot S_TAU)."""
+    n = q.shape[0]
+    o_fx, o_tau, o_task = ix[at.S_F_X], ix[at.S_TAU], ix[at.S_TAU_TASK]
+    f_x, tau = buf[o_fx:o_fx + 3], buf[o_tau:o_tau + n]
+    if buf[at.P_POSTURE] == 0.0:
+        joint_torque(jac, f_x, tau)  # eq. (4)
+        return
+    tau_task, o_t0, o_jbar, o_g = buf[o_task:o_task + n], ix[at.S_TAU0], ix[at.S_JBAR], ix[at.S_GRAVITY]
+    joint_torque(jac, f_x, tau_task)
+    o_rest, o_kp, o_kd = ix[at.S_REST], ix[at.S_KP], ix[at.S_KD]
+    posture_torque(buf[o_kp:o_kp + n * n].reshape((n, n)), buf[o_kd:o_kd + n * n].reshape((n, n)),
+                   buf[o_rest:o_rest + n], q, dq, buf[o_g:o_g + n], buf[at.P_GRAVITY_COMP] != 0.0, buf[o_t0:o_t0 + n])
+    null_space_torque(jac[:3], buf[o_jbar:o_jbar + 3 * n].reshape((n, 3)), tau_task, buf[o_t0:o_t0 + n],
+                      tau)  # τ = Jᵀ F_x + Nᵀ τ₀
+
+
 @kernel("i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], "
         "f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], i8)")
 def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat, g_hat,
                 c_form):
     """Period ``k``'s τ [N m] into ``buf`` (slot S_TAU), from q, q̇, the tip's J (its first 3 rows used) and the x,
-    F_e already in ``buf`` (S_X, S_F_E), and for exact or the posture task the model's D, C, G, J̇ (S_MASS ...).
+    F_e already in ``buf`` (S_X, S_F_E), and for exact or the posture task the model's D, C, G, J̇ (S_MASS ...):
+    :func:`task_front`, the force law of eq. (21), :func:`task_back` (parametric's law needs the C++ model's
+    regressor: the fused period's ``rbfcontrol/sim/engine/parametric_period.py`` runs it between the two instead).
     ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the networks' weights and their rates
     (RBFNetworks.flat's layout; empty for pd and exact); ``cov``: the rls law's covariance P (0×0 for the other laws),
     t [s] in buf[P_T]; ``d_hat``, ``c_hat``, ``g_hat``: the learned matrices
@@ -127,28 +183,14 @@ def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, fl
     Returns OK, or SINGULAR_BOUND where the cheap bound of cond(J) exceeds the limit, or J D⁻¹ Jᵀ cannot be
     inverted, and ``bound_checked`` is 0: the caller checks with the SVD (and raises, as the reference does) and
     calls again with 1."""
-    n = q.shape[0]
-    kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
+    status = task_front(k, bound_checked, buf, ix, q, dq, jac, ref)
+    if status != at.OK:
+        return status
+    kind = int(buf[at.P_KIND])
     o_x, o_dx, o_f = ix[at.S_X], ix[at.S_DX], ix[at.S_F_E]
     x, dx, f_e = buf[o_x:o_x + 3], buf[o_dx:o_dx + 3], buf[o_f:o_f + 3]
-    o_lam, o_mu, o_p, o_jbar = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P], ix[at.S_JBAR]
-    lam, mu, p = buf[o_lam:o_lam + 9].reshape((3, 3)), buf[o_mu:o_mu + 9].reshape((3, 3)), buf[o_p:o_p + 3]
-    jbar = buf[o_jbar:o_jbar + 3 * n].reshape((n, 3))
-    o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
-    gravity = buf[o_g:o_g + n]
-    if kind == at.KIND_EXACT or posture:  # the model's task-space matrices (and the singularity guard with them)
-        bound = operational_space(buf[o_m:o_m + n * n].reshape((n, n)), buf[o_c:o_c + n * n].reshape((n, n)),
-                                  gravity, jac[:3], buf[o_jd:o_jd + 3 * n].reshape((3, n)), lam, mu, p, jbar)
-    else:
-        bound = condition_bound(jac[:3])
-    if bound_checked == 0 and not bound <= buf[at.P_MAX_COND]:
-        return at.SINGULAR_BOUND
-    task_velocity(jac, dq, dx)  # ẋ = J q̇ (eq. 2)
-    o_e, o_xd, o_dxd, o_ddxd = ix[at.S_EPS], ix[at.S_X_D], ix[at.S_DX_D], ix[at.S_DDX_D]
-    eps = buf[o_e:o_e + 6].reshape((2, 3))
+    o_xd, o_dxd, o_ddxd = ix[at.S_X_D], ix[at.S_DX_D], ix[at.S_DDX_D]
     x_d, dx_d, ddx_d = buf[o_xd:o_xd + 3], buf[o_dxd:o_dxd + 3], buf[o_ddxd:o_ddxd + 3]
-    impedance_outputs(ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], eps, f_e, buf[at.P_INV_M], buf[at.P_B_M],
-                      buf[at.P_K_M], x_d, dx_d, ddx_d)  # eq. (16)
     o_fx, o_r = ix[at.S_F_X], ix[at.S_R]
     f_x, r = buf[o_fx:o_fx + 3], buf[o_r:o_r + 3]
     if kind == at.KIND_RBF:
@@ -168,22 +210,14 @@ def task_torque(k, bound_checked, buf, ix, q, dq, jac, ref, cq, nbq, cz, nbz, fl
         dx_r, ddx_r, model = buf[o_dxr:o_dxr + 3], buf[o_ddxr:o_ddxr + 3], buf[o_mod:o_mod + 3]
         tracking(x_d, dx_d, ddx_d, x, dx, buf[at.P_LAM], buf[o_err:o_err + 3], r, dx_r, ddx_r)  # eqs. (18)-(20)
         if kind == at.KIND_EXACT:
-            model_force(lam, mu, p, ddx_r, dx_r, model)
+            o_lam, o_mu, o_p = ix[at.S_LAMBDA], ix[at.S_MU], ix[at.S_P]
+            model_force(buf[o_lam:o_lam + 9].reshape((3, 3)), buf[o_mu:o_mu + 9].reshape((3, 3)), buf[o_p:o_p + 3],
+                        ddx_r, dx_r, model)
         else:
             for i in range(3):
                 model[i] = 0.0
         control_law(model, f_e, r, buf[at.P_K], buf[at.P_KS], buf[at.P_BOUNDARY], f_x)  # eq. (21)
-    o_tau, o_task = ix[at.S_TAU], ix[at.S_TAU_TASK]
-    tau = buf[o_tau:o_tau + n]
-    if not posture:
-        joint_torque(jac, f_x, tau)  # eq. (4)
-        return at.OK
-    tau_task, o_t0 = buf[o_task:o_task + n], ix[at.S_TAU0]
-    joint_torque(jac, f_x, tau_task)
-    o_rest, o_kp, o_kd = ix[at.S_REST], ix[at.S_KP], ix[at.S_KD]
-    posture_torque(buf[o_kp:o_kp + n * n].reshape((n, n)), buf[o_kd:o_kd + n * n].reshape((n, n)),
-                   buf[o_rest:o_rest + n], q, dq, gravity, buf[at.P_GRAVITY_COMP] != 0.0, buf[o_t0:o_t0 + n])
-    null_space_torque(jac[:3], jbar, tau_task, buf[o_t0:o_t0 + n], tau)  # τ = Jᵀ F_x + Nᵀ τ₀
+    task_back(buf, ix, q, dq, jac)
     return at.OK
 
 

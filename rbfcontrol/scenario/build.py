@@ -45,7 +45,8 @@ PLAN_WAIT_S, PLAN_WAIT_PER_SIM_S = 60.0, 2.0
 #: The scenario key that sets each feature of the engine's declaration
 #: (:data:`rbfcontrol.sim.engine.declaration.FEATURES`) a run may need beyond it; the arm's features are named by
 #: the ``[robot]`` key that names the arm.
-ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "integrator": "simulation.integrator"}
+ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "integrator": "simulation.integrator",
+                       "theta_projection": "controller.theta_projection"}
 _ARM_KEYS = ("preset", "dh", "urdf", "example_robot_data")
 
 

@@ -35,6 +35,7 @@ import pinocchio as pin
 from ..control.controllers import Controller, RBFAdaptiveController
 from ..control.environment import Wall
 from ..control.impedance import ImpedanceModel
+from ..control.parametric import ParametricController
 from ..control.posture import PostureTask
 from ..control.torque import JointMeasurement, JointTorqueController, TaskSpaceTorque
 from ..errors import SingularityError
@@ -136,7 +137,8 @@ class ClosedLoop:
         self.q, self.dq = np.array(start.q_rad, dtype=float), np.array(start.dq_rad_s, dtype=float)
         self.ref_x, self.ref_v, self.ref_a = reference.x_m, reference.dx_m_s, reference.ddx_m_s2  # at each t_k
         self.f_e, self.x, self.x_d = np.zeros(3), np.zeros(3), start.x_d_m
-        period = period_gap(self) or model_gap(robot, needs_model, self.posture is not None)
+        reads_model = needs_model or isinstance(controller, ParametricController)  # parametric: its J̄, J̇ and Y_SL
+        period = period_gap(self) or model_gap(robot, reads_model, self.posture is not None)
         # no gap: the controller is a force law the compiled step implements, behind a TaskSpaceTorque
         self._fused = FusedPeriod(self) if fused and period is None else None  # type: ignore[arg-type]
         self.engine = loop_engine(self, period, fused=fused)

@@ -4,10 +4,13 @@ The compiled engine of a single run is the fused period (:mod:`.fused_period`: m
 log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:`.native_plant`,
 ``plant_step.cpp``: RK4 on Pinocchio's ABA with the wall of eq. 25). It implements, and only this:
 
-- the controllers pd, exact, nominal and rbf (:data:`CONTROLLERS`), rbf with each of its adaptive laws (:data:`LAWS`:
-  eq. 23 alone, ``composite``, ``rls``, as :mod:`rbfcontrol.control.laws` defines them) and any of its adaptation
-  options (σ-modification, dead zone, projection): the controller's
-  compiled step (:func:`rbfcontrol.control.torque.law_gap`), which the fused period runs too;
+- the controllers pd, exact, nominal, rbf and parametric (:data:`CONTROLLERS`), rbf with each of its adaptive laws
+  (:data:`LAWS`: eq. 23 alone, ``composite``, ``rls``, as :mod:`rbfcontrol.control.laws` defines them) and any of
+  its adaptation options (σ-modification, dead zone, projection): the controller's
+  compiled step (:func:`rbfcontrol.control.torque.law_gap`), which the fused period runs too; parametric (Slotine
+  and Li) with each of those laws, its friction columns and base parameters, on 3 joints and redundant arms, in the
+  fused period alone (:mod:`.parametric_period`: Y_SL, J̄ and J̇ from the C++ copy of the controller's arm), not its
+  projection onto physical parameters (``controller.theta_projection``);
 - a redundant arm's posture task, and exact's model: D, C, G and J̇ from a C++ copy of the controller's arm;
 - the force sensor's noise and dropout, and a payload attached mid-run;
 - the plant :class:`~rbfcontrol.sim.plant.Plant` itself (no subclass, override or stand-in), RK4 or
@@ -47,6 +50,7 @@ JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ")
 FEATURES = {
     "controller": "the controller",
     "law": "the adaptive law",
+    "theta_projection": "the parametric controller's projection",
     "posture": "a redundant arm's posture task",
     "joints": "the arm's joints",
     "integrator": "the integrator",
@@ -85,7 +89,8 @@ class Engine:
 
 
 #: The declaration in words, for the fallback line.
-SUMMARY = (f"controllers {' | '.join(CONTROLLERS)} (rbf with law {' | '.join(LAWS)}, σ, dead zone, projection), "
+SUMMARY = (f"controllers {' | '.join(CONTROLLERS)} (rbf with law {' | '.join(LAWS)}, σ, dead zone, projection; "
+           f"parametric with law {' | '.join(LAWS)}, friction columns, base parameters, no projection), "
            f"sensor noise and dropout, a payload, the posture task, {' or '.join(INTEGRATORS)} on revolute joints")
 
 

@@ -29,6 +29,7 @@ import pinocchio as pin
 from ...control import step_layout as pk
 from ...control.controllers import Controller, RBFAdaptiveController
 from ...control.environment import Wall
+from ...control.parametric import ParametricController
 from ...control.torque import TaskSpaceTorque
 from ...model.robot import Robot
 from ..actuator import Actuator, Drives, velocity_reflex
@@ -137,7 +138,9 @@ class FusedPeriod:
         self.rows = np.full((loop.steps, layout.row_width), np.nan)
         self.mats = np.full((loop.steps, 42), np.nan)
         self.ts, self.robot, self.log_true = ts, loop.robot, int(loop.log_true)
-        self.model_based = ts.needs_model  # exact or the posture task: D, G (and for exact C, J̇) from the C++ model
+        self.parametric = isinstance(ts.law, ParametricController)
+        #: exact, parametric or the posture task: D, G (and for exact and parametric C, J̇) from the C++ model
+        self.model_based = ts.needs_model or self.parametric
         self.truth = loop.truth  # the plant's arm
         #: exact (the oracle, on the plant's arm): its period's D_x, C_x, G_x are the log's true matrices
         self.truth_in_period = ts.law.needs_true_matrices and ts.robot is loop.truth
@@ -151,12 +154,13 @@ class FusedPeriod:
         self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
         self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
 
-    def _dynamics(self) -> tuple[int, int]:
+    def _dynamics(self) -> tuple[int, int, int, int]:
         """What a period passes for the model: :meth:`_model_addresses` of the controller's arm, or (0, 0) where the
-        law needs no model."""
+        law needs no model, then parametric's regressor functions (or 0, 0)."""
         if not self.model_based:
-            return 0, 0
-        return self._model_addresses(self.ts.robot)
+            return 0, 0, 0, 0
+        regressor = self._copy(self.ts.robot).regressor_addresses if self.parametric else (0, 0)
+        return (*self._model_addresses(self.ts.robot), *regressor)
 
     def _copy(self, arm: Robot) -> NativeStep:
         """The C++ copy of ``arm`` as it is now (rebuilt after a payload)."""
@@ -176,7 +180,7 @@ class FusedPeriod:
     def _rest(self) -> tuple[object, ...]:
         """The arguments of a period after q, q̇, J and the tip."""
         ts = self.ts
-        kinematics = (self._copy(ts.robot).addresses[1:]) if self.encoder else (0, 0)
+        kinematics = (self._copy(ts.robot).addresses[1:]) if self.encoder or self.parametric else (0, 0)
         return (*ts.net_args[:-1], self.rows, self.mats, ts.net_args[-1], self.log_true, self.noise, self.dropped,
                 self.drive, self.enc, self.jac_m, self.tip_m, *kinematics, *self._dynamics())
 
@@ -218,8 +222,14 @@ class FusedPeriod:
         return self.tau
 
     def log(self, done: int) -> dict[str, FloatArray]:
-        """The logged rows of the first ``done`` periods, by name (as ClosedLoop's log)."""
+        """The logged rows of the first ``done`` periods, by name (as ClosedLoop's log); parametric's controller
+        takes the last one's measured state (ParametricController.hold_state)."""
         out = {}
+        law = self.ts.law
+        if isinstance(law, ParametricController) and done:
+            row = self.rows[done - 1]
+            law.hold_state(row[self.ix[pk.C_Q_MEASURED]:self.ix[pk.C_DQ_MEASURED]],
+                           row[self.ix[pk.C_DQ_MEASURED]:self.ix[pk.C_END]])
         for slot, name in enumerate(pk.ROW_COLUMNS, start=pk.C_X_D):
             start, stop = int(self.ix[slot]), int(self.ix[slot + 1])
             block = self.rows[:done, start:stop]
@@ -239,7 +249,7 @@ class FusedPeriod:
             dq = np.ascontiguousarray(rows[:, self.ix[pk.C_DQ]:self.ix[pk.C_TAU]])
             model_matrices(truth.addresses[1], truth.dynamics_address, truth.addresses[2], q, dq, mats[:, 21:42])
         names = []
-        if isinstance(self.ts.law, RBFAdaptiveController):
+        if isinstance(self.ts.law, (RBFAdaptiveController, ParametricController)):
             names.append(("Dx_hat", "Cx_hat", "Gx_hat", 0))
         if self.logs_model:
             names.append(("Dx", "Cx", "Gx", 21))

@@ -81,3 +81,39 @@ def call_dynamics(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, full: A
                              *(_data(context, builder, a[5 + i], v) for i, v in enumerate(arrays))])
 
     return sig, codegen
+
+
+def _arrays_call(name: str, context: Any, builder: Any, signature: Any, args: Any) -> Any:
+    """The call of ``name(handle, array, ...)`` at the address ``args[0]``: every argument after the handle an
+    array's data."""
+    fn_v, handle_v, *arrays = args
+    fnty = function_type(name)
+    a = signature.args
+    return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
+                        [builder.inttoptr(handle_v, _VOIDP),
+                         *(_data(context, builder, a[2 + i], v) for i, v in enumerate(arrays))])
+
+
+@intrinsic
+def call_regressor(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, dq_r: Any, ddq_r: Any, y: Any) -> Any:
+    """``rbf_plant_regressor(handle, q, dq, dq_r, ddq_r, y)`` at the address ``fn``: Slotine and Li's Y_SL into ``y``
+    (n × 10 bodies, C-contiguous); its status (0 = done)."""
+    sig = types.int32(fn, handle, q, dq, dq_r, ddq_r, y)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return _arrays_call("rbf_plant_regressor", context, builder, signature, args)
+
+    return sig, codegen
+
+
+@intrinsic
+def call_parameter_matrices(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, theta: Any, mass: Any,
+                            coriolis: Any, gravity: Any) -> Any:
+    """``rbf_plant_parameter_matrices(handle, q, dq, theta, mass, coriolis, gravity)`` at the address ``fn``: D, C, G
+    of the arm whose bodies' parameters are θ (n×n row by row); its status (0 = done)."""
+    sig = types.int32(fn, handle, q, dq, theta, mass, coriolis, gravity)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return _arrays_call("rbf_plant_parameter_matrices", context, builder, signature, args)
+
+    return sig, codegen

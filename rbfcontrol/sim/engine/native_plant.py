@@ -134,6 +134,10 @@ class NativeStep:
                           ctypes.cast(lib.rbf_plant_kinematics, _P).value or 0, int(self._handle))
         #: the address of its dynamics (D, C, G, J̇: rbf_plant_dynamics), for a kernel's model-based law
         self.dynamics_address = ctypes.cast(lib.rbf_plant_dynamics, _P).value or 0
+        #: the addresses of its Slotine and Li regressor and of the D, C, G of a θ (rbf_plant_regressor,
+        #: rbf_plant_parameter_matrices), for the parametric controller's kernel
+        self.regressor_addresses = (ctypes.cast(lib.rbf_plant_regressor, _P).value or 0,
+                                    ctypes.cast(lib.rbf_plant_parameter_matrices, _P).value or 0)
         # the step's arguments, at addresses taken once (an array's .ctypes.data costs ~3 µs, more than a copy)
         self._q, self._dq, self._tau = np.empty(model.nv), np.empty(model.nv), np.empty(model.nv)
         self._addresses = (self._q.ctypes.data, self._dq.ctypes.data, self._tau.ctypes.data)

@@ -29,6 +29,7 @@ from ...control.kernels import sum_of_squares, wall_push
 from ...control.torque_step import step_advance, task_torque
 from ...model.kernels import operational_space
 from ..kernels import actuate, measure_joints, state_ok
+from .parametric_period import parametric_matrices, parametric_torque
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
     from .native_call import call_dynamics, call_kinematics, call_step
@@ -36,13 +37,13 @@ if not using_library():  # numba compiles here (the library's builder, jit mode)
 #: the arguments after q, q̇, J and the tip (the networks, the outputs, the log, the sensor, the model)
 _REST = ("f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], "
          "f8[:, ::1], f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], f8[:, ::1], f8[:, ::1], f8[:, :], f8[::1], i8, i8, i8, "
-         "i8")
+         "i8, i8, i8")
 
 
 @kernel(f"i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], {_REST})")
 def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
                 g_hat, rows, mats, c_form, log_true, noise, dropped, drive, enc, jac_m, tip_m, kin_fn, kin_model,
-                dynamics_fn, model):
+                dynamics_fn, model, regressor_fn, matrices_fn):
     """Steps 1-4 and 6 of :mod:`rbfcontrol.sim.loop`'s period ``k``, τ into ``buf`` (slot S_TAU). ``jac``: the tip's
     6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the
     networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact), ``cov`` the rls law's
@@ -52,8 +53,11 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     ring of d + 1 commands (sim/actuator.py); ``enc`` (5 + steps, n): the joint sensors' resolution, last q,
     filtered rate, reading q and q̇, then each period's noise (sim/encoder.py), ``jac_m`` (6×n), ``tip_m``: the
     controller's J and x at the reading, by ``kin_fn``, ``kin_model`` (rbf_plant_kinematics of a C++ copy of the
-    controller's arm; 0, 0 without sensors); ``dynamics_fn``, ``model``: the address of rbf_plant_dynamics and the
-    C++ model of the controller's arm (0, 0 where the law needs no model).
+    controller's arm; 0, 0 without sensors nor parametric); ``dynamics_fn``, ``model``: the address of
+    rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where the law needs no model);
+    ``regressor_fn``, ``matrices_fn``: its rbf_plant_regressor and rbf_plant_parameter_matrices (parametric's; else
+    0, 0): parametric's step is :func:`rbfcontrol.sim.engine.parametric_period.parametric_torque`, the logged D̂_x,
+    Ĉ_x, Ĝ_x those of θ̂ after it advanced.
 
     Returns OK, or where it stopped: VELOCITY_LIMIT (a joint rate past the drives' limit at period k's start:
     nothing done), SINGULAR_BOUND (the step's cheap singularity bound failed and ``bound_checked`` is 0: nothing
@@ -93,16 +97,22 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
         for i in range(3):
             x[i] = tip_m[i]
     kind, posture = int(buf[at.P_KIND]), buf[at.P_POSTURE] != 0.0
-    model_based = kind == at.KIND_EXACT or posture
+    parametric = kind == at.KIND_PARAMETRIC
+    model_based = kind == at.KIND_EXACT or posture or parametric
     o_m, o_c, o_g, o_jd = ix[at.S_MASS], ix[at.S_CORIOLIS], ix[at.S_GRAVITY], ix[at.S_JAC_DOT]
     exact = kind == at.KIND_EXACT
-    if model_based:  # exact or the posture task reads the model: the posture task alone D and G (C, J̇ stay 0)
-        if call_dynamics(dynamics_fn, model, q_c, dq_c, int(exact), buf[o_m:o_m + n * n], buf[o_c:o_c + n * n],
+    if model_based:  # exact, parametric or the posture task reads the model: the posture task alone D and G
+        if call_dynamics(dynamics_fn, model, q_c, dq_c, int(exact or parametric), buf[o_m:o_m + n * n],
+                         buf[o_c:o_c + n * n],
                          buf[o_g:o_g + n], buf[o_jd:o_jd + 6 * n]) != 0:
             return at.PLANT_FAILED
     buf[at.P_T] = k * buf[at.P_DT]  # t_k as the loop computes it
-    status = task_torque(k, bound_checked, buf, ix, q_c, dq_c, jac_c, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat,
-                         c_hat, g_hat, c_form)
+    if parametric:
+        status = parametric_torque(k, bound_checked, buf, ix, q_c, dq_c, jac_c, ref, flat, rates, cov, kin_fn,
+                                   dynamics_fn, regressor_fn, model)
+    else:
+        status = task_torque(k, bound_checked, buf, ix, q_c, dq_c, jac_c, ref, cq, nbq, cz, nbz, flat, rates, cov,
+                             d_hat, c_hat, g_hat, c_form)
     if encoder:  # x is the plant's again: the log's, the guards'
         for i in range(3):
             x[i] = tip[i]
@@ -145,13 +155,16 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     if not state_ok(q, dq, x, x_d, f_x, buf[at.P_MAX_RATE_SQ], buf[at.P_MAX_ERROR_SQ]):
         return at.STATE_RAN_AWAY
     step_advance(buf, ix, flat, rates)
+    if log_true != 0 and parametric and parametric_matrices(buf, ix, q_c, dq_c, jac_c, flat, matrices_fn, model,
+                                                            mats[k, :21]) != at.OK:
+        return at.PLANT_FAILED
     return at.OK
 
 
 @kernel(f"i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], {_REST})")
 def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
                  nbq, cz, nbz, flat, rates, cov, d_hat, c_hat, g_hat, rows, mats, c_form, log_true, noise, dropped,
-                 drive, enc, jac_m, tip_m, kin_fn, kin_model, dynamics_fn, model):
+                 drive, enc, jac_m, tip_m, kin_fn, kin_model, dynamics_fn, model, regressor_fn, matrices_fn):
     """Periods k0 .. k1 − 1 whole, plant included: :func:`task_period`, then ``substeps`` steps of ``h`` [s] (RK4,
     ``integrator`` 0, or semi-implicit Euler, 1) and the tip's J and position at the new state, both by the
     compiled plant ``plant`` through its functions' addresses (``plant_step.cpp``: rbf_plant_step,
@@ -165,7 +178,7 @@ def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator,
     for k in range(k0, k1):
         status = task_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
                              g_hat, rows, mats, c_form, log_true, noise, dropped, drive, enc, jac_m, tip_m,
-                             kin_fn, kin_model, dynamics_fn, model)
+                             kin_fn, kin_model, dynamics_fn, model, regressor_fn, matrices_fn)
         if status != at.OK:
             buf[at.P_STATUS] = status
             return k

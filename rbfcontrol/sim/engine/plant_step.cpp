@@ -14,6 +14,7 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
 #include <cmath>
 #include <cstring>
 #include <new>
@@ -61,6 +62,8 @@ struct Plant {
   Data::Matrix6x jac, jac_k;  // a stage's J; the measurement's J at qk (rbf_plant_kinematics)
   Data::Matrix6x jac_dot;     // the tip's J̇ (rbf_plant_dynamics)
   Eigen::Vector3d tip_k;      // the measurement's tip position [m] at qk
+  Eigen::VectorXd zero, w;    // the regressor's zero rate and a rate (rbf_plant_regressor, rbf_plant_parameter_matrices)
+  Eigen::MatrixXd y, y_plus;  // n × 10 bodies: Y_SL, and one polarisation term
   bool kinematics_valid;      // whether jac_k and tip_k are those at qk
   Plant() : data(), fid(0), wall_pos(0), wall_k(0), has_wall(false), kinematics_valid(false) {}
 };
@@ -157,7 +160,7 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
     p->has_wall = wall_k > 0;
     const int nv = p->model.nv;
     for (Eigen::VectorXd * vec : {&p->q, &p->v, &p->tau, &p->tau_wall, &p->tau_friction, &p->qs, &p->v2, &p->v3,
-                                  &p->v4, &p->a1, &p->a2, &p->a3, &p->a4, &p->qk})
+                                  &p->v4, &p->a1, &p->a2, &p->a3, &p->a4, &p->qk, &p->zero, &p->w})
       vec->setZero(nv);
     p->friction_model = friction_model;
     p->friction = Eigen::Map<const Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>>(friction, 6, nv);
@@ -165,6 +168,8 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
     p->jac_k.setZero(6, nv);
     p->jac_dot.setZero(6, nv);
     p->tip_k.setZero();
+    p->y.setZero(nv, 10 * (p->model.njoints - 1));
+    p->y_plus.setZero(nv, 10 * (p->model.njoints - 1));
   } catch (...) {
     delete p;
     return nullptr;
@@ -262,6 +267,66 @@ int rbf_plant_dynamics(void * handle, const double * q, const double * dq, int f
       p.jac_dot.setZero();
       pin::getFrameJacobianTimeVariation(p.model, p.data, p.fid, pin::LOCAL_WORLD_ALIGNED, p.jac_dot);
       Eigen::Map<RowMajor>(jac_dot, 6, nv) = p.jac_dot;
+    }
+  } catch (...) {
+    return 1;
+  }
+  return 0;
+}
+}
+
+extern "C" {
+// Slotine and Li's regressor Y_SL (n × 10 bodies, row by row) with Y_SL θ = D(q) q̈_r + C(q, q̇) q̇_r + G(q), C in the
+// Christoffel form, as rbfcontrol.model.regressor.slotine_li_regressor computes it (three of Pinocchio's
+// computeJointTorqueRegressor calls, by polarisation: Y(q, 0, q̈_r) + (Y(q, q̇ + q̇_r, 0) − Y(q, q̇ − q̇_r, 0)) / 4);
+// returns 0, or 1 on a C++ exception.
+int rbf_plant_regressor(void * handle, const double * q, const double * dq, const double * dq_r,
+                        const double * ddq_r, double * y) {
+  Plant & p = *static_cast<Plant *>(handle);
+  const int nv = p.model.nv;
+  try {
+    p.q = Eigen::Map<const Eigen::VectorXd>(q, nv);
+    const Eigen::Map<const Eigen::VectorXd> v(dq, nv), v_r(dq_r, nv);
+    p.w = Eigen::Map<const Eigen::VectorXd>(ddq_r, nv);
+    p.y = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.zero, p.w);
+    p.w = v + v_r;
+    p.y_plus = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.w, p.zero);
+    p.w = v - v_r;
+    p.y_plus -= pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.w, p.zero);
+    p.y += 0.25 * p.y_plus;
+    typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMajor;
+    Eigen::Map<RowMajor>(y, nv, p.y.cols()) = p.y;
+  } catch (...) {
+    return 1;
+  }
+  return 0;
+}
+
+// D [kg m²], C (Christoffel form) and G [N m] of the arm whose bodies' parameters are θ (10 × bodies), from the
+// regressor alone, as rbfcontrol.model.regressor.joint_matrices computes them: G = Y(q, 0, 0) θ, D e_i =
+// Y(q, 0, e_i) θ − G, C e_j = (Y(q, q̇ + e_j, 0) − Y(q, q̇ − e_j, 0)) θ / 4; n×n row by row; returns 0, or 1 on a
+// C++ exception.
+int rbf_plant_parameter_matrices(void * handle, const double * q, const double * dq, const double * theta,
+                                 double * mass, double * coriolis, double * gravity) {
+  Plant & p = *static_cast<Plant *>(handle);
+  const int nv = p.model.nv;
+  try {
+    p.q = Eigen::Map<const Eigen::VectorXd>(q, nv);
+    const Eigen::Map<const Eigen::VectorXd> v(dq, nv), th(theta, p.y.cols());
+    Eigen::Map<Eigen::VectorXd> g(gravity, nv);
+    typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMajor;
+    Eigen::Map<RowMajor> d(mass, nv, nv), c(coriolis, nv, nv);
+    g = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.zero, p.zero) * th;
+    for (int i = 0; i < nv; ++i) {
+      p.w.setZero();
+      p.w[i] = 1.0;
+      d.col(i) = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.zero, p.w) * th - g;
+      p.w = v;
+      p.w[i] += 1.0;
+      p.tau = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.w, p.zero) * th;
+      p.w = v;
+      p.w[i] -= 1.0;
+      c.col(i) = 0.25 * (p.tau - pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.w, p.zero) * th);
     }
   } catch (...) {
     return 1;
