@@ -6,7 +6,8 @@ stepping alone, as `metrics.json` gives it) [µs a period]. The cases take turns
 of load slows each alike; a case's ratio is the median over the rounds of its period ÷ the paper's rbf period in
 the same round. The machine is shared and noisy: compare the ratios.
 
-Usage: python benchmarks/bench_periods.py [--duration 3] [--rounds 3] [--out DIR]
+Usage: python benchmarks/bench_periods.py [--duration 3] [--rounds 3] [--out DIR] (a quick check: --duration 0.1
+--rounds 1 --out /tmp/periods)
 Writes periods.md and periods.json into DIR (default benchmarks/results).
 """
 
@@ -25,6 +26,8 @@ import rbfcontrol
 SCENARIOS = ("paper", "paper-tuned", "paper-robust", "fault-payload", "fault-noise", "fault-dropout", "excite",
              "paper-mismatch", "ur5-wall", "panda-wall", "panda-real")
 CONTROLLERS = ("rbf", "pd", "exact", "nominal")
+#: Slotine and Li's parametric controller (docs/parametric.md), on a 3-joint arm and the two redundant ones
+PARAMETRIC_SCENARIOS = ("paper-tuned", "ur5-wall", "panda-wall")
 #: a plant that is not the model against the same task on the model's own plant (issue: at most 1.5×)
 PLANT_PAIRS = (("paper-mismatch", "paper-tuned"), ("panda-real", "panda-wall"))
 
@@ -42,7 +45,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="rounds (default 3)")
     parser.add_argument("--out", type=Path, default=RESULTS, help="output folder (default benchmarks/results)")
     args = parser.parse_args()
-    cases = [(s, c) for s in SCENARIOS for c in CONTROLLERS]
+    cases = [(s, c) for s in SCENARIOS for c in CONTROLLERS] + [(s, "parametric") for s in PARAMETRIC_SCENARIOS]
     period_us("paper", "rbf", 0.05)  # the kernels loaded
     figures: dict[tuple[str, str], list[float]] = {case: [] for case in cases}
     ratios: dict[tuple[str, str], list[float]] = {case: [] for case in cases}

@@ -79,8 +79,7 @@ def kernel_dir() -> Path:
 
 def source_key() -> str:
     """The SHA-256 (16 hex digits) of what the library is made from: the source of this module, of the kernel
-    modules and of the modules they import from, the versions of numba, llvmlite, NumPy and Python, and the
-    machine's architecture."""
+    modules and of their imports, numba's, llvmlite's, NumPy's and Python's versions, the machine's architecture."""
     digest = hashlib.sha256()
     for name in ("compiled", *KERNEL_MODULES, *KERNEL_IMPORTS):
         digest.update((_PACKAGE / f"{name.replace('.', '/')}.py").read_bytes())

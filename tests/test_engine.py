@@ -249,7 +249,7 @@ def test_a_key_set_to_a_value_of_its_own_runs_in_a_batch_as_its_single_run(key: 
 
 def test_the_papers_run_is_compiled_with_every_controller_and_law() -> None:
     paper = Scenario.load("paper").with_overrides(duration_s=WALK_S)
-    for controller in ("rbf", "pd", "exact"):
+    for controller in ("rbf", "pd", "exact", "parametric"):
         compiled = simulate(paper, controller).meta["engine"]
         assert compiled["path"] == COMPILED and compiled["key"] is None, controller
     for law in ("composite", "rls"):

@@ -80,11 +80,12 @@ def test_the_regressors_matrices_are_pinocchios_and_linear_in_theta(rng: np.rand
 
 def test_held_parameters_are_nominal_itself() -> None:
     """Γ_θ = 0 keeps θ̂ at the controllers' model: J⁻ᵀ Y_SL θ̂ is then nominal's D_x ẍ_r + C_x ẋ_r + G_x (another
-    implementation: the compiled engine's), on a heavier plant, to round-off."""
+    implementation: the operational space's, where parametric's is the regressor's; both on the compiled engine),
+    on a heavier plant, to round-off."""
     sc = apply_overrides(Scenario.load("paper-tuned"), HEAVY).with_overrides(duration_s=0.5)
     held = simulate(sc, ParametricController(sc.gains, make_robot(sc), 0.0))
     nominal = simulate(sc, "nominal")
-    assert held.meta["engine"]["path"] == "reference" and nominal.meta["engine"]["path"] == "compiled"
+    assert held.meta["engine"]["path"] == "compiled" and nominal.meta["engine"]["path"] == "compiled"
     np.testing.assert_allclose(held.log["x"], nominal.log["x"], rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(held.log["tau"], nominal.log["tau"], rtol=0.0, atol=1e-9)
 

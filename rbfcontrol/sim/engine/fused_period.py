@@ -2,10 +2,11 @@
 
 :class:`rbfcontrol.sim.loop.ClosedLoop` takes this path where :func:`rbfcontrol.sim.engine.declaration.period_gap`
 finds nothing the period lacks: the controllers pd, exact, nominal and rbf (with any of its adaptive laws and any of
-σ-modification, the dead zone and projection), the force sensor's noise and dropout, a payload and a redundant
+σ-modification, the dead zone and projection) and parametric (its laws, friction columns and base parameters:
+:mod:`.parametric_period`), the force sensor's noise and dropout, a payload and a redundant
 arm's posture task. The controller's part is the controller's own compiled step
-(:mod:`rbfcontrol.control.torque_step`), on its buffer; exact reads D, C, G and J̇, the posture task D and G, from
-a C++ copy of the controller's arm (``plant_step.cpp``:
+(:mod:`rbfcontrol.control.torque_step`), on its buffer; exact and parametric read D, C, G and J̇ (parametric also
+Y_SL: rbf_plant_regressor), the posture task D and G, from a C++ copy of the controller's arm (``plant_step.cpp``:
 rbf_plant_dynamics), rebuilt when a payload changes it. The general path, one Python call per step, runs the same
 kernels in the same order and gives the same log to rounding (J q̇ and Jᵀ F_x are BLAS products on the general
 path, plain sums here: 4.4e-16 m in x over the paper's 10 s; ``tests/test_fused.py`` and ``tests/test_engine.py``

@@ -118,6 +118,7 @@ class NativeStep:
         rows = np.ascontiguousarray(friction.rows(model.nv) if friction is not None and with_friction
                                     else np.zeros((6, model.nv)))
         self._lib, self.nv = lib, model.nv
+        self.parameters = 10 * len(parents)  #: θ's entries (10 a body), Y_SL's columns
         self.fingerprint = model_fingerprint(model)  #: of the model as copied: a later change shows
         *model_arrays, tip_placement, normal = arrays
         self._handle = lib.rbf_plant_new(len(parents), *(a.ctypes.data for a in model_arrays), int(frame.parentJoint),
@@ -174,6 +175,28 @@ class NativeStep:
                                         coriolis.ctypes.data, gravity.ctypes.data, jac_dot.ctypes.data):
             raise RuntimeError("the compiled plant's dynamics failed (a C++ exception in Pinocchio)")
         return mass, coriolis, gravity, jac_dot
+
+    def regressor(self, q: FloatArray, dq: FloatArray, dq_r: FloatArray, ddq_r: FloatArray) -> FloatArray:
+        """Slotine and Li's Y_SL (n × 10 bodies) at (q, q̇, q̇_r, q̈_r) by the C++ copy (rbf_plant_regressor), as
+        :func:`rbfcontrol.model.regressor.slotine_li_regressor` computes it (a new array)."""
+        rates = [np.ascontiguousarray(a, dtype=float) for a in (q, dq, dq_r, ddq_r)]
+        out = np.empty((self.nv, self.parameters))
+        if self._lib.rbf_plant_regressor(self._handle, *(a.ctypes.data for a in rates), out.ctypes.data):
+            raise RuntimeError("the compiled plant's regressor failed (a C++ exception in Pinocchio)")
+        return out
+
+    def parameter_matrices(self, q: FloatArray, dq: FloatArray, theta: FloatArray
+                           ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """D, C, G of the arm whose bodies' parameters are θ (rbf_plant_parameter_matrices), as
+        :func:`rbfcontrol.model.regressor.joint_matrices` computes them (new arrays)."""
+        args = [np.ascontiguousarray(a, dtype=float) for a in (q, dq, theta)]
+        assert args[2].size == self.parameters
+        n = self.nv
+        mass, coriolis, gravity = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+        if self._lib.rbf_plant_parameter_matrices(self._handle, *(a.ctypes.data for a in args), mass.ctypes.data,
+                                                  coriolis.ctypes.data, gravity.ctypes.data):
+            raise RuntimeError("the compiled plant's parameter matrices failed (a C++ exception in Pinocchio)")
+        return mass, coriolis, gravity
 
     def __del__(self) -> None:
         handle, self._handle = getattr(self, "_handle", None), None
