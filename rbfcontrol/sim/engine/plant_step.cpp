@@ -64,6 +64,8 @@ struct Plant {
   Eigen::Vector3d tip_k;      // the measurement's tip position [m] at qk
   Eigen::VectorXd zero, w;    // the regressor's zero rate and a rate (rbf_plant_regressor, rbf_plant_parameter_matrices)
   Eigen::MatrixXd y, y_plus;  // n × 10 bodies: Y_SL, and one polarisation term
+  Model shifted;              // the model with θ + θ_model as its bodies' parameters (rbf_plant_parameter_matrices)
+  Data shifted_data;
   bool kinematics_valid;      // whether jac_k and tip_k are those at qk
   Plant() : data(), fid(0), wall_pos(0), wall_k(0), has_wall(false), kinematics_valid(false) {}
 };
@@ -154,6 +156,8 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
     // the body's lever by a rounding (m · (1/m) ≠ 1 for some masses), unlike the Python model's frame
     p->fid = p->model.addFrame(Frame("ee", ee_parent, se3(ee_placement), pin::OP_FRAME), false);
     p->data = Data(p->model);
+    p->shifted = p->model;
+    p->shifted_data = Data(p->shifted);
     p->normal = Eigen::Vector3d(normal[0], normal[1], normal[2]);
     p->wall_pos = wall_pos;
     p->wall_k = wall_k;
@@ -302,9 +306,11 @@ int rbf_plant_regressor(void * handle, const double * q, const double * dq, cons
   return 0;
 }
 
-// D [kg m²], C (Christoffel form) and G [N m] of the arm whose bodies' parameters are θ (10 × bodies), from the
-// regressor alone, as rbfcontrol.model.regressor.joint_matrices computes them: G = Y(q, 0, 0) θ, D e_i =
-// Y(q, 0, e_i) θ − G, C e_j = (Y(q, q̇ + e_j, 0) − Y(q, q̇ − e_j, 0)) θ / 4; n×n row by row; returns 0, or 1 on a
+// D [kg m²], C (Christoffel form) and G [N m] of the arm whose bodies' parameters are θ (10 × bodies), n×n row by
+// row, the D, C, G that rbfcontrol.model.regressor.joint_matrices gets from the regressor (D e_i = Y(q, 0, e_i) θ − G,
+// ...: 3n + 1 regressor calls). All three are linear in θ, so here they are those of θ + θ_m less those of θ_m, θ_m the
+// model's own parameters: crba, computeCoriolisMatrix and computeGeneralizedGravity twice, whatever θ (θ + θ_m a
+// body Pinocchio's Inertia can hold, its mass not 0; where one is 0, the regressor's formula); returns 0, or 1 on a
 // C++ exception.
 int rbf_plant_parameter_matrices(void * handle, const double * q, const double * dq, const double * theta,
                                  double * mass, double * coriolis, double * gravity) {
@@ -316,6 +322,25 @@ int rbf_plant_parameter_matrices(void * handle, const double * q, const double *
     Eigen::Map<Eigen::VectorXd> g(gravity, nv);
     typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMajor;
     Eigen::Map<RowMajor> d(mass, nv, nv), c(coriolis, nv, nv);
+    bool shifted = true;
+    for (pin::JointIndex j = 1; j < (pin::JointIndex)p.model.njoints && shifted; ++j) {
+      const Eigen::Matrix<double, 10, 1> pi = p.model.inertias[j].toDynamicParameters() + th.segment<10>(10 * (j - 1));
+      shifted = pi[0] != 0.0;
+      if (shifted) p.shifted.inertias[j] = pin::Inertia::FromDynamicParameters(pi);
+    }
+    if (shifted) {
+      pin::crba(p.shifted, p.shifted_data, p.q, pin::Convention::LOCAL);
+      pin::crba(p.model, p.data, p.q, pin::Convention::LOCAL);
+      p.shifted_data.M -= p.data.M;
+      p.shifted_data.M.triangularView<Eigen::StrictlyLower>() =
+          p.shifted_data.M.transpose().triangularView<Eigen::StrictlyLower>();
+      d = p.shifted_data.M;
+      c = pin::computeCoriolisMatrix(p.shifted, p.shifted_data, p.q, v);
+      c -= pin::computeCoriolisMatrix(p.model, p.data, p.q, v);
+      g = pin::computeGeneralizedGravity(p.shifted, p.shifted_data, p.q);
+      g -= pin::computeGeneralizedGravity(p.model, p.data, p.q);
+      return 0;
+    }
     g = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.zero, p.zero) * th;
     for (int i = 0; i < nv; ++i) {
       p.w.setZero();
