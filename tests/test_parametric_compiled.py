@@ -115,3 +115,13 @@ def test_a_parametric_run_takes_the_compiled_path_but_its_projection() -> None:
     assert simulate(_scenario("paper-mismatch", {}, 0.05)).meta["engine"]["path"] == "compiled"
     refused = simulate(_scenario("paper-tuned", {"controller.theta_projection": True}, 0.05)).meta["engine"]
     assert refused["path"] == "reference" and refused["key"] == "controller.theta_projection"
+
+
+def test_a_run_that_runs_away_stops_by_the_guard() -> None:
+    """rls updating every period from a small P on panda-wall runs away at t = 7.77 s: the compiled run stops there
+    by the guard (the period the guard stopped runs again through the single-period call, and learns from its sample
+    once: a second time, its dt would be 0). The reference is not run: 8 s of it take minutes."""
+    scenario = _scenario("panda-wall", {"controller.law": "rls", "controller.rls_every": 1,
+                                        "controller.initial_covariance": 0.01}, 8.0)
+    run = build(scenario).loop(fused=True).run()
+    assert run.stopped is not None and "joint rates" in run.stopped and 7000 < run.steps_done < 8000, run.stopped

@@ -14,9 +14,10 @@ with the joint torque it asks for. Each :meth:`TaskSpaceTorque.step`, at t_k = k
 Where the law is one the compiled step implements (:func:`law_gap`: pd, exact, nominal and rbf with any of its
 adaptive laws, eq. 23 alone, ``composite`` or ``rls``, and any of its options, the posture task; parametric with
 those laws and every option but its projection, in the simulator's fused period alone, which calls the C++ model's
-regressor: here its step is the reference's, ``compiled_step`` False), a step is one compiled call (:func:`rbfcontrol.control.torque_step.task_step`) on the controller's buffer. For pd and rbf it
-allocates nothing, given the measurement's J and x (a robot's driver gives both; without them one Pinocchio call
-computes them, and allocates the J it returns); exact, nominal and the posture task read D, C, G and J̇ from
+regressor: here its step is the reference's, ``compiled_step`` False), a step is one compiled call
+(:func:`rbfcontrol.control.torque_step.task_step`) on the controller's buffer. For pd and rbf it allocates nothing,
+given the measurement's J and x (a robot's driver gives both; without them one Pinocchio call computes them, and
+allocates the J it returns); exact, nominal and the posture task read D, C, G and J̇ from
 Pinocchio's Python API first, which allocates what it returns. Its outputs (``x``, ``x_d``, ``f_x``, ``tau``) are
 views of that buffer, overwritten by the next step. A controller or an adaptive law class of one's own takes the
 reference step, the same kernels called from Python; ``compiled=False`` asks for it.

@@ -220,6 +220,13 @@ class FusedPeriod:
         if status == pk.STATE_RAN_AWAY:  # guard names the quantity; where it finds none, the period goes on
             guard(q, dq, self.x, self.x_d, self._view("f_x"))
             self._advance(self.buf, self.ix, self.ts.flat, self.ts.rates)
+            if self.parametric and self.log_true:  # θ̂'s matrices, which the period logs after θ̂ advanced
+                from .parametric_period import parametric_matrices
+
+                q_c, dq_c, jac_c = (self.enc[3], self.enc[4], self.jac_m) if self.encoder else (q, dq, jac)
+                step = self._copy(self.ts.robot)
+                parametric_matrices(self.buf, self.ix, q_c, dq_c, jac_c, self.ts.flat, step.regressor_addresses[1],
+                                    step.addresses[2], self.mats[k, :21])
         return self.tau
 
     def log(self, done: int) -> dict[str, FloatArray]:

@@ -42,8 +42,8 @@ def parametric_learn(buf, ix, q, dq, theta, cov, kin_fn, dynamics_fn, regressor_
     q̇, q̈) (Y_SL with q̇_r = q̇), ε = Ψ θ̂ − y, and composite's step or rls's update of θ̂ (and P). q, q̇: this
     period's measurement; ẋ and F_e in the buffer. Returns 0, or PLANT_FAILED where a C++ call failed."""
     law = int(buf[at.P_LAW])
-    if law == at.LAW_TRACKING:
-        return at.OK
+    if law == at.LAW_TRACKING or (buf[at.P_HAS_PREV] != 0.0 and buf[at.P_T_PREV] == buf[at.P_T]):
+        return at.OK  # no law of its own, or a period run again (its sample is held: it learned from it once)
     buf[at.P_LAW_COUNT] += 1.0  # the periods the controller has counted (ParametricController._due)
     if buf[at.P_HAS_PREV] == 0.0:
         return at.OK
