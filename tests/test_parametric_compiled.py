@@ -67,7 +67,8 @@ def _relative(mine: np.ndarray, theirs: np.ndarray) -> float:
 
 @pytest.mark.parametrize("arm", ["paper-tuned", "panda-wall"])
 def test_the_cpp_regressor_and_parameter_matrices_are_pinocchios(rng: np.random.Generator, arm: str) -> None:
-    """rbf_plant_regressor is slotine_li_regressor, rbf_plant_parameter_matrices joint_matrices, to round-off."""
+    """rbf_plant_regressor is slotine_li_regressor, rbf_plant_parameter_matrices joint_matrices (with the model's
+    D, C, G computed or reused), to round-off."""
     robot = make_robot(Scenario.load(arm))
     step = NativeStep.of(robot, None)
     assert step is not None
@@ -76,9 +77,12 @@ def test_the_cpp_regressor_and_parameter_matrices_are_pinocchios(rng: np.random.
         q, dq, dq_r, ddq_r = rng.uniform(-1.5, 1.5, robot.n), *rng.normal(size=(3, robot.n))
         ref = slotine_li_regressor(robot.model, robot.data, robot.config(q), dq, dq_r, ddq_r)
         np.testing.assert_allclose(step.regressor(q, dq, dq_r, ddq_r), ref, rtol=0, atol=1e-13 * np.abs(ref).max())
-        for mine, theirs in zip(step.parameter_matrices(q, dq, theta),
-                                joint_matrices(robot.model, robot.data, robot.config(q), dq, theta), strict=True):
+        fresh = step.parameter_matrices(q, dq, theta)
+        step.dynamics(q, dq)  # the model's D, C, G at this state, which it then reuses
+        reference = joint_matrices(robot.model, robot.data, robot.config(q), dq, theta)
+        for mine, again, theirs in zip(fresh, step.parameter_matrices(q, dq, theta), reference, strict=True):
             np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
+            np.testing.assert_allclose(again, theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
 
 
 @pytest.mark.parametrize("case", list(CASES))

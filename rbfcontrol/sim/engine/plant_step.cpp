@@ -66,6 +66,10 @@ struct Plant {
   Eigen::MatrixXd y, y_plus;  // n × 10 bodies: Y_SL, and one polarisation term
   Model shifted;              // the model with θ + θ_model as its bodies' parameters (rbf_plant_parameter_matrices)
   Data shifted_data;
+  Eigen::VectorXd dyn_q, dyn_v;          // the state of the last full rbf_plant_dynamics call, and its D, C, G
+  Eigen::MatrixXd dyn_mass, dyn_coriolis;
+  Eigen::VectorXd dyn_gravity;
+  bool dyn_valid = false;
   bool kinematics_valid;      // whether jac_k and tip_k are those at qk
   Plant() : data(), fid(0), wall_pos(0), wall_k(0), has_wall(false), kinematics_valid(false) {}
 };
@@ -266,8 +270,15 @@ int rbf_plant_dynamics(void * handle, const double * q, const double * dq, int f
     typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMajor;
     Eigen::Map<RowMajor>(mass, nv, nv) = p.data.M;
     Eigen::Map<Eigen::VectorXd>(gravity, nv) = pin::computeGeneralizedGravity(p.model, p.data, p.q);
+    p.dyn_valid = false;
     if (full != 0) {
       Eigen::Map<RowMajor>(coriolis, nv, nv) = pin::computeCoriolisMatrix(p.model, p.data, p.q, p.v);
+      p.dyn_q = p.q;
+      p.dyn_v = p.v;
+      p.dyn_mass = p.data.M;
+      p.dyn_coriolis = p.data.C;
+      p.dyn_gravity = Eigen::Map<Eigen::VectorXd>(gravity, nv);
+      p.dyn_valid = true;
       p.jac_dot.setZero();
       pin::getFrameJacobianTimeVariation(p.model, p.data, p.fid, pin::LOCAL_WORLD_ALIGNED, p.jac_dot);
       Eigen::Map<RowMajor>(jac_dot, 6, nv) = p.jac_dot;
@@ -328,17 +339,24 @@ int rbf_plant_parameter_matrices(void * handle, const double * q, const double *
       shifted = pi[0] != 0.0;
       if (shifted) p.shifted.inertias[j] = pin::Inertia::FromDynamicParameters(pi);
     }
-    if (shifted) {
+    if (shifted) {  // the model's own D, C, G: those of the last full rbf_plant_dynamics call at this state
+      const bool cached = p.dyn_valid && std::memcmp(q, p.dyn_q.data(), sizeof(double) * nv) == 0
+                          && std::memcmp(dq, p.dyn_v.data(), sizeof(double) * nv) == 0;
+      if (!cached) {
+        pin::crba(p.model, p.data, p.q, pin::Convention::LOCAL);
+        p.dyn_mass = p.data.M;
+        p.dyn_coriolis = pin::computeCoriolisMatrix(p.model, p.data, p.q, v);
+        p.dyn_gravity = pin::computeGeneralizedGravity(p.model, p.data, p.q);
+      }
       pin::crba(p.shifted, p.shifted_data, p.q, pin::Convention::LOCAL);
-      pin::crba(p.model, p.data, p.q, pin::Convention::LOCAL);
-      p.shifted_data.M -= p.data.M;
+      p.shifted_data.M -= p.dyn_mass;  // the upper triangles (crba's), mirrored next
       p.shifted_data.M.triangularView<Eigen::StrictlyLower>() =
           p.shifted_data.M.transpose().triangularView<Eigen::StrictlyLower>();
       d = p.shifted_data.M;
       c = pin::computeCoriolisMatrix(p.shifted, p.shifted_data, p.q, v);
-      c -= pin::computeCoriolisMatrix(p.model, p.data, p.q, v);
+      c -= p.dyn_coriolis;
       g = pin::computeGeneralizedGravity(p.shifted, p.shifted_data, p.q);
-      g -= pin::computeGeneralizedGravity(p.model, p.data, p.q);
+      g -= p.dyn_gravity;
       return 0;
     }
     g = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.zero, p.zero) * th;
