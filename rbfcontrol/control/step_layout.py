@@ -137,9 +137,10 @@ def lay_out(n: int, basis_q: int, basis_z: int, basis_cq: int, scalars: dict[int
 
 def lay_out_law(law: Controller, n: int, dt_s: float, impedance: tuple[float, float, float], max_condition: float,
                 posture: PostureTask | None) -> StepBuffer:
-    """The buffer of a task-space step of ``law`` (pd, exact or rbf: its gains, and an rbf law's networks,
-    adaptation options and adaptive law) on an arm of ``n`` joints at the period ``dt_s`` [s], with the impedance
-    model's 1/M, B, K (``impedance``), the singularity limit and a redundant arm's posture task (or None)."""
+    """The buffer of a task-space step of ``law`` (pd, exact, rbf or parametric: its gains, an rbf law's networks,
+    adaptation options and adaptive law, parametric's Γ_θ, law, friction columns and Y_SL's columns) on an arm of
+    ``n`` joints at the period ``dt_s`` [s], with the impedance model's 1/M, B, K (``impedance``), the singularity
+    limit and a redundant arm's posture task (or None)."""
     g = law.gains
     inv_m, b_m, k_m = impedance
     scalars = {P_DT: dt_s, P_INV_M: inv_m, P_B_M: b_m, P_K_M: k_m, P_LAM: g.lambda_1_s, P_K: g.k_n_s_m,

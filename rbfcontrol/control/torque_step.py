@@ -7,7 +7,10 @@ adaptation's options and the posture task of a redundant arm.
 law or the posture task needs the model its Λ_x, μ_x, p_x and J̄ from D, C, G, J̇ in the buffer, eqs. (18)-(21)
 (for rbf with the networks' matrices and the rates of eq. 23), τ = Jᵀ F_x (eq. 4), and on a redundant arm
 τ = Jᵀ F_x + Nᵀ τ₀. :func:`step_advance` ends the period: the impedance state and, for rbf, the weights (eq. 23
-with σ-modification, dead zone and projection) advance by dt. Two callers put them together:
+with σ-modification, dead zone and projection), for parametric θ̂, advance by dt. :func:`task_front` and
+:func:`task_back` are the start and the end common to every law, between which the fused period runs parametric's
+own law (``rbfcontrol/sim/engine/parametric_period.py``, which calls the C++ model's regressor). Two callers put
+them together:
 
 - :func:`task_step`, a controller's step outside any loop (the measurement's J, x and F_e in, τ out);
 - the fused period of the simulator (:func:`rbfcontrol.sim.engine.period_kernels.task_period`), which measures

@@ -6,8 +6,9 @@ small NumPy operations, the log's rows): on a 2-core machine about 70 µs of a 1
 arithmetic is a few µs. :func:`task_period` does the same steps in the same order: measure x and the wall's F_e
 (eq. 25), the force sensor's reading (its noise drawn before the run, in the order the sensor draws it), for
 exact the model's D, C, G and J̇ from the C++ model, for the posture task alone its D and G (``plant_step.cpp``:
-rbf_plant_dynamics), the controller's compiled step (:func:`~rbfcontrol.control.torque_step.task_torque`), the
-log's row, the guards, then the impedance state and the weights advance by dt
+rbf_plant_dynamics), the controller's compiled step (:func:`~rbfcontrol.control.torque_step.task_torque`; for
+parametric :func:`~rbfcontrol.sim.engine.parametric_period.parametric_torque`, D, C, G, J̇ and Y_SL from the C++
+model), the log's row, the guards, then the impedance state and the weights advance by dt
 (:func:`~rbfcontrol.control.torque_step.step_advance`).
 :func:`task_periods` adds the C++ plant's steps between periods.
 
