@@ -49,7 +49,8 @@ ENV_MODE, ENV_DIR = "RBFCONTROL_KERNELS", "RBFCONTROL_KERNEL_DIR"
 MODES = ("aot", "checked", "jit")
 #: The modules whose kernels the library holds (a test checks that it names every module using ``kernel``).
 KERNEL_MODULES = ("control.kernels", "control.law_kernels", "model.kernels", "model.chain", "sim.kernels",
-                  "model.true_matrices", "control.torque_step", "sim.engine.period_kernels")
+                  "model.true_matrices", "control.parametric_kernels", "control.torque_step",
+                  "sim.engine.parametric_period", "sim.engine.period_kernels")
 #: The package's modules the kernel modules import from (numba compiles the constants they take from them into
 #: the library, so their source is part of its key too; a test checks the list against the imports).
 KERNEL_IMPORTS = ("model.robot", "sim.engine.native_call", "control.step_layout")
@@ -78,8 +79,7 @@ def kernel_dir() -> Path:
 
 def source_key() -> str:
     """The SHA-256 (16 hex digits) of what the library is made from: the source of this module, of the kernel
-    modules and of the modules they import from, the versions of numba, llvmlite, NumPy and Python, and the
-    machine's architecture."""
+    modules and of their imports, numba's, llvmlite's, NumPy's and Python's versions, the machine's architecture."""
     digest = hashlib.sha256()
     for name in ("compiled", *KERNEL_MODULES, *KERNEL_IMPORTS):
         digest.update((_PACKAGE / f"{name.replace('.', '/')}.py").read_bytes())

@@ -46,7 +46,8 @@ PLAN_WAIT_S, PLAN_WAIT_PER_SIM_S = 60.0, 2.0
 #: (:data:`rbfcontrol.sim.engine.declaration.FEATURES`) a run may need beyond it; the arm's features are named by
 #: the ``[robot]`` key that names the arm.
 ENGINE_FEATURE_KEYS = {"controller": "controller.kind", "law": "controller.law", "integrator": "simulation.integrator",
-                       "plant_engine": "plant.engine", "wall": "environment.damping"}
+                       "plant_engine": "plant.engine", "wall": "environment.damping",
+                       "theta_projection": "controller.theta_projection"}
 _ARM_KEYS = ("preset", "dh", "urdf", "example_robot_data")
 
 
