@@ -3,7 +3,7 @@
 
 For each scenario: the excitation's figures along the parametric run's logged states (rbfcontrol/sim/excitation.py:
 cond of the column-normalised stacked base regressor, the smallest joint-limit margin); the parametric controller
-(θ̂ from zero, Γ_θ = 0, rls; the reference path); the rbf networks in four layouts, two centre rules (`kmeans`:
+(θ̂ from zero, Γ_θ = 0, rls, and the other laws; compiled); the rbf networks in four layouts, two centre rules (`kmeans`:
 k-means of the planned joint path's samples; `path`: farthest-point samples of it) at two sizes (16 and 64
 Gaussians on q), widths 4 × the centre spacing, Ĉ_x linear in q̇ with constant C_i (`c_nodes = 1`), each with its
 weights, capacity and ceiling (rbfcontrol/sim/identification.py); and each run's loop speed (simulated seconds ÷
@@ -12,8 +12,14 @@ the control periods' wall time, of that one run).
 
 from __future__ import annotations
 
+import copy
+from pathlib import Path
+
 from common import table
 
+from rbfcontrol.control.learned_model import LearnedModel
+from rbfcontrol.control.parameter_file import LearnedParameters
+from rbfcontrol.model.regressor import base_parameters
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import Result, simulate
@@ -26,6 +32,16 @@ SCENARIOS = ("excite", "ur5-excite", "panda-excite")
 LAYOUTS = (("kmeans", 16), ("kmeans", 64), ("path", 16), ("path", 64))
 WIDTH_FACTOR = 4.0
 PARAMETRIC = {"controller.kind": "parametric", "controller.theta_initial": "zero", "controller.gamma_theta": 0.0}
+#: the parametric controller's other rows: (label: overrides on PARAMETRIC). composite learns from the prediction
+#: error's normalised gradient alone (Γ_θ = 0, γ_p = 10 1/s); tracking is Slotine and Li's own law from the
+#: controllers' model (Γ_θ = 10: from zero the arm starts with no gravity model, and falls)
+RLS_KEYS = ("rls_gain", "forgetting", "rls_every", "initial_covariance", "max_covariance")  # the scenarios' own
+PARAMETRIC_LAWS = {
+    "parametric, rls on base parameters": {"controller.theta_base": True},
+    "parametric, composite": {"controller.law": "composite", "controller.composite": 10.0},
+    "parametric, tracking from the model": {"controller.law": "tracking", "controller.theta_initial": "model",
+                                            "controller.gamma_theta": 10.0},
+}
 QUANTITIES = (("Dx", "D_x"), ("Gx", "G_x"))
 
 
@@ -48,6 +64,8 @@ def arm_runs(duration_s: float, excite_parametric: Result | None = None, progres
             runs["parametric"] = excite_parametric
         else:
             runs["parametric"] = simulate(apply_overrides(base, PARAMETRIC))
+        for label, law in PARAMETRIC_LAWS.items():  # the other laws, and rls on the base parameters
+            runs[label] = simulate(apply_overrides(_law_of(base, law), {**PARAMETRIC, **law}))
         for rule, nodes in LAYOUTS:
             runs[f"rbf {rule} {nodes}"] = simulate(apply_overrides(base, layout(rule, nodes)), references=True)
             if progress:
@@ -60,10 +78,27 @@ def arm_runs(duration_s: float, excite_parametric: Result | None = None, progres
     return out
 
 
+def _law_of(scenario: Scenario, law: dict[str, object]) -> Scenario:
+    """``scenario`` without its rls keys where ``law`` names another law (a key of one law is refused with another)."""
+    if law.get("controller.law", "rls") == "rls":
+        return scenario
+    data = copy.deepcopy(dict(scenario.raw))
+    for key in RLS_KEYS:
+        data.get("controller", {}).pop(key, None)
+    return Scenario.from_dict(data, name=scenario.name, source=scenario.source,
+                              base_dir=Path(scenario.source).parent)
+
+
 def weights(result: Result) -> int:
-    """The adapted numbers: the networks' weights, or θ̂'s parameters (10 per body)."""
-    if result.model is not None:
-        return int(result.model.networks.flat.size)
+    """The adapted numbers: the networks' weights, or θ̂'s parameters (10 per body, or the base ones, and the
+    friction coefficients)."""
+    model = result.model
+    if isinstance(model, LearnedParameters):
+        friction = model.friction.size if model.friction is not None else 0
+        bodies = base_parameters(result.robot).rank if model.parameters == "base" else model.theta.size
+        return bodies + friction
+    if isinstance(model, LearnedModel):
+        return int(model.networks.flat.size)
     return 10 * result.robot.n
 
 
@@ -81,7 +116,7 @@ def arm_rows(arms: dict[str, dict[str, object]]) -> tuple[list[str], list[list[o
                          "margin_deg": figures.margin_deg, "runs": {k: r.metrics for k, r in runs.items()}}
         for label, result in runs.items():
             m = result.metrics
-            nodes = result.model.networks.d.layer.size if result.model is not None else "–"
+            nodes = result.model.networks.d.layer.size if isinstance(result.model, LearnedModel) else "–"
             cells: list[object] = [name, label, nodes, weights(result), f"{m['sim_seconds'] / m['loop_seconds']:.1f}×"]
             for key, _ in QUANTITIES:
                 med, p90 = m[f"heldout_rel_err_{key}"], m[f"heldout_rel_err_{key}_p90"]
@@ -105,8 +140,10 @@ def arm_text(arms: dict[str, dict[str, object]], duration_s: float) -> tuple[str
         "central difference of the logged q̇), on the base columns a pivoted QR of that stack finds, each scaled to "
         "unit norm (target ≤ 100); margin = the smallest distance of any joint to its limit:\n\n"
         + table(["scenario", "cond", "base parameters", "joint-limit margin [deg]"], figures) + "\n"
-        "The models: parametric = Slotine and Li's θ̂ (10 parameters per body) from zero, Γ_θ = 0, on the reference "
-        f"path (Python); rbf = Gaussians on q, `kmeans` or farthest-point (`path`) centres, widths {WIDTH_FACTOR:g} × "
-        "their spacing, Ĉ_x linear in q̇, compiled; loop × real time from each 60 s run alone:\n\n"
+        "The models: parametric = Slotine and Li's θ̂ (10 parameters per body, or the base parameters) from zero, "
+        "Γ_θ = 0, with the rls law, or the composite law alone (γ_p = 10 1/s), or Slotine and Li's tracking law from "
+        "the controllers' model (Γ_θ = 10), compiled; rbf = Gaussians on q, `kmeans` or farthest-point (`path`) "
+        f"centres, widths {WIDTH_FACTOR:g} × their spacing, Ĉ_x linear in q̇, compiled; loop × real time from each "
+        "60 s run alone:\n\n"
         + table(columns, rows) + "\n")
     return text, payload

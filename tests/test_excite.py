@@ -90,8 +90,8 @@ def test_the_excitations_plan_within_the_joint_limits_and_run_on_both_paths(name
     scenario = Scenario.load(name)
     assert scenario.wall is None and scenario.duration_s == 60.0
     short = scenario.with_overrides(duration_s=SHORT_S)
-    parametric = simulate(short)  # the scenario's own controller: parametric, rls from θ̂ = 0
-    assert parametric.meta["engine"]["path"] == "reference"
+    parametric = simulate(short)  # the scenario's own controller: parametric, rls from θ̂ = 0, compiled
+    assert parametric.meta["engine"]["path"] == "compiled"
     rbf = simulate(short, "rbf", references=True)  # its networks, compiled
     assert rbf.meta["engine"]["path"] == "compiled"
     assert rbf.model is not None and rbf.model.networks.d.layer.size == 64
