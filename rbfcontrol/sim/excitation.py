@@ -4,9 +4,11 @@
 - :func:`excitation_condition`: the condition number of the stacked base regressor along the run. At every
   ``every``-th logged state (10 control periods: 100 Hz at dt = 1 ms), Pinocchio's joint-torque regressor
   Y(q, q̇, q̈) (n × 10 bodies; τ = Y θ), q̈ the central difference of the logged q̇ (``np.gradient``); the rows
-  stacked, reduced to the base columns that a pivoted QR of that stack finds independent
-  (:func:`rbfcontrol.model.regressor.base_parameters` with ``stack=``), each column scaled to unit norm, and
-  cond of the result (:func:`rbfcontrol.model.regressor.stacked_condition`). Identification's usual figure of
+  stacked, reduced to the arm's base columns (:func:`rbfcontrol.model.regressor.base_parameters` on random states:
+  the structural base, the same for every run of the arm), each column scaled to unit norm, and cond of the result
+  (:func:`rbfcontrol.model.regressor.stacked_condition`). A base chosen by a pivoted QR of the run's own stack
+  would pick among columns that are sums of others by round-off: on excite, the compiled and the reference run,
+  whose q agree to 1e-13 rad, gave 426 and 466 that way, and 92 and 91 this way. Identification's usual figure of
   an excitation (Gautier and Khalil, "Exciting trajectories for the identification of base inertial parameters
   of robots", IJRR 11(4), 1992, minimise it); the normalisation takes the parameters' units (kg against kg m²)
   out of it.
@@ -21,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from ..model.regressor import base_parameters
+from ..model.regressor import base_parameters, stacked_condition
 from ..model.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -49,8 +51,8 @@ def excitation_condition(robot: Robot, q_rad: FloatArray, dq_rad_s: FloatArray, 
     rows = [np.asarray(pin.computeJointTorqueRegressor(robot.model, robot.data, robot.config(q[i]), dq[i], ddq[i]),
                        dtype=float) for i in range(0, len(q), every)]
     stack = np.vstack(rows)
-    base = base_parameters(robot, stack=stack)
-    return base.condition, base.rank, int(stack.shape[0])
+    base = base_parameters(robot)
+    return stacked_condition(stack[:, base.columns]), base.rank, int(stack.shape[0])
 
 
 def joint_limit_margin_deg(robot: Robot, q_rad: FloatArray) -> float:
