@@ -85,8 +85,8 @@ def main() -> int:
     plot(payload, forces, args.out / "plants.png")
     text = header("Two plants: Pinocchio and MuJoCo")
     text += (f"{args.duration:g} s per run. The MuJoCo plant is the plant's URDF read by MuJoCo's importer "
-             "(docs/plants.md), stepped by the package's RK4 on MuJoCo's forward dynamics; its spring wall is eq. "
-             "(25) at the tip MuJoCo places, its contact a sphere at the tip against a box, solref mapped from the "
+             "(docs/plants.md), stepped by the package's RK4 on MuJoCo's forward dynamics (in C++); its spring wall is "
+             "eq. (25) at the tip MuJoCo places, its contact a sphere at the tip against a box, solref mapped from the "
              "state's inverse mass so that the force follows K_e.\n\n")
     for name in SCENARIOS:
         text += f"## {name}\n\n"
@@ -105,13 +105,13 @@ def main() -> int:
     spring = max(r for by in ratios.values() for per in by.values() for p, r in per.items() if p == "MuJoCo, spring")
     contact = max(r for by in ratios.values() for per in by.values() for p, r in per.items()
                   if p.startswith("MuJoCo, contact"))
-    text += (f"Reading: with the spring wall, a MuJoCo period costs at most {spring:.2f}× the Pinocchio plant's, "
-             "compiled both (the issue's target is 3×): mujoco_step.cpp is the package's RK4 on MuJoCo's forward "
-             "dynamics, called by the compiled period through its address as the Pinocchio plant's C++ step is. "
-             f"MuJoCo's contact costs up to {contact:.1f}×: its solref is mapped from the state's inverse mass in "
-             "Python at each of RK4's stages, and the period's control half runs from Python too, because the "
-             f"compiled period measures eq. (25)'s spring itself (the largest of these against the Pinocchio plant's "
-             f"reference path: {worst_slow:.1f}×).\n")
+    text += (f"Reading: a MuJoCo period costs at most {spring:.2f}× the Pinocchio plant's with the spring wall and "
+             f"{contact:.2f}× with MuJoCo's contact, compiled both (the issue's target is 3×): mujoco_step.cpp is the "
+             "package's RK4 on MuJoCo's forward dynamics, called by the compiled period through its address as the "
+             "Pinocchio plant's C++ step is; with the contact it maps the solref from the inverse mass at each stage "
+             "(a mass-matrix factorisation more) and the period reads F_e from it (rbf_mujoco_contact). Against the "
+             "Pinocchio plant's reference path (stepped from Python) a MuJoCo period costs at most "
+             f"{worst_slow:.2f}×.\n")
     text += f"\n![plants](plants.png)\n\nRun time: {time.perf_counter() - start:.0f} s.\n"
     (args.out / "plants.md").write_text(text)
     print(f"wrote {args.out / 'plants.md'}")

@@ -59,7 +59,8 @@ INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLAN
     "rbf_mujoco_new": ("void *", (("model", "void *"), ("data", "void *"), ("site", "int"),
                                   ("normal", "const double *"), ("wall_pos", "double"), ("wall_k", "double"),
                                   ("friction_model", "int"),
-                                  ("friction", "const double *"))),
+                                  ("friction", "const double *"), ("contact", "int"), ("sphere", "int"), ("box", "int"),
+                                  ("impedance", "double"), ("regulariser", "double"), ("wall_b", "double"))),
     "rbf_mujoco_free": ("void", (("handle", "void *"),)),
     # the signatures of rbf_plant_step and rbf_plant_kinematics: the compiled period calls either by its address
     "rbf_mujoco_step": ("int", (("handle", "void *"), ("q", "double *"), ("dq", "double *"),
@@ -67,6 +68,8 @@ INTERFACE: dict[str, dict[str, tuple[str, tuple[tuple[str, str], ...]]]] = {PLAN
                                 ("integrator", "int"))),
     "rbf_mujoco_kinematics": ("int", (("handle", "void *"), ("q", "const double *"), ("jac", "double *"),
                                       ("tip", "double *"))),
+    "rbf_mujoco_contact": ("int", (("handle", "void *"), ("q", "const double *"), ("dq", "const double *"),
+                                   ("force", "double *"))),
 }}
 #: the C types an interface may use
 C_TYPES = ("void", "int", "double", "void *", "const int *", "const double *", "double *")

@@ -102,7 +102,7 @@ def _contact_run(duration_s: float, **environment: object) -> tuple[Result, Resu
         duration_s=duration_s), "exact")
     mujoco = simulate(apply_overrides(Scenario.load("paper"), {**MUJOCO, "environment.contact": "mujoco", **{
         f"environment.{k}": v for k, v in environment.items()}}).with_overrides(duration_s=duration_s), "exact")
-    assert (mujoco.meta["engine"]["path"], mujoco.meta["engine"]["key"]) == ("reference", "plant.engine")  # contact
+    assert mujoco.meta["engine"]["path"] == "compiled"  # the C++ step maps the solref and reads the force
     return spring, mujoco
 
 
@@ -114,6 +114,20 @@ def test_mujocos_contact_follows_the_spring_walls_force_within_5_percent() -> No
     above = np.linalg.norm(ref, axis=1) > 20.0
     assert above.sum() > 1000 and np.abs(mine[above, 0] / ref[above, 0] - 1.0).max() < 0.05
     assert np.abs(mine[:, 1:]).max() == 0.0
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.5])
+def test_the_compiled_contact_is_the_python_plants(mu: float) -> None:
+    """mujoco_step.cpp's contact (the solref mapped at each RK4 stage, F_e from mj_contactForce) inside the
+    compiled period against the reference path's Python plant: the paper's exact run, 2 s in contact, to 1e-9 m
+    and 1e-6 N."""
+    scenario = apply_overrides(Scenario.load("paper"), {**MUJOCO, "environment.contact": "mujoco",
+                                                        "environment.friction": mu}).with_overrides(duration_s=2.0)
+    fast, slow = simulate(scenario, "exact"), simulate(scenario, "exact", engine="reference")
+    assert (fast.meta["engine"]["path"], slow.meta["engine"]["path"]) == ("compiled", "reference")
+    assert np.abs(slow.log["F_e"]).max() > 50.0
+    np.testing.assert_allclose(fast.log["x"], slow.log["x"], rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(fast.log["F_e"], slow.log["F_e"], rtol=0.0, atol=1e-6)
 
 
 def test_mujocos_contact_with_friction_stays_inside_the_cone_and_slides() -> None:

@@ -33,7 +33,9 @@ a count of substeps that breaks it is refused before the run (``simulation.subst
 
 F_e (the force the robot exerts on the wall, the log's and the force sensor's) is MuJoCo's: ``mj_contactForce`` in
 the contact frame, turned into the world's. The integrator stays the package's RK4 (each of its four evaluations
-a full ``mj_forward``, constraints included, as MuJoCo's own RK4 does).
+a full ``mj_forward``, constraints included, as MuJoCo's own RK4 does). The same mapping and reading in C++
+(``sim/engine/mujoco_step.cpp``: ``map_stiffness``, ``rbf_mujoco_contact``) is what runs where it is built: the
+compiled period then reads F_e from it; this module's Python is the reference it is tested against.
 """
 
 from __future__ import annotations
@@ -74,17 +76,23 @@ class MujocoContactPlant(MujocoPlant):
     def __init__(self, robot: Robot, urdf_xml: str, wall: Wall, friction: Friction | None = None,
                  integrator: str = "rk4", *, native: bool = True) -> None:
         self._wall = wall
+        self._applied = np.zeros(robot.n)  # [N m] the last qfrc_applied (a₀ of the force's reading)
+        self._force = np.zeros(6)
         super().__init__(robot, urdf_xml, None, friction, integrator, native=native)  # MuJoCo's contact is the wall
+
+    def _configure(self) -> None:
+        """The contact's impedance, cones and impratio on the compiled model (module docstring)."""
         m = self.model
         self._sphere, self._box = m.geom("rbf_tip_sphere").id, m.geom("rbf_wall").id
         self._regulariser = (1.0 - IMPEDANCE) / IMPEDANCE * float(m.body_invweight0[self._body][0])  # R
         for geom in (self._sphere, self._box):
             m.geom_solimp[geom] = [IMPEDANCE, IMPEDANCE, 0.001, 0.5, 2.0]
-        if wall.friction > 0.0:
+        if self._wall.friction > 0.0:
             m.opt.cone = int(self._mj.mjtCone.mjCONE_ELLIPTIC)
             m.opt.impratio = (1.0 - IMPEDANCE) / IMPEDANCE * FRICTION_IMPEDANCE / (1.0 - FRICTION_IMPEDANCE)
-        self._applied = np.zeros(robot.n)  # [N m] the last qfrc_applied (a₀ of the force's reading)
-        self._force = np.zeros(6)
+
+    def _native_wall(self) -> tuple[Wall | None, Friction | None, tuple[int, int, float, float] | None]:
+        return self._wall, self.friction, (self._sphere, self._box, IMPEDANCE, self._regulariser)
 
     def _extend(self, spec: Any, tip_body: int, wall: Wall | None) -> None:
         mj, wall = self._mj, self._wall
@@ -126,7 +134,10 @@ class MujocoContactPlant(MujocoPlant):
         return np.array(d.qacc, dtype=float)
 
     def contact_force(self, q: FloatArray, dq: FloatArray) -> FloatArray:
-        """F_e [N] (3,) in the world frame, the robot's force on the wall at (q, q̇), under the last torque."""
+        """F_e [N] (3,) in the world frame, the robot's force on the wall at (q, q̇), under the last torque (the C++
+        step's, where it steps)."""
+        if self._native is not None:
+            return self._native.contact_force(q, dq)
         mj, m, d = self._mj, self.model, self.data
         d.qvel[:] = dq
         self._map_stiffness(q)

@@ -156,7 +156,11 @@ class MujocoPlant:
         self.friction = friction if friction is not None and not friction.none else None
         self._jacp = np.zeros((3, m.nv))
         #: the C++ step (:mod:`rbfcontrol.sim.engine.native_mujoco`), or None; else why not (the run's path)
+        self._configure()
         self._native, self.engine_gap = self._compiled(native)
+
+    def _configure(self) -> None:
+        """Set the compiled model's own options (the contact's: :mod:`.mujoco_contact`); nothing here."""
 
     def _extend(self, spec: Any, tip_body: int, wall: Wall | None) -> None:
         """Add to the arm's spec before it compiles (the contact's geoms: :mod:`.mujoco_contact`); nothing here."""
@@ -172,13 +176,18 @@ class MujocoPlant:
             return None, Engine.fallback("option", "MujocoPlant(native=False)")
         if self.integrator != "rk4":
             return None, Engine.fallback("integrator", f"{self.integrator!r} (MuJoCo's own mj_step, from Python)")
-        if type(self).accel is not MujocoPlant.accel:
-            return None, Engine.fallback("plant_engine", "mujoco's contact (its solref is mapped from Python)")
+        wall, _, contact = self._native_wall()
+        if contact is None and wall is not None and wall.damping_n_s_m > 0:
+            return None, Engine.fallback("wall", f"{wall.damping_n_s_m:g} N s/m (the compiled spring wall is eq. 25's)")
         lib = library()
         if lib is None:
             return None, Engine.fallback("library", "the compiled MuJoCo plant is not built here (no C++ compiler, "
                                                     "or the build failed: its log is beside the kernels)")
-        return MujocoNativeStep(lib, self.model, self.data, self._site, self.wall, self.friction), None
+        return MujocoNativeStep(lib, self.model, self.data, self._site, *self._native_wall()), None
+
+    def _native_wall(self) -> tuple[Wall | None, Friction | None, tuple[int, int, float, float] | None]:
+        """The C++ step's wall, friction and contact (:mod:`.mujoco_contact` overrides it)."""
+        return self.wall, self.friction, None
 
     def verify_native(self) -> bool:
         """Whether the steps are the C++ ones (else :attr:`engine_gap` says why)."""

@@ -17,9 +17,9 @@ log's row in one kernel of :mod:`.period_kernels`) and the C++ plant step (:mod:
   semi-implicit Euler (:data:`INTEGRATORS`), joints revolute about x, y or z (:data:`JOINTS`), on the arm's model
   as it is (a payload or a new gravity rebuilds the compiled plant's copy), and the kernels' library built
   (``$RBFCONTROL_KERNELS`` not ``jit``, a C++ compiler found), its wall eq. (25)'s spring (no damping);
-- or the MuJoCo plant (:class:`~rbfcontrol.sim.mujoco_plant.MujocoPlant`, ``plant.engine = "mujoco"``) with RK4 and
-  the spring wall, its C++ step built (the mujoco wheel installed). MuJoCo's contact and ``implicitfast`` are not
-  (``plant_engine``, ``integrator``).
+- or the MuJoCo plant (:class:`~rbfcontrol.sim.mujoco_plant.MujocoPlant`, ``plant.engine = "mujoco"``) with RK4,
+  the spring wall (without damping) or MuJoCo's contact (whose F_e the period reads from it), its C++ step built
+  (the mujoco wheel installed). ``implicitfast`` is not (``integrator``).
 
 A batch (:func:`rbfcontrol.sim.batch.run_loops`) runs its episodes as single runs on threads, each on the path
 it takes alone.
@@ -97,7 +97,7 @@ class Engine:
 SUMMARY = (f"controllers {' | '.join(CONTROLLERS)} (rbf with law {' | '.join(LAWS)}, σ, dead zone, projection; "
            f"parametric with law {' | '.join(LAWS)}, friction columns, base parameters, no projection), "
            f"sensor noise and dropout, a payload, the posture task, {' or '.join(INTEGRATORS)} on revolute joints, "
-           "the MuJoCo plant with RK4 and the spring wall")
+           "the MuJoCo plant with RK4 (spring wall or MuJoCo's contact)")
 
 
 def fallback_line(meta: dict[str, Any]) -> str | None:
@@ -116,10 +116,11 @@ def period_gap(loop: Any) -> Engine | None:
     gap = law_gap(loop.ctrl)
     if gap is not None:
         return Engine.fallback(*gap)
-    if getattr(loop.plant, "contact_force", None) is not None:  # the period measures eq. 25's spring
-        return Engine.fallback("plant_engine", "mujoco's contact (the compiled period measures eq. 25's spring wall)")
+    contact = getattr(loop.plant, "contact_force", None) is not None
+    if contact and getattr(getattr(loop.plant, "compiled_step", None), "contact_addresses", (0, 0))[0] == 0:
+        return Engine.fallback("plant_engine", "mujoco's contact without its C++ step (the library is not built)")
     wall = getattr(loop, "wall", None)
-    if wall is not None and wall.damping_n_s_m > 0:
+    if wall is not None and wall.damping_n_s_m > 0 and not contact:
         return Engine.fallback("wall", f"{wall.damping_n_s_m:g} N s/m (the compiled period measures eq. 25's spring)")
     return None  # exact and the posture task also need the C++ model: rbfcontrol.sim.engine.native_plant.model_gap
 

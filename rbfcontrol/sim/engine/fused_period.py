@@ -48,6 +48,7 @@ class LoopParts(Protocol):
 
     robot: Robot
     truth: Robot  # the plant's arm
+    plant: object  # its plant (a MuJoCo plant's C++ step may measure F_e: compiled_step.contact_addresses)
     ctrl: Controller
     wall: Wall | None
     sensor: ForceSensor
@@ -154,6 +155,8 @@ class FusedPeriod:
         self.model, self.data, self.fid, self.config = loop.robot.model, loop.robot.data, loop.robot.ee_id, loop.config
         self.tip = loop.robot.data.oMf[self.fid].translation  # a view, which computeFrameJacobian updates
         self.jac_f, self.tip_c = np.zeros((6, n), order="F"), np.zeros(3)  # the compiled plant's J and x
+        #: where the plant's own contact measures F_e (MuJoCo's: rbf_mujoco_contact and its plant), else (0, 0)
+        self.contact: tuple[int, int] = getattr(getattr(loop.plant, "compiled_step", None), "contact_addresses", (0, 0))
 
     def _dynamics(self) -> tuple[int, int, int, int]:
         """What a period passes for the model: :meth:`_model_addresses` of the controller's arm, or (0, 0) where the
@@ -183,7 +186,7 @@ class FusedPeriod:
         ts = self.ts
         kinematics = (self._copy(ts.robot).addresses[1:]) if self.encoder or self.parametric else (0, 0)
         return (*ts.net_args[:-1], self.rows, self.mats, ts.net_args[-1], self.log_true, self.noise, self.dropped,
-                self.drive, self.enc, self.jac_m, self.tip_m, *kinematics, *self._dynamics())
+                self.drive, self.enc, self.jac_m, self.tip_m, *kinematics, *self._dynamics(), *self.contact)
 
     def periods(self, k0: int, k1: int, q: FloatArray, dq: FloatArray, plant: NativeStep, h: float,
                 substeps: int) -> int:

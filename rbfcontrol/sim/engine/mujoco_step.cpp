@@ -19,11 +19,63 @@ struct MjPlant {
   double normal[3], wall_pos, wall_k;
   int friction_model;           // 0 none, 1 coulomb_viscous, 2 sigmoid (rbfcontrol/sim/friction.py)
   std::vector<double> friction;  // 6 × nv, row by row: viscous, coulomb, velocity, φ1, φ2, φ3 per joint
-  std::vector<double> qs, v2, v3, v4, a1, a2, a3, a4, jacp, jacr;
+  std::vector<double> qs, v2, v3, v4, a1, a2, a3, a4, jacp, jacr, row, solved, applied;
+  // MuJoCo's contact as the wall (rbfcontrol/sim/mujoco_contact.py), where contact != 0: the sphere's and the box's
+  // geoms, the impedance d, the regulariser R = (1 − d)/d Â, B_e [N s/m]
+  int contact, sphere, box;
+  double impedance, regulariser, wall_b;
 };
+
+// Both geoms' solref from the inverse mass A along the normal at q (MujocoContactPlant._map_stiffness, the same
+// calls in the same order): k = d K_e (A + R), b = d B_e (A + R)
+void map_stiffness(MjPlant & p, const double * q) {
+  const mjModel * m = p.m;
+  mjData * d = p.d;
+  const int nv = p.nv;
+  mju_copy(d->qpos, q, nv);
+  mj_kinematics(m, d);
+  mj_comPos(m, d);
+  mj_jacSite(m, d, p.jacp.data(), nullptr, p.site);
+  mj_crb(m, d);
+  mj_factorM(m, d);
+  for (int j = 0; j < nv; ++j)
+    p.row[j] = p.normal[0] * p.jacp[j] + p.normal[1] * p.jacp[nv + j] + p.normal[2] * p.jacp[2 * nv + j];
+  mj_solveM(m, d, p.solved.data(), p.row.data(), 1);
+  double inverse_mass = 0.0;
+  for (int j = 0; j < nv; ++j) inverse_mass += p.row[j] * p.solved[j];
+  const double scale = p.impedance * (inverse_mass + p.regulariser);
+  mjModel * writable = const_cast<mjModel *>(m);  // the Python plant's own model, which it writes the same way
+  for (int geom : {p.sphere, p.box}) {
+    writable->geom_solref[2 * geom] = -scale * p.wall_k;
+    writable->geom_solref[2 * geom + 1] = -scale * p.wall_b;
+  }
+}
+
+// τ − τ_f(v) into p.applied
+void joint_torque(MjPlant & p, const double * v, const double * tau) {
+  const double * f = p.friction.data();
+  const int nv = p.nv;
+  for (int j = 0; j < nv; ++j)
+    p.applied[j] = p.friction_model == 0 ? tau[j] : tau[j] - rbf_effects::joint_friction(
+        p.friction_model, f[j], f[nv + j], f[2 * nv + j], f[3 * nv + j], f[4 * nv + j], f[5 * nv + j], v[j]);
+}
+
+// q̈ with MuJoCo's contact (MujocoContactPlant.accel)
+void contact_accel(MjPlant & p, const double * q, const double * v, const double * tau, double * out) {
+  joint_torque(p, v, tau);
+  mju_copy(p.d->qvel, v, p.nv);
+  map_stiffness(p, q);
+  mju_copy(p.d->qfrc_applied, p.applied.data(), p.nv);
+  mj_forward(p.m, p.d);
+  mju_copy(out, p.d->qacc, p.nv);
+}
 
 // q̈ = MuJoCo's forward dynamics at (q, v) under τ − τ_f(v) − Jᵀ F_e, as MujocoPlant.accel computes it
 void accel(MjPlant & p, const double * q, const double * v, const double * tau, double * out) {
+  if (p.contact != 0) {
+    contact_accel(p, q, v, tau, out);
+    return;
+  }
   const mjModel * m = p.m;
   mjData * d = p.d;
   const int nv = p.nv;
@@ -57,7 +109,8 @@ extern "C" {
 // model, data: the addresses of the Python plant's mjModel and mjData; site: the tip site's id; friction: 6 × nv
 // row by row (Friction.rows)
 void * rbf_mujoco_new(void * model, void * data, int site, const double * normal, double wall_pos, double wall_k,
-                      int friction_model, const double * friction) {
+                      int friction_model, const double * friction, int contact, int sphere, int box,
+                      double impedance, double regulariser, double wall_b) {
   MjPlant * p = new (std::nothrow) MjPlant();
   if (!p) return nullptr;
   p->m = static_cast<const mjModel *>(model);
@@ -73,6 +126,15 @@ void * rbf_mujoco_new(void * model, void * data, int site, const double * normal
     vec->assign(p->nv, 0.0);
   p->jacp.assign(3 * p->nv, 0.0);
   p->jacr.assign(3 * p->nv, 0.0);
+  p->row.assign(p->nv, 0.0);
+  p->solved.assign(p->nv, 0.0);
+  p->applied.assign(p->nv, 0.0);
+  p->contact = contact;
+  p->sphere = sphere;
+  p->box = box;
+  p->impedance = impedance;
+  p->regulariser = regulariser;
+  p->wall_b = wall_b;
   return p;
 }
 
@@ -121,6 +183,29 @@ int rbf_mujoco_kinematics(void * handle, const double * q, double * jac, double 
       jac[6 * j + 3 + r] = p.jacr[r * nv + j];
     }
   for (int r = 0; r < 3; ++r) tip[r] = d->site_xpos[3 * p.site + r];
+  return 0;
+}
+
+// F_e [N] (3, world frame) of MuJoCo's contact at (q, q̇) under the last applied torque: the robot's force on the
+// wall, as MujocoContactPlant.contact_force reads it (mj_contactForce, the contact frame turned into the world's);
+// returns 0, or 2 without MuJoCo's contact.
+int rbf_mujoco_contact(void * handle, const double * q, const double * dq, double * force) {
+  MjPlant & p = *static_cast<MjPlant *>(handle);
+  if (p.contact == 0) return 2;
+  mjData * d = p.d;
+  mju_copy(d->qvel, dq, p.nv);
+  map_stiffness(p, q);
+  mju_copy(d->qfrc_applied, p.applied.data(), p.nv);
+  mj_forward(p.m, d);
+  double local[6], out[3] = {0.0, 0.0, 0.0};
+  for (int i = 0; i < d->ncon; ++i) {
+    mj_contactForce(p.m, d, i, local);
+    const mjContact & c = d->contact[i];
+    const double sign = c.geom[0] == p.sphere ? 1.0 : -1.0;  // geom1's force on geom2, robot on wall
+    for (int r = 0; r < 3; ++r)
+      out[r] += sign * (c.frame[r] * local[0] + c.frame[3 + r] * local[1] + c.frame[6 + r] * local[2]);
+  }
+  for (int r = 0; r < 3; ++r) force[r] = out[r];
   return 0;
 }
 }

@@ -19,9 +19,9 @@ _LLVM = {"void": ir.VoidType(), "int": ir.IntType(32), "double": ir.DoubleType()
          "const int *": ir.IntType(32).as_pointer(), "const double *": _F8P, "double *": _F8P}
 
 
-def function_type(name: str) -> ir.FunctionType:
-    """The LLVM type of the compiled plant's C function ``name``, from :data:`rbfcontrol.native.INTERFACE`."""
-    result, args = native.INTERFACE[native.PLANT][name]
+def function_type(name: str, library: str = native.PLANT) -> ir.FunctionType:
+    """The LLVM type of the C function ``name`` of ``library``, from :data:`rbfcontrol.native.INTERFACE`."""
+    result, args = native.INTERFACE[library][name]
     return ir.FunctionType(_LLVM[result], [_LLVM[kind] for _, kind in args])
 
 
@@ -115,5 +115,22 @@ def call_parameter_matrices(typingctx: Any, fn: Any, handle: Any, q: Any, dq: An
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
         return _arrays_call("rbf_plant_parameter_matrices", context, builder, signature, args)
+
+    return sig, codegen
+
+
+@intrinsic
+def call_contact(typingctx: Any, fn: Any, handle: Any, q: Any, dq: Any, force: Any) -> Any:
+    """``rbf_mujoco_contact(handle, q, dq, force)`` at the address ``fn`` (the MuJoCo plant's contact force, robot on
+    wall, world frame): its status (0 = done)."""
+    sig = types.int32(fn, handle, q, dq, force)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fn_v, handle_v, q_v, dq_v, force_v = args
+        fnty = function_type("rbf_mujoco_contact", native.MUJOCO)
+        a = signature.args
+        return builder.call(builder.inttoptr(fn_v, fnty.as_pointer()),
+                            [builder.inttoptr(handle_v, _VOIDP), _data(context, builder, a[2], q_v),
+                             _data(context, builder, a[3], dq_v), _data(context, builder, a[4], force_v)])
 
     return sig, codegen

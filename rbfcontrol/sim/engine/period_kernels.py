@@ -33,18 +33,18 @@ from ..kernels import actuate, measure_joints, state_ok
 from .parametric_period import parametric_matrices, parametric_torque
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
-    from .native_call import call_dynamics, call_kinematics, call_step
+    from .native_call import call_contact, call_dynamics, call_kinematics, call_step
 
 #: the arguments after q, q̇, J and the tip (the networks, the outputs, the log, the sensor, the model)
 _REST = ("f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[::1], f8[:, ::1], f8[:, :], f8[:, :], f8[:], "
          "f8[:, ::1], f8[:, ::1], i8, i8, f8[:, ::1], i8[::1], f8[:, ::1], f8[:, ::1], f8[:, :], f8[::1], i8, i8, i8, "
-         "i8, i8, i8")
+         "i8, i8, i8, i8, i8")
 
 
 @kernel(f"i8(i8, i8, f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], {_REST})")
 def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
                 g_hat, rows, mats, c_form, log_true, noise, dropped, drive, enc, jac_m, tip_m, kin_fn, kin_model,
-                dynamics_fn, model, regressor_fn, matrices_fn):
+                dynamics_fn, model, regressor_fn, matrices_fn, contact_fn, contact_plant):
     """Steps 1-4 and 6 of :mod:`rbfcontrol.sim.loop`'s period ``k``, τ into ``buf`` (slot S_TAU). ``jac``: the tip's
     6×n J at q (its first 3 rows used), ``tip``: x [m], ``ref`` (steps + 1, 9): x_c, ẋ_c, ẍ_c; ``flat``, ``rates``: the
     networks' weights and their rates (RBFNetworks.flat's layout, empty for pd and exact), ``cov`` the rls law's
@@ -58,7 +58,8 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
     rbf_plant_dynamics and the C++ model of the controller's arm (0, 0 where the law needs no model);
     ``regressor_fn``, ``matrices_fn``: its rbf_plant_regressor and rbf_plant_parameter_matrices (parametric's; else
     0, 0): parametric's step is :func:`rbfcontrol.sim.engine.parametric_period.parametric_torque`, the logged D̂_x,
-    Ĉ_x, Ĝ_x those of θ̂ after it advanced.
+    Ĉ_x, Ĝ_x those of θ̂ after it advanced. ``contact_fn``, ``contact_plant``: rbf_mujoco_contact and the MuJoCo
+    plant whose own contact gives F_e (0, 0: eq. 25's spring here).
 
     Returns OK, or where it stopped: VELOCITY_LIMIT (a joint rate past the drives' limit at period k's start:
     nothing done), SINGULAR_BOUND (the step's cheap singularity bound failed and ``bound_checked`` is 0: nothing
@@ -75,9 +76,13 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
         buf[o_last:o_last + 3]
     for i in range(3):  # x from the placement just computed
         x[i] = tip[i]
-    push = wall_push(normal, buf[at.P_WALL_POS], buf[at.P_WALL_K], x)  # the wall's reaction (eq. 25)
-    for i in range(3):
-        f_wall[i] = push * normal[i]
+    if contact_fn != 0:  # the plant's own contact (MuJoCo's: rbf_mujoco_contact), robot on wall
+        if call_contact(contact_fn, contact_plant, q, dq, f_wall) != 0:
+            return at.PLANT_FAILED
+    else:
+        push = wall_push(normal, buf[at.P_WALL_POS], buf[at.P_WALL_K], x)  # the wall's reaction (eq. 25)
+        for i in range(3):
+            f_wall[i] = push * normal[i]
     if dropped[k] != 0:  # the sensor (ForceSensor.read): out, holding its last reading or reading 0
         for i in range(3):
             f_e[i] = last[i] if buf[at.P_DROP_HOLD] != 0.0 else 0.0
@@ -165,7 +170,8 @@ def task_period(k, bound_checked, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nb
 @kernel(f"i8(i8, i8, i8, i8, i8, f8, i8, i8, f8[::1], i8[::1], f8[::1], f8[::1], f8[:, :], f8[::1], {_REST})")
 def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator, buf, ix, q, dq, jac, tip, ref, cq,
                  nbq, cz, nbz, flat, rates, cov, d_hat, c_hat, g_hat, rows, mats, c_form, log_true, noise, dropped,
-                 drive, enc, jac_m, tip_m, kin_fn, kin_model, dynamics_fn, model, regressor_fn, matrices_fn):
+                 drive, enc, jac_m, tip_m, kin_fn, kin_model, dynamics_fn, model, regressor_fn, matrices_fn, contact_fn,
+                 contact_plant):
     """Periods k0 .. k1 − 1 whole, plant included: :func:`task_period`, then ``substeps`` steps of ``h`` [s] (RK4,
     ``integrator`` 0, or semi-implicit Euler, 1) and the tip's J and position at the new state, both by the
     compiled plant ``plant`` through its functions' addresses (``plant_step.cpp``: rbf_plant_step,
@@ -179,7 +185,8 @@ def task_periods(k0, k1, step_fn, kinematics_fn, plant, h, substeps, integrator,
     for k in range(k0, k1):
         status = task_period(k, 0, buf, ix, q, dq, jac, tip, ref, cq, nbq, cz, nbz, flat, rates, cov, d_hat, c_hat,
                              g_hat, rows, mats, c_form, log_true, noise, dropped, drive, enc, jac_m, tip_m,
-                             kin_fn, kin_model, dynamics_fn, model, regressor_fn, matrices_fn)
+                             kin_fn, kin_model, dynamics_fn, model, regressor_fn, matrices_fn, contact_fn,
+                             contact_plant)
         if status != at.OK:
             buf[at.P_STATUS] = status
             return k
