@@ -205,3 +205,27 @@ def test_a_batch_over_the_walls_friction_equals_its_single_runs() -> None:
         single = simulate(scenario, "exact")
         np.testing.assert_allclose(batched.log["x"], single.log["x"], rtol=0.0, atol=1e-12)
         np.testing.assert_allclose(batched.log["F_e"], single.log["F_e"], rtol=0.0, atol=1e-9)
+
+
+def test_a_sweep_over_the_walls_friction_runs_each_point_on_mujocos_contact(tmp_path: Path) -> None:
+    """environment.friction is an ordinary sweep key: a grid over μ on MuJoCo's contact, on two local worker
+    processes, gives each row the metrics of its own simulate call (to the batch's 1e-9), and μ changes them."""
+    from sweep_text import write_spec
+
+    from rbfcontrol.sweep.engines import LocalEngine
+    from rbfcontrol.sweep.run import run_sweep
+    from rbfcontrol.sweep.spec import load_spec
+
+    (tmp_path / "wall.toml").write_text('extends = "paper"\n\n[plant]\nengine = "mujoco"\n\n[environment]\n'
+                                        'contact = "mujoco"\n', encoding="utf-8")
+    spec = load_spec(write_spec(tmp_path, 'scenario = "wall.toml"\ncontroller = "exact"\nduration = 1.0\n\n[grid]\n'
+                                          '"environment.friction" = [0.0, 0.5]\n'))
+    rows = run_sweep(spec, tmp_path / "out", make_engine=lambda writer: LocalEngine(2, writer)).rows
+    assert [r.status for r in rows] == ["ok", "ok"] and [r.params for r in rows] == [
+        {"environment.friction": 0.0}, {"environment.friction": 0.5}]
+    for row in rows:
+        alone = simulate(apply_overrides(Scenario.load(tmp_path / "wall.toml"), {"simulation.duration": 1.0,
+                                                                                  **row.params}), "exact").metrics
+        key = "rms_impedance_error_m"
+        assert row.metrics[key] == pytest.approx(alone[key], rel=1e-9)
+    assert rows[0].metrics["rms_impedance_error_m"] != rows[1].metrics["rms_impedance_error_m"]
