@@ -23,6 +23,7 @@ import os
 import shlex
 import shutil
 import subprocess
+import sys
 import sysconfig
 from pathlib import Path
 
@@ -85,13 +86,23 @@ def header(name: str) -> str:
     return "\n".join(lines)
 
 
-def bind(lib: ctypes.CDLL, name: str) -> None:
-    """Set the ctypes result and argument types of library ``name``'s functions from :data:`INTERFACE`."""
+def open_library(path: Path | None, name: str, what: str, instead: str) -> ctypes.CDLL | None:
+    """The built library ``name`` at ``path`` with its functions' ctypes result and argument types set from
+    :data:`INTERFACE`; or None: not built (``path`` None), or ctypes cannot load it (a damaged file, a C++ runtime
+    that does not match), which one line on stderr says, naming ``what`` it is and what runs ``instead``."""
+    if path is None:
+        return None
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError as err:
+        print(f"rbfcontrol: the compiled {what} {path} cannot be loaded ({err}); {instead}", file=sys.stderr)
+        return None
     kinds = {"void": None, "int": ctypes.c_int, "double": ctypes.c_double}
     for function, (result, args) in INTERFACE[name].items():
         handle = getattr(lib, function)
         handle.restype = kinds.get(result, ctypes.c_void_p)
         handle.argtypes = [kinds.get(kind, ctypes.c_void_p) for _, kind in args]
+    return lib
 _PACKAGE = Path(__file__).resolve().parent
 #: Pinocchio 4's compile definitions (its CMake package's INTERFACE_COMPILE_DEFINITIONS)
 DEFINES = ("BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30", "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",

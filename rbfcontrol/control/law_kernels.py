@@ -87,6 +87,22 @@ def period_sample(q0, dq0, dx0, fe0, q1, dq1, dx1, fe1, f_x, dt, q, dq, dx, ddx,
         force[i] = f_x[i] - 0.5 * (fe0[i] + fe1[i])
 
 
+@kernel("void(f8[:, ::1], f8)")
+def bound_covariance(cov, max_cov):
+    """rls's covariance P (p×p) scaled back in place where its mean diagonal exceeds ``max_cov`` (RLSLaw's bound,
+    which keeps P from growing without bound where forgetting meets too little excitation)."""
+    p = cov.shape[0]
+    trace = 0.0
+    for i in range(p):
+        trace += cov[i, i]
+    mean_diagonal = trace / p
+    if mean_diagonal > max_cov:
+        scale = max_cov / mean_diagonal
+        for i in range(p):
+            for j in range(p):
+                cov[i, j] *= scale
+
+
 @kernel("void(f8[:, :, :], f8[:, :, :], f8[:, :], f8[:, ::1], f8[:], f8[:], f8, f8, f8, f8[:], f8[:])")
 def rls_update(wd, wc, wg, cov, psi, err, rho, lam, max_cov, p_psi, gain):
     """One recursive least-squares update in place (control/laws.py, RLSLaw) of the weights' views and the covariance
@@ -111,16 +127,9 @@ def rls_update(wd, wc, wg, cov, psi, err, rho, lam, max_cov, p_psi, gain):
                 wc[a, j, node] -= rho * (err[a] * gain[3 * lq + j * ls + node])
         for node in range(lq):
             wg[a, node] -= rho * (err[a] * gain[3 * lq + 3 * ls + node])
-    trace = 0.0
     for i in range(p):  # P − g (Pψ)ᵀ, over λ, and (P + Pᵀ)/2: rounding in the downdates would make P drift
         for j in range(i, p):
             upper = (cov[i, j] - gain[i] * p_psi[j]) / lam
             lower = (cov[j, i] - gain[j] * p_psi[i]) / lam
             cov[i, j] = cov[j, i] = (upper + lower) * 0.5
-        trace += cov[i, i]
-    mean_diagonal = trace / p
-    if mean_diagonal > max_cov:
-        scale = max_cov / mean_diagonal
-        for i in range(p):
-            for j in range(p):
-                cov[i, j] *= scale
+    bound_covariance(cov, max_cov)

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..compiled import kernel
 from ..model.kernels import inverse_3x3
+from .law_kernels import bound_covariance
 
 
 @kernel("void(f8[:, :], f8[:, :], f8[:], f8[:], f8[:], f8[:])")
@@ -114,19 +115,12 @@ def parametric_rls(psi, err, theta, cov, rho, lam, max_cov, p_psi, gain):
         for a in range(3):
             gain[i, a] = p_psi[i, 0] * s_inv[0, a] + p_psi[i, 1] * s_inv[1, a] + p_psi[i, 2] * s_inv[2, a]
         theta[i] -= rho * (gain[i, 0] * err[0] + gain[i, 1] * err[1] + gain[i, 2] * err[2])
-    trace = 0.0
     for i in range(p):  # P − K (PΨᵀ)ᵀ, then (P + Pᵀ)/2 over λ
         for j in range(i, p):
             upper = cov[i, j] - (gain[i, 0] * p_psi[j, 0] + gain[i, 1] * p_psi[j, 1] + gain[i, 2] * p_psi[j, 2])
             lower = cov[j, i] - (gain[j, 0] * p_psi[i, 0] + gain[j, 1] * p_psi[i, 1] + gain[j, 2] * p_psi[i, 2])
             cov[i, j] = cov[j, i] = 0.5 * (upper + lower) / lam
-        trace += cov[i, i]
-    mean_diagonal = trace / p
-    if mean_diagonal > max_cov:
-        scale = max_cov / mean_diagonal
-        for i in range(p):
-            for j in range(p):
-                cov[i, j] *= scale
+    bound_covariance(cov, max_cov)
 
 
 @kernel("void(f8[::1], f8[:], f8[:])")

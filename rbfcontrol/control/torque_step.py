@@ -67,6 +67,22 @@ def step_advance(buf, ix, flat, rates):
     adapt_weights(flat[a + b:], rates[a + b:], sigma, radius, dt)
 
 
+@kernel("void(f8[::1], i8[::1], f8[:], f8[:])")
+def sample_period(buf, ix, q, dq):
+    """The sample of the period that just ended (law_kernels.period_sample) into the buffer's slots S_SAMPLE_Q, _DQ,
+    _DX, _DDX and _Y: from the measurements :func:`hold_sample` kept at its start, this period's q [rad] and q̇
+    [rad/s], and ẋ and F_e in the buffer (the laws with a prediction error, of the rbf and parametric controllers)."""
+    n, v, o = q.shape[0], buf, ix
+    dt = buf[at.P_T] - buf[at.P_T_PREV]
+    sq, sdq = v[o[at.S_SAMPLE_Q]:o[at.S_SAMPLE_Q] + n], v[o[at.S_SAMPLE_DQ]:o[at.S_SAMPLE_DQ] + n]
+    sdx, sddx, sy = v[o[at.S_SAMPLE_DX]:o[at.S_SAMPLE_DX] + 3], v[o[at.S_SAMPLE_DDX]:o[at.S_SAMPLE_DDX] + 3], \
+        v[o[at.S_SAMPLE_Y]:o[at.S_SAMPLE_Y] + 3]
+    period_sample(v[o[at.S_PREV_Q]:o[at.S_PREV_Q] + n], v[o[at.S_PREV_DQ]:o[at.S_PREV_DQ] + n],
+                  v[o[at.S_PREV_DX]:o[at.S_PREV_DX] + 3], v[o[at.S_PREV_FE]:o[at.S_PREV_FE] + 3], q, dq,
+                  v[o[at.S_DX]:o[at.S_DX] + 3], v[o[at.S_F_E]:o[at.S_F_E] + 3], v[o[at.S_PREV_FX]:o[at.S_PREV_FX] + 3],
+                  dt, sq, sdq, sdx, sddx, sy)
+
+
 @kernel("void(f8[::1], i8[::1], f8[:], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[::1], f8[:, ::1], i8)")
 def learn_from_period(buf, ix, q, dq, cq, nbq, cz, nbz, flat, cov, c_form):
     """A law with a prediction error (control/laws.py: ``composite``, ``rls``), as RBFAdaptiveController.force runs
@@ -86,13 +102,10 @@ def learn_from_period(buf, ix, q, dq, cq, nbq, cz, nbz, flat, cov, c_form):
     n = q.shape[0]
     dt = buf[at.P_T] - buf[at.P_T_PREV]
     v, o = buf, ix  # (short names for the many slices)
+    sample_period(buf, ix, q, dq)
     sq, sdq = v[o[at.S_SAMPLE_Q]:o[at.S_SAMPLE_Q] + n], v[o[at.S_SAMPLE_DQ]:o[at.S_SAMPLE_DQ] + n]
     sdx, sddx, sy = v[o[at.S_SAMPLE_DX]:o[at.S_SAMPLE_DX] + 3], v[o[at.S_SAMPLE_DDX]:o[at.S_SAMPLE_DDX] + 3], \
         v[o[at.S_SAMPLE_Y]:o[at.S_SAMPLE_Y] + 3]
-    period_sample(v[o[at.S_PREV_Q]:o[at.S_PREV_Q] + n], v[o[at.S_PREV_DQ]:o[at.S_PREV_DQ] + n],
-                  v[o[at.S_PREV_DX]:o[at.S_PREV_DX] + 3], v[o[at.S_PREV_FE]:o[at.S_PREV_FE] + 3], q, dq,
-                  v[o[at.S_DX]:o[at.S_DX] + 3], v[o[at.S_F_E]:o[at.S_F_E] + 3], v[o[at.S_PREV_FX]:o[at.S_PREV_FX] + 3],
-                  dt, sq, sdq, sdx, sddx, sy)
     o_pq, o_pz, o_z, o_end = o[at.S_PHI_Q], o[at.S_PHI_Z], o[at.S_Z], o[at.S_F_WALL]
     lq, lz = o_pz - o_pq, o_z - o_pz
     a, b = 9 * lq, 9 * lz

@@ -7,6 +7,7 @@
 // The mjModel and mjData are the Python plant's own (their addresses): the Python objects outlive the handle.
 #include <mujoco/mujoco.h>
 #include "plant_effects.hpp"
+#include <cstring>
 #include <new>
 #include <vector>
 
@@ -24,7 +25,33 @@ struct MjPlant {
   // geoms, the impedance d, the regulariser R = (1 − d)/d Â, B_e [N s/m]
   int contact, sphere, box;
   double impedance, regulariser, wall_b;
+  // the state (q, q̇) whose position and velocity stages d holds from the last full evaluation with the contact
+  std::vector<double> staged_q, staged_v;
+  bool staged = false;
 };
+
+// MuJoCo's profiling timers off while a call of this file runs: the Python bindings install mjcb_time, whose clock
+// reads at every stage of mj_forward cost about a third of a contact period (perf on the paper's pd run). They only
+// fill mjData.timer; restored on leaving unless another thread has set one since.
+class TimersOff {
+ public:
+  TimersOff() : saved_(mjcb_time) { if (saved_) mjcb_time = nullptr; }
+  ~TimersOff() { if (saved_ && !mjcb_time) mjcb_time = saved_; }
+  TimersOff(const TimersOff &) = delete;
+  TimersOff & operator=(const TimersOff &) = delete;
+
+ private:
+  mjfTime saved_;
+};
+
+// MuJoCo's kinematics at q and the tip site's translational Jacobian into p.jacp (3 × nv, row-major), its rotational
+// one into jacr where given
+void site_jacobian(MjPlant & p, const double * q, double * jacr) {
+  mju_copy(p.d->qpos, q, p.nv);
+  mj_kinematics(p.m, p.d);
+  mj_comPos(p.m, p.d);
+  mj_jacSite(p.m, p.d, p.jacp.data(), jacr, p.site);
+}
 
 // Both geoms' solref from the inverse mass A along the normal at q (MujocoContactPlant._map_stiffness, the same
 // calls in the same order): k = d K_e (A + R), b = d B_e (A + R)
@@ -32,10 +59,7 @@ void map_stiffness(MjPlant & p, const double * q) {
   const mjModel * m = p.m;
   mjData * d = p.d;
   const int nv = p.nv;
-  mju_copy(d->qpos, q, nv);
-  mj_kinematics(m, d);
-  mj_comPos(m, d);
-  mj_jacSite(m, d, p.jacp.data(), nullptr, p.site);
+  site_jacobian(p, q, nullptr);
   mj_crb(m, d);
   mj_factorM(m, d);
   for (int j = 0; j < nv; ++j)
@@ -60,13 +84,35 @@ void joint_torque(MjPlant & p, const double * v, const double * tau) {
         p.friction_model, f[j], f[nv + j], f[2 * nv + j], f[3 * nv + j], f[4 * nv + j], f[5 * nv + j], v[j]);
 }
 
-// q̈ with MuJoCo's contact (MujocoContactPlant.accel)
-void contact_accel(MjPlant & p, const double * q, const double * v, const double * tau, double * out) {
-  joint_torque(p, v, tau);
+// Whether d holds the position and velocity stages at (q, v), of the last full evaluation, and nothing has moved its
+// state since: then only the stages that depend on the torque are run again. It is the case at each step's first
+// stage, whose (q, q̇) is the state rbf_mujoco_contact read F_e at; the stages skipped would compute the same numbers.
+bool staged_at(const MjPlant & p, const double * q, const double * v) {
+  const std::size_t bytes = sizeof(double) * static_cast<std::size_t>(p.nv);
+  return p.staged && !std::memcmp(q, p.staged_q.data(), bytes) && !std::memcmp(v, p.staged_v.data(), bytes) &&
+         !std::memcmp(p.d->qpos, q, bytes) && !std::memcmp(p.d->qvel, v, bytes);
+}
+
+// mj_forward at (q, v) under p.applied with the solref mapped (MujocoContactPlant.accel and contact_force)
+void contact_forward(MjPlant & p, const double * q, const double * v) {
+  if (staged_at(p, q, v)) {
+    mju_copy(p.d->qfrc_applied, p.applied.data(), p.nv);
+    mj_forwardSkip(p.m, p.d, mjSTAGE_VEL, 0);
+    return;
+  }
   mju_copy(p.d->qvel, v, p.nv);
   map_stiffness(p, q);
   mju_copy(p.d->qfrc_applied, p.applied.data(), p.nv);
   mj_forward(p.m, p.d);
+  mju_copy(p.staged_q.data(), q, p.nv);
+  mju_copy(p.staged_v.data(), v, p.nv);
+  p.staged = true;
+}
+
+// q̈ with MuJoCo's contact (MujocoContactPlant.accel)
+void contact_accel(MjPlant & p, const double * q, const double * v, const double * tau, double * out) {
+  joint_torque(p, v, tau);
+  contact_forward(p, q, v);
   mju_copy(out, p.d->qacc, p.nv);
 }
 
@@ -82,12 +128,9 @@ void accel(MjPlant & p, const double * q, const double * v, const double * tau, 
   mju_copy(d->qpos, q, nv);
   mju_copy(d->qvel, v, nv);
   mj_fwdPosition(m, d);
+  joint_torque(p, v, tau);
   double * applied = d->qfrc_applied;
-  for (int j = 0; j < nv; ++j) {
-    const double * f = p.friction.data();
-    applied[j] = p.friction_model == 0 ? tau[j] : tau[j] - rbf_effects::joint_friction(
-        p.friction_model, f[j], f[nv + j], f[2 * nv + j], f[3 * nv + j], f[4 * nv + j], f[5 * nv + j], v[j]);
-  }
+  mju_copy(applied, p.applied.data(), nv);
   if (p.wall_k > 0.0) {
     const double push = rbf_effects::wall_push(p.normal, p.wall_pos, p.wall_k, d->site_xpos + 3 * p.site);
     if (push > 0.0) {
@@ -135,6 +178,8 @@ void * rbf_mujoco_new(void * model, void * data, int site, const double * normal
   p->impedance = impedance;
   p->regulariser = regulariser;
   p->wall_b = wall_b;
+  p->staged_q.assign(p->nv, 0.0);
+  p->staged_v.assign(p->nv, 0.0);
   return p;
 }
 
@@ -146,6 +191,7 @@ int rbf_mujoco_step(void * handle, double * q, double * dq, const double * tau, 
                     int integrator) {
   MjPlant & p = *static_cast<MjPlant *>(handle);
   if (integrator != 0) return 2;
+  const TimersOff timers;
   const int nv = p.nv;
   const double half = 0.5 * h, c = h / 6.0;
   for (int s = 0; s < substeps; ++s) {
@@ -170,19 +216,15 @@ int rbf_mujoco_step(void * handle, double * q, double * dq, const double * tau, 
 // position [m] at q, from MuJoCo's kinematics; returns 0.
 int rbf_mujoco_kinematics(void * handle, const double * q, double * jac, double * tip) {
   MjPlant & p = *static_cast<MjPlant *>(handle);
-  const mjModel * m = p.m;
-  mjData * d = p.d;
+  const TimersOff timers;
   const int nv = p.nv;
-  mju_copy(d->qpos, q, nv);
-  mj_kinematics(m, d);
-  mj_comPos(m, d);
-  mj_jacSite(m, d, p.jacp.data(), p.jacr.data(), p.site);
+  site_jacobian(p, q, p.jacr.data());
   for (int j = 0; j < nv; ++j)
     for (int r = 0; r < 3; ++r) {
       jac[6 * j + r] = p.jacp[r * nv + j];
       jac[6 * j + 3 + r] = p.jacr[r * nv + j];
     }
-  for (int r = 0; r < 3; ++r) tip[r] = d->site_xpos[3 * p.site + r];
+  for (int r = 0; r < 3; ++r) tip[r] = p.d->site_xpos[3 * p.site + r];
   return 0;
 }
 
@@ -192,11 +234,9 @@ int rbf_mujoco_kinematics(void * handle, const double * q, double * jac, double 
 int rbf_mujoco_contact(void * handle, const double * q, const double * dq, double * force) {
   MjPlant & p = *static_cast<MjPlant *>(handle);
   if (p.contact == 0) return 2;
+  const TimersOff timers;
   mjData * d = p.d;
-  mju_copy(d->qvel, dq, p.nv);
-  map_stiffness(p, q);
-  mju_copy(d->qfrc_applied, p.applied.data(), p.nv);
-  mj_forward(p.m, d);
+  contact_forward(p, q, dq);
   double local[6], out[3] = {0.0, 0.0, 0.0};
   for (int i = 0; i < d->ncon; ++i) {
     mj_contactForce(p.m, d, i, local);

@@ -11,7 +11,6 @@ uses it for RK4 with the spring wall, and with MuJoCo's contact, whose solref it
 from __future__ import annotations
 
 import ctypes
-import sys
 from functools import cache
 from typing import Any
 
@@ -29,17 +28,8 @@ _P = ctypes.c_void_p
 @cache
 def library() -> ctypes.CDLL | None:
     """The built library, or None (not built: no mujoco wheel, no compiler, ``jit`` mode)."""
-    path = compiled.native_library(native.MUJOCO)
-    if path is None:
-        return None
-    try:
-        lib = ctypes.CDLL(str(path))
-    except OSError as err:
-        print(f"rbfcontrol: the compiled MuJoCo plant {path} cannot be loaded ({err}); MuJoCo steps from Python",
-              file=sys.stderr)
-        return None
-    native.bind(lib, native.MUJOCO)
-    return lib
+    return native.open_library(compiled.native_library(native.MUJOCO), native.MUJOCO, "MuJoCo plant",
+                               "MuJoCo steps from Python")
 
 
 class MujocoNativeStep:

@@ -9,7 +9,6 @@ their x, y or z axes, and so do batches; the states are the Python plant's to th
 from __future__ import annotations
 
 import ctypes
-import sys
 from functools import cache
 
 import numpy as np
@@ -30,17 +29,8 @@ _P = ctypes.c_void_p
 
 @cache
 def _library() -> ctypes.CDLL | None:
-    path = compiled.native_library(native.PLANT)
-    if path is None:
-        return None
-    try:
-        lib = ctypes.CDLL(str(path))
-    except OSError as err:  # a damaged file, a C++ runtime that does not match
-        print(f"rbfcontrol: the compiled plant {path} cannot be loaded ({err}); the plant steps through "
-              f"Pinocchio's Python API", file=sys.stderr)
-        return None
-    native.bind(lib, native.PLANT)  # the types of native.INTERFACE, which the C++ was compiled against
-    return lib
+    return native.open_library(compiled.native_library(native.PLANT), native.PLANT, "plant",
+                               "the plant steps through Pinocchio's Python API")
 
 
 def model_fingerprint(model: pin.Model) -> bytes:

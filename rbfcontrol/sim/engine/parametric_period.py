@@ -18,7 +18,6 @@ import numpy as np
 from ...compiled import kernel, using_library
 from ...control import step_layout as at
 from ...control.kernels import control_law, tracking
-from ...control.law_kernels import period_sample
 from ...control.parametric_kernels import (
     expand_theta,
     joint_reference,
@@ -28,7 +27,7 @@ from ...control.parametric_kernels import (
     parametric_rls,
     task_regressor,
 )
-from ...control.torque_step import hold_sample, task_back, task_front
+from ...control.torque_step import hold_sample, sample_period, task_back, task_front
 from ...model.kernels import inverse_3x3, operational_space
 
 if not using_library():  # numba compiles here (the library's builder, jit mode): the calls into the C++ plant
@@ -53,13 +52,9 @@ def parametric_learn(buf, ix, q, dq, theta, cov, kin_fn, dynamics_fn, regressor_
         return at.OK
     n, v, o = q.shape[0], buf, ix
     dt = buf[at.P_T] - buf[at.P_T_PREV]
+    sample_period(buf, ix, q, dq)
     sq, sdq = v[o[at.S_SAMPLE_Q]:o[at.S_SAMPLE_Q] + n], v[o[at.S_SAMPLE_DQ]:o[at.S_SAMPLE_DQ] + n]
-    sdx, sddx, sy = v[o[at.S_SAMPLE_DX]:o[at.S_SAMPLE_DX] + 3], v[o[at.S_SAMPLE_DDX]:o[at.S_SAMPLE_DDX] + 3], \
-        v[o[at.S_SAMPLE_Y]:o[at.S_SAMPLE_Y] + 3]
-    period_sample(v[o[at.S_PREV_Q]:o[at.S_PREV_Q] + n], v[o[at.S_PREV_DQ]:o[at.S_PREV_DQ] + n],
-                  v[o[at.S_PREV_DX]:o[at.S_PREV_DX] + 3], v[o[at.S_PREV_FE]:o[at.S_PREV_FE] + 3], q, dq,
-                  v[o[at.S_DX]:o[at.S_DX] + 3], v[o[at.S_F_E]:o[at.S_F_E] + 3], v[o[at.S_PREV_FX]:o[at.S_PREV_FX] + 3],
-                  dt, sq, sdq, sdx, sddx, sy)
+    sddx, sy = v[o[at.S_SAMPLE_DDX]:o[at.S_SAMPLE_DDX] + 3], v[o[at.S_SAMPLE_Y]:o[at.S_SAMPLE_Y] + 3]
     jac_cols, tip = np.empty((n, 6)), np.empty(3)  # J (6×n) column by column, as rbf_plant_kinematics writes it
     mass, coriolis, gravity, jac_dot = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((6, n))
     lam, mu, p, jbar = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((n, 3))
