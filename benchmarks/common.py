@@ -61,6 +61,7 @@ SOURCES = {
     "fuzz": ("benchmarks/bench_fuzz.py", "rbfcontrol"),
     "periods": ("benchmarks/bench_periods.py", "rbfcontrol"),
     "plants": ("benchmarks/bench_plants.py", "rbfcontrol"),
+    "arms": ("benchmarks/bench_arms.py", "rbfcontrol"),
 }
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -10,7 +10,7 @@ PY=${PYTHON:-.venv/bin/python}
 if [ "${1:-}" = "--check" ]; then
     exec "$PY" benchmarks/check_reports.py
 fi
-for bench in approximation controllers faults learning mismatch plants speed periods sweep batch; do
+for bench in approximation controllers faults learning mismatch plants arms speed periods sweep batch; do
     "$PY" "benchmarks/bench_${bench}.py" --out benchmarks/results
 done
 "$PY" benchmarks/bench_fuzz.py --count "${FUZZ_COUNT:-10000}" --out benchmarks/results

@@ -124,6 +124,17 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fit_task(args: argparse.Namespace) -> int:
+    from ..scenario.fit_task import fit_task, write_fit
+
+    fit = fit_task(args.scenario)
+    write_fit(fit, args.scenario, Path(args.out))
+    for line in fit.summary():
+        print(line)
+    print(f"wrote {args.out} (run it: rbfcontrol simulate --scenario {args.out})")
+    return 0
+
+
 def _speed(text: str) -> float:
     """``--speed FACTOR``: a finite number > 0."""
     try:
@@ -202,6 +213,12 @@ def build_parser() -> argparse.ArgumentParser:
     scen.add_argument("--markdown", action="store_true",
                       help="with --keys: as docs/scenario-file.md (the reference generated from the keys)")
     scen.set_defaults(func=_cmd_scenarios)
+
+    fit = sub.add_parser("fit-task", help="propose a task that fits the scenario's arm: its reference moved and "
+                                          "scaled into the workspace, the wall with it, a start; written as a file")
+    fit.add_argument("scenario", help="built-in scenario name or a scenario TOML file (its arm and its task)")
+    fit.add_argument("--out", required=True, metavar="FILE.toml", help="write the fitted scenario here")
+    fit.set_defaults(func=_cmd_fit_task)
 
     view = sub.add_parser("view", help="replay a recorded run in meshcat's live viewer (127.0.0.1 only)")
     view.add_argument("dir", nargs="?", default=str(Path("results") / "paper"),

@@ -19,6 +19,7 @@ from ..control.impedance import ImpedanceModel, contact_equilibrium
 from ..control.posture import null_space_part, posture_metric
 from ..model.robot import Robot
 from .feasibility import SAMPLE_PERIOD_S, check_path, impedance_path, initial_configuration
+from .start_search import search_start
 from .trajectories import Reference
 
 FloatArray = npt.NDArray[np.float64]
@@ -88,26 +89,38 @@ def plan(robot: Robot, reference: Reference, wall: Wall | None, impedance: Imped
     """Feasibility before the run: the start state and the joint path along :func:`task_path`.
 
     On a redundant arm the path's inverse kinematics holds the null space at the rest posture ``rest_rad``
-    [rad] (default: the start configuration), as the posture task will.
+    [rad] (default: the start configuration), as the posture task will. Without ``ik_seed_rad`` the start is
+    chosen by the whole path (:func:`rbfcontrol.sim.start_search.search_start`): the best-conditioned start whose
+    path keeps 5° inside the joint limits and cond(J) ≤ max_condition / 10.
 
     Raises:
         TooFewJointsError: the arm has fewer than 3 joints.
         UnreachableTrajectoryError: the path leaves the reach, a joint limit or the well-conditioned
-            workspace, with the time at which it does.
+            workspace, with the time at which it does; without a seed, no start keeps the path within the
+            margins (the best one's excess, its time and the keys to change).
     """
     robot.require_task_joints()
     x_d0, dx_d0 = start_point(reference, wall, impedance, start)
-    q0 = initial_configuration(robot, x_d0, ik_seed_rad)
+    if ik_seed_rad is not None:  # the start given: planned from it alone, refused by the planner's own checks
+        q0 = initial_configuration(robot, x_d0, ik_seed_rad)
+        return _plan_from(robot, q0, x_d0, dx_d0, task_path(reference, wall, impedance, duration_s), rest_rad)[0]
+    path = task_path(reference, wall, impedance, duration_s)
+    return search_start(robot, x_d0, path.times_s, path.x_m, rest_rad, reference,
+                        lambda q0: _plan_from(robot, q0, x_d0, dx_d0, path, rest_rad))
+
+
+def _plan_from(robot: Robot, q0: FloatArray, x_d0: FloatArray, dx_d0: FloatArray, path: Path,
+               rest_rad: FloatArray | None) -> tuple[Plan, FloatArray]:
+    """The plan from the start ``q0`` [rad] along ``path``, and its joint path (N, n) [rad]."""
     rest = inertia = None
     if robot.n > 3:
         rest = q0.copy() if rest_rad is None else np.asarray(rest_rad, dtype=float)
         inertia = robot.mass_matrix_unchecked(rest)
-    path = task_path(reference, wall, impedance, duration_s)
     q_path = check_path(robot, path.times_s, path.x_m, q0, rest_rad=rest,
                         weight=None if inertia is None else posture_metric(inertia))
     dq_path = joint_velocities(robot, q_path, path.dx_m_s)
     dq0 = joint_velocity(robot, q0, dx_d0)
-    return Plan(q0, dq0, x_d0, dx_d0, path, q_path, dq_path, rest, inertia)
+    return Plan(q0, dq0, x_d0, dx_d0, path, q_path, dq_path, rest, inertia), q_path
 
 
 def posture_errors(robot: Robot, run_plan: Plan, t_s: FloatArray, q_rad: FloatArray) -> FloatArray:

@@ -1,0 +1,120 @@
+"""``rbfcontrol fit-task SCENARIO --out FILE.toml`` (issue 34, item 2): from a scenario that names only the arm
+(``extends = "panda-wall"``, ``[robot] example_robot_data = "NAME"``), a scenario file whose task fits the arm and
+runs: exact's RMS error below 1 mm, rbf's below pd's (short runs here; benchmarks/bench_arms.py runs them whole).
+
+References: the source's own numbers (panda-wall: a spiral of radius 0.12 m about x = 0.45 m, the wall at 0.52 m;
+its share of contact computed here from eq. 24), the arms' tool frames as their URDFs name them, the fitted plan's
+joint path against the limits.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rbfcontrol.app.cli import main
+from rbfcontrol.scenario.build import make_robot, plan_run
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import simulate
+
+EXIT_USAGE = 2
+RUN_S = 1.5  # [s] each controller's run
+EXACT_BOUND_M = 1e-3  # [m] (issue 34)
+MARGIN_DEG, CONDITION_SHARE = 5.0, 0.1  # (issue 34)
+SOURCE_CENTER_X_M, SOURCE_RADIUS_M, SOURCE_WALL_M, SOURCE_DURATION_S = 0.45, 0.12, 0.52, 10.0  # panda-wall
+#: the tool frame each URDF names (None: fit-task's choice is not pinned)
+FRAMES = {"ur5": "tool0", "ur10": "tool0", "ur5_limited": "tool0", "ur10_limited": "tool0", "ur3_limited": "tool0",
+          "panda": "panda_hand_tcp", "kinova": "j2s6s200_end_effector", "xarm7": "link_eef", "z1": "gripperMover",
+          "bravo7_no_ee": "end_effector_ball", "talos_arm": None, "bravo7_gripper": None, "tiago_no_hand": None}
+#: joints off the chain, locked by hand until the loader locks them by default (issue 34 item 4)
+LOCKED = {"panda": "panda_finger_joint1 = 0.02, panda_finger_joint2 = 0.02", "talos_arm": "gripper_left_joint = 0.0",
+          "bravo7_gripper": "bravo_finger1_joint = 0.0, bravo_finger2_joint = 0.0",
+          "tiago_no_hand": "torso_lift_joint = 0.0, head_1_joint = 0.0, head_2_joint = 0.0, wheel_left_joint = 0.0, "
+                           "wheel_right_joint = 0.0"}
+#: arms that end in one line today (the loader's refusals issue 34 items 3-4 address); the others must run
+KNOWN_GAPS = {"talos_arm", "bravo7_gripper", "tiago_no_hand"}
+
+
+def _source(folder: Path, arm: str, extra: str = "") -> Path:
+    path = folder / f"{arm}.toml"
+    locks = f"locked_joints = {{ {LOCKED[arm]} }}\n" if arm in LOCKED else ""
+    path.write_text(f'extends = "panda-wall"\n\n[robot]\nexample_robot_data = "{arm}"\n{locks}{extra}')
+    return path
+
+
+def _fit(capsys: pytest.CaptureFixture[str], source: Path, out: Path) -> tuple[int, list[str], list[str]]:
+    status = main(["fit-task", str(source), "--out", str(out)])
+    captured = capsys.readouterr()
+    return status, captured.out.strip().splitlines(), captured.err.strip().splitlines()
+
+
+def _contact_share(center_x_m: float, radius_m: float, wall_m: float) -> float:
+    """The share of the 100 Hz samples of eq. (24) over the source's run inside the wall (x_c > p)."""
+    t = np.arange(0.0, SOURCE_DURATION_S + 1e-12, 0.01)
+    return float(np.mean(center_x_m + radius_m * np.cos(np.pi * t) - wall_m > 0.0))
+
+
+def _runs_to_target(fitted: Path) -> None:
+    scenario = Scenario.load(fitted).with_overrides(duration_s=RUN_S)
+    runs = {kind: simulate(scenario, kind, log_true_matrices=False) for kind in ("exact", "pd", "rbf")}
+    rms = {kind: r.metrics["rms_impedance_error_m"] for kind, r in runs.items()}
+    assert rms["exact"] < EXACT_BOUND_M and rms["rbf"] < rms["pd"], rms
+
+
+def test_fit_task_moves_the_paper_task_onto_the_ur5_keeps_its_contact_and_writes_a_file_that_runs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "ur5-fit.toml"
+    status, lines, err = _fit(capsys, _source(tmp_path, "ur5"), out)
+    assert status == 0 and not err
+    assert lines[0] == "ee_frame: 'tool0' (chosen: the tip of the chain of revolute joints from the base)"
+    assert lines[1].startswith("centre: [") and "] m, scale " in lines[1]
+    assert lines[2].startswith("wall position: ") and " m along its normal" in lines[2]
+    data = tomllib.loads(out.read_text())
+    scale = float(lines[1].split("scale ")[1].split()[0])
+    center, radius, wall = data["trajectory"]["center"], data["trajectory"]["radius"], data["environment"]["position"]
+    assert radius == pytest.approx(scale * SOURCE_RADIUS_M, rel=1e-12)
+    assert wall - center[0] == pytest.approx(scale * (SOURCE_WALL_M - SOURCE_CENTER_X_M), abs=2e-6)
+    assert _contact_share(center[0], radius, wall) == _contact_share(SOURCE_CENTER_X_M, SOURCE_RADIUS_M,
+                                                                     SOURCE_WALL_M)
+    assert f"in contact {100 * _contact_share(center[0], radius, wall):.1f} %" in lines[2]
+    scenario = Scenario.load(out)
+    robot = make_robot(scenario)
+    q_path = plan_run(scenario, robot).q_path_rad
+    room_deg = np.degrees(np.minimum(q_path - robot.q_lower_rad, robot.q_upper_rad - q_path))
+    assert room_deg.min() >= MARGIN_DEG
+    assert max(robot.condition_number(q) for q in q_path[::10]) <= CONDITION_SHARE * robot.max_condition
+    _runs_to_target(out)
+
+
+@pytest.mark.parametrize("arm", [arm for arm in FRAMES if arm != "ur5"])
+def test_every_fixed_base_arm_of_example_robot_data_ends_in_a_run_or_in_one_line(
+        arm: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / f"{arm}-fit.toml"
+    status, lines, err = _fit(capsys, _source(tmp_path, arm), out)
+    if status != 0:
+        assert arm in KNOWN_GAPS, err
+        assert status == EXIT_USAGE and len(err) == 1 and err[0].startswith("rbfcontrol: error: ")
+        return
+    if FRAMES[arm] is not None:
+        assert lines[0].startswith(f"ee_frame: '{FRAMES[arm]}' (chosen")
+    _runs_to_target(out)
+
+
+@pytest.mark.parametrize(("case", "message"), [
+    ("missing", "no such scenario file"), ("unknown arm", "unknown example-robot-data robot 'pandas'"),
+    ("no fit", "no task fits 'ur5'")])
+def test_bad_input_is_one_line_and_exit_2(case: str, message: str, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    if case == "missing":
+        source = tmp_path / "absent.toml"
+    elif case == "unknown arm":
+        source = tmp_path / "pandas.toml"
+        source.write_text('extends = "panda-wall"\n\n[robot]\nexample_robot_data = "pandas"\n')
+    else:  # a spiral of 6 m: at the smallest scale still 1.2 m, beyond the UR5's reach
+        source = _source(tmp_path, "ur5", "\n[trajectory]\nradius = 6.0\nomega = 1.0\n")
+    status, lines, err = _fit(capsys, source, tmp_path / "out.toml")
+    assert status == EXIT_USAGE and not lines and len(err) == 1 and message in err[0], err
+    assert err[0].startswith("rbfcontrol: error: ") and not (tmp_path / "out.toml").exists()
