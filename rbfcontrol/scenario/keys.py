@@ -18,7 +18,7 @@ SCHEMA: dict[str, dict[str, str]] = {
               "example_robot_data": "a robot name example-robot-data's loader knows (e.g. 'ur5', 'panda')",
               "ee_frame": "end-effector frame of a URDF (default 'ee'; required with example_robot_data)",
               "locked_joints": "[rad or m] { joint = value }: joints held fixed (grippers, joints outside the arm)",
-              "ik_seed_deg": "[deg] IK seed of the start configuration (default: best-conditioned)",
+              "ik_seed_deg": "[deg] IK seed of the start configuration (default: searched, by the whole path)",
               "max_condition": "[-] bound on cond(J) (default 1e3)"},
     "trajectory": {"kind": "'spiral' (eq. 24) or 'multisine' (an exciting Fourier series per axis)",
                    "center": "[m] centre (3)", "radius": "[m] of the spiral",

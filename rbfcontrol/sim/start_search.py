@@ -192,8 +192,10 @@ def _refusal(robot: Robot, best: Shortfall, bound: float, count: int, reference:
     if best.unreached_time_s is not None:
         misses.append(f"leaves the reach at t = {best.unreached_time_s:.2f} s")
     if best.past_margin_deg > 0.0:
+        room = JOINT_MARGIN_DEG - best.past_margin_deg  # [deg] from the limit: < 0 outside it
         misses.append(f"comes {best.past_margin_deg:.1f}° past the {JOINT_MARGIN_DEG:g}° margin of joint "
-                      f"{best.joint!r}'s limit at t = {best.joint_time_s:.2f} s")
+                      f"{best.joint!r}'s limit at t = {best.joint_time_s:.2f} s ("
+                      + (f"{-room:.1f}° outside the limit)" if room < 0 else f"{room:.1f}° inside the limit)"))
     if best.condition > bound:
         misses.append(f"reaches cond(J) = {best.condition:.3g} > {bound:g} (robot.max_condition / "
                       f"{1 / CONDITION_SHARE:g}) at t = {best.condition_time_s:.2f} s")
