@@ -5,8 +5,9 @@ about its centre by one factor and moved into the arm's workspace; the wall move
 centre scaled by the same factor, so that the share of the run in contact is the source's exactly (the
 reference's depth past the wall scales too: at scale 1 it is the source's). A fit is a task whose planned path
 keeps ``JOINT_MARGIN_DEG`` inside every joint limit and cond(J) ≤ max_condition / 10
-(:mod:`rbfcontrol.sim.start_search`), from a start the fit writes as ``robot.ik_seed_deg``. Centres are tried on
-a fixed pattern about the arm's shoulder, sized by its reach; scales from 1 down: the first fit is kept.
+(:mod:`rbfcontrol.sim.start_search`), from a start the fit writes as ``robot.ik_seed_deg``. Centres are tried
+first the source's own (a task that fits already is kept as it is), then on a fixed pattern about the arm's
+shoulder, sized by its reach; scales from 1 down: the first fit is kept.
 """
 
 from __future__ import annotations
@@ -205,7 +206,7 @@ def fit_task(name_or_path: str) -> Fit:
     shoulder, reach = _reach(robot)
     tried = 0
     for scale in SCALES:
-        for center in _centres(shoulder, reach):
+        for center in [np.asarray(scenario.trajectory.center_m, dtype=float), *_centres(shoulder, reach)]:
             ref, wall = _moved(scenario, center, scale)
             tried += 1
             q0 = _try(robot, scenario, ref, wall, shoulder, reach)
