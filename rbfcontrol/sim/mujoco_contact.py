@@ -35,7 +35,10 @@ F_e (the force the robot exerts on the wall, the log's and the force sensor's) i
 the contact frame, turned into the world's. The integrator stays the package's RK4 (each of its four evaluations
 a full ``mj_forward``, constraints included, as MuJoCo's own RK4 does). The same mapping and reading in C++
 (``sim/engine/mujoco_step.cpp``: ``map_stiffness``, ``rbf_mujoco_contact``) is what runs where it is built: the
-compiled period then reads F_e from it; this module's Python is the reference it is tested against.
+compiled period then reads F_e from it; this module's Python is the reference it is tested against. Two things
+there cost nothing in the numbers: a step's first evaluation is at the state F_e was just read at, so it runs only
+MuJoCo's stages that depend on the torque (``mj_forwardSkip`` past the velocity stage), and MuJoCo's profiling
+timers (``mjcb_time``, which the Python bindings install) are off inside the C++ calls.
 """
 
 from __future__ import annotations

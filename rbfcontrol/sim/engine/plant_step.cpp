@@ -64,7 +64,8 @@ struct Plant {
   Data::Matrix6x jac_dot;     // the tip's J̇ (rbf_plant_dynamics)
   Eigen::Vector3d tip_k;      // the measurement's tip position [m] at qk
   Eigen::VectorXd zero, w;    // the regressor's zero rate and a rate (rbf_plant_regressor, rbf_plant_parameter_matrices)
-  Eigen::MatrixXd y, y_plus;  // n × 10 bodies: Y_SL, and one polarisation term
+  Eigen::MatrixXd y;                // n × 10 bodies: Y_SL
+  Eigen::MatrixXd body_regressors;  // 6 × 10 bodies: each body's combined regressor (rbf_plant_regressor)
   Model shifted;              // the model with θ + θ_model as its bodies' parameters (rbf_plant_parameter_matrices)
   Data shifted_data;
   Eigen::VectorXd dyn_q, dyn_v;          // the state of the last full rbf_plant_dynamics call, and its D, C, G
@@ -170,7 +171,7 @@ void * rbf_plant_new(int n, const int * parents, const int * kinds, const double
     p->jac_dot.setZero(6, nv);
     p->tip_k.setZero();
     p->y.setZero(nv, 10 * (p->model.njoints - 1));
-    p->y_plus.setZero(nv, 10 * (p->model.njoints - 1));
+    p->body_regressors.setZero(6, 10 * (p->model.njoints - 1));
   } catch (...) {
     delete p;
     return nullptr;
@@ -285,23 +286,43 @@ int rbf_plant_dynamics(void * handle, const double * q, const double * dq, int f
 
 extern "C" {
 // Slotine and Li's regressor Y_SL (n × 10 bodies, row by row) with Y_SL θ = D(q) q̈_r + C(q, q̇) q̇_r + G(q), C in the
-// Christoffel form, as rbfcontrol.model.regressor.slotine_li_regressor computes it (three of Pinocchio's
-// computeJointTorqueRegressor calls, by polarisation: Y(q, 0, q̈_r) + (Y(q, q̇ + q̇_r, 0) − Y(q, q̇ − q̇_r, 0)) / 4);
-// returns 0, or 1 on a C++ exception.
+// Christoffel form: the polarisation of rbfcontrol.model.regressor.slotine_li_regressor, Y(q, 0, q̈_r) + (Y(q, q̇ +
+// q̇_r, 0) − Y(q, q̇ − q̇_r, 0)) / 4 (its reference: three of Pinocchio's computeJointTorqueRegressor calls), taken
+// body by body before the regressor's backward pass, which is linear: each body's regressor B_i = bodyRegressor(v_i,
+// a_i) (its force I a + v ×* I v, in its own frame) of the three motions, combined, then carried to every joint that
+// supports it once, τ_j = S_jᵀ (⁰X_i* B_i) with S_j joint j's world-frame column. Pinocchio's own backward pass, an
+// se3Action of a 6 × 10 block per body and ancestor, is most of a regressor call, so this costs about one of them.
+// Returns 0, or 1 on a C++ exception.
 int rbf_plant_regressor(void * handle, const double * q, const double * dq, const double * dq_r,
                         const double * ddq_r, double * y) {
   Plant & p = *static_cast<Plant *>(handle);
   const int nv = p.model.nv;
+  const int bodies = static_cast<int>(p.model.njoints) - 1;
   try {
     p.q = Eigen::Map<const Eigen::VectorXd>(q, nv);
     const Eigen::Map<const Eigen::VectorXd> v(dq, nv), v_r(dq_r, nv);
     p.w = Eigen::Map<const Eigen::VectorXd>(ddq_r, nv);
-    p.y = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.zero, p.w);
-    p.w = v + v_r;
-    p.y_plus = pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.w, p.zero);
-    p.w = v - v_r;
-    p.y_plus -= pin::computeJointTorqueRegressor(p.model, p.data, p.q, p.w, p.zero);
-    p.y += 0.25 * p.y_plus;
+    pin::forwardKinematics(p.model, p.data, p.q, p.zero, p.w);  // D q̈_r + G: gravity as the base's acceleration
+    for (int i = 1; i <= bodies; ++i)
+      p.body_regressors.middleCols<10>(10 * (i - 1)) = pin::bodyRegressor(
+          p.data.v[i], p.data.a[i] - p.data.oMi[i].actInv(p.model.gravity));
+    for (const double sign : {1.0, -1.0}) {  // (Q(q̇ + q̇_r) − Q(q̇ − q̇_r)) / 4 = C(q, q̇) q̇_r, Q(u) = C(q, u) u
+      p.w = v + sign * v_r;
+      pin::forwardKinematics(p.model, p.data, p.q, p.w, p.zero);
+      for (int i = 1; i <= bodies; ++i)
+        p.body_regressors.middleCols<10>(10 * (i - 1)) += (0.25 * sign) * pin::bodyRegressor(p.data.v[i], p.data.a[i]);
+    }
+    pin::computeJointJacobians(p.model, p.data, p.q);  // the joints' world-frame columns S_j (and oMi, unchanged)
+    p.y.setZero(nv, 10 * bodies);
+    Eigen::Matrix<double, 6, 10> world;
+    for (int i = 1; i <= bodies; ++i) {
+      pin::forceSet::se3Action(p.data.oMi[i], p.body_regressors.middleCols<10>(10 * (i - 1)), world);
+      for (const pin::JointIndex j : p.model.supports[i]) {
+        if (j == 0) continue;
+        const int row = p.model.joints[j].idx_v();  // the revolute joints of rbf_plant_new: one column each
+        p.y.block<1, 10>(row, 10 * (i - 1)) = p.data.J.col(row).transpose() * world;
+      }
+    }
     typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMajor;
     Eigen::Map<RowMajor>(y, nv, p.y.cols()) = p.y;
   } catch (...) {
