@@ -98,17 +98,26 @@ def _panda_variant(tmp_path: Path, robot_table: str) -> Path:
     return path
 
 
+@pytest.mark.parametrize(("table", "fingers_m"), [
+    ('ee_frame = "panda_hand"', {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}),
+    ('ee_frame = "panda_hand"\nlocked_joints = { panda_finger_joint1 = 0.02 }', {"panda_finger_joint2": 0.02}),
+])
+def test_the_fingers_off_the_chain_are_locked_by_default_a_mimic_with_its_master(
+        tmp_path: Path, table: str, fingers_m: dict[str, float]) -> None:
+    """The Panda's fingers are off the chain to panda_hand: locked at 0 m, or the second (which mimics the first,
+    multiplier 1) where the first is locked by hand; the arm keeps its 7 joints."""
+    robot = make_robot(Scenario.load(_panda_variant(tmp_path, table)))
+    assert robot.default_locked == fingers_m and robot.n == 7
+    assert robot.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+
+
 @pytest.mark.parametrize(("table", "error", "message"), [
     ('ee_frame = "panda_hnd"\nlocked_joints = { panda_finger_joint1 = 0.02, panda_finger_joint2 = 0.02 }',
      UnknownNameError, r"unknown frame 'panda_hnd' \(did you mean 'panda_hand'"),
     ('ee_frame = "panda_hand"\nlocked_joints = { panda_finger_joint1 = 0.02, panda_fingerjoint2 = 0.02 }',
      UnknownNameError, r"unknown joint to lock 'panda_fingerjoint2' \(did you mean 'panda_finger_joint2'"),
-    ('ee_frame = "panda_hand"',
-     URDFError, r"joint 'panda_finger_joint1': a prismatic joint is supported only when locked"),
     ('ee_frame = "panda_hand"\nlocked_joints = { panda_finger_joint1 = 0.06, panda_finger_joint2 = 0.02 }',
      URDFError, r"locked_joints.panda_finger_joint1: 0.06 m is outside the joint's limits \[0, 0.04\] m"),
-    ('ee_frame = "panda_hand"\nlocked_joints = { panda_finger_joint1 = 0.02 }',
-     URDFError, r"joint 'panda_finger_joint2': mimics joint 'panda_finger_joint1': lock both"),
 ])
 def test_a_bad_real_arm_table_is_refused_in_python_and_in_one_line_on_the_command_line(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], table: str, error: type[Exception], message: str) -> None:
@@ -129,8 +138,11 @@ def test_an_unknown_example_robot_data_name_is_refused_naming_the_nearest(tmp_pa
         make_robot(Scenario.load(path))
 
 
-def test_a_floating_base_robot_of_example_robot_data_is_refused(tmp_path: Path) -> None:
+def test_a_floating_base_robot_of_example_robot_data_is_built_on_a_fixed_base(tmp_path: Path) -> None:
+    """go1's loader gives it a floating base: its trunk is held at the world's origin, the other legs locked."""
     path = tmp_path / "variant.toml"
     path.write_text('extends = "panda-wall"\n\n[robot]\nexample_robot_data = "go1"\nee_frame = "FR_foot"\n')
-    with pytest.raises(URDFError, match=r"floating base"):
-        make_robot(Scenario.load(path))
+    robot = make_robot(Scenario.load(path))
+    assert robot.joint_names == ["FR_hip_joint", "FR_thigh_joint", "FR_calf_joint"]
+    assert len(robot.default_locked) == 9 and robot.default_locked["RL_calf_joint"] == pytest.approx(-0.888)
+    assert "floating base is held fixed" in robot.arm_notes[-1]

@@ -59,9 +59,10 @@ class Claim:
         self.previous = []
 
     def write_manifest(self, paths: list[Path], *, complete: bool = True,
-                       engine: Mapping[str, Any] | None = None) -> Path:
-        """Write ``run.json`` listing ``paths`` (the run's files), and the path the run took (``engine``:
-        :meth:`rbfcontrol.sim.engine.declaration.Engine.meta`); returns its path."""
+                       engine: Mapping[str, Any] | None = None, arm: Mapping[str, Any] | None = None) -> Path:
+        """Write ``run.json`` listing ``paths`` (the run's files), the path the run took (``engine``:
+        :meth:`rbfcontrol.sim.engine.declaration.Engine.meta`) and what it chose about its arm (``arm``:
+        :func:`rbfcontrol.scenario.simulation.arm_meta`); returns its path."""
         self.folder.mkdir(parents=True, exist_ok=True)
         names = sorted({p.relative_to(self.folder).as_posix() for p in paths} - {MANIFEST})
         path = self.folder / MANIFEST
@@ -70,6 +71,8 @@ class Claim:
                                 "rbfcontrol": __version__}
         if engine is not None:
             data["engine"] = dict(engine)
+        if arm is not None:
+            data["arm"] = dict(arm)
         path.write_text(json.dumps(data, indent=2) + "\n")
         return path
 

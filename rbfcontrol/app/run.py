@@ -215,11 +215,14 @@ def _run_and_write(sc: Scenario, out_dir: Path, folder: Claim, workers: FigureWo
     engine = result.meta.get("engine")
     if engine is not None and not quiet and (line := fallback_line(engine)) is not None:
         print(line, file=sys.stderr)
+    if not quiet:  # the tool frame it chose and the joints it locked (also in run.json and scenario.toml)
+        for note in result.robot.arm_notes:
+            print(f"rbfcontrol: {result.robot.name}: {note}", file=sys.stderr)
     try:
         folder.clear_previous(keep=input_files(sc))  # the replaced run's files, only those, just before the new
-        folder.write_manifest([], complete=False, engine=engine)
+        folder.write_manifest([], complete=False, engine=engine, arm=result.meta.get("arm"))
         paths = write_outputs(result, out_dir, figures=figures, viewer=viewer, workers=workers)
-        paths.append(folder.write_manifest(paths, engine=engine))
+        paths.append(folder.write_manifest(paths, engine=engine, arm=result.meta.get("arm")))
         if failure is not None:
             raise SimulationError(f"{failure}; the log of the {failure.time_s:.3f} s simulated is in {out_dir}/",
                                   time_s=failure.time_s, result=result)

@@ -4,7 +4,8 @@
   ``--duration`` applied, its ``name`` set, and every file it names either copied into the folder (a DH
   table becomes ``robot_dh.toml``, a learned model to start from ``initial_model.npz``; a URDF that names
   no mesh file is the folder's ``robot.urdf``) or given
-  by its absolute path (a URDF whose meshes resolve against its own folder), and the module of a controller of
+  by its absolute path (a URDF whose meshes resolve against its own folder), the tool frame a URDF's arm chose
+  by default written as its ``robot.ee_frame``, and the module of a controller of
   one's own (``controller.class``, a single file beside the scenario) copied too. A built-in preset or an
   example-robot-data name stays a name: it resolves from any working folder.
   ``rbfcontrol simulate --scenario DIR/scenario.toml`` runs the same loop again, bit for bit (the seed is
@@ -67,6 +68,8 @@ def resolved_tables(scenario: Scenario, robot: Robot) -> tuple[dict[str, Any], d
     if scenario.adaptation.theta_file is not None:  # the parametric controller's, likewise
         copies[MODEL_FILE] = Path(scenario.adaptation.theta_file)
         data["controller"]["theta_file"] = MODEL_FILE
+    if ("urdf" in scenario.robot or "example_robot_data" in scenario.robot) and "ee_frame" not in table:
+        table["ee_frame"] = robot.ee_frame  # the frame the run chose: the same again, whatever a later default
     if "urdf" in scenario.robot:
         table["urdf"] = URDF_FILE if "filename=" not in robot.urdf_xml else str(Path(scenario.robot["urdf"]))
     module = _user_module(scenario)
@@ -144,8 +147,9 @@ def differences(a: Scenario, b: Scenario) -> list[str]:
         if f.name in ("source", "raw"):
             continue
         x, y = getattr(a, f.name), getattr(b, f.name)
-        if f.name == "robot":
-            x, y = ({k: v for k, v in r.items() if k not in ("dh", "urdf")} for r in (x, y))
+        if f.name == "robot":  # (and the ee_frame a run chose, written into its scenario.toml)
+            chosen = () if "ee_frame" in x else ("ee_frame",)
+            x, y = ({k: v for k, v in r.items() if k not in ("dh", "urdf", *chosen)} for r in (x, y))
         if not _equal(x, y):
             out.append(f.name)
     return out

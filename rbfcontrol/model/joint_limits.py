@@ -47,3 +47,13 @@ def limit_violations(q_rad: FloatArray, lower_rad: FloatArray, upper_rad: FloatA
             out.append(f"joint {i + 1} ({names[i]}) at {math.degrees(q):.1f}°, outside "
                        f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}]° (set by {sources[i]})")
     return out
+
+
+def angle_limits(model: Any) -> tuple[FloatArray, FloatArray]:
+    """Joint limits [rad] per degree of freedom of ``model`` (±inf for a continuous joint)."""
+    lower, upper = np.full(model.nv, -np.inf), np.full(model.nv, np.inf)
+    for joint in model.joints[1:]:
+        if joint.nq == joint.nv:
+            lower[joint.idx_v: joint.idx_v + joint.nv] = model.lowerPositionLimit[joint.idx_q: joint.idx_q + joint.nq]
+            upper[joint.idx_v: joint.idx_v + joint.nv] = model.upperPositionLimit[joint.idx_q: joint.idx_q + joint.nq]
+    return lower, upper

@@ -25,7 +25,7 @@ class URDFSource:
 
     path: Path
     package_dirs: tuple[str, ...]
-    free_flyer: bool = False
+    free_flyer: bool = False  # the loader gives it a floating base (the model is built on a fixed one)
 
 
 def example_robot_data_names() -> list[str]:

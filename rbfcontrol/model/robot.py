@@ -32,6 +32,7 @@ from ..errors import PhysicallyImplausibleInertia, TooFewJointsError, UnknownNam
 from ..validate import finite_array
 from . import joint_limits
 from .dh import DHTable
+from .arm_tree import arm_chain, notes
 from .loaders import example_robot_data_urdf, reduce
 from .operational import OperationalSpace, operational_space_matrices
 from .urdf_check import check_urdf, native_stderr
@@ -51,19 +52,30 @@ class Robot:
 
     Args:
         urdf_xml: URDF text, checked by :func:`rbfcontrol.model.urdf_check.check_urdf` here.
-        ee_frame: name of the end-effector frame (a URDF link or joint).
+        ee_frame: name of the end-effector frame (a URDF link or joint); None: the last frame of the chain of
+            revolute joints from the base (:mod:`rbfcontrol.model.arm_tree`; "ee" in a URDF with no revolute joint).
         locked_joints: joints held fixed (name: value [rad or m]) through Pinocchio's reduced model.
+        lock_off_chain: also lock, at their neutral value, the joints off the chain from the base to ``ee_frame``
+            (wheels, a head, a torso, a gripper, another arm: :mod:`rbfcontrol.model.arm_tree`).
         package_dirs: folders against which the URDF's ``package://`` mesh paths resolve (viewer only).
         max_condition: bound on cond(J) [-] for the workspace matrices.
         source: the URDF's origin, named in error messages.
     """
 
-    def __init__(self, urdf_xml: str, ee_frame: str = "ee", *, locked_joints: Mapping[str, float] | None = None,
+    def __init__(self, urdf_xml: str, ee_frame: str | None = None, *,
+                 locked_joints: Mapping[str, float] | None = None, lock_off_chain: bool = True,
                  package_dirs: tuple[str, ...] = (), max_condition: float = MAX_CONDITION,
                  source: str = "<URDF>") -> None:
         files.check_text(urdf_xml, source=source, error=URDFError, max_bytes=files.MAX_URDF_BYTES)
-        locked = dict(locked_joints or {})
-        check_urdf(urdf_xml, source=source, locked=locked)
+        by_hand = dict(locked_joints or {})
+        arm = arm_chain(urdf_xml, ee_frame, by_hand)
+        self.ee_frame_chosen = ee_frame is None and arm is not None
+        if ee_frame is None:  # no revolute joint to end a chain at: the DH URDFs' frame
+            ee_frame = arm.ee_frame if arm is not None else "ee"
+        #: the joints locked at their neutral value [rad or m] because they are off the arm's chain
+        self.default_locked: dict[str, float] = dict(arm.locked) if arm is not None and lock_off_chain else {}
+        locked = {**self.default_locked, **by_hand}
+        check_urdf(urdf_xml, source=source, locked=locked, moved=arm.moved_links if arm is not None else None)
         with native_stderr() as parser_said:
             try:
                 full = pin.buildModelFromXML(urdf_xml)
@@ -86,7 +98,9 @@ class Robot:
             raise UnknownNameError("frame", ee_frame, [n for n in names if n != "universe"], source=source)
         self.urdf_xml = urdf_xml
         self.package_dirs = tuple(package_dirs)
-        self.locked_joints = locked
+        self.locked_joints = locked  # by hand and by default
+        #: what the run says about the arm it chose (the tool frame, the joints locked by default)
+        self.arm_notes: list[str] = notes(ee_frame, self.ee_frame_chosen, self.default_locked)
         self.name: str = self.model.name
         self.ee_frame = ee_frame
         # a link and a joint may share the name (getFrameId then raises): the link's (body) frame is meant
@@ -100,7 +114,7 @@ class Robot:
         self._neutral = pin.neutral(self.model)
         #: True when Pinocchio's configuration is the joint angles themselves (no continuous joint)
         self.config_is_angles = bool(self.model.nq == self.n and not np.any(self._neutral))
-        self.q_lower_rad, self.q_upper_rad = self._angle_limits()
+        self.q_lower_rad, self.q_upper_rad = joint_limits.angle_limits(self.model)
         #: per degree of freedom, what set its limits (a URDF joint; a DH table's key: :meth:`from_dh`)
         self.limit_sources: list[str] = joint_limits.urdf_limit_sources(self.model, source)
         self.gravity_m_s2 = np.array(self.model.gravity.linear, dtype=float)
@@ -108,7 +122,7 @@ class Robot:
 
     # construction
     @classmethod
-    def from_urdf(cls, path_or_xml: str | Path, ee_frame: str = "ee", *,
+    def from_urdf(cls, path_or_xml: str | Path, ee_frame: str | None = None, *,
                   locked_joints: Mapping[str, float] | None = None, package_dirs: tuple[str, ...] = (),
                   max_condition: float = MAX_CONDITION) -> Robot:
         """From a URDF file path or URDF text (``package_dirs`` default to the file's folder)."""
@@ -122,16 +136,18 @@ class Robot:
                    source=files.describe(path))
 
     @classmethod
-    def from_example_robot_data(cls, name: str, ee_frame: str, *, locked_joints: Mapping[str, float] | None = None,
+    def from_example_robot_data(cls, name: str, ee_frame: str | None = None, *,
+                                locked_joints: Mapping[str, float] | None = None,
                                 max_condition: float = MAX_CONDITION) -> Robot:
-        """example-robot-data's robot ``name`` (its URDF, published inertias and meshes)."""
+        """example-robot-data's robot ``name`` (its URDF, published inertias and meshes); one with a floating base
+        (a free flyer: legs, a humanoid) on a fixed one, as every URDF: its root link at the world's origin."""
         found = example_robot_data_urdf(name)
         source = f"example-robot-data {name!r} ({found.path})"
+        robot = cls(_read(found.path), ee_frame, locked_joints=locked_joints,
+                    package_dirs=found.package_dirs, max_condition=max_condition, source=source)
         if found.free_flyer:
-            raise URDFError("has a floating base (a mobile robot): rbfcontrol controls arms fixed to the ground",
-                            source=source)
-        return cls(_read(found.path), ee_frame, locked_joints=locked_joints,
-                   package_dirs=found.package_dirs, max_condition=max_condition, source=source)
+            robot.arm_notes.append("its floating base is held fixed: the root link at the world's origin")
+        return robot
 
     @classmethod
     def from_dh(cls, table: DHTable, *, max_condition: float = MAX_CONDITION) -> Robot:
@@ -186,17 +202,6 @@ class Robot:
         self.model.gravity.linear = g = finite_array("gravity", gravity_m_s2, (3,))
         self.gravity_m_s2 = g.copy()
         self.model_revision += 1  # a compiled plant holds a copy of the old gravity
-
-    def _angle_limits(self) -> tuple[FloatArray, FloatArray]:
-        """Joint limits [rad] per degree of freedom (±inf for a continuous joint)."""
-        lower, upper = np.full(self.n, -np.inf), np.full(self.n, np.inf)
-        for joint in self.model.joints[1:]:
-            if joint.nq == joint.nv:
-                lower[joint.idx_v: joint.idx_v + joint.nv] = self.model.lowerPositionLimit[joint.idx_q: joint.idx_q
-                                                                                           + joint.nq]
-                upper[joint.idx_v: joint.idx_v + joint.nv] = self.model.upperPositionLimit[joint.idx_q: joint.idx_q
-                                                                                           + joint.nq]
-        return lower, upper
 
     def _check_mass_matrix(self, source: str) -> None:
         mass_matrix = pin.crba(self.model, self.data, self._neutral)

@@ -6,10 +6,12 @@ joint becomes an independent one); yourdfpy's ``validate()`` is shallow. So the 
 one ``<robot>``, unique names, every joint's parent and child present, each link the child of at most
 one joint, exactly one root, every link reachable from it (a tree, hence no loop), finite numbers
 everywhere, unit joint axes, an ``<inertial>`` with a non-negative mass and a symmetric positive
-semi-definite inertia on every link a joint moves (a link fixed to its parent may have none), and joint
+semi-definite inertia on every link a joint moves (a link fixed to its parent, or behind a locked joint, may have
+none; a bad one on a link the arm does not move, on its base or on a branch off it, is a warning), and joint
 types an arm fixed to the ground can have: ``revolute``, ``continuous`` (an angle without limits) and
 ``fixed`` move or hold; a ``prismatic`` joint and a joint with ``<mimic>`` (and its master) are accepted
-only when they are locked (held at a given value, ``locked``); ``floating`` and ``planar`` joints (a
+only when they are locked (held at a given value, ``locked``; a ``fixed`` joint's ``<mimic>`` moves nothing and is
+ignored); ``floating`` and ``planar`` joints (a
 mobile base) are refused. Every failure is a :class:`URDFError` naming the element.
 """
 
@@ -20,14 +22,15 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Iterator, Mapping
+import warnings
+from collections.abc import Collection, Iterator, Mapping
 from dataclasses import dataclass
 from xml.etree import ElementTree
 
 import numpy as np
 
 from .. import validate
-from ..errors import UnknownNameError, URDFError
+from ..errors import PhysicallyImplausibleInertia, UnknownNameError, URDFError
 
 MOVING_JOINTS = ("revolute", "continuous")  # the arm's joints
 LOCKABLE_JOINTS = ("prismatic",)  # accepted only when locked (e.g. a gripper's fingers)
@@ -92,11 +95,12 @@ def _inertial(link: ElementTree.Element, name: str, source: str) -> None:
     validate.inertia(tensor, source=source, key=f"{key}/inertia", error=URDFError, stacklevel=4)
 
 
-def check_urdf(xml: str, *, source: str = "<URDF>", locked: Mapping[str, float] | None = None
-               ) -> ElementTree.Element:
+def check_urdf(xml: str, *, source: str = "<URDF>", locked: Mapping[str, float] | None = None,
+               moved: Collection[str] | None = None) -> ElementTree.Element:
     """Check the URDF text ``xml`` with the joints ``locked`` (name: value [rad or m]) held fixed; return
     its parsed root, or raise :class:`URDFError` (:class:`UnknownNameError` for a locked joint that does
-    not exist)."""
+    not exist). ``moved``: the links the arm's joints move (:mod:`.arm_tree`), where known; a bad inertia on
+    another link is a warning (:class:`PhysicallyImplausibleInertia`): it does not enter the arm's dynamics."""
     try:
         root = ElementTree.fromstring(xml)
     except ElementTree.ParseError as err:
@@ -115,21 +119,27 @@ def check_urdf(xml: str, *, source: str = "<URDF>", locked: Mapping[str, float] 
             raise URDFError("link name used twice", source=source, key=f"link '{name}'")
         link_names.append(name)
     parent_of: dict[str, str] = {}
-    moved_by: dict[str, str] = {}  # child link: the type of the joint above it
+    moved_by: dict[str, str] = {}  # child link: the type of the joint above it ("fixed" when it is locked)
     children: dict[str, list[str]] = {n: [] for n in link_names}
     joints: dict[str, JointInfo] = {}
     for joint in root.findall("joint"):
         name, info, parent, child = _joint(joint, source, set(children), parent_of, joints)
         joints[name] = info
         parent_of[child] = parent
-        moved_by[child] = info.kind
+        moved_by[child] = "fixed" if name in (locked or {}) else info.kind
         children[parent].append(child)
     _check_tree(link_names, parent_of, children, source)
     _check_locked(joints, dict(locked or {}), source)
     for link in links:
         name = link.get("name", "")
         if name in moved_by and (moved_by[name] != "fixed" or link.find("inertial") is not None):
-            _inertial(link, name, source)
+            try:
+                _inertial(link, name, source)
+            except URDFError as err:
+                if moved is None or name in moved:
+                    raise
+                warnings.warn(f"{err}; kept as given: the arm does not move this link",
+                              PhysicallyImplausibleInertia, stacklevel=3)
         for k, visual in enumerate(link.findall("visual")):
             _origin(visual, source, f"link '{name}'/visual[{k}]")
     return root
@@ -215,7 +225,7 @@ def _check_locked(joints: Mapping[str, JointInfo], locked: Mapping[str, float], 
             raise URDFError(f"{number:g} {unit} is outside the joint's limits [{lim[0]:g}, {lim[1]:g}] {unit}",
                             source=source, key=f"locked_joints.{name}")
     for name, info in joints.items():
-        if info.mimics is not None and (name not in locked or info.mimics not in locked):
+        if info.mimics is not None and info.kind != "fixed" and (name not in locked or info.mimics not in locked):
             raise URDFError(f"mimics joint {info.mimics!r}: lock both it and {info.mimics!r} (locked_joints); "
                             "Pinocchio would make it an independent joint", source=source, key=f"joint '{name}'")
         if info.kind in LOCKABLE_JOINTS and name not in locked:

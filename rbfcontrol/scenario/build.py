@@ -73,11 +73,11 @@ def make_robot(scenario: Scenario) -> Robot:
     if "dh" in spec:
         return Robot.from_dh(DHTable.from_toml(str(spec["dh"])), max_condition=max_condition)
     locked = spec.get("locked_joints")
+    ee_frame = str(spec["ee_frame"]) if "ee_frame" in spec else None  # None: the chain's last frame (arm_tree.py)
     if "example_robot_data" in spec:
-        return Robot.from_example_robot_data(str(spec["example_robot_data"]), str(spec["ee_frame"]),
-                                             locked_joints=locked, max_condition=max_condition)
-    return Robot.from_urdf(str(spec["urdf"]), ee_frame=str(spec.get("ee_frame", "ee")), locked_joints=locked,
-                           max_condition=max_condition)
+        return Robot.from_example_robot_data(str(spec["example_robot_data"]), ee_frame, locked_joints=locked,
+                                             max_condition=max_condition)
+    return Robot.from_urdf(str(spec["urdf"]), ee_frame=ee_frame, locked_joints=locked, max_condition=max_condition)
 
 
 def plan_run(scenario: Scenario, robot: Robot) -> Plan:

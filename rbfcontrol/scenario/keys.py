@@ -16,8 +16,10 @@ SCHEMA: dict[str, dict[str, str]] = {
               "dh": "DH table file (relative to the scenario file)",
               "urdf": "URDF file (relative to the scenario file); its package:// meshes resolve against its folder",
               "example_robot_data": "a robot name example-robot-data's loader knows (e.g. 'ur5', 'panda')",
-              "ee_frame": "end-effector frame of a URDF (default 'ee'; required with example_robot_data)",
-              "locked_joints": "[rad or m] { joint = value }: joints held fixed (grippers, joints outside the arm)",
+              "ee_frame": "end-effector frame of a URDF (default: the last frame of the chain of revolute joints "
+                          "from the base, named by the run)",
+              "locked_joints": "[rad or m] { joint = value }: joints held fixed (grippers, joints outside the arm; "
+                               "default: those off the chain to ee_frame, at their neutral value)",
               "ik_seed_deg": "[deg] IK seed of the start configuration (default: best-conditioned)",
               "max_condition": "[-] bound on cond(J) (default 1e3)"},
     "trajectory": {"kind": "'spiral' (eq. 24) or 'multisine' (an exciting Fourier series per axis)",

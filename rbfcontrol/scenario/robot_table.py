@@ -36,9 +36,6 @@ def robot_spec(tab: Mapping[str, Any], s: str, base_dir: Path | None) -> dict[st
         if k in robot and not urdf_like:
             raise _E("goes with 'urdf' or 'example_robot_data' only (a preset or DH table ends at frame 'ee' and "
                      "has revolute joints only)", source=s, key=f"robot.{k}")
-    if "example_robot_data" in robot and "ee_frame" not in robot:
-        raise _E("required with 'example_robot_data' (the frame whose position the controller tracks, e.g. "
-                 "'tool0' of the UR5 or 'panda_hand' of the Panda)", source=s, key="robot.ee_frame")
     if "preset" in robot and robot["preset"] not in preset_names():
         raise UnknownNameError("preset", robot["preset"], preset_names(), source=f"{s}: robot.preset")
     for k in ("dh", "urdf"):

@@ -122,6 +122,7 @@ def result_of(parts: Parts, loop: ClosedLoop, run: LoopRun, wall_start: float, *
         logged(run.log, run.matrices, dict(meta, stopped=run.stopped))
     metrics = compute_metrics(run.log, scenario.dt_s, time.perf_counter() - wall_start, scenario.wall)
     metrics["loop_seconds"] = run.loop_seconds  # the stepping alone, without set-up and planning
+    metrics["stopped"] = run.stopped  # None, or where and why the run stopped early (as in metrics.json)
     model: LearnedModel | LearnedParameters | None = None
     held = None
     if isinstance(parts.controller, RBFAdaptiveController):  # what the networks learned, on held-out states
@@ -161,8 +162,17 @@ def _heldout(robot: Robot, q_log: FloatArray, dq_log: FloatArray, *, seed: int) 
                                count=HELDOUT_COUNT)
 
 
+def arm_meta(robot: Robot) -> dict[str, Any]:
+    """What the run chose about its arm (``meta["arm"]``, ``run.json``): its tool frame (``ee_frame_chosen``: by
+    default, no ``robot.ee_frame`` given), every locked joint [rad or m], those locked by default, and the
+    lines the command prints about them."""
+    return {"ee_frame": robot.ee_frame, "ee_frame_chosen": robot.ee_frame_chosen,
+            "locked_joints": dict(robot.locked_joints), "locked_by_default": sorted(robot.default_locked),
+            "notes": list(robot.arm_notes)}
+
+
 def _meta(scenario: Scenario, controller: str, robot: Robot, substeps: int) -> dict[str, Any]:
     return {"scenario": scenario.name, "scenario_source": scenario.source, "controller": controller,
             "robot": robot.name, "dt_s": scenario.dt_s, "start": scenario.start, "seed": scenario.seed,
-            "integrator": scenario.integrator, "substeps": substeps,
+            "integrator": scenario.integrator, "substeps": substeps, "arm": arm_meta(robot),
             "versions": {"rbfcontrol": __version__, "pinocchio": pin.__version__, "numpy": np.__version__}}

@@ -71,7 +71,8 @@ def outcome_row(task: RunTask, outcome: Result | BaseException, wall_s: float, w
         except OSError as err:
             error = f"{error}; " if error else ""
             error += f"its log was not written to {task.log_dir} ({err.strerror})"
-    metrics = dict(result.metrics) if result is not None else {}
+    # the numbers (``stopped``, a text, is the row's status and error)
+    metrics = {k: v for k, v in result.metrics.items() if k != "stopped"} if result is not None else {}
     engine: dict[str, Any] = {}
     if result is not None and isinstance(result.meta.get("engine"), dict):
         path = result.meta["engine"]
