@@ -1,6 +1,9 @@
 """``summary.png``: the spec's metric against each swept key (one panel per key, the best run starred, runs
-that did not complete as crosses along the top), and for a search its history (the metric per trial, the
-best so far, the best trial starred). Axes with units; logarithmic where the values span decades."""
+that did not complete as crosses along the top), for a grid of two keys the metric as a heat map over the grid
+(a colour bar with the metric's unit; a cell without the metric blank), and for a search its history (the metric
+per trial, the best so far, the best trial starred). Axes with units; a key's axis is logarithmic when its range
+is sampled in log or its values span more than a factor of 10 at a constant ratio (:func:`log_axis`), the
+metric's when its values span more than a decade."""
 
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ from .tables import latest
 
 FIGURE = "summary.png"
 DECADES_FOR_LOG = 1.0  # a positive axis whose values span more than this many decades is drawn in log
+RATIO_RTOL = 1e-6  # [-] consecutive ratios of a key's values this close are one constant ratio (a geometric grid)
 MINOR_LABELS_DECADES = 2.0  # a log axis of at most this many decades is labelled at 2 and 5 × 10^k too
 PANEL_W_IN, PANEL_H_IN, COLUMNS = 4.2, 3.4, 3
 OK_COLOR, BAD_COLOR, BEST_COLOR, INFEASIBLE_COLOR = "tab:blue", "0.55", "tab:red", "tab:orange"
@@ -35,7 +39,8 @@ def write_figure(spec: SweepSpec, rows: Sequence[Row], out: Path) -> Path | None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = len(spec.keys) + (spec.kind == "search")
+    heat = spec.kind == "grid" and len(spec.keys) == 2
+    panels = len(spec.keys) + (spec.kind == "search") + heat
     cols = min(COLUMNS, panels)
     lines = math.ceil(panels / cols)
     fig, axes = plt.subplots(lines, cols, figsize=(PANEL_W_IN * cols, PANEL_H_IN * lines), squeeze=False)
@@ -47,6 +52,8 @@ def write_figure(spec: SweepSpec, rows: Sequence[Row], out: Path) -> Path | None
         _scatter(ax, key, metric, good, infeasible, bad, best, log_x=_log_x(spec, key, rows), legend=i == 0)
     if spec.kind == "search":
         _history(flat[len(spec.keys)], metric, rows, good, infeasible, bad, best)
+    if heat:
+        _heat_map(fig, flat[len(spec.keys)], spec, metric, good, best)
     for ax in flat[panels:]:
         ax.set_visible(False)
     fig.suptitle(f"{spec.path.name}: {header(metric)}, {len(good)} of {len(rows)} runs "
@@ -131,10 +138,62 @@ def _log_axis(axis: Any, set_scale: Any) -> None:
     axis.set_minor_formatter(FuncFormatter(minor))
 
 
+def grid_cells(spec: SweepSpec, metric: str, good: Sequence[Row]) -> tuple[list[Any], list[Any], Any]:
+    """A grid of two keys as the heat map's cells: the first key's values (sorted, when numbers), the second's, and
+    the metric (len(second) × len(first); NaN where no completed run has it)."""
+    import numpy as np
+
+    xs, ys = ([*sorted(vals)] if all(_number(v) for v in vals) else list(vals)
+              for vals in (spec.grid[key] for key in spec.keys))
+    kx, ky = spec.keys
+    cells = np.full((len(ys), len(xs)), np.nan)
+    for r in good:
+        if r.params.get(kx) in xs and r.params.get(ky) in ys:
+            cells[ys.index(r.params[ky]), xs.index(r.params[kx])] = float(r.metrics[metric])
+    return xs, ys, cells
+
+
+def _heat_map(fig: Any, ax: Any, spec: SweepSpec, metric: str, good: list[Row], best: Row) -> None:
+    """The metric over a grid of two keys (:func:`grid_cells`): one cell per pair of values, evenly spaced and
+    labelled with the values, blank where no run has the metric; a colour bar with the metric's unit."""
+    import numpy as np
+
+    xs, ys, cells = grid_cells(spec, metric, good)
+    kx, ky = spec.keys
+    values = cells[np.isfinite(cells)]
+    norm = None
+    if _spans_decades(values.tolist()):
+        from matplotlib.colors import LogNorm
+
+        norm = LogNorm(vmin=float(values.min()), vmax=float(values.max()))
+    image = ax.imshow(np.ma.masked_invalid(cells), origin="lower", aspect="auto", cmap="viridis", norm=norm)
+    if best.params.get(kx) in xs and best.params.get(ky) in ys:
+        ax.scatter([xs.index(best.params[kx])], [ys.index(best.params[ky])], s=160, marker="*", color=BEST_COLOR,
+                   label=f"best (run {best.run_id})")
+        ax.legend(fontsize=7, loc="best", framealpha=0.8)
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if _number(v) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if _number(v) else str(v) for v in ys])
+    ax.set_xlabel(header(kx))
+    ax.set_ylabel(header(ky))
+    ax.set_title(f"{metric} over the grid", fontsize=10)
+    fig.colorbar(image, ax=ax, label=header(metric))
+
+
+def log_axis(values: Sequence[Any]) -> bool:
+    """Whether a swept key's axis is logarithmic: its distinct values (numbers) are positive, span more than a
+    factor of 10, and follow one another at a constant ratio (within :data:`RATIO_RTOL`: a geometric grid such
+    as 1, 10, 100 or 0.4, 4, 40, 400); evenly spaced or irregular values keep a linear axis."""
+    numbers = sorted({float(v) for v in values if _number(v)})
+    if len(numbers) < 2 or numbers[0] <= 0 or numbers[-1] / numbers[0] <= 10.0:
+        return False
+    ratios = [b / a for a, b in zip(numbers, numbers[1:], strict=False)]
+    return all(abs(r - ratios[0]) <= RATIO_RTOL * ratios[0] for r in ratios)
+
+
 def _log_x(spec: SweepSpec, key: str, rows: list[Row]) -> bool:
     if key in spec.ranges:
         return spec.ranges[key].scale == "log"
-    return _spans_decades([r.params.get(key) for r in rows])
+    return log_axis(spec.grid[key] if key in spec.grid else [r.params.get(key) for r in rows])
 
 
 def _log_y(ax: Any, values: list[Any]) -> None:
