@@ -8,7 +8,7 @@ catches one family and the command line prints one line (exit status 2) instead 
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 
 class RbfControlError(Exception):
@@ -136,7 +136,35 @@ class UnitWarning(UserWarning):
     radian key, a link of 500 m); :mod:`rbfcontrol.units` holds the rules."""
 
 
-def suggest_key(key: str, known: Iterable[str]) -> str:
-    """Return ``" (did you mean 'x'?)"`` for the nearest known key, or ``""``."""
-    near = difflib.get_close_matches(key, list(known), n=1)
-    return f" (did you mean {near[0]!r}?)" if near else ""
+#: The unit a key's own name gives it (a suffix, or a word naming what it measures): an unknown key's guessed unit,
+#: so that only known keys of that unit are suggested for it ("joint_noise_std" is an angle's noise, not a force's).
+NAME_UNITS = (("_deg", "deg"), ("_rad", "rad"), ("_hz", "Hz"), ("_kg", "kg"), ("_nm", "N m"), ("_m", "m"),
+              ("_s", "s"), ("_n", "N"))
+NAME_WORD_UNITS = (("joint", "rad"), ("angle", "rad"), ("encoder", "rad"), ("force", "N"))
+
+
+def name_unit(key: str) -> str | None:
+    """The unit a key's name says (:data:`NAME_UNITS`, :data:`NAME_WORD_UNITS`), or None."""
+    low = key.lower()
+    found = next((unit for suffix, unit in NAME_UNITS if low.endswith(suffix)), None)
+    return found or next((unit for word, unit in NAME_WORD_UNITS if word in low), None)
+
+
+def bracket_unit(text: str) -> str:
+    """The unit a schema description starts with (``"[kg s²/m²] ..."`` gives ``"kg s²/m²"``), or ``""``."""
+    return text[1:text.index("]")] if text.startswith("[") and "]" in text else ""
+
+
+def suggest_key(key: str, known: Iterable[str], units: Mapping[str, str] | None = None) -> str:
+    """Return ``" (did you mean 'x'?)"`` for the nearest known key, or ``""``. With ``units`` (known key: its
+    unit), the suggestion shows its unit, and where the unknown key's name gives a unit (:func:`name_unit`) only
+    keys of that unit are suggested."""
+    known = list(known)
+    guessed = name_unit(key.rpartition(".")[2]) if units else None  # a dotted key's own name
+    if units and guessed:
+        known = [k for k in known if guessed in units.get(k, "").split(" or ")]
+    near = difflib.get_close_matches(key, known, n=1)
+    if not near:
+        return ""
+    unit = (units or {}).get(near[0], "")
+    return f" (did you mean {near[0]!r}{f' [{unit}]' if unit else ''}?)"

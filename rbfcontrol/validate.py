@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import files
-from .errors import InputError, PhysicallyImplausibleInertia, suggest_key
+from .errors import InputError, PhysicallyImplausibleInertia, bracket_unit, suggest_key
 
 
 def load_toml(path: str | Path, error: type[InputError]) -> dict[str, Any]:
@@ -35,12 +35,14 @@ def check_keys(
     error: type[InputError],
     required: Iterable[str] = (),
 ) -> None:
-    """Refuse unknown keys (suggesting the nearest valid one) and missing required keys."""
+    """Refuse unknown keys (suggesting the nearest valid one; of the same unit, with its unit, where ``allowed``
+    maps each key to its schema description: ``errors.suggest_key``) and missing required keys."""
+    units = {k: bracket_unit(str(text)) for k, text in allowed.items()} if isinstance(allowed, Mapping) else None
     allowed = list(allowed)
     for key in table:
         if key not in allowed:
             raise error(
-                f"unknown key{suggest_key(key, allowed)}; allowed: {', '.join(allowed)}",
+                f"unknown key{suggest_key(key, allowed, units)}; allowed: {', '.join(allowed)}",
                 source=source,
                 key=f"{prefix}{key}",
             )

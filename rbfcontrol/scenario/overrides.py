@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError, suggest_key
+from ..errors import ScenarioError, bracket_unit, suggest_key
 from . import schema
 from .scenario import Scenario
 
@@ -33,15 +33,14 @@ def scenario_keys() -> list[str]:
 def key_unit(dotted: str) -> str:
     """The unit of a dotted key from its schema text (``"kg s²/m²"`` for ``controller.gamma``), or ``""``."""
     table, _, key = dotted.rpartition(".")
-    text = schema.SCHEMA.get(table, {}).get(key, "")
-    return text[1:text.index("]")] if text.startswith("[") and "]" in text else ""
+    return bracket_unit(schema.SCHEMA.get(table, {}).get(key, ""))
 
 
 def check_key(dotted: Any, *, source: str, prefix: str = "") -> str:
     """``dotted`` if it is a scenario key, else a :class:`ScenarioError` naming the nearest valid one."""
     keys = scenario_keys()
     if not isinstance(dotted, str) or dotted not in keys:
-        hint = suggest_key(dotted, keys) if isinstance(dotted, str) else ""
+        hint = suggest_key(dotted, keys, {k: key_unit(k) for k in keys}) if isinstance(dotted, str) else ""
         raise ScenarioError(f"unknown scenario key{hint}; `rbfcontrol scenarios --keys` lists them", source=source,
                             key=f"{prefix}{dotted}")
     return dotted

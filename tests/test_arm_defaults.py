@@ -1,0 +1,91 @@
+"""A URDF arm without ``ee_frame`` (issue 34, items 3 and 4): the tool frame is the last frame of the chain of
+revolute joints from the base, the joints off that chain are locked at their neutral value, and a bad inertia on
+a link the arm does not move is a warning. The expected frames are what a person reading each URDF picks: the
+tool flange or tool centre point past the last arm joint, not a gripper's finger, a sensor or a camera."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rbfcontrol.app.run_folder import write_run_files
+from rbfcontrol.errors import PhysicallyImplausibleInertia, URDFError
+from rbfcontrol.model.robot import Robot
+from rbfcontrol.scenario.build import make_robot
+from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.validate import inertia
+
+#: arm: (tool frame, number of arm joints, joints locked by default)
+EXPECTED = {
+    "ur5": ("tool0", 6, []),  # the ROS-Industrial flange, not the older ee_link beside it
+    "panda": ("panda_hand_tcp", 7, ["panda_finger_joint1", "panda_finger_joint2"]),  # the hand's TCP
+    "kinova": ("j2s6s200_end_effector", 6, []),  # not the fixed fingers' tips
+    "z1": ("link06", 6, ["jointGripper"]),  # the flange; the gripper's stator and jaw are the tool's
+    "xarm7": ("link_eef", 7, []),
+    "talos_arm": ("wrist_left_ft_tool_link", 6, ["gripper_left_joint"]),  # the F/T sensor's tool side
+    "bravo7_gripper": ("grasping_poing", 6, ["bravo_finger1_joint", "bravo_finger2_joint"]),  # (sic) the grasp
+    "tiago_no_hand": ("wrist_ft_tool_link", 7, ["wheel_right_joint", "wheel_left_joint", "torso_lift_joint",
+                                                "head_1_joint", "head_2_joint"]),
+}
+
+
+@pytest.fixture(scope="module")
+def arms() -> dict[str, Robot]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicallyImplausibleInertia)  # tiago's antennas (tested below)
+        return {name: Robot.from_example_robot_data(name) for name in EXPECTED}
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_the_default_tool_frame_is_the_one_a_reader_of_the_urdf_picks(arms: dict[str, Robot], name: str) -> None:
+    frame, joints, locked = EXPECTED[name]
+    robot = arms[name]
+    assert (robot.ee_frame, robot.n, sorted(robot.default_locked)) == (frame, joints, sorted(locked))
+    assert robot.ee_frame_chosen and f"tool frame {frame!r}" in robot.arm_notes[0]
+    assert all(value == 0.0 for value in robot.default_locked.values())  # neutral, within every limit here
+
+
+def test_a_given_ee_frame_is_kept_and_the_arm_is_the_same_model(arms: dict[str, Robot]) -> None:
+    """ur5-wall names tool0: the same frame, no joint locked, the same position at a posture as the default."""
+    given = Robot.from_example_robot_data("ur5", "tool0")
+    assert not given.ee_frame_chosen and given.default_locked == {} and given.arm_notes == []
+    q = np.array([0.3, -1.2, 1.4, -0.5, 0.9, 0.2])
+    np.testing.assert_array_equal(given.position(q), arms["ur5"].position(q))
+
+
+def test_the_locked_tiago_arm_is_its_seven_arm_joints_and_its_antennas_only_warn() -> None:
+    with pytest.warns(PhysicallyImplausibleInertia, match=r"base_antenna_left_link.*the arm does not move this link"):
+        robot = Robot.from_example_robot_data("tiago_no_hand")
+    assert robot.joint_names == [f"arm_{i}_joint" for i in range(1, 8)]
+
+
+def test_a_bad_inertia_on_a_link_the_arm_moves_is_still_refused() -> None:
+    text = Robot.from_example_robot_data("xarm7").urdf_xml
+    start = text.index('<link name="link3"')
+    inertia_at = text.index("ixy=", start)
+    bad = text[:inertia_at] + 'ixy="5.0" ' + text[text.index(" ", inertia_at) + 1:]
+    with pytest.raises(URDFError, match=r"link 'link3'/inertia: must be positive semi-definite"):
+        Robot.from_urdf(bad)
+
+
+def test_a_slightly_negative_inertia_is_read_as_published_with_a_warning() -> None:
+    """Smallest eigenvalue -1e-7 × the largest: a warning; -1e-5 ×: refused."""
+    with pytest.warns(PhysicallyImplausibleInertia, match="read as published"):
+        inertia(np.diag([1.0, 1.0, -1e-7]), source="t", key="k", error=URDFError)
+    with pytest.raises(URDFError, match="must be positive semi-definite"):
+        inertia(np.diag([1.0, 1.0, -1e-5]), source="t", key="k", error=URDFError)
+
+
+def test_the_chosen_frame_is_written_into_the_run_folders_scenario(tmp_path: Path) -> None:
+    path = tmp_path / "xarm7.toml"
+    path.write_text('extends = "panda-wall"\n\n[robot]\nexample_robot_data = "xarm7"\n')
+    scenario = Scenario.load(path)
+    robot = make_robot(scenario)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # "may not reproduce this run" would be one
+        write_run_files(scenario, robot, tmp_path / "out")
+    again = Scenario.load(tmp_path / "out" / "scenario.toml")
+    assert again.robot["ee_frame"] == "link_eef" and make_robot(again).ee_frame == "link_eef"
