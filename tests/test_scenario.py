@@ -75,12 +75,12 @@ BAD: dict[str, Bad] = {
     # unknown keys, with the nearest valid one suggested
     "unknown key": Bad(
         _one("damping = ", "dampng = 40.0"), _E, "impedance.dampng",
-        r"unknown key \(did you mean 'damping'\?\)"),
+        r"unknown key \(did you mean 'damping' \[N s/m\]\?\)"),
     "unknown section": Bad(
         _one("[simulation]", "[simulaton]"), _E, "simulaton", r"unknown key \(did you mean 'simulation'\?\)"),
     "unknown rbf key": Bad(
         _one("width = ", "widht = 10.0"), _E, "controller.rbf.widht",
-        r"unknown key \(did you mean 'width'\?\)"),
+        r"unknown key \(did you mean 'width' \[rad or rad/s\]\?\)"),
     # values that are not finite numbers
     "nan damping": Bad(
         _one("damping = ", "damping = nan"), _E, "impedance.damping", "must be a finite number"),

@@ -9,15 +9,16 @@ Read from the URDF's XML, before Pinocchio sees it (a prismatic or mimic joint o
 - **the default tool frame** (no ``ee_frame``): the arm's joints are the revolute and continuous joints that are
   neither a tool's (a name with one of :data:`TOOL_WORDS`, the joint's or its child link's) nor a mimic nor
   mimicked, nor locked by hand, and the prismatic ones past the first of them (which the URDF check then
-  refuses, as the workspace controllers move revolute joints; a torso's lift before them is off the arm). The last arm joint is the one with the most arm joints on its path from the root
-  (the first in the file on a tie: the first of two arms); the tool frame is the deepest link fixed to its child
-  link through fixed joints only, not a tool's (:data:`TOOL_FRAME_WORDS`), the last in the file on a tie (the UR5's ``tool0`` beside its
+  refuses, as the workspace controllers move revolute joints; a torso's lift before them is off the arm). The
+  last arm joint is the one with the most arm joints on its path from the root (the first in the file on a tie:
+  the first of two arms); the tool frame is the deepest link fixed to its child link through fixed joints only,
+  not a tool's (:data:`TOOL_FRAME_WORDS`), the last in the file on a tie (the UR5's ``tool0`` beside its
   ``ee_link``), or that child link itself;
 - **locked by default**: every joint that is neither fixed, on the chain, nor locked by hand (wheels, a head, a
   torso, a gripper, another arm), at its neutral value: 0 (the nearest limit where 0 lies outside them; a mimic
-  of a joint locked by hand at the value it mimics). A
-  prismatic or mimic joint on the chain's path past its first joint is not locked: it is part of the arm, which
-  the workspace controllers cannot move (refused by the URDF check);
+  of a joint locked by hand at the value it mimics). A prismatic or mimic joint on the chain's path past its
+  first joint is not locked: it is part of the arm, which the workspace controllers cannot move (refused by the
+  URDF check);
 - **the links the arm moves**: those past the chain's first joint. A physically impossible inertia on any other
   link (on the base, on a branch that stays put) does not enter the arm's dynamics: a warning, not a refusal.
 

@@ -31,8 +31,8 @@ from .. import files
 from ..errors import PhysicallyImplausibleInertia, TooFewJointsError, UnknownNameError, URDFError
 from ..validate import finite_array
 from . import joint_limits
-from .dh import DHTable
 from .arm_tree import arm_chain, notes
+from .dh import DHTable
 from .loaders import example_robot_data_urdf, reduce
 from .operational import OperationalSpace, operational_space_matrices
 from .urdf_check import check_urdf, native_stderr

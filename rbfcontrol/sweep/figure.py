@@ -7,6 +7,7 @@ metric's when its values span more than a decade."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -186,7 +187,7 @@ def log_axis(values: Sequence[Any]) -> bool:
     numbers = sorted({float(v) for v in values if _number(v)})
     if len(numbers) < 2 or numbers[0] <= 0 or numbers[-1] / numbers[0] <= 10.0:
         return False
-    ratios = [b / a for a, b in zip(numbers, numbers[1:], strict=False)]
+    ratios = [b / a for a, b in itertools.pairwise(numbers)]
     return all(abs(r - ratios[0]) <= RATIO_RTOL * ratios[0] for r in ratios)
 
 
