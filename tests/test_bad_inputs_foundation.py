@@ -537,10 +537,6 @@ class TestValueFaultsAreCaughtBeforePinocchio:
         with pytest.raises(URDFError, match=r"joint 'joint2': a prismatic joint is supported only when locked"):
             Robot.from_urdf(_bad_urdf('name="joint2" type="revolute"', 'name="joint2" type="prismatic"'))
 
-    def test_urdf_floating_joint_is_refused_as_a_mobile_base(self) -> None:
-        with pytest.raises(URDFError, match=r"joint 'joint1': type 'floating' is not supported.*mobile base"):
-            Robot.from_urdf(_bad_urdf('name="joint1" type="revolute"', 'name="joint1" type="floating"'))
-
     def test_urdf_mimic_joint_that_is_not_locked_is_refused(self) -> None:
         text = _bad_urdf('<child link="link2"/>', '<child link="link2"/>\n    <mimic joint="joint1"/>')
         with pytest.raises(URDFError, match=r"joint 'joint2': mimics joint 'joint1': lock both"):
@@ -573,6 +569,18 @@ class TestValueFaultsAreCaughtBeforePinocchio:
         with pytest.raises(URDFError, match="file not found") as info:
             Robot.from_urdf(missing)
         assert str(missing) in str(info.value)
+
+
+def test_urdf_floating_joint_is_locked_as_a_mobile_base_and_refused_inside_the_arm() -> None:
+    base = Robot.from_urdf(_bad_urdf('name="joint1" type="revolute"', 'name="joint1" type="floating"'))
+    assert base.joint_names == ["joint2"] and base.default_locked == {"joint1": 0.0}
+    with pytest.raises(URDFError, match=r"joint 'joint2': a floating joint \(a mobile base\) is supported only "
+                                        r"when locked.*between the arm's joints"):
+        Robot.from_urdf(_bad_urdf('name="joint2" type="revolute"', 'name="joint2" type="floating"'), "ee")
+    with pytest.raises(URDFError, match=r"locked_joints.joint1: a floating joint \(a mobile base\) is locked at "
+                                        r"its neutral pose only: give 0, got 0.5"):
+        Robot.from_urdf(_bad_urdf('name="joint1" type="revolute"', 'name="joint1" type="floating"'),
+                        locked_joints={"joint1": 0.5})
 
 
 def test_urdf_with_unknown_ee_frame_is_refused_listing_the_frames() -> None:

@@ -78,6 +78,8 @@ def reduce(model: pin.Model, locked: Mapping[str, float], *, source: str
         joint = model.joints[jid]
         if joint.nq == 1:
             q_full[joint.idx_q] = float(value)
+        elif joint.nq > 2:  # a floating or planar base: its neutral pose (the URDF check wants value 0)
+            pass
         else:  # a continuous joint (cos, sin) held at the angle ``value``
             q_full[joint.idx_q: joint.idx_q + 2] = (np.cos(float(value)), np.sin(float(value)))
         ids.append(jid)

@@ -11,8 +11,8 @@ none; a bad one on a link the arm does not move, on its base or on a branch off 
 types an arm fixed to the ground can have: ``revolute``, ``continuous`` (an angle without limits) and
 ``fixed`` move or hold; a ``prismatic`` joint and a joint with ``<mimic>`` (and its master) are accepted
 only when they are locked (held at a given value, ``locked``; a ``fixed`` joint's ``<mimic>`` moves nothing and is
-ignored); ``floating`` and ``planar`` joints (a
-mobile base) are refused. Every failure is a :class:`URDFError` naming the element.
+ignored); so are ``floating`` and ``planar`` joints (a mobile base), at their neutral pose only (value 0).
+Every failure is a :class:`URDFError` naming the element.
 """
 
 from __future__ import annotations
@@ -33,7 +33,9 @@ from .. import validate
 from ..errors import PhysicallyImplausibleInertia, UnknownNameError, URDFError
 
 MOVING_JOINTS = ("revolute", "continuous")  # the arm's joints
-LOCKABLE_JOINTS = ("prismatic",)  # accepted only when locked (e.g. a gripper's fingers)
+#: accepted only when locked: a gripper's fingers, a torso's lift; a mobile base's joint, held at its neutral pose
+LOCKABLE_JOINTS = ("prismatic", "floating", "planar")
+BASE_JOINTS = ("floating", "planar")  # several coordinates: locked only at the neutral pose (value 0)
 SUPPORTED_JOINTS = (*MOVING_JOINTS, "fixed", *LOCKABLE_JOINTS)
 AXIS_UNIT_TOLERANCE = 1e-6  # [-] allowed | |axis| - 1 |
 LIMIT_SLACK = 1e-9  # [rad or m] a locked value may sit this far outside its joint's limits
@@ -155,9 +157,7 @@ def _joint(joint: ElementTree.Element, source: str, link_names: set[str], parent
         raise URDFError("joint name used twice", source=source, key=key)
     jtype = joint.get("type")
     if jtype not in SUPPORTED_JOINTS:
-        hint = " (a mobile base: rbfcontrol controls arms fixed to the ground)" if jtype in ("floating", "planar") \
-            else ""
-        raise URDFError(f"type {jtype!r} is not supported; supported: {', '.join(SUPPORTED_JOINTS)}{hint}",
+        raise URDFError(f"type {jtype!r} is not supported; supported: {', '.join(SUPPORTED_JOINTS)}",
                         source=source, key=key)
     parent_el, child_el = joint.find("parent"), joint.find("child")
     parent = parent_el.get("link") if parent_el is not None else None
@@ -219,6 +219,9 @@ def _check_locked(joints: Mapping[str, JointInfo], locked: Mapping[str, float], 
         if name not in joints or joints[name].kind == "fixed":
             raise UnknownNameError("joint to lock", name, movable, source=f"{source}: locked_joints")
         number = validate.real(value, source=source, key=f"locked_joints.{name}", error=URDFError)
+        if joints[name].kind in BASE_JOINTS and number != 0.0:
+            raise URDFError(f"a {joints[name].kind} joint (a mobile base) is locked at its neutral pose only: give 0, "
+                            f"got {number:g}", source=source, key=f"locked_joints.{name}")
         lim = joints[name].limits
         if lim is not None and not lim[0] - LIMIT_SLACK <= number <= lim[1] + LIMIT_SLACK:
             unit = "m" if joints[name].kind == "prismatic" else "rad"
@@ -228,6 +231,10 @@ def _check_locked(joints: Mapping[str, JointInfo], locked: Mapping[str, float], 
         if info.mimics is not None and info.kind != "fixed" and (name not in locked or info.mimics not in locked):
             raise URDFError(f"mimics joint {info.mimics!r}: lock both it and {info.mimics!r} (locked_joints); "
                             "Pinocchio would make it an independent joint", source=source, key=f"joint '{name}'")
+        if info.kind in BASE_JOINTS and name not in locked:
+            raise URDFError(f"a {info.kind} joint (a mobile base) is supported only when locked, as it is by default "
+                            "off the arm's chain: here it lies between the arm's joints", source=source,
+                            key=f"joint '{name}'")
         if info.kind in LOCKABLE_JOINTS and name not in locked:
             raise URDFError(f"a {info.kind} joint is supported only when locked (give it in locked_joints with "
                             "its value in m): the workspace controllers move revolute joints", source=source,
