@@ -5,17 +5,21 @@ tool flange or tool centre point past the last arm joint, not a gripper's finger
 
 from __future__ import annotations
 
+import json
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rbfcontrol.app.cli import main
 from rbfcontrol.app.run_folder import write_run_files
-from rbfcontrol.errors import PhysicallyImplausibleInertia, URDFError
+from rbfcontrol.errors import PhysicallyImplausibleInertia, SimulationError, URDFError
 from rbfcontrol.model.robot import Robot
 from rbfcontrol.scenario.build import make_robot
+from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
+from rbfcontrol.scenario.simulation import Result, simulate
 from rbfcontrol.validate import inertia
 
 #: arm: (tool frame, number of arm joints, joints locked by default)
@@ -89,3 +93,30 @@ def test_the_chosen_frame_is_written_into_the_run_folders_scenario(tmp_path: Pat
         write_run_files(scenario, robot, tmp_path / "out")
     again = Scenario.load(tmp_path / "out" / "scenario.toml")
     assert again.robot["ee_frame"] == "link_eef" and make_robot(again).ee_frame == "link_eef"
+
+
+def test_the_command_names_the_chosen_frame_once_and_run_json_records_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "xarm7.toml"
+    path.write_text('extends = "panda-wall"\n\n[robot]\nexample_robot_data = "xarm7"\n')
+    out = tmp_path / "out"
+    status = main(["simulate", "--scenario", str(path), "--duration", "0.05", "--out", str(out), "--no-figures",
+                   "--no-viewer"])
+    err = capsys.readouterr().err
+    assert status == 0, err
+    assert [line for line in err.splitlines() if "tool frame" in line] == [
+        "rbfcontrol: UF_ROBOT: tool frame 'link_eef' (no ee_frame given: the last frame of the chain of revolute "
+        "joints from the base)"]
+    arm = json.loads((out / "run.json").read_text())["arm"]
+    assert arm["ee_frame"] == "link_eef" and arm["ee_frame_chosen"] and arm["locked_by_default"] == []
+
+
+def test_result_metrics_carry_stopped_as_metrics_json_does() -> None:
+    """A run whose gains diverge (gamma = 1e9, as in the sweep tests) stops: its Result's metrics say where."""
+    scenario = Scenario.load("paper").with_overrides(duration_s=0.3)
+    scenario = apply_overrides(scenario, {"controller.gamma": 1e9})
+    with pytest.raises(SimulationError) as info:
+        simulate(scenario)
+    result = info.value.result
+    assert isinstance(result, Result) and result.metrics["stopped"] == result.stopped
+    assert str(result.metrics["stopped"]).startswith("stopped at t = ")

@@ -92,7 +92,8 @@ def test_a_broken_line_inside_the_journal_is_refused_naming_it(tmp_path: Path) -
 
 def test_metric_names_are_the_keys_of_a_runs_metrics_with_their_units() -> None:
     result = simulate(Scenario.load("paper").with_overrides(duration_s=0.05))
-    assert set(metric_names()) == set(result.metrics)
+    assert set(metric_names()) == set(result.metrics) - {"stopped"}  # the numbers; stopped is the row's status
+    assert result.metrics["stopped"] is None  # as in metrics.json
     units = {name: metric_unit(name) for name in metric_names()}
     assert units["rms_impedance_error_m"] == "m" and units["peak_force_N"] == "N"
     assert units["chattering_N_per_s"] == "N/s" and units["wall_seconds"] == "s"
