@@ -11,9 +11,9 @@ Read from the URDF's XML, before Pinocchio sees it (a prismatic or mimic joint o
   mimicked, nor locked by hand, and the prismatic ones past the first of them (which the URDF check then
   refuses, as the workspace controllers move revolute joints; a torso's lift before them is off the arm). The
   last arm joint is the one with the most arm joints on its path from the root (the first in the file on a tie:
-  the first of two arms); the tool frame is the deepest link fixed to its child link through fixed joints only,
-  not a tool's (:data:`TOOL_FRAME_WORDS`), the last in the file on a tie (the UR5's ``tool0`` beside its
-  ``ee_link``), or that child link itself;
+  the first of two arms); the tool frame is the deepest link fixed to its child link through fixed joints only
+  (or joints locked by hand), not a tool's (:data:`TOOL_FRAME_WORDS`), the last in the file on a tie (the UR5's
+  ``tool0`` beside its ``ee_link``), or that child link itself;
 - **locked by default**: every joint that is neither fixed, on the chain, nor locked by hand (wheels, a head, a
   torso, a gripper, another arm), at its neutral value: 0 (the nearest limit where 0 lies outside them; a mimic
   of a joint locked by hand at the value it mimics). A prismatic or mimic joint on the chain's path past its
@@ -133,8 +133,9 @@ def _default_tip(joints: list[_Joint], above: Mapping[str, _Joint], hand_locked:
     while stack:  # the links fixed to the last arm joint's child, not a tool's: (depth, place in the file, name)
         link, depth = stack.pop()
         for joint in joints:
-            if joint.parent == link and joint.kind == "fixed" and not (_tool(joint.name, TOOL_FRAME_WORDS)
-                                                                             or _tool(joint.child, TOOL_FRAME_WORDS)):
+            held = joint.kind == "fixed" or joint.name in hand_locked
+            if joint.parent == link and held and not (_tool(joint.name, TOOL_FRAME_WORDS)
+                                                      or _tool(joint.child, TOOL_FRAME_WORDS)):
                 stack.append((joint.child, depth + 1))
                 candidates.append((depth + 1, order[joint.child], joint.child))
     return max(candidates)[2]
@@ -179,8 +180,8 @@ def arm_chain(xml: str, ee_frame: str | None, hand_locked: Mapping[str, float]) 
     if chain:
         first = path.index(chain[0])
         inside = {j.name for j in path[first:]}
-    locked = {j.name: _neutral(j, hand_locked) for j in joints
-              if j.kind != "fixed" and j.name not in hand_locked and j.name not in inside}
+    locked = {j.name: _neutral(j, hand_locked) for j in joints  # (none where the frame is before every joint)
+              if chain and j.kind != "fixed" and j.name not in hand_locked and j.name not in inside}
     moved = {link for link in above if chain and any(j.name == chain[0].name for j in _path(link, above) or [])}
     return ArmChain(ee_frame, chosen, tuple(j.name for j in chain), locked, frozenset(moved))
 
