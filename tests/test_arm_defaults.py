@@ -61,9 +61,12 @@ def test_a_given_ee_frame_is_kept_and_the_arm_is_the_same_model(arms: dict[str, 
 
 
 def test_the_locked_tiago_arm_is_its_seven_arm_joints_and_its_antennas_only_warn() -> None:
-    with pytest.warns(PhysicallyImplausibleInertia, match=r"base_antenna_left_link.*the arm does not move this link"):
+    with pytest.warns(PhysicallyImplausibleInertia) as said:
         robot = Robot.from_example_robot_data("tiago_no_hand")
     assert robot.joint_names == [f"arm_{i}_joint" for i in range(1, 8)]
+    for side in ("left", "right"):  # eigenvalue -3.535e-08 kg m² each, on links fixed to the (locked) base
+        assert any(f"base_antenna_{side}_link'/inertia" in str(w.message) and "does not move this link"
+                   in str(w.message) for w in said)
 
 
 def test_a_bad_inertia_on_a_link_the_arm_moves_is_still_refused() -> None:
