@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import files
-from .errors import InputError, PhysicallyImplausibleInertia, suggest_key
+from .errors import InputError, PhysicallyImplausibleInertia, bracket_unit, suggest_key
 
 
 def load_toml(path: str | Path, error: type[InputError]) -> dict[str, Any]:
@@ -35,12 +35,14 @@ def check_keys(
     error: type[InputError],
     required: Iterable[str] = (),
 ) -> None:
-    """Refuse unknown keys (suggesting the nearest valid one) and missing required keys."""
+    """Refuse unknown keys (suggesting the nearest valid one; of the same unit, with its unit, where ``allowed``
+    maps each key to its schema description: ``errors.suggest_key``) and missing required keys."""
+    units = {k: bracket_unit(str(text)) for k, text in allowed.items()} if isinstance(allowed, Mapping) else None
     allowed = list(allowed)
     for key in table:
         if key not in allowed:
             raise error(
-                f"unknown key{suggest_key(key, allowed)}; allowed: {', '.join(allowed)}",
+                f"unknown key{suggest_key(key, allowed, units)}; allowed: {', '.join(allowed)}",
                 source=source,
                 key=f"{prefix}{key}",
             )
@@ -135,18 +137,25 @@ def choice(value: Any, options: Iterable[str], *, source: str, key: str, error: 
 MAX_LENGTH_M = 1.0e3
 #: Relative slack [-] of the positive-semi-definiteness and triangle-inequality tests on an inertia.
 INERTIA_RTOL = 1e-9
+#: An inertia whose smallest eigenvalue is negative but at least -this × its largest [-] is read as published, with
+#: a warning (a published table's rounding: Tiago's antenna links, -3.5e-8 kg m²); below it, it is refused.
+INERTIA_NEGATIVE_RTOL = 1e-6
 
 
 def inertia(tensor: npt.NDArray[np.float64], *, source: str, key: str, error: type[InputError],
             stacklevel: int = 3) -> None:
-    """Refuse an inertia [kg m²] that is not positive semi-definite; warn (do not refuse) one whose
-    principal moments break the triangle inequality (physically impossible, but published tables carry
-    them)."""
+    """Refuse an inertia [kg m²] that is not positive semi-definite beyond :data:`INERTIA_NEGATIVE_RTOL`; warn
+    (do not refuse) one slightly negative within it, or whose principal moments break the triangle inequality
+    (physically impossible, but published tables carry them)."""
     eig = np.linalg.eigvalsh(tensor)
     scale = max(float(np.max(np.abs(eig))), 1e-300)
-    if eig[0] < -INERTIA_RTOL * scale:
+    if eig[0] < -INERTIA_NEGATIVE_RTOL * scale:
         raise error(f"must be positive semi-definite, has eigenvalue {eig[0]:.4g} kg m²", source=source, key=key)
-    if eig[0] + eig[1] < eig[2] * (1 - INERTIA_RTOL) - 1e-15:
+    if eig[0] < -INERTIA_RTOL * scale:
+        warnings.warn(f"{source}: {key}: smallest eigenvalue {eig[0]:.4g} kg m² is negative, within "
+                      f"{INERTIA_NEGATIVE_RTOL:g} of the largest ({eig[-1]:.4g} kg m²); read as published",
+                      PhysicallyImplausibleInertia, stacklevel=stacklevel + 1)
+    elif eig[0] + eig[1] < eig[2] * (1 - INERTIA_RTOL) - 1e-15:
         warnings.warn(f"{source}: {key}: principal moments {np.round(eig, 6).tolist()} kg m² break the triangle "
                       "inequality (no rigid body has them); kept as given",
                       PhysicallyImplausibleInertia, stacklevel=stacklevel + 1)
