@@ -6,8 +6,8 @@ Per arm and controller: the RMS impedance error |x_d − x| [mm], the peak |F_e|
 seconds per second of the loop). Targets (issue 34): exact below 1 mm, rbf below pd. An arm that cannot be fitted or
 run, or misses a target, is a known gap with its one line.
 
-Until the model loader locks the joints off the arm's chain by default (issue 34, item 4), the arms with joints
-off it get them in their source's `locked_joints` (LOCKED below, printed in the report).
+The model loader chooses each arm's tool frame and locks the joints off its chain (docs/arms.md): the source
+sets nothing else, and the report gives the frame fit-task wrote.
 
 Usage: python benchmarks/bench_arms.py [--duration S] [--out DIR] [--arms NAME ...]
 Writes arms.md and arms.json into DIR (default benchmarks/results).
@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import RESULTS, header, save_json, table
 
 from rbfcontrol.errors import RbfControlError
+from rbfcontrol.scenario.build import make_robot
 from rbfcontrol.scenario.fit_task import fit_task, write_fit
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
@@ -34,22 +35,11 @@ ARMS = ("ur3", "ur3_limited", "ur5", "ur5_limited", "ur10", "ur10_limited", "pan
         "talos_arm", "bravo7_gripper", "bravo7_no_ee", "tiago_no_hand")
 CONTROLLERS = ("exact", "pd", "rbf")
 EXACT_BOUND_MM = 1.0  # [mm] issue 34's target for exact
-#: joints off the arm's chain, locked by hand until the loader's default does it: [m] (prismatic) or [rad]
-LOCKED: dict[str, dict[str, float]] = {
-    "panda": {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02},
-    "talos_arm": {"gripper_left_joint": 0.0},
-    "bravo7_gripper": {"bravo_finger1_joint": 0.0, "bravo_finger2_joint": 0.0},
-    "tiago_no_hand": {"torso_lift_joint": 0.0, "head_1_joint": 0.0, "head_2_joint": 0.0, "wheel_left_joint": 0.0,
-                      "wheel_right_joint": 0.0},
-}
 
 
 def source_text(arm: str) -> str:
-    """The source scenario: the arm only (and its locks, LOCKED)."""
-    text = f'extends = "panda-wall"\n\n[robot]\nexample_robot_data = "{arm}"\n'
-    if arm in LOCKED:
-        text += "locked_joints = { " + ", ".join(f"{k} = {v!r}" for k, v in LOCKED[arm].items()) + " }\n"
-    return text
+    """The source scenario: the arm only."""
+    return f'extends = "panda-wall"\n\n[robot]\nexample_robot_data = "{arm}"\n'
 
 
 def one_line(err: BaseException) -> str:
@@ -60,7 +50,7 @@ def bench_arm(arm: str, folder: Path, duration_s: float | None) -> dict[str, Any
     """fit-task, then the three controllers' runs of the fitted file; the entry of arms.json."""
     source = folder / f"{arm}.toml"
     source.write_text(source_text(arm))
-    entry: dict[str, Any] = {"locked_joints": LOCKED.get(arm, {})}
+    entry: dict[str, Any] = {}
     start = time.perf_counter()
     try:
         fit = fit_task(str(source))
@@ -72,6 +62,7 @@ def bench_arm(arm: str, folder: Path, duration_s: float | None) -> dict[str, Any
               "scale": fit.scale, "wall_position_m": fit.wall_position_m, "contact_share": fit.contact_share,
               "depth_mm": 1e3 * fit.depth_m, "tried": fit.tried, "runs": {}}
     scenario = Scenario.load(fitted)
+    entry["locked_joints"] = sorted(make_robot(scenario).default_locked)  # off the chain: the loader's default
     if duration_s is not None:
         scenario = scenario.with_overrides(duration_s=duration_s)
     entry["duration_s"] = scenario.duration_s
@@ -122,7 +113,7 @@ def main() -> int:
                    "loop speed [× real time]", "engine"), rows)
     text += "\n## The fitted tasks\n\n"
     text += table(("arm", "centre [m]", "wall position [m]", "in contact", "depth past the wall [mm]",
-                   "candidates screened", "fit-task [s]", "locked by hand"),
+                   "candidates screened", "fit-task [s]", "locked by default (off the chain)"),
                   [(arm, str([round(c, 3) for c in e["center_m"]]), e["wall_position_m"],
                     f"{100 * e['contact_share']:.1f} %", e["depth_mm"], e["tried"], e["fit_s"],
                     ", ".join(e["locked_joints"]) or "—") for arm, e in payload.items() if "center_m" in e])

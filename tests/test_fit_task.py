@@ -25,23 +25,19 @@ RUN_S = 1.5  # [s] each controller's run
 EXACT_BOUND_M = 1e-3  # [m] (issue 34)
 MARGIN_DEG, CONDITION_SHARE = 5.0, 0.1  # (issue 34)
 SOURCE_CENTER_X_M, SOURCE_RADIUS_M, SOURCE_WALL_M, SOURCE_DURATION_S = 0.45, 0.12, 0.52, 10.0  # panda-wall
-#: the tool frame each URDF names (None: fit-task's choice is not pinned)
+#: the tool frame the model loader chooses for each (rbfcontrol/model/arm_tree.py; tests/test_arm_defaults.py says
+#: why each is the frame a reader of its URDF would pick)
 FRAMES = {"ur5": "tool0", "ur10": "tool0", "ur5_limited": "tool0", "ur10_limited": "tool0", "ur3_limited": "tool0",
-          "panda": "panda_hand_tcp", "kinova": "j2s6s200_end_effector", "xarm7": "link_eef", "z1": "gripperMover",
-          "bravo7_no_ee": "end_effector_ball", "talos_arm": None, "bravo7_gripper": None, "tiago_no_hand": None}
-#: joints off the chain, locked by hand until the loader locks them by default (issue 34 item 4)
-LOCKED = {"panda": "panda_finger_joint1 = 0.02, panda_finger_joint2 = 0.02", "talos_arm": "gripper_left_joint = 0.0",
-          "bravo7_gripper": "bravo_finger1_joint = 0.0, bravo_finger2_joint = 0.0",
-          "tiago_no_hand": "torso_lift_joint = 0.0, head_1_joint = 0.0, head_2_joint = 0.0, wheel_left_joint = 0.0, "
-                           "wheel_right_joint = 0.0"}
-#: arms that end in one line today (the loader's refusals issue 34 items 3-4 address); the others must run
-KNOWN_GAPS = {"talos_arm", "bravo7_gripper", "tiago_no_hand"}
+          "panda": "panda_hand_tcp", "kinova": "j2s6s200_end_effector", "xarm7": "link_eef", "z1": "link06",
+          "bravo7_no_ee": "contact_point", "talos_arm": "wrist_left_ft_tool_link", "bravo7_gripper": "grasping_poing",
+          "tiago_no_hand": "wrist_ft_tool_link"}
+#: arms that may end in one line (none today: the target of issue 34 is that none does)
+KNOWN_GAPS: set[str] = set()
 
 
 def _source(folder: Path, arm: str, extra: str = "") -> Path:
     path = folder / f"{arm}.toml"
-    locks = f"locked_joints = {{ {LOCKED[arm]} }}\n" if arm in LOCKED else ""
-    path.write_text(f'extends = "panda-wall"\n\n[robot]\nexample_robot_data = "{arm}"\n{locks}{extra}')
+    path.write_text(f'extends = "panda-wall"\n\n[robot]\nexample_robot_data = "{arm}"\n{extra}')
     return path
 
 
@@ -98,8 +94,7 @@ def test_every_fixed_base_arm_of_example_robot_data_ends_in_a_run_or_in_one_line
         assert arm in KNOWN_GAPS, err
         assert status == EXIT_USAGE and len(err) == 1 and err[0].startswith("rbfcontrol: error: ")
         return
-    if FRAMES[arm] is not None:
-        assert lines[0].startswith(f"ee_frame: '{FRAMES[arm]}' (chosen")
+    assert lines[0].startswith(f"ee_frame: '{FRAMES[arm]}' (chosen")
     _runs_to_target(out)
 
 

@@ -45,7 +45,6 @@ STARTS_SCREENED = 6  # the best-conditioned starts screened per candidate task
 SEED_DECIMALS = 6  # [deg] the written start's rounding
 #: tool-frame names, most telling first: the tip frame is the last frame of the chain's last joint with the first
 #: of these in its name, else the last frame of that joint
-TOOL_NAMES = ("tcp", "tool0", "end_effector", "eef", "ee_link", "grasp", "tool", "hand")
 
 
 @dataclass(frozen=True)
@@ -74,42 +73,6 @@ class Fit:
                          f"past the wall")
         lines.append(f"start (robot.ik_seed_deg): {np.round(self.q0_deg, 2).tolist()} deg")
         return lines
-
-
-def default_ee_frame(model: Any) -> str:
-    """The tip of the chain of revolute joints from the base of the Pinocchio ``model``: along the branch with the
-    most revolute joints, the first revolute joint with several child joints (a hand's), else the branch's last
-    revolute joint; of its frames, the last with a tool's name (``TOOL_NAMES``), else its last frame.
-
-    (A stand-in for the default tool frame of the model loader, issue 34 item 3.)"""
-    def revolute(j: int) -> bool:
-        return bool(model.joints[j].shortname().startswith("JointModelR"))
-
-    children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
-    for j in range(1, model.njoints):
-        children[int(model.parents[j])].append(j)
-    branches = [[j] for j in range(1, model.njoints) if not children[j]]
-    for branch in branches:
-        while int(model.parents[branch[0]]) != 0:
-            branch.insert(0, int(model.parents[branch[0]]))
-    branch = max(branches, key=lambda b: sum(revolute(j) for j in b))  # max keeps the first of equals
-    chain = [j for j in branch if revolute(j)]
-    if not chain:
-        raise ScenarioError("has no revolute joint: give the end-effector frame", key="robot.ee_frame")
-    tip = next((j for j in chain if len(children[j]) > 1), chain[-1])
-    frames = [f.name for f in model.frames if int(f.parentJoint) == tip and f.type != pin.FrameType.JOINT]
-    for token in TOOL_NAMES:
-        if named := [name for name in frames if token in name.lower()]:
-            return named[-1]
-    return frames[-1] if frames else str(model.names[tip])
-
-
-def _arm_model(robot_table: dict[str, Any], base_dir: Path) -> Any:
-    from ..model.loaders import example_robot_data_urdf
-
-    if "example_robot_data" in robot_table:
-        return pin.buildModelFromUrdf(str(example_robot_data_urdf(str(robot_table["example_robot_data"])).path))
-    return pin.buildModelFromUrdf(str(base_dir / str(robot_table["urdf"])))
 
 
 def _source(name_or_path: str) -> tuple[dict[str, Any], Path]:
@@ -193,8 +156,6 @@ def fit_task(name_or_path: str) -> Fit:
     data, path = _source(name_or_path)
     robot_table = dict(data.get("robot", {}))
     chosen = "ee_frame" not in robot_table and any(k in robot_table for k in ("example_robot_data", "urdf"))
-    if chosen:
-        robot_table["ee_frame"] = default_ee_frame(_arm_model(robot_table, path.parent))
     if "urdf" in robot_table:  # the written file may live elsewhere: the source's URDF by its absolute path
         robot_table["urdf"] = str(files.resolved(path.parent / str(robot_table["urdf"])))
     robot_table.pop("ik_seed_deg", None)  # the fit chooses the start
@@ -211,8 +172,7 @@ def fit_task(name_or_path: str) -> Fit:
             tried += 1
             q0 = _try(robot, scenario, ref, wall, shoulder, reach)
             if q0 is not None:
-                return _fit(data, scenario, robot_table["ee_frame"] if "ee_frame" in robot_table else "ee", chosen,
-                            ref, wall, scale, q0, tried)
+                return _fit(data, scenario, robot.ee_frame, chosen, ref, wall, scale, q0, tried)
     raise ScenarioError(f"no task fits {robot.name!r} ({tried} centres and scales down to {SCALES[-1]:g} tried, "
                         f"reach {reach:.3f} m): the path leaves the 5° joint margin, cond(J) ≤ "
                         f"{CONDITION_SHARE * robot.max_condition:g} or the reach everywhere", source=str(path))
