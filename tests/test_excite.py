@@ -11,21 +11,24 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from rbfcontrol.control.rbf import centres, kmeans_centres
 from rbfcontrol.errors import ExcitationRangeError, InputError, UnreachableTrajectoryError
+from rbfcontrol.model.regressor import base_parameters
 from rbfcontrol.scenario.build import make_robot, plan_run
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
-from rbfcontrol.sim.excitation import excitation, joint_limit_margin_deg
+from rbfcontrol.sim.excitation import excitation, joint_limit_margin_deg, planned_excitation
+from rbfcontrol.sim.feasibility import SAMPLE_PERIOD_S
 from tests.scenario_text import SCENARIO_DIR, edited, scenario_text, simulate_refusal
 
 SHORT_S = 2.0  # [s] of each scenario run here (after 1 s the parametric θ̂ from zero is not yet positive definite)
-#: [deg] the smallest joint-limit margin each scenario keeps over its 60 s (measured: 45.3 and 25.0 deg on the
+#: [deg] the smallest joint-limit margin each scenario keeps over its 60 s (measured: 40.0 and 25.0 deg on the
 #: logged states of the parametric runs), with room for the first seconds' transient from θ̂ = 0
-MARGIN_DEG = {"ur5-excite": 40.0, "panda-excite": 20.0}
+MARGIN_DEG = {"ur5-excite": 35.0, "panda-excite": 20.0}
 EXIT_USAGE = 2
 
 
@@ -104,6 +107,24 @@ def test_the_excitations_plan_within_the_joint_limits_and_run_on_both_paths(name
         assert parametric.metrics["indefinite_fraction"] == 0.0
         assert parametric.metrics["heldout_rel_err_Dx"] < 0.02 and parametric.metrics["heldout_rel_err_Gx"] < 0.02
     assert np.isfinite(rbf.metrics["heldout_rel_err_Dx"]) and np.isfinite(rbf.metrics["ceiling_rel_err_Dx"])
+
+
+def test_the_ur5_excitations_planned_path_reaches_the_target_condition_number() -> None:
+    """Issue 31's target, cond ≤ 100, on ur5-excite's planned 60 s path (measured: 74.2, margin 40.3 deg;
+    125 at its former 1.2 × excite's amplitudes on every axis), checked against an SVD of the column-normalised
+    stack computed here."""
+    scenario = Scenario.load("ur5-excite")
+    robot = make_robot(scenario)
+    q = plan_run(scenario, robot).q_path_rad
+    figures = planned_excitation(robot, q, SAMPLE_PERIOD_S)
+    assert figures.rank == 36 and figures.rows == 6 * len(q)
+    assert figures.condition < 100.0 and figures.margin_deg > 38.0
+    dq = np.gradient(q, SAMPLE_PERIOD_S, axis=0)
+    ddq = np.gradient(dq, SAMPLE_PERIOD_S, axis=0)
+    stack = np.vstack([pin.computeJointTorqueRegressor(robot.model, robot.data, robot.config(a), b, c)
+                       for a, b, c in zip(q, dq, ddq, strict=True)])[:, base_parameters(robot).columns]
+    singular = np.linalg.svd(stack / np.linalg.norm(stack, axis=0), compute_uv=False)
+    assert figures.condition == pytest.approx(singular[0] / singular[-1], rel=1e-9)
 
 
 def test_joint_limit_margin_is_the_nearest_limit_in_degrees() -> None:

@@ -12,6 +12,9 @@
   an excitation (Gautier and Khalil, "Exciting trajectories for the identification of base inertial parameters
   of robots", IJRR 11(4), 1992, minimise it); the normalisation takes the parameters' units (kg against kg m²)
   out of it.
+- :func:`planned_excitation`: the same figures on a planned joint path (the plan's q sampled at 100 Hz, q̇ and q̈
+  its central differences, every sample stacked: the same 100 Hz as a run's), to choose an excitation before
+  running it (the scenarios' headers say how theirs were chosen).
 - :func:`joint_limit_margin_deg`: the smallest distance [deg] of any logged joint angle to its limit.
 """
 
@@ -66,3 +69,13 @@ def excitation(robot: Robot, log: dict[str, FloatArray], dt_s: float, *, every: 
     """:class:`Excitation` of a run's log (``q``, ``dq``, logged every period ``dt_s`` [s])."""
     condition, rank, rows = excitation_condition(robot, log["q"], log["dq"], dt_s, every=every)
     return Excitation(condition, rank, rows, joint_limit_margin_deg(robot, log["q"]))
+
+
+def planned_excitation(robot: Robot, q_path_rad: FloatArray, sample_period_s: float) -> Excitation:
+    """:class:`Excitation` of a planned joint path q (N, n) [rad] sampled every ``sample_period_s`` [s]: q̇ its
+    central difference [rad/s] (``np.gradient``; q̈ that of q̇ in :func:`excitation_condition`), every sample's
+    regressor stacked."""
+    q = np.asarray(q_path_rad, dtype=float)
+    dq = np.gradient(q, sample_period_s, axis=0)
+    condition, rank, rows = excitation_condition(robot, q, dq, sample_period_s, every=1)
+    return Excitation(condition, rank, rows, joint_limit_margin_deg(robot, q))
