@@ -109,16 +109,23 @@ def test_the_excitations_plan_within_the_joint_limits_and_run_on_both_paths(name
     assert np.isfinite(rbf.metrics["heldout_rel_err_Dx"]) and np.isfinite(rbf.metrics["ceiling_rel_err_Dx"])
 
 
-def test_the_ur5_excitations_planned_path_reaches_the_target_condition_number() -> None:
-    """Issue 31's target, cond ≤ 100, on ur5-excite's planned 60 s path (measured: 74.2, margin 40.3 deg;
-    125 at its former 1.2 × excite's amplitudes on every axis), checked against an SVD of the column-normalised
-    stack computed here."""
-    scenario = Scenario.load("ur5-excite")
+#: (bound on cond, base parameters, bound on the margin [deg]) of each excitation's planned 60 s path: issue 31's
+#: target of 100 on the UR5 (measured: 74.2, margin 40.3 deg; 125 at its former 1.2 × excite's amplitudes on every
+#: axis); the Panda misses it (measured: 148, margin 19.3 deg; 4070 at excite's phases)
+PLANNED = {"ur5-excite": (100.0, 36, 38.0), "panda-excite": (160.0, 43, 18.0)}
+
+
+@pytest.mark.parametrize("name", sorted(PLANNED))
+def test_the_excitations_planned_paths_condition_number(name: str) -> None:
+    """The excitation figure of the scenario's planned path, checked against an SVD of the column-normalised stack
+    computed here."""
+    bound, rank, margin_deg = PLANNED[name]
+    scenario = Scenario.load(name)
     robot = make_robot(scenario)
     q = plan_run(scenario, robot).q_path_rad
     figures = planned_excitation(robot, q, SAMPLE_PERIOD_S)
-    assert figures.rank == 36 and figures.rows == 6 * len(q)
-    assert figures.condition < 100.0 and figures.margin_deg > 38.0
+    assert figures.rank == rank and figures.rows == robot.n * len(q)
+    assert figures.condition < bound and figures.margin_deg > margin_deg
     dq = np.gradient(q, SAMPLE_PERIOD_S, axis=0)
     ddq = np.gradient(dq, SAMPLE_PERIOD_S, axis=0)
     stack = np.vstack([pin.computeJointTorqueRegressor(robot.model, robot.data, robot.config(a), b, c)
@@ -137,7 +144,7 @@ def test_joint_limit_margin_is_the_nearest_limit_in_degrees() -> None:
 # --- an excitation too large for the arm is refused before the run, naming the key --------------------------------
 @pytest.mark.parametrize(("name", "axis", "factor", "duration_s", "why"), [
     ("ur5-excite", 1, 2.0, 1.5, "out of reach"),  # at t = 1.15 s, 0.93 m from the base
-    ("panda-excite", 0, 3.0, 2.5, "outside the joint limits: joint 4")])  # at t = 1.90 s
+    ("panda-excite", 0, 2.5, 1.5, "out of reach")])  # at t = 0.87 s, 0.83 m ahead (a joint limit: the UR5's below)
 def test_a_too_large_amplitude_is_refused_naming_the_key(name: str, axis: int, factor: float, duration_s: float,
                                                          why: str, tmp_path: Path,
                                                          capsys: pytest.CaptureFixture[str]) -> None:
@@ -158,7 +165,7 @@ def test_a_too_large_amplitude_is_refused_naming_the_key(name: str, axis: int, f
 
 def test_an_excitation_past_the_condition_bound_is_refused_naming_the_key(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = tmp_path / "tight.toml"  # the path's cond(J) peaks at 4.6: a bound of 3 is neared at t = 0.31 s
+    path = tmp_path / "tight.toml"  # the path's cond(J) peaks at 7.8: a bound of 3 is neared at t = 0.31 s
     path.write_text('extends = "panda-excite"\n\n[robot]\nmax_condition = 3.0\n')
     status, lines = simulate_refusal(path, tmp_path / "out", capsys, 1.0)
     assert status == EXIT_USAGE and len(lines) == 1
