@@ -165,11 +165,11 @@ def test_a_too_large_amplitude_is_refused_naming_the_key(name: str, axis: int, f
 
 def test_an_excitation_past_the_condition_bound_is_refused_naming_the_key(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = tmp_path / "tight.toml"  # the path's cond(J) peaks at 7.8: a bound of 3 is neared at t = 0.31 s
-    path.write_text('extends = "panda-excite"\n\n[robot]\nmax_condition = 3.0\n')
+    path = tmp_path / "tight.toml"  # cond(J) is 3.2 at the start, 7.8 at most: a bound of 3.5 is neared at t = 0.36 s
+    path.write_text('extends = "panda-excite"\n\n[robot]\nmax_condition = 3.5\n')
     status, lines = simulate_refusal(path, tmp_path / "out", capsys, 1.0)
     assert status == EXIT_USAGE and len(lines) == 1
-    assert "trajectory.amplitudes: the multisine is too large for 'panda': at t = 0.31 s" in lines[0]
+    assert "trajectory.amplitudes: the multisine is too large for 'panda': at t = 0.36 s" in lines[0]
     assert "near-singular" in lines[0]
 
 
@@ -208,8 +208,8 @@ def test_the_posture_inverse_kinematics_retries_with_half_null_space_steps_where
         return solve(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(feasibility, "inverse_kinematics", counted)
-    plan_run(scenario, make_robot(scenario))  # plans: one sample of the first second needed the retry
-    assert len(retries) == 1
+    plan_run(scenario, make_robot(scenario))  # plans: 16 samples of the first second needed the retry (x ≈ 0.60 m)
+    assert len(retries) == 16
 
     def without_retry(*args: object, **kwargs: object) -> tuple[np.ndarray, float]:
         if kwargs.get("null_step", 1.0) != 1.0:  # what the solve gave before the retry existed: refused
