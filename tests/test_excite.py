@@ -11,21 +11,24 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from rbfcontrol.control.rbf import centres, kmeans_centres
 from rbfcontrol.errors import ExcitationRangeError, InputError, UnreachableTrajectoryError
+from rbfcontrol.model.regressor import base_parameters
 from rbfcontrol.scenario.build import make_robot, plan_run
 from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.scenario.simulation import simulate
-from rbfcontrol.sim.excitation import excitation, joint_limit_margin_deg
+from rbfcontrol.sim.excitation import excitation, joint_limit_margin_deg, planned_excitation
+from rbfcontrol.sim.feasibility import SAMPLE_PERIOD_S
 from tests.scenario_text import SCENARIO_DIR, edited, scenario_text, simulate_refusal
 
 SHORT_S = 2.0  # [s] of each scenario run here (after 1 s the parametric θ̂ from zero is not yet positive definite)
-#: [deg] the smallest joint-limit margin each scenario keeps over its 60 s (measured: 45.3 and 25.0 deg on the
+#: [deg] the smallest joint-limit margin each scenario keeps over its 60 s (measured: 40.0 and 25.0 deg on the
 #: logged states of the parametric runs), with room for the first seconds' transient from θ̂ = 0
-MARGIN_DEG = {"ur5-excite": 40.0, "panda-excite": 20.0}
+MARGIN_DEG = {"ur5-excite": 35.0, "panda-excite": 20.0}
 EXIT_USAGE = 2
 
 
@@ -106,6 +109,31 @@ def test_the_excitations_plan_within_the_joint_limits_and_run_on_both_paths(name
     assert np.isfinite(rbf.metrics["heldout_rel_err_Dx"]) and np.isfinite(rbf.metrics["ceiling_rel_err_Dx"])
 
 
+#: (bound on cond, base parameters, bound on the margin [deg]) of each excitation's planned 60 s path: issue 31's
+#: target of 100 on the UR5 (measured: 74.2, margin 40.3 deg; 125 at its former 1.2 × excite's amplitudes on every
+#: axis); the Panda misses it (measured: 148, margin 19.3 deg; 4070 at excite's phases)
+PLANNED = {"ur5-excite": (100.0, 36, 38.0), "panda-excite": (160.0, 43, 18.0)}
+
+
+@pytest.mark.parametrize("name", sorted(PLANNED))
+def test_the_excitations_planned_paths_condition_number(name: str) -> None:
+    """The excitation figure of the scenario's planned path, checked against an SVD of the column-normalised stack
+    computed here."""
+    bound, rank, margin_deg = PLANNED[name]
+    scenario = Scenario.load(name)
+    robot = make_robot(scenario)
+    q = plan_run(scenario, robot).q_path_rad
+    figures = planned_excitation(robot, q, SAMPLE_PERIOD_S)
+    assert figures.rank == rank and figures.rows == robot.n * len(q)
+    assert figures.condition < bound and figures.margin_deg > margin_deg
+    dq = np.gradient(q, SAMPLE_PERIOD_S, axis=0)
+    ddq = np.gradient(dq, SAMPLE_PERIOD_S, axis=0)
+    stack = np.vstack([pin.computeJointTorqueRegressor(robot.model, robot.data, robot.config(a), b, c)
+                       for a, b, c in zip(q, dq, ddq, strict=True)])[:, base_parameters(robot).columns]
+    singular = np.linalg.svd(stack / np.linalg.norm(stack, axis=0), compute_uv=False)
+    assert figures.condition == pytest.approx(singular[0] / singular[-1], rel=1e-9)
+
+
 def test_joint_limit_margin_is_the_nearest_limit_in_degrees() -> None:
     robot = make_robot(Scenario.load("panda-excite"))
     q = np.tile(0.5 * (robot.q_lower_rad + robot.q_upper_rad), (2, 1))  # mid-range: every margin > 40 deg
@@ -116,7 +144,7 @@ def test_joint_limit_margin_is_the_nearest_limit_in_degrees() -> None:
 # --- an excitation too large for the arm is refused before the run, naming the key --------------------------------
 @pytest.mark.parametrize(("name", "axis", "factor", "duration_s", "why"), [
     ("ur5-excite", 1, 2.0, 1.5, "out of reach"),  # at t = 1.15 s, 0.93 m from the base
-    ("panda-excite", 0, 3.0, 2.5, "outside the joint limits: joint 4")])  # at t = 1.90 s
+    ("panda-excite", 0, 2.5, 1.5, "out of reach")])  # at t = 0.87 s, 0.83 m ahead (a joint limit: the UR5's below)
 def test_a_too_large_amplitude_is_refused_naming_the_key(name: str, axis: int, factor: float, duration_s: float,
                                                          why: str, tmp_path: Path,
                                                          capsys: pytest.CaptureFixture[str]) -> None:
@@ -137,11 +165,11 @@ def test_a_too_large_amplitude_is_refused_naming_the_key(name: str, axis: int, f
 
 def test_an_excitation_past_the_condition_bound_is_refused_naming_the_key(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = tmp_path / "tight.toml"  # the path's cond(J) peaks at 4.6: a bound of 3 is neared at t = 0.31 s
-    path.write_text('extends = "panda-excite"\n\n[robot]\nmax_condition = 3.0\n')
+    path = tmp_path / "tight.toml"  # cond(J) is 3.2 at the start, 7.8 at most: a bound of 3.5 is neared at t = 0.36 s
+    path.write_text('extends = "panda-excite"\n\n[robot]\nmax_condition = 3.5\n')
     status, lines = simulate_refusal(path, tmp_path / "out", capsys, 1.0)
     assert status == EXIT_USAGE and len(lines) == 1
-    assert "trajectory.amplitudes: the multisine is too large for 'panda': at t = 0.31 s" in lines[0]
+    assert "trajectory.amplitudes: the multisine is too large for 'panda': at t = 0.36 s" in lines[0]
     assert "near-singular" in lines[0]
 
 
@@ -180,8 +208,8 @@ def test_the_posture_inverse_kinematics_retries_with_half_null_space_steps_where
         return solve(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(feasibility, "inverse_kinematics", counted)
-    plan_run(scenario, make_robot(scenario))  # plans: one sample of the first second needed the retry
-    assert len(retries) == 1
+    plan_run(scenario, make_robot(scenario))  # plans: 16 samples of the first second needed the retry (x ≈ 0.60 m)
+    assert len(retries) == 16
 
     def without_retry(*args: object, **kwargs: object) -> tuple[np.ndarray, float]:
         if kwargs.get("null_step", 1.0) != 1.0:  # what the solve gave before the retry existed: refused
