@@ -15,6 +15,7 @@ import pytest
 from rbfcontrol.errors import UnreachableTrajectoryError
 from rbfcontrol.model.robot import Robot
 from rbfcontrol.scenario.build import make_robot
+from rbfcontrol.scenario.overrides import apply_overrides
 from rbfcontrol.scenario.scenario import Scenario
 from rbfcontrol.sim.feasibility import initial_configuration
 from rbfcontrol.sim.planning import Plan, plan, start_point
@@ -82,9 +83,18 @@ def test_a_start_whose_path_nears_a_limit_is_passed_over_on_the_ur5() -> None:
     assert max(robot.condition_number(q) for q in searched.q_path_rad) <= robot.max_condition / 10
 
 
+#: [m] ur5-excite's multisine amplitudes before they were chosen by the excitation figure: 1.2 × excite's on every
+#: axis (the rows x, y, z of the 18 harmonics)
+UR5_EXCITE_FIRST_AMPLITUDES_M = [
+    [0.096012, 0.054864, 0.041148, 0.027432, 0.02052, 0.013716, *[0.0] * 12],
+    [*[0.0] * 6, 0.15583, 0.12986, 0.077916, 0.051948, 0.031164, 0.020784, *[0.0] * 6],
+    [*[0.0] * 12, 0.048588, 0.02916, 0.024288, 0.01458, 0.00972, 0.006804]]
+
+
 def test_an_excitation_refused_from_the_best_conditioned_start_plans_from_another() -> None:
-    """ur5-excite without its seed: refused before the search (wrist 1 at 360.3 deg at t = 1.64 s)."""
-    scenario = Scenario.load("ur5-excite")
+    """ur5-excite at its first amplitudes, without a seed: refused before the search (wrist 1 at 360.3 deg at
+    t = 1.64 s), planned within the margins with it."""
+    scenario = apply_overrides(Scenario.load("ur5-excite"), {"trajectory.amplitudes": UR5_EXCITE_FIRST_AMPLITUDES_M})
     robot = make_robot(scenario)
     with pytest.raises(UnreachableTrajectoryError, match=r"at t = 1.64 s .*wrist_1_joint\) at 360.3°"):
         _plan(scenario, robot, _old_start(scenario, robot), SHORT_S)
