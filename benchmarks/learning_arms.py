@@ -34,13 +34,15 @@ WIDTH_FACTOR = 4.0
 PARAMETRIC = {"controller.kind": "parametric", "controller.theta_initial": "zero", "controller.gamma_theta": 0.0}
 #: the parametric controller's other rows: (label: overrides on PARAMETRIC). composite learns from the prediction
 #: error's normalised gradient alone (Γ_θ = 0, γ_p = 10 1/s); tracking is Slotine and Li's own law from the
-#: controllers' model (Γ_θ = 10: from zero the arm starts with no gravity model, and falls)
+#: controllers' model (from zero the arm starts with no gravity model, and falls), at Γ_θ = 1: on the excitations
+#: of 2026-12-25, 10 diverged on panda-excite (|q̇| > 100 rad/s at t = 11.5 s); 3 and 1 complete on all three
+#: scenarios, 1 with the lower held-out errors on each (panda-excite D_x 9.3 %, G_x 17 % against 14 %, 23 %)
 RLS_KEYS = ("rls_gain", "forgetting", "rls_every", "initial_covariance", "max_covariance")  # the scenarios' own
 PARAMETRIC_LAWS = {
     "parametric, rls on base parameters": {"controller.theta_base": True},
     "parametric, composite": {"controller.law": "composite", "controller.composite": 10.0},
     "parametric, tracking from the model": {"controller.law": "tracking", "controller.theta_initial": "model",
-                                            "controller.gamma_theta": 10.0},
+                                            "controller.gamma_theta": 1.0},
 }
 QUANTITIES = (("Dx", "D_x"), ("Gx", "G_x"))
 
@@ -142,7 +144,7 @@ def arm_text(arms: dict[str, dict[str, object]], duration_s: float) -> tuple[str
         + table(["scenario", "cond", "base parameters", "joint-limit margin [deg]"], figures) + "\n"
         "The models: parametric = Slotine and Li's θ̂ (10 parameters per body, or the base parameters) from zero, "
         "Γ_θ = 0, with the rls law, or the composite law alone (γ_p = 10 1/s), or Slotine and Li's tracking law from "
-        "the controllers' model (Γ_θ = 10), compiled; rbf = Gaussians on q, `kmeans` or farthest-point (`path`) "
+        "the controllers' model (Γ_θ = 1), compiled; rbf = Gaussians on q, `kmeans` or farthest-point (`path`) "
         f"centres, widths {WIDTH_FACTOR:g} × their spacing, Ĉ_x linear in q̇, compiled; loop × real time from each "
         "60 s run alone:\n\n"
         + table(columns, rows) + "\n")
