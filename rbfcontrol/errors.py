@@ -138,8 +138,9 @@ class UnitWarning(UserWarning):
 
 #: The unit a key's own name gives it (a suffix, or a word naming what it measures): an unknown key's guessed unit,
 #: so that only known keys of that unit are suggested for it ("joint_noise_std" is an angle's noise, not a force's).
-NAME_UNITS = (("_deg", "deg"), ("_rad", "rad"), ("_hz", "Hz"), ("_kg", "kg"), ("_nm", "N m"), ("_m", "m"),
-              ("_s", "s"), ("_n", "N"))
+NAME_UNITS = (("_n_s_m", "N s/m"), ("_n_m", "N/m"), ("_rad_s", "rad/s"), ("_m_s", "m/s"), ("_deg", "deg"),
+              ("_rad", "rad"), ("_hz", "Hz"), ("_kg", "kg"), ("_nm", "N m"), ("_m", "m"), ("_s", "s"), ("_n", "N"))
+ANGLE_UNITS = frozenset({"deg", "rad"})  #: one quantity in two units: a key in either is suggested for the other
 NAME_WORD_UNITS = (("joint", "rad"), ("angle", "rad"), ("encoder", "rad"), ("force", "N"))
 
 
@@ -158,11 +159,13 @@ def bracket_unit(text: str) -> str:
 def suggest_key(key: str, known: Iterable[str], units: Mapping[str, str] | None = None) -> str:
     """Return ``" (did you mean 'x'?)"`` for the nearest known key, or ``""``. With ``units`` (known key: its
     unit), the suggestion shows its unit, and where the unknown key's name gives a unit (:func:`name_unit`) only
-    keys of that unit are suggested."""
+    keys of that unit are suggested, an angle's in degrees or radians alike (its unit shown says which:
+    ``ik_seed_rad`` gets ``'ik_seed_deg' [deg]``)."""
     known = list(known)
     guessed = name_unit(key.rpartition(".")[2]) if units else None  # a dotted key's own name
     if units and guessed:
-        known = [k for k in known if guessed in units.get(k, "").split(" or ")]
+        alike = ANGLE_UNITS if guessed in ANGLE_UNITS else {guessed}
+        known = [k for k in known if alike & set(units.get(k, "").split(" or "))]
     near = difflib.get_close_matches(key, known, n=1)
     if not near:
         return ""

@@ -123,3 +123,26 @@ def test_result_metrics_carry_stopped_as_metrics_json_does() -> None:
     result = info.value.result
     assert isinstance(result, Result) and result.metrics["stopped"] == result.stopped
     assert str(result.metrics["stopped"]).startswith("stopped at t = ")
+
+
+PAPER_URDF = Path(__file__).resolve().parents[1] / "urdf" / "paper-3r.urdf"
+LINK2_IXX = '<inertia ixx="0.0002" ixy="0.0" ixz="0.0" iyy="0.08343333333333335"'
+
+
+def test_a_bad_inertia_on_a_moving_link_is_refused_whatever_the_tool_frame_or_the_locks() -> None:
+    """link2 moves with joints 1 and 2: a negative principal inertia there is refused, with the tool frame before
+    every joint (no chain, so no link is known to stay put) and without the default locks, as with the tip."""
+    bad = PAPER_URDF.read_text().replace(LINK2_IXX, LINK2_IXX.replace('ixx="0.0002"', 'ixx="-5.0"'))
+    assert bad != PAPER_URDF.read_text()
+    for frame, lock in (("ee", True), ("base_link", True), ("ee", False)):
+        with pytest.raises(URDFError, match="link2"):
+            Robot(bad, frame, lock_off_chain=lock)
+
+
+def test_a_dh_urdf_keeps_its_ee_tip_without_ee_frame_when_a_link_hangs_past_it() -> None:
+    """The package's DH URDFs end at the link `ee` (the default before the choice): a camera fixed past it is not
+    the tool frame a URDF without ee_frame gets, and the run says nothing of a choice."""
+    camera = ('<link name="camera_link"/><joint name="camera_joint" type="fixed"><parent link="ee"/>'
+              '<child link="camera_link"/><origin xyz="0 0 0.05" rpy="0 0 0"/></joint></robot>')
+    robot = Robot(PAPER_URDF.read_text().replace("</robot>", camera))
+    assert robot.ee_frame == "ee" and not robot.ee_frame_chosen and robot.n == 3

@@ -113,3 +113,32 @@ def test_bad_input_is_one_line_and_exit_2(case: str, message: str, tmp_path: Pat
     status, lines, err = _fit(capsys, source, tmp_path / "out.toml")
     assert status == EXIT_USAGE and not lines and len(err) == 1 and message in err[0], err
     assert err[0].startswith("rbfcontrol: error: ") and not (tmp_path / "out.toml").exists()
+
+
+def test_a_fitted_file_written_elsewhere_finds_the_sources_files(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """paper-learned starts from a model file beside it (controller.rbf.weights, relative to its folder): the fitted
+    file, in another folder, names it by its absolute path, and so does a file that extends paper-learned."""
+    source = tmp_path / "mine.toml"
+    source.write_text('extends = "paper-learned"\n')
+    for name in ("paper-learned", str(source)):
+        out = tmp_path / "elsewhere" / f"{Path(name).stem}-fit.toml"
+        out.parent.mkdir(exist_ok=True)
+        status, _, err = _fit(capsys, Path(name), out)
+        assert status == 0 and not err, err
+        weights = Path(tomllib.loads(out.read_text())["controller"]["rbf"]["weights"])
+        assert weights.is_absolute() and weights.name == "excite-model.npz" and weights.is_file()
+        assert Scenario.load(out).duration_s == SOURCE_DURATION_S
+
+
+def test_a_source_without_an_environment_table_has_its_default_wall_placed(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """[environment] left out: the wall is there by default (kind = 'wall'), and the fit places it."""
+    text = (Path(__file__).resolve().parents[1] / "rbfcontrol/scenario/scenarios/paper-tuned.toml").read_text()
+    start, end = text.index("[environment]"), text.index("\n[", text.index("[environment]") + 1)
+    source = tmp_path / "no-environment.toml"
+    source.write_text(text[:start] + text[end + 1:])
+    out = tmp_path / "fit.toml"
+    status, lines, err = _fit(capsys, source, out)
+    assert status == 0 and not err, err
+    assert "position" in tomllib.loads(out.read_text())["environment"] and lines[2].startswith("wall position: ")

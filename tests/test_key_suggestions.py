@@ -43,3 +43,12 @@ def test_a_dotted_key_is_offered_the_key_of_its_unit_in_another_table() -> None:
 def test_without_units_the_suggestion_is_the_nearest_name() -> None:
     assert suggest_key("joint_noise_std", ["noise_std"]) == " (did you mean 'noise_std'?)"
     assert suggest_key("joint_noise_std", ["noise_std"], {"noise_std": "N"}) == ""
+
+
+@pytest.mark.parametrize(("table", "name", "suggested"), [
+    ("robot", "ik_seed_rad", "'ik_seed_deg' [deg]"),  # one quantity, its two units
+    ("environment", "stiffness_n_m", "'stiffness' [N/m]"),  # a compound unit suffix, not metres
+    ("environment", "damping_n_s_m", "'damping' [N s/m]")])
+def test_a_key_named_in_another_unit_of_its_quantity_gets_the_key_and_its_unit(
+        table: str, name: str, suggested: str, tmp_path: Path) -> None:
+    assert f"(did you mean {suggested}?)" in _load(tmp_path, f"[{table}]\n{name} = 1.0")

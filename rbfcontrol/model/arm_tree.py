@@ -6,7 +6,9 @@ Read from the URDF's XML, before Pinocchio sees it (a prismatic or mimic joint o
 
 - **the chain** is the revolute and continuous joints on the path from the URDF's root link to ``ee_frame``'s
   link (a joint name stands for its child link), less those locked by hand (``locked_joints``);
-- **the default tool frame** (no ``ee_frame``): the arm's joints are the revolute and continuous joints that are
+- **the default tool frame** (no ``ee_frame``): a link named ``ee`` where there is one (:data:`DH_TIP`: the tip of
+  the package's DH URDFs, and the default before there was a choice, so that such a URDF keeps its frame); else
+  the arm's joints are the revolute and continuous joints that are
   neither a tool's (a name with one of :data:`TOOL_WORDS`, the joint's or its child link's) nor a mimic nor
   mimicked, nor locked by hand, and the prismatic ones past the first of them (which the URDF check then
   refuses, as the workspace controllers move revolute joints; a torso's lift before them is off the arm). The
@@ -39,6 +41,7 @@ TOOL_WORDS = ("gripper", "finger", "hand", "thumb")
 #: ... and in a fixed link's name: no default tool frame (the Panda's fixed ``panda_hand_tcp`` is a tool frame).
 TOOL_FRAME_WORDS = ("gripper", "finger")
 _MOVING = ("revolute", "continuous")
+DH_TIP = "ee"  #: the tip link of every URDF rbfcontrol.model.dh generates, taken where a URDF has one
 
 
 @dataclass(frozen=True)
@@ -157,6 +160,9 @@ def arm_chain(xml: str, ee_frame: str | None, hand_locked: Mapping[str, float]) 
         if joint.child in above:
             return None  # a link with two parents: a loop, refused by the check
         above[joint.child] = joint
+    links = {el.get("name") for el in root.findall("link")}
+    if ee_frame is None and DH_TIP in links:  # the package's DH URDFs' tip: the default before one was chosen
+        ee_frame = DH_TIP
     chosen = ee_frame is None
     if ee_frame is None:
         tip = _default_tip(joints, above, hand_locked)
@@ -164,7 +170,6 @@ def arm_chain(xml: str, ee_frame: str | None, hand_locked: Mapping[str, float]) 
             return None
         ee_frame = tip
     else:
-        links = {el.get("name") for el in root.findall("link")}
         by_name = {j.name: j for j in joints}
         if ee_frame in links:
             tip = ee_frame

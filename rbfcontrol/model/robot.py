@@ -69,13 +69,13 @@ class Robot:
         files.check_text(urdf_xml, source=source, error=URDFError, max_bytes=files.MAX_URDF_BYTES)
         by_hand = dict(locked_joints or {})
         arm = arm_chain(urdf_xml, ee_frame, by_hand)
-        self.ee_frame_chosen = ee_frame is None and arm is not None
-        if ee_frame is None:  # no revolute joint to end a chain at: the DH URDFs' frame
-            ee_frame = arm.ee_frame if arm is not None else "ee"
+        self.ee_frame_chosen = arm is not None and arm.chosen
+        ee_frame = ee_frame if ee_frame is not None else arm.ee_frame if arm is not None else "ee"
         #: the joints locked at their neutral value [rad or m] because they are off the arm's chain
         self.default_locked: dict[str, float] = dict(arm.locked) if arm is not None and lock_off_chain else {}
         locked = {**self.default_locked, **by_hand}
-        check_urdf(urdf_xml, source=source, locked=locked, moved=arm.moved_links if arm is not None else None)
+        moved = arm.moved_links if arm is not None and arm.chain and lock_off_chain else None  # else: every link moves
+        check_urdf(urdf_xml, source=source, locked=locked, moved=moved)
         with native_stderr() as parser_said:
             try:
                 full = pin.buildModelFromXML(urdf_xml)

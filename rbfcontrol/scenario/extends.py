@@ -79,11 +79,7 @@ def resolve_extends(data: Mapping[str, Any], path: Path | None = None, *, seen: 
     if resolved in seen:
         raise ScenarioError(f"extends itself through {base_name!r}", source=where, key="extends")
     base = resolve_extends(files.read_toml(base_path, ScenarioError), base_path, seen=(*seen, resolved))
-    robot = base.get("robot")
-    if isinstance(robot, dict):  # the base's files are relative to the base's folder, not to this file's
-        for key in ("dh", "urdf"):
-            if isinstance(robot.get(key), str):
-                robot[key] = str(files.resolved(base_path.parent / robot[key]))
+    absolute_files(base, base_path.parent)  # the base's files are relative to the base's folder, not to this file's
     over_robot = data.get("robot")
     if isinstance(over_robot, Mapping) and any(k in over_robot for k in ARM_KEYS):
         base.pop("robot", None)  # a key that chooses the arm replaces the base's whole [robot] table
@@ -99,6 +95,22 @@ def resolve_extends(data: Mapping[str, Any], path: Path | None = None, *, seen: 
                 under.get("kind"):
             base.pop(table)
     return merge(base, data)
+
+
+#: the keys that name a file relative to their scenario file's folder: (table, key)
+FILE_KEYS = (("robot", "dh"), ("robot", "urdf"), ("controller", "theta_file"), ("controller.rbf", "weights"))
+
+
+def absolute_files(data: dict[str, Any], folder: Path) -> None:
+    """The file keys of ``data`` (:data:`FILE_KEYS`) made absolute against ``folder``, in place: for a base's
+    files, read from another folder than the file that extends it, and for a scenario written elsewhere
+    (``rbfcontrol fit-task``)."""
+    for table_name, key in FILE_KEYS:
+        table: Any = data
+        for part in table_name.split("."):
+            table = table.get(part) if isinstance(table, dict) else None
+        if isinstance(table, dict) and isinstance(table.get(key), str):
+            table[key] = str(files.resolved(folder / table[key]))
 
 
 def merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:

@@ -31,7 +31,7 @@ from ..sim.start_search import CONDITION_SHARE, SCREEN_EVERY, path_shortfall, po
 from ..sim.trajectories import MultiSine, Spiral
 from .build import make_robot
 from .dump import dumps
-from .extends import resolve_extends, scenario_path
+from .extends import absolute_files, resolve_extends, scenario_path
 from .scenario import Scenario
 
 FloatArray = npt.NDArray[np.float64]
@@ -156,10 +156,9 @@ def fit_task(name_or_path: str) -> Fit:
     data, path = _source(name_or_path)
     robot_table = dict(data.get("robot", {}))
     chosen = "ee_frame" not in robot_table and any(k in robot_table for k in ("example_robot_data", "urdf"))
-    if "urdf" in robot_table:  # the written file may live elsewhere: the source's URDF by its absolute path
-        robot_table["urdf"] = str(files.resolved(path.parent / str(robot_table["urdf"])))
     robot_table.pop("ik_seed_deg", None)  # the fit chooses the start
     data = copy.deepcopy(data) | {"robot": robot_table}
+    absolute_files(data, path.parent)  # the written file may live elsewhere: the source's files by absolute paths
     scenario = Scenario.from_dict(data, name=path.stem, source=str(path), base_dir=path.parent)
     if not isinstance(scenario.trajectory, Spiral | MultiSine):
         raise ScenarioError("fit-task fits a spiral or a multisine reference", source=str(path), key="trajectory.kind")
@@ -193,7 +192,7 @@ def _fit(data: dict[str, Any], scenario: Scenario, frame: str, chosen: bool, ref
         trajectory["amplitudes"] = [list(row) for row in ref.amplitudes_m]
     share = depth = 0.0
     if wall is not None:
-        out["environment"]["position"] = round(float(wall.position_m), 6)
+        out.setdefault("environment", {})["position"] = round(float(wall.position_m), 6)  # (a wall by default)
         times = np.arange(0.0, scenario.duration_s + 1e-12, 0.01)
         past = np.asarray(wall.normal) @ ref.evaluate_many(times)[0].T - round(float(wall.position_m), 6)
         share, depth = float(np.mean(past > 0.0)), float(max(past.max(), 0.0))
